@@ -129,12 +129,23 @@ class TestCameraBasics:
     def test_undistort_matches_cv2(self, seed):
         rng = np.random.default_rng(seed)
         cam = random_camera(rng)
-        uv = rng.uniform([0, 0], cam.size, size=(300, 2))
+        # pixels inside the region where the distortion is invertible
+        pc = np.c_[rng.uniform(-0.6, 0.6, (300, 2)), np.ones(300)]
+        uv = cam.project((pc - cam.t) @ cam.R)
         crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-14)
         ref = cv2.undistortPoints(uv.reshape(-1, 1, 2), cam.K, cam.dist, P=cam.K, criteria=crit).reshape(-1, 2)
         np.testing.assert_allclose(cam.undistort_points(uv), ref, atol=1e-4)
         refn = cv2.undistortPoints(uv.reshape(-1, 1, 2), cam.K, cam.dist, criteria=crit).reshape(-1, 2)
         np.testing.assert_allclose(cam.normalized(uv), refn, atol=1e-7)
+
+    def test_undistort_outside_model_is_nan(self):
+        # barrel distortion folds over at r^2 = 1 / (3 |k1|): larger distorted radii are impossible
+        cam = Camera("a", K0, [-0.3, 0, 0, 0, 0], np.eye(3), [0, 0, 0], (640, 480))
+        rmax = np.sqrt(1 / 0.9) * (1 - 0.3 / 0.9)  # the largest distorted radius
+        uv = np.array([[320 + 800 * 0.9 * rmax, 240.0], [320 + 800 * 1.2 * rmax, 240.0], [np.nan, 1.0]])
+        xy = cam.normalized(uv)
+        assert np.all(np.isfinite(xy[0])) and np.all(np.isnan(xy[1:]))
+        assert np.all(np.isnan(cam.rays(uv)[1][1]))
 
     def test_project_undistort_rays_consistency(self):
         rng = np.random.default_rng(3)
@@ -224,12 +235,13 @@ class TestRig:
         np.testing.assert_allclose(uv[1], rig[1].project(X))
         assert rig.visible(X).shape == (3, 5, 7)
 
+    @pytest.mark.parametrize("method", ["svd", "inhomogeneous"])
     @pytest.mark.parametrize("n", [2, 3, 4, 5, 6])
-    def test_triangulate_exact(self, n):
+    def test_triangulate_exact(self, n, method):
         rig = ring_rig(n, dist=DIST0 * 0.5, seed=n)
         X = np.random.default_rng(n).uniform([-1, -1, 0], [1, 1, 2], size=(2000, 3))
         uv, _ = rig.project(X)
-        Xt, err = rig.triangulate(uv)
+        Xt, err = rig.triangulate(uv, method=method)
         np.testing.assert_allclose(Xt, X, atol=1e-7)
         assert np.all(err < 1e-5)
 
@@ -243,7 +255,8 @@ class TestRig:
         with pytest.raises(ValueError, match="pixels must have shape"):
             rig.triangulate(uv[:2])
 
-    def test_triangulate_noise_decreases_with_views(self):
+    @pytest.mark.parametrize("method", ["svd", "inhomogeneous"])
+    def test_triangulate_noise_decreases_with_views(self, method):
         rng = np.random.default_rng(123)
         X = rng.uniform([-1, -1, 0], [1, 1, 2], size=(4000, 3))
         errors, reproj = {}, {}
@@ -251,7 +264,7 @@ class TestRig:
             rig = ring_rig(n)
             uv, _ = rig.project(X)
             noisy = uv + rng.normal(scale=1.0, size=uv.shape)
-            Xt, e = rig.triangulate(noisy)
+            Xt, e = rig.triangulate(noisy, method=method)
             errors[n] = np.mean(np.linalg.norm(Xt - X, axis=-1))
             reproj[n] = np.median(e)
         assert errors[4] < 0.8 * errors[2]
@@ -262,7 +275,8 @@ class TestRig:
             expected = np.sqrt((2 * n - 3) / n)
             assert 0.6 * expected < reproj[n] < 1.3 * expected, (n, reproj[n])
 
-    def test_triangulate_masks(self):
+    @pytest.mark.parametrize("method", ["svd", "inhomogeneous"])
+    def test_triangulate_masks(self, method):
         rig = ring_rig(3)
         X = np.array([[0.1, 0.2, 1.0], [0.3, -0.2, 1.5], [-0.4, 0.1, 0.5], [0.0, 0.0, 1.0]])
         uv, _ = rig.project(X)
@@ -272,13 +286,24 @@ class TestRig:
         uv[0, 1] = [1e6, -1e6]  # garbage in an invalid view must be ignored
         valid[:, 3] = False  # point 3 seen nowhere
         uv[2, 2] = np.nan  # NaN pixel counts as invalid: point 2 still has 2 views
-        Xt, err = rig.triangulate(uv, valid)
+        Xt, err = rig.triangulate(uv, valid, method=method)
         assert np.all(np.isnan(Xt[0])) and np.isnan(err[0])
         assert np.all(np.isnan(Xt[3])) and np.isnan(err[3])
         np.testing.assert_allclose(Xt[1:3], X[1:3], atol=1e-7)
         assert np.all(err[1:3] < 1e-5)
         with pytest.raises(ValueError, match="valid must have shape"):
             rig.triangulate(uv, valid[:, :2])
+        with pytest.raises(ValueError, match="method"):
+            rig.triangulate(uv, method="magic")
+
+    def test_triangulate_methods_agree_with_noise(self):
+        rng = np.random.default_rng(9)
+        rig = ring_rig(4)
+        X = rng.uniform([-1, -1, 0], [1, 1, 2], size=(1000, 3))
+        uv = rig.project(X)[0] + rng.normal(scale=1.0, size=(4, 1000, 2))
+        a, _ = rig.triangulate(uv)
+        b, _ = rig.triangulate(uv, method="inhomogeneous")
+        assert np.max(np.linalg.norm(a - b, axis=-1)) < 1e-3
 
     def test_triangulate_mm_units_conditioning(self):
         # same rig expressed in millimetres: the normalisation keeps DLT accurate
@@ -317,9 +342,10 @@ def test_property_project_triangulate_roundtrip(seed, n, radius, k1):
     X = rng.uniform(-0.4, 0.4, size=(200, 3)) + [0, 0, 1]
     uv, z = rig.project(X)
     assert np.all(z > 0)
-    Xt, err = rig.triangulate(uv)
-    np.testing.assert_allclose(Xt, X, atol=1e-6)
-    assert np.all(err < 1e-4)
+    for method in ("svd", "inhomogeneous"):
+        Xt, err = rig.triangulate(uv, method=method)
+        np.testing.assert_allclose(Xt, X, atol=1e-6)
+        assert np.all(err < 1e-4)
     # back-projection agrees with projection for every camera
     for c, p in zip(rig, uv):
         np.testing.assert_allclose(c.project(c.rays(p)[0] + 2.0 * c.rays(p)[1]), p, atol=1e-6)

@@ -318,8 +318,11 @@ def _easymocap_paths(path: Path) -> tuple[Path, Path]:
 def _open_fs(path: Path) -> cv2.FileStorage:
     try:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error as exc:
-        raise CalibrationError(f"{path}: cannot parse OpenCV FileStorage: {str(exc).strip().splitlines()[-1]}") from None
+    except (cv2.error, SystemError) as exc:
+        # cv2 surfaces parser failures as cv2.error or, in some builds, SystemError
+        inner = exc.__cause__ or exc.__context__ or exc
+        msg = " ".join(str(inner).split())
+        raise CalibrationError(f"{path}: cannot parse OpenCV FileStorage: {msg}") from None
     if not fs.isOpened():
         raise CalibrationError(f"{path}: cannot open as OpenCV FileStorage")
     return fs

@@ -41,6 +41,11 @@ import numpy as np
 
 __all__ = ["Camera"]
 
+# Largest residual (normalized units, ~1e-3 px at f = 1000 px) for which an
+# undistorted point is accepted; Newton converges far below it when the
+# distortion is invertible at that pixel.
+_UNDISTORT_ACCEPT = 1e-6
+
 
 def _as_float_array(points: np.ndarray) -> np.ndarray:
     """Keep float32/float64 inputs in their precision, promote anything else to float64."""
@@ -327,7 +332,10 @@ class Camera:
         -------
         ndarray, shape (..., 2)
             ``(x, y)`` such that distorting and applying ``K`` gives back the
-            pixel; computed in float64. NaN pixels stay NaN.
+            pixel; computed in float64. NaN pixels stay NaN, and pixels the
+            distortion model cannot produce (outside the region where it is
+            invertible, e.g. beyond the fold of a strong barrel distortion)
+            give NaN.
         """
         uv = np.asarray(pixels, dtype=np.float64)
         _check_last_dim(uv, 2, "pixels")
@@ -359,6 +367,23 @@ class Camera:
             with np.errstate(divide="ignore", invalid="ignore"):
                 x = x - (j22 * fxr - j12 * fyr) / det
                 y = y - (j11 * fyr - j21 * fxr) / det
+        # Reject pixels the model cannot produce (beyond the fold of a strongly
+        # distorting lens), and roots on the far side of the fold (negative
+        # Jacobian): both would give rays that make no physical sense.
+        xx, yy, xy = x * x, y * y, x * y
+        r2 = xx + yy
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        fxr = x * radial + 2.0 * p1 * xy + p2 * (r2 + 2.0 * xx) - xd
+        fyr = y * radial + p1 * (r2 + 2.0 * yy) + 2.0 * p2 * xy - yd
+        drad = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)
+        j11 = radial + 2.0 * xx * drad + 2.0 * p1 * y + 6.0 * p2 * x
+        j12 = 2.0 * xy * drad + 2.0 * p1 * x + 2.0 * p2 * y
+        j22 = radial + 2.0 * yy * drad + 6.0 * p1 * y + 2.0 * p2 * x
+        with np.errstate(invalid="ignore"):
+            failed = ~((np.hypot(fxr, fyr) <= _UNDISTORT_ACCEPT) & (j11 * j22 - j12 * j12 > 0) & (j11 > 0))
+        if np.any(failed):
+            x = np.where(failed, np.nan, x)
+            y = np.where(failed, np.nan, y)
         return np.stack([x, y], axis=-1)
 
     def undistort_points(self, pixels: np.ndarray) -> np.ndarray:

@@ -16,7 +16,9 @@ of ``A X = 0``, where ``p_i^T`` are the rows of the normalized projection
 matrix ``[R_c | t_c]`` and ``X`` is the homogeneous world point. Invalid
 views get weight 0 (their rows vanish). The solution is the right singular
 vector of the smallest singular value, computed for all points at once with
-a batched SVD. Before solving, world coordinates are translated to the
+a batched SVD. Optionally (``method="inhomogeneous"``, H&Z 12.2) the
+homogeneous coordinate is fixed to 1 and the 3x3 normal equations are solved
+in closed form, which is much faster in numpy. Before solving, world coordinates are translated to the
 centroid of the camera centres and scaled by their mean distance to it,
 which keeps ``A`` well conditioned whatever the scene units (H&Z 4.4.4).
 
@@ -156,7 +158,7 @@ class CameraRig:
 
     # --------------------------------------------------------- triangulation
     def triangulate(
-        self, pixels: np.ndarray, valid: np.ndarray | None = None
+        self, pixels: np.ndarray, valid: np.ndarray | None = None, method: str = "svd"
     ) -> tuple[np.ndarray, np.ndarray]:
         """Linear (DLT) triangulation of corresponding pixels in all views.
 
@@ -178,6 +180,8 @@ class CameraRig:
             observations and the reprojected point; NaN where fewer than
             2 views are valid.
         """
+        if method not in ("svd", "inhomogeneous"):
+            raise ValueError(f"method must be 'svd' or 'inhomogeneous', got {method!r}")
         uv = np.asarray(pixels, dtype=np.float64)
         C = len(self)
         if uv.ndim < 2 or uv.shape[0] != C or uv.shape[-1] != 2:
@@ -213,10 +217,14 @@ class CameraRig:
         A = np.concatenate([ax, ay], axis=0).transpose(1, 0, 2)
         # Each view's rows are scaled to unit size so that no view dominates the algebraic error.
         A /= np.maximum(np.linalg.norm(A, axis=-1, keepdims=True), 1e-300)
-        _, _, vh = np.linalg.svd(A, full_matrices=False)
-        Xh = vh[:, -1, :] @ T.T  # back to the original world frame
         with np.errstate(divide="ignore", invalid="ignore"):
-            X = Xh[:, :3] / Xh[:, 3:4]
+            if method == "svd":
+                _, _, vh = np.linalg.svd(A, full_matrices=False)
+                Xh = vh[:, -1, :] @ T.T  # back to the original world frame
+                X = Xh[:, :3] / Xh[:, 3:4]
+            else:
+                Xn = _solve_inhomogeneous(A)
+                X = Xn * scale + c0
         bad = (nvalid < 2) | ~np.all(np.isfinite(X), axis=-1)
         X[bad] = np.nan
 
@@ -228,3 +236,37 @@ class CameraRig:
             d2 = np.where(ok[:, good], d2, 0.0)
             err[good] = np.sqrt(d2.sum(axis=0) / nvalid[good])
         return X.reshape(batch + (3,)), err.reshape(batch)
+
+
+def _solve_inhomogeneous(A: np.ndarray) -> np.ndarray:
+    """Least-squares ``A[:, :, :3] X = -A[:, :, 3]`` for a batch, by the adjugate of the 3x3 normal matrix.
+
+    Parameters
+    ----------
+    A : ndarray, shape (N, M, 4)
+
+    Returns
+    -------
+    ndarray, shape (N, 3); non-finite where the normal matrix is singular.
+    """
+    B = A[..., :3]
+    M = np.einsum("nki,nkj->nij", B, B)
+    b = -np.einsum("nki,nk->ni", B, A[..., 3])
+    a, bb, c = M[:, 0, 0], M[:, 0, 1], M[:, 0, 2]
+    d, e, f = M[:, 1, 1], M[:, 1, 2], M[:, 2, 2]
+    # adjugate of the symmetric matrix [[a, bb, c], [bb, d, e], [c, e, f]]
+    A00 = d * f - e * e
+    A01 = c * e - bb * f
+    A02 = bb * e - c * d
+    A11 = a * f - c * c
+    A12 = bb * c - a * e
+    A22 = a * d - bb * bb
+    det = a * A00 + bb * A01 + c * A02
+    x = (A00 * b[:, 0] + A01 * b[:, 1] + A02 * b[:, 2]) / det
+    y = (A01 * b[:, 0] + A11 * b[:, 1] + A12 * b[:, 2]) / det
+    z = (A02 * b[:, 0] + A12 * b[:, 1] + A22 * b[:, 2]) / det
+    # a nearly singular normal matrix (e.g. one effective view) gives meaningless points
+    tiny = np.abs(det) <= 1e-12 * (a + d + f) ** 3
+    out = np.stack([x, y, z], axis=-1)
+    out[tiny] = np.nan
+    return out
