@@ -1,0 +1,236 @@
+"""The ``ambicap`` command line: one subcommand per job.
+
+Every error a user can cause (a wrong path, a broken calibration or BVH file,
+a bad option value) ends in a one-line message and exit status 2; ``--debug``
+shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from ambicap import __version__
+
+log = logging.getLogger("ambicap")
+
+
+class UsageError(ValueError):
+    """A problem with the command line itself."""
+
+
+# ---------------------------------------------------------------- calibration
+def _cmd_calib(args: argparse.Namespace) -> int:
+    from ambicap.cameras import load_calibration, save_calibration
+
+    rig = load_calibration(args.file, units=args.units)
+    if args.action == "show":
+        print(f"{args.file}: {len(rig)} camera(s)")
+        for cam in rig:
+            fx, fy, cx, cy = cam.K[0, 0], cam.K[1, 1], cam.K[0, 2], cam.K[1, 2]
+            c = cam.center
+            print(
+                f"  {cam.name:>10s}  {cam.width}x{cam.height}  f=({fx:.1f}, {fy:.1f}) px  "
+                f"c=({cx:.1f}, {cy:.1f}) px  centre=({c[0]:+.3f}, {c[1]:+.3f}, {c[2]:+.3f}) m"
+            )
+        return 0
+    if not args.output:
+        raise UsageError("calib convert needs an output path")
+    save_calibration(rig, args.output)
+    print(f"wrote {args.output} ({len(rig)} cameras)")
+    return 0
+
+
+# ---------------------------------------------------------------------- mocap
+def _cmd_mocap(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ambicap.mocap import default_motion_path, fit_clip
+
+    path = Path(args.bvh) if args.bvh else default_motion_path()
+    frames = slice(0, args.frames) if args.frames else None
+    fit = fit_clip(path, kind=args.model, target_fps=args.fps, frames=frames, progress=True)
+    r = fit.residual_mm
+    print(
+        f"{path.name}: {len(r)} frames at {fit.fps:g} fps, {fit.model.kind} model; fit residual "
+        f"mean {np.mean(r):.1f} mm, 95th percentile {np.percentile(r, 95):.1f} mm, max {np.max(r):.1f} mm"
+    )
+    if args.out:
+        from ambicap.io.scene import write_joints_csv, write_states_csv
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        write_joints_csv(out / "joints.csv", fit.keypoints, fit.times)
+        write_states_csv(out / "states.csv", fit.states, fit.times, fit.model.dof_names)
+        print(f"wrote {out / 'joints.csv'} (mocap keypoints) and {out / 'states.csv'} (fitted states)")
+    return 0
+
+
+# ---------------------------------------------------------------------- synth
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--size must look like 640x480, not {text!r}") from None
+    if w < 16 or h < 16:
+        raise UsageError(f"--size {text} is too small")
+    return w, h
+
+
+_DISTRACTORS = ("skin", "occluder", "drop")
+
+
+def _parse_distractors(text: str | None) -> set[str]:
+    if not text:
+        return set()
+    items = {t.strip() for t in text.split(",") if t.strip()}
+    unknown = items - set(_DISTRACTORS)
+    if unknown:
+        raise UsageError(f"unknown distractor(s) {', '.join(sorted(unknown))}; choose from {', '.join(_DISTRACTORS)}")
+    return items
+
+
+def make_scene(args: argparse.Namespace, out: Path) -> Path:
+    """Fit the motion clip and render it into a scene folder (shared by synth and demo)."""
+    from ambicap.mocap import default_motion_path, fit_clip
+    from ambicap.synth import SceneConfig, generate_scene
+
+    motion = Path(args.motion) if args.motion else default_motion_path()
+    if args.frames < 1:
+        raise UsageError("--frames must be positive")
+    first = round((args.start or 0.0) * args.fps)
+    fit = fit_clip(motion, kind=args.model, target_fps=args.fps, frames=slice(first, first + args.frames), progress=True)
+    if len(fit) < args.frames:
+        log.warning(
+            "%s gives %d frames at %g fps from %.2f s; playing it back and forth to make %d",
+            motion.name, len(fit), args.fps, first / args.fps, args.frames,
+        )  # fmt: skip
+        fit = fit.looped(args.frames)
+    log.info("motion %s: %d frames, fit residual %.1f mm", motion.name, len(fit.states), fit.residual_mm.mean())
+    distractors = _parse_distractors(args.distractors)
+    config = SceneConfig(
+        n_cameras=args.cameras,
+        size=_parse_size(args.size),
+        fps=fit.fps,
+        subject=args.subject,
+        noise_sigma=args.noise,
+        motion_blur=args.blur,
+        bayer=args.bayer,
+        lighting_drift=args.drift,
+        skin_distractors="skin" in distractors,
+        occluder="occluder" in distractors,
+        drop_frames="drop" in distractors,
+        output=args.format,
+        seed=args.seed,
+    )
+    return generate_scene(fit, out, config, progress=True)
+
+
+def _add_scene_options(p: argparse.ArgumentParser, frames: int) -> None:
+    g = p.add_argument_group("scene")
+    g.add_argument("--motion", metavar="BVH", help="mocap clip driving the subject (default: the shipped walk)")
+    g.add_argument("--cameras", type=int, default=2, help="number of cameras (default 2)")
+    g.add_argument("--frames", type=int, default=frames, help=f"number of frames (default {frames})")
+    g.add_argument("--start", type=float, default=0.0, help="start time in the clip after its T-pose, s (default 0)")
+    g.add_argument("--fps", type=float, default=25.0, help="video frame rate (default 25)")
+    g.add_argument("--size", default="640x480", help="image size WxH (default 640x480)")
+    g.add_argument("--model", choices=("full", "upper"), default="full", help="body model fitted to the clip")
+    g.add_argument(
+        "--subject",
+        default="default",
+        help="rendered body: default, tall, short, stocky, or a height in metres (default: default)",
+    )
+    g.add_argument("--noise", type=float, default=2.0, help="sensor noise sigma, grey levels (default 2)")
+    g.add_argument("--blur", action="store_true", help="motion blur")
+    g.add_argument("--bayer", metavar="PATTERN", choices=("BG", "GB", "RG", "GR"), help="write raw Bayer frames")
+    g.add_argument("--drift", action="store_true", help="slow lighting drift")
+    g.add_argument("--distractors", metavar="LIST", help="comma list of: skin, occluder, drop")
+    g.add_argument("--format", choices=("video", "images"), default="video", help="videos/*.mp4 or images/*/")
+    g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+
+
+def _cmd_synth(args: argparse.Namespace) -> int:
+    if args.cameras < 2:
+        raise UsageError("--cameras must be 2 or more")
+    out = make_scene(args, Path(args.out))
+    print(f"wrote scene to {out}")
+    return 0
+
+
+# ----------------------------------------------------------------------- demo
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from ambicap.viz.scene_sheet import scene_contact_sheet
+
+    out = Path(args.out)
+    args.motion = None
+    scene_dir = make_scene(args, out / "scene")
+    sheet = scene_contact_sheet(scene_dir, out / "contact_sheet.png", n_times=4)
+    print(f"\nDemo written to {out.resolve()}:")
+    print(f"  scene folder   {scene_dir}")
+    print(f"  contact sheet  {sheet}   (frames from each camera, ground-truth skeleton drawn over them)")
+    return 0
+
+
+# ---------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ambicap",
+        description="Markerless motion capture from two or more calibrated ambient cameras.",
+    )
+    parser.add_argument("--version", action="version", version=f"ambicap {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    parser.add_argument("-v", "--verbose", action="store_true", help="more log output")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("demo", help="render a synthetic two-camera scene from the shipped clip and a contact sheet")
+    p.add_argument("--out", default="ambicap-demo", help="output folder (default ./ambicap-demo)")
+    _add_scene_options(p, frames=100)
+    p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("synth", help="render a synthetic multi-camera scene with ground truth")
+    p.add_argument("--out", required=True, help="scene folder to write")
+    _add_scene_options(p, frames=200)
+    p.set_defaults(func=_cmd_synth)
+
+    p = sub.add_parser("mocap", help="fit the body model to a BVH clip and report the residual")
+    p.add_argument("bvh", nargs="?", help="BVH file (default: the shipped walk)")
+    p.add_argument("--model", choices=("full", "upper"), default="full")
+    p.add_argument("--fps", type=float, default=30.0, help="resample to this rate before fitting (default 30)")
+    p.add_argument("--frames", type=int, default=None, help="fit at most this many frames")
+    p.add_argument("--out", help="folder for joints.csv (mocap keypoints) and states.csv (fitted states)")
+    p.set_defaults(func=_cmd_mocap)
+
+    p = sub.add_parser("calib", help="show or convert a calibration file")
+    p.add_argument("action", choices=("show", "convert"))
+    p.add_argument("file", help="Pose2Sim/anipose TOML, Qualisys .qca.txt, or EasyMocap intri/extri folder")
+    p.add_argument("output", nargs="?", help="output file for convert (Pose2Sim TOML, or a folder for EasyMocap)")
+    p.add_argument("--units", default="m", help="length unit of the file's translations: m, cm, mm (default m)")
+    p.set_defaults(func=_cmd_calib)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s: %(message)s"
+    )
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("ambicap: interrupted; files written so far are kept", file=sys.stderr)
+        return 130
+    except (ValueError, OSError) as exc:
+        if args.debug:
+            raise
+        print(f"ambicap {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
