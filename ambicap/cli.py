@@ -94,12 +94,15 @@ def _parse_distractors(text: str | None) -> set[str]:
 
 def make_scene(args: argparse.Namespace, out: Path) -> Path:
     """Fit the motion clip and render it into a scene folder (shared by synth and demo)."""
+    size = _parse_size(args.size)
+    distractors = _parse_distractors(args.distractors)
+    if args.frames < 1:
+        raise UsageError("--frames must be positive")
+
     from ambicap.mocap import default_motion_path, fit_clip
     from ambicap.synth import SceneConfig, generate_scene
 
     motion = Path(args.motion) if args.motion else default_motion_path()
-    if args.frames < 1:
-        raise UsageError("--frames must be positive")
     first = round((args.start or 0.0) * args.fps)
     fit = fit_clip(motion, kind=args.model, target_fps=args.fps, frames=slice(first, first + args.frames), progress=True)
     if len(fit) < args.frames:
@@ -109,10 +112,9 @@ def make_scene(args: argparse.Namespace, out: Path) -> Path:
         )  # fmt: skip
         fit = fit.looped(args.frames)
     log.info("motion %s: %d frames, fit residual %.1f mm", motion.name, len(fit.states), fit.residual_mm.mean())
-    distractors = _parse_distractors(args.distractors)
     config = SceneConfig(
         n_cameras=args.cameras,
-        size=_parse_size(args.size),
+        size=size,
         fps=fit.fps,
         subject=args.subject,
         noise_sigma=args.noise,
