@@ -94,13 +94,17 @@ def _parse_distractors(text: str | None) -> set[str]:
 
 def make_scene(args: argparse.Namespace, out: Path) -> Path:
     """Fit the motion clip and render it into a scene folder (shared by synth and demo)."""
+    import numpy as np
+
     size = _parse_size(args.size)
     distractors = _parse_distractors(args.distractors)
+    if args.subject != "mocap":
+        _parse_subject(args.subject)
     if args.frames < 1:
         raise UsageError("--frames must be positive")
 
     from ambicap.mocap import default_motion_path, fit_clip
-    from ambicap.synth import SceneConfig, generate_scene
+    from ambicap.synth.scene import SceneConfig, generate_scene
 
     motion = Path(args.motion) if args.motion else default_motion_path()
     first = round((args.start or 0.0) * args.fps)
@@ -112,22 +116,45 @@ def make_scene(args: argparse.Namespace, out: Path) -> Path:
         )  # fmt: skip
         fit = fit.looped(args.frames)
     log.info("motion %s: %d frames, fit residual %.1f mm", motion.name, len(fit.states), fit.residual_mm.mean())
+    subject = None if args.subject == "mocap" else _parse_subject(args.subject)
     config = SceneConfig(
         n_cameras=args.cameras,
         size=size,
         fps=fit.fps,
-        subject=args.subject,
+        subject=subject,
         noise_sigma=args.noise,
-        motion_blur=args.blur,
+        blur=0.5 if args.blur else 0.0,
         bayer=args.bayer,
-        lighting_drift=args.drift,
+        lighting_drift=0.15 if args.drift else 0.0,
+        color_drift=0.08 if args.drift else 0.0,
         skin_distractors="skin" in distractors,
-        occluder="occluder" in distractors,
-        drop_frames="drop" in distractors,
-        output=args.format,
+        occluder="box" if "occluder" in distractors else None,
+        drop_probability=0.05 if "drop" in distractors else 0.0,
+        output="images" if args.bayer else args.format,
         seed=args.seed,
     )
-    return generate_scene(fit, out, config, progress=True)
+    if args.bayer and args.format == "video":
+        log.info("raw Bayer frames are written as PNG images (lossy video would damage the mosaic)")
+    # The mocap keypoints are the ground truth when the rendered body is the
+    # mocap subject's own; another subject's truth is its forward kinematics.
+    joints_gt = None
+    if subject is None:
+        fk = fit.model.joints(fit.states)
+        joints_gt = np.where(np.isfinite(fit.keypoints), fit.keypoints, fk)
+    return generate_scene(fit.states, fit.model, fit.fps, out, config, joints_gt=joints_gt, progress=True)
+
+
+def _parse_subject(text: str):
+    presets = ("default", "tall", "short", "stocky", "slim", "child")
+    if text in presets:
+        return text
+    try:
+        height = float(text)
+    except ValueError:
+        raise UsageError(f"--subject must be mocap, {', '.join(presets)} or a height in metres, not {text!r}") from None
+    if not 0.8 <= height <= 2.3:
+        raise UsageError(f"--subject height {height} m is implausible (0.8-2.3)")
+    return height
 
 
 def _add_scene_options(p: argparse.ArgumentParser, frames: int) -> None:
@@ -141,8 +168,9 @@ def _add_scene_options(p: argparse.ArgumentParser, frames: int) -> None:
     g.add_argument("--model", choices=("full", "upper"), default="full", help="body model fitted to the clip")
     g.add_argument(
         "--subject",
-        default="default",
-        help="rendered body: default, tall, short, stocky, or a height in metres (default: default)",
+        default="mocap",
+        help="rendered body: mocap (the clip's own proportions), default (the tracker's template), "
+        "tall, short, stocky, slim, child, or a height in metres (default: mocap)",
     )
     g.add_argument("--noise", type=float, default=2.0, help="sensor noise sigma, grey levels (default 2)")
     g.add_argument("--blur", action="store_true", help="motion blur")

@@ -1,0 +1,464 @@
+"""The scene folder: multi-camera frames, calibration and ground truth (the tracker's input).
+
+Layout (the contract between the synthesiser, real recordings and the tracker)::
+
+    scene/
+      calibration.toml          Pose2Sim TOML (ambicap.cameras.save_calibration), metres
+      videos/<camera>.mp4       mp4v-encoded BGR video, one frame per time step
+      images/<camera>/000000.png  (instead of videos/, when format = "images")
+      background/<camera>.png   one empty frame per camera (BGR, noise free)
+      groundtruth/joints.csv    frame,time_s,pelvis_x,pelvis_y,pelvis_z,...  (17 keypoints, m, world, Z up)
+      groundtruth/states.csv    frame,time_s,<dof names>  (m, rad; model of scene.json)
+      groundtruth/silhouettes/<camera>/000000.png   optional 0/255 masks of the visible subject
+      scene.json                metadata (below)
+
+``scene.json`` holds at least ``fps``, ``n_frames`` (frames planned),
+``frames_written``, ``complete`` (false until the writer closed cleanly),
+``cameras`` (names, in rig order), ``format`` ("video" or "images"),
+``video_ext``, ``bayer`` (None, or the OpenCV pattern name of single-channel
+raw frames: demosaic with ``cv2.COLOR_Bayer<pattern>2BGR``), ``model_kind``,
+``subject_dimensions`` (:meth:`BodyDimensions.as_dict`), ``dropped``
+(``{camera: [frame, ...]}``), ``config`` and ``software`` ({"ambicap": version}).
+
+Frame ``i`` is at ``time_s = i / fps``. A dropped frame is *missing* from an
+image sequence (its file is absent) and *black* (or a duplicate of the
+previous frame) in a video, so that videos stay synchronised; either way it
+is listed in ``dropped``. :meth:`Scene.frames` yields ``None`` for a missing
+image file and the decoded frame otherwise (a tracker must cope with black
+or repeated frames as with a real camera; ``dropped`` is for evaluation).
+
+CSV files are plain comma-separated text with a header row, written with
+``repr``-exact floats (``%.9g``), so that values survive a round trip to
+float32 precision or better.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator, Sequence
+
+import cv2
+import numpy as np
+
+from ..body.keypoints import KEYPOINTS, keypoint_columns
+
+__all__ = [
+    "SceneError",
+    "SceneWriter",
+    "Scene",
+    "load_scene",
+    "write_joints_csv",
+    "read_joints_csv",
+    "write_states_csv",
+    "read_states_csv",
+]
+
+_FMT = "%.9g"
+
+
+class SceneError(ValueError):
+    """A scene folder or one of its files is missing or malformed."""
+
+
+# ------------------------------------------------------------------ CSV files
+def _write_table(path, header: list[str], frames, times, values: np.ndarray, extra_columns=None):
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    T = values.shape[0]
+    frames = np.arange(T) if frames is None else np.asarray(frames, int)
+    times = np.asarray(times, float)
+    if frames.shape != (T,) or times.shape != (T,):
+        raise ValueError(f"frames and times must have shape ({T},), got {frames.shape} and {times.shape}")
+    cols = [values]
+    names = list(header)
+    for name, col in (extra_columns or {}).items():
+        col = np.asarray(col, float).reshape(T, -1)
+        cols.append(col)
+        names += [name] if col.shape[1] == 1 else [f"{name}_{k}" for k in range(col.shape[1])]
+    data = np.concatenate(cols, axis=1)
+    with open(path, "w", newline="") as f:
+        f.write(",".join(["frame", "time_s"] + names) + "\n")
+        for i in range(T):
+            f.write(f"{frames[i]},{_FMT % times[i]}," + ",".join(_FMT % v for v in data[i]) + "\n")
+
+
+def _read_table(path) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(f"missing file: {path}")
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows or rows[0][:2] != ["frame", "time_s"]:
+        raise SceneError(f"{path}: expected a header starting with 'frame,time_s'")
+    header = rows[0][2:]
+    try:
+        data = np.array([[float(v) if v not in ("", "nan", "NaN") else np.nan for v in r] for r in rows[1:]], float)
+    except ValueError as e:
+        raise SceneError(f"{path}: {e}") from None
+    data = data.reshape(-1, len(rows[0]))
+    return header, data[:, 0].astype(int), data[:, 1], data[:, 2:]
+
+
+def write_joints_csv(path, joints: np.ndarray, times: np.ndarray, frames=None, extra_columns=None) -> None:
+    """Write keypoints to ``frame,time_s,pelvis_x,pelvis_y,pelvis_z,...``.
+
+    Parameters
+    ----------
+    path : output file.
+    joints : (T, 17, 3) keypoints in :data:`KEYPOINTS` order (m, world); NaN allowed.
+    times : (T,) times (s).
+    frames : (T,) frame numbers (default 0..T-1).
+    extra_columns : optional {name: (T,) or (T, k)} appended columns.
+    """
+    joints = np.asarray(joints, float)
+    if joints.ndim != 3 or joints.shape[1:] != (len(KEYPOINTS), 3):
+        raise ValueError(f"joints must have shape (T, {len(KEYPOINTS)}, 3), got {joints.shape}")
+    _write_table(path, list(keypoint_columns()), frames, times, joints.reshape(len(joints), -1), extra_columns)
+
+
+def read_joints_csv(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Read a joints CSV: ``(frames (T,) int, times (T,) s, joints (T, 17, 3) m)``.
+
+    Extra columns after the keypoints are ignored.
+    """
+    header, frames, times, data = _read_table(path)
+    cols = list(keypoint_columns())
+    if header[: len(cols)] != cols:
+        raise SceneError(f"{path}: columns do not match the 17 keypoints (pelvis_x, pelvis_y, ...)")
+    return frames, times, data[:, : len(cols)].reshape(-1, len(KEYPOINTS), 3)
+
+
+def write_states_csv(path, states: np.ndarray, times: np.ndarray, dof_names: Sequence[str], frames=None) -> None:
+    """Write model states ``(T, D)`` to ``frame,time_s,<dof names>`` (m, rad)."""
+    states = np.asarray(states, float)
+    if states.ndim != 2 or states.shape[1] != len(dof_names):
+        raise ValueError(f"states must have shape (T, {len(dof_names)}), got {states.shape}")
+    _write_table(path, list(dof_names), frames, times, states)
+
+
+def read_states_csv(path) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """Read a states CSV: ``(frames (T,), times (T,), states (T, D), dof_names)``."""
+    header, frames, times, data = _read_table(path)
+    return frames, times, data, header
+
+
+# --------------------------------------------------------------------- writer
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    if hasattr(o, "as_dict"):
+        return o.as_dict()
+    return repr(o)
+
+
+class SceneWriter:
+    """Writes a scene folder incrementally, frame by frame.
+
+    Video writers open lazily on each camera's first frame and every frame is
+    written as it comes, so a killed run leaves a readable prefix
+    (``scene.json`` says ``complete: false`` until :meth:`close`). Use as a
+    context manager.
+
+    Parameters
+    ----------
+    path : scene folder (created).
+    rig : CameraRig; its calibration is written at once.
+    fps : frame rate (Hz).
+    format : "video" (``videos/<camera>.mp4``, mp4v) or "images" (PNG sequences).
+    bayer : None or the OpenCV Bayer pattern of single-channel raw frames.
+    metadata : extra entries for ``scene.json``.
+    n_frames : frames planned (for the metadata).
+    drop_mode : "black" or "duplicate": what a video gets for a dropped frame.
+    """
+
+    def __init__(self, path, rig, fps: float, format: str = "video", bayer: str | None = None,
+                 metadata: dict | None = None, n_frames: int | None = None, drop_mode: str = "black"):  # fmt: skip
+        from .. import __version__
+        from ..cameras import save_calibration
+
+        if format not in ("video", "images"):
+            raise ValueError(f"format must be 'video' or 'images', not {format!r}")
+        if drop_mode not in ("black", "duplicate"):
+            raise ValueError(f"drop_mode must be 'black' or 'duplicate', not {drop_mode!r}")
+        self.path = Path(path)
+        self.path.mkdir(parents=True, exist_ok=True)
+        self.rig = rig
+        self.names = list(rig.names)
+        self.fps = float(fps)
+        self.format = format
+        self.bayer = bayer
+        self.drop_mode = drop_mode
+        self._writers: dict[str, cv2.VideoWriter] = {}
+        self._last: dict[str, np.ndarray] = {}
+        self.dropped: dict[str, list[int]] = {n: [] for n in self.names}
+        self.frames_written = 0
+        save_calibration(rig, self.path / "calibration.toml")
+        self.meta = {
+            "fps": self.fps,
+            "n_frames": n_frames,
+            "frames_written": 0,
+            "complete": False,
+            "cameras": self.names,
+            "image_size": {c.name: list(c.size) for c in rig},
+            "format": format,
+            "video_ext": ".mp4",
+            "video_codec": "mp4v",
+            "bayer": bayer,
+            "dropped": self.dropped,
+            "software": {"ambicap": __version__, "opencv": cv2.__version__},
+        }
+        self.meta.update(metadata or {})
+        self._write_meta()
+
+    def _write_meta(self):
+        self.meta["frames_written"] = self.frames_written
+        self.meta["dropped"] = self.dropped
+        tmp = self.path / "scene.json.tmp"
+        tmp.write_text(json.dumps(self.meta, indent=2, default=_json_default))
+        os.replace(tmp, self.path / "scene.json")  # atomic, so a kill never leaves half a file
+
+    def write_background(self, camera: str, image: np.ndarray) -> None:
+        """Write ``background/<camera>.png``."""
+        d = self.path / "background"
+        d.mkdir(exist_ok=True)
+        if not cv2.imwrite(str(d / f"{camera}.png"), image):
+            raise SceneError(f"could not write {d / f'{camera}.png'}")
+
+    def write_groundtruth(self, times, joints=None, states=None, dof_names=None) -> None:
+        """Write ``groundtruth/joints.csv`` and/or ``groundtruth/states.csv``."""
+        gt = self.path / "groundtruth"
+        if joints is not None:
+            write_joints_csv(gt / "joints.csv", joints, times)
+        if states is not None:
+            write_states_csv(gt / "states.csv", states, times, dof_names)
+
+    def _video(self, camera: str, shape) -> cv2.VideoWriter:
+        w = self._writers.get(camera)
+        if w is None:
+            d = self.path / "videos"
+            d.mkdir(exist_ok=True)
+            h, wd = shape[:2]
+            w = cv2.VideoWriter(str(d / f"{camera}.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (wd, h),
+                                isColor=True)  # fmt: skip
+            if not w.isOpened():
+                raise SceneError(f"OpenCV could not open an mp4v writer for {d / f'{camera}.mp4'}")
+            self._writers[camera] = w
+        return w
+
+    def write_frame(self, index: int, images: dict, masks: dict | None = None) -> None:
+        """Write frame ``index`` of every camera.
+
+        Parameters
+        ----------
+        index : frame number (frames must come in order, from 0).
+        images : {camera: image or None}; None marks a dropped frame. Images
+            are (H, W, 3) uint8 BGR, or (H, W) uint8 raw Bayer mosaics.
+        masks : optional {camera: (H, W) bool} silhouettes to write.
+        """
+        for name in self.names:
+            img = images.get(name)
+            if img is None:
+                self.dropped[name].append(int(index))
+            if self.format == "images":
+                if img is not None:
+                    d = self.path / "images" / name
+                    d.mkdir(parents=True, exist_ok=True)
+                    cv2.imwrite(str(d / f"{index:06d}.png"), img)
+            else:
+                cam = self.rig[name]
+                shape = (cam.size[1], cam.size[0])
+                if img is None:
+                    prev = self._last.get(name)
+                    img = prev if (self.drop_mode == "duplicate" and prev is not None) else np.zeros(shape, np.uint8)
+                self._last[name] = img
+                frame = img if img.ndim == 3 else cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+                self._video(name, frame.shape).write(frame)
+            if masks and masks.get(name) is not None:
+                d = self.path / "groundtruth" / "silhouettes" / name
+                d.mkdir(parents=True, exist_ok=True)
+                cv2.imwrite(str(d / f"{index:06d}.png"), masks[name].astype(np.uint8) * 255)
+        self.frames_written = int(index) + 1
+        # Metadata is refreshed now and then so that a killed run keeps an accurate count.
+        if self.frames_written % 25 == 0:
+            self._write_meta()
+
+    def close(self, complete: bool = True) -> None:
+        for w in self._writers.values():
+            w.release()
+        self._writers.clear()
+        self.meta["complete"] = bool(complete)
+        self._write_meta()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        self.close(complete=exc_type is None)
+        return False
+
+
+# --------------------------------------------------------------------- reader
+@dataclass
+class Scene:
+    """A scene folder opened for reading (see the module docstring for its layout).
+
+    Attributes: ``path``, ``meta`` (scene.json), ``rig``, ``camera_names``,
+    ``fps``, ``n_frames`` (frames available), ``dropped``, ``bayer``.
+    """
+
+    path: Path
+    meta: dict
+    rig: object
+
+    @property
+    def camera_names(self) -> list[str]:
+        return list(self.meta["cameras"])
+
+    @property
+    def fps(self) -> float:
+        return float(self.meta["fps"])
+
+    @property
+    def n_frames(self) -> int:
+        n = self.meta.get("frames_written")
+        return int(n if n is not None else self.meta.get("n_frames") or 0)
+
+    def __len__(self) -> int:
+        return self.n_frames
+
+    @property
+    def dropped(self) -> dict[str, list[int]]:
+        return {k: list(v) for k, v in (self.meta.get("dropped") or {}).items()}
+
+    @property
+    def bayer(self) -> str | None:
+        return self.meta.get("bayer")
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(self.n_frames) / self.fps
+
+    def _need(self, p: Path) -> Path:
+        if not p.exists():
+            raise SceneError(f"missing {'folder' if not p.suffix else 'file'}: {p}")
+        return p
+
+    def background(self, camera: str) -> np.ndarray:
+        """Empty frame of ``camera``, (H, W, 3) uint8 BGR."""
+        p = self._need(self.path / "background" / f"{camera}.png")
+        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise SceneError(f"unreadable image: {p}")
+        return img
+
+    def backgrounds(self) -> dict[str, np.ndarray]:
+        return {n: self.background(n) for n in self.camera_names}
+
+    def joints(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Ground-truth keypoints: ``(frames, times, joints (T, 17, 3))``."""
+        return read_joints_csv(self.path / "groundtruth" / "joints.csv")
+
+    def states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
+        """Ground-truth model states: ``(frames, times, states (T, D), dof_names)``."""
+        return read_states_csv(self.path / "groundtruth" / "states.csv")
+
+    def silhouette(self, camera: str, index: int) -> np.ndarray | None:
+        """Ground-truth mask (bool) of frame ``index``, or None if not written."""
+        p = self.path / "groundtruth" / "silhouettes" / camera / f"{index:06d}.png"
+        if not p.is_file():
+            return None
+        return cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 127
+
+    def _decode(self, img: np.ndarray | None) -> np.ndarray | None:
+        if img is not None and self.bayer and img.ndim == 3:
+            img = img[..., 0].copy()  # a raw mosaic stored in a colour video
+        return img
+
+    def frames(self, cameras: Sequence[str] | None = None, start: int = 0, stop: int | None = None,
+               demosaic: bool = False) -> Iterator[tuple[int, dict[str, np.ndarray | None]]]:  # fmt: skip
+        """Iterate over synchronised frames.
+
+        Yields
+        ------
+        (index, {camera: image or None}) for ``start <= index < stop``; images
+        are (H, W, 3) uint8 BGR, or (H, W) raw mosaics for a Bayer scene
+        unless ``demosaic``; None where an image file is missing (dropped).
+        """
+        names = list(cameras) if cameras is not None else self.camera_names
+        stop = self.n_frames if stop is None else min(stop, self.n_frames)
+        code = None
+        if demosaic and self.bayer:
+            code = getattr(cv2, f"COLOR_Bayer{self.bayer}2BGR")
+        caps = {}
+        if self.meta.get("format", "video") == "video":
+            ext = self.meta.get("video_ext", ".mp4")
+            for n in names:
+                p = self._need(self.path / "videos" / f"{n}{ext}")
+                cap = cv2.VideoCapture(str(p))
+                if not cap.isOpened():
+                    raise SceneError(f"OpenCV cannot open video: {p}")
+                if start:
+                    cap.set(cv2.CAP_PROP_POS_FRAMES, start)
+                caps[n] = cap
+        else:
+            for n in names:
+                self._need(self.path / "images" / n)
+        try:
+            for i in range(start, stop):
+                out = {}
+                for n in names:
+                    if caps:
+                        ok, img = caps[n].read()
+                        img = img if ok else None
+                    else:
+                        p = self.path / "images" / n / f"{i:06d}.png"
+                        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED) if p.is_file() else None
+                    img = self._decode(img)
+                    if img is not None and code is not None:
+                        img = cv2.cvtColor(img, code)
+                    out[n] = img
+                yield i, out
+        finally:
+            for cap in caps.values():
+                cap.release()
+
+    def read_frame(self, index: int, demosaic: bool = False) -> dict[str, np.ndarray | None]:
+        """Frame ``index`` of every camera (random access; seeks in videos)."""
+        if not 0 <= index < self.n_frames:
+            raise IndexError(f"frame {index} out of range 0..{self.n_frames - 1}")
+        return next(self.frames(start=index, stop=index + 1, demosaic=demosaic))[1]
+
+
+def load_scene(path) -> Scene:
+    """Open a scene folder; raises :class:`SceneError` naming what is missing."""
+    from ..cameras import load_calibration
+
+    path = Path(path)
+    if not path.is_dir():
+        raise SceneError(f"scene folder not found: {path}")
+    mp = path / "scene.json"
+    if not mp.is_file():
+        raise SceneError(f"missing file: {mp}")
+    try:
+        meta = json.loads(mp.read_text())
+    except json.JSONDecodeError as e:
+        raise SceneError(f"{mp}: invalid JSON ({e})") from None
+    for key in ("fps", "cameras"):
+        if key not in meta:
+            raise SceneError(f"{mp}: missing key {key!r}")
+    cp = path / "calibration.toml"
+    if not cp.is_file():
+        raise SceneError(f"missing file: {cp}")
+    rig = load_calibration(cp)
+    missing = [n for n in meta["cameras"] if n not in rig]
+    if missing:
+        raise SceneError(f"{cp}: no calibration for camera(s) {missing}")
+    return Scene(path, meta, rig.select(meta["cameras"]) if hasattr(rig, "select") else rig)
