@@ -4,6 +4,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ambicap.cli import build_parser, main
@@ -62,3 +63,31 @@ def test_mocap_fits_the_shipped_clip(capsys):
     assert main(["mocap", "--frames", "20"]) == 0
     out = capsys.readouterr().out
     assert "cmu_07_03_walk" in out and "residual mean" in out
+
+
+def test_synth_writes_a_scene_that_reads_back(tmp_path):
+    from ambicap.io.scene import load_scene
+
+    out = tmp_path / "scene"
+    r = run("synth", "--cameras", "3", "--frames", "6", "--size", "160x120", "--subject", "tall",
+            "--distractors", "skin,occluder", "--out", str(out))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    scene = load_scene(out)
+    assert scene.camera_names == ["cam01", "cam02", "cam03"]
+    assert scene.n_frames == 6
+    _, times, joints = scene.joints()
+    assert joints.shape == (6, 17, 3) and np.isfinite(joints).all()
+    # the tall preset is about 1.92 m: the head centre is well above 1.6 m
+    assert joints[:, 2, 2].mean() > 1.65
+    frame = scene.read_frame(0)
+    assert all(img.shape == (120, 160, 3) for img in frame.values())
+
+
+def test_demo_writes_contact_sheet(tmp_path):
+    import cv2
+
+    r = run("demo", "--frames", "8", "--size", "320x240", "--out", str(tmp_path / "demo"))
+    assert r.returncode == 0, r.stderr
+    sheet = cv2.imread(str(tmp_path / "demo" / "contact_sheet.png"))
+    assert sheet is not None and sheet.shape[0] > 200
+    assert "contact sheet" in r.stdout
