@@ -1,0 +1,50 @@
+"""Likelihood of a particle cloud given one frame (Fontmarty et al., ICIP 2008, section 3.2).
+
+``log p(z | x) = sum_terms log p(z^t | x)``, each term summed over the cameras:
+
+* :class:`SilhouetteTerm` (3.2.1): model surface points read in the silhouette;
+* :class:`DualSilhouetteTerm` (3.2.2): silhouette samples tested against the
+  model's image (:mod:`.inside`: analytic projected cones, compiled);
+* :class:`CollisionTerm`: capsule self-penetration penalty (the "collision
+  computation" the paper mentions without detail); off in
+  :func:`default_likelihood` unless asked for, as in the paper's Table 2 setup.
+
+A new cue (skin colour, motion) subclasses :class:`LikelihoodTerm`, reads its
+per-frame data from ``Observation.cues[name]`` and joins with
+``Likelihood(model, [..., term])``; see :mod:`.base`.
+
+Measured with ``benchmarks/bench_likelihood.py`` on the 2-core development
+machine: 400 particles, 22-DOF model, 2 cameras 640x480, N_p = N_s = 300,
+silhouette + dual together about 7-9 ms per cloud (FK included); the "hull"
+inside test has IoU ~0.99 against the exact ray-cast silhouette, the
+tapered capsule ~0.92 (the JSON in benchmarks/results has the figures).
+"""
+
+from .base import Cloud, Likelihood, LikelihoodTerm, Observation, as_cloud, sample_foreground
+from .collision import CollisionTerm, capsules, default_collision_pairs, segment_distance
+from .inside import DEFAULT_SHAPE, SHAPES, projected_mask, projected_shapes
+from .silhouette import DualSilhouetteTerm, SilhouetteTerm, dual_distance, silhouette_distance
+
+
+def default_likelihood(
+    model,
+    n_points: int = 300,
+    sigma_s1: float = 0.2,
+    sigma_s2: float = 0.4,
+    shape: str = DEFAULT_SHAPE,
+    collision: bool = False,
+    sigma_c: float = 0.02,
+) -> Likelihood:
+    """The paper's likelihood: silhouette + dual silhouette distances (+ collision if asked)."""
+    terms = [SilhouetteTerm(model, n_points, sigma_s1), DualSilhouetteTerm(model, sigma_s2, shape)]
+    if collision:
+        terms.append(CollisionTerm(model, sigma_c))
+    return Likelihood(model, terms)
+
+
+__all__ = [
+    "Cloud", "CollisionTerm", "DEFAULT_SHAPE", "DualSilhouetteTerm", "Likelihood", "LikelihoodTerm",
+    "Observation", "SHAPES", "SilhouetteTerm", "as_cloud", "capsules", "default_collision_pairs",
+    "default_likelihood", "dual_distance", "projected_mask", "projected_shapes", "sample_foreground",
+    "segment_distance", "silhouette_distance",
+]  # fmt: skip
