@@ -1,0 +1,326 @@
+r"""The hybrid two-layer particle filter of Fontmarty, Lerasle and Danès (ICIP 2008, Table 1).
+
+Given the weighted cloud :math:`\{x_{k-1}^{(i)}, w_{k-1}^{(i)}\}_{i=1}^N`:
+
+**Layer 1, importance sampling** (section 3.1, after ICONDENSATION, Isard
+and Blake, ECCV 1998). Each particle is drawn from
+
+.. math::
+   q(x \mid x_{k-1}^{(i)}, z_k) = a\, \mathcal N(x; x_{k-1}^{(i)}, \Delta)
+       + b\, \frac{1}{K} \sum_{j=1}^{K} \mathcal N(x; x^D_j, \Delta)
+       + c\, \mathcal N(x; x_0, \Delta)
+
+(dynamics, IK candidates :math:`x^D_j`, prior) and weighted by
+
+.. math::
+   w_k^{(i)} \propto w_{k-1}^{(i)}\,
+       \frac{p(z_k \mid x^{(i)})\, p(x^{(i)} \mid x_{k-1}^{(i)})}{q(x^{(i)} \mid x_{k-1}^{(i)}, z_k)} .
+
+The cloud's weighted mean and covariance give :math:`(\mu_k, \Sigma_k)`.
+
+**Layer 2, covariance-scaled QMC sampling** (after Sminchisescu and Triggs,
+CVPR 2001). All N particles are redrawn,
+:math:`x^{(i)} \sim_{QMC} \mathcal N(\mu_k, \lambda \Sigma_k)`, and weighted by
+
+.. math::
+   w_k^{(i)} \propto \frac{p(z_k \mid x^{(i)})\, \hat p(x^{(i)} \mid z_{1:k-1})}
+                          {\mathcal N(x^{(i)}; \mu_k, \lambda\Sigma_k)} .
+
+This cloud is the filter's output.
+
+Choices where the paper is silent or loose
+------------------------------------------
+* **Mixture proportions** ``alpha = 0.5, beta = 0.4`` (prior ``0.1``): half of
+  the cloud follows the track (the dynamics keep a good estimate alive when
+  the skin blobs are wrong, e.g. a hand taken for the head), 40% explore the
+  IK configurations (enough to re-initialise in one or two frames, section
+  4.2.2), and a small 10% prior share keeps a standing pose in the pool. The
+  paper gives no values.
+* **Stratified mixture.** Instead of one uniform per particle, the counts
+  ``round(alpha N), round(beta N)`` and the rest are fixed and assigned to
+  randomly permuted slots; the candidates are used in turn. Weighting every
+  particle by the *full* mixture density (each particle's own ancestor in
+  the dynamics term) is then the deterministic-mixture, balance-heuristic
+  estimator (Owen and Zhou, JASA 2000; Elvira et al., Stat. Sci. 2019), which
+  is unbiased and has lower variance than random component labels.
+* **No candidates** (no head/hands detected): the IK share is split between
+  the dynamics and the prior in proportion, ``a = alpha / (alpha + c)``.
+* **Resampling before layer 1.** Table 1 keeps :math:`w_{k-1}`; but the layer
+  2 weights in 14-22 D with N = 400 are degenerate (the ESS of a
+  :math:`\lambda = 3` Gaussian proposal against a Gaussian target falls like
+  :math:`(\lambda^2/(2\lambda - 1))^{-D/2}`, i.e. to a few particles), so
+  propagating every ancestor with its tiny weight would waste most of layer
+  1. We resample systematically when ESS < ``resample_threshold * N`` (0.5,
+  in practice every frame) and use uniform :math:`w_{k-1}` afterwards.
+* **Predictive density in layer 2.** :math:`x^{(i)}` of layer 2 has no
+  ancestor, so :math:`p(x \mid x_{k-1})` is the predictive mixture over the
+  previous weighted cloud,
+  :math:`\hat p(x \mid z_{1:k-1}) = \sum_j W_{k-1}^{(j)} \mathcal N(x; x_{k-1}^{(j)}, \Delta)`,
+  evaluated for all N particles in O(N^2 D) by one GEMM
+  (:meth:`RandomWalk.logpdf_mixture`; 2-3 ms at N = 400, D = 22 on a 2-core
+  machine, the largest item of the filter's own 6-8 ms a step).
+* **Gaussian fit from a degenerate cloud.** With a sharp likelihood the
+  layer-1 ESS is often 1 or 2, and the weighted covariance then describes
+  one particle, not the posterior: :math:`\Sigma_k` collapses to the floor
+  and layer 2 only jitters the best particle. :math:`\mu_k` is the weighted
+  mean as in Table 1, but :math:`\Sigma_k` is computed (around
+  :math:`\mu_k`) with tempered weights :math:`W^\tau`, :math:`\tau \le 1`
+  the largest exponent giving an ESS of at least ``fit_min_ess = 10``
+  (bisection, as the annealed filter's survival rule). On the stand-in
+  keypoint likelihood (22 DOF, wrong start) this lowered the mean MPJPE from
+  about 80 to 60 mm and removed most spikes; ``fit_min_ess = 0`` restores
+  Table 1 exactly.
+* **Floor.** :math:`\Sigma_k` gets the per-DOF floor of
+  :mod:`ambicap.filters.qmc` (2 mm, 0.005 rad) before scaling by
+  :math:`\lambda`; ``lam = 3`` (the paper gives 2 to 5). Layer-2 draws are
+  clipped to the joint limits (density treated as unclipped, see
+  :mod:`ambicap.filters.dynamics`).
+* **(Re)initialisation.** The IK and prior components take over, and the
+  past is forgotten, when (a) there is no previous cloud, or (b) the track
+  collapsed: the best log-likelihood among the layer-1 particles drawn from
+  the dynamics falls more than ``reinit_drop`` nats below a running
+  reference: a peak hold of that same best value, which jumps up to any
+  better value at once and decays towards worse ones at rate
+  ``reference_rate`` (0.2 a frame; ``reference_rate / 4`` on a collapsed
+  frame without candidates, so that a lasting change of image conditions is
+  eventually accepted), and is re-anchored after a re-initialisation on the
+  best log-likelihood of the new cloud. ``reinit_drop = 25`` nats suits the
+  stand-in keypoint likelihood; it depends on the likelihood's scale and
+  the tracker must set it for the silhouette likelihood. On a collapse with candidates, the dynamics share is
+  redrawn from the IK/prior mixture :math:`q'` (``alpha -> 0``, costing
+  ``alpha N`` extra evaluations that :attr:`Estimate.n_likelihood_evals`
+  reports), and the target of both layers becomes
+  :math:`p(z_k \mid x)` with a flat prior: layer-1 weights are
+  :math:`p(z_k \mid x) / q'(x)`, layer-2 weights drop the predictive. (Using
+  :math:`q'` itself as the prior pinned the legs to the IK candidates'
+  default legs.) A collapse
+  without candidates is only flagged (``info["collapsed"]``): re-drawing from
+  the prior around :math:`x_0` would throw away a track for a guess.
+* The prior mean :math:`x_0` is ``model.default_state()`` unless given, its
+  covariance the dynamics' :math:`\Delta` (section 3.1); the IK components
+  use :math:`\Delta` too, optionally overridden by ``ik_var``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import qmc
+from .base import Estimate, FrameEvidence, ParticleFilter, weighted_cov, weighted_mean
+from .dynamics import diag_gaussian_logpdf, pairwise_sqdist
+from .annealed import survival_exponent
+from .resampling import ess, exp_and_normalise, normalise_log, resample
+
+__all__ = ["HybridFilter"]
+
+
+def _logaddexp_rows(*terms: np.ndarray) -> np.ndarray:
+    """Element-wise log-sum-exp of several ``(N,)`` arrays."""
+    a = np.stack(terms)
+    m = np.max(a, axis=0)
+    m = np.where(np.isfinite(m), m, 0.0)
+    with np.errstate(divide="ignore"):
+        return m + np.log(np.sum(np.exp(a - m), axis=0))
+
+
+class HybridFilter(ParticleFilter):
+    """Fontmarty et al.'s two-layer filter (``layer2=False`` gives ICONDENSATION).
+
+    Parameters (besides those of :class:`~ambicap.filters.base.ParticleFilter`)
+    ----------
+    lam : covariance scaling :math:`\\lambda` of layer 2.
+    alpha, beta : shares of the dynamics and IK components (prior ``1 - alpha - beta``).
+    qmc_method : ``"sobol"`` (scrambled Sobol, the paper) or ``"mc"`` for layer 2.
+    resample_threshold : resample before layer 1 when ESS < this times N.
+    reinit_drop : collapse threshold, nats below the running reference.
+    reference_rate : rate of the running reference's exponential average.
+    ik_var : variances of the Gaussians around the IK candidates (``Delta`` if ``None``).
+    floor : per-DOF variance floor added to :math:`\\Sigma_k` (:func:`qmc.variance_floor` if ``None``).
+    fit_min_ess : minimum ESS of the tempered weights used for :math:`\\Sigma_k` (0: Table 1 as is).
+    layer2 : run layer 2 (``False``: the importance-sampling layer alone).
+    """
+
+    evals_per_particle = 2
+    name = "hybrid"
+
+    def __init__(self, model, dynamics=None, n_particles: int = 400, seed=None, *, lam: float = 3.0,
+                 alpha: float = 0.5, beta: float = 0.4, qmc_method: str = "sobol",
+                 resample_threshold: float = 0.5, reinit_drop: float = 25.0, reference_rate: float = 0.2,
+                 ik_var=None, floor=None, fit_min_ess: float = 10.0, layer2: bool = True, prior_mean=None, prior_var=None,
+                 resampling: str = "systematic", initial_state=None):
+        if not (0 <= alpha and 0 <= beta and alpha + beta <= 1):
+            raise ValueError("need 0 <= alpha, 0 <= beta, alpha + beta <= 1")
+        if lam <= 0:
+            raise ValueError("lam must be positive")
+        self.lam = float(lam)
+        self.alpha, self.beta = float(alpha), float(beta)
+        self.qmc_method = qmc_method
+        self.resample_threshold = float(resample_threshold)
+        self.reinit_drop = float(reinit_drop)
+        self.reference_rate = float(reference_rate)
+        self.layer2 = bool(layer2)
+        self.fit_min_ess = float(fit_min_ess)
+        if not self.layer2:
+            self.evals_per_particle = 1
+        super().__init__(model, dynamics, n_particles, seed, prior_mean, prior_var, resampling, initial_state)
+        self.ik_var = self.dynamics.cov_diag.copy() if ik_var is None else np.asarray(ik_var, float)
+        self.floor = qmc.variance_floor(model.is_translation) if floor is None else np.asarray(floor, float)
+
+    def _on_reset(self) -> None:
+        self.reference = None
+
+    # ------------------------------------------------------------ components
+    def _proportions(self, has_past: bool, n_cand: int, reinit: bool):
+        a, b = self.alpha, self.beta
+        c = 1.0 - a - b
+        if not has_past or reinit:
+            a = 0.0
+        if n_cand == 0:
+            b = 0.0
+        s = a + b + c
+        if s <= 0:  # alpha = 1 with no past, or beta only with no candidates: fall back on the prior
+            return 0.0, 0.0, 1.0
+        return a / s, b / s, c / s
+
+    def _counts(self, N: int, a: float, b: float) -> tuple[int, int, int]:
+        n_dyn = int(round(a * N))
+        n_ik = min(int(round(b * N)), N - n_dyn)
+        return n_dyn, n_ik, N - n_dyn - n_ik
+
+    def _draw_ik(self, n: int, cand: np.ndarray) -> np.ndarray:
+        K = cand.shape[0]
+        j = (np.arange(n) + self.rng.integers(K)) % K
+        x = cand[j] + self.rng.standard_normal((n, cand.shape[1])) * np.sqrt(self.ik_var)
+        return self.dynamics.clip(x)
+
+    def _log_ik_mixture(self, x: np.ndarray, cand: np.ndarray) -> np.ndarray:
+        K = cand.shape[0]
+        d2 = pairwise_sqdist(x, cand, self.ik_var, self.circular)
+        const = -0.5 * np.sum(np.log(self.ik_var)) - 0.5 * x.shape[1] * np.log(2 * np.pi) - np.log(K)
+        m = np.min(d2, axis=1, keepdims=True)
+        return const - 0.5 * m[:, 0] + np.log(np.sum(np.exp(-0.5 * (d2 - m)), axis=1))
+
+    def _log_q(self, x, anc, cand, a, b, c) -> np.ndarray:
+        """Log-density of the layer-1 mixture at each particle (``anc`` its own ancestor)."""
+        terms = []
+        if a > 0:
+            terms.append(np.log(a) + self.dynamics.logpdf(x, anc))
+        if b > 0:
+            terms.append(np.log(b) + self._log_ik_mixture(x, cand))
+        if c > 0:
+            terms.append(np.log(c) + self.prior.logpdf(x))
+        return _logaddexp_rows(*terms)
+
+    def _draw_layer1(self, N, anc, cand, a, b):
+        """Particles and component labels (0 dynamics, 1 IK, 2 prior) in random slots."""
+        n_dyn, n_ik, n_pri = self._counts(N, a, b)
+        labels = self.rng.permutation(np.repeat(np.array([0, 1, 2]), [n_dyn, n_ik, n_pri]))
+        x = np.empty((N, self.model.n_dof))
+        for lab in (0, 1, 2):
+            idx = np.flatnonzero(labels == lab)
+            if idx.size == 0:
+                continue
+            if lab == 0:
+                x[idx] = self.dynamics.sample(anc[idx], self.rng)
+            elif lab == 1:
+                x[idx] = self._draw_ik(idx.size, cand)
+            else:
+                x[idx] = self.prior.sample(idx.size, self.rng)
+        return x, labels
+
+    # ------------------------------------------------------------------ step
+    def step(self, evidence: FrameEvidence) -> Estimate:
+        self._begin()
+        N, D = self.n_particles, self.model.n_dof
+        cand = evidence.candidate_array(D)
+        K = cand.shape[0]
+        has_past = self.initialised
+
+        # Previous cloud, kept weighted for the layer-2 predictive; resampled for layer 1.
+        if has_past:
+            x_prev, lw_prev = self.particles, self.log_weights
+            W_prev = exp_and_normalise(lw_prev)
+            if ess(W_prev) < self.resample_threshold * N:
+                A = resample(W_prev, N, self.rng, self.resampling)
+                anc, lw_anc = x_prev[A], np.full(N, -np.log(N))
+            else:
+                anc, lw_anc = x_prev, normalise_log(lw_prev)
+        else:
+            x_prev = lw_prev = None
+            anc, lw_anc = np.repeat(self.prior.mean[None], N, 0), np.full(N, -np.log(N))
+
+        # ---- layer 1
+        a, b, c = self._proportions(has_past, K, reinit=False)
+        x1, labels = self._draw_layer1(N, anc, cand, a, b)
+        ll1 = self._loglik(evidence, x1)
+
+        collapsed = False
+        best_dyn = float(np.max(ll1[labels == 0])) if np.any(labels == 0) else None
+        if has_past and best_dyn is not None and self.reference is not None:
+            collapsed = best_dyn < self.reference - self.reinit_drop
+        reinit = (not has_past) or (collapsed and K > 0)
+        if reinit and has_past:
+            # alpha -> 0: redraw the dynamics share from the IK/prior mixture.
+            a, b, c = self._proportions(has_past, K, reinit=True)
+            idx = np.flatnonzero(labels == 0)
+            n_ik = int(round(b * N)) - int(np.sum(labels == 1))
+            n_ik = int(np.clip(n_ik, 0, idx.size))
+            sub = self.rng.permutation(idx)
+            ik_idx, pri_idx = sub[:n_ik], sub[n_ik:]
+            if ik_idx.size:
+                x1[ik_idx] = self._draw_ik(ik_idx.size, cand)
+                labels[ik_idx] = 1
+            if pri_idx.size:
+                x1[pri_idx] = self.prior.sample(pri_idx.size, self.rng)
+                labels[pri_idx] = 2
+            ll1[idx] = self._loglik(evidence, x1[idx])
+
+        if reinit:
+            # the past is forgotten: flat prior, target p(z|x), proposal q'
+            lw1 = ll1 - self._log_q(x1, None, cand, 0.0, b, c)
+        else:
+            lq = self._log_q(x1, anc, cand, a, b, c)
+            lw1 = lw_anc + ll1 + self.dynamics.logpdf(x1, anc) - lq
+        if not np.any(np.isfinite(lw1)):
+            lw1 = np.zeros(N)  # nothing scored: fall back on the unweighted cloud
+        W1 = exp_and_normalise(lw1)
+        mu = weighted_mean(x1, W1, self.circular)
+        tau = 1.0
+        if self.fit_min_ess > 0 and ess(W1) < min(self.fit_min_ess, N):
+            # tempered weights W1^tau for the spread only (see the module docstring)
+            tau, _ = survival_exponent(lw1, min(self.fit_min_ess, N) / N, beta_max=1.0)
+        sigma = weighted_cov(x1, W1 if tau == 1.0 else exp_and_normalise(tau * lw1), mu, self.circular)
+        info = {
+            "proportions": (a, b, c), "n_candidates": K, "collapsed": bool(collapsed),
+            "best_dynamics_log_likelihood": best_dyn, "reference": self.reference,
+            "layer1_ess": ess(W1), "layer1_max_log_likelihood": float(np.max(ll1)),
+            "mu": mu, "sigma": sigma, "fit_temperature": tau,
+        }  # fmt: skip
+
+        # running reference of the predicted cloud's best log-likelihood
+        if reinit and has_past:
+            self.reference = float(np.max(ll1))  # re-anchor on what the new cloud achieves
+        elif best_dyn is not None and np.isfinite(best_dyn):
+            if self.reference is None or best_dyn > self.reference:
+                self.reference = best_dyn  # peak hold: follow improvements at once, decay slowly
+            else:
+                rate = self.reference_rate / 4 if collapsed else self.reference_rate
+                self.reference += rate * (best_dyn - self.reference)
+
+        if not self.layer2:
+            return self._estimate(x1, lw1, ll1, reinitialised=reinit, **info)
+
+        # ---- layer 2
+        L, _ = qmc.regularised_cholesky(sigma, self.floor)
+        L = np.sqrt(self.lam) * L
+        x2 = self.dynamics.clip(qmc.sample_gaussian(mu, L, N, self.rng, self.qmc_method))
+        ll2 = self._loglik(evidence, x2)
+        log_prop = qmc.gaussian_logpdf(x2, mu, L, self.circular)
+        if reinit:
+            log_prior = 0.0
+        else:
+            log_prior = self.dynamics.logpdf_mixture(x2, x_prev, lw_prev)
+        lw2 = ll2 + log_prior - log_prop
+        if not np.any(np.isfinite(lw2)):
+            lw2 = np.zeros(N)
+        return self._estimate(x2, lw2, ll2, reinitialised=reinit, **info)

@@ -1,0 +1,38 @@
+r"""ICONDENSATION (Isard and Blake, ECCV 1998): importance sampling from detections.
+
+ICONDENSATION draws each particle from a three-component mixture, the
+dynamics with probability alpha, an importance function built from a
+detector with probability beta, and an initialisation prior with the rest,
+and corrects with the weight
+
+.. math::
+   w_k^{(i)} \propto w_{k-1}^{(i)}
+       \frac{p(z_k \mid x^{(i)})\, p(x^{(i)} \mid x_{k-1}^{(i)})}{q(x^{(i)} \mid x_{k-1}^{(i)}, z_k)} .
+
+This is exactly layer 1 of the hybrid filter (Fontmarty et al., ICIP 2008,
+section 3.1, where the detector is the IK from head and hands), so
+:class:`ICondensationFilter` is :class:`~ambicap.filters.hybrid.HybridFilter`
+with ``layer2=False``: same mixture, same stratified allocation, same
+resampling rule and (re)initialisation logic, one likelihood evaluation per
+particle and frame. Isard and Blake weight importance-sampled particles with
+the predictive mixture over the whole previous cloud; like Table 1 we use
+each particle's own (resampled) ancestor instead (see :mod:`.hybrid`).
+"""
+
+from __future__ import annotations
+
+from .hybrid import HybridFilter
+
+__all__ = ["ICondensationFilter"]
+
+
+class ICondensationFilter(HybridFilter):
+    """The hybrid filter's importance-sampling layer alone."""
+
+    evals_per_particle = 1
+    name = "icondensation"
+
+    def __init__(self, model, dynamics=None, n_particles: int = 400, seed=None, **kwargs):
+        kwargs.pop("layer2", None)
+        kwargs.pop("lam", None)
+        super().__init__(model, dynamics, n_particles, seed, layer2=False, **kwargs)

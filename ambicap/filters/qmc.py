@@ -1,0 +1,142 @@
+r"""Gaussian sampling with scrambled Sobol points, and the Gaussian log-density.
+
+Layer 2 of the hybrid filter (Fontmarty, Lerasle and Danès, ICIP 2008,
+Table 1) draws :math:`x^{(i)} \sim_{QMC} \mathcal N(\mu, \lambda\Sigma)`. With a
+lower Cholesky factor :math:`L L^T = C` and a point set
+:math:`u^{(i)} \in (0, 1)^D`,
+
+.. math::  x^{(i)} = \mu + L\, \Phi^{-1}(u^{(i)}),
+
+where :math:`\Phi^{-1}` (``scipy.special.ndtri``) acts coordinate-wise. With
+:math:`u^{(i)}` i.i.d. uniform this is plain Monte Carlo; with a randomised
+(Owen-scrambled) Sobol sequence it is randomised QMC, whose integration error
+for smooth integrands decays close to :math:`O(N^{-1})` instead of
+:math:`O(N^{-1/2})` (Owen 1997; Guo and Wang, IEEE TSP 2006, the paper's [5]).
+Each :math:`u^{(i)}` is still marginally uniform, so the draws are marginally
+exactly :math:`\mathcal N(\mu, C)` and importance weights computed with the
+Gaussian density stay correct.
+
+Choices
+-------
+* Sobol points come from ``scipy.stats.qmc.Sobol(d, scramble=True, seed=rng)``:
+  the scrambling is drawn from the caller's generator, so a seed fixes every
+  draw. Sobol balance holds for powers of two; for other M we draw the next
+  power of two, ``2^m >= M``, and keep the first M points (a prefix of a
+  scrambled (t, s)-sequence is still low-discrepancy, only not perfectly
+  balanced).
+* :math:`u` is clipped to ``[eps, 1 - eps]`` with ``eps = 1e-10`` before
+  :math:`\Phi^{-1}` (scrambled Sobol can return values within round-off of
+  0), so no draw is farther than 6.4 standard deviations.
+* A covariance estimated from a weighted cloud can be singular (a collapsed
+  cloud, ESS near 1, or fewer effective particles than dimensions). We use
+  :math:`C + \mathrm{diag}(f)` with a per-DOF floor ``f``:
+  ``(2 mm)^2 = 4e-6 m^2`` on translations and ``(0.005 rad)^2 = 2.5e-5 rad^2``
+  on angles (:func:`variance_floor`). These are below the accuracy one can
+  expect from silhouettes, so they do not blur a good estimate, and they keep
+  :math:`C` positive definite; if Cholesky still fails (non-finite or
+  indefinite input after symmetrisation), the floor is multiplied by 10 up to
+  six times, then a ``LinAlgError`` is raised.
+* Circular DOFs (the root yaw): :func:`gaussian_logpdf` wraps
+  :math:`x - \mu` to :math:`(-\pi, \pi]` on the ``circular`` mask. For the
+  small yaw spreads used here the wrapped normal and the normal agree.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from scipy import linalg
+from scipy.special import ndtri
+from scipy.stats import qmc as _scipy_qmc
+
+__all__ = [
+    "UNIFORM_EPS", "TRANSLATION_FLOOR", "ROTATION_FLOOR", "variance_floor", "regularised_cholesky",
+    "sobol_uniforms", "uniforms", "sample_gaussian", "gaussian_logpdf", "wrap_angle",
+]  # fmt: skip
+
+UNIFORM_EPS = 1e-10
+TRANSLATION_FLOOR = 0.002**2  # m^2
+ROTATION_FLOOR = 0.005**2  # rad^2
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    r"""Angles wrapped to :math:`(-\pi, \pi]`."""
+    return np.pi - np.mod(np.pi - np.asarray(a, float), 2 * np.pi)
+
+
+def _as_rng(rng) -> np.random.Generator:
+    return rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+
+
+def variance_floor(is_translation: np.ndarray, translation: float = TRANSLATION_FLOOR,
+                   rotation: float = ROTATION_FLOOR) -> np.ndarray:
+    """Per-DOF variance floor ``(D,)``: ``translation`` (m^2) on translations, ``rotation`` (rad^2) elsewhere."""
+    is_translation = np.asarray(is_translation, bool)
+    return np.where(is_translation, translation, rotation)
+
+
+def regularised_cholesky(C: np.ndarray, floor: np.ndarray | float = 0.0, tries: int = 6):
+    """Lower Cholesky factor of ``sym(C) + diag(floor)``, raising the floor tenfold on failure.
+
+    Returns ``(L, C_reg)`` with ``L @ L.T == C_reg``.
+    """
+    C = np.asarray(C, float)
+    D = C.shape[0]
+    C = 0.5 * (C + C.T)
+    floor = np.broadcast_to(np.asarray(floor, float), (D,))
+    if not np.all(np.isfinite(C)):
+        raise np.linalg.LinAlgError("covariance has non-finite entries")
+    f = floor.copy()
+    for _ in range(tries + 1):
+        C_reg = C + np.diag(f)
+        try:
+            return np.linalg.cholesky(C_reg), C_reg
+        except np.linalg.LinAlgError:
+            f = np.where(f > 0, 10 * f, 1e-12 + 10 * f) if np.any(f > 0) else np.full(D, 1e-12)
+    raise np.linalg.LinAlgError("covariance is not positive definite even with a raised floor")
+
+
+def sobol_uniforms(M: int, D: int, rng=None) -> np.ndarray:
+    """``(M, D)`` scrambled Sobol points in (0, 1), scrambling seeded from ``rng``."""
+    rng = _as_rng(rng)
+    if M <= 0:
+        return np.empty((0, D))
+    m = int(np.ceil(np.log2(M))) if M > 1 else 0
+    sampler = _scipy_qmc.Sobol(d=D, scramble=True, seed=rng)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        u = sampler.random_base2(m)[:M]
+    return u
+
+
+def uniforms(M: int, D: int, rng=None, method: str = "sobol") -> np.ndarray:
+    """``(M, D)`` points in (0, 1): ``"sobol"`` (scrambled) or ``"mc"`` (i.i.d.), clipped by :data:`UNIFORM_EPS`."""
+    rng = _as_rng(rng)
+    if method == "sobol":
+        u = sobol_uniforms(M, D, rng)
+    elif method == "mc":
+        u = rng.uniform(size=(M, D))
+    else:
+        raise ValueError(f"method must be 'sobol' or 'mc', not {method!r}")
+    return np.clip(u, UNIFORM_EPS, 1.0 - UNIFORM_EPS)
+
+
+def sample_gaussian(mu: np.ndarray, L: np.ndarray, M: int, rng=None, method: str = "sobol") -> np.ndarray:
+    r"""``M`` draws of :math:`\mathcal N(\mu, LL^T)`, ``(M, D)``, from QMC (``"sobol"``) or MC (``"mc"``) points."""
+    mu = np.asarray(mu, float)
+    z = ndtri(uniforms(M, mu.shape[0], rng, method))
+    return mu + z @ np.asarray(L).T
+
+
+def gaussian_logpdf(x: np.ndarray, mu: np.ndarray, L: np.ndarray, circular: np.ndarray | None = None) -> np.ndarray:
+    r""":math:`\log \mathcal N(x; \mu, LL^T)` for each row of ``x (N, D)``; differences wrapped on ``circular``."""
+    x = np.atleast_2d(np.asarray(x, float))
+    d = x - mu
+    if circular is not None and np.any(circular):
+        d[:, circular] = wrap_angle(d[:, circular])
+    # z = L^{-1} d through the inverse of the small (D, D) factor: one GEMM for the cloud
+    Linv = linalg.solve_triangular(L, np.eye(L.shape[0]), lower=True, check_finite=False)
+    z = d @ Linv.T
+    D = x.shape[1]
+    return -0.5 * np.sum(z * z, axis=1) - np.sum(np.log(np.diag(L))) - 0.5 * D * np.log(2 * np.pi)
