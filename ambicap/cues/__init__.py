@@ -1,0 +1,29 @@
+"""Image cues: silhouettes from background subtraction, skin blobs, 3D head/hand hypotheses.
+
+Implements the measurement front end of Fontmarty, Lerasle & Danes (ICIP
+2008): the segmented silhouette image ``I_s`` per camera (section 3.2) and
+the 3D positions of head and hands from triangulated skin blobs (section 3.1),
+after Bayer demosaicing, downsampling and white balance (section 4.1). See
+:mod:`ambicap.cues.extractor` for the pipeline.
+"""
+
+from .background import BackgroundModel, BackgroundParams, clean_mask, masked_median
+from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs
+from .extractor import CueConfig, CueExtractor, FrameCues
+from .labelling import BlobTracker, Hypothesis, LabelParams, arm_reach, label_blobs
+from .preprocess import camera_for_footage, demosaic, grey_world_gains, working_size
+from .skin import SkinModel
+
+__all__ = [
+    "BackgroundModel", "BackgroundParams", "Blob2D", "Blob3D", "BlobTracker", "CueConfig", "CueExtractor",
+    "FrameCues", "Hypothesis", "LabelParams", "MatchParams", "SkinModel", "arm_reach", "camera_for_footage",
+    "clean_mask", "demosaic", "find_blobs", "grey_world_gains", "label_blobs", "masked_median", "match_blobs",
+    "run_cues", "working_size",
+]  # fmt: skip
+
+
+def run_cues(*args, **kwargs):
+    """Debug run over a scene or videos; see :func:`ambicap.cues.debug.run_cues`."""
+    from .debug import run_cues as _run
+
+    return _run(*args, **kwargs)

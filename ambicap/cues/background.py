@@ -1,0 +1,357 @@
+"""Per-camera background model and silhouette extraction, with shadow/highlight suppression.
+
+Maths
+-----
+Each pixel has a background colour ``E`` (BGR) and a noise level ``sigma``
+(digital numbers). The frame colour ``I`` is compared with ``E`` in the
+brightness/chromaticity decomposition of Horprasert, Harwood & Davis ("A
+statistical approach for real-time robust background subtraction and shadow
+detection", ICCV Frame-Rate Workshop, 1999):
+
+    alpha = (I . E) / (E . E)            brightness distortion
+    CD    = |I - alpha E| / sigma        chromaticity distortion
+
+A pixel is foreground when its chromaticity differs (``CD > tau_cd``) or when
+its brightness is far off (``alpha < alpha_lo`` or ``alpha > alpha_hi``, with
+``|I - E| / sigma > tau_d``). A shadow (``alpha_lo <= alpha < 1``) or a
+highlight (``1 < alpha <= alpha_hi``) with a background-like chromaticity is
+background. Over dark backgrounds (``|E| < e_min``) chromaticity is
+meaningless and only ``|I - E| / sigma > tau_d`` counts.
+
+*Slow lighting drift* is absorbed in two ways: per frame, global per-channel
+gains ``g_c = median(I_c / E_c)`` over a sparse grid of pixels that were
+background in the previous frame rescale ``E``; and ``E`` and ``sigma^2``
+follow the frame with a running average (rate ``rho``) where the pixel is
+far from the person (outside the dilated silhouette), so the person never
+burns into the model:
+
+    E <- (1 - rho) E + rho I,   sigma^2 <- (1 - rho) sigma^2 + rho |I - E|^2 / 3.
+
+*Initialisation.* From empty background frames when there are some (median,
+``sigma`` from the median absolute deviation, 1.4826 MAD, floored at
+``sigma_min``); otherwise from frames of the sequence itself: a per-pixel
+temporal median over frames spread through the clip, then a second *masked*
+median that excludes, per frame, the pixels the first model calls
+foreground (dilated). A plain median keeps the person out of the model
+only where they cover a pixel in fewer than half of the frames; the masked
+median also removes the parts the first model already detects, so slowly
+moving limbs stop "burning in". Where every sample was excluded the plain
+median is kept (the person never left that pixel: nothing can be learned).
+
+*Clean-up*: morphological opening (3x3) removes speckle, closing (5x5)
+bridges thin gaps, and connected components smaller than ``min_area`` pixels
+are dropped (``cv2.connectedComponentsWithStats``).
+
+The per-pixel test is fused with the skin look-up (:mod:`ambicap.cues.skin`)
+in one numba kernel, so a 640x480 frame is read once.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+
+import cv2
+import numpy as np
+from numba import njit
+
+__all__ = ["BackgroundModel", "BackgroundParams", "masked_median", "clean_mask"]
+
+log = logging.getLogger(__name__)
+
+
+class BackgroundParams:
+    """Thresholds of the background test (see module docstring).
+
+    Attributes
+    ----------
+    tau_cd : chromaticity distortion threshold, in sigmas.
+    tau_d : brightness difference threshold, in sigmas.
+    alpha_lo, alpha_hi : brightness ratios accepted as shadow / highlight.
+    e_min : background brightness |E| below which only the difference test is used.
+    sigma_min : floor of the noise level, DN.
+    rate : running-average rate ``rho`` of the update.
+    min_area_frac : smallest kept component, as a fraction of the image area.
+    """
+
+    def __init__(self, tau_cd=4.0, tau_d=7.0, alpha_lo=0.55, alpha_hi=1.35, e_min=40.0, sigma_min=4.0,
+                 rate=0.03, min_area_frac=0.0008):  # fmt: skip
+        self.tau_cd = float(tau_cd)
+        self.tau_d = float(tau_d)
+        self.alpha_lo = float(alpha_lo)
+        self.alpha_hi = float(alpha_hi)
+        self.e_min = float(e_min)
+        self.sigma_min = float(sigma_min)
+        self.rate = float(rate)
+        self.min_area_frac = float(min_area_frac)
+
+
+# Single-threaded on purpose: numba's worker threads spin after a parallel
+# region and fight OpenCV's own pool on small machines (3x slower on 2 cores).
+@njit(cache=True, fastmath=True)
+def _classify(frame, wb, bg, gain, inv_sigma, lut, tau_cd, tau_d, alpha_lo, alpha_hi, e_min, fg, skin):
+    H, W = frame.shape[0], frame.shape[1]
+    tcd2 = tau_cd * tau_cd
+    td2 = tau_d * tau_d
+    emin2 = e_min * e_min
+    for v in range(H):
+        for u in range(W):
+            i0 = frame[v, u, 0] * wb[0]
+            i1 = frame[v, u, 1] * wb[1]
+            i2 = frame[v, u, 2] * wb[2]
+            if i0 > 255.0:
+                i0 = 255.0
+            if i1 > 255.0:
+                i1 = 255.0
+            if i2 > 255.0:
+                i2 = 255.0
+            e0 = bg[v, u, 0] * gain[0]
+            e1 = bg[v, u, 1] * gain[1]
+            e2 = bg[v, u, 2] * gain[2]
+            s2 = inv_sigma[v, u] * inv_sigma[v, u]
+            d0 = i0 - e0
+            d1 = i1 - e1
+            d2 = i2 - e2
+            dd = (d0 * d0 + d1 * d1 + d2 * d2) * s2
+            ee = e0 * e0 + e1 * e1 + e2 * e2
+            f = False
+            if dd > tcd2:
+                if ee < emin2:
+                    f = dd > td2
+                else:
+                    a = (i0 * e0 + i1 * e1 + i2 * e2) / ee
+                    c0 = i0 - a * e0
+                    c1 = i1 - a * e1
+                    c2 = i2 - a * e2
+                    cd = (c0 * c0 + c1 * c1 + c2 * c2) * s2
+                    if cd > tcd2:
+                        f = True
+                    elif (a < alpha_lo or a > alpha_hi) and dd > td2:
+                        f = True
+            fg[v, u] = 255 if f else 0
+            q = ((np.int32(i0) >> 3) << 10) | ((np.int32(i1) >> 3) << 5) | (np.int32(i2) >> 3)
+            skin[v, u] = lut[q] if f else 0
+
+
+@njit(cache=True, fastmath=True)
+def _update(frame, wb, bg, var, inv_sigma, keep, rate, var_min, row0, row_step):
+    H, W = frame.shape[0], frame.shape[1]
+    for v in range(row0, H, row_step):
+        for u in range(W):
+            if keep[v, u] != 0:
+                continue
+            acc = 0.0
+            for c in range(3):
+                x = frame[v, u, c] * wb[c]
+                if x > 255.0:
+                    x = 255.0
+                d = x - bg[v, u, c]
+                bg[v, u, c] += rate * d
+                acc += d * d
+            nv = (1.0 - rate) * var[v, u] + rate * acc / 3.0
+            nv = nv if nv > var_min else var_min
+            var[v, u] = nv
+            inv_sigma[v, u] = 1.0 / np.sqrt(nv)
+
+
+def masked_median(stack: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
+    """Per-pixel median over frames, ignoring excluded samples.
+
+    Parameters
+    ----------
+    stack : (N, H, W, 3) uint8 frames.
+    exclude : (N, H, W) bool, samples to ignore (e.g. the person); None uses all.
+
+    Returns
+    -------
+    (H, W, 3) float32 median; where all N samples are excluded, the plain median.
+    """
+    s = np.asarray(stack)
+    if exclude is None:
+        return np.median(s, axis=0).astype(np.float32)
+    # Excluded samples get a value above every real one, so after sorting the
+    # first k entries are the valid samples and the median is at (k - 1) / 2.
+    x = s.astype(np.int16)
+    x[np.broadcast_to(exclude[..., None], x.shape)] = 1000
+    x.sort(axis=0)
+    k = (~exclude).sum(axis=0)
+    lo = np.clip((k - 1) // 2, 0, None)
+    hi = np.clip(k // 2, 0, None)
+    a = np.take_along_axis(x, np.broadcast_to(lo[None, ..., None], (1,) + x.shape[1:]), 0)[0]
+    b = np.take_along_axis(x, np.broadcast_to(hi[None, ..., None], (1,) + x.shape[1:]), 0)[0]
+    med = 0.5 * (a.astype(np.float32) + b.astype(np.float32))
+    plain = np.median(s, axis=0).astype(np.float32)
+    none = k == 0
+    med[none] = plain[none]
+    return med
+
+
+def clean_mask(mask: np.ndarray, min_area: int, open_k: int = 3, close_k: int = 5, return_bbox: bool = False):
+    """Opening, closing and small-component removal of a 0/255 uint8 mask.
+
+    Returns
+    -------
+    mask : (H, W) uint8 0/255.
+    bbox : (x0, y0, x1, y1) of what is left (x1, y1 exclusive), or None when empty; only with ``return_bbox``.
+    """
+    bbox = None
+    if open_k > 1:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, (open_k, open_k)))
+    if close_k > 1:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_k, close_k)))
+    if min_area > 1:
+        try:
+            # 16-bit labels are three times faster; a mask with more than 65535 pieces is noise anyway.
+            n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_16U)
+        except cv2.error:
+            n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if n > 1:
+            small = stats[:, cv2.CC_STAT_AREA] < min_area
+            small[0] = True
+            if small[1:].any():
+                keep = (~small).astype(np.uint8) * 255
+                mask = keep[lab]
+            st = stats[~small]
+            if len(st):
+                bbox = (int(st[:, 0].min()), int(st[:, 1].min()),
+                        int((st[:, 0] + st[:, 2]).max()), int((st[:, 1] + st[:, 3]).max()))  # fmt: skip
+    elif return_bbox and mask.any():
+        ys, xs = np.nonzero(mask)
+        bbox = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
+    return (mask, bbox) if return_bbox else mask
+
+
+class BackgroundModel:
+    """Background colour and noise per pixel of one camera at the working size.
+
+    Parameters
+    ----------
+    size : (width, height) of the working images.
+    params : thresholds; default :class:`BackgroundParams`.
+
+    Notes
+    -----
+    Until :meth:`initialise` (or :meth:`bootstrap`) has run the model is empty
+    and :meth:`subtract` reports no foreground.
+    """
+
+    def __init__(self, size: tuple[int, int], params: BackgroundParams | None = None):
+        self.size = (int(size[0]), int(size[1]))
+        self.params = params or BackgroundParams()
+        w, h = self.size
+        self.bg = np.zeros((h, w, 3), np.float32)
+        self.var = np.full((h, w), self.params.sigma_min**2, np.float32)
+        self.inv_sigma = 1.0 / np.sqrt(self.var)
+        self.ready = False
+        self._frames_seen = 0
+        self._prev_person: np.ndarray | None = None
+        self._boot: list[np.ndarray] = []
+        self.gain = np.ones(3, np.float32)
+
+    # ------------------------------------------------------------ init
+    def initialise(self, frames, exclude=None, sigma: float | None = None) -> None:
+        """Model from frames (white-balanced BGR uint8 at the working size).
+
+        Parameters
+        ----------
+        frames : sequence of (H, W, 3) uint8, empty background frames or frames of the sequence.
+        exclude : optional (N, H, W) bool, pixels to ignore per frame (the person).
+        sigma : noise level (DN) to use when a single frame gives no estimate;
+            default ``params.sigma_min``.
+        """
+        stack = np.asarray(np.stack([np.asarray(f) for f in frames]))
+        if stack.ndim != 4 or stack.shape[1:3] != (self.size[1], self.size[0]):
+            raise ValueError(f"background frames must be {self.size[0]}x{self.size[1]} BGR, got {stack.shape[1:]}")
+        self.bg = masked_median(stack, exclude)
+        smin = self.params.sigma_min if sigma is None else max(float(sigma), self.params.sigma_min)
+        if len(stack) >= 3:
+            dev = np.abs(stack.astype(np.float32) - self.bg[None]).mean(axis=-1)
+            if exclude is not None:
+                dev = np.where(exclude, np.nan, dev)
+                with warnings.catch_warnings():
+                    # Pixels the person never left have no sample: handled just below.
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    mad = np.nanmedian(dev, axis=0)
+                mad = np.where(np.isfinite(mad), mad, smin / 1.4826)
+            else:
+                mad = np.median(dev, axis=0)
+            sig = np.maximum(1.4826 * mad, smin)
+            # A pixel that keeps changing (a monitor, a moving curtain) stays noisy; cap so it is not blind.
+            self.var = np.minimum(sig, 6.0 * smin).astype(np.float32) ** 2
+        else:
+            self.var = np.full(self.bg.shape[:2], smin**2, np.float32)
+        self.inv_sigma = (1.0 / np.sqrt(self.var)).astype(np.float32)
+        self.ready = True
+        self._prev_person = None
+        self.gain = np.ones(3, np.float32)
+
+    def bootstrap(self, frame: np.ndarray, n: int = 15, every: int = 1) -> None:
+        """Collect a frame for a model learned from the sequence; re-initialise from the buffer as it grows."""
+        self._boot.append(np.asarray(frame).copy())
+        if len(self._boot) > n:
+            self._boot.pop(0)
+        k = len(self._boot)
+        if k == 1 or k in (3, 5, 9) or (k == n) or (k % every == 0 and k < n):
+            self.initialise(self._boot)
+
+    # ------------------------------------------------------------ per frame
+    def _drift_gains(self, frame: np.ndarray, wb: np.ndarray) -> np.ndarray:
+        step = 12
+        f = frame[::step, ::step].reshape(-1, 3).astype(np.float32) * wb
+        e = self.bg[::step, ::step].reshape(-1, 3)
+        ok = (e.min(axis=1) > 30) & (f.max(axis=1) < 250)
+        if self._prev_person is not None:
+            ok &= self._prev_person[::step, ::step].ravel() == 0
+        if ok.sum() < 200:
+            return np.ones(3, np.float32)
+        g = np.median(f[ok] / e[ok], axis=0)
+        return np.clip(g, 0.5, 2.0).astype(np.float32)
+
+    def subtract(self, frame: np.ndarray, wb: np.ndarray, lut: np.ndarray):
+        """Raw foreground mask and skin values of one frame.
+
+        Parameters
+        ----------
+        frame : (H, W, 3) uint8 BGR at the working size (before white balance).
+        wb : (3,) float32 white-balance gains.
+        lut : (32768,) uint8 skin table (:attr:`ambicap.cues.skin.SkinModel.lut`).
+
+        Returns
+        -------
+        fg : (H, W) uint8 0/255 raw foreground (before clean-up).
+        skin : (H, W) uint8 ``255 P(skin)`` on foreground pixels, 0 elsewhere.
+        """
+        h, w = frame.shape[:2]
+        fg = np.empty((h, w), np.uint8)
+        skin = np.empty((h, w), np.uint8)
+        if not self.ready:
+            fg[:] = 0
+            skin[:] = 0
+            return fg, skin
+        p = self.params
+        self.gain = self._drift_gains(frame, wb)
+        _classify(frame, wb.astype(np.float32), self.bg, self.gain, self.inv_sigma, lut,
+                  p.tau_cd, p.tau_d, p.alpha_lo, p.alpha_hi, p.e_min, fg, skin)  # fmt: skip
+        return fg, skin
+
+    def update(self, frame: np.ndarray, wb: np.ndarray, person: np.ndarray, rate: float | None = None) -> None:
+        """Running-average update away from the person.
+
+        Parameters
+        ----------
+        frame : (H, W, 3) uint8 BGR at the working size.
+        wb : (3,) white-balance gains.
+        person : (H, W) uint8, non-zero where the model must not learn (dilated silhouette).
+        rate : update rate; default ``params.rate``.
+        """
+        if not self.ready:
+            return
+        r = self.params.rate if rate is None else float(rate)
+        # Fold the global drift into the model first, so it is not learned pixel by pixel.
+        if np.any(np.abs(self.gain - 1.0) > 0.01):
+            self.bg *= (1.0 - r) + r * self.gain
+        # Half the rows per frame, alternating: the model changes slowly anyway, and it halves the cost.
+        self._frames_seen += 1
+        _update(frame, wb.astype(np.float32), self.bg, self.var, self.inv_sigma, person, np.float32(r),
+                np.float32(self.params.sigma_min**2), self._frames_seen % 2, 2)  # fmt: skip
+        self._prev_person = person

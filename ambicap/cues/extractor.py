@@ -1,0 +1,416 @@
+"""The image-cue front end: frames of every camera in, silhouettes, skin maps, 3D head/hand hypotheses out.
+
+Pipeline (Fontmarty, Lerasle & Danes, ICIP 2008, sections 3.1, 3.2 and 4.1)
+per camera: Bayer -> BGR, downsampling to the working size (intrinsics
+scaled to match), white balance (:mod:`ambicap.cues.preprocess`); background
+subtraction with shadow/highlight suppression fused with the skin look-up
+(:mod:`ambicap.cues.background`, :mod:`ambicap.cues.skin`); clean-up; skin
+blobs. Across cameras: epipolar matching and triangulation of blobs
+(:mod:`ambicap.cues.blobs`), then labelled head/hand hypotheses with simple
+tracking (:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the
+likelihoods of section 3.2, the hypotheses the importance function of 3.1.
+
+Sizes given in metres (blob radii, the torso-splitting disc) are turned into
+pixels with each camera's focal length and its distance to the point nearest
+to all optical axes (the likely subject position), so the defaults hold for
+any rig.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from ambicap.cameras import CameraRig
+
+from .background import BackgroundModel, BackgroundParams, clean_mask
+from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs, reference_depths, reference_point
+from .labelling import BlobTracker, Hypothesis, LabelParams, label_blobs
+from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
+from .skin import SkinModel
+
+__all__ = ["CueConfig", "CueExtractor", "FrameCues"]
+
+log = logging.getLogger(__name__)
+
+_WB_MODES = ("none", "greyworld", "greyworld-dynamic", "fixed")
+
+
+@dataclass
+class CueConfig:
+    """Settings of the cue front end.
+
+    Attributes
+    ----------
+    working_box : (w, h) landscape box the working images fit in (portrait footage uses (h, w)).
+    bayer : Bayer pattern of single-channel raw frames ("BG", "RGGB", ...); None: frames are BGR
+        (a single-channel frame is then grey).
+    white_balance : "none", "greyworld" (gains from the first frame or background, then frozen),
+        "greyworld-dynamic" (every frame) or "fixed" (``wb_gains``).
+    wb_gains : (B, G, R) gains for "fixed".
+    background : :class:`BackgroundParams`.
+    bootstrap_frames : frames buffered for a background learned from the stream when none is given.
+    skin_model : a :class:`SkinModel`, a path to an ``.npz``, or None for the shipped model.
+    skin_threshold : skin probability above which a pixel belongs to a blob.
+    adapt_skin : adapt the skin model online to the pixels of tracked head/hand blobs.
+    adapt_rate : forgetting factor of that adaptation.
+    min_blob_radius_m : smallest blob (equivalent radius), m.
+    large_radius_m : blobs bigger than a disc of this radius are split (bare torso), m.
+    open_m : opening disc diameter that cuts limbs and head off a large blob, m.
+    hand_m : radius of a limb-tip part, m.
+    person_margin_m : the background is not updated within this distance of the silhouette, m.
+    room_lo, room_hi : room volume (m); None derives it from the camera centres.
+    match : :class:`MatchParams`; label : :class:`LabelParams`.
+    fps : frame rate used for the tracking time step when ``process`` gets no time.
+    """
+
+    working_box: tuple = (640, 480)
+    bayer: str | None = None
+    white_balance: str = "none"
+    wb_gains: tuple = (1.0, 1.0, 1.0)
+    background: BackgroundParams = field(default_factory=BackgroundParams)
+    bootstrap_frames: int = 15
+    skin_model: object = None
+    skin_threshold: float = 0.5
+    adapt_skin: bool = False
+    adapt_rate: float = 0.02
+    min_blob_radius_m: float = 0.025
+    large_radius_m: float = 0.15
+    open_m: float = 0.15
+    hand_m: float = 0.07
+    person_margin_m: float = 0.15
+    room_lo: tuple | None = None
+    room_hi: tuple | None = None
+    match: MatchParams = field(default_factory=MatchParams)
+    label: LabelParams = field(default_factory=LabelParams)
+    fps: float = 30.0
+
+    def __post_init__(self) -> None:
+        if self.white_balance not in _WB_MODES:
+            raise ValueError(f"white_balance must be one of {_WB_MODES}, got {self.white_balance!r}")
+        if not 0.0 < self.skin_threshold < 1.0:
+            raise ValueError(f"skin_threshold must be in (0, 1), got {self.skin_threshold}")
+        if self.fps <= 0:
+            raise ValueError(f"fps must be positive, got {self.fps}")
+
+
+@dataclass
+class FrameCues:
+    """Cues of one synchronised frame.
+
+    Attributes
+    ----------
+    silhouettes : per camera (H, W) float32 in {0, 1} (the segmented image ``I_s``), None for a
+        camera that delivered no frame.
+    skin : per camera (H, W) float32 skin probability restricted to the silhouette, or None.
+    blobs_2d : per camera list of :class:`Blob2D` (working-size pixels).
+    blobs_3d : list of :class:`Blob3D` (world, m).
+    hypotheses : list of :class:`Hypothesis`, best first (empty when nothing was found).
+    timings : stage -> milliseconds.
+    valid : per camera, whether it delivered a frame.
+    images : per camera working-size white-balanced BGR uint8 image (or None), for display.
+    """
+
+    silhouettes: list
+    skin: list
+    blobs_2d: list
+    blobs_3d: list
+    hypotheses: list
+    timings: dict
+    valid: list
+    images: list
+
+    @property
+    def best(self) -> Hypothesis | None:
+        """The best hypothesis, or None."""
+        return self.hypotheses[0] if self.hypotheses else None
+
+
+class CueExtractor:
+    """Front end of the tracker: see the module docstring.
+
+    Parameters
+    ----------
+    rig : calibrated rig (calibration image sizes).
+    config : :class:`CueConfig`.
+    backgrounds : optional per camera (list in rig order or {name: image}) empty frame, any
+        supported frame format and size; cameras without one learn from the sequence.
+    footage_sizes : optional per camera (w, h) of the delivered frames, when known in advance
+        (otherwise taken from the first frame of each camera).
+
+    Attributes
+    ----------
+    rig : the working-size rig: its cameras match the silhouette images.
+    """
+
+    def __init__(self, rig: CameraRig, config: CueConfig | None = None, backgrounds=None, footage_sizes=None):
+        if not isinstance(rig, CameraRig):
+            raise TypeError(f"CueExtractor needs a CameraRig, got {type(rig).__name__}")
+        self.config = config or CueConfig()
+        self.calib_rig = rig
+        cfg = self.config
+        sm = cfg.skin_model
+        self.skin_model = sm.copy() if isinstance(sm, SkinModel) else SkinModel.load(sm)
+        self.tracker = BlobTracker(cfg.label.max_misses)
+        n = len(rig)
+        self._footage: list = [None] * n
+        self._cams = list(rig.cameras)
+        self._bg: list[BackgroundModel | None] = [None] * n
+        self._wb: list[np.ndarray | None] = [None] * n
+        self._last_t: float | None = None
+        self._frame_index = 0
+        self._warned_boot = False
+        for c in range(n):
+            size = None if footage_sizes is None else footage_sizes[c]
+            self._setup_camera(c, tuple(size) if size is not None else rig[c].size)
+        if backgrounds is not None:
+            items = backgrounds.items() if isinstance(backgrounds, dict) else zip(rig.names, backgrounds)
+            for name, img in items:
+                if img is not None:
+                    self.set_background(rig.index(name), img)
+
+    # ---------------------------------------------------------------- set-up
+    def _setup_camera(self, c: int, footage_size: tuple) -> None:
+        cfg = self.config
+        cam = camera_for_footage(self.calib_rig[c], footage_size)
+        ws = working_size(footage_size, cfg.working_box)
+        self._footage[c] = tuple(footage_size)
+        self._cams[c] = cam.resized(ws)
+        self._bg[c] = BackgroundModel(ws, cfg.background)
+        self._wb[c] = None if cfg.white_balance != "fixed" else np.asarray(cfg.wb_gains, np.float32)
+        self._rebuild_rig()
+
+    def _rebuild_rig(self) -> None:
+        cfg = self.config
+        self.rig = CameraRig(self._cams)
+        self._F: dict = {}
+        depth = reference_depths(self.rig)
+        self._m2px = np.array([cam.K[0, 0] for cam in self.rig]) / depth
+        mp = cfg.match
+        if cfg.room_lo is not None and cfg.room_hi is not None:
+            lo, hi = cfg.room_lo, cfg.room_hi
+        else:
+            # The cameras' box grown to hold 2.5 m around the point they all look at.
+            C = self.rig.centers
+            X = reference_point(self.rig)
+            pts = C if X is None else np.vstack([C, X[None] - 2.5, X[None] + 2.5])
+            lo = (pts[:, 0].min() - 0.5, pts[:, 1].min() - 0.5, -0.3)
+            hi = (pts[:, 0].max() + 0.5, pts[:, 1].max() + 0.5, max(2.6, C[:, 2].max() + 0.8))
+        self._match = MatchParams(mp.epi_px, mp.epi_radius, mp.reproj_px, mp.reproj_radius, mp.max_radius_m,
+                                  tuple(lo), tuple(hi), mp.max_blobs_3d, mp.surface_offset)  # fmt: skip
+
+    def _prepare(self, c: int, frame: np.ndarray, colour: bool = False) -> np.ndarray:
+        """Working-size BGR (before white balance) of one raw frame; re-derives the camera if its size changed.
+
+        ``colour``: a 3-channel frame is BGR even in a Bayer set-up (empty background frames are stored so).
+        """
+        frame = np.asarray(frame)
+        bayer = None if (colour and frame.ndim == 3) else self.config.bayer
+        bgr = to_bgr(frame, bayer)
+        size = (bgr.shape[1], bgr.shape[0])
+        if size != self._footage[c]:
+            ready = self._bg[c].ready
+            self._setup_camera(c, size)
+            if ready:
+                log.warning("camera %s: frame size changed to %dx%d; background model reset",
+                            self.calib_rig[c].name, *size)  # fmt: skip
+        return resize_to(bgr, self._cams[c].size)
+
+    def _gains(self, c: int, small: np.ndarray) -> np.ndarray:
+        mode = self.config.white_balance
+        if mode == "none":
+            return np.ones(3, np.float32)
+        if mode == "fixed":
+            return self._wb[c]
+        if mode == "greyworld-dynamic" or self._wb[c] is None:
+            self._wb[c] = grey_world_gains(small)
+        return self._wb[c]
+
+    @staticmethod
+    def _apply_wb(small: np.ndarray, wb: np.ndarray) -> np.ndarray:
+        if np.all(wb == 1.0):
+            return small
+        return cv2.transform(small, np.diag(wb.astype(np.float64)))  # saturates to uint8
+
+    def set_background(self, camera, image: np.ndarray) -> None:
+        """Initialise one camera's background from an empty frame (index or name)."""
+        c = camera if isinstance(camera, int) else self.calib_rig.index(camera)
+        small = self._prepare(c, image, colour=True)
+        wb = self._gains(c, small)
+        self._bg[c].initialise([self._apply_wb(small, wb)])
+
+    def learn_background(self, frames_per_camera, refine: bool = True) -> None:
+        """Background learned from frames of the sequence (the person may be in all of them).
+
+        Parameters
+        ----------
+        frames_per_camera : per camera (rig order) a list of frames spread over the clip (>= 5
+            recommended), or None to leave that camera as it is.
+        refine : a second pass with the person (foreground of the first model, dilated) excluded
+            from the per-pixel median (see :mod:`ambicap.cues.background`).
+        """
+        cfg = self.config
+        for c, frames in enumerate(frames_per_camera):
+            if not frames:
+                continue
+            small = [self._prepare(c, f) for f in frames if f is not None]
+            if not small:
+                continue
+            wb = self._gains(c, small[0])
+            stack = [self._apply_wb(s, wb) for s in small]
+            bgm = self._bg[c]
+            bgm.initialise(stack)
+            if refine and len(stack) >= 3:
+                k = max(3, int(round(2 * cfg.person_margin_m * self._m2px[c])) | 1)
+                ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+                excl = []
+                for s in small:
+                    fg, _ = bgm.subtract(s, wb, self.skin_model.lut)
+                    fg = clean_mask(fg, self._min_area(c))
+                    excl.append(cv2.dilate(fg, ker) > 0)
+                bgm.initialise(stack, exclude=np.stack(excl))
+
+    @staticmethod
+    def _body_center(fg: np.ndarray, roi) -> np.ndarray:
+        x0, y0, x1, y1 = roi
+        m = cv2.moments(fg[y0:y1, x0:x1], binaryImage=True)
+        if m["m00"] <= 0:
+            return np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0])
+        return np.array([m["m10"] / m["m00"] + x0, m["m01"] / m["m00"] + y0])
+
+    def _min_area(self, c: int) -> int:
+        w, h = self._cams[c].size
+        return max(8, int(self.config.background.min_area_frac * w * h))
+
+    def reset_tracking(self) -> None:
+        """Forget the head/hand tracks (e.g. after a cut)."""
+        self.tracker.reset()
+        self._last_t = None
+
+    def feedback(self, head=None, l_hand=None, r_hand=None) -> None:
+        """Give the tracker the filter's estimate of the head and hands (world, m) for continuity."""
+        self.tracker.feedback(head, l_hand, r_hand)
+
+    # ---------------------------------------------------------------- per frame
+    def process(self, frames, t: float | None = None) -> FrameCues:
+        """Cues of one synchronised set of frames.
+
+        Parameters
+        ----------
+        frames : list (rig order) of frames: (H, W, 3) uint8 BGR, (H, W) Bayer raw or grey, or None
+            for a camera that delivered nothing.
+        t : time stamp, s (default: frame counter / fps).
+
+        Returns
+        -------
+        FrameCues
+        """
+        cfg = self.config
+        C = len(self.calib_rig)
+        if len(frames) != C:
+            raise ValueError(f"process() needs {C} frames (one per camera, None for missing), got {len(frames)}")
+        tm = {"preprocess": 0.0, "background_skin": 0.0, "cleanup": 0.0, "blobs_2d": 0.0, "blobs_3d": 0.0,
+              "labelling": 0.0, "update": 0.0}  # fmt: skip
+        t_start = time.perf_counter()
+        sils, skins, blobs, valid, images, fgs, wbs = [], [], [], [], [], [], []
+        lut = self.skin_model.lut
+        for c, frame in enumerate(frames):
+            t0 = time.perf_counter()
+            if frame is None or (hasattr(frame, "size") and frame.size == 0):
+                for lst in (sils, skins, images, fgs, wbs):
+                    lst.append(None)
+                blobs.append([])
+                valid.append(False)
+                continue
+            small = self._prepare(c, frame)
+            wb = self._gains(c, small)
+            bgm = self._bg[c]
+            t1 = time.perf_counter()
+            tm["preprocess"] += t1 - t0
+            if not bgm.ready or bgm._boot:
+                if not bgm.ready and not self._warned_boot:
+                    self._warned_boot = True
+                    log.warning("no background frames: learning the background from the stream; "
+                                "the first frames give incomplete silhouettes")  # fmt: skip
+                if len(bgm._boot) < cfg.bootstrap_frames:
+                    bgm.bootstrap(self._apply_wb(small, wb), cfg.bootstrap_frames, every=3)
+                    if len(bgm._boot) >= cfg.bootstrap_frames:
+                        bgm._boot = []
+            fg, skin = bgm.subtract(small, wb, lut)
+            t2 = time.perf_counter()
+            tm["background_skin"] += t2 - t1
+            fg, roi = clean_mask(fg, self._min_area(c), return_bbox=True)
+            cv2.bitwise_and(skin, fg, dst=skin)
+            sil = fg.astype(np.float32)
+            sil *= np.float32(1.0 / 255.0)
+            t3 = time.perf_counter()
+            tm["cleanup"] += t3 - t2
+            m2px = self._m2px[c]
+            r_min = cfg.min_blob_radius_m * m2px
+            bl = find_blobs(
+                skin,
+                threshold=int(round(255 * cfg.skin_threshold)),
+                min_area=max(4, int(np.pi * r_min * r_min)),
+                large_area=np.pi * (cfg.large_radius_m * m2px) ** 2,
+                open_px=cfg.open_m * m2px,
+                hand_px=cfg.hand_m * m2px,
+                roi=roi,
+                body_center=None if roi is None else self._body_center(fg, roi),
+            ) if roi is not None else []
+            tm["blobs_2d"] += time.perf_counter() - t3
+            sils.append(sil)
+            skins.append(skin)
+            blobs.append(bl)
+            valid.append(True)
+            images.append(small)
+            fgs.append(fg)
+            wbs.append(wb)
+
+        t4 = time.perf_counter()
+        b3 = match_blobs(self.rig, blobs, self._match, self._F) if sum(valid) >= 2 else []
+        t5 = time.perf_counter()
+        if t is None:
+            t = self._frame_index / cfg.fps
+        dt = 1.0 / cfg.fps if self._last_t is None else max(1e-3, float(t) - self._last_t)
+        self._last_t = float(t)
+        self._frame_index += 1
+        hyps = label_blobs(b3, self.tracker, dt, cfg.label)
+        self.tracker.update(hyps[0] if hyps else None, dt)
+        t6 = time.perf_counter()
+
+        for c in range(C):
+            if fgs[c] is None:
+                continue
+            k = max(3, int(round(2 * cfg.person_margin_m * self._m2px[c])) | 1)
+            person = cv2.dilate(fgs[c], cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
+            self._bg[c].update(images[c], wbs[c], person)
+        if cfg.adapt_skin and hyps:
+            self._adapt_skin(hyps[0], b3, blobs, images, skins, wbs)
+        t7 = time.perf_counter()
+
+        tm["blobs_3d"] = t5 - t4
+        tm["labelling"] = t6 - t5
+        tm["update"] = t7 - t6
+        timings = {k: 1e3 * v for k, v in tm.items()}
+        timings["total"] = 1e3 * (t7 - t_start)
+        skin_f = [None if s is None else s.astype(np.float32) * np.float32(1.0 / 255.0) for s in skins]
+        disp = [None if im is None else self._apply_wb(im, wb) for im, wb in zip(images, wbs)]
+        return FrameCues(sils, skin_f, blobs, b3, hyps, timings, valid, disp)
+
+    def _adapt_skin(self, hyp: Hypothesis, b3: list[Blob3D], blobs: list[list[Blob2D]], images, skins, wbs) -> None:
+        """Feed the pixels of the tracked head/hand blobs (well triangulated ones) to the skin model."""
+        px = []
+        for k in (hyp.head_blob, hyp.l_blob, hyp.r_blob):
+            if k < 0 or b3[k].error > 3.0 or b3[k].kind != "blob":
+                continue
+            for c, v in b3[k].views.items():
+                x, y, w, h = blobs[c][v].bbox
+                roi = self._apply_wb(images[c][y : y + h, x : x + w], wbs[c])
+                m = skins[c][y : y + h, x : x + w] > 0
+                px.append(roi[m])
+        if px:
+            self.skin_model.adapt(np.concatenate(px), self.config.adapt_rate)
