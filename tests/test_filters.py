@@ -256,8 +256,9 @@ def test_hybrid_tracks_from_a_wrong_start_with_candidates(model):
     assert np.median(err[3:]) < 0.085
     assert all(e.n_likelihood_evals >= 800 for e in est)
     e = est[-1]
-    assert e.particles.shape == (400, model.n_dof) and np.isclose(np.exp(e.log_weights).sum(), 1)
-    assert 1 <= e.ess <= 400 and np.all(np.linalg.eigvalsh(e.cov) > -1e-12)
+    # both layers pooled: 2N weighted particles
+    assert e.particles.shape == (800, model.n_dof) and np.isclose(np.exp(e.log_weights).sum(), 1)
+    assert 1 <= e.ess <= 800 and np.all(np.linalg.eigvalsh(e.cov) > -1e-12)
 
 
 @pytest.mark.parametrize("model", [UPPER, FULL], ids=["upper", "full"])

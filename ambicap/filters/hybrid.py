@@ -26,7 +26,7 @@ CVPR 2001). All N particles are redrawn,
    w_k^{(i)} \propto \frac{p(z_k \mid x^{(i)})\, \hat p(x^{(i)} \mid z_{1:k-1})}
                           {\mathcal N(x^{(i)}; \mu_k, \lambda\Sigma_k)} .
 
-This cloud is the filter's output.
+Table 1 outputs this cloud; we pool it with layer 1's (below).
 
 Choices where the paper is silent or loose
 ------------------------------------------
@@ -89,13 +89,29 @@ Choices where the paper is silent or loose
   the tracker must set it for the silhouette likelihood. On a collapse with candidates, the dynamics share is
   redrawn from the IK/prior mixture :math:`q'` (``alpha -> 0``, costing
   ``alpha N`` extra evaluations that :attr:`Estimate.n_likelihood_evals`
-  reports), and the target of both layers becomes
-  :math:`p(z_k \mid x)` with a flat prior: layer-1 weights are
-  :math:`p(z_k \mid x) / q'(x)`, layer-2 weights drop the predictive. (Using
-  :math:`q'` itself as the prior pinned the legs to the IK candidates'
-  default legs.) A collapse
+  reports), and each layer's proposal serves as its own prior: layer-1 and
+  layer-2 weights are the likelihood alone. (A flat prior, i.e. weights
+  :math:`p(z_k \mid x) / q'(x)`, is dominated by :math:`1/q'` in 14-22 D and
+  hands the cloud to the broad prior draws far from the detections.)
+  (c) The cues outbid the track: the best IK draw's log-likelihood exceeds
+  the best propagated particle's by ``switch_margin`` nats (off by default;
+  the tracker sets it for the silhouette likelihood). With
+  video-rate dynamics an IK draw a metre from the track has
+  :math:`p(x \mid x_{k-1}) \approx 0`, so without this rule a track that
+  started wrong, or slid to a stable wrong pose, is never handed back to the
+  cues. A collapse
   without candidates is only flagged (``info["collapsed"]``): re-drawing from
   the prior around :math:`x_0` would throw away a track for a guess.
+* **Pooling the layers** (``pool_layers=True``, a deviation from Table 1).
+  The layer-1 weights, with ancestor weights summing to one, and the layer-2
+  weights divided by N are both unbiased for the same normalising constant
+  :math:`p(z_k \mid z_{1:k-1})`, so the two weighted clouds together are one
+  importance sample of 2N particles of the same posterior. In 14-22 D the
+  best of N draws from :math:`\mathcal N(\mu, \lambda\Sigma)` is often
+  worse than the best layer-1 particle it was centred on; keeping both never
+  loses what layer 1 found, for no extra likelihood evaluation. On
+  ground-truth silhouettes of a walking subject (22 DOF, N = 400) this took
+  the MPJPE from about 235 to 150 mm (see ``benchmarks/compare_filters.py``).
 * The prior mean :math:`x_0` is ``model.default_state()`` unless given, its
   covariance the dynamics' :math:`\Delta` (section 3.1); the IK components
   use :math:`\Delta` too, optionally overridden by ``ik_var``.
@@ -138,6 +154,11 @@ class HybridFilter(ParticleFilter):
     floor : per-DOF variance floor added to :math:`\\Sigma_k` (:func:`qmc.variance_floor` if ``None``).
     fit_min_ess : minimum ESS of the tempered weights used for :math:`\\Sigma_k` (0: Table 1 as is).
     layer2 : run layer 2 (``False``: the importance-sampling layer alone).
+    pool_layers : output both layers' particles as one weighted cloud of 2N
+        (False: layer 2 alone, as Table 1).
+    switch_margin : re-initialise when the best IK draw beats the best
+        propagated particle by more than this many nats (default off; it
+        depends on the likelihood's scale, like ``reinit_drop``).
     """
 
     evals_per_particle = 2
@@ -147,7 +168,8 @@ class HybridFilter(ParticleFilter):
                  alpha: float = 0.5, beta: float = 0.4, qmc_method: str = "sobol",
                  resample_threshold: float = 0.5, reinit_drop: float = 25.0, reference_rate: float = 0.2,
                  ik_var=None, floor=None, fit_min_ess: float = 10.0, layer2: bool = True, prior_mean=None, prior_var=None,
-                 resampling: str = "systematic", initial_state=None):
+                 resampling: str = "systematic", initial_state=None, switch_margin: float = np.inf,
+                 pool_layers: bool = True):
         if not (0 <= alpha and 0 <= beta and alpha + beta <= 1):
             raise ValueError("need 0 <= alpha, 0 <= beta, alpha + beta <= 1")
         if lam <= 0:
@@ -157,6 +179,8 @@ class HybridFilter(ParticleFilter):
         self.qmc_method = qmc_method
         self.resample_threshold = float(resample_threshold)
         self.reinit_drop = float(reinit_drop)
+        self.switch_margin = float(switch_margin)
+        self.pool_layers = bool(pool_layers)
         self.reference_rate = float(reference_rate)
         self.layer2 = bool(layer2)
         self.fit_min_ess = float(fit_min_ess)
@@ -240,7 +264,7 @@ class HybridFilter(ParticleFilter):
         if has_past:
             x_prev, lw_prev = self.particles, self.log_weights
             W_prev = exp_and_normalise(lw_prev)
-            if ess(W_prev) < self.resample_threshold * N:
+            if len(x_prev) != N or ess(W_prev) < self.resample_threshold * N:
                 A = resample(W_prev, N, self.rng, self.resampling)
                 anc, lw_anc = x_prev[A], np.full(N, -np.log(N))
             else:
@@ -258,7 +282,14 @@ class HybridFilter(ParticleFilter):
         best_dyn = float(np.max(ll1[labels == 0])) if np.any(labels == 0) else None
         if has_past and best_dyn is not None and self.reference is not None:
             collapsed = best_dyn < self.reference - self.reinit_drop
-        reinit = (not has_past) or (collapsed and K > 0)
+        # The measurement outbids the track: an IK draw explains the images
+        # clearly better than every propagated particle. With video-rate
+        # dynamics p(x | x_{k-1}) of an IK draw a metre away is ~0, so the
+        # weights alone could never hand the cloud over to the cues.
+        best_ik = float(np.max(ll1[labels == 1])) if np.any(labels == 1) else None
+        outbid = (has_past and best_ik is not None and best_dyn is not None
+                  and best_ik > best_dyn + self.switch_margin)  # fmt: skip
+        reinit = (not has_past) or ((collapsed or outbid) and K > 0)
         if reinit and has_past:
             # alpha -> 0: redraw the dynamics share from the IK/prior mixture.
             a, b, c = self._proportions(has_past, K, reinit=True)
@@ -276,8 +307,12 @@ class HybridFilter(ParticleFilter):
             ll1[idx] = self._loglik(evidence, x1[idx])
 
         if reinit:
-            # the past is forgotten: flat prior, target p(z|x), proposal q'
-            lw1 = ll1 - self._log_q(x1, None, cand, 0.0, b, c)
+            # The past is forgotten and the IK/prior mixture q' itself is the
+            # prior (the paper's detection-driven initialisation), so the
+            # weights are the likelihood alone. A flat prior instead gives
+            # p(z|x) / q'(x), which in 14-22 D is dominated by 1/q' and hands
+            # the cloud to the broad prior draws far from the detections.
+            lw1 = ll1.copy()
         else:
             lq = self._log_q(x1, anc, cand, a, b, c)
             lw1 = lw_anc + ll1 + self.dynamics.logpdf(x1, anc) - lq
@@ -291,7 +326,7 @@ class HybridFilter(ParticleFilter):
             tau, _ = survival_exponent(lw1, min(self.fit_min_ess, N) / N, beta_max=1.0)
         sigma = weighted_cov(x1, W1 if tau == 1.0 else exp_and_normalise(tau * lw1), mu, self.circular)
         info = {
-            "proportions": (a, b, c), "n_candidates": K, "collapsed": bool(collapsed),
+            "proportions": (a, b, c), "n_candidates": K, "collapsed": bool(collapsed), "outbid": bool(outbid),
             "best_dynamics_log_likelihood": best_dyn, "reference": self.reference,
             "layer1_ess": ess(W1), "layer1_max_log_likelihood": float(np.max(ll1)),
             "mu": mu, "sigma": sigma, "fit_temperature": tau,
@@ -317,10 +352,19 @@ class HybridFilter(ParticleFilter):
         ll2 = self._loglik(evidence, x2)
         log_prop = qmc.gaussian_logpdf(x2, mu, L, self.circular)
         if reinit:
-            log_prior = 0.0
+            # N(mu, lam Sigma) plays the prior's part too (see layer 1).
+            log_prior = log_prop
         else:
             log_prior = self.dynamics.logpdf_mixture(x2, x_prev, lw_prev)
         lw2 = ll2 + log_prior - log_prop
         if not np.any(np.isfinite(lw2)):
             lw2 = np.zeros(N)
-        return self._estimate(x2, lw2, ll2, reinitialised=reinit, **info)
+        if not self.pool_layers:
+            return self._estimate(x2, lw2, ll2, reinitialised=reinit, **info)
+        # Both layers are importance samples of the same target: the layer-1
+        # weights (ancestor weights summing to one) and the layer-2 weights
+        # divided by N are unbiased for the same normalising constant, so the
+        # two clouds pool into one of 2N particles.
+        lw2_pooled = lw2 if reinit else lw2 - np.log(N)
+        return self._estimate(np.concatenate([x1, x2]), np.concatenate([lw1, lw2_pooled]),
+                              np.concatenate([ll1, ll2]), reinitialised=reinit, **info)  # fmt: skip

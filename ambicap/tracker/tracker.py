@@ -1,0 +1,250 @@
+"""The tracker: per-frame cues in, a body estimate out (Fontmarty et al. 2008, fig. 1 pipeline).
+
+For every frame k the tracker
+
+1. turns the silhouettes I_s of all cameras into an :class:`~ambicap.likelihood.Observation`
+   (section 3.2: silhouette and dual-silhouette distances, multiplied over the
+   cameras);
+2. turns each labelled head/hands hypothesis into IK configurations x^D
+   (section 3.1) with :func:`ambicap.ik.ik_candidates`, warm-started from the
+   previous estimate;
+3. runs one step of the chosen filter (:mod:`ambicap.filters`) with the
+   likelihood closure and the candidates;
+4. reports the weighted mean, the keypoints, and a confidence.
+
+Choices the paper leaves open
+-----------------------------
+* Dynamics: the Table 2 variances (0.07 m^2, 0.1 rad^2) are per frame of a
+  system running at about 1 Hz; at video rate they make the cloud wander
+  26 cm a frame. They are scaled by ``dynamics_scale`` (default ``1/fps``,
+  i.e. Table 2 read as variances per second of a Brownian motion).
+* Prior x_0: a standing template at the point every camera looks at (the
+  least-squares intersection of the optical axes), with the Table 2
+  variances widened to 0.5 m^2 on the floor position so that a person
+  anywhere near the centre of the room is within reach.
+* A camera that delivered nothing gets an empty silhouette: its silhouette
+  term is then the same for every particle and its dual term is skipped, so
+  it carries no information instead of pulling the estimate away.
+* No person: when no camera has foreground pixels and no head was found the
+  frame gets no estimate; after ``lost_after`` such frames the filter is
+  reset and re-initialises from the IK component when the person comes back.
+* Confidence: ``(1 - D_s1) (1 - D_s2)`` of the estimate averaged over the
+  cameras, i.e. the fraction of model points inside the silhouettes times the
+  fraction of the silhouettes explained by the model; a frame below
+  ``unreliable_below`` is flagged unreliable.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ambicap.body import DEFAULT_DIMENSIONS, BodyDimensions, BodyModel
+from ambicap.cameras import CameraRig
+from ambicap.filters import FrameEvidence, RandomWalk, make_filter
+from ambicap.filters.dynamics import table2_variances
+from ambicap.ik import ik_candidates
+from ambicap.likelihood import Cloud, Observation, default_likelihood
+
+FILTER_NAMES = {"hybrid": "hybrid", "apf": "annealed", "sir": "sir", "icond": "icondensation"}
+
+
+@dataclass
+class TrackerConfig:
+    """Settings of :class:`Tracker` (defaults from the paper's Table 2 where it gives one)."""
+
+    model: str = "full"
+    filter: str = "hybrid"
+    particles: int = 400
+    seed: int = 0
+    subject_height: float | None = None
+    n_points: int = 300
+    n_foreground: int = 300
+    sigma_s1: float = 0.2
+    sigma_s2: float = 0.4
+    collision: bool = False
+    dynamics_scale: float | None = None
+    lam: float = 3.0
+    alpha: float = 0.5
+    beta: float = 0.4
+    apf_layers: int = 5
+    reinit_drop: float = 4.0
+    switch_margin: float = 1.0
+    max_hypotheses: int = 3
+    n_swivel: int = 3
+    max_candidates: int = 60
+    lost_after: int = 5
+    unreliable_below: float = 0.5
+
+    def __post_init__(self):
+        if self.model not in ("full", "upper"):
+            raise ValueError(f"model must be 'full' or 'upper', not {self.model!r}")
+        if self.filter not in FILTER_NAMES:
+            raise ValueError(f"filter must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
+        if self.particles < 10:
+            raise ValueError(f"need at least 10 particles, not {self.particles}")
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class TrackStep:
+    """The tracker's output for one frame.
+
+    state : (D,) estimate (weighted mean), or None when no person was seen.
+    joints : (17, 3) keypoints of ``state`` (world, m), or None.
+    confidence : in [0, 1] (see the module docstring); 0 without estimate.
+    unreliable : confidence below the configured threshold.
+    reinitialised : the filter rebuilt its cloud from the IK/prior components.
+    n_candidates : IK configurations offered to the filter.
+    timings : stage -> ms.
+    """
+
+    state: np.ndarray | None
+    joints: np.ndarray | None
+    confidence: float
+    unreliable: bool
+    reinitialised: bool = False
+    n_candidates: int = 0
+    timings: dict = field(default_factory=dict)
+
+
+def capture_centre(rig: CameraRig) -> np.ndarray:
+    """Floor point (x, y) under the least-squares intersection of the optical axes."""
+    centres = rig.centers
+    a = np.zeros((3, 3))
+    b = np.zeros(3)
+    for cam, c in zip(rig, centres):
+        d = cam.R[2]
+        p = np.eye(3) - np.outer(d, d)
+        a += p
+        b += p @ c
+    try:
+        x = np.linalg.solve(a, b)
+    except np.linalg.LinAlgError:
+        x = centres.mean(0)
+    if not np.all(np.isfinite(x)):
+        x = centres.mean(0)
+    return x[:2]
+
+
+class Tracker:
+    """One subject, one filter, frame after frame.
+
+    Parameters
+    ----------
+    rig : cameras matching the silhouette images given to :meth:`step`
+        (the cue front end's working-size rig).
+    fps : frame rate of the input (for the dynamics).
+    config : :class:`TrackerConfig`.
+    dimensions : body dimensions of the model (default: the template, scaled
+        to ``config.subject_height`` when given).
+    """
+
+    def __init__(self, rig: CameraRig, fps: float, config: TrackerConfig | None = None,
+                 dimensions: BodyDimensions | None = None):  # fmt: skip
+        self.config = cfg = config or TrackerConfig()
+        self.rig = rig
+        self.fps = float(fps)
+        if dimensions is None:
+            dimensions = DEFAULT_DIMENSIONS if cfg.subject_height is None else DEFAULT_DIMENSIONS.scaled(cfg.subject_height)
+        self.model = BodyModel(dimensions, cfg.model)
+        self.likelihood = default_likelihood(self.model, cfg.n_points, cfg.sigma_s1, cfg.sigma_s2, collision=cfg.collision)
+        scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
+        self.dynamics = RandomWalk.for_model(self.model, scale=scale)
+        cx, cy = capture_centre(rig)
+        self.prior_mean = self.model.default_state(position=(cx, cy, None))
+        prior_var = table2_variances(self.model)
+        prior_var[:2] = 0.5
+        kind = FILTER_NAMES[cfg.filter]
+        kwargs = {}
+        if kind in ("hybrid", "icondensation"):
+            kwargs.update(alpha=cfg.alpha, beta=cfg.beta, reinit_drop=cfg.reinit_drop, switch_margin=cfg.switch_margin)
+        if kind == "hybrid":
+            kwargs.update(lam=cfg.lam)
+        if kind == "annealed":
+            kwargs.update(n_layers=cfg.apf_layers)
+        self.filter = make_filter(kind, self.model, n_particles=cfg.particles, dynamics=self.dynamics,
+                                  seed=cfg.seed, prior_mean=self.prior_mean, prior_var=prior_var, **kwargs)  # fmt: skip
+        self.previous: np.ndarray | None = None
+        self._missing = 0
+        self._frame = 0
+
+    def reset(self) -> None:
+        """Forget the subject: the next frame re-initialises from the cues."""
+        self.filter.reset(self.config.seed + self._frame)
+        self.previous = None
+
+    # ------------------------------------------------------------------ cues
+    def candidates(self, hypotheses) -> np.ndarray:
+        """IK configurations ``(K, D)`` for the best labelled hypotheses."""
+        cfg = self.config
+        out = []
+        for hyp in list(hypotheses)[: cfg.max_hypotheses]:
+            if hyp.head is None:
+                continue
+            k = ik_candidates(self.model, hyp.head, hyp.l_hand, hyp.r_hand, previous=self.previous,
+                              prior=self.prior_mean, n_swivel=cfg.n_swivel, rng=self._frame)  # fmt: skip
+            out.append(k)
+        if not out:
+            return np.zeros((0, self.model.n_dof))
+        cand = np.concatenate(out)
+        return cand[: cfg.max_candidates]
+
+    def observation(self, silhouettes) -> Observation:
+        sil = []
+        for cam, s in zip(self.rig, silhouettes):
+            if s is None:
+                s = np.zeros((cam.height, cam.width), np.float32)
+            sil.append(s)
+        return Observation.from_silhouettes(self.rig, sil, self.config.n_foreground, seed=self._frame)
+
+    def confidence(self, state: np.ndarray, obs: Observation) -> float:
+        cloud = Cloud(self.model, state[None])
+        sil_term, dual_term = self.likelihood.terms["silhouette"], self.likelihood.terms["dual"]
+        d_s = sil_term.distances(cloud, obs)[:, 0]
+        d_d = dual_term.distances(cloud, obs)[:, 0]
+        seen = np.array([len(f) > 0 for f in obs.foreground])
+        if not seen.any():
+            return 0.0
+        return float(np.clip((1 - d_s[seen].mean()) * (1 - d_d[seen].mean()), 0.0, 1.0))
+
+    # ------------------------------------------------------------------ step
+    def step(self, silhouettes, hypotheses=()) -> TrackStep:
+        """Track one frame.
+
+        Parameters
+        ----------
+        silhouettes : per camera (H, W) float silhouette in [0, 1] (or 0/255),
+            or None for a camera that delivered nothing.
+        hypotheses : labelled head/hands hypotheses, best first (objects with
+            ``head``, ``l_hand``, ``r_hand`` attributes, each (3,) or None).
+        """
+        cfg = self.config
+        t0 = time.perf_counter()
+        self._frame += 1
+        obs = self.observation(silhouettes)
+        seen = any(len(f) > 0 for f in obs.foreground)
+        cand = self.candidates(hypotheses)
+        t1 = time.perf_counter()
+        if not seen and len(cand) == 0:
+            self._missing += 1
+            if self._missing == cfg.lost_after:
+                self.reset()
+            return TrackStep(None, None, 0.0, True, timings={"ik_ms": 1e3 * (t1 - t0), "filter_ms": 0.0})
+        self._missing = 0
+        evidence = FrameEvidence(lambda x: self.likelihood(x, obs), cand)
+        est = self.filter.step(evidence)
+        t2 = time.perf_counter()
+        state = est.mean
+        self.previous = state
+        conf = self.confidence(state, obs)
+        joints = self.model.joints(state)[0]
+        t3 = time.perf_counter()
+        return TrackStep(
+            state, joints, conf, conf < cfg.unreliable_below, bool(est.reinitialised), len(cand),
+            {"ik_ms": 1e3 * (t1 - t0), "filter_ms": 1e3 * (t2 - t1), "estimate_ms": 1e3 * (t3 - t2)},
+        )  # fmt: skip
