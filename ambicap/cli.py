@@ -189,6 +189,124 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------- track
+def _open_track_inputs(args):
+    from ambicap.io.inputs import open_inputs
+
+    kwargs = dict(scene=args.scene, calib=args.calib, videos=args.videos, cameras=args.cameras,
+                  background=args.background)  # fmt: skip
+    if args.scene and (args.calib or args.videos):
+        raise UsageError("give either SCENE_DIR or --calib with --videos, not both")
+    if not args.scene and not (args.calib and args.videos):
+        raise UsageError("give a scene folder, or --calib FILE --videos V1 V2 [...]")
+    inp = open_inputs(frames=args.frames, **kwargs)
+    if args.bayer:
+        inp.bayer = args.bayer
+    return inp, (lambda frames: open_inputs(frames=frames, **kwargs))
+
+
+def _tracker_config(args):
+    from ambicap.tracker import TrackerConfig
+
+    return TrackerConfig(model=args.model, filter=args.filter, particles=args.particles, seed=args.seed,
+                         subject_height=args.height)  # fmt: skip
+
+
+def _cmd_track(args: argparse.Namespace) -> int:
+    from ambicap.tracker.run import track
+
+    inp, reopen = _open_track_inputs(args)
+    out = Path(args.out) if args.out else (Path(args.scene) / "track" if args.scene else Path("ambicap-track"))
+    print(f"tracking {len(inp.camera_names)} cameras ({', '.join(inp.camera_names)}) at {inp.fps:g} fps -> {out}")
+    try:
+        summary = track(inp, out, _tracker_config(args), no_video=args.no_video, realtime=args.realtime,
+                        holdout=getattr(args, "holdout", None), reopen=reopen)  # fmt: skip
+    finally:
+        inp.close()
+    print("\n".join(summary.lines()))
+    if args.scene:
+        _report_groundtruth(Path(args.scene), out)
+    return 0
+
+
+def _report_groundtruth(scene_dir: Path, out: Path) -> dict | None:
+    """MPJPE of a run against a scene's ground truth, printed; None without ground truth."""
+    import numpy as np
+
+    from ambicap.io.scene import read_joints_csv
+
+    gt_path = scene_dir / "groundtruth" / "joints.csv"
+    if not gt_path.exists():
+        return None
+    gf, _, gj = read_joints_csv(gt_path)
+    ef, _, ej = read_joints_csv(out / "joints.csv")
+    index = {int(f): i for i, f in enumerate(gf)}
+    err = []
+    for f, j in zip(ef, ej):
+        if int(f) in index and np.all(np.isfinite(j[:11])):
+            e = np.linalg.norm(j - gj[index[int(f)]], axis=-1)
+            err.append(np.nanmean(e))
+    if not err:
+        print("no estimated frame to compare with the ground truth")
+        return None
+    err = 1e3 * np.array(err)
+    print(f"MPJPE vs ground truth: mean {err.mean():.0f} mm, median {np.median(err):.0f} mm over {len(err)} frames")
+    return {"mpjpe_mean_mm": float(err.mean()), "mpjpe_median_mm": float(np.median(err)), "frames": len(err)}
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    if not args.holdout:
+        raise UsageError("evaluate needs --holdout CAMERA (a camera left out of tracking)")
+    return _cmd_track(args)
+
+
+def _cmd_cues(args: argparse.Namespace) -> int:
+    from ambicap.cues import run_cues
+
+    if args.scene:
+        source = args.scene
+    elif args.calib and args.videos:
+        videos = args.videos
+        source = (args.calib, videos[0] if len(videos) == 1 and Path(videos[0]).is_dir() else
+                  {Path(v).stem: v for v in videos})  # fmt: skip
+    else:
+        raise UsageError("give a scene folder, or --calib FILE --videos V1 V2 [...]")
+    frames = None
+    if args.frames:
+        a, _, b = args.frames.partition(":")
+        frames = slice(int(a) if a else None, int(b) if b else None)
+    cams = [c.strip() for c in args.cameras.split(",")] if args.cameras else None
+    res = run_cues(source, args.out, frames=frames, cameras=cams)
+    det = res["detection"]
+    print(f"{res['n_frames']} frames, cameras {', '.join(res['cameras'])}: head found in {100 * det['head']:.0f} % "
+          f"of frames, at least one hand in {100 * det['hand']:.0f} %; total {res['timing_ms'].get('total', float('nan')):.1f} ms/frame")  # fmt: skip
+    print(f"overlays and hypotheses.csv in {res['out_dir']}")
+    return 0
+
+
+def _add_input_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", nargs="?", help="scene folder (calibration.toml, videos/, background/)")
+    p.add_argument("--calib", help="calibration file (Pose2Sim/anipose TOML, Qualisys .qca.txt, EasyMocap)")
+    p.add_argument("--videos", nargs="+", metavar="V", help="video files, image folders or camera indices")
+    p.add_argument("--cameras", help="comma list of calibration cameras to use (default: all that match)")
+    p.add_argument("--frames", metavar="A:B", help="frame range, e.g. 0:100")
+
+
+def _add_track_options(p: argparse.ArgumentParser) -> None:
+    _add_input_options(p)
+    p.add_argument("--out", help="output folder (default SCENE/track or ./ambicap-track)")
+    p.add_argument("--model", choices=("full", "upper"), default="full", help="22-DOF body or 14-DOF upper body")
+    p.add_argument("--filter", choices=("hybrid", "apf", "sir", "icond"), default="hybrid",
+                   help="particle filter (default hybrid, the paper's)")  # fmt: skip
+    p.add_argument("--particles", type=int, default=400, help="particles (default 400)")
+    p.add_argument("--height", type=float, default=None, help="subject height in m (default: the template, 1.74 m)")
+    p.add_argument("--background", help="folder of <camera>.png empty frames")
+    p.add_argument("--bayer", choices=("BG", "GB", "RG", "GR"), help="inputs are raw Bayer frames of this pattern")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--realtime", action="store_true", help="drop frames to keep up with the input rate")
+    p.add_argument("--no-video", action="store_true", help="skip the overlay videos")
+
+
 # ----------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     from ambicap.viz.scene_sheet import scene_contact_sheet
@@ -223,6 +341,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="scene folder to write")
     _add_scene_options(p, frames=200)
     p.set_defaults(func=_cmd_synth)
+
+    p = sub.add_parser("track", help="track the person in a scene folder or in calibrated videos")
+    _add_track_options(p)
+    p.set_defaults(func=_cmd_track)
+
+    p = sub.add_parser("evaluate", help="track with one camera held out and measure the IoU in it")
+    _add_track_options(p)
+    p.add_argument("--holdout", required=True, metavar="CAM", help="camera left out of tracking, used for the IoU")
+    p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("cues", help="image cues only: silhouettes, skin blobs, 3D head/hands, debug overlays")
+    _add_input_options(p)
+    p.add_argument("--out", required=True, help="output folder for overlays and hypotheses.csv")
+    p.set_defaults(func=_cmd_cues)
 
     p = sub.add_parser("mocap", help="fit the body model to a BVH clip and report the residual")
     p.add_argument("bvh", nargs="?", help="BVH file (default: the shipped walk)")

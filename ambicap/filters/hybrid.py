@@ -89,8 +89,10 @@ Choices where the paper is silent or loose
   the tracker must set it for the silhouette likelihood. On a collapse with candidates, the dynamics share is
   redrawn from the IK/prior mixture :math:`q'` (``alpha -> 0``, costing
   ``alpha N`` extra evaluations that :attr:`Estimate.n_likelihood_evals`
-  reports), and each layer's proposal serves as its own prior: layer-1 and
-  layer-2 weights are the likelihood alone. (A flat prior, i.e. weights
+  reports), and the IK/prior mixture :math:`q'` serves as the prior of the
+  frame: the target is :math:`p(z_k \mid x)\, q'(x)`, so layer-1 weights are
+  the likelihood alone and layer-2 weights
+  :math:`p(z_k \mid x)\, q'(x) / \mathcal N(x; \mu, \lambda\Sigma)`. (A flat prior, i.e. weights
   :math:`p(z_k \mid x) / q'(x)`, is dominated by :math:`1/q'` in 14-22 D and
   hands the cloud to the broad prior draws far from the detections.)
   (c) The cues outbid the track: the best IK draw's log-likelihood exceeds
@@ -169,7 +171,7 @@ class HybridFilter(ParticleFilter):
                  resample_threshold: float = 0.5, reinit_drop: float = 25.0, reference_rate: float = 0.2,
                  ik_var=None, floor=None, fit_min_ess: float = 10.0, layer2: bool = True, prior_mean=None, prior_var=None,
                  resampling: str = "systematic", initial_state=None, switch_margin: float = np.inf,
-                 pool_layers: bool = True):
+                 pool_layers: bool = True, layer2_weights: str = "exact"):
         if not (0 <= alpha and 0 <= beta and alpha + beta <= 1):
             raise ValueError("need 0 <= alpha, 0 <= beta, alpha + beta <= 1")
         if lam <= 0:
@@ -181,6 +183,9 @@ class HybridFilter(ParticleFilter):
         self.reinit_drop = float(reinit_drop)
         self.switch_margin = float(switch_margin)
         self.pool_layers = bool(pool_layers)
+        if layer2_weights not in ("exact", "likelihood"):
+            raise ValueError("layer2_weights must be 'exact' or 'likelihood'")
+        self.layer2_weights = layer2_weights
         self.reference_rate = float(reference_rate)
         self.layer2 = bool(layer2)
         self.fit_min_ess = float(fit_min_ess)
@@ -352,11 +357,14 @@ class HybridFilter(ParticleFilter):
         ll2 = self._loglik(evidence, x2)
         log_prop = qmc.gaussian_logpdf(x2, mu, L, self.circular)
         if reinit:
-            # N(mu, lam Sigma) plays the prior's part too (see layer 1).
-            log_prior = log_prop
+            # Same target as layer 1, p(z|x) q'(x): the IK/prior mixture is the prior.
+            log_prior = self._log_q(x2, None, cand, 0.0, b, c)
         else:
             log_prior = self.dynamics.logpdf_mixture(x2, x_prev, lw_prev)
-        lw2 = ll2 + log_prior - log_prop
+        if self.layer2_weights == "likelihood":
+            lw2 = ll2.copy()
+        else:
+            lw2 = ll2 + log_prior - log_prop
         if not np.any(np.isfinite(lw2)):
             lw2 = np.zeros(N)
         if not self.pool_layers:

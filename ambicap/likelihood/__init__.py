@@ -22,6 +22,7 @@ tapered capsule ~0.92 (the JSON in benchmarks/results has the figures).
 
 from .base import Cloud, Likelihood, LikelihoodTerm, Observation, as_cloud, sample_foreground
 from .collision import CollisionTerm, capsules, default_collision_pairs, segment_distance
+from .parts import PartsTerm
 from .inside import DEFAULT_SHAPE, SHAPES, projected_mask, projected_shapes
 from .silhouette import DualSilhouetteTerm, SilhouetteTerm, dual_distance, silhouette_distance
 
@@ -34,17 +35,21 @@ def default_likelihood(
     shape: str = DEFAULT_SHAPE,
     collision: bool = False,
     sigma_c: float = 0.02,
+    parts: bool = False,
+    sigma_p: float = 0.05,
 ) -> Likelihood:
-    """The paper's likelihood: silhouette + dual silhouette distances (+ collision if asked)."""
+    """The paper's likelihood: silhouette + dual silhouette distances (+ collision, 3D head/hands if asked)."""
     terms = [SilhouetteTerm(model, n_points, sigma_s1), DualSilhouetteTerm(model, sigma_s2, shape)]
     if collision:
         terms.append(CollisionTerm(model, sigma_c))
+    if parts:
+        terms.append(PartsTerm(model, sigma_p))
     return Likelihood(model, terms)
 
 
 __all__ = [
     "Cloud", "CollisionTerm", "DEFAULT_SHAPE", "DualSilhouetteTerm", "Likelihood", "LikelihoodTerm",
-    "Observation", "SHAPES", "SilhouetteTerm", "as_cloud", "capsules", "default_collision_pairs",
+    "Observation", "PartsTerm", "SHAPES", "SilhouetteTerm", "as_cloud", "capsules", "default_collision_pairs",
     "default_likelihood", "dual_distance", "projected_mask", "projected_shapes", "sample_foreground",
     "segment_distance", "silhouette_distance",
 ]  # fmt: skip

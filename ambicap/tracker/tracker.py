@@ -28,6 +28,9 @@ Choices the paper leaves open
 * No person: when no camera has foreground pixels and no head was found the
   frame gets no estimate; after ``lost_after`` such frames the filter is
   reset and re-initialises from the IK component when the person comes back.
+* The 3D head/hands detections also enter the likelihood (``parts``,
+  :class:`~ambicap.likelihood.PartsTerm`), not only the proposal: without
+  them an arm seen against the torso has no say in the weights.
 * Confidence: ``(1 - D_s1) (1 - D_s2)`` of the estimate averaged over the
   cameras, i.e. the fraction of model points inside the silhouettes times the
   fraction of the silhouettes explained by the model; a frame below
@@ -65,6 +68,8 @@ class TrackerConfig:
     sigma_s1: float = 0.2
     sigma_s2: float = 0.4
     collision: bool = False
+    parts: bool = True
+    sigma_p: float = 0.05
     dynamics_scale: float | None = None
     lam: float = 3.0
     alpha: float = 0.5
@@ -77,6 +82,7 @@ class TrackerConfig:
     max_candidates: int = 60
     lost_after: int = 5
     unreliable_below: float = 0.5
+    estimator: str = "mean"
 
     def __post_init__(self):
         if self.model not in ("full", "upper"):
@@ -152,7 +158,8 @@ class Tracker:
         if dimensions is None:
             dimensions = DEFAULT_DIMENSIONS if cfg.subject_height is None else DEFAULT_DIMENSIONS.scaled(cfg.subject_height)
         self.model = BodyModel(dimensions, cfg.model)
-        self.likelihood = default_likelihood(self.model, cfg.n_points, cfg.sigma_s1, cfg.sigma_s2, collision=cfg.collision)
+        self.likelihood = default_likelihood(self.model, cfg.n_points, cfg.sigma_s1, cfg.sigma_s2,
+                                             collision=cfg.collision, parts=cfg.parts, sigma_p=cfg.sigma_p)  # fmt: skip
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
         self.dynamics = RandomWalk.for_model(self.model, scale=scale)
         cx, cy = capture_centre(rig)
@@ -194,13 +201,14 @@ class Tracker:
         cand = np.concatenate(out)
         return cand[: cfg.max_candidates]
 
-    def observation(self, silhouettes) -> Observation:
+    def observation(self, silhouettes, hypotheses=()) -> Observation:
         sil = []
         for cam, s in zip(self.rig, silhouettes):
             if s is None:
                 s = np.zeros((cam.height, cam.width), np.float32)
             sil.append(s)
-        return Observation.from_silhouettes(self.rig, sil, self.config.n_foreground, seed=self._frame)
+        cues = {"parts": list(hypotheses)[: self.config.max_hypotheses]}
+        return Observation.from_silhouettes(self.rig, sil, self.config.n_foreground, seed=self._frame, cues=cues)
 
     def confidence(self, state: np.ndarray, obs: Observation) -> float:
         cloud = Cloud(self.model, state[None])
@@ -226,7 +234,7 @@ class Tracker:
         cfg = self.config
         t0 = time.perf_counter()
         self._frame += 1
-        obs = self.observation(silhouettes)
+        obs = self.observation(silhouettes, hypotheses)
         seen = any(len(f) > 0 for f in obs.foreground)
         cand = self.candidates(hypotheses)
         t1 = time.perf_counter()
@@ -239,7 +247,7 @@ class Tracker:
         evidence = FrameEvidence(lambda x: self.likelihood(x, obs), cand)
         est = self.filter.step(evidence)
         t2 = time.perf_counter()
-        state = est.mean
+        state = est.mean if self.config.estimator == "mean" else est.map_particle
         self.previous = state
         conf = self.confidence(state, obs)
         joints = self.model.joints(state)[0]

@@ -1,0 +1,147 @@
+"""Compare the filters on synthetic scenes at the same likelihood budget per frame.
+
+For each scene (made from a mocap clip with ``ambicap synth``'s machinery) and
+each filter, track with ground-truth silhouettes and noisy ground-truth
+head/hands (``ambicap.tracker.GroundTruthCues``: 2 cm noise, 10 % of hands
+missed), over several seeds, and report the MPJPE (mm, mean over the 17
+keypoints; legs excluded for the upper model), its spread over the seeds, and
+frames per second of the filter + likelihood + IK. Budget: 800 likelihood
+evaluations per frame (hybrid N = 400 in two layers, ICONDENSATION and SIR
+N = 800, annealed 5 layers x 160), the paper's equal-computation comparison.
+
+Two recovery experiments follow on the first scene: (a) a wrong start (the
+cloud initialised 1.5 m away and turned by 90 degrees), (b) 10 blank frames
+(empty silhouettes, no head/hands) in the middle of the run; each reports after
+how many frames the error is back under 100 mm (and under 1.5x the filter's
+own error before the event, for filters that never reach 100 mm).
+
+Run: .venv/bin/python benchmarks/compare_filters.py [--seeds 5] [--frames 60]
+Writes benchmarks/results/compare_filters.json and prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import RESULTS, write_json  # noqa: E402
+
+from ambicap.io.scene import load_scene  # noqa: E402
+from ambicap.mocap import default_motion_path, fit_clip  # noqa: E402
+from ambicap.synth.scene import SceneConfig, generate_scene  # noqa: E402
+from ambicap.tracker import GroundTruthCues, Tracker, TrackerConfig  # noqa: E402
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
+BUDGET = 800
+FILTERS = {"hybrid": 400, "icond": 800, "sir": 800, "apf": 160}
+LEGS = [12, 13, 15, 16]
+
+
+def make_scene(clip: Path, kind: str, frames: int, out: Path, start_s: float) -> Path:
+    if (out / "scene.json").exists() and load_scene(out).n_frames == frames:
+        return out
+    fit = fit_clip(clip, kind=kind, target_fps=25.0, frames=slice(round(start_s * 25), round(start_s * 25) + frames))
+    if len(fit) < frames:
+        fit = fit.looped(frames)
+    fk = fit.model.joints(fit.states)
+    gt = np.where(np.isfinite(fit.keypoints), fit.keypoints, fk)
+    cfg = SceneConfig(n_cameras=2, output="video", seed=1)
+    return generate_scene(fit.states, fit.model, fit.fps, out, cfg, joints_gt=gt, progress=False)
+
+
+def mpjpe(joints, truth, kind):
+    err = np.linalg.norm(joints - truth, axis=-1)
+    if kind == "upper":
+        err = np.delete(err, LEGS, axis=-1)
+    return 1e3 * np.nanmean(err, axis=-1)
+
+
+def track(scene, kind, filt, n, seed, frames, blank=(), wrong_start=False):
+    gt = GroundTruthCues(scene, seed=seed)
+    cfg = TrackerConfig(model=kind, filter=filt, particles=n, seed=seed)
+    tr = Tracker(scene.rig, scene.fps, cfg)
+    if wrong_start:
+        # A converged-looking cloud in the wrong place: the track must be
+        # handed back to the cues (or found by the search) by itself.
+        x0 = tr.prior_mean.copy()
+        x0[:2] = gt.joints[0, 0, :2] + [1.5, 0.0]
+        x0[3] += np.pi / 2
+        tr.filter.reset(seed, initial_state=x0)
+        tr.previous = x0
+    errs = np.full(frames, np.nan)
+    t0 = time.perf_counter()
+    for i in range(frames):
+        hide = i in blank
+        st = tr.step(gt.silhouettes(i, blank=hide), [] if hide else gt.hypotheses(i))
+        if st.joints is not None:
+            errs[i] = mpjpe(st.joints, gt.joints[i], kind)
+    return errs, frames / (time.perf_counter() - t0)
+
+
+def frames_to_recover(errs, start, before):
+    after = errs[start:]
+    target = [100.0, 1.5 * before]
+    out = []
+    for thr in target:
+        ok = np.flatnonzero(after < thr)
+        out.append(int(ok[0]) if ok.size else None)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--frames", type=int, default=60)
+    ap.add_argument("--scenes", default=str(RESULTS / "scenes"), help="folder caching the generated scenes")
+    args = ap.parse_args()
+
+    clips = [("walk", default_motion_path(), "full", 0.0)]
+    if (SHARED / "cmu_62_12_drink_daz.bvh").exists():
+        clips.append(("drink", SHARED / "cmu_62_12_drink_daz.bvh", "full", 2.0))
+    if (SHARED / "tum_pointing_0.bvh").exists():
+        clips.append(("pointing (upper)", SHARED / "tum_pointing_0.bvh", "upper", 4.0))
+    figures = {"budget_evals_per_frame": BUDGET, "particles": FILTERS, "seeds": args.seeds, "frames": args.frames,
+               "scenes": {}}  # fmt: skip
+    print(f"{'scene':18s} {'filter':8s} {'MPJPE mm':>10s} {'sd seeds':>9s} {'fps':>6s}")
+    for name, clip, kind, start in clips:
+        scene_dir = make_scene(clip, kind, args.frames, Path(args.scenes) / name.split()[0], start)
+        scene = load_scene(scene_dir)
+        res = {}
+        for filt, n in FILTERS.items():
+            means, fps = [], []
+            for seed in range(args.seeds):
+                e, f = track(scene, kind, filt, n, seed, args.frames)
+                means.append(float(np.nanmean(e[5:])))
+                fps.append(f)
+            res[filt] = {"mpjpe_mm": float(np.mean(means)), "sd_over_seeds_mm": float(np.std(means)),
+                         "per_seed_mm": means, "fps": float(np.median(fps))}  # fmt: skip
+            print(f"{name:18s} {filt:8s} {np.mean(means):10.1f} {np.std(means):9.1f} {np.median(fps):6.1f}")
+        figures["scenes"][name] = {"clip": Path(clip).name, "model": kind, "filters": res}
+
+    # Recovery experiments on the first scene.
+    name, clip, kind, start = clips[0]
+    scene = load_scene(Path(args.scenes) / name.split()[0])
+    rec = {}
+    blank = range(20, 30)
+    print("\nrecovery (frames until MPJPE < 100 mm | < 1.5x own error), per seed:")
+    for filt, n in FILTERS.items():
+        ws, bl = [], []
+        for seed in range(args.seeds):
+            e, _ = track(scene, kind, filt, n, seed, args.frames, wrong_start=True)
+            ws.append(frames_to_recover(e, 0, np.nanmean(e[40:])))
+            e, _ = track(scene, kind, filt, n, seed, args.frames, blank=blank)
+            bl.append(frames_to_recover(e, 30, np.nanmean(e[10:20])))
+        rec[filt] = {"wrong_start": ws, "after_10_blank_frames": bl}
+        print(f"  {filt:8s} wrong start: {ws}   after 10 blank frames: {bl}")
+    figures["recovery"] = {"scene": name, "blank_frames": [20, 29], **rec}
+    path = write_json("compare_filters", figures)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
