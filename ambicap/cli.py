@@ -193,8 +193,10 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 def _open_track_inputs(args):
     from ambicap.io.inputs import open_inputs
 
+    # Frames of "cropped" cameras (a few pixels of encoder padding) are padded
+    # back to the calibration's size so that every later stage sees one size.
     kwargs = dict(scene=args.scene, calib=args.calib, videos=args.videos, cameras=args.cameras,
-                  background=args.background)  # fmt: skip
+                  background=args.background, pad_to_calibration=True)  # fmt: skip
     if args.scene and (args.calib or args.videos):
         raise UsageError("give either SCENE_DIR or --calib with --videos, not both")
     if not args.scene and not (args.calib and args.videos):

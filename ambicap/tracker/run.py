@@ -112,7 +112,8 @@ def _spread_frames(inp: MultiCameraInput, reopen, n: int) -> list[list[np.ndarra
 
 def _extractor(inp: MultiCameraInput, names: list[str], fps: float, background_frames: int, learned):
     rig = CameraRig([inp.rig[n] for n in names])
-    sizes = [inp.image_sizes[n] for n in names]
+    # Padded frames have the calibration's size; others their own.
+    sizes = [inp.rig[n].size if inp.pad_to_calibration else inp.image_sizes[n] for n in names]
     ex = CueExtractor(rig, CueConfig(bayer=inp.bayer, fps=fps), footage_sizes=sizes)
     bgs = {n: inp.backgrounds[n] for n in names if n in inp.backgrounds}
     for n, img in bgs.items():
@@ -186,7 +187,11 @@ def track(
     states_w = StatesWriter(out / "states.csv", model.dof_names)
     trc_w = TrcWriter(out / f"{name}.trc", inp.fps)
     bvh_w = BvhWriter(out / f"{name}.bvh", model, inp.fps)
-    overlay = None if no_video else OverlayWriter(out / "overlay", CameraRig([inp.rig[n] for n in inp.camera_names]), inp.fps)
+    all_rig = CameraRig([inp.rig[n] for n in inp.camera_names])
+    # Overlays at about 640 px on the long side: full-HD videos cost more to
+    # encode than the tracking itself.
+    scale = min(1.0, 640.0 / max(max(c.size) for c in all_rig))
+    overlay = None if no_video else OverlayWriter(out, all_rig, inp.fps, scale=scale)
     hold_f = open(out / "holdout.csv", "w", newline="") if holdout else None
     hold_csv = csv.writer(hold_f) if hold_f else None
     if hold_csv:
