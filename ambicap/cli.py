@@ -298,8 +298,9 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     _add_input_options(p)
     p.add_argument("--out", help="output folder (default SCENE/track or ./ambicap-track)")
     p.add_argument("--model", choices=("full", "upper"), default="full", help="22-DOF body or 14-DOF upper body")
-    p.add_argument("--filter", choices=("hybrid", "apf", "sir", "icond"), default="hybrid",
-                   help="particle filter (default hybrid, the paper's)")  # fmt: skip
+    p.add_argument("--filter", choices=("hybrid", "apf", "sir", "icond"), default="icond",
+                   help="particle filter: icond (default, the most accurate at equal cost in "
+                        "benchmarks/compare_filters.py), hybrid (the paper's two layers), apf, sir")  # fmt: skip
     p.add_argument("--particles", type=int, default=400, help="particles (default 400)")
     p.add_argument("--height", type=float, default=None, help="subject height in m (default: the template, 1.74 m)")
     p.add_argument("--background", help="folder of <camera>.png empty frames")
@@ -311,15 +312,51 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
 
 # ----------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
+    from ambicap.io.inputs import open_inputs, real_sequence_path
+    from ambicap.io.scene import read_joints_csv
+    from ambicap.tracker import TrackerConfig
+    from ambicap.tracker.run import track
     from ambicap.viz.scene_sheet import scene_contact_sheet
 
     out = Path(args.out)
     args.motion = None
+    print("1/3  rendering a synthetic two-camera scene from the shipped walk clip")
     scene_dir = make_scene(args, out / "scene")
     sheet = scene_contact_sheet(scene_dir, out / "contact_sheet.png", n_times=4)
+
+    print("2/3  tracking it (no initialisation given)")
+    cfg = TrackerConfig(seed=args.seed)
+    inp = open_inputs(scene=scene_dir)
+    try:
+        synth = track(inp, out / "track_synthetic", cfg)
+    finally:
+        inp.close()
+    print("\n".join("     " + line for line in synth.lines()))
+    gt = _report_groundtruth(scene_dir, out / "track_synthetic")
+    _, _, est = read_joints_csv(out / "track_synthetic" / "joints.csv")
+    tracked_sheet = scene_contact_sheet(scene_dir, out / "track_synthetic" / "contact_sheet.png", n_times=4, joints=est)
+
+    real = real_sequence_path()
+    real_summary = None
+    if real.is_dir():
+        print("3/3  tracking the real four-camera sequence with cam01 + cam02 (Pose2Sim demo data)")
+        kw = dict(calib=real / "calibration" / "Calib.toml",
+                  videos=[real / "videos" / "cam01.mp4", real / "videos" / "cam02.mp4"], pad_to_calibration=True)  # fmt: skip
+        inp = open_inputs(**kw)
+        try:
+            real_summary = track(inp, out / "track_real", cfg, reopen=lambda fr: open_inputs(frames=fr, **kw))
+        finally:
+            inp.close()
+        print("\n".join("     " + line for line in real_summary.lines()))
+
     print(f"\nDemo written to {out.resolve()}:")
-    print(f"  scene folder   {scene_dir}")
-    print(f"  contact sheet  {sheet}   (frames from each camera, ground-truth skeleton drawn over them)")
+    print(f"  scene folder        {scene_dir}")
+    print(f"  contact sheet       {sheet}  (ground truth drawn over the frames)")
+    print(f"  synthetic tracking  {out / 'track_synthetic'}  (joints.csv, .trc, .bvh, overlay/, {tracked_sheet.name})")
+    if gt:
+        print(f"                      MPJPE {gt['mpjpe_mean_mm']:.0f} mm mean, {synth.fps:.1f} frames/s")
+    if real_summary:
+        print(f"  real tracking       {out / 'track_real'}  (overlay/cam_01.mp4 shows the estimate)")
     return 0
 
 

@@ -28,6 +28,12 @@ Choices the paper leaves open
 * No person: when no camera has foreground pixels and no head was found the
   frame gets no estimate; after ``lost_after`` such frames the filter is
   reset and re-initialises from the IK component when the person comes back.
+* Default filter: ICONDENSATION, i.e. the hybrid filter's importance layer
+  alone. At the same likelihood budget (800 evaluations a frame) it tracked
+  ground-truth cues of three synthetic scenes at 91-97 mm MPJPE against
+  133-213 mm for the two-layer filter of Table 1, whose layer-2 weights
+  degenerate in 14-22 D at N = 400 (``benchmarks/compare_filters.py``).
+  ``filter="hybrid"`` runs the paper's filter.
 * The 3D head/hands detections also enter the likelihood (``parts``,
   :class:`~ambicap.likelihood.PartsTerm`), not only the proposal: without
   them an arm seen against the torso has no say in the weights.
@@ -59,7 +65,7 @@ class TrackerConfig:
     """Settings of :class:`Tracker` (defaults from the paper's Table 2 where it gives one)."""
 
     model: str = "full"
-    filter: str = "hybrid"
+    filter: str = "icond"
     particles: int = 400
     seed: int = 0
     subject_height: float | None = None
