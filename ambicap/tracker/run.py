@@ -98,7 +98,13 @@ def _spread_frames(inp: MultiCameraInput, reopen, n: int) -> list[list[np.ndarra
     if reopen is None or inp.n_frames is None or inp.n_frames < 2:
         return None
     step = max(1, inp.n_frames // n)
-    second = reopen(slice(inp.start, inp.start + inp.n_frames * inp.step, step * inp.step))
+    # The same inputs again: their warnings were already given once.
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        second = reopen(slice(inp.start, inp.start + inp.n_frames * inp.step, step * inp.step))
+    finally:
+        log.setLevel(level)
     per_cam: list[list[np.ndarray]] = [[] for _ in inp.camera_names]
     try:
         for _, _, images in second:
@@ -256,7 +262,7 @@ def track(
             stage_tot["output"] = stage_tot.get("output", 0.0) + 1e3 * (time.perf_counter() - t2)
             run.frame_done()
             done = max(1, summary.n_frames - summary.n_dropped)
-            bar.set_postfix(fps=f"{summary.n_frames / (time.perf_counter() - wall0):.1f}")
+            bar.set_postfix(fps=f"{summary.n_frames / (time.perf_counter() - wall0):.1f}", refresh=False)
             run.update(frames=summary.n_frames, estimated=summary.n_estimated,
                        stage_ms={k: v / done for k, v in stage_tot.items()})  # fmt: skip
         status = "complete"
