@@ -140,6 +140,23 @@ def test_head_and_hands_3d_accuracy(hard):
     assert np.median(ehand) < 0.08
 
 
+def test_apex_head_without_skin_head(clean):
+    """Clean scene: one camera sees the back of the head (hair), so only the silhouette apex gives the head."""
+    _, _, J = clean.joints()
+    _, res = _run(clean)
+    err, src = [], []
+    for i, cues in res:
+        b = cues.best
+        if b is None or b.head is None:
+            continue
+        src.append(b.head_source)
+        if b.head_source == "apex":
+            err.append(np.linalg.norm(b.head - J[i, KEYPOINT_INDEX["head"]]))
+    # measured on 24 frames: apex head in 24/24 (no skin head), error median 34 mm, max 44 mm
+    assert src.count("apex") >= 0.7 * len(res), src
+    assert np.max(err) < 0.15 and np.median(err) < 0.08, err
+
+
 def test_hypotheses_are_well_formed(hard):
     _, res = _run(hard, frames=6)
     for _, cues in res:
@@ -150,6 +167,7 @@ def test_hypotheses_are_well_formed(hard):
             assert h.n_parts >= 1
             for x in (h.head, h.l_hand, h.r_hand):
                 assert x is None or (x.shape == (3,) and np.all(np.isfinite(x)))
+            assert (h.head is None) == (h.head_source is None) and h.head_source in (None, "skin", "apex")
 
 
 def test_empty_frame_gives_no_blobs_and_no_error(clean):
@@ -158,6 +176,7 @@ def test_empty_frame_gives_no_blobs_and_no_error(clean):
     for _ in range(3):
         cues = ex.process(empty)
         assert cues.hypotheses == [] and cues.blobs_3d == []
+        assert all(a is None for a in cues.apex_2d)  # no silhouette, no apex head
         assert all(len(b) == 0 for b in cues.blobs_2d)
         assert all(s.max() == 0 for s in cues.silhouettes)
 

@@ -3,10 +3,12 @@
 Implements the measurement front end of Fontmarty, Lerasle & Danes (ICIP
 2008): the segmented silhouette image ``I_s`` per camera (section 3.2) and
 the 3D positions of head and hands from triangulated skin blobs (section 3.1),
+with the head also taken from the top of the silhouettes when no face is seen,
 after Bayer demosaicing, downsampling and white balance (section 4.1). See
 :mod:`ambicap.cues.extractor` for the pipeline.
 """
 
+from .apex import Apex2D, ApexParams, silhouette_apex, triangulate_apex
 from .background import BackgroundModel, BackgroundParams, clean_mask, masked_median
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs
 from .extractor import CueConfig, CueExtractor, FrameCues
@@ -15,6 +17,7 @@ from .preprocess import camera_for_footage, demosaic, grey_world_gains, working_
 from .skin import SkinModel
 
 __all__ = [
+    "Apex2D", "ApexParams", "silhouette_apex", "triangulate_apex",
     "BackgroundModel", "BackgroundParams", "Blob2D", "Blob3D", "BlobTracker", "CueConfig", "CueExtractor",
     "FrameCues", "Hypothesis", "LabelParams", "MatchParams", "SkinModel", "arm_reach", "camera_for_footage",
     "clean_mask", "demosaic", "find_blobs", "grey_world_gains", "label_blobs", "masked_median", "match_blobs",

@@ -7,9 +7,12 @@ processes the chosen frames and writes
 * ``<out>/overlays/<camera>/%06d.png``: the working image with the silhouette
   outline (green), 2D skin blobs (yellow boxes; large torso blobs magenta, their
   parts cyan) and the projected 3D blobs of the best hypothesis, labelled
-  H / L / R (head, left, right hand);
+  H / L / R (head, left, right hand; "Ha" when the head comes from the
+  silhouette apex, :mod:`ambicap.cues.apex`), the silhouette apex (magenta
+  triangle) with an arrow along the image direction of world up;
 * ``<out>/hypotheses.csv``: ``frame, rank, score, head_x..z, l_hand_x..z,
-  r_hand_x..z`` (m, world; empty where a part is missing);
+  r_hand_x..z, head_source`` (m, world; empty where a part is missing;
+  ``head_source`` "skin" or "apex");
 * ``<out>/timings.csv``: per frame the stage timings (ms).
 
 Without background frames the background is learned from frames spread over
@@ -50,6 +53,14 @@ def draw_overlay(image: np.ndarray, cues: FrameCues, c: int, rig, max_hyp: int =
         col = {"large": (255, 0, 255), "part": (255, 255, 0)}.get(b.kind, (0, 255, 255))
         cv2.rectangle(out, (x, y), (x + w - 1, y + h - 1), col, 1)
         cv2.circle(out, (int(round(b.center[0])), int(round(b.center[1]))), 2, col, -1)
+    ap = cues.apex_2d[c] if c < len(cues.apex_2d) else None
+    if ap is not None:
+        p0 = tuple(int(v) for v in ap.point.round())
+        cv2.drawMarker(out, p0, (255, 0, 255), cv2.MARKER_TRIANGLE_UP, 10, 1)
+        a0 = ap.centroid
+        a1 = a0 + ap.up * 0.3 * ap.px_per_m
+        cv2.arrowedLine(out, tuple(int(v) for v in a0.round()), tuple(int(v) for v in a1.round()), (255, 0, 255), 1,
+                        tipLength=0.25)  # fmt: skip
     cam = rig[c]
     for b in cues.blobs_3d:
         uv, z = cam.project(b.position[None], return_depth=True)
@@ -65,7 +76,8 @@ def draw_overlay(image: np.ndarray, cues: FrameCues, c: int, rig, max_hyp: int =
                 continue
             p = tuple(int(v) for v in uv[0].round())
             cv2.circle(out, p, 6 if rank == 0 else 4, _COL[part], 2 if rank == 0 else 1)
-            cv2.putText(out, _TAG[part], (p[0] + 7, p[1] - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.45, _COL[part], 1, cv2.LINE_AA)
+            tag = _TAG[part] + ("a" if part == "head" and getattr(hyp, "head_source", None) == "apex" else "")
+            cv2.putText(out, tag, (p[0] + 7, p[1] - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.45, _COL[part], 1, cv2.LINE_AA)
     cv2.putText(out, f"{cam.name}  {cues.timings.get('total', 0):.1f} ms", (5, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
                 (255, 255, 255), 1, cv2.LINE_AA)  # fmt: skip
     return out
@@ -231,7 +243,7 @@ def run_cues(source, out_dir, frames=None, cameras=None, config: CueConfig | Non
             row = [i, r, f"{h.score:.3f}"]
             for x in (h.head, h.l_hand, h.r_hand):
                 row += ["", "", ""] if x is None else [f"{v:.4f}" for v in x]
-            rows.append(row)
+            rows.append(row + [h.head_source or ""])
         b = cues.best
         det_head += b is not None and b.head is not None
         det_hand += b is not None and (b.l_hand is not None or b.r_hand is not None)
@@ -244,7 +256,7 @@ def run_cues(source, out_dir, frames=None, cameras=None, config: CueConfig | Non
                 d.mkdir(parents=True, exist_ok=True)
                 cv2.imwrite(str(d / f"{i:06d}.png"), draw_overlay(cues.images[c], cues, c, ex.rig))
     reader.close()
-    hdr = ["frame", "rank", "score"] + [f"{p}_{a}" for p in ("head", "l_hand", "r_hand") for a in "xyz"]
+    hdr = ["frame", "rank", "score"] + [f"{p}_{a}" for p in ("head", "l_hand", "r_hand") for a in "xyz"] + ["head_source"]
     with open(out / "hypotheses.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(hdr)

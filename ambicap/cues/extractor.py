@@ -6,8 +6,10 @@ scaled to match), white balance (:mod:`ambicap.cues.preprocess`); background
 subtraction with shadow/highlight suppression fused with the skin look-up
 (:mod:`ambicap.cues.background`, :mod:`ambicap.cues.skin`); clean-up; skin
 blobs. Across cameras: epipolar matching and triangulation of blobs
-(:mod:`ambicap.cues.blobs`), then labelled head/hand hypotheses with simple
-tracking (:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the
+(:mod:`ambicap.cues.blobs`), the head from the apex of the silhouettes, which
+needs no skin (:mod:`ambicap.cues.apex`: a camera behind the person sees hair,
+not a face), then labelled head/hand hypotheses with simple tracking
+(:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the
 likelihoods of section 3.2, the hypotheses the importance function of 3.1.
 
 Sizes given in metres (blob radii, the torso-splitting disc) are turned into
@@ -27,6 +29,7 @@ import numpy as np
 
 from ambicap.cameras import CameraRig
 
+from .apex import ApexParams, silhouette_apex, triangulate_apex
 from .background import BackgroundModel, BackgroundParams, clean_mask
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs, reference_depths, reference_point
 from .labelling import BlobTracker, Hypothesis, LabelParams, label_blobs
@@ -65,6 +68,7 @@ class CueConfig:
     person_margin_m : the background is not updated within this distance of the silhouette, m.
     room_lo, room_hi : room volume (m); None derives it from the camera centres.
     match : :class:`MatchParams`; label : :class:`LabelParams`.
+    apex : :class:`ApexParams` of the silhouette-apex head cue (``enabled=False`` turns it off).
     fps : frame rate used for the tracking time step when ``process`` gets no time.
     """
 
@@ -87,6 +91,7 @@ class CueConfig:
     room_hi: tuple | None = None
     match: MatchParams = field(default_factory=MatchParams)
     label: LabelParams = field(default_factory=LabelParams)
+    apex: ApexParams = field(default_factory=ApexParams)
     fps: float = 30.0
 
     def __post_init__(self) -> None:
@@ -108,11 +113,13 @@ class FrameCues:
         camera that delivered no frame.
     skin : per camera (H, W) float32 skin probability restricted to the silhouette, or None.
     blobs_2d : per camera list of :class:`Blob2D` (working-size pixels).
-    blobs_3d : list of :class:`Blob3D` (world, m).
+    blobs_3d : list of :class:`Blob3D` (world, m); the skin blobs, then at most one of kind
+        "apex" (the head centre from the top of the silhouettes, ``views`` = {camera: -1}).
     hypotheses : list of :class:`Hypothesis`, best first (empty when nothing was found).
     timings : stage -> milliseconds.
     valid : per camera, whether it delivered a frame.
     images : per camera working-size white-balanced BGR uint8 image (or None), for display.
+    apex_2d : per camera :class:`ambicap.cues.apex.Apex2D` (top of the silhouette) or None.
     """
 
     silhouettes: list
@@ -123,6 +130,7 @@ class FrameCues:
     timings: dict
     valid: list
     images: list
+    apex_2d: list = field(default_factory=list)
 
     @property
     def best(self) -> Hypothesis | None:
@@ -189,6 +197,7 @@ class CueExtractor:
         self.rig = CameraRig(self._cams)
         self._F: dict = {}
         depth = reference_depths(self.rig)
+        self._ref_depth = depth
         self._m2px = np.array([cam.K[0, 0] for cam in self.rig]) / depth
         mp = cfg.match
         if cfg.room_lo is not None and cfg.room_hi is not None:
@@ -314,14 +323,14 @@ class CueExtractor:
         if len(frames) != C:
             raise ValueError(f"process() needs {C} frames (one per camera, None for missing), got {len(frames)}")
         tm = {"preprocess": 0.0, "background_skin": 0.0, "cleanup": 0.0, "blobs_2d": 0.0, "blobs_3d": 0.0,
-              "labelling": 0.0, "update": 0.0}  # fmt: skip
+              "apex": 0.0, "labelling": 0.0, "update": 0.0}  # fmt: skip
         t_start = time.perf_counter()
-        sils, skins, blobs, valid, images, fgs, wbs = [], [], [], [], [], [], []
+        sils, skins, blobs, valid, images, fgs, wbs, apexes = [], [], [], [], [], [], [], []
         lut = self.skin_model.lut
         for c, frame in enumerate(frames):
             t0 = time.perf_counter()
             if frame is None or (hasattr(frame, "size") and frame.size == 0):
-                for lst in (sils, skins, images, fgs, wbs):
+                for lst in (sils, skins, images, fgs, wbs, apexes):
                     lst.append(None)
                 blobs.append([])
                 valid.append(False)
@@ -361,7 +370,13 @@ class CueExtractor:
                 roi=roi,
                 body_center=None if roi is None else self._body_center(fg, roi),
             ) if roi is not None else []
-            tm["blobs_2d"] += time.perf_counter() - t3
+            t3b = time.perf_counter()
+            tm["blobs_2d"] += t3b - t3
+            ap = None
+            if cfg.apex.enabled and roi is not None:
+                ap = silhouette_apex(fg, self._cams[c], float(self._ref_depth[c]), roi, cfg.apex)
+            apexes.append(ap)
+            tm["apex"] += time.perf_counter() - t3b
             sils.append(sil)
             skins.append(skin)
             blobs.append(bl)
@@ -373,6 +388,12 @@ class CueExtractor:
         t4 = time.perf_counter()
         b3 = match_blobs(self.rig, blobs, self._match, self._F) if sum(valid) >= 2 else []
         t5 = time.perf_counter()
+        if cfg.apex.enabled and sum(a is not None for a in apexes) >= 2:
+            hb = triangulate_apex(self.rig, apexes, fgs, cfg.apex)
+            if hb is not None:
+                b3 = b3 + [hb]
+        t5b = time.perf_counter()
+        tm["apex"] += t5b - t5
         if t is None:
             t = self._frame_index / cfg.fps
         dt = 1.0 / cfg.fps if self._last_t is None else max(1e-3, float(t) - self._last_t)
@@ -393,13 +414,13 @@ class CueExtractor:
         t7 = time.perf_counter()
 
         tm["blobs_3d"] = t5 - t4
-        tm["labelling"] = t6 - t5
+        tm["labelling"] = t6 - t5b
         tm["update"] = t7 - t6
         timings = {k: 1e3 * v for k, v in tm.items()}
         timings["total"] = 1e3 * (t7 - t_start)
         skin_f = [None if s is None else s.astype(np.float32) * np.float32(1.0 / 255.0) for s in skins]
         disp = [None if im is None else self._apply_wb(im, wb) for im, wb in zip(images, wbs)]
-        return FrameCues(sils, skin_f, blobs, b3, hyps, timings, valid, disp)
+        return FrameCues(sils, skin_f, blobs, b3, hyps, timings, valid, disp, apexes)
 
     def _adapt_skin(self, hyp: Hypothesis, b3: list[Blob3D], blobs: list[list[Blob2D]], images, skins, wbs) -> None:
         """Feed the pixels of the tracked head/hand blobs (well triangulated ones) to the skin model."""

@@ -17,6 +17,12 @@ evaluated for all ``(N + 1)^3`` assignments at once with numpy:
   are penalised (not forbidden: arms go up, people crouch); two hands farther
   apart than ``2 L`` are impossible; if a torso blob was found, a head below
   it is penalised;
+* silhouette apex (:mod:`ambicap.cues.apex`): a 3D blob of kind "apex" (the
+  head from the top of the silhouettes, no skin needed) is a head candidate
+  only (``-inf`` as a hand), with the detection weight ``w_apex < w_det`` and no
+  size term, so that a triangulated skin head of plausible size is preferred
+  when there is one; a hand within ``apex_hand_m`` of an apex head pays
+  ``w_apex_hand`` (the apex may be that raised hand);
 * sharing: two parts assigned to 3D blobs that share a 2D blob in some view
   (possible when a hand occludes the face) pay ``w_share``;
 * continuity (Bar-Shalom & Fortmann, *Tracking and Data Association*, 1988,
@@ -55,6 +61,8 @@ class Hypothesis:
     head, l_hand, r_hand : (3,) world positions (m) or None when not observed.
     score : log-score (higher is better; comparable within a frame).
     head_blob, l_blob, r_blob : index into ``FrameCues.blobs_3d`` or -1.
+    head_source : "skin" (a triangulated skin blob), "apex" (the top of the silhouettes,
+        :mod:`ambicap.cues.apex`) or None (no head).
     """
 
     head: np.ndarray | None
@@ -64,6 +72,7 @@ class Hypothesis:
     head_blob: int = -1
     l_blob: int = -1
     r_blob: int = -1
+    head_source: str | None = None
 
     @property
     def n_parts(self) -> int:
@@ -101,6 +110,9 @@ class LabelParams:
     max_hypotheses: int = 10
     keep_within: float = 12.0
     max_misses: int = 15
+    w_apex: float = 2.0
+    apex_hand_m: float = 0.15
+    w_apex_hand: float = 5.0
 
 
 class BlobTracker:
@@ -179,11 +191,13 @@ def label_blobs(blobs: list[Blob3D], tracker: BlobTracker | None = None, dt: flo
     list of :class:`Hypothesis`, best first; empty when no compact blob exists.
     """
     p = params or LabelParams()
-    idx = [k for k, b in enumerate(blobs) if b.kind != "large"]
+    idx = [k for k, b in enumerate(blobs) if b.kind not in ("large", "apex")]
+    apex = [k for k, b in enumerate(blobs) if b.kind == "apex"]
     torso = [b.position for b in blobs if b.kind == "large"]
-    if not idx:
+    if not idx and not apex:
         return []
-    idx = sorted(idx, key=lambda k: (-len(blobs[k].views), blobs[k].error))[: p.max_candidates]
+    idx = sorted(idx, key=lambda k: (-len(blobs[k].views), blobs[k].error))[: p.max_candidates] + apex
+    is_apex = np.array([blobs[k].kind == "apex" for k in idx])
     N = len(idx)
     P = np.array([blobs[k].position for k in idx])  # (N, 3)
     R = np.array([max(blobs[k].radius, 1e-3) for k in idx])
@@ -202,8 +216,10 @@ def label_blobs(blobs: list[Blob3D], tracker: BlobTracker | None = None, dt: flo
     det = p.w_det - p.w_err * E / p.err0
     head_size = -np.log(R / p.head_radius) ** 2 / (2 * p.size_sigma**2)
     hand_size = -np.log(R / p.hand_radius) ** 2 / (2 * p.size_sigma**2)
+    head_term = np.where(is_apex, p.w_apex - 0.5 * p.w_err * E / p.err0, det + head_size)
+    hand_term = np.where(is_apex, -np.inf, det + hand_size)
     z0 = lambda a: np.concatenate([[0.0], a])  # noqa: E731
-    score += z0(det + head_size)[H] + z0(det + hand_size)[L] + z0(det + hand_size)[Rr]
+    score += z0(head_term)[H] + z0(hand_term)[L] + z0(hand_term)[Rr]
     low = np.where(P[:, 2] < p.min_head_z, -p.w_low_head * (p.min_head_z - P[:, 2]) / 0.3, 0.0)
     score += z0(low)[H]
     if torso:
@@ -226,6 +242,9 @@ def label_blobs(blobs: list[Blob3D], tracker: BlobTracker | None = None, dt: flo
         above = both & (Zp[hand] > Zp[H] + 0.15)
         score[above] -= p.w_hand_above
         score -= p.w_share * share[H, hand]
+        if is_apex.any():
+            near = both & z0(is_apex.astype(float))[H].astype(bool) & (Dp[H, hand] < p.apex_hand_m)
+            score[near] -= p.w_apex_hand
     two = (L > 0) & (Rr > 0)
     score[two & (Dp[L, Rr] > 2 * p.reach)] = -np.inf
     score -= p.w_share * share[L, Rr]
@@ -254,5 +273,6 @@ def label_blobs(blobs: list[Blob3D], tracker: BlobTracker | None = None, dt: flo
             continue
         pick = lambda a: (P[a - 1].copy(), idx[a - 1]) if a > 0 else (None, -1)  # noqa: E731
         (h, hb), (lh, lb), (rh, rb) = pick(H[j]), pick(L[j]), pick(Rr[j])
-        out.append(Hypothesis(h, lh, rh, float(score[j]), hb, lb, rb))
+        src = None if hb < 0 else ("apex" if blobs[hb].kind == "apex" else "skin")
+        out.append(Hypothesis(h, lh, rh, float(score[j]), hb, lb, rb, src))
     return out
