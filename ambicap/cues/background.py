@@ -67,14 +67,17 @@ class BackgroundParams:
     ----------
     tau_cd : chromaticity distortion threshold, in sigmas.
     tau_d : brightness difference threshold, in sigmas.
-    alpha_lo, alpha_hi : brightness ratios accepted as shadow / highlight.
+    alpha_lo, alpha_hi : brightness ratios accepted as shadow / highlight (0.6, 1.1: indoor
+        shadows rarely darken a surface below 0.6 and highlights are rare once the global drift is
+        compensated; the wider 0.55/1.35 took dark clothes over a floor of similar hue for shadow,
+        median IoU 0.66 -> 0.70 on a walking scene and 0.909 -> 0.929 on the clean bench scene).
     e_min : background brightness |E| below which only the difference test is used.
     sigma_min : floor of the noise level, DN.
     rate : running-average rate ``rho`` of the update.
     min_area_frac : smallest kept component, as a fraction of the image area.
     """
 
-    def __init__(self, tau_cd=4.0, tau_d=7.0, alpha_lo=0.55, alpha_hi=1.35, e_min=40.0, sigma_min=4.0,
+    def __init__(self, tau_cd=4.0, tau_d=7.0, alpha_lo=0.6, alpha_hi=1.1, e_min=40.0, sigma_min=4.0,
                  rate=0.03, min_area_frac=0.0008):  # fmt: skip
         self.tau_cd = float(tau_cd)
         self.tau_d = float(tau_d)
