@@ -5,12 +5,18 @@ video), with the hybrid filter, 22 DOF, 400 particles, as ``ambicap track
 --no-video`` runs them. Prints frames per second and the per-stage split, and
 writes benchmarks/results/bench_tracker.json.
 
-Run: .venv/bin/python benchmarks/bench_tracker.py [--frames 100] [--filter hybrid]
+The machine is shared: ``--repeat 3`` tracks the same scene three times in one
+process and reports the median of the runs (fps and each stage). ``--scene DIR``
+keeps the rendered scene in ``DIR`` (rendered there when missing) so that
+repeated invocations skip the rendering.
+
+Run: .venv/bin/python benchmarks/bench_tracker.py [--frames 100] [--filter hybrid] [--repeat 3] [--scene DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import tempfile
 from pathlib import Path
@@ -25,23 +31,42 @@ from ambicap.tracker import TrackerConfig  # noqa: E402
 from ambicap.tracker.run import track  # noqa: E402
 
 
+def make_scene(frames: int, where: Path) -> Path:
+    """The benchmark scene in ``where`` (rendered unless a complete one is there)."""
+    if (where / "scene.json").exists():
+        return where
+    fit = fit_clip(default_motion_path(), target_fps=25.0, frames=slice(0, frames)).looped(frames)
+    return Path(generate_scene(fit.states, fit.model, fit.fps, where, SceneConfig(seed=3), progress=False))
+
+
+def run_once(scene: Path, out: Path, cfg: TrackerConfig):
+    inp = open_inputs(scene=scene)
+    try:
+        return track(inp, out, cfg, no_video=True, progress=False)
+    finally:
+        inp.close()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--filter", default="hybrid", choices=("hybrid", "apf", "sir", "icond"))
     ap.add_argument("--particles", type=int, default=400)
+    ap.add_argument("--repeat", type=int, default=1, help="track the scene this many times, report medians")
+    ap.add_argument("--scene", type=Path, default=None, help="keep the rendered scene here (reused when present)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        fit = fit_clip(default_motion_path(), target_fps=25.0, frames=slice(0, args.frames)).looped(args.frames)
-        scene = generate_scene(fit.states, fit.model, fit.fps, Path(tmp) / "scene", SceneConfig(seed=3), progress=False)
-        inp = open_inputs(scene=scene)
+        scene = make_scene(args.frames, args.scene if args.scene is not None else Path(tmp) / "scene")
         cfg = TrackerConfig(filter=args.filter, particles=args.particles)
-        summary = track(inp, Path(tmp) / "out", cfg, no_video=True, progress=False)
-        inp.close()
-    figures = {"frames": summary.n_frames, "filter": args.filter, "particles": args.particles, "model": "full",
-               "cameras": 2, "size": [640, 480], "fps": summary.fps, "stage_ms": summary.stage_ms}  # fmt: skip
-    print(f"{summary.n_frames} frames, {args.filter} filter, {args.particles} particles, 22 DOF, 2 x 640x480:")
-    print(f"  {summary.fps:.1f} frames/s  (" + ", ".join(f"{k} {v:.1f} ms" for k, v in summary.stage_ms.items()) + ")")
+        runs = [run_once(scene, Path(tmp) / f"out{i}", cfg) for i in range(max(1, args.repeat))]
+    fps = statistics.median(r.fps for r in runs)
+    stage_ms = {k: statistics.median(r.stage_ms.get(k, 0.0) for r in runs) for k in runs[0].stage_ms}
+    figures = {"frames": runs[0].n_frames, "filter": args.filter, "particles": args.particles, "model": "full",
+               "cameras": 2, "size": [640, 480], "fps": fps, "stage_ms": stage_ms, "runs": len(runs),
+               "fps_runs": [r.fps for r in runs]}  # fmt: skip
+    print(f"{runs[0].n_frames} frames, {args.filter} filter, {args.particles} particles, 22 DOF, 2 x 640x480"
+          + (f", median of {len(runs)} runs ({', '.join(f'{r.fps:.1f}' for r in runs)} frames/s)" if len(runs) > 1 else "") + ":")  # fmt: skip
+    print(f"  {fps:.1f} frames/s  (" + ", ".join(f"{k} {v:.1f} ms" for k, v in stage_ms.items()) + ")")
     print(f"wrote {write_json('bench_tracker', figures)}")
 
 

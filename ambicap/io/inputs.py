@@ -75,6 +75,14 @@ it gives ``None`` from then on, with one warning, while the other cameras go
 on. Iteration ends at the common length, at ``frames``' stop, or when every
 source has ended. Per-camera counts are in :attr:`MultiCameraInput.stats`.
 
+Decoding ahead
+--------------
+File inputs (videos, image folders) are decoded by a reader thread up to two
+frames ahead of the consumer (``MultiCameraInput.prefetch``, default True),
+so that decoding overlaps the processing of the previous frame; the frames,
+their order and the bad-frame handling are those of a plain loop. Live
+cameras are read when the consumer asks.
+
 Errors are :class:`InputError` (a ``ValueError``) with a one-line message
 naming the file or camera.
 
@@ -85,7 +93,9 @@ calibration TOML layout (github.com/perfanalytics/pose2sim).
 from __future__ import annotations
 
 import logging
+import queue
 import re
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -112,6 +122,7 @@ _CROP_TOL = 0.02  # per-axis relative size difference treated as cropping/paddin
 _ASPECT_TOL = 0.01  # aspect-ratio difference treated as a resize
 _DEFAULT_FPS = 30.0
 _SUMMARY_EVERY = 100  # rate limit of repeated bad-frame warnings (one per this many)
+_PREFETCH = 2  # frames decoded ahead by the reader thread of file inputs
 
 
 class InputError(ValueError):
@@ -431,6 +442,10 @@ class MultiCameraInput:
         self.stats = {n: _CamState() for n in self.camera_names}
         self._closed = False
         self._t0: float | None = None
+        # File inputs are decoded by a reader thread a few frames ahead
+        # (decoding then overlaps the processing; same frames, same order).
+        self.prefetch = True
+        self._reader_thread = None
 
     # -------------------------------------------------------------- describe
     @property
@@ -483,11 +498,83 @@ class MultiCameraInput:
         out[: min(h, H), : min(w, W)] = img[:H, :W]
         return out
 
+    def _read_one(self, cam: str, index: int):
+        img, status = self._sources[cam].read(index)
+        if status == "ok" and img is not None and not img.any():
+            status = "black"
+        return img, status
+
+    def _reader(self, out: queue.Queue, stop: threading.Event) -> None:
+        """Reader thread of a file input: decodes the frames of the range in order, ahead of the consumer.
+
+        Puts ``(index, {camera: (img, status)})`` and a final ``None``; a
+        camera that ended is not read again (its later frames are ``ended``).
+        """
+        ended: set[str] = set()
+        frame = None
+        try:
+            for index in range(self.start, self.stop, self.step):
+                frame = {}
+                for cam in self.camera_names:
+                    if cam in ended:
+                        frame[cam] = (None, "ended")
+                        continue
+                    frame[cam] = self._read_one(cam, index)
+                    if frame[cam][1] == "ended":
+                        ended.add(cam)
+                while not stop.is_set():
+                    try:
+                        out.put((index, frame), timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if stop.is_set() or len(ended) == len(self.camera_names):
+                    break
+        except BaseException as exc:  # handed to the consumer, raised there
+            frame = exc
+        finally:
+            while not stop.is_set():
+                try:
+                    out.put(frame if isinstance(frame, BaseException) else None, timeout=0.1)
+                    break
+                except queue.Full:
+                    continue
+
+    def _frames(self):
+        """``(index, {camera: (img, status)})`` of the frame range; decoded by a reader thread for file inputs."""
+        if self.live or self.stop is None or not self.prefetch:
+            index = self.start
+            while self.stop is None or index < self.stop:
+                yield index, None
+                index += self.step
+            return
+        q: queue.Queue = queue.Queue(maxsize=_PREFETCH)
+        stop = threading.Event()
+        th = threading.Thread(target=self._reader, args=(q, stop), name="ambicap-reader", daemon=True)
+        self._reader_thread = (th, stop)
+        th.start()
+        try:
+            while True:
+                item = q.get()
+                if item is None:
+                    return
+                if isinstance(item, BaseException):
+                    raise item
+                yield item
+        finally:
+            self._stop_reader()
+
+    def _stop_reader(self) -> None:
+        if self._reader_thread is not None:
+            th, stop = self._reader_thread
+            stop.set()
+            th.join()
+            self._reader_thread = None
+
     def __iter__(self) -> Iterator[tuple[int, float, dict[str, np.ndarray | None]]]:
         if self._closed:
             raise InputError("input already closed")
-        index = self.start
-        while self.stop is None or index < self.stop:
+        for index, frame in self._frames():
             images: dict[str, np.ndarray | None] = {}
             n_ended = 0
             for cam in self.camera_names:
@@ -496,9 +583,7 @@ class MultiCameraInput:
                     images[cam] = None
                     n_ended += 1
                     continue
-                img, status = self._sources[cam].read(index)
-                if status == "ok" and img is not None and not img.any():
-                    status = "black"
+                img, status = frame[cam] if frame is not None else self._read_one(cam, index)
                 if status == "ok":
                     if self.bayer and img.ndim == 3:
                         img = np.ascontiguousarray(img[..., 0])  # a raw mosaic stored in a colour video
@@ -537,10 +622,10 @@ class MultiCameraInput:
             else:
                 t = index / self.fps
             yield index, t, images
-            index += self.step
 
     def close(self) -> None:
         """Release the video captures (idempotent)."""
+        self._stop_reader()
         for s in self._sources.values():
             s.close()
         self._closed = True

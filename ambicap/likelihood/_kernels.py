@@ -442,3 +442,132 @@ def dual_grid_kernel(seg_rot, seg_org, length, r0, r1, aspect, order, cp, mode,
                         flag[k] = 1
                         hit += 1
         out[n] = hit / m if m > 0 else 1.0
+
+
+# --------------------------------------------------------------------------
+# Faster variants used by the terms (same tests, same values up to rounding)
+
+
+@njit(cache=True, fastmath=True)
+def silhouette_grouped_kernel(rot, org, gframe, gstart, pts, cp, img, out):
+    """:func:`silhouette_kernel` (``facing=False``) with the points grouped by bone frame.
+
+    gframe : (G,) bone frame of each group; gstart : (G + 1,) offsets of the
+        groups in ``pts (M, 3)`` (points in their bone frame).
+
+    Per particle and group the bone frame and the camera's rotation are
+    composed once, so each point costs one affine map to camera coordinates
+    instead of two; the lens distortion is skipped when the camera has none
+    (its terms are then exactly zero). Writes D into ``out (N,)``.
+    """
+    n_states = rot.shape[0]
+    m = pts.shape[0]
+    h, w = img.shape
+    umax = w - 0.5
+    vmax = h - 0.5
+    distorted = cp[17] != 0.0 or cp[18] != 0.0 or cp[19] != 0.0 or cp[20] != 0.0 or cp[21] != 0.0
+    fx, sk, cx, fy, cy = cp[12], cp[13], cp[14], cp[15], cp[16]
+    for n in range(n_states):
+        acc = 0.0
+        for g in range(gframe.shape[0]):
+            f = gframe[g]
+            r = rot[n, f]
+            o = org[n, f]
+            # A = R_cam @ r, b = R_cam @ o + t_cam
+            a00 = cp[0] * r[0, 0] + cp[1] * r[1, 0] + cp[2] * r[2, 0]
+            a01 = cp[0] * r[0, 1] + cp[1] * r[1, 1] + cp[2] * r[2, 1]
+            a02 = cp[0] * r[0, 2] + cp[1] * r[1, 2] + cp[2] * r[2, 2]
+            a10 = cp[3] * r[0, 0] + cp[4] * r[1, 0] + cp[5] * r[2, 0]
+            a11 = cp[3] * r[0, 1] + cp[4] * r[1, 1] + cp[5] * r[2, 1]
+            a12 = cp[3] * r[0, 2] + cp[4] * r[1, 2] + cp[5] * r[2, 2]
+            a20 = cp[6] * r[0, 0] + cp[7] * r[1, 0] + cp[8] * r[2, 0]
+            a21 = cp[6] * r[0, 1] + cp[7] * r[1, 1] + cp[8] * r[2, 1]
+            a22 = cp[6] * r[0, 2] + cp[7] * r[1, 2] + cp[8] * r[2, 2]
+            b0 = cp[0] * o[0] + cp[1] * o[1] + cp[2] * o[2] + cp[9]
+            b1 = cp[3] * o[0] + cp[4] * o[1] + cp[5] * o[2] + cp[10]
+            b2 = cp[6] * o[0] + cp[7] * o[1] + cp[8] * o[2] + cp[11]
+            for j in range(gstart[g], gstart[g + 1]):
+                px, py, pz = pts[j, 0], pts[j, 1], pts[j, 2]
+                zc = a20 * px + a21 * py + a22 * pz + b2
+                if zc <= NEAR:
+                    acc += 1.0
+                    continue
+                xc = a00 * px + a01 * py + a02 * pz + b0
+                yc = a10 * px + a11 * py + a12 * pz + b1
+                if distorted:
+                    u, v = _pixel(cp, xc, yc, zc)
+                else:
+                    iz = 1.0 / zc
+                    x = xc * iz
+                    y = yc * iz
+                    u = fx * x + sk * y + cx
+                    v = fy * y + cy
+                if u > -0.5 and u < umax and v > -0.5 and v < vmax:
+                    acc += 1.0 - img[int(v + 0.5), int(u + 0.5)]
+                else:
+                    acc += 1.0
+        out[n] = acc / m if m > 0 else 1.0
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def dual_grid_hull_kernel(seg_rot, seg_org, length, r0, r1, aspect, order, cp,
+                          points, offsets, origin, cell, n_cols, n_rows, out):  # fmt: skip
+    """:func:`dual_grid_kernel` for the ``"hull"`` shape with a branch-free inner loop.
+
+    Each segment tests every point of the grid rows under its bounding box
+    (one contiguous run of the sorted points per row) with the same box,
+    ellipse and trapezoid tests as :func:`_inside_hull`, OR-ed into a
+    per-point flag without data-dependent branches, so that the loop
+    vectorises; the hit count is the number of flags set.
+    """
+    n_states = seg_rot.shape[0]
+    n_seg = length.shape[0]
+    m = points.shape[0]
+    rec = np.empty((n_seg, SH_SIZE))
+    box = np.empty(4)
+    flag = np.zeros(m, np.uint8)
+    pu_all = np.ascontiguousarray(points[:, 0])
+    pv_all = np.ascontiguousarray(points[:, 1])
+    inv = 1.0 / cell
+    for n in range(n_states):
+        _shapes_of(seg_rot[n], seg_org[n], length, r0, r1, aspect, cp, MODE_HULL, rec, box)
+        flag[:] = 0
+        for i in range(order.shape[0]):
+            s = order[i]
+            if rec[s, SH_VALID] == 0.0:
+                continue
+            umin, umax = rec[s, SH_UMIN], rec[s, SH_UMAX]
+            vmin, vmax = rec[s, SH_VMIN], rec[s, SH_VMAX]
+            if umax < origin[0] or vmax < origin[1] or umin > origin[0] + n_cols * cell or vmin > origin[1] + n_rows * cell:
+                continue
+            c0 = max(0.0, min(n_cols - 1.0, np.floor((umin - origin[0]) * inv)))
+            c1 = max(0.0, min(n_cols - 1.0, np.floor((umax - origin[0]) * inv)))
+            q0 = max(0.0, min(n_rows - 1.0, np.floor((vmin - origin[1]) * inv)))
+            q1 = max(0.0, min(n_rows - 1.0, np.floor((vmax - origin[1]) * inv)))
+            c0u, c0v, c1u, c1v = rec[s, SH_C0U], rec[s, SH_C0V], rec[s, SH_C1U], rec[s, SH_C1V]
+            q0a, q0b, q0c = rec[s, SH_Q0A], rec[s, SH_Q0B], rec[s, SH_Q0C]
+            q1a, q1b, q1c = rec[s, SH_Q1A], rec[s, SH_Q1B], rec[s, SH_Q1C]
+            eu, ev, w0, w1 = rec[s, SH_EU], rec[s, SH_EV], rec[s, SH_W0], rec[s, SH_W1]
+            ln = rec[s, SH_LEN]
+            has_trap = ln > 1e-9
+            lnd = ln if has_trap else 1.0
+            for q in range(int(q0), int(q1) + 1):
+                row = q * n_cols
+                for k in range(offsets[row + int(c0)], offsets[row + int(c1) + 1]):
+                    pu = pu_all[k]
+                    pv = pv_all[k]
+                    du = pu - c0u
+                    dv = pv - c0v
+                    e0 = q0a * du * du + 2.0 * q0b * du * dv + q0c * dv * dv <= 1.0
+                    t = du * eu + dv * ev
+                    sd = abs(dv * eu - du * ev)
+                    tr = (t >= 0.0) & (t <= ln) & has_trap & (sd <= w0 + (w1 - w0) * (t / lnd))
+                    du1 = pu - c1u
+                    dv1 = pv - c1v
+                    e1 = q1a * du1 * du1 + 2.0 * q1b * du1 * dv1 + q1c * dv1 * dv1 <= 1.0
+                    inb = (pu >= umin) & (pu <= umax) & (pv >= vmin) & (pv <= vmax)
+                    flag[k] |= inb & (e0 | tr | e1)
+        hit = 0
+        for k in range(m):
+            hit += flag[k]
+        out[n] = hit / m if m > 0 else 1.0

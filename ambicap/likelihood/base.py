@@ -65,10 +65,14 @@ def sample_foreground(
     """
     rng = np.random.default_rng(rng)
     img = np.asarray(silhouette, dtype=np.float32)
-    vv, uu = np.nonzero(img > threshold)
-    if len(uu) == 0 or n <= 0:
+    # Row-major flat indices: the same pixels in the same order as
+    # np.nonzero of the 2D mask, several times faster.
+    flat = np.ascontiguousarray(img).ravel()
+    idx = np.flatnonzero(flat > threshold)
+    if len(idx) == 0 or n <= 0:
         return np.zeros((0, 2))
-    w = img[vv, uu].astype(np.float64)
+    vv, uu = np.divmod(idx, img.shape[1])
+    w = flat[idx].astype(np.float64)
     idx = rng.choice(len(uu), size=n, replace=len(uu) < n, p=w / w.sum())
     pts = np.stack([uu[idx], vv[idx]], 1).astype(np.float64)
     pts += rng.random(pts.shape) - 0.5

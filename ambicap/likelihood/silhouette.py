@@ -42,7 +42,12 @@ Choices the paper leaves open
 Measured (``benchmarks/bench_likelihood.py``, 2-core machine shared with
 other work, 400 particles, 22-DOF model, 2 cameras 640x480, N_p = N_s = 300,
 medians): FK and segment frames 0.15 ms, silhouette term 3.1 ms, dual term
-4.7 ms, both together with FK 8.2 ms per cloud (target: 10 ms).
+4.7 ms, both together with FK 8.2 ms per cloud (target: 10 ms). With the
+grouped silhouette kernel (one composed bone-to-camera map per bone frame,
+no distortion terms for a distortion-free camera) and the branch-free hull
+test of the dual term, on a cloud of the tracker benchmark's scene (thread
+CPU time, both kernels measured back to back, load ~6 on 2 cores):
+silhouette 3.6 -> 1.6 ms, dual 4.8 -> 3.5 ms, same values.
 """
 
 from __future__ import annotations
@@ -50,7 +55,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..body import BodyModel, sample_surface
-from ._kernels import dual_grid_kernel, silhouette_kernel
+from ._kernels import MODE_HULL, dual_grid_hull_kernel, dual_grid_kernel, silhouette_grouped_kernel, silhouette_kernel
 from .base import Cloud, LikelihoodTerm, Observation
 from .inside import DEFAULT_SHAPE, _segment_arrays, segment_order, shape_mode
 
@@ -83,6 +88,13 @@ class SilhouetteTerm(LikelihoodTerm):
         self._frame = np.ascontiguousarray(model._seg_frame[seg], dtype=np.int64)
         self._pts = np.ascontiguousarray(model._seg_p0[seg] + np.einsum("mij,mj->mi", basis, self.samples.local))
         self._nrm = np.ascontiguousarray(np.einsum("mij,mj->mi", basis, self.samples.normal))
+        # The same points grouped by bone frame for the compiled kernel
+        # (one composed bone-to-camera map per particle and group).
+        by_frame = np.argsort(self._frame, kind="stable")
+        frames, starts = np.unique(self._frame[by_frame], return_index=True)
+        self._gframe = np.ascontiguousarray(frames, dtype=np.int64)
+        self._gstart = np.ascontiguousarray(np.append(starts, len(by_frame)), dtype=np.int64)
+        self._gpts = np.ascontiguousarray(self._pts[by_frame])
 
     def distances(self, cloud: Cloud, observation: Observation) -> np.ndarray:
         """D_1 per camera and particle, ``(C, N)``."""
@@ -90,8 +102,12 @@ class SilhouetteTerm(LikelihoodTerm):
         rot = np.ascontiguousarray(cloud.pose.rotations)
         org = np.ascontiguousarray(cloud.pose.origins)
         for c, cam in enumerate(observation.rig):
-            silhouette_kernel(rot, org, self._frame, self._pts, self._nrm, observation.camera_vector(c),
-                              cam.center, observation.silhouettes[c], self.facing, out[c])  # fmt: skip
+            if self.facing:
+                silhouette_kernel(rot, org, self._frame, self._pts, self._nrm, observation.camera_vector(c),
+                                  cam.center, observation.silhouettes[c], self.facing, out[c])  # fmt: skip
+            else:
+                silhouette_grouped_kernel(rot, org, self._gframe, self._gstart, self._gpts,
+                                          observation.camera_vector(c), observation.silhouettes[c], out[c])  # fmt: skip
         return out
 
     def _evaluate(self, cloud: Cloud, observation: Observation) -> np.ndarray:
@@ -131,8 +147,12 @@ class DualSilhouetteTerm(LikelihoodTerm):
             pts = observation.foreground[c]
             if len(pts) == 0:
                 continue
-            dual_grid_kernel(cloud.seg_rot, cloud.seg_org, *self._seg, self._order, observation.camera_vector(c),
-                             self._mode, *observation.foreground_grid(c, self.cell), out[c])  # fmt: skip
+            if self._mode == MODE_HULL:
+                dual_grid_hull_kernel(cloud.seg_rot, cloud.seg_org, *self._seg, self._order, observation.camera_vector(c),
+                                      *observation.foreground_grid(c, self.cell), out[c])  # fmt: skip
+            else:
+                dual_grid_kernel(cloud.seg_rot, cloud.seg_org, *self._seg, self._order, observation.camera_vector(c),
+                                 self._mode, *observation.foreground_grid(c, self.cell), out[c])  # fmt: skip
         return out
 
     def distances(self, cloud: Cloud, observation: Observation) -> np.ndarray:
