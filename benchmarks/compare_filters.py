@@ -15,7 +15,13 @@ cloud initialised 1.5 m away and turned by 90 degrees), (b) 10 blank frames
 how many frames the error is back under 100 mm (and under 1.5x the filter's
 own error before the event, for filters that never reach 100 mm).
 
+Rows: the four filters as the tracker builds them ("hybrid" with its default
+layer 2, the covariance-scaled QMC move) and, with ``--filters``, hybrid
+variants (``VARIANTS``: "hyb-table1" is Table 1 exactly, "hyb-move" the
+default layer 2 at lambda = 1, others the weightings tried).
+
 Run: .venv/bin/python benchmarks/compare_filters.py [--seeds 5] [--frames 60]
+     [--filters icond,sir,apf,hybrid,hyb-table1,hyb-move] [--no-recovery] [--name NAME]
 Writes benchmarks/results/compare_filters.json and prints a table.
 """
 
@@ -39,11 +45,26 @@ from ambicap.tracker import GroundTruthCues, Tracker, TrackerConfig  # noqa: E40
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
 BUDGET = 800
 FILTERS = {"hybrid": 400, "icond": 800, "sir": 800, "apf": 160}
+# Hybrid-filter variants: row name -> (tracker filter, N, HybridFilter attributes set after construction).
+VARIANTS = {
+    # Table 1 as printed: global N(mu, lambda Sigma) redraw, exact weights, layer 2 alone, plain weighted covariance.
+    "hyb-table1": ("hybrid", 400, {"layer2_proposal": "global", "layer2_weights": "exact", "pool_layers": False,
+                                   "fit_min_ess": 0.0}),
+    # The previous default: Table 1 weights, layers pooled, tempered covariance fit.
+    "hyb-exact": ("hybrid", 400, {"layer2_proposal": "global", "layer2_weights": "exact"}),
+    "hyb-lik": ("hybrid", 400, {"layer2_proposal": "global", "layer2_weights": "likelihood"}),
+    "hyb-temp.3": ("hybrid", 400, {"layer2_proposal": "global", "layer2_weights": "tempered", "ratio_exponent": 0.3}),
+    "hyb-loc-mix": ("hybrid", 400, {"layer2_weights": "exact", "lam": 1.0}),
+    # The default layer 2 (local QMC move, SMC-sampler weights) at lambda = 1.
+    "hyb-move": ("hybrid", 400, {"lam": 1.0}),
+    "hyb-move-.3": ("hybrid", 400, {"lam": 0.3}),
+    "hyb-600+200-move": ("hybrid", 600, {"lam": 1.0, "n_layer2": 200}),
+}
 LEGS = [12, 13, 15, 16]
 
 
 def make_scene(clip: Path, kind: str, frames: int, out: Path, start_s: float) -> Path:
-    if (out / "scene.json").exists() and load_scene(out).n_frames == frames:
+    if (out / "scene.json").exists() and load_scene(out).n_frames >= frames:
         return out
     fit = fit_clip(clip, kind=kind, target_fps=25.0, frames=slice(round(start_s * 25), round(start_s * 25) + frames))
     if len(fit) < frames:
@@ -61,10 +82,14 @@ def mpjpe(joints, truth, kind):
     return 1e3 * np.nanmean(err, axis=-1)
 
 
-def track(scene, kind, filt, n, seed, frames, blank=(), wrong_start=False):
+def track(scene, kind, filt, n, seed, frames, blank=(), wrong_start=False, overrides=None):
     gt = GroundTruthCues(scene, seed=seed)
     cfg = TrackerConfig(model=kind, filter=filt, particles=n, seed=seed)
     tr = Tracker(scene.rig, scene.fps, cfg)
+    for key, value in (overrides or {}).items():
+        if not hasattr(tr.filter, key):
+            raise AttributeError(f"{type(tr.filter).__name__} has no attribute {key!r}")
+        setattr(tr.filter, key, value)
     if wrong_start:
         # A converged-looking cloud in the wrong place: the track must be
         # handed back to the cues (or found by the search) by itself.
@@ -98,48 +123,63 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--scenes", default=str(RESULTS / "scenes"), help="folder caching the generated scenes")
+    ap.add_argument("--filters", default=",".join(FILTERS),
+                    help=f"comma-separated rows among {', '.join([*FILTERS, *VARIANTS])}")
+    ap.add_argument("--name", default="compare_filters", help="results file name (benchmarks/results/NAME.json)")
+    ap.add_argument("--no-recovery", action="store_true", help="skip the recovery experiments")
     args = ap.parse_args()
+    table = {}
+    for row in args.filters.split(","):
+        if row in FILTERS:
+            table[row] = (row, FILTERS[row], {})
+        elif row in VARIANTS:
+            table[row] = VARIANTS[row]
+        else:
+            ap.error(f"unknown filter row {row!r}")
 
     clips = [("walk", default_motion_path(), "full", 0.0)]
     if (SHARED / "cmu_62_12_drink_daz.bvh").exists():
         clips.append(("drink", SHARED / "cmu_62_12_drink_daz.bvh", "full", 2.0))
     if (SHARED / "tum_pointing_0.bvh").exists():
         clips.append(("pointing (upper)", SHARED / "tum_pointing_0.bvh", "upper", 4.0))
-    figures = {"budget_evals_per_frame": BUDGET, "particles": FILTERS, "seeds": args.seeds, "frames": args.frames,
+    figures = {"budget_evals_per_frame": BUDGET, "rows": {k: list(v) for k, v in table.items()}, "seeds": args.seeds, "frames": args.frames,
                "scenes": {}}  # fmt: skip
-    print(f"{'scene':18s} {'filter':8s} {'MPJPE mm':>10s} {'sd seeds':>9s} {'fps':>6s}")
+    print(f"{'scene':18s} {'filter':16s} {'MPJPE mm':>10s} {'sd seeds':>9s} {'fps':>6s}")
     for name, clip, kind, start in clips:
         scene_dir = make_scene(clip, kind, args.frames, Path(args.scenes) / name.split()[0], start)
         scene = load_scene(scene_dir)
         res = {}
-        for filt, n in FILTERS.items():
+        for row, (filt, n, over) in table.items():
             means, fps = [], []
             for seed in range(args.seeds):
-                e, f = track(scene, kind, filt, n, seed, args.frames)
+                e, f = track(scene, kind, filt, n, seed, args.frames, overrides=over)
                 means.append(float(np.nanmean(e[5:])))
                 fps.append(f)
-            res[filt] = {"mpjpe_mm": float(np.mean(means)), "sd_over_seeds_mm": float(np.std(means)),
+            res[row] = {"mpjpe_mm": float(np.mean(means)), "sd_over_seeds_mm": float(np.std(means)),
                          "per_seed_mm": means, "fps": float(np.median(fps))}  # fmt: skip
-            print(f"{name:18s} {filt:8s} {np.mean(means):10.1f} {np.std(means):9.1f} {np.median(fps):6.1f}")
+            print(f"{name:18s} {row:16s} {np.mean(means):10.1f} {np.std(means):9.1f} {np.median(fps):6.1f}")
         figures["scenes"][name] = {"clip": Path(clip).name, "model": kind, "filters": res}
 
+    if args.no_recovery:
+        print(f"wrote {write_json(args.name, figures)}")
+        return
     # Recovery experiments on the first scene.
     name, clip, kind, start = clips[0]
     scene = load_scene(Path(args.scenes) / name.split()[0])
     rec = {}
     blank = range(20, 30)
     print("\nrecovery (frames until MPJPE < 100 mm | < 1.5x own error), per seed:")
-    for filt, n in FILTERS.items():
+    for row, (filt, n, over) in table.items():
         ws, bl = [], []
         for seed in range(args.seeds):
-            e, _ = track(scene, kind, filt, n, seed, args.frames, wrong_start=True)
+            e, _ = track(scene, kind, filt, n, seed, args.frames, wrong_start=True, overrides=over)
             ws.append(frames_to_recover(e, 0, np.nanmean(e[40:])))
-            e, _ = track(scene, kind, filt, n, seed, args.frames, blank=blank)
+            e, _ = track(scene, kind, filt, n, seed, args.frames, blank=blank, overrides=over)
             bl.append(frames_to_recover(e, 30, np.nanmean(e[10:20])))
-        rec[filt] = {"wrong_start": ws, "after_10_blank_frames": bl}
-        print(f"  {filt:8s} wrong start: {ws}   after 10 blank frames: {bl}")
+        rec[row] = {"wrong_start": ws, "after_10_blank_frames": bl}
+        print(f"  {row:16s} wrong start: {ws}   after 10 blank frames: {bl}")
     figures["recovery"] = {"scene": name, "blank_frames": [20, 29], **rec}
-    path = write_json("compare_filters", figures)
+    path = write_json(args.name, figures)
     print(f"wrote {path}")
 
 

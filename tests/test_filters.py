@@ -371,3 +371,33 @@ def test_budget_helper():
         assert f.n_particles * f.evals_per_particle == 800
     with pytest.raises(ValueError):
         particles_for_budget(800, "kalman")
+
+
+@pytest.mark.parametrize("kw,n_out", [
+    (dict(layer2_proposal="global", layer2_weights="exact", pool_layers=False, fit_min_ess=0.0), 200),  # Table 1
+    (dict(layer2_proposal="global", layer2_weights="exact"), 400),
+    (dict(layer2_proposal="global", layer2_weights="likelihood"), 400),
+    (dict(layer2_proposal="global", layer2_weights="tempered", ratio_exponent=0.3), 400),
+    (dict(layer2_proposal="local", layer2_weights="exact", lam=1.0), 400),
+    (dict(lam=1.0), 400),  # default: local move, SMC-sampler weights
+    (dict(lam=1.0, n_layer2=100), 300),
+])  # fmt: skip
+def test_hybrid_layer2_options(kw, n_out):
+    X = sequence(UPPER, 12)
+    ev = evidences(UPPER, X, seed=4)
+    f = HybridFilter(UPPER, dynamics(UPPER), 200, seed=2, initial_state=X[0], **kw)
+    est = f.run(ev)
+    n2 = kw.get("n_layer2", 200)
+    assert all(e.n_likelihood_evals >= 200 + n2 for e in est)
+    assert est[-1].particles.shape == (n_out, UPPER.n_dof)
+    assert all(np.all(np.isfinite(e.mean)) and np.isclose(np.exp(e.log_weights).sum(), 1) for e in est)
+    assert np.mean(errors(UPPER, est, X)) < 0.15
+
+
+def test_hybrid_layer2_option_checks():
+    with pytest.raises(ValueError):
+        HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="global", layer2_weights="move")
+    with pytest.raises(ValueError):
+        HybridFilter(UPPER, dynamics(UPPER), 50, layer2_weights="nope")
+    assert HybridFilter(UPPER, dynamics(UPPER), 50).layer2_weights == "move"
+    assert HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="global").layer2_weights == "exact"

@@ -26,7 +26,45 @@ CVPR 2001). All N particles are redrawn,
    w_k^{(i)} \propto \frac{p(z_k \mid x^{(i)})\, \hat p(x^{(i)} \mid z_{1:k-1})}
                           {\mathcal N(x^{(i)}; \mu_k, \lambda\Sigma_k)} .
 
-Table 1 outputs this cloud; we pool it with layer 1's (below).
+Table 1 outputs this cloud; we pool it with layer 1's (below). This exact
+Table 1 layer 2 is ``layer2_proposal="global", layer2_weights="exact",
+pool_layers=False, fit_min_ess=0``.
+
+**Default layer 2: a covariance-scaled QMC move** (``layer2_proposal="local"``,
+``layer2_weights="move"``). M parents (``n_layer2``, default N) are resampled
+systematically from the layer-1 weights, tempered like the covariance fit
+(ESS at least ``fit_min_ess``, i.e. the ~10 best layer-1 particles), and
+each is moved by a scrambled-Sobol draw of :math:`\mathcal N(0, \lambda\Sigma_k)`:
+the same covariance-scaled exploration along the poorly observed
+directions of the layer-1 cloud, but mean-shifted onto the good particles
+instead of centred on :math:`\mu_k`. The weights are those of an SMC-sampler
+move (Del Moral, Doucet and Jasra, JRSS B 2006) whose backward kernel is the
+symmetric forward kernel itself:
+
+.. math::
+   w_2^{(j)} = \frac{w_1^{(a_j)}}{M\, \tilde W^{(a_j)}}\,
+       \frac{\pi(x_2^{(j)})}{\pi(x_1^{(a_j)})}, \qquad
+   \pi(x) = p(z_k \mid x)\, \hat p(x \mid z_{1:k-1}),
+
+(:math:`\tilde W` the tempered resampling weights, :math:`a_j` the parent;
+on a re-initialisation :math:`\hat p` is the IK/prior mixture :math:`q'`).
+They are exact importance weights on the extended space (parent, child), on
+layer 1's scale, so the pooled cloud of N + M particles targets the same
+posterior. Only a *ratio* of the predictive at two nearby points enters, not
+the predictive against a broad Gaussian, so the weights stay ruled by the
+likelihood. Measured with ``benchmarks/compare_filters.py`` (ground-truth
+silhouettes, 800 evaluations a frame, 3 seeds x 40 frames; walk / drink /
+pointing MPJPE, mm): Table 1 weights pooled 195 / 133 / 144; likelihood-only
+weights 107 / 108 / 119; density ratio tempered by 0.3 152 / 117 / 113;
+local proposal with mixture-density weights 212 / 151 / 133; **local move
+(lambda = 1) 104 / 96 / 105**, (lambda = 0.3) 104 / 95 / 105, 600 + 200
+split 110 / 91 / 101; ICONDENSATION N = 800 96 / 94 / 94. The move is the
+best layer 2 found but does not beat the importance layer alone at equal
+budget (see the benchmark's full 5 x 60 table in the README / results).
+The local proposal with ``layer2_weights="exact"`` (the matching mixture
+density, :math:`\pi(x) / \sum_j \tilde W_j \mathcal N(x; x_1^{(j)}, \lambda\Sigma)`),
+``"likelihood"`` (annealing-style, ratio dropped) and ``"tempered"`` (ratio
+raised to ``ratio_exponent``) remain available.
 
 Choices where the paper is silent or loose
 ------------------------------------------
@@ -122,6 +160,7 @@ Choices where the paper is silent or loose
 from __future__ import annotations
 
 import numpy as np
+from scipy import linalg
 
 from . import qmc
 from .base import Estimate, FrameEvidence, ParticleFilter, weighted_cov, weighted_mean
@@ -158,6 +197,13 @@ class HybridFilter(ParticleFilter):
     layer2 : run layer 2 (``False``: the importance-sampling layer alone).
     pool_layers : output both layers' particles as one weighted cloud of 2N
         (False: layer 2 alone, as Table 1).
+    layer2_proposal : ``"local"`` (default: QMC moves of resampled layer-1
+        particles) or ``"global"`` (Table 1: :math:`\mathcal N(\mu, \lambda\Sigma)`).
+    layer2_weights : ``"move"`` (default with ``"local"``), ``"exact"`` (default
+        with ``"global"``: target over proposal density), ``"likelihood"`` or
+        ``"tempered"`` (density ratio to the power ``ratio_exponent``).
+    n_layer2 : layer-2 draws M (default N).
+    parent_min_ess : ESS of the tempered parent weights (default ``fit_min_ess``).
     switch_margin : re-initialise when the best IK draw beats the best
         propagated particle by more than this many nats (default off; it
         depends on the likelihood's scale, like ``reinit_drop``).
@@ -171,7 +217,8 @@ class HybridFilter(ParticleFilter):
                  resample_threshold: float = 0.5, reinit_drop: float = 25.0, reference_rate: float = 0.2,
                  ik_var=None, floor=None, fit_min_ess: float = 10.0, layer2: bool = True, prior_mean=None, prior_var=None,
                  resampling: str = "systematic", initial_state=None, switch_margin: float = np.inf,
-                 pool_layers: bool = True, layer2_weights: str = "exact"):
+                 pool_layers: bool = True, layer2_weights: str | None = None, layer2_proposal: str = "local",
+                 n_layer2: int | None = None, ratio_exponent: float = 1.0, parent_min_ess: float | None = None):
         if not (0 <= alpha and 0 <= beta and alpha + beta <= 1):
             raise ValueError("need 0 <= alpha, 0 <= beta, alpha + beta <= 1")
         if lam <= 0:
@@ -183,9 +230,19 @@ class HybridFilter(ParticleFilter):
         self.reinit_drop = float(reinit_drop)
         self.switch_margin = float(switch_margin)
         self.pool_layers = bool(pool_layers)
-        if layer2_weights not in ("exact", "likelihood"):
-            raise ValueError("layer2_weights must be 'exact' or 'likelihood'")
+        if layer2_weights is None:
+            layer2_weights = "move" if layer2_proposal == "local" else "exact"
+        if layer2_weights not in ("exact", "likelihood", "tempered", "move"):
+            raise ValueError("layer2_weights must be 'exact', 'likelihood', 'tempered' or 'move'")
+        if layer2_proposal not in ("global", "local"):
+            raise ValueError("layer2_proposal must be 'global' or 'local'")
+        if layer2_weights == "move" and layer2_proposal != "local":
+            raise ValueError("layer2_weights='move' needs layer2_proposal='local' (each draw has a parent)")
         self.layer2_weights = layer2_weights
+        self.layer2_proposal = layer2_proposal
+        self.ratio_exponent = float(ratio_exponent)
+        self.parent_min_ess = parent_min_ess
+        self.n_layer2 = None if n_layer2 is None else int(n_layer2)
         self.reference_rate = float(reference_rate)
         self.layer2 = bool(layer2)
         self.fit_min_ess = float(fit_min_ess)
@@ -351,28 +408,81 @@ class HybridFilter(ParticleFilter):
             return self._estimate(x1, lw1, ll1, reinitialised=reinit, **info)
 
         # ---- layer 2
+        M = N if self.n_layer2 is None else self.n_layer2
+        if M <= 0:
+            return self._estimate(x1, lw1, ll1, reinitialised=reinit, **info)
         L, _ = qmc.regularised_cholesky(sigma, self.floor)
         L = np.sqrt(self.lam) * L
-        x2 = self.dynamics.clip(qmc.sample_gaussian(mu, L, N, self.rng, self.qmc_method))
-        ll2 = self._loglik(evidence, x2)
-        log_prop = qmc.gaussian_logpdf(x2, mu, L, self.circular)
-        if reinit:
-            # Same target as layer 1, p(z|x) q'(x): the IK/prior mixture is the prior.
-            log_prior = self._log_q(x2, None, cand, 0.0, b, c)
+
+        def log_prior(x):
+            if reinit:  # same target as layer 1, p(z|x) q'(x): the IK/prior mixture is the prior
+                return self._log_q(x, None, cand, 0.0, b, c)
+            return self.dynamics.logpdf_mixture(x, x_prev, lw_prev)
+
+        if self.layer2_proposal == "global":
+            x2 = self.dynamics.clip(qmc.sample_gaussian(mu, L, M, self.rng, self.qmc_method))
+            ll2 = self._loglik(evidence, x2)
+            log_prop = qmc.gaussian_logpdf(x2, mu, L, self.circular)
         else:
-            log_prior = self.dynamics.logpdf_mixture(x2, x_prev, lw_prev)
+            # Mean-shifted QMC: parents resampled from the tempered layer-1
+            # weights, each moved by a QMC draw of N(0, lambda Sigma).
+            min_ess = self.fit_min_ess if self.parent_min_ess is None else float(self.parent_min_ess)
+            tp = 1.0
+            if min_ess > 0 and ess(W1) < min(min_ess, N):
+                tp, _ = survival_exponent(lw1, min(min_ess, N) / N, beta_max=1.0)
+            Wp = W1 if tp == 1.0 else exp_and_normalise(tp * lw1)
+            A = resample(Wp, M, self.rng, "systematic")
+            A = A[self.rng.permutation(M)]  # decouple parents from the Sobol point order
+            step = qmc.sample_gaussian(np.zeros(D), L, M, self.rng, self.qmc_method)
+            x2 = self.dynamics.clip(x1[A] + step)
+            ll2 = self._loglik(evidence, x2)
+            log_prop = None
+            if self.layer2_weights != "move":
+                log_prop = self._log_local_mixture(x2, x1, Wp, L)
+        info["layer2_draws"] = M
         if self.layer2_weights == "likelihood":
             lw2 = ll2.copy()
+        elif self.layer2_weights == "move":
+            # SMC-sampler move (Del Moral, Doucet and Jasra 2006) with the
+            # symmetric kernel as its own backward kernel: incremental weight
+            # pi(x') / pi(parent), pi = p(z|x) p_hat(x); the parent carries its
+            # layer-1 weight divided by its resampling probability.
+            lp1 = log_prior(x1[A])
+            lw2 = lw1[A] - np.log(Wp[A]) - np.log(M) + ll2 + log_prior(x2) - ll1[A] - lp1
         else:
-            lw2 = ll2 + log_prior - log_prop
+            g = 1.0 if self.layer2_weights == "exact" else self.ratio_exponent
+            lw2 = ll2 + g * (log_prior(x2) - log_prop)
+        bad = ~np.isfinite(lw2) & np.isfinite(ll2)
+        if self.layer2_weights == "move" and np.any(bad):
+            lw2[bad] = -np.inf
         if not np.any(np.isfinite(lw2)):
-            lw2 = np.zeros(N)
+            lw2 = np.zeros(M)
         if not self.pool_layers:
             return self._estimate(x2, lw2, ll2, reinitialised=reinit, **info)
         # Both layers are importance samples of the same target: the layer-1
-        # weights (ancestor weights summing to one) and the layer-2 weights
-        # divided by N are unbiased for the same normalising constant, so the
-        # two clouds pool into one of 2N particles.
-        lw2_pooled = lw2 if reinit else lw2 - np.log(N)
+        # weights (ancestor weights summing to one; N times Z on a
+        # re-initialisation, where they are the likelihood alone) and the
+        # layer-2 weights divided by M estimate the same normalising constant,
+        # so the two clouds pool into one of N + M particles.
+        if self.layer2_weights == "move":
+            lw2_pooled = lw2  # already on layer 1's scale
+        else:
+            lw2_pooled = lw2 + (np.log(N) - np.log(M) if reinit else -np.log(M))
         return self._estimate(np.concatenate([x1, x2]), np.concatenate([lw1, lw2_pooled]),
                               np.concatenate([ll1, ll2]), reinitialised=reinit, **info)  # fmt: skip
+
+    def _log_local_mixture(self, x2, x1, Wp, L) -> np.ndarray:
+        """log sum_j Wp_j N(x2; x1_j, L L^T) for each row of ``x2`` (negligible parents skipped)."""
+        keep = np.flatnonzero(Wp > 1e-12 * np.max(Wp))
+        Linv = linalg.solve_triangular(L, np.eye(L.shape[0]), lower=True, check_finite=False)
+        out = np.full((x2.shape[0], keep.size), -np.inf)
+        const = -np.sum(np.log(np.diag(L))) - 0.5 * x2.shape[1] * np.log(2 * np.pi)
+        for s in range(0, keep.size, 64):
+            j = keep[s : s + 64]
+            d = x2[:, None, :] - x1[None, j, :]
+            if np.any(self.circular):
+                d[..., self.circular] = qmc.wrap_angle(d[..., self.circular])
+            z = d @ Linv.T
+            out[:, s : s + j.size] = np.log(Wp[j])[None] + const - 0.5 * np.sum(z * z, axis=2)
+        m = np.max(out, axis=1)
+        return m + np.log(np.sum(np.exp(out - m[:, None]), axis=1))

@@ -30,10 +30,11 @@ Choices the paper leaves open
   reset and re-initialises from the IK component when the person comes back.
 * Default filter: ICONDENSATION, i.e. the hybrid filter's importance layer
   alone. At the same likelihood budget (800 evaluations a frame) it tracked
-  ground-truth cues of three synthetic scenes at 91-97 mm MPJPE against
-  133-213 mm for the two-layer filter of Table 1, whose layer-2 weights
-  degenerate in 14-22 D at N = 400 (``benchmarks/compare_filters.py``).
-  ``filter="hybrid"`` runs the paper's filter.
+  ground-truth cues of three synthetic scenes at 98 / 98 / 91 mm MPJPE; the
+  hybrid filter with its default covariance-scaled QMC move as layer 2 at
+  103 / 95 / 113 mm, and with Table 1's layer-2 weights at 207 / 245 / 130 mm
+  (``benchmarks/compare_filters.py``, 5 seeds x 60 frames). ``filter="hybrid"``
+  runs the two-layer filter.
 * The 3D head/hands detections also enter the likelihood (``parts``,
   :class:`~ambicap.likelihood.PartsTerm`), not only the proposal: without
   them an arm seen against the torso has no say in the weights.
