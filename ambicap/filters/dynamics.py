@@ -180,7 +180,8 @@ class RandomWalk:
         r"""Predictive log-density :math:`\log \sum_j W^{(j)} \mathcal N(x^{(i)}; x^{(j)}_{k-1}, \Delta)`, ``(N,)``.
 
         ``logw_prev`` are the previous cloud's log-weights (normalised here;
-        uniform if ``None``). O(N M D) through :func:`pairwise_sqdist`.
+        uniform if ``None``). O(N M' D) through :func:`pairwise_sqdist`, M' the
+        components within 40 nats of the heaviest.
         """
         x_prev = np.atleast_2d(x_prev)
         M = x_prev.shape[0]
@@ -189,7 +190,10 @@ class RandomWalk:
         else:
             logw = np.asarray(logw_prev, float)
             logw = logw - _lse_rows(logw[None, :])[0]
-        keep = np.isfinite(logw)
+        # Components below e^-40 of the heaviest change the sum by < 1e-15
+        # relative; after layer 2 most weights are that small, so dropping
+        # them cuts the O(N M D) cost by one to two orders of magnitude.
+        keep = np.isfinite(logw) & (logw > np.max(logw) - 40.0)
         d2 = pairwise_sqdist(x, x_prev[keep], self._var, self.circular)
         const = -0.5 * np.sum(np.log(self._var)) - 0.5 * self.dim * _LOG2PI
         return _lse_rows(-0.5 * d2 + logw[keep][None, :]) + const
