@@ -181,7 +181,7 @@ def _logaddexp_rows(*terms: np.ndarray) -> np.ndarray:
 
 
 class HybridFilter(ParticleFilter):
-    """Fontmarty et al.'s two-layer filter (``layer2=False`` gives ICONDENSATION).
+    r"""Fontmarty et al.'s two-layer filter (``layer2=False`` gives ICONDENSATION).
 
     Parameters (besides those of :class:`~ambicap.filters.base.ParticleFilter`)
     ----------
