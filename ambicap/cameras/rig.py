@@ -132,6 +132,26 @@ class CameraRig:
             raise ValueError(f"sizes must be (2,) or ({len(self)}, 2), got {arr.shape}")
         return CameraRig(c.resized(s) for c, s in zip(self, arr))
 
+    def convergence_point(self) -> np.ndarray | None:
+        """The point nearest (least squares) to every optical axis, (3,) m.
+
+        Room cameras look at where people stand, so this is the likely
+        subject position. None for one camera or (near-)parallel axes.
+        """
+        if len(self) < 2:
+            return None
+        a = np.zeros((3, 3))
+        b = np.zeros(3)
+        for cam, c in zip(self._cameras, self.centers):
+            p = np.eye(3) - np.outer(cam.R[2], cam.R[2])
+            a += p
+            b += p @ c
+        try:
+            x = np.linalg.solve(a, b)
+        except np.linalg.LinAlgError:
+            return None
+        return x if np.all(np.isfinite(x)) else None
+
     # ------------------------------------------------------------ projection
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Project world points into every camera.

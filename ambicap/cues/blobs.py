@@ -103,22 +103,8 @@ class Blob3D:
 
 
 def reference_point(rig: CameraRig) -> np.ndarray | None:
-    """The point nearest (least squares) to all optical axes, (3,) m; None for one camera or parallel axes."""
-    if len(rig) < 2:
-        return None
-    C = rig.centers
-    A = np.zeros((3, 3))
-    b = np.zeros(3)
-    for cam, c in zip(rig, C):
-        d = cam.R[2]
-        P = np.eye(3) - np.outer(d, d)
-        A += P
-        b += P @ c
-    try:
-        X = np.linalg.solve(A, b)
-    except np.linalg.LinAlgError:
-        return None
-    return X if np.all(np.isfinite(X)) else None
+    """The point nearest to all optical axes (:meth:`CameraRig.convergence_point`), (3,) m, or None."""
+    return rig.convergence_point()
 
 
 def reference_depths(rig: CameraRig) -> np.ndarray:

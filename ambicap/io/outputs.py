@@ -60,6 +60,7 @@ import numpy as np
 from ..body.keypoints import BONES, KEYPOINT_INDEX, KEYPOINTS, keypoint_columns
 from ._streaming import CountedHeaderFile
 from .bvh_writer import BvhWriter
+from ._json import json_default
 
 __all__ = [
     "JointsWriter",
@@ -264,22 +265,6 @@ def read_trc(path) -> tuple[dict, list[str], np.ndarray, np.ndarray, np.ndarray]
 
 
 # ------------------------------------------------------------------ run.json
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    if isinstance(o, slice):
-        return {"start": o.start, "stop": o.stop, "step": o.step}
-    if hasattr(o, "as_dict"):
-        return o.as_dict()
-    if hasattr(o, "__dict__"):
-        return {k: v for k, v in vars(o).items() if not k.startswith("_")}
-    return repr(o)
-
-
 class RunLog:
     """``run.json``: what a run read, how it was set up, how long each stage took.
 
@@ -358,7 +343,7 @@ class RunLog:
         self.data["timings_per_call_ms"] = {k: 1000.0 * v / counts[k] for k, v in self.data["timings_s"].items()
                                             if counts.get(k)}  # fmt: skip
         tmp = self.path.with_name(self.path.name + ".tmp")
-        tmp.write_text(json.dumps(self.data, indent=2, default=_json_default))
+        tmp.write_text(json.dumps(self.data, indent=2, default=json_default))
         os.replace(tmp, self.path)
 
     def close(self, status: str = "complete", message: str | None = None) -> None:

@@ -45,6 +45,7 @@ import cv2
 import numpy as np
 
 from ..body.keypoints import KEYPOINTS, keypoint_columns
+from ._json import json_default
 
 __all__ = [
     "SceneError",
@@ -147,18 +148,6 @@ def read_states_csv(path) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]
 
 
 # --------------------------------------------------------------------- writer
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    if hasattr(o, "as_dict"):
-        return o.as_dict()
-    return repr(o)
-
-
 class SceneWriter:
     """Writes a scene folder incrementally, frame by frame.
 
@@ -222,7 +211,7 @@ class SceneWriter:
         self.meta["frames_written"] = self.frames_written
         self.meta["dropped"] = self.dropped
         tmp = self.path / "scene.json.tmp"
-        tmp.write_text(json.dumps(self.meta, indent=2, default=_json_default))
+        tmp.write_text(json.dumps(self.meta, indent=2, default=json_default))
         os.replace(tmp, self.path / "scene.json")  # atomic, so a kill never leaves half a file
 
     def write_background(self, camera: str, image: np.ndarray) -> None:

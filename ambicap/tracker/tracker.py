@@ -126,22 +126,9 @@ class TrackStep:
 
 
 def capture_centre(rig: CameraRig) -> np.ndarray:
-    """Floor point (x, y) under the least-squares intersection of the optical axes."""
-    centres = rig.centers
-    a = np.zeros((3, 3))
-    b = np.zeros(3)
-    for cam, c in zip(rig, centres):
-        d = cam.R[2]
-        p = np.eye(3) - np.outer(d, d)
-        a += p
-        b += p @ c
-    try:
-        x = np.linalg.solve(a, b)
-    except np.linalg.LinAlgError:
-        x = centres.mean(0)
-    if not np.all(np.isfinite(x)):
-        x = centres.mean(0)
-    return x[:2]
+    """Floor point (x, y) under the rig's convergence point (the cameras' mean position if undefined)."""
+    x = rig.convergence_point()
+    return (rig.centers.mean(0) if x is None else x)[:2]
 
 
 class Tracker:
