@@ -56,6 +56,8 @@ def test_track_writes_every_output_as_rows(tracked, scene):
     assert np.isfinite(joints).all()
     header = (out / "joints.csv").read_text().splitlines()[0].split(",")
     assert header[:5] == ["frame", "time_s", "pelvis_x", "pelvis_y", "pelvis_z"] and "confidence" in header
+    # the tracked cameras (cam03 is held out) delivered every frame
+    assert [ln.split(",")[-1] for ln in (out / "joints.csv").read_text().splitlines()[1:]] == ["2"] * 12
     run = json.loads((out / "run.json").read_text())
     assert run["status"] == "complete" and run["parameters"]["particles"] == 200
     bvh = bvhio.readAsBvh(str(out / "ambicap.bvh"))

@@ -84,6 +84,8 @@ ZUP_TO_TRC_YUP = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
 
 
 def _num(v: float) -> str:
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
     return "" if not np.isfinite(v) else _FMT % v
 
 
@@ -132,10 +134,10 @@ class JointsWriter(_CsvWriter):
     """
 
     def __init__(self, path, fsync: bool = False):
-        super().__init__(path, list(keypoint_columns()) + ["confidence"], fsync)
+        super().__init__(path, list(keypoint_columns()) + ["confidence", "cameras_ok"], fsync)
 
     def write(self, frame: int, time_s: float, joints: np.ndarray | None = None,
-              confidence: float | None = None) -> None:  # fmt: skip
+              confidence: float | None = None, cameras_ok: int | None = None) -> None:  # fmt: skip
         """Append frame ``frame`` at ``time_s`` (s).
 
         Parameters
@@ -144,6 +146,8 @@ class JointsWriter(_CsvWriter):
             estimated (skipped or corrupt frame, no person); NaN entries are
             written as empty fields.
         confidence : in [0, 1] (clipped), or None (empty).
+        cameras_ok : how many cameras delivered a usable image for this frame
+            (marks frames with corrupt, empty or missing images), or None.
         """
         if joints is None:
             vals = np.full(len(KEYPOINTS) * 3, np.nan)
@@ -153,7 +157,8 @@ class JointsWriter(_CsvWriter):
                 raise ValueError(f"joints must have shape ({len(KEYPOINTS)}, 3), got {j.shape}")
             vals = j.ravel()
         c = np.nan if confidence is None else float(np.clip(confidence, 0.0, 1.0))
-        self._row(frame, time_s, list(vals) + [c])
+        n = np.nan if cameras_ok is None else int(cameras_ok)
+        self._row(frame, time_s, list(vals) + [c, n])
 
 
 class StatesWriter(_CsvWriter):

@@ -231,7 +231,8 @@ def track(
                     ex.feedback(j[2], j[6], j[10])
             t2 = time.perf_counter()
             est = step is not None and step.state is not None
-            joints_w.write(index, t, step.joints if est else None, step.confidence if est else None)
+            n_ok = sum(images.get(n) is not None for n in names)
+            joints_w.write(index, t, step.joints if est else None, step.confidence if est else None, n_ok)
             states_w.write(index, t, step.state if est else None)
             trc_w.write(index, t, step.joints if est else None)
             bvh_w.write(step.state if est else None)
