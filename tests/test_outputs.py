@@ -57,7 +57,7 @@ def test_joints_csv_streaming_survives_a_kill(tmp_path):
     assert np.isnan(joints[2, 5]).all() and np.allclose(joints[2, 6], J[2, 6], atol=1e-8)
     header = (tmp_path / "joints.csv").read_text().splitlines()[0].split(",")
     assert header[:5] == ["frame", "time_s", "pelvis_x", "pelvis_y", "pelvis_z"] and header[-2:] == ["confidence", "cameras_ok"]
-    conf = np.genfromtxt(tmp_path / "joints.csv", delimiter=",", skip_header=1)[:, -1]
+    conf = np.genfromtxt(tmp_path / "joints.csv", delimiter=",", skip_header=1)[:, -2]
     assert conf[0] == pytest.approx(0.9) and np.isnan(conf[1]) and conf[2] == 1.0
     w.close()
     with pytest.raises(ValueError):
