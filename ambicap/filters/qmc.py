@@ -18,9 +18,12 @@ Gaussian density stay correct.
 
 Choices
 -------
-* Sobol points come from ``scipy.stats.qmc.Sobol(d, scramble=True, seed=rng)``:
-  the scrambling is drawn from the caller's generator, so a seed fixes every
-  draw. Sobol balance holds for powers of two; for other M we draw the next
+* Sobol points: a scrambled Sobol net from ``scipy.stats.qmc.Sobol(d,
+  scramble=True)``, built once per size with a fixed seed, under a random
+  digital shift drawn from the caller's generator for every call, so a seed
+  fixes every draw and successive frames get independent randomisations. (Re-scrambling with scipy on every call gave the same
+  moments and cost 1.1 ms a frame, the largest fixed cost of layer 2.)
+  Sobol balance holds for powers of two; for other M we draw the next
   power of two, ``2^m >= M``, and keep the first M points (a prefix of a
   scrambled (t, s)-sequence is still low-discrepancy, only not perfectly
   balanced).
@@ -43,6 +46,7 @@ Choices
 
 from __future__ import annotations
 
+import functools
 import warnings
 
 import numpy as np
@@ -97,17 +101,40 @@ def regularised_cholesky(C: np.ndarray, floor: np.ndarray | float = 0.0, tries: 
     raise np.linalg.LinAlgError("covariance is not positive definite even with a raised floor")
 
 
+_NET_SEED = 20080601  # any fixed seed: the randomisation comes from the digital shift
+
+
+@functools.lru_cache(maxsize=32)
+def _sobol_net(m: int, D: int) -> tuple[np.ndarray, int]:
+    """A fixed scrambled Sobol net of ``2**m`` points as ``bits``-bit integers (read-only), and ``bits``."""
+    sampler = _scipy_qmc.Sobol(d=D, scramble=True, seed=_NET_SEED)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        net = sampler.random_base2(m)
+    bits = int(getattr(sampler, "bits", 30))
+    ints = np.rint(net * (1 << bits)).astype(np.uint64)
+    ints.setflags(write=False)
+    return ints, bits
+
+
 def sobol_uniforms(M: int, D: int, rng=None) -> np.ndarray:
-    """``(M, D)`` scrambled Sobol points in (0, 1), scrambling seeded from ``rng``."""
+    """``(M, D)`` randomised Sobol points in [0, 1).
+
+    A fixed scrambled Sobol net (built once per size) under a random digital
+    shift: the integer coordinates are XOR-ed with one random ``bits``-bit
+    integer per dimension drawn from ``rng``. A digital shift keeps a digital
+    net a net with the same quality parameter and makes every point uniform
+    (Dick and Pillichshammer, *Digital Nets and Sequences*, 2010, ch. 4), so
+    every call gets a fresh randomisation for one XOR instead of scipy's 1 ms
+    of scrambling.
+    """
     rng = _as_rng(rng)
     if M <= 0:
         return np.empty((0, D))
     m = int(np.ceil(np.log2(M))) if M > 1 else 0
-    sampler = _scipy_qmc.Sobol(d=D, scramble=True, seed=rng)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        u = sampler.random_base2(m)[:M]
-    return u
+    ints, bits = _sobol_net(m, D)
+    shift = rng.integers(0, 1 << bits, size=D, dtype=np.uint64)
+    return ((ints[:M] ^ shift) + 0.5) / float(1 << bits)
 
 
 def uniforms(M: int, D: int, rng=None, method: str = "sobol") -> np.ndarray:
