@@ -37,3 +37,30 @@ def write_json(name: str, figures: dict) -> Path:
     }
     path.write_text(json.dumps(payload, indent=2))
     return path
+
+
+def mocap_scene(clip, kind: str, frames: int, out: Path, start_s: float = 0.0, fps: float = 25.0, **config) -> Path:
+    """A 2-camera synthetic scene of ``frames`` frames from a mocap clip, cached in ``out``.
+
+    The clip is fitted with the ``kind`` body model from ``start_s`` on and
+    played back and forth if too short; the mocap keypoints are the ground
+    truth (the fitted model's where the skeleton lacks one). ``config`` goes
+    to :class:`ambicap.synth.scene.SceneConfig` (default: 2 cameras, seed 1).
+    """
+    import numpy as np
+
+    from ambicap.io.scene import load_scene
+    from ambicap.mocap import fit_clip
+    from ambicap.synth.scene import SceneConfig, generate_scene
+
+    out = Path(out)
+    if (out / "scene.json").exists() and load_scene(out).n_frames >= frames:
+        return out
+    first = round(start_s * fps)
+    fit = fit_clip(clip, kind=kind, target_fps=fps, frames=slice(first, first + frames))
+    if len(fit) < frames:
+        fit = fit.looped(frames)
+    fk = fit.model.joints(fit.states)
+    gt = np.where(np.isfinite(fit.keypoints), fit.keypoints, fk)
+    cfg = SceneConfig(**{"n_cameras": 2, "output": "video", "seed": 1, **config})
+    return generate_scene(fit.states, fit.model, fit.fps, out, cfg, joints_gt=gt, progress=False)

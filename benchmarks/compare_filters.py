@@ -35,11 +35,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, write_json  # noqa: E402
+from _common import RESULTS, mocap_scene, write_json  # noqa: E402
 
 from ambicap.io.scene import load_scene  # noqa: E402
-from ambicap.mocap import default_motion_path, fit_clip  # noqa: E402
-from ambicap.synth.scene import SceneConfig, generate_scene  # noqa: E402
+from ambicap.mocap import default_motion_path  # noqa: E402
 from ambicap.tracker import GroundTruthCues, Tracker, TrackerConfig  # noqa: E402
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
@@ -61,18 +60,6 @@ VARIANTS = {
     "hyb-600+200-move": ("hybrid", 600, {"lam": 1.0, "n_layer2": 200}),
 }
 LEGS = [12, 13, 15, 16]
-
-
-def make_scene(clip: Path, kind: str, frames: int, out: Path, start_s: float) -> Path:
-    if (out / "scene.json").exists() and load_scene(out).n_frames >= frames:
-        return out
-    fit = fit_clip(clip, kind=kind, target_fps=25.0, frames=slice(round(start_s * 25), round(start_s * 25) + frames))
-    if len(fit) < frames:
-        fit = fit.looped(frames)
-    fk = fit.model.joints(fit.states)
-    gt = np.where(np.isfinite(fit.keypoints), fit.keypoints, fk)
-    cfg = SceneConfig(n_cameras=2, output="video", seed=1)
-    return generate_scene(fit.states, fit.model, fit.fps, out, cfg, joints_gt=gt, progress=False)
 
 
 def mpjpe(joints, truth, kind):
@@ -146,7 +133,7 @@ def main() -> None:
                "scenes": {}}  # fmt: skip
     print(f"{'scene':18s} {'filter':16s} {'MPJPE mm':>10s} {'sd seeds':>9s} {'fps':>6s}")
     for name, clip, kind, start in clips:
-        scene_dir = make_scene(clip, kind, args.frames, Path(args.scenes) / name.split()[0], start)
+        scene_dir = mocap_scene(clip, kind, args.frames, Path(args.scenes) / name.split()[0], start)
         scene = load_scene(scene_dir)
         res = {}
         for row, (filt, n, over) in table.items():

@@ -236,3 +236,30 @@ def test_real_frames_head_near_top_of_silhouette():
             ok += ys[0] - 15 <= v <= ys[0] + 0.34 * (ys[-1] - ys[0])
         assert ok >= 2, (idx, ok)
     assert found >= 3
+
+
+def test_parts_term_missing_part_pays_outlier_cost():
+    """A hypothesis that leaves a seen part unassigned must not beat one that explains it."""
+    from types import SimpleNamespace
+
+    from ambicap.body import KEYPOINT_INDEX, BodyModel
+    from ambicap.likelihood import Cloud, Observation
+    from ambicap.likelihood.parts import PartsTerm
+
+    model = BodyModel()
+    x = model.default_state()
+    j = model.joints(x)[0]
+    full = SimpleNamespace(head=j[KEYPOINT_INDEX["head"]], l_hand=j[KEYPOINT_INDEX["l_hand"]], r_hand=j[KEYPOINT_INDEX["r_hand"]])
+    head_only = SimpleNamespace(head=full.head, l_hand=None, r_hand=None)
+    obs = SimpleNamespace(cues={"parts": [full, head_only]})
+    term = PartsTerm(model)
+    moved = x.copy()
+    moved[model.dof_names.index("l_shoulder_flex")] += 1.5
+    good, bad = term._evaluate(Cloud(model, np.stack([x, moved])), obs)
+    assert good > bad + 1.0
+
+
+def test_feedback_mode_default_and_validation():
+    assert CueConfig().feedback == "lost"
+    with pytest.raises(ValueError):
+        CueConfig(feedback="sometimes")

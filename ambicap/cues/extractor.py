@@ -70,6 +70,9 @@ class CueConfig:
     match : :class:`MatchParams`; label : :class:`LabelParams`.
     apex : :class:`ApexParams` of the silhouette-apex head cue (``enabled=False`` turns it off).
     fps : frame rate used for the tracking time step when ``process`` gets no time.
+    feedback : what :meth:`CueExtractor.feedback` does with the filter's estimate: "all"
+        overwrites every part's track (the earlier behaviour), "lost" only seeds the parts that
+        have no live track (default), "none" ignores it. See :meth:`CueExtractor.feedback`.
     """
 
     working_box: tuple = (640, 480)
@@ -93,6 +96,7 @@ class CueConfig:
     label: LabelParams = field(default_factory=LabelParams)
     apex: ApexParams = field(default_factory=ApexParams)
     fps: float = 30.0
+    feedback: str = "lost"
 
     def __post_init__(self) -> None:
         if self.white_balance not in _WB_MODES:
@@ -101,6 +105,8 @@ class CueConfig:
             raise ValueError(f"skin_threshold must be in (0, 1), got {self.skin_threshold}")
         if self.fps <= 0:
             raise ValueError(f"fps must be positive, got {self.fps}")
+        if self.feedback not in ("all", "lost", "none"):
+            raise ValueError(f"feedback must be 'all', 'lost' or 'none', got {self.feedback!r}")
 
 
 @dataclass
@@ -301,7 +307,22 @@ class CueExtractor:
         self._last_t = None
 
     def feedback(self, head=None, l_hand=None, r_hand=None) -> None:
-        """Give the tracker the filter's estimate of the head and hands (world, m) for continuity."""
+        """Give the tracker the filter's estimate of the head and hands (world, m) for continuity.
+
+        With ``CueConfig.feedback == "lost"`` (default) only parts whose blob track is lost
+        (no position) are seeded with the estimate; live tracks keep following the blobs.
+        Overwriting live tracks ("all", the earlier behaviour) locks a wrong left/right choice
+        of the filter into the labeller: the track of "left" sits on the right hand's blob, the
+        continuity term then labels that blob "left" in the next frame, and the parts term
+        keeps the filter there. Measured with ``benchmarks/eval_tracking.py`` (3 scenes, real
+        cues): see the :mod:`ambicap.tracker.tracker` docstring.
+        """
+        mode = self.config.feedback
+        if mode == "none":
+            return
+        if mode == "lost":
+            head, l_hand, r_hand = (x if self.tracker.pos[p] is None else None
+                                    for p, x in zip(("head", "l_hand", "r_hand"), (head, l_hand, r_hand)))  # fmt: skip
         self.tracker.feedback(head, l_hand, r_hand)
 
     # ---------------------------------------------------------------- per frame

@@ -29,6 +29,17 @@ outvote the silhouettes. Several hypotheses (e.g. both left/right
 assignments) are combined by a maximum over hypotheses, a robust stand-in for
 their unknown mixture weights.
 
+Missing parts. A part that a hypothesis leaves unassigned while another
+hypothesis of the same frame observes it scores :math:`\log\epsilon`, as a
+hopeless part would: the blob is there, and that hypothesis calls it an
+outlier. Scoring it 0 instead (the earlier rule) made the maximum favour the
+hypotheses that explain the least: the labeller emits "head + right hand",
+"right hand only", "head only" ... side by side, and a particle with its head
+or a hand anywhere then scored as well as one that matched every blob.
+Measured with ``benchmarks/eval_tracking.py`` (real cue front end, 3 scenes,
+seed 0): see the tracker module docstring for the figures. A part that no
+hypothesis observes adds the same constant to every particle (no information).
+
 Per-frame data: ``observation.cues["parts"]``, a sequence of objects with
 ``head``, ``l_hand``, ``r_hand`` attributes ((3,) or None); without it the
 term is 0 for every particle.
@@ -76,11 +87,14 @@ class PartsTerm(LikelihoodTerm):
         model_parts = cloud.pose.joints[:, self._index]  # (N, 3, 3)
         best = np.full(n, -np.inf)
         log_eps = np.log(self.outlier)
+        seen = [any(getattr(h, name, None) is not None for h in hyps) for name in PARTS]
         for h in hyps:
             total = np.zeros(n)
             for j, name in enumerate(PARTS):
                 b = getattr(h, name, None)
                 if b is None:
+                    if seen[j]:
+                        total += log_eps
                     continue
                 d2 = np.sum((model_parts[:, j] - np.asarray(b, float)) ** 2, axis=-1)
                 total += np.logaddexp(log_eps, np.log1p(-self.outlier) - d2 / (2 * self.sigma**2))

@@ -42,6 +42,35 @@ Choices the paper leaves open
   cameras, i.e. the fraction of model points inside the silhouettes times the
   fraction of the silhouettes explained by the model; a frame below
   ``unreliable_below`` is flagged unreliable.
+
+Changes measured end to end (``benchmarks/eval_tracking.py --seeds 2``: real
+cue front end on 3 synthetic 2-camera scenes, walk / drink with skin
+distractors and noise / pointing with the upper model, 60 frames, MPJPE mean
+over frames and seeds 0-1):
+
+* before: 189 / 282 / 334 mm (mean 269); ground-truth hypotheses with the
+  cue silhouettes 105 / 100 / 119 mm: the labelled hypotheses, not the
+  silhouettes, were the main loss.
+* ``PartsTerm``: a part that a hypothesis leaves unassigned while another
+  one observes it now pays the outlier cost (it scored 0, so the maximum over
+  hypotheses preferred those explaining the fewest blobs);
+* ``CueExtractor.feedback`` (``CueConfig.feedback="lost"``): the estimate
+  only seeds lost blob tracks instead of overwriting live ones, which locked
+  a wrong left/right choice into the labeller (with both other changes:
+  feedback "all" 165 / 245 / 332 mm, "lost" 206 / 203 / 169, "none"
+  206 / 157 / 194);
+* ``headless_from_previous`` (new, default True): a hypothesis with hands but
+  no head (the labeller emits them; the apex cue fails in some frames) gets
+  IK candidates from the previous estimate's head instead of none.
+* after: 206 / 203 / 169 mm (mean 193). Differences under ~30 mm between
+  settings are within the seed-to-seed spread of these runs.
+* ``mirror`` (new, default False): offering the depth-mirrored IK solution of
+  every hypothesis made it worse (319 vs 277 mm mean, seed 0, before the
+  feedback change).
+* ``unreliable_below`` stays 0.5: the confidence hardly separates good frames
+  (MPJPE < 150 mm, median 0.53) from bad ones (median 0.49); the best
+  balanced accuracy over thresholds is 0.62 at 0.55, which flags 64 % of the
+  good frames and 87 % of the bad; 0.5 flags 37 % / 55 % (balanced 0.59).
 """
 
 from __future__ import annotations
@@ -51,7 +80,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ambicap.body import DEFAULT_DIMENSIONS, BodyDimensions, BodyModel
+from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, BodyModel
 from ambicap.cameras import CameraRig
 from ambicap.filters import FrameEvidence, RandomWalk, make_filter
 from ambicap.filters.dynamics import table2_variances
@@ -87,6 +116,8 @@ class TrackerConfig:
     max_hypotheses: int = 3
     n_swivel: int = 3
     max_candidates: int = 60
+    mirror: bool = False
+    headless_from_previous: bool = True
     lost_after: int = 5
     unreliable_below: float = 0.5
     estimator: str = "mean"
@@ -184,11 +215,18 @@ class Tracker:
         """IK configurations ``(K, D)`` for the best labelled hypotheses."""
         cfg = self.config
         out = []
+        prev_head = None
+        if cfg.headless_from_previous and self.previous is not None:
+            prev_head = self.model.joints(self.previous)[0][KEYPOINT_INDEX["head"]]
         for hyp in list(hypotheses)[: cfg.max_hypotheses]:
-            if hyp.head is None:
-                continue
-            k = ik_candidates(self.model, hyp.head, hyp.l_hand, hyp.r_hand, previous=self.previous,
-                              prior=self.prior_mean, n_swivel=cfg.n_swivel, rng=self._frame)  # fmt: skip
+            head = hyp.head
+            if head is None:
+                if prev_head is None or (hyp.l_hand is None and hyp.r_hand is None):
+                    continue
+                head = prev_head
+            k = ik_candidates(self.model, head, hyp.l_hand, hyp.r_hand, previous=self.previous,
+                              prior=self.prior_mean, n_swivel=cfg.n_swivel, rng=self._frame,
+                              mirror=cfg.mirror)  # fmt: skip
             out.append(k)
         if not out:
             return np.zeros((0, self.model.n_dof))
