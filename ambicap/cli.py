@@ -263,22 +263,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _cmd_cues(args: argparse.Namespace) -> int:
-    from ambicap.cues import run_cues
+    from ambicap.tracker.run import run_cues
 
-    if args.scene:
-        source = args.scene
-    elif args.calib and args.videos:
-        videos = args.videos
-        source = (args.calib, videos[0] if len(videos) == 1 and Path(videos[0]).is_dir() else
-                  {Path(v).stem: v for v in videos})  # fmt: skip
-    else:
-        raise UsageError("give a scene folder, or --calib FILE --videos V1 V2 [...]")
-    frames = None
-    if args.frames:
-        a, _, b = args.frames.partition(":")
-        frames = slice(int(a) if a else None, int(b) if b else None)
-    cams = [c.strip() for c in args.cameras.split(",")] if args.cameras else None
-    res = run_cues(source, args.out, frames=frames, cameras=cams)
+    inp, reopen = _open_track_inputs(args)
+    try:
+        res = run_cues(inp, args.out, reopen=reopen)
+    finally:
+        inp.close()
     det = res["detection"]
     print(f"{res['n_frames']} frames, cameras {', '.join(res['cameras'])}: head found in {100 * det['head']:.0f} % "
           f"of frames, at least one hand in {100 * det['hand']:.0f} %; total {res['timing_ms'].get('total', float('nan')):.1f} ms/frame")  # fmt: skip
@@ -392,6 +383,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("cues", help="image cues only: silhouettes, skin blobs, 3D head/hands, debug overlays")
     _add_input_options(p)
+    p.add_argument("--background", help="folder of <camera>.png empty frames")
+    p.add_argument("--bayer", choices=("BG", "GB", "RG", "GR"), help="inputs are raw Bayer frames of this pattern")
     p.add_argument("--out", required=True, help="output folder for overlays and hypotheses.csv")
     p.set_defaults(func=_cmd_cues)
 

@@ -108,3 +108,13 @@ def test_bad_track_input_gives_one_line_error(scene, tmp_path, make_args, words)
     assert "Traceback" not in r.stderr
     errors = [ln for ln in r.stderr.splitlines() if "error" in ln]
     assert len(errors) == 1 and words in errors[0], r.stderr
+
+
+def test_cues_subcommand_writes_overlays_and_hypotheses(scene, tmp_path):
+    r = run_cli("cues", str(scene), "--cameras", "cam01,cam02", "--frames", "0:3", "--out", str(tmp_path / "c"))
+    assert r.returncode == 0, r.stderr
+    rows = (tmp_path / "c" / "hypotheses.csv").read_text().splitlines()
+    assert rows[0].startswith("frame,rank,score,head_x") and len(rows) > 1
+    assert {int(r.split(",")[0]) for r in rows[1:]} <= {0, 1, 2}
+    assert sorted(p.name for p in (tmp_path / "c" / "overlays" / "cam01").iterdir()) == [
+        "000000.png", "000001.png", "000002.png"]  # fmt: skip

@@ -21,12 +21,5 @@ __all__ = [
     "BackgroundModel", "BackgroundParams", "Blob2D", "Blob3D", "BlobTracker", "CueConfig", "CueExtractor",
     "FrameCues", "Hypothesis", "LabelParams", "MatchParams", "SkinModel", "arm_reach", "camera_for_footage",
     "clean_mask", "demosaic", "find_blobs", "grey_world_gains", "label_blobs", "masked_median", "match_blobs",
-    "run_cues", "working_size",
+    "working_size",
 ]  # fmt: skip
-
-
-def run_cues(*args, **kwargs):
-    """Debug run over a scene or videos; see :func:`ambicap.cues.debug.run_cues`."""
-    from .debug import run_cues as _run
-
-    return _run(*args, **kwargs)

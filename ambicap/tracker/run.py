@@ -27,6 +27,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 from tqdm import tqdm
 
@@ -94,15 +95,18 @@ def _ranges(frames: list[int], limit: int = 12) -> str:
 
 
 def _spread_frames(inp: MultiCameraInput, reopen, n: int) -> list[list[np.ndarray]] | None:
-    """``n`` frames per camera spread over a file input, read by a second, skipping pass."""
-    if reopen is None or inp.n_frames is None or inp.n_frames < 2:
+    """``n`` frames per camera spread over the whole of a file input, read by a second, skipping pass."""
+    # Spread over the whole clip, not only the frames asked for: a person who
+    # stands still through a short range would otherwise become background.
+    total = getattr(inp, "common_length", None) or inp.n_frames
+    if reopen is None or total is None or total < 2:
         return None
-    step = max(1, inp.n_frames // n)
+    step = max(1, total // n)
     # The same inputs again: their warnings were already given once.
     level = log.level
     log.setLevel(logging.ERROR)
     try:
-        second = reopen(slice(inp.start, inp.start + inp.n_frames * inp.step, step * inp.step))
+        second = reopen(slice(0, total, step))
     finally:
         log.setLevel(level)
     per_cam: list[list[np.ndarray]] = [[] for _ in inp.camera_names]
@@ -294,3 +298,72 @@ def track(
                    holdout_iou=summary.holdout_iou, input_stats=inp.summary())  # fmt: skip
         run.close(status)
     return summary
+
+
+def run_cues(
+    inp: MultiCameraInput,
+    out_dir,
+    *,
+    reopen=None,
+    background_frames: int = 25,
+    overlays: bool = True,
+    progress: bool = True,
+) -> dict:
+    """The cue front end alone (``ambicap cues``): overlays and hypotheses, written as the run goes.
+
+    Writes ``overlays/<camera>/%06d.png`` (:func:`ambicap.cues.debug.draw_overlay`),
+    ``hypotheses.csv`` (:data:`ambicap.cues.debug.HYPOTHESIS_COLUMNS`, every
+    hypothesis of every frame, best first) and ``timings.csv`` (ms per stage).
+
+    Returns
+    -------
+    dict with ``n_frames``, ``cameras``, ``detection`` (fraction of frames whose
+    best hypothesis has a head, at least one hand) and ``timing_ms`` (median per stage).
+    """
+    from ambicap.cues.debug import HYPOTHESIS_COLUMNS, draw_overlay, hypothesis_row
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = list(inp.camera_names)
+    learned = None
+    if any(n not in inp.backgrounds for n in names):
+        log.info("no empty background frames: learning the background from %d frames of the clip", background_frames)
+        learned = _spread_frames(inp, reopen, background_frames)
+    ex = _extractor(inp, names, inp.fps, background_frames, learned)
+    n = det_head = det_hand = 0
+    timings: list[dict] = []
+    keys: list[str] | None = None
+    with open(out / "hypotheses.csv", "w", newline="") as fh, open(out / "timings.csv", "w", newline="") as ft:
+        hyp_csv, time_csv = csv.writer(fh), csv.writer(ft)
+        hyp_csv.writerow(HYPOTHESIS_COLUMNS)
+        for index, t, images in tqdm(inp, total=inp.n_frames, desc="cues", unit="frame", disable=not progress):
+            cues = ex.process([images.get(c) for c in names], t=t)
+            n += 1
+            for rank, h in enumerate(cues.hypotheses):
+                hyp_csv.writerow(hypothesis_row(index, rank, h))
+            best = cues.best
+            det_head += best is not None and best.head is not None
+            det_hand += best is not None and (best.l_hand is not None or best.r_hand is not None)
+            if keys is None:
+                keys = sorted(cues.timings)
+                time_csv.writerow(["frame"] + [f"{k}_ms" for k in keys])
+            time_csv.writerow([index] + [f"{cues.timings.get(k, float('nan')):.3f}" for k in keys])
+            timings.append(cues.timings)
+            fh.flush()
+            ft.flush()
+            if overlays:
+                for c, name in enumerate(names):
+                    if cues.images[c] is None:
+                        continue
+                    d = out / "overlays" / name
+                    d.mkdir(parents=True, exist_ok=True)
+                    cv2.imwrite(str(d / f"{index:06d}.png"), draw_overlay(cues.images[c], cues, c, ex.rig))
+    if n == 0:
+        raise ValueError("the inputs delivered no frame")
+    return {
+        "n_frames": n,
+        "cameras": names,
+        "detection": {"head": det_head / n, "hand": det_hand / n},
+        "timing_ms": {k: float(np.median([tm.get(k, np.nan) for tm in timings])) for k in (keys or [])},
+        "out_dir": str(out),
+    }
