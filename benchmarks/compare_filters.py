@@ -114,6 +114,7 @@ def main() -> None:
                     help=f"comma-separated rows among {', '.join([*FILTERS, *VARIANTS])}")
     ap.add_argument("--name", default="compare_filters", help="results file name (benchmarks/results/NAME.json)")
     ap.add_argument("--no-recovery", action="store_true", help="skip the recovery experiments")
+    ap.add_argument("--recovery-only", action="store_true", help="skip the accuracy table")
     args = ap.parse_args()
     table = {}
     for row in args.filters.split(","):
@@ -132,11 +133,11 @@ def main() -> None:
     figures = {"budget_evals_per_frame": BUDGET, "rows": {k: list(v) for k, v in table.items()}, "seeds": args.seeds, "frames": args.frames,
                "scenes": {}}  # fmt: skip
     print(f"{'scene':18s} {'filter':16s} {'MPJPE mm':>10s} {'sd seeds':>9s} {'fps':>6s}")
-    for name, clip, kind, start in clips:
+    for name, clip, kind, start in clips if not args.recovery_only else clips[:1]:
         scene_dir = mocap_scene(clip, kind, args.frames, Path(args.scenes) / name.split()[0], start)
         scene = load_scene(scene_dir)
         res = {}
-        for row, (filt, n, over) in table.items():
+        for row, (filt, n, over) in table.items() if not args.recovery_only else ():
             means, fps = [], []
             for seed in range(args.seeds):
                 e, f = track(scene, kind, filt, n, seed, args.frames, overrides=over)
@@ -153,21 +154,51 @@ def main() -> None:
     # Recovery experiments on the first scene.
     name, clip, kind, start = clips[0]
     scene = load_scene(Path(args.scenes) / name.split()[0])
-    rec = {}
+    rec, curves = {}, {}
     blank = range(20, 30)
     print("\nrecovery (frames until MPJPE < 100 mm | < 1.5x own error), per seed:")
     for row, (filt, n, over) in table.items():
-        ws, bl = [], []
+        ws, bl, cw, cb = [], [], [], []
         for seed in range(args.seeds):
             e, _ = track(scene, kind, filt, n, seed, args.frames, wrong_start=True, overrides=over)
             ws.append(frames_to_recover(e, 0, np.nanmean(e[40:])))
+            cw.append(e)
             e, _ = track(scene, kind, filt, n, seed, args.frames, blank=blank, overrides=over)
             bl.append(frames_to_recover(e, 30, np.nanmean(e[10:20])))
+            cb.append(e)
+        curves[row] = (np.nanmean(cw, axis=0), np.nanmean(cb, axis=0))
         rec[row] = {"wrong_start": ws, "after_10_blank_frames": bl}
         print(f"  {row:16s} wrong start: {ws}   after 10 blank frames: {bl}")
     figures["recovery"] = {"scene": name, "blank_frames": [20, 29], **rec}
     path = write_json(args.name, figures)
     print(f"wrote {path}")
+    print(f"wrote {plot_recovery(curves, blank, args.seeds, RESULTS / f'{args.name}_recovery.png')}")
+
+
+def plot_recovery(curves: dict, blank, seeds: int, path: Path) -> Path:
+    """MPJPE over frames (mean over seeds) for the wrong-start and blank-frames experiments."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for row, (wrong, blanked) in curves.items():
+        axes[0].plot(wrong, label=row)
+        axes[1].plot(blanked, label=row)
+    axes[1].axvspan(blank.start, blank.stop - 1, color="0.85", label="blank frames")
+    for ax, title in zip(axes, ("start 1.5 m away, turned 90 degrees", "10 blank frames (no silhouette, no blobs)")):
+        ax.axhline(100, color="k", lw=0.8, ls="--")
+        ax.set_title(title)
+        ax.set_xlabel("frame (25 fps)")
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel(f"MPJPE, mm (mean of {seeds} seeds)")
+    axes[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 if __name__ == "__main__":
