@@ -17,9 +17,23 @@ import os
 from pathlib import Path
 from typing import Callable
 
-__all__ = ["CountedHeaderFile"]
+__all__ = ["Closing", "CountedHeaderFile"]
 
 _PAD = 8  # digits of a padded count: up to 99,999,999 rows
+
+
+class Closing:
+    """Context-manager protocol for objects with a ``close()`` (writers, inputs)."""
+
+    def close(self) -> None:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
 
 
 class CountedHeaderFile:

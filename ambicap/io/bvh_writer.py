@@ -65,7 +65,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._streaming import CountedHeaderFile
+from ._streaming import Closing, CountedHeaderFile
 
 __all__ = ["BvhWriter", "bvh_skeleton", "Z_UP_TO_Y_UP"]
 
@@ -137,7 +137,7 @@ def _continuous(e: np.ndarray, prev: np.ndarray | None) -> np.ndarray:
     return best
 
 
-class BvhWriter:
+class BvhWriter(Closing):
     """Stream a BVH animation of a :class:`BodyModel`, one state per frame.
 
     Parameters
@@ -259,10 +259,3 @@ class BvhWriter:
         if self.repeated and not self._file.closed:
             log.info("%s: %d frame(s) without a state repeat the previous pose", self.path, self.repeated)
         self._file.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False

@@ -58,7 +58,7 @@ import cv2
 import numpy as np
 
 from ..body.keypoints import BONES, KEYPOINT_INDEX, KEYPOINTS, keypoint_columns
-from ._streaming import CountedHeaderFile
+from ._streaming import Closing, CountedHeaderFile
 from .bvh_writer import BvhWriter
 from ._json import json_default
 
@@ -90,7 +90,7 @@ def _num(v: float) -> str:
 
 
 # ------------------------------------------------------------------ CSV
-class _CsvWriter:
+class _CsvWriter(Closing):
     def __init__(self, path, columns: Sequence[str], fsync: bool = False):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -115,13 +115,6 @@ class _CsvWriter:
     def close(self) -> None:
         if not self._f.closed:
             self._f.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
 
 
 class JointsWriter(_CsvWriter):
@@ -175,7 +168,7 @@ class StatesWriter(_CsvWriter):
 
 
 # ------------------------------------------------------------------ TRC
-class TrcWriter:
+class TrcWriter(Closing):
     """Stream an OpenSim/Pose2Sim TRC marker file (see the module docstring).
 
     Parameters
@@ -241,13 +234,6 @@ class TrcWriter:
         if self._file is None:
             self._open(0)
         self._file.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
 
 
 def read_trc(path) -> tuple[dict, list[str], np.ndarray, np.ndarray, np.ndarray]:
@@ -383,7 +369,7 @@ def project_skeleton(rig, joints: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
-class OverlayWriter:
+class OverlayWriter(Closing):
     """Write ``overlay/<camera>.mp4``: each input view with the model drawn over it.
 
     Parameters
@@ -490,13 +476,6 @@ class OverlayWriter:
         for vw in self._writers.values():
             vw.release()
         self._writers.clear()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
 
 
 # ------------------------------------------------------------------ plot
