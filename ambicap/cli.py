@@ -217,11 +217,16 @@ def _tracker_config(args):
 def _cmd_track(args: argparse.Namespace) -> int:
     from ambicap.tracker.run import track
 
+    config = _tracker_config(args)  # option errors before any file is opened
+    if args.height is not None:
+        from ambicap.body import DEFAULT_DIMENSIONS
+
+        DEFAULT_DIMENSIONS.scaled(args.height)
     inp, reopen = _open_track_inputs(args)
     out = Path(args.out) if args.out else (Path(args.scene) / "track" if args.scene else Path("ambicap-track"))
     print(f"tracking {len(inp.camera_names)} cameras ({', '.join(inp.camera_names)}) at {inp.fps:g} fps -> {out}")
     try:
-        summary = track(inp, out, _tracker_config(args), no_video=args.no_video, realtime=args.realtime,
+        summary = track(inp, out, config, no_video=args.no_video, realtime=args.realtime,
                         holdout=getattr(args, "holdout", None), reopen=reopen)  # fmt: skip
     finally:
         inp.close()
