@@ -156,23 +156,20 @@ def _end_ellipse(R, O, z, r, aspect, cp):
     iz = 1.0 / zc
     x = xc * iz
     y = yc * iz
-    fx, sk, fy = cp[12], cp[13], cp[15]
-    s = aspect * r
-    wx, wy, wz = s * R[0, 0], s * R[1, 0], s * R[2, 0]
+    a_u, a_v = _axis_image(cp, aspect * r * R[0, 0], aspect * r * R[1, 0], aspect * r * R[2, 0], x, y, iz)
+    b_u, b_v = _axis_image(cp, r * R[0, 1], r * R[1, 1], r * R[2, 1], x, y, iz)
+    return True, u, v, a_u, a_v, b_u, b_v
+
+
+@njit(cache=True, inline="always")
+def _axis_image(cp, wx, wy, wz, x, y, iz):
+    """Pixel vector of a small world vector w at a point with normalised coords (x, y), 1/depth iz."""
     dx = cp[0] * wx + cp[1] * wy + cp[2] * wz
     dy = cp[3] * wx + cp[4] * wy + cp[5] * wz
     dz = cp[6] * wx + cp[7] * wy + cp[8] * wz
     gx = (dx - x * dz) * iz
     gy = (dy - y * dz) * iz
-    uu = fx * gx + sk * gy
-    uv = fy * gy
-    wx, wy, wz = r * R[0, 1], r * R[1, 1], r * R[2, 1]
-    dx = cp[0] * wx + cp[1] * wy + cp[2] * wz
-    dy = cp[3] * wx + cp[4] * wy + cp[5] * wz
-    dz = cp[6] * wx + cp[7] * wy + cp[8] * wz
-    gx = (dx - x * dz) * iz
-    gy = (dy - y * dz) * iz
-    return True, u, v, uu, uv, fx * gx + sk * gy, fy * gy
+    return cp[12] * gx + cp[13] * gy, cp[15] * gy
 
 
 @njit(cache=True, inline="always")
