@@ -108,12 +108,18 @@ def make_scene(args: argparse.Namespace, out: Path) -> Path:
 
     motion = Path(args.motion) if args.motion else default_motion_path()
     first = round((args.start or 0.0) * args.fps)
-    fit = fit_clip(motion, kind=args.model, target_fps=args.fps, frames=slice(first, first + args.frames), progress=True)
+    fit = fit_clip(
+        motion, kind=args.model, target_fps=args.fps, frames=slice(first, first + args.frames), progress=True
+    )
     if len(fit) < args.frames:
         log.warning(
             "%s gives %d frames at %g fps from %.2f s; playing it back and forth to make %d",
-            motion.name, len(fit), args.fps, first / args.fps, args.frames,
-        )  # fmt: skip
+            motion.name,
+            len(fit),
+            args.fps,
+            first / args.fps,
+            args.frames,
+        )
         fit = fit.looped(args.frames)
     log.info("motion %s: %d frames, fit residual %.1f mm", motion.name, len(fit.states), fit.residual_mm.mean())
     subject = None if args.subject == "mocap" else _parse_subject(args.subject)
@@ -195,8 +201,14 @@ def _open_track_inputs(args):
 
     # Frames of "cropped" cameras (a few pixels of encoder padding) are padded
     # back to the calibration's size so that every later stage sees one size.
-    kwargs = dict(scene=args.scene, calib=args.calib, videos=args.videos, cameras=args.cameras,
-                  background=args.background, pad_to_calibration=True)  # fmt: skip
+    kwargs = dict(
+        scene=args.scene,
+        calib=args.calib,
+        videos=args.videos,
+        cameras=args.cameras,
+        background=args.background,
+        pad_to_calibration=True,
+    )
     if args.scene and (args.calib or args.videos):
         raise UsageError("give either SCENE_DIR or --calib with --videos, not both")
     if not args.scene and not (args.calib and args.videos):
@@ -210,8 +222,9 @@ def _open_track_inputs(args):
 def _tracker_config(args):
     from ambicap.tracker import TrackerConfig
 
-    return TrackerConfig(model=args.model, filter=args.filter, particles=args.particles, seed=args.seed,
-                         subject_height=args.height)  # fmt: skip
+    return TrackerConfig(
+        model=args.model, filter=args.filter, particles=args.particles, seed=args.seed, subject_height=args.height
+    )
 
 
 def _cmd_track(args: argparse.Namespace) -> int:
@@ -226,8 +239,15 @@ def _cmd_track(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else (Path(args.scene) / "track" if args.scene else Path("ambicap-track"))
     print(f"tracking {len(inp.camera_names)} cameras ({', '.join(inp.camera_names)}) at {inp.fps:g} fps -> {out}")
     try:
-        summary = track(inp, out, config, no_video=args.no_video, realtime=args.realtime,
-                        holdout=getattr(args, "holdout", None), reopen=reopen)  # fmt: skip
+        summary = track(
+            inp,
+            out,
+            config,
+            no_video=args.no_video,
+            realtime=args.realtime,
+            holdout=getattr(args, "holdout", None),
+            reopen=reopen,
+        )
     finally:
         inp.close()
     print("\n".join(summary.lines()))
@@ -276,8 +296,11 @@ def _cmd_cues(args: argparse.Namespace) -> int:
     finally:
         inp.close()
     det = res["detection"]
-    print(f"{res['n_frames']} frames, cameras {', '.join(res['cameras'])}: head found in {100 * det['head']:.0f} % "
-          f"of frames, at least one hand in {100 * det['hand']:.0f} %; total {res['timing_ms'].get('total', float('nan')):.1f} ms/frame")  # fmt: skip
+    print(
+        f"{res['n_frames']} frames, cameras {', '.join(res['cameras'])}: head found in {100 * det['head']:.0f} % "
+        f"of frames, at least one hand in {100 * det['hand']:.0f} %; "
+        f"total {res['timing_ms'].get('total', float('nan')):.1f} ms/frame"
+    )
     print(f"overlays and hypotheses.csv in {res['out_dir']}")
     return 0
 
@@ -294,9 +317,13 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     _add_input_options(p)
     p.add_argument("--out", help="output folder (default SCENE/track or ./ambicap-track)")
     p.add_argument("--model", choices=("full", "upper"), default="full", help="22-DOF body or 14-DOF upper body")
-    p.add_argument("--filter", choices=("hybrid", "apf", "sir", "icond"), default="icond",
-                   help="particle filter: icond (default, the most accurate at equal cost in "
-                        "benchmarks/compare_filters.py), hybrid (the paper's two layers), apf, sir")  # fmt: skip
+    p.add_argument(
+        "--filter",
+        choices=("hybrid", "apf", "sir", "icond"),
+        default="icond",
+        help="particle filter: icond (default, the most accurate at equal cost in "
+        "benchmarks/compare_filters.py), hybrid (the paper's two layers), apf, sir",
+    )
     p.add_argument("--particles", type=int, default=400, help="particles (default 400)")
     p.add_argument("--height", type=float, default=None, help="subject height in m (default: the template, 1.74 m)")
     p.add_argument("--background", help="folder of <camera>.png empty frames")
@@ -336,8 +363,11 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     real_summary = None
     if real.is_dir():
         print("3/3  tracking the real four-camera sequence with cam01 + cam02 (Pose2Sim demo data)")
-        kw = dict(calib=real / "calibration" / "Calib.toml",
-                  videos=[real / "videos" / "cam01.mp4", real / "videos" / "cam02.mp4"], pad_to_calibration=True)  # fmt: skip
+        kw = dict(
+            calib=real / "calibration" / "Calib.toml",
+            videos=[real / "videos" / "cam01.mp4", real / "videos" / "cam02.mp4"],
+            pad_to_calibration=True,
+        )
         inp = open_inputs(**kw)
         try:
             real_summary = track(inp, out / "track_real", cfg, reopen=lambda fr: open_inputs(frames=fr, **kw))
@@ -413,9 +443,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s: %(message)s"
-    )
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s: %(message)s")
     if not getattr(args, "func", None):
         parser.print_help()
         return 0

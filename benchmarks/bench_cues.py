@@ -33,9 +33,18 @@ from ambicap.cues import CueConfig, CueExtractor  # noqa: E402
 
 SCENES = {
     "clean": dict(n_cameras=2, noise_sigma=1.0, seed=1),
-    "distractors": dict(n_cameras=2, noise_sigma=4.0, skin_distractors=True, occluder="box", bayer="BG",
-                        lighting_drift=0.1, color_drift=0.05, drop_probability=0.05, seed=2),
-}  # fmt: skip
+    "distractors": dict(
+        n_cameras=2,
+        noise_sigma=4.0,
+        skin_distractors=True,
+        occluder="box",
+        bayer="BG",
+        lighting_drift=0.1,
+        color_drift=0.05,
+        drop_probability=0.05,
+        seed=2,
+    ),
+}
 
 
 def make_scene(kind: str, out: Path, frames: int) -> Path:
@@ -55,8 +64,7 @@ def make_scene(kind: str, out: Path, frames: int) -> Path:
     if len(fit) < frames:
         fit = fit.looped(frames)
     # Ground truth = the drawn model's own joints (the mocap keypoints differ by the fit residual).
-    return generate_scene(fit.states, fit.model, fit.fps, out, SceneConfig(**SCENES[kind]),
-                          progress=False)  # fmt: skip
+    return generate_scene(fit.states, fit.model, fit.fps, out, SceneConfig(**SCENES[kind]), progress=False)
 
 
 def hand_errors(hyp, gt_l, gt_r):
@@ -93,7 +101,9 @@ def evaluate_scene(path: Path, frames: int | None = None) -> dict:
             if g.sum() > 50:
                 ious.append((g & m).sum() / max(1, (g | m).sum()))
         b = cues.best
-        eh.append(np.nan if b is None or b.head is None else float(np.linalg.norm(b.head - J[i, KEYPOINT_INDEX["head"]])))
+        eh.append(
+            np.nan if b is None or b.head is None else float(np.linalg.norm(b.head - J[i, KEYPOINT_INDEX["head"]]))
+        )
         l, r = hand_errors(b, J[i, KEYPOINT_INDEX["l_hand"]], J[i, KEYPOINT_INDEX["r_hand"]])
         el.append(l)
         er.append(r)

@@ -18,6 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from _common import median_ms, write_json  # noqa: E402
+from test_likelihood import RIG, exact_silhouette, random_states, true_state  # noqa: E402
 
 from ambicap.body import BodyModel  # noqa: E402
 from ambicap.likelihood import (  # noqa: E402
@@ -28,7 +29,6 @@ from ambicap.likelihood import (  # noqa: E402
     SilhouetteTerm,
     projected_mask,
 )
-from test_likelihood import RIG, exact_silhouette, random_states, true_state  # noqa: E402
 
 
 def main() -> None:
@@ -60,7 +60,9 @@ def main() -> None:
             "dual_capsule": median_ms(lambda: dual_cap.log_likelihood(cloud, obs)),
             "collision": median_ms(lambda: col.log_likelihood(cloud, None), repeats=10),
             "silhouette_plus_dual_total": median_ms(total),
-            "hull_mask_1of4_scale_one_particle_one_camera": median_ms(lambda: projected_mask(model, x, RIG[0], "hull", 4)),
+            "hull_mask_1of4_scale_one_particle_one_camera": median_ms(
+                lambda: projected_mask(model, x, RIG[0], "hull", 4)
+            ),
         },
     }
     ious: dict[str, list[float]] = {"hull": [], "capsule": [], "hull@4": []}
@@ -73,7 +75,9 @@ def main() -> None:
             low = projected_mask(model, xs, cam, "hull", 4).astype(bool)
             up = np.kron(low, np.ones((4, 4), bool))
             ious["hull@4"].append(float((gt & up).sum() / (gt | up).sum()))
-    figures["iou_vs_exact"] = {k: {"mean": float(np.mean(v)), "min": float(np.min(v)), "n": len(v)} for k, v in ious.items()}
+    figures["iou_vs_exact"] = {
+        k: {"mean": float(np.mean(v)), "min": float(np.min(v)), "n": len(v)} for k, v in ious.items()
+    }
 
     for k, v in figures["ms"].items():
         print(f"{k:48s} {v:8.2f} ms")

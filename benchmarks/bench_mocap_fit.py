@@ -38,7 +38,10 @@ def main(argv=None) -> dict:
     if not files:
         raise SystemExit(f"no .bvh files in {args.mocap_dir}")
     rows = []
-    print(f"{'clip':40s} {'family':7s} {'model':5s} {'frames':>6s} {'mean mm':>8s} {'p95 mm':>7s} {'max mm':>7s} {'ms/frame':>8s}")
+    print(
+        f"{'clip':40s} {'family':7s} {'model':5s} {'frames':>6s} "
+        f"{'mean mm':>8s} {'p95 mm':>7s} {'max mm':>7s} {'ms/frame':>8s}"
+    )
     for f in files:
         clip = load_bvh(f)
         kind = "full" if clip.family != "tum" else "upper"
@@ -48,18 +51,29 @@ def main(argv=None) -> dict:
         wall = time.perf_counter() - t0
         r = m.residual_mm
         row = {
-            "clip": f.name, "family": clip.family, "model": kind, "fps": m.fps, "frames": int(len(r)),
-            "mean_mm": float(np.mean(r)), "p95_mm": float(np.percentile(r, 95)), "max_mm": float(np.max(r)),
-            "fit_ms_per_frame": 1e3 * m.fit_seconds / len(r), "total_s": wall,
+            "clip": f.name,
+            "family": clip.family,
+            "model": kind,
+            "fps": m.fps,
+            "frames": int(len(r)),
+            "mean_mm": float(np.mean(r)),
+            "p95_mm": float(np.percentile(r, 95)),
+            "max_mm": float(np.max(r)),
+            "fit_ms_per_frame": 1e3 * m.fit_seconds / len(r),
+            "total_s": wall,
             "height_m": m.dims.height,
-        }  # fmt: skip
+        }
         rows.append(row)
-        print(f"{f.stem[:40]:40s} {clip.family:7s} {kind:5s} {len(r):6d} {row['mean_mm']:8.1f} {row['p95_mm']:7.1f} "
-              f"{row['max_mm']:7.1f} {row['fit_ms_per_frame']:8.1f}")  # fmt: skip
+        print(
+            f"{f.stem[:40]:40s} {clip.family:7s} {kind:5s} {len(r):6d} {row['mean_mm']:8.1f} {row['p95_mm']:7.1f} "
+            f"{row['max_mm']:7.1f} {row['fit_ms_per_frame']:8.1f}"
+        )
     result = {
-        "frames_per_clip": args.frames, "fps": args.fps, "machine": platform.processor() or platform.machine(),
+        "frames_per_clip": args.frames,
+        "fps": args.fps,
+        "machine": platform.processor() or platform.machine(),
         "clips": rows,
-    }  # fmt: skip
+    }
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))

@@ -33,7 +33,9 @@ def ring(n: int) -> CameraRig:
     for i in range(n):
         a = 2 * np.pi * i / n
         cams.append(
-            Camera.look_at(f"c{i}", [4 * np.cos(a), 4 * np.sin(a), 1.5], [0, 0, 1], fov=1.0, size=(1920, 1080), dist=DIST)
+            Camera.look_at(
+                f"c{i}", [4 * np.cos(a), 4 * np.sin(a), 1.5], [0, 0, 1], fov=1.0, size=(1920, 1080), dist=DIST
+            )
         )
     return CameraRig(cams)
 

@@ -70,7 +70,9 @@ def main(argv=None):
         t0 = time.perf_counter()
         with SceneWriter(Path(d) / "scene", rig, 30.0, "video", n_frames=len(states)) as w:
             for i, fr in enumerate(frames):
-                w.write_frame(i, {n: r.image for n, r in zip(rig.names, fr)}, {n: r.mask for n, r in zip(rig.names, fr)})
+                w.write_frame(
+                    i, {n: r.image for n, r in zip(rig.names, fr)}, {n: r.mask for n, r in zip(rig.names, fr)}
+                )
         write_ms = 1e3 * (time.perf_counter() - t0) / len(states)
 
     result = {

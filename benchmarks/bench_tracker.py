@@ -61,11 +61,27 @@ def main() -> None:
         runs = [run_once(scene, Path(tmp) / f"out{i}", cfg) for i in range(max(1, args.repeat))]
     fps = statistics.median(r.fps for r in runs)
     stage_ms = {k: statistics.median(r.stage_ms.get(k, 0.0) for r in runs) for k in runs[0].stage_ms}
-    figures = {"frames": runs[0].n_frames, "filter": args.filter, "particles": args.particles, "model": "full",
-               "cameras": 2, "size": [640, 480], "fps": fps, "stage_ms": stage_ms, "runs": len(runs),
-               "fps_runs": [r.fps for r in runs]}  # fmt: skip
-    print(f"{runs[0].n_frames} frames, {args.filter} filter, {args.particles} particles, 22 DOF, 2 x 640x480"
-          + (f", median of {len(runs)} runs ({', '.join(f'{r.fps:.1f}' for r in runs)} frames/s)" if len(runs) > 1 else "") + ":")  # fmt: skip
+    figures = {
+        "frames": runs[0].n_frames,
+        "filter": args.filter,
+        "particles": args.particles,
+        "model": "full",
+        "cameras": 2,
+        "size": [640, 480],
+        "fps": fps,
+        "stage_ms": stage_ms,
+        "runs": len(runs),
+        "fps_runs": [r.fps for r in runs],
+    }
+    print(
+        f"{runs[0].n_frames} frames, {args.filter} filter, {args.particles} particles, 22 DOF, 2 x 640x480"
+        + (
+            f", median of {len(runs)} runs ({', '.join(f'{r.fps:.1f}' for r in runs)} frames/s)"
+            if len(runs) > 1
+            else ""
+        )
+        + ":"
+    )
     print(f"  {fps:.1f} frames/s  (" + ", ".join(f"{k} {v:.1f} ms" for k, v in stage_ms.items()) + ")")
     print(f"wrote {write_json('bench_tracker', figures)}")
 

@@ -47,8 +47,11 @@ FILTERS = {"hybrid": 400, "icond": 800, "sir": 800, "apf": 160}
 # Hybrid-filter variants: row name -> (tracker filter, N, HybridFilter attributes set after construction).
 VARIANTS = {
     # Table 1 as printed: global N(mu, lambda Sigma) redraw, exact weights, layer 2 alone, plain weighted covariance.
-    "hyb-table1": ("hybrid", 400, {"layer2_proposal": "global", "layer2_weights": "exact", "pool_layers": False,
-                                   "fit_min_ess": 0.0}),
+    "hyb-table1": (
+        "hybrid",
+        400,
+        {"layer2_proposal": "global", "layer2_weights": "exact", "pool_layers": False, "fit_min_ess": 0.0},
+    ),
     # The previous default: Table 1 weights, layers pooled, tempered covariance fit.
     "hyb-exact": ("hybrid", 400, {"layer2_proposal": "global", "layer2_weights": "exact"}),
     "hyb-lik": ("hybrid", 400, {"layer2_proposal": "global", "layer2_weights": "likelihood"}),
@@ -110,8 +113,9 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--scenes", default=str(RESULTS / "scenes"), help="folder caching the generated scenes")
-    ap.add_argument("--filters", default=",".join(FILTERS),
-                    help=f"comma-separated rows among {', '.join([*FILTERS, *VARIANTS])}")
+    ap.add_argument(
+        "--filters", default=",".join(FILTERS), help=f"comma-separated rows among {', '.join([*FILTERS, *VARIANTS])}"
+    )
     ap.add_argument("--name", default="compare_filters", help="results file name (benchmarks/results/NAME.json)")
     ap.add_argument("--no-recovery", action="store_true", help="skip the recovery experiments")
     ap.add_argument("--recovery-only", action="store_true", help="skip the accuracy table")
@@ -130,8 +134,13 @@ def main() -> None:
         clips.append(("drink", SHARED / "cmu_62_12_drink_daz.bvh", "full", 2.0))
     if (SHARED / "tum_pointing_0.bvh").exists():
         clips.append(("pointing (upper)", SHARED / "tum_pointing_0.bvh", "upper", 4.0))
-    figures = {"budget_evals_per_frame": BUDGET, "rows": {k: list(v) for k, v in table.items()}, "seeds": args.seeds, "frames": args.frames,
-               "scenes": {}}  # fmt: skip
+    figures = {
+        "budget_evals_per_frame": BUDGET,
+        "rows": {k: list(v) for k, v in table.items()},
+        "seeds": args.seeds,
+        "frames": args.frames,
+        "scenes": {},
+    }
     print(f"{'scene':18s} {'filter':16s} {'MPJPE mm':>10s} {'sd seeds':>9s} {'fps':>6s}")
     for name, clip, kind, start in clips if not args.recovery_only else clips[:1]:
         scene_dir = mocap_scene(clip, kind, args.frames, Path(args.scenes) / name.split()[0], start)
@@ -143,8 +152,12 @@ def main() -> None:
                 e, f = track(scene, kind, filt, n, seed, args.frames, overrides=over)
                 means.append(float(np.nanmean(e[5:])))
                 fps.append(f)
-            res[row] = {"mpjpe_mm": float(np.mean(means)), "sd_over_seeds_mm": float(np.std(means)),
-                         "per_seed_mm": means, "fps": float(np.median(fps))}  # fmt: skip
+            res[row] = {
+                "mpjpe_mm": float(np.mean(means)),
+                "sd_over_seeds_mm": float(np.std(means)),
+                "per_seed_mm": means,
+                "fps": float(np.median(fps)),
+            }
             print(f"{name:18s} {row:16s} {np.mean(means):10.1f} {np.std(means):9.1f} {np.median(fps):6.1f}")
         figures["scenes"][name] = {"clip": Path(clip).name, "model": kind, "filters": res}
 

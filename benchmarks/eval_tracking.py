@@ -63,8 +63,9 @@ GOOD_MM = 150.0
 def clips():
     out = [("walk", default_motion_path(), "full", 0.0, {})]
     if (SHARED / "cmu_62_12_drink_daz.bvh").exists():
-        out.append(("drink", SHARED / "cmu_62_12_drink_daz.bvh", "full", 2.0,
-                    {"skin_distractors": True, "noise_sigma": 4.0}))  # fmt: skip
+        out.append(
+            ("drink", SHARED / "cmu_62_12_drink_daz.bvh", "full", 2.0, {"skin_distractors": True, "noise_sigma": 4.0})
+        )
     if (SHARED / "tum_pointing_0.bvh").exists():
         out.append(("pointing", SHARED / "tum_pointing_0.bvh", "upper", 4.0, {}))
     return out
@@ -137,9 +138,15 @@ def calibrate(conf: np.ndarray, err: np.ndarray) -> dict:
         table.append({"threshold": float(thr), "good_flagged": fg, "bad_flagged": fb, "balanced_accuracy": bal})
         if np.isfinite(bal) and (best is None or bal > best["balanced_accuracy"]):
             best = table[-1]
-    return {"good_mm": GOOD_MM, "n_good": int(good.sum()), "n_bad": int((~good).sum()), "best": best,
-            "table": table, "conf_good_median": float(np.median(conf[good])) if good.any() else None,
-            "conf_bad_median": float(np.median(conf[~good])) if (~good).any() else None}  # fmt: skip
+    return {
+        "good_mm": GOOD_MM,
+        "n_good": int(good.sum()),
+        "n_bad": int((~good).sum()),
+        "best": best,
+        "table": table,
+        "conf_good_median": float(np.median(conf[good])) if good.any() else None,
+        "conf_bad_median": float(np.median(conf[~good])) if (~good).any() else None,
+    }
 
 
 def parse_value(text: str):
@@ -193,27 +200,42 @@ def main() -> None:
                 if mode == "cues":
                     all_conf.append(C[:n])
                     all_err.append(ef)
-                per_seed.append({"mean": float(np.nanmean(ef)), "median": float(np.nanmedian(ef)),
-                                 "per_keypoint": np.nanmean(ek, axis=0), "unreliable": float(np.mean(U[:n])),
-                                 "fps": fps, "per_frame": ef, "confidence": C[:n]})  # fmt: skip
+                per_seed.append(
+                    {
+                        "mean": float(np.nanmean(ef)),
+                        "median": float(np.nanmedian(ef)),
+                        "per_keypoint": np.nanmean(ek, axis=0),
+                        "unreliable": float(np.mean(U[:n])),
+                        "fps": fps,
+                        "per_frame": ef,
+                        "confidence": C[:n],
+                    }
+                )
             m = {
                 "mpjpe_mean_mm": float(np.mean([s["mean"] for s in per_seed])),
                 "mpjpe_median_mm": float(np.mean([s["median"] for s in per_seed])),
                 "per_seed_mean_mm": [s["mean"] for s in per_seed],
-                "per_keypoint_mm": {k: (None if not np.isfinite(v) else round(float(v), 1)) for k, v in
-                                    zip(KEYPOINT_NAMES, np.nanmean([s["per_keypoint"] for s in per_seed], axis=0))},
+                "per_keypoint_mm": {
+                    k: (None if not np.isfinite(v) else round(float(v), 1))
+                    for k, v in zip(KEYPOINT_NAMES, np.nanmean([s["per_keypoint"] for s in per_seed], axis=0))
+                },
                 "unreliable_fraction": float(np.mean([s["unreliable"] for s in per_seed])),
                 "fps": float(np.median([s["fps"] for s in per_seed])),
                 "per_frame_mm_seed0": [round(float(x), 1) for x in per_seed[0]["per_frame"]],
                 "confidence_seed0": [round(float(x), 3) for x in per_seed[0]["confidence"]],
-            }  # fmt: skip
+            }
             res["modes"][mode] = m
             summary[mode].append(m["mpjpe_mean_mm"])
-            print(f"{name:10s} {mode:6s} {m['mpjpe_mean_mm']:8.1f} {m['mpjpe_median_mm']:7.1f} "
-                  f"{100 * m['unreliable_fraction']:7.1f} {m['fps']:6.1f}", flush=True)  # fmt: skip
+            print(
+                f"{name:10s} {mode:6s} {m['mpjpe_mean_mm']:8.1f} {m['mpjpe_median_mm']:7.1f} "
+                f"{100 * m['unreliable_fraction']:7.1f} {m['fps']:6.1f}",
+                flush=True,
+            )
         if "cues" in res["modes"]:
             pk = res["modes"]["cues"]["per_keypoint_mm"]
-            print("           per keypoint (cues): " + ", ".join(f"{k} {v:.0f}" for k, v in pk.items() if v is not None))
+            print(
+                "           per keypoint (cues): " + ", ".join(f"{k} {v:.0f}" for k, v in pk.items() if v is not None)
+            )
         figures["scenes"][name] = res
     figures["mean_over_scenes_mm"] = {m: float(np.mean(v)) for m, v in summary.items() if v}
     print("mean over scenes: " + ", ".join(f"{m} {v:.1f} mm" for m, v in figures["mean_over_scenes_mm"].items()))
@@ -222,9 +244,12 @@ def main() -> None:
         figures["confidence_calibration"] = cal
         b = cal["best"]
         if b:
-            print(f"confidence: median {cal['conf_good_median']:.3f} on good frames (< {GOOD_MM:.0f} mm, n={cal['n_good']}), "
-                  f"{cal['conf_bad_median']:.3f} on bad (n={cal['n_bad']}); best threshold {b['threshold']:.3f}: "
-                  f"flags {100 * b['good_flagged']:.0f} % of good, {100 * b['bad_flagged']:.0f} % of bad")  # fmt: skip
+            print(
+                f"confidence: median {cal['conf_good_median']:.3f} on good frames "
+                f"(< {GOOD_MM:.0f} mm, n={cal['n_good']}), "
+                f"{cal['conf_bad_median']:.3f} on bad (n={cal['n_bad']}); best threshold {b['threshold']:.3f}: "
+                f"flags {100 * b['good_flagged']:.0f} % of good, {100 * b['bad_flagged']:.0f} % of bad"
+            )
     print(f"wrote {write_json(args.name, figures)}")
 
 

@@ -61,10 +61,24 @@ def reference_joints(model, x):
 
 def test_keypoint_list_is_the_contract():
     assert KEYPOINTS == (
-        "pelvis", "neck", "head", "l_shoulder", "l_elbow", "l_wrist", "l_hand",
-        "r_shoulder", "r_elbow", "r_wrist", "r_hand", "l_hip", "l_knee", "l_ankle",
-        "r_hip", "r_knee", "r_ankle",
-    )  # fmt: skip
+        "pelvis",
+        "neck",
+        "head",
+        "l_shoulder",
+        "l_elbow",
+        "l_wrist",
+        "l_hand",
+        "r_shoulder",
+        "r_elbow",
+        "r_wrist",
+        "r_hand",
+        "l_hip",
+        "l_knee",
+        "l_ankle",
+        "r_hip",
+        "r_knee",
+        "r_ankle",
+    )
 
 
 def test_closed_form_rotations_match_elementary_products():
@@ -72,9 +86,7 @@ def test_closed_form_rotations_match_elementary_products():
     a, b, c = rng.uniform(-3, 3, (3, 50))
     np.testing.assert_allclose(root_rotation(a, b, c), rot_z(a) @ rot_y(b) @ rot_x(c), atol=1e-12)
     for s in (1.0, -1.0):
-        np.testing.assert_allclose(
-            ball_joint_rotation(a, b, c, s), rot_x(s * a) @ rot_y(-b) @ rot_z(s * c), atol=1e-12
-        )
+        np.testing.assert_allclose(ball_joint_rotation(a, b, c, s), rot_x(s * a) @ rot_y(-b) @ rot_z(s * c), atol=1e-12)
 
 
 @pytest.mark.parametrize("model", [FULL, UPPER], ids=["full", "upper"])
@@ -194,8 +206,12 @@ def test_segment_frames_follow_the_joints():
     rot, org = FULL.segment_frames(x)
     j = FULL.joints(x)
     names = FULL.segment_names
-    for seg, start, end in (("l_upper_arm", "l_shoulder", "l_elbow"), ("r_forearm", "r_elbow", "r_wrist"),
-                            ("l_thigh", "l_hip", "l_knee"), ("r_shin", "r_knee", "r_ankle")):  # fmt: skip
+    for seg, start, end in (
+        ("l_upper_arm", "l_shoulder", "l_elbow"),
+        ("r_forearm", "r_elbow", "r_wrist"),
+        ("l_thigh", "l_hip", "l_knee"),
+        ("r_shin", "r_knee", "r_ankle"),
+    ):
         s = names.index(seg)
         np.testing.assert_allclose(org[:, s], j[:, K[start]], atol=1e-12)
         tip = org[:, s] + rot[:, s, :, 2] * FULL.segments[s].length

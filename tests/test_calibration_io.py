@@ -68,7 +68,9 @@ def test_qca_names_and_geometry():
     assert rig.names == ["cam_01", "cam_02", "cam_03", "cam_04"]
     assert all(c.size == (1088, 1920) for c in rig)
     # cam01's position is (1460.23, -1909.16, 1896.51) mm in the file
-    np.testing.assert_allclose(rig["cam_01"].center, [1.4602323709212087, -1.9091590482454608, 1.8965058524092062], atol=1e-12)
+    np.testing.assert_allclose(
+        rig["cam_01"].center, [1.4602323709212087, -1.9091590482454608, 1.8965058524092062], atol=1e-12
+    )
 
 
 def test_qca_matches_toml_projections():
@@ -107,7 +109,9 @@ def test_toml_roundtrip(tmp_path):
 def test_toml_roundtrip_k3_and_random_cameras(tmp_path):
     rng = np.random.default_rng(0)
     cams = [
-        Camera.look_at(f"c{i}", rng.uniform(-4, 4, 3) + [0, 0, 6], [0, 0, 1], fov=1.0, size=(640, 480), dist=rng.normal(0, 0.05, 5))
+        Camera.look_at(
+            f"c{i}", rng.uniform(-4, 4, 3) + [0, 0, 6], [0, 0, 1], fov=1.0, size=(640, 480), dist=rng.normal(0, 0.05, 5)
+        )
         for i in range(3)
     ]
     rig = CameraRig(cams)
@@ -176,7 +180,13 @@ def test_easymocap_rodrigues_only_and_no_size(tmp_path):
     def mat(key, m):
         m = np.atleast_2d(m)
         data = ", ".join(repr(float(v)) for v in m.ravel())
-        return [f"{key}: !!opencv-matrix", f"  rows: {m.shape[0]}", f"  cols: {m.shape[1]}", "  dt: d", f"  data: [{data}]"]
+        return [
+            f"{key}: !!opencv-matrix",
+            f"  rows: {m.shape[0]}",
+            f"  cols: {m.shape[1]}",
+            "  dt: d",
+            f"  data: [{data}]",
+        ]
 
     for c in rig:
         lines_i += mat(f"K_{c.name}", c.K) + mat(f"dist_{c.name}", c.dist[None])
@@ -238,7 +248,7 @@ def test_malformed_matrix(tmp_path):
 
 def test_zero_cameras_and_unknown_format(tmp_path):
     p = tmp_path / "empty.toml"
-    p.write_text('[metadata]\nadjusted = false\n')
+    p.write_text("[metadata]\nadjusted = false\n")
     with pytest.raises(CalibrationError, match=r"empty\.toml: no camera"):
         load_calibration(p)
     q = tmp_path / "calib.bin"
@@ -259,7 +269,9 @@ def test_qca_missing_and_malformed_field(tmp_path):
     text = QCA.read_text()
     p = tmp_path / "bad.qca.txt"
     p.write_text(text.replace('focalLengthU="107118.695313" ', "", 1))
-    with pytest.raises(CalibrationError, match=r"bad\.qca\.txt: camera 'cam_02': missing field 'intrinsic\.focalLengthU'"):
+    with pytest.raises(
+        CalibrationError, match=r"bad\.qca\.txt: camera 'cam_02': missing field 'intrinsic\.focalLengthU'"
+    ):
         load_calibration(p)
     p.write_text(text.replace('x="2582.0136248568124"', 'x="abc"', 1))
     with pytest.raises(CalibrationError, match=r"camera 'cam_02': field 'transform\.x' is not numeric"):

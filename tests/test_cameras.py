@@ -5,7 +5,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from ambicap.cameras import Camera, CameraRig
 
@@ -18,9 +19,21 @@ def random_camera(rng: np.random.Generator, name: str = "cam", dist: bool = True
     R = cv2.Rodrigues(rvec)[0]
     t = rng.normal(size=3) + np.array([0.0, 0.0, 4.0])
     K = np.array(
-        [[rng.uniform(500, 1500), 0.0, rng.uniform(300, 700)], [0.0, rng.uniform(500, 1500), rng.uniform(200, 500)], [0, 0, 1]]
+        [
+            [rng.uniform(500, 1500), 0.0, rng.uniform(300, 700)],
+            [0.0, rng.uniform(500, 1500), rng.uniform(200, 500)],
+            [0, 0, 1],
+        ]
     )
-    d = np.array([rng.uniform(-0.3, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-2e-3, 2e-3), rng.uniform(-2e-3, 2e-3), rng.uniform(-0.02, 0.02)])
+    d = np.array(
+        [
+            rng.uniform(-0.3, 0.1),
+            rng.uniform(-0.1, 0.1),
+            rng.uniform(-2e-3, 2e-3),
+            rng.uniform(-2e-3, 2e-3),
+            rng.uniform(-0.02, 0.02),
+        ]
+    )
     return Camera(name, K, d if dist else np.zeros(5), R, t, (1280, 960))
 
 

@@ -69,8 +69,21 @@ def test_synth_writes_a_scene_that_reads_back(tmp_path):
     from ambicap.io.scene import load_scene
 
     out = tmp_path / "scene"
-    r = run("synth", "--cameras", "3", "--frames", "6", "--size", "160x120", "--subject", "tall",
-            "--distractors", "skin,occluder", "--out", str(out))  # fmt: skip
+    r = run(
+        "synth",
+        "--cameras",
+        "3",
+        "--frames",
+        "6",
+        "--size",
+        "160x120",
+        "--subject",
+        "tall",
+        "--distractors",
+        "skin,occluder",
+        "--out",
+        str(out),
+    )
     assert r.returncode == 0, r.stderr
     scene = load_scene(out)
     assert scene.camera_names == ["cam01", "cam02", "cam03"]

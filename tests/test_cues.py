@@ -36,8 +36,18 @@ def clean(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def hard(tmp_path_factory):
-    return _scene(tmp_path_factory, "hard", n_cameras=2, noise_sigma=4.0, skin_distractors=True, occluder="box",
-                  bayer="BG", lighting_drift=0.1, color_drift=0.05, seed=2)  # fmt: skip
+    return _scene(
+        tmp_path_factory,
+        "hard",
+        n_cameras=2,
+        noise_sigma=4.0,
+        skin_distractors=True,
+        occluder="box",
+        bayer="BG",
+        lighting_drift=0.1,
+        color_drift=0.05,
+        seed=2,
+    )
 
 
 def _run(sc, frames=None):
@@ -128,7 +138,7 @@ def test_head_and_hands_3d_accuracy(hard):
     for i, cues in res:
         b = cues.best
         eh.append(np.nan if b is None or b.head is None else np.linalg.norm(b.head - J[i, KEYPOINT_INDEX["head"]]))
-        for x in ([] if b is None else [b.l_hand, b.r_hand]):
+        for x in [] if b is None else [b.l_hand, b.r_hand]:
             if x is not None:
                 g = J[i, [KEYPOINT_INDEX["l_hand"], KEYPOINT_INDEX["r_hand"]]]
                 ehand.append(np.min(np.linalg.norm(g - x, axis=1)))
@@ -198,7 +208,7 @@ def test_missing_camera_frame(clean):
 def test_stream_without_background_learns_it(clean):
     ex = CueExtractor(clean.rig, CueConfig(bootstrap_frames=9))
     _, res = None, []
-    for i, fr in clean.frames(stop=14):
+    for _i, fr in clean.frames(stop=14):
         res.append(ex.process([fr[n] for n in clean.camera_names]))
     assert all(c.silhouettes[0] is not None for c in res)
 
@@ -243,13 +253,15 @@ def test_parts_term_missing_part_pays_outlier_cost():
     from types import SimpleNamespace
 
     from ambicap.body import KEYPOINT_INDEX, BodyModel
-    from ambicap.likelihood import Cloud, Observation
+    from ambicap.likelihood import Cloud
     from ambicap.likelihood.parts import PartsTerm
 
     model = BodyModel()
     x = model.default_state()
     j = model.joints(x)[0]
-    full = SimpleNamespace(head=j[KEYPOINT_INDEX["head"]], l_hand=j[KEYPOINT_INDEX["l_hand"]], r_hand=j[KEYPOINT_INDEX["r_hand"]])
+    full = SimpleNamespace(
+        head=j[KEYPOINT_INDEX["head"]], l_hand=j[KEYPOINT_INDEX["l_hand"]], r_hand=j[KEYPOINT_INDEX["r_hand"]]
+    )
     head_only = SimpleNamespace(head=full.head, l_hand=None, r_hand=None)
     obs = SimpleNamespace(cues={"parts": [full, head_only]})
     term = PartsTerm(model)

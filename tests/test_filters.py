@@ -13,9 +13,19 @@ from scipy.stats import multivariate_normal
 
 from ambicap.body import BodyModel
 from ambicap.filters import (
-    AnnealedFilter, FrameEvidence, HybridFilter, ICondensationFilter, RandomWalk, SIRFilter,
-    make_filter, particles_for_budget, qmc, resampling, survival_exponent, weighted_mean,
-)  # fmt: skip
+    AnnealedFilter,
+    FrameEvidence,
+    HybridFilter,
+    ICondensationFilter,
+    RandomWalk,
+    SIRFilter,
+    make_filter,
+    particles_for_budget,
+    qmc,
+    resampling,
+    survival_exponent,
+    weighted_mean,
+)
 from ambicap.filters.dynamics import GaussianPrior, pairwise_sqdist
 
 UPPER = BodyModel(kind="upper")
@@ -297,10 +307,16 @@ def test_hybrid_initialises_itself_from_candidates():
     assert mpjpe(UPPER, est[0].mean, X[0]) < 0.1
 
 
-@pytest.mark.parametrize("cls,n,kw", [
-    (AnnealedFilter, 80, dict(n_layers=5)), (AnnealedFilter, 80, dict(n_layers=5, diffusion="particles")),
-    (SIRFilter, 400, {}), (ICondensationFilter, 400, {}),
-], ids=["apf", "apf-particles", "sir", "icondensation"])  # fmt: skip
+@pytest.mark.parametrize(
+    "cls,n,kw",
+    [
+        (AnnealedFilter, 80, dict(n_layers=5)),
+        (AnnealedFilter, 80, dict(n_layers=5, diffusion="particles")),
+        (SIRFilter, 400, {}),
+        (ICondensationFilter, 400, {}),
+    ],
+    ids=["apf", "apf-particles", "sir", "icondensation"],
+)
 def test_other_filters_run_on_the_same_sequence(cls, n, kw):
     X = sequence(FULL, 12)
     ev = evidences(FULL, X, seed=0)
@@ -373,15 +389,18 @@ def test_budget_helper():
         particles_for_budget(800, "kalman")
 
 
-@pytest.mark.parametrize("kw,n_out", [
-    (dict(layer2_proposal="global", layer2_weights="exact", pool_layers=False, fit_min_ess=0.0), 200),  # Table 1
-    (dict(layer2_proposal="global", layer2_weights="exact"), 400),
-    (dict(layer2_proposal="global", layer2_weights="likelihood"), 400),
-    (dict(layer2_proposal="global", layer2_weights="tempered", ratio_exponent=0.3), 400),
-    (dict(layer2_proposal="local", layer2_weights="exact", lam=1.0), 400),
-    (dict(lam=1.0), 400),  # default: local move, SMC-sampler weights
-    (dict(lam=1.0, n_layer2=100), 300),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "kw,n_out",
+    [
+        (dict(layer2_proposal="global", layer2_weights="exact", pool_layers=False, fit_min_ess=0.0), 200),  # Table 1
+        (dict(layer2_proposal="global", layer2_weights="exact"), 400),
+        (dict(layer2_proposal="global", layer2_weights="likelihood"), 400),
+        (dict(layer2_proposal="global", layer2_weights="tempered", ratio_exponent=0.3), 400),
+        (dict(layer2_proposal="local", layer2_weights="exact", lam=1.0), 400),
+        (dict(lam=1.0), 400),  # default: local move, SMC-sampler weights
+        (dict(lam=1.0, n_layer2=100), 300),
+    ],
+)
 def test_hybrid_layer2_options(kw, n_out):
     X = sequence(UPPER, 12)
     ev = evidences(UPPER, X, seed=4)

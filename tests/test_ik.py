@@ -43,7 +43,9 @@ def test_best_candidate_reaches_hands_upright(kind):
         cands = ik_candidates(model, head, lh, rh)
         assert cands.shape[1] == model.n_dof and len(cands) >= 5
         assert model.within_limits(cands).all()
-        np.testing.assert_allclose(model.forward(cands).joints[:, KI["head"]], np.broadcast_to(head, (len(cands), 3)), atol=1e-9)
+        np.testing.assert_allclose(
+            model.forward(cands).joints[:, KI["head"]], np.broadcast_to(head, (len(cands), 3)), atol=1e-9
+        )
         best.append(_hand_errors(model, cands, lh, rh).min())
     best = np.array(best)
     # Measured: median 0, max about 1 cm (a yaw offset grid of 0.2 rad).
@@ -132,8 +134,15 @@ def test_two_link_arm_round_trip():
     for side in "lr":
         sw = np.array([swivel_of(MODEL, x, side) for x in xs])
         i0 = MODEL.dof_index[f"{side}_shoulder_abd"]
-        ang = two_link_arm(MODEL, side, pose.rotations[:, 0], pose.joints[:, KI[f"{side}_shoulder"]],
-                           pose.joints[:, KI[f"{side}_hand"]], sw, xs[:, i0 + 2])  # fmt: skip
+        ang = two_link_arm(
+            MODEL,
+            side,
+            pose.rotations[:, 0],
+            pose.joints[:, KI[f"{side}_shoulder"]],
+            pose.joints[:, KI[f"{side}_hand"]],
+            sw,
+            xs[:, i0 + 2],
+        )
         y = xs.copy()
         y[:, i0 : i0 + 4] = ang
         j = MODEL.forward(y).joints

@@ -33,10 +33,12 @@ MODEL = BodyModel()
 
 
 def _rig(dist=None):
-    return CameraRig([
-        Camera.look_at("front", (3.6, 0.8, 2.1), (0.0, 0.0, 1.0), fov=np.radians(60), size=(640, 480), dist=dist),
-        Camera.look_at("side", (-0.9, 3.5, 2.3), (0.0, 0.0, 1.0), fov=np.radians(60), size=(640, 480), dist=dist),
-    ])  # fmt: skip
+    return CameraRig(
+        [
+            Camera.look_at("front", (3.6, 0.8, 2.1), (0.0, 0.0, 1.0), fov=np.radians(60), size=(640, 480), dist=dist),
+            Camera.look_at("side", (-0.9, 3.5, 2.3), (0.0, 0.0, 1.0), fov=np.radians(60), size=(640, 480), dist=dist),
+        ]
+    )
 
 
 RIG = _rig()
@@ -64,8 +66,9 @@ def exact_silhouette(model, state, camera):
     seg = np.empty(shp, np.int16)
     nrm = np.empty(shp + (3,), np.float32)
     tex = np.empty(shp + (2,), np.float32)
-    render.cast_cones(camera.center, _RAYS[key], x0, y0, x1, y1, rot, org, length, r0, r1, aspect, 0.0,
-                      bc, br, depth, seg, nrm, tex)  # fmt: skip
+    render.cast_cones(
+        camera.center, _RAYS[key], x0, y0, x1, y1, rot, org, length, r0, r1, aspect, 0.0, bc, br, depth, seg, nrm, tex
+    )
     out[y0:y1, x0:x1] = seg >= 0
     return out
 
@@ -185,8 +188,16 @@ def test_grid_kernel_matches_plain_loop(frame):
     grid = term.coverage(cloud, obs)
     for c in range(len(RIG)):
         plain = np.empty(len(cloud))
-        dual_kernel(cloud.seg_rot, cloud.seg_org, *term._seg, term._order, obs.camera_vector(c), term._mode,
-                    obs.foreground[c], plain)  # fmt: skip
+        dual_kernel(
+            cloud.seg_rot,
+            cloud.seg_org,
+            *term._seg,
+            term._order,
+            obs.camera_vector(c),
+            term._mode,
+            obs.foreground[c],
+            plain,
+        )
         np.testing.assert_array_equal(grid[c], plain)
 
 

@@ -8,10 +8,17 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX as K, BodyModel
+from ambicap.body import DEFAULT_DIMENSIONS, BodyModel
+from ambicap.body import KEYPOINT_INDEX as K
 from ambicap.mocap import (
-    MocapError, clip_keypoints, default_motion_path, dimensions_from_keypoints, fit_clip, fit_states, load_bvh,
-)  # fmt: skip
+    MocapError,
+    clip_keypoints,
+    default_motion_path,
+    dimensions_from_keypoints,
+    fit_clip,
+    fit_states,
+    load_bvh,
+)
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mocap"
 
@@ -148,7 +155,8 @@ def test_garbage_file(tmp_path):
 def test_unmappable_skeleton(tmp_path):
     p = tmp_path / "robot.bvh"
     p.write_text(
-        "HIERARCHY\nROOT base\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+        "HIERARCHY\nROOT base\n{\n OFFSET 0 0 0\n"
+        " CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
         " JOINT arm\n {\n  OFFSET 0 10 0\n  CHANNELS 3 Zrotation Xrotation Yrotation\n"
         "  End Site\n  {\n   OFFSET 0 5 0\n  }\n }\n}\nMOTION\nFrames: 2\nFrame Time: 0.01\n"
         "0 0 0 0 0 0 0 0 0\n0 0 0 0 0 0 10 0 0\n"
@@ -204,8 +212,18 @@ def test_dimensions_from_model_keypoints():
     model = BodyModel(dims)
     kp = model.joints(_smooth_states(model, 20, np.random.default_rng(0)))
     got = dimensions_from_keypoints(kp)
-    for f in ("torso", "neck_to_head", "shoulder_width", "shoulder_drop", "hip_width", "upper_arm",
-              "forearm", "hand", "thigh", "shin"):  # fmt: skip
+    for f in (
+        "torso",
+        "neck_to_head",
+        "shoulder_width",
+        "shoulder_drop",
+        "hip_width",
+        "upper_arm",
+        "forearm",
+        "hand",
+        "thigh",
+        "shin",
+    ):
         assert getattr(got, f) == pytest.approx(getattr(dims, f), abs=1e-9), f
 
 

@@ -56,7 +56,10 @@ def test_joints_csv_streaming_survives_a_kill(tmp_path):
     assert np.isnan(joints[1]).all()
     assert np.isnan(joints[2, 5]).all() and np.allclose(joints[2, 6], J[2, 6], atol=1e-8)
     header = (tmp_path / "joints.csv").read_text().splitlines()[0].split(",")
-    assert header[:5] == ["frame", "time_s", "pelvis_x", "pelvis_y", "pelvis_z"] and header[-2:] == ["confidence", "cameras_ok"]
+    assert header[:5] == ["frame", "time_s", "pelvis_x", "pelvis_y", "pelvis_z"] and header[-2:] == [
+        "confidence",
+        "cameras_ok",
+    ]
     conf = np.genfromtxt(tmp_path / "joints.csv", delimiter=",", skip_header=1)[:, -2]
     assert conf[0] == pytest.approx(0.9) and np.isnan(conf[1]) and conf[2] == 1.0
     w.close()
@@ -96,8 +99,16 @@ def test_trc_read_back_with_numpy_and_our_reader(tmp_path):
     lines = (tmp_path / "m.trc").read_text().split("\n")
     assert lines[0].split("\t")[:3] == ["PathFileType", "4", "(X/Y/Z)"]
     keys = lines[1].split("\t")
-    assert keys == ["DataRate", "CameraRate", "NumFrames", "NumMarkers", "Units", "OrigDataRate",
-                    "OrigDataStartFrame", "OrigNumFrames"]  # fmt: skip
+    assert keys == [
+        "DataRate",
+        "CameraRate",
+        "NumFrames",
+        "NumMarkers",
+        "Units",
+        "OrigDataRate",
+        "OrigDataStartFrame",
+        "OrigNumFrames",
+    ]
     vals = dict(zip(keys, lines[2].split("\t")))
     assert vals["NumFrames"] == "6" and vals["NumMarkers"] == "17" and vals["Units"] == "m"
     assert vals["OrigDataStartFrame"] == "11" and float(vals["DataRate"]) == 30
@@ -281,8 +292,10 @@ def test_plot_trajectories_writes_png(tmp_path):
 # ----------------------------------------------------------------- overlay
 def test_overlay_video_frame_count(tmp_path):
     size = (96, 64)
-    cams = [Camera.look_at(f"cam_{k}", [3 * np.cos(a), 3 * np.sin(a), 1.2], [0, 0, 1], fov=1.2, size=size)
-            for k, a in enumerate((0.0, 1.6))]  # fmt: skip
+    cams = [
+        Camera.look_at(f"cam_{k}", [3 * np.cos(a), 3 * np.sin(a), 1.2], [0, 0, 1], fov=1.2, size=size)
+        for k, a in enumerate((0.0, 1.6))
+    ]
     rig = CameraRig(cams)
     model = BodyModel()
     J = model.joints(model.default_state())[0]

@@ -109,7 +109,9 @@ def test_scene_round_trip(tmp_path, model, states, output):
 
 
 def test_bayer_scene(tmp_path, model, states):
-    path = generate_scene(states[:2], model, 30, tmp_path / "raw", small_config(output="images", bayer="GB"), progress=False)
+    path = generate_scene(
+        states[:2], model, 30, tmp_path / "raw", small_config(output="images", bayer="GB"), progress=False
+    )
     scene = load_scene(path)
     assert scene.bayer == "GB"
     _, raw = next(scene.frames())
@@ -119,8 +121,9 @@ def test_bayer_scene(tmp_path, model, states):
 
 
 def test_subject_preset_changes_ground_truth(tmp_path, model, states):
-    path = generate_scene(states[:2], model, 30, tmp_path / "tall", small_config(subject="tall", write_silhouettes=False),
-                          progress=False)  # fmt: skip
+    path = generate_scene(
+        states[:2], model, 30, tmp_path / "tall", small_config(subject="tall", write_silhouettes=False), progress=False
+    )
     scene = load_scene(path)
     _, _, J = scene.joints()
     head_z = J[:, 2, 2]

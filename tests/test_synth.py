@@ -126,7 +126,9 @@ def test_occluder_hides_part_of_subject(model, rig):
     # The cabinet (1 m high) hides the legs, never the head.
     assert "head" not in names and np.isin(names, ["l_shin", "r_shin", "l_thigh", "r_thigh", "l_foot", "r_foot"]).any()
     # Occluder pixels carry the furniture colour, not the person's.
-    assert np.array_equal(b.image[hidden], Renderer(rig, model, Appearance(), occ_room, shadow=False).background_image(1)[hidden])
+    assert np.array_equal(
+        b.image[hidden], Renderer(rig, model, Appearance(), occ_room, shadow=False).background_image(1)[hidden]
+    )
 
 
 @pytest.mark.parametrize("pattern", list(BAYER_LAYOUTS) + ["RGGB"])

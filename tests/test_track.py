@@ -47,8 +47,16 @@ def tracked(scene, tmp_path_factory):
 def test_track_writes_every_output_as_rows(tracked, scene):
     summary, out = tracked
     assert summary.n_frames == 12
-    for name in ("joints.csv", "states.csv", "ambicap.trc", "ambicap.bvh", "run.json", "trajectories.png",
-                 "holdout.csv", "overlay/cam01.mp4"):  # fmt: skip
+    for name in (
+        "joints.csv",
+        "states.csv",
+        "ambicap.trc",
+        "ambicap.bvh",
+        "run.json",
+        "trajectories.png",
+        "holdout.csv",
+        "overlay/cam01.mp4",
+    ):
         assert (out / name).exists(), name
     frames, times, joints = read_joints_csv(out / "joints.csv")
     assert list(frames) == list(range(12))
@@ -93,15 +101,29 @@ def run_cli(*args):
     return subprocess.run([sys.executable, "-m", "ambicap.cli", *args], capture_output=True, text=True, timeout=300)
 
 
-@pytest.mark.parametrize("make_args, words", [
-    (lambda s, t: ("track", "--calib", str(s / "calibration.toml"), "--videos", str(t / "nope.mp4"),
-                   str(s / "videos" / "cam02.mp4")), "nope.mp4"),
-    (lambda s, t: ("track", str(t / "no_scene")), "no_scene"),
-    (lambda s, t: ("track", "--calib", str(t / "missing.toml"), "--videos", "a.mp4", "b.mp4"), "missing.toml"),
-    (lambda s, t: ("track", "--calib", str(s / "calibration.toml"), "--videos", str(s / "videos" / "cam01.mp4")),
-     "2 cameras"),
-    (lambda s, t: ("evaluate", str(s), "--holdout", "cam09"), "cam09"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "make_args, words",
+    [
+        (
+            lambda s, t: (
+                "track",
+                "--calib",
+                str(s / "calibration.toml"),
+                "--videos",
+                str(t / "nope.mp4"),
+                str(s / "videos" / "cam02.mp4"),
+            ),
+            "nope.mp4",
+        ),
+        (lambda s, t: ("track", str(t / "no_scene")), "no_scene"),
+        (lambda s, t: ("track", "--calib", str(t / "missing.toml"), "--videos", "a.mp4", "b.mp4"), "missing.toml"),
+        (
+            lambda s, t: ("track", "--calib", str(s / "calibration.toml"), "--videos", str(s / "videos" / "cam01.mp4")),
+            "2 cameras",
+        ),
+        (lambda s, t: ("evaluate", str(s), "--holdout", "cam09"), "cam09"),
+    ],
+)
 def test_bad_track_input_gives_one_line_error(scene, tmp_path, make_args, words):
     r = run_cli(*make_args(scene, tmp_path), "--out", str(tmp_path / "o"), "--no-video")
     assert r.returncode == 2, r.stderr
@@ -117,4 +139,7 @@ def test_cues_subcommand_writes_overlays_and_hypotheses(scene, tmp_path):
     assert rows[0].startswith("frame,rank,score,head_x") and len(rows) > 1
     assert {int(r.split(",")[0]) for r in rows[1:]} <= {0, 1, 2}
     assert sorted(p.name for p in (tmp_path / "c" / "overlays" / "cam01").iterdir()) == [
-        "000000.png", "000001.png", "000002.png"]  # fmt: skip
+        "000000.png",
+        "000001.png",
+        "000002.png",
+    ]

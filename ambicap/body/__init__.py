@@ -6,7 +6,20 @@ from .model import DOF_NAMES_FULL, BodyModel, Pose, Segment, ball_joint_rotation
 from .surface import SurfaceSamples, sample_surface, segment_areas
 
 __all__ = [
-    "BONES", "BONE_INDEX", "BodyDimensions", "BodyModel", "DEFAULT_DIMENSIONS", "DOF_NAMES_FULL",
-    "KEYPOINTS", "KEYPOINT_INDEX", "Pose", "Segment", "SurfaceSamples", "ball_joint_rotation",
-    "keypoint_columns", "root_rotation", "sample_surface", "segment_areas",
-]  # fmt: skip
+    "BONES",
+    "BONE_INDEX",
+    "BodyDimensions",
+    "BodyModel",
+    "DEFAULT_DIMENSIONS",
+    "DOF_NAMES_FULL",
+    "KEYPOINTS",
+    "KEYPOINT_INDEX",
+    "Pose",
+    "Segment",
+    "SurfaceSamples",
+    "ball_joint_rotation",
+    "keypoint_columns",
+    "root_rotation",
+    "sample_surface",
+    "segment_areas",
+]

@@ -72,27 +72,20 @@ class BodyDimensions:
     @property
     def height(self) -> float:
         """Standing height implied by the dimensions (sole to top of head), m."""
-        return (
-            self.ankle_height
-            + self.shin
-            + self.thigh
-            + self.torso
-            + self.neck_to_head
-            + 1.2 * self.head_radius
-        )
+        return self.ankle_height + self.shin + self.thigh + self.torso + self.neck_to_head + 1.2 * self.head_radius
 
     @property
     def hip_height(self) -> float:
         """Height of the pelvis keypoint above the floor when standing, m."""
         return self.ankle_height + self.shin + self.thigh
 
-    def scaled(self, height_m: float) -> "BodyDimensions":
+    def scaled(self, height_m: float) -> BodyDimensions:
         """The same proportions scaled uniformly to a standing height (m)."""
         if not 0.5 < height_m < 2.6:
             raise ValueError(f"implausible body height {height_m!r} m (expected 0.5-2.6)")
         return self.scaled_by(height_m / self.height)
 
-    def scaled_by(self, factor: float) -> "BodyDimensions":
+    def scaled_by(self, factor: float) -> BodyDimensions:
         """Every length and radius multiplied by ``factor`` (ratios kept)."""
         ratios = {"torso_aspect", "hand_aspect", "foot_aspect", "hand_center"}
         changes = {}
@@ -100,32 +93,26 @@ class BodyDimensions:
             v = getattr(self, f.name)
             if f.name in ratios:
                 continue
-            changes[f.name] = (
-                tuple(x * factor for x in v) if isinstance(v, tuple) else v * factor
-            )
+            changes[f.name] = tuple(x * factor for x in v) if isinstance(v, tuple) else v * factor
         return dataclasses.replace(self, **changes)
 
-    def replace(self, **changes) -> "BodyDimensions":
+    def replace(self, **changes) -> BodyDimensions:
         """A copy with some fields changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict:
         return {
-            f.name: list(getattr(self, f.name))
-            if isinstance(getattr(self, f.name), tuple)
-            else getattr(self, f.name)
+            f.name: list(getattr(self, f.name)) if isinstance(getattr(self, f.name), tuple) else getattr(self, f.name)
             for f in dataclasses.fields(self)
         }
 
     @classmethod
-    def from_dict(cls, values: dict) -> "BodyDimensions":
+    def from_dict(cls, values: dict) -> BodyDimensions:
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = set(values) - known
         if unknown:
             raise ValueError(f"unknown body dimension(s): {', '.join(sorted(unknown))}")
-        return cls(
-            **{k: tuple(v) if isinstance(v, list) else float(v) for k, v in values.items()}
-        )
+        return cls(**{k: tuple(v) if isinstance(v, list) else float(v) for k, v in values.items()})
 
 
 DEFAULT_DIMENSIONS = BodyDimensions()

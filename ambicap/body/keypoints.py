@@ -56,9 +56,7 @@ BONES: tuple[tuple[str, str], ...] = (
     ("r_knee", "r_ankle"),
 )
 
-BONE_INDEX: tuple[tuple[int, int], ...] = tuple(
-    (KEYPOINT_INDEX[a], KEYPOINT_INDEX[b]) for a, b in BONES
-)
+BONE_INDEX: tuple[tuple[int, int], ...] = tuple((KEYPOINT_INDEX[a], KEYPOINT_INDEX[b]) for a, b in BONES)
 
 
 def keypoint_columns(suffixes: tuple[str, ...] = ("x", "y", "z")) -> list[str]:

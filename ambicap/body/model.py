@@ -51,19 +51,36 @@ from typing import Literal
 
 import numpy as np
 
-from .dimensions import DEFAULT_DIMENSIONS, BodyDimensions
 from ._kinematics import bone_points_kernel, forward_kernel, segment_frames_kernel
+from .dimensions import DEFAULT_DIMENSIONS, BodyDimensions
 from .keypoints import KEYPOINTS
 
 ModelKind = Literal["full", "upper"]
 
 DOF_NAMES_FULL: tuple[str, ...] = (
-    "root_x", "root_y", "root_z", "root_yaw", "root_pitch", "root_roll",
-    "l_shoulder_abd", "l_shoulder_flex", "l_shoulder_twist", "l_elbow",
-    "r_shoulder_abd", "r_shoulder_flex", "r_shoulder_twist", "r_elbow",
-    "l_hip_abd", "l_hip_flex", "l_hip_twist", "l_knee",
-    "r_hip_abd", "r_hip_flex", "r_hip_twist", "r_knee",
-)  # fmt: skip
+    "root_x",
+    "root_y",
+    "root_z",
+    "root_yaw",
+    "root_pitch",
+    "root_roll",
+    "l_shoulder_abd",
+    "l_shoulder_flex",
+    "l_shoulder_twist",
+    "l_elbow",
+    "r_shoulder_abd",
+    "r_shoulder_flex",
+    "r_shoulder_twist",
+    "r_elbow",
+    "l_hip_abd",
+    "l_hip_flex",
+    "l_hip_twist",
+    "l_knee",
+    "r_hip_abd",
+    "r_hip_flex",
+    "r_hip_twist",
+    "r_knee",
+)
 
 # Joint limits (radians), chosen to cover the mocap clips shipped with the
 # project (dance and deep squats included) while excluding poses a body cannot
@@ -87,9 +104,16 @@ _LIMITS: dict[str, tuple[float, float]] = {
 
 # Bone frames: 0 root, then upper arm/forearm per side, then thigh/shin.
 FRAME_NAMES: tuple[str, ...] = (
-    "root", "l_upper_arm", "l_forearm", "r_upper_arm", "r_forearm",
-    "l_thigh", "l_shin", "r_thigh", "r_shin",
-)  # fmt: skip
+    "root",
+    "l_upper_arm",
+    "l_forearm",
+    "r_upper_arm",
+    "r_forearm",
+    "l_thigh",
+    "l_shin",
+    "r_thigh",
+    "r_shin",
+)
 
 
 @dataclass(frozen=True)
@@ -251,16 +275,26 @@ class BodyModel:
         self._seg_basis = np.stack([s.basis for s in self.segments])
         self._seg_p0 = np.stack([s.p0 for s in self.segments])
         d = dimensions
-        self._geom = np.array([
-            d.torso, d.neck_to_head, d.shoulder_width / 2, d.torso - d.shoulder_drop, d.hip_width / 2,
-            d.upper_arm, d.forearm, d.forearm + d.hand_center * d.hand, d.thigh, d.shin,
-        ])  # fmt: skip
+        self._geom = np.array(
+            [
+                d.torso,
+                d.neck_to_head,
+                d.shoulder_width / 2,
+                d.torso - d.shoulder_drop,
+                d.hip_width / 2,
+                d.upper_arm,
+                d.forearm,
+                d.forearm + d.hand_center * d.hand,
+                d.thigh,
+                d.shin,
+            ]
+        )
 
     # ------------------------------------------------------------------ layout
     def __repr__(self) -> str:
         return f"BodyModel(kind={self.kind!r}, n_dof={self.n_dof}, height={self.dimensions.height:.2f} m)"
 
-    def with_dimensions(self, dimensions: BodyDimensions) -> "BodyModel":
+    def with_dimensions(self, dimensions: BodyDimensions) -> BodyModel:
         return BodyModel(dimensions, self.kind)
 
     def default_state(self, position=(0.0, 0.0, None), yaw: float = 0.0) -> np.ndarray:
@@ -307,17 +341,42 @@ class BodyModel:
         top = d.torso - 0.2 * d.shoulder_drop
         head_c = o["head"]
         segs = [
-            _make_segment("pelvis", 0, [0, 0, -0.10 * d.torso], [0, 0, waist], d.pelvis_radius, d.waist_radius, d.torso_aspect),
+            _make_segment(
+                "pelvis", 0, [0, 0, -0.10 * d.torso], [0, 0, waist], d.pelvis_radius, d.waist_radius, d.torso_aspect
+            ),
             _make_segment("thorax", 0, [0, 0, waist], [0, 0, top], d.waist_radius, d.chest_radius, d.torso_aspect),
-            _make_segment("neck", 0, [0, 0, d.torso - 0.2 * d.shoulder_drop], head_c - [0, 0, 0.5 * d.head_radius], d.neck_radius, d.neck_radius),
-            _make_segment("head", 0, head_c - [0, 0, 1.05 * d.head_radius], head_c + [0, 0, 1.2 * d.head_radius], 0.8 * d.head_radius, 0.9 * d.head_radius, 1.15),
-        ]  # fmt: skip
+            _make_segment(
+                "neck",
+                0,
+                [0, 0, d.torso - 0.2 * d.shoulder_drop],
+                head_c - [0, 0, 0.5 * d.head_radius],
+                d.neck_radius,
+                d.neck_radius,
+            ),
+            _make_segment(
+                "head",
+                0,
+                head_c - [0, 0, 1.05 * d.head_radius],
+                head_c + [0, 0, 1.2 * d.head_radius],
+                0.8 * d.head_radius,
+                0.9 * d.head_radius,
+                1.15,
+            ),
+        ]
         for side, fu, ff in (("l", 1, 2), ("r", 3, 4)):
             segs += [
                 _make_segment(f"{side}_upper_arm", fu, [0, 0, 0], [0, 0, -d.upper_arm], *d.upper_arm_radius),
                 _make_segment(f"{side}_forearm", ff, [0, 0, 0], [0, 0, -d.forearm], *d.forearm_radius),
-                _make_segment(f"{side}_hand", ff, [0, 0, -d.forearm], [0, 0, -d.forearm - d.hand], d.hand_radius, 0.8 * d.hand_radius, d.hand_aspect),
-            ]  # fmt: skip
+                _make_segment(
+                    f"{side}_hand",
+                    ff,
+                    [0, 0, -d.forearm],
+                    [0, 0, -d.forearm - d.hand],
+                    d.hand_radius,
+                    0.8 * d.hand_radius,
+                    d.hand_aspect,
+                ),
+            ]
         if self.kind == "full":
             for side, ft, fs in (("l", 5, 6), ("r", 7, 8)):
                 heel = np.array([-0.25 * d.foot, 0.0, -d.shin - 0.5 * d.ankle_height])
@@ -326,7 +385,7 @@ class BodyModel:
                     _make_segment(f"{side}_thigh", ft, [0, 0, 0], [0, 0, -d.thigh], *d.thigh_radius),
                     _make_segment(f"{side}_shin", fs, [0, 0, 0], [0, 0, -d.shin], *d.shin_radius),
                     _make_segment(f"{side}_foot", fs, heel, toe, d.foot_radius, 0.8 * d.foot_radius, d.foot_aspect),
-                ]  # fmt: skip
+                ]
         return tuple(segs)
 
     # -------------------------------------------------------------- kinematics

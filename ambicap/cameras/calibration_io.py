@@ -80,7 +80,9 @@ def _unit_scale(units: str | float) -> float:
         try:
             return _UNITS[units.lower()]
         except KeyError:
-            raise ValueError(f"units must be one of {sorted(_UNITS)} or a float factor to metres, got {units!r}") from None
+            raise ValueError(
+                f"units must be one of {sorted(_UNITS)} or a float factor to metres, got {units!r}"
+            ) from None
     scale = float(units)
     if not scale > 0:
         raise ValueError(f"units scale factor must be > 0, got {units!r}")
@@ -102,7 +104,9 @@ def _array(value: Any, shape: tuple, path, cam, field: str, sizes: tuple | None 
         if arr.ndim != 1 and arr.size in sizes:
             arr = arr.ravel()
         if arr.ndim != 1 or arr.size not in sizes:
-            raise _err(path, cam, f"field {field!r} must hold {' or '.join(map(str, sizes))} values, got shape {arr.shape}")
+            raise _err(
+                path, cam, f"field {field!r} must hold {' or '.join(map(str, sizes))} values, got shape {arr.shape}"
+            )
     elif arr.shape != shape:
         if arr.size == int(np.prod(shape)) and len(shape) == 1:
             arr = arr.reshape(shape)
@@ -276,7 +280,13 @@ def read_qca(path: str | os.PathLike) -> CameraRig:
         left, top, right, bottom = attrs("fov_video", ("left", "top", "right", "bottom"))
         intr = el.find("intrinsic")
         dist = []
-        for k in ("radialDistortion1", "radialDistortion2", "tangentalDistortion1", "tangentalDistortion2", "radialDistortion3"):
+        for k in (
+            "radialDistortion1",
+            "radialDistortion2",
+            "tangentalDistortion1",
+            "tangentalDistortion2",
+            "radialDistortion3",
+        ):
             try:
                 dist.append(float(intr.attrib.get(k, 0.0)) / 64.0)
             except ValueError:
@@ -399,9 +409,7 @@ def read_easymocap(path: str | os.PathLike, units: str | float = "m") -> CameraR
             else:
                 # EasyMocap files often lack the image size; the principal point is the best guess.
                 size = (int(round(2 * K[0, 2] + 1)), int(round(2 * K[1, 2] + 1)))
-                warnings.warn(
-                    f"{intri_p}: camera {n!r}: no W_{n}/H_{n}, image size estimated as {size}", stacklevel=2
-                )
+                warnings.warn(f"{intri_p}: camera {n!r}: no W_{n}/H_{n}, image size estimated as {size}", stacklevel=2)
             cams.append(_make_camera(intri_p, n, K, dist, R, t, size))
     finally:
         fi.release()

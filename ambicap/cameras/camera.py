@@ -33,8 +33,8 @@ References
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import cv2
 import numpy as np
@@ -110,8 +110,7 @@ class Camera:
             dist = dist[:5].copy()
         else:
             raise ValueError(
-                f"camera {self.name!r}: dist must hold 4 or 5 coefficients (k1 k2 p1 p2 [k3]), "
-                f"got {dist.size}"
+                f"camera {self.name!r}: dist must hold 4 or 5 coefficients (k1 k2 p1 p2 [k3]), got {dist.size}"
             )
         R = np.array(self.R, dtype=np.float64)
         if R.shape != (3, 3):
@@ -432,7 +431,7 @@ class Camera:
         return origins, d
 
     # ------------------------------------------------------------ constructors
-    def resized(self, new_size: Sequence[int]) -> "Camera":
+    def resized(self, new_size: Sequence[int]) -> Camera:
         """Camera for the same view with the image resized to ``new_size``.
 
         Parameters
@@ -472,7 +471,7 @@ class Camera:
         size: Sequence[int] = (1280, 720),
         up: Sequence[float] = (0.0, 0.0, 1.0),
         dist: Sequence[float] | None = None,
-    ) -> "Camera":
+    ) -> Camera:
         """Camera at ``position`` whose optical axis passes through ``target``.
 
         Parameters

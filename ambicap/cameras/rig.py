@@ -29,7 +29,7 @@ the triangulated point.
 
 from __future__ import annotations
 
-from typing import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -107,11 +107,11 @@ class CameraRig:
         except KeyError:
             raise KeyError(f"no camera named {name!r} in rig {self.names}") from None
 
-    def select(self, keys: Sequence[str | int]) -> "CameraRig":
+    def select(self, keys: Sequence[str | int]) -> CameraRig:
         """Sub-rig with the given cameras (names or indices), in the given order."""
         return CameraRig(self[k] for k in keys)
 
-    def resized(self, sizes) -> "CameraRig":
+    def resized(self, sizes) -> CameraRig:
         """Rig with every camera resized (see :meth:`Camera.resized`).
 
         Parameters

@@ -77,8 +77,17 @@ class BackgroundParams:
     min_area_frac : smallest kept component, as a fraction of the image area.
     """
 
-    def __init__(self, tau_cd=4.0, tau_d=7.0, alpha_lo=0.6, alpha_hi=1.1, e_min=40.0, sigma_min=4.0,
-                 rate=0.03, min_area_frac=0.0008):  # fmt: skip
+    def __init__(
+        self,
+        tau_cd=4.0,
+        tau_d=7.0,
+        alpha_lo=0.6,
+        alpha_hi=1.1,
+        e_min=40.0,
+        sigma_min=4.0,
+        rate=0.03,
+        min_area_frac=0.0008,
+    ):
         self.tau_cd = float(tau_cd)
         self.tau_d = float(tau_d)
         self.alpha_lo = float(alpha_lo)
@@ -216,8 +225,12 @@ def clean_mask(mask: np.ndarray, min_area: int, open_k: int = 3, close_k: int = 
                 mask = keep[lab]
             st = stats[~small]
             if len(st):
-                bbox = (int(st[:, 0].min()), int(st[:, 1].min()),
-                        int((st[:, 0] + st[:, 2]).max()), int((st[:, 1] + st[:, 3]).max()))  # fmt: skip
+                bbox = (
+                    int(st[:, 0].min()),
+                    int(st[:, 1].min()),
+                    int((st[:, 0] + st[:, 2]).max()),
+                    int((st[:, 1] + st[:, 3]).max()),
+                )
     elif return_bbox and mask.any():
         ys, xs = np.nonzero(mask)
         bbox = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
@@ -333,8 +346,21 @@ class BackgroundModel:
             return fg, skin
         p = self.params
         self.gain = self._drift_gains(frame, wb)
-        _classify(frame, wb.astype(np.float32), self.bg, self.gain, self.inv_sigma, lut,
-                  p.tau_cd, p.tau_d, p.alpha_lo, p.alpha_hi, p.e_min, fg, skin)  # fmt: skip
+        _classify(
+            frame,
+            wb.astype(np.float32),
+            self.bg,
+            self.gain,
+            self.inv_sigma,
+            lut,
+            p.tau_cd,
+            p.tau_d,
+            p.alpha_lo,
+            p.alpha_hi,
+            p.e_min,
+            fg,
+            skin,
+        )
         return fg, skin
 
     def update(self, frame: np.ndarray, wb: np.ndarray, person: np.ndarray, rate: float | None = None) -> None:
@@ -355,6 +381,16 @@ class BackgroundModel:
             self.bg *= (1.0 - r) + r * self.gain
         # Half the rows per frame, alternating: the model changes slowly anyway, and it halves the cost.
         self._frames_seen += 1
-        _update(frame, wb.astype(np.float32), self.bg, self.var, self.inv_sigma, person, np.float32(r),
-                np.float32(self.params.sigma_min**2), self._frames_seen % 2, 2)  # fmt: skip
+        _update(
+            frame,
+            wb.astype(np.float32),
+            self.bg,
+            self.var,
+            self.inv_sigma,
+            person,
+            np.float32(r),
+            np.float32(self.params.sigma_min**2),
+            self._frames_seen % 2,
+            2,
+        )
         self._prev_person = person

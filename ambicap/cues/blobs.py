@@ -121,8 +121,9 @@ def _disk(d: float) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
 
 
-def _split_large(comp: np.ndarray, prob: np.ndarray, x0: int, y0: int, open_px: float, hand_px: float,
-                 min_area: int, parent: int) -> list[Blob2D]:  # fmt: skip
+def _split_large(
+    comp: np.ndarray, prob: np.ndarray, x0: int, y0: int, open_px: float, hand_px: float, min_area: int, parent: int
+) -> list[Blob2D]:
     """Part blobs (head, limb tips) of one large component given as a cropped 0/255 mask."""
     parts: list[Blob2D] = []
     core = cv2.morphologyEx(comp, cv2.MORPH_OPEN, _disk(open_px))
@@ -165,9 +166,17 @@ def _blob_from_mask(m: np.ndarray, prob: np.ndarray, x0: int, y0: int, kind: str
     return Blob2D(np.array([cx, cy]), area, float(np.sqrt(area / np.pi)), bbox, sc, kind, parent)
 
 
-def find_blobs(skin: np.ndarray, threshold: int = 128, min_area: int = 12, large_area: float = np.inf,
-               open_px: float = 9.0, hand_px: float = 6.0, max_blobs: int = 12, roi=None,
-               body_center=None) -> list[Blob2D]:  # fmt: skip
+def find_blobs(
+    skin: np.ndarray,
+    threshold: int = 128,
+    min_area: int = 12,
+    large_area: float = np.inf,
+    open_px: float = 9.0,
+    hand_px: float = 6.0,
+    max_blobs: int = 12,
+    roi=None,
+    body_center=None,
+) -> list[Blob2D]:
     """Skin blobs of one camera.
 
     Parameters
@@ -193,8 +202,9 @@ def find_blobs(skin: np.ndarray, threshold: int = 128, min_area: int = 12, large
     if roi is not None:
         x0, y0, x1, y1 = roi
         bc = None if body_center is None else np.asarray(body_center, float) - (x0, y0)
-        blobs = find_blobs(skin[y0:y1, x0:x1], threshold, min_area, large_area, open_px, hand_px, max_blobs,
-                           body_center=bc)  # fmt: skip
+        blobs = find_blobs(
+            skin[y0:y1, x0:x1], threshold, min_area, large_area, open_px, hand_px, max_blobs, body_center=bc
+        )
         for b in blobs:
             b.center = b.center + np.array([x0, y0], float)
             b.bbox = (b.bbox[0] + x0, b.bbox[1] + y0, b.bbox[2], b.bbox[3])
@@ -212,7 +222,9 @@ def find_blobs(skin: np.ndarray, threshold: int = 128, min_area: int = 12, large
             comp = (lab[y : y + h, x : x + w] == k).astype(np.uint8) * 255
             sc = float(skin[y : y + h, x : x + w][comp > 0].mean()) / 255.0
             idx = len(out)
-            out.append(Blob2D(cen[k].astype(float), float(area), float(np.sqrt(area / np.pi)), (x, y, w, h), sc, "large"))
+            out.append(
+                Blob2D(cen[k].astype(float), float(area), float(np.sqrt(area / np.pi)), (x, y, w, h), sc, "large")
+            )
             out.extend(_split_large(comp, skin, x, y, open_px, hand_px, min_area, idx))
         else:
             plain.append(k)
@@ -294,8 +306,13 @@ class MatchParams:
     surface_offset: float = 0.3
 
 
-def match_blobs(rig: CameraRig, blobs: list[list[Blob2D]], params: MatchParams | None = None,
-                F: dict | None = None, undist: list[np.ndarray] | None = None) -> list[Blob3D]:  # fmt: skip
+def match_blobs(
+    rig: CameraRig,
+    blobs: list[list[Blob2D]],
+    params: MatchParams | None = None,
+    F: dict | None = None,
+    undist: list[np.ndarray] | None = None,
+) -> list[Blob3D]:
     """Match 2D blobs across cameras and triangulate them.
 
     Parameters
@@ -313,8 +330,10 @@ def match_blobs(rig: CameraRig, blobs: list[list[Blob2D]], params: MatchParams |
     p = params or MatchParams()
     C = len(rig)
     if undist is None:
-        undist = [rig[c].undistort_points(np.array([b.center for b in bl]).reshape(-1, 2)) if bl else np.zeros((0, 2))
-                  for c, bl in enumerate(blobs)]  # fmt: skip
+        undist = [
+            rig[c].undistort_points(np.array([b.center for b in bl]).reshape(-1, 2)) if bl else np.zeros((0, 2))
+            for c, bl in enumerate(blobs)
+        ]
     radii = [np.array([b.radius for b in bl]) for bl in blobs]
     # Candidate pairs from every camera pair.
     cand_i, cand_j, cand_a, cand_b = [], [], [], []
@@ -366,7 +385,9 @@ def match_blobs(rig: CameraRig, blobs: list[list[Blob2D]], params: MatchParams |
                     continue
                 cen = np.array([b.center for b in blobs[c]])
                 dd = np.linalg.norm(cen - uv[c], axis=1)
-                same = np.array([(b.kind == "large") == (blobs[cand_i[k]][cand_a[k]].kind == "large") for b in blobs[c]])
+                same = np.array(
+                    [(b.kind == "large") == (blobs[cand_i[k]][cand_a[k]].kind == "large") for b in blobs[c]]
+                )
                 dd[~same] = np.inf
                 m = int(np.argmin(dd))
                 if dd[m] < p.reproj_px * 2 + p.reproj_radius * 2 * radii[c][m]:

@@ -45,8 +45,9 @@ def draw_overlay(image: np.ndarray, cues: FrameCues, c: int, rig, max_hyp: int =
         cv2.drawMarker(out, p0, (255, 0, 255), cv2.MARKER_TRIANGLE_UP, 10, 1)
         a0 = ap.centroid
         a1 = a0 + ap.up * 0.3 * ap.px_per_m
-        cv2.arrowedLine(out, tuple(int(v) for v in a0.round()), tuple(int(v) for v in a1.round()), (255, 0, 255), 1,
-                        tipLength=0.25)  # fmt: skip
+        cv2.arrowedLine(
+            out, tuple(int(v) for v in a0.round()), tuple(int(v) for v in a1.round()), (255, 0, 255), 1, tipLength=0.25
+        )
     cam = rig[c]
     for b in cues.blobs_3d:
         uv, z = cam.project(b.position[None], return_depth=True)
@@ -64,14 +65,23 @@ def draw_overlay(image: np.ndarray, cues: FrameCues, c: int, rig, max_hyp: int =
             cv2.circle(out, p, 6 if rank == 0 else 4, _COL[part], 2 if rank == 0 else 1)
             tag = _TAG[part] + ("a" if part == "head" and getattr(hyp, "head_source", None) == "apex" else "")
             cv2.putText(out, tag, (p[0] + 7, p[1] - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.45, _COL[part], 1, cv2.LINE_AA)
-    cv2.putText(out, f"{cam.name}  {cues.timings.get('total', 0):.1f} ms", (5, 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
-                (255, 255, 255), 1, cv2.LINE_AA)  # fmt: skip
+    cv2.putText(
+        out,
+        f"{cam.name}  {cues.timings.get('total', 0):.1f} ms",
+        (5, 15),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.45,
+        (255, 255, 255),
+        1,
+        cv2.LINE_AA,
+    )
     return out
 
 
 #: Columns of ``hypotheses.csv`` (m, world; empty where a part is missing).
-HYPOTHESIS_COLUMNS = (["frame", "rank", "score"] + [f"{p}_{a}" for p in ("head", "l_hand", "r_hand") for a in "xyz"]
-                      + ["head_source"])  # fmt: skip
+HYPOTHESIS_COLUMNS = (
+    ["frame", "rank", "score"] + [f"{p}_{a}" for p in ("head", "l_hand", "r_hand") for a in "xyz"] + ["head_source"]
+)
 
 
 def hypothesis_row(frame: int, rank: int, hyp) -> list:

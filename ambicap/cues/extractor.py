@@ -215,8 +215,17 @@ class CueExtractor:
             pts = C if X is None else np.vstack([C, X[None] - 2.5, X[None] + 2.5])
             lo = (pts[:, 0].min() - 0.5, pts[:, 1].min() - 0.5, -0.3)
             hi = (pts[:, 0].max() + 0.5, pts[:, 1].max() + 0.5, max(2.6, C[:, 2].max() + 0.8))
-        self._match = MatchParams(mp.epi_px, mp.epi_radius, mp.reproj_px, mp.reproj_radius, mp.max_radius_m,
-                                  tuple(lo), tuple(hi), mp.max_blobs_3d, mp.surface_offset)  # fmt: skip
+        self._match = MatchParams(
+            mp.epi_px,
+            mp.epi_radius,
+            mp.reproj_px,
+            mp.reproj_radius,
+            mp.max_radius_m,
+            tuple(lo),
+            tuple(hi),
+            mp.max_blobs_3d,
+            mp.surface_offset,
+        )
 
     def _prepare(self, c: int, frame: np.ndarray, colour: bool = False) -> np.ndarray:
         """Working-size BGR (before white balance) of one raw frame; re-derives the camera if its size changed.
@@ -231,8 +240,9 @@ class CueExtractor:
             ready = self._bg[c].ready
             self._setup_camera(c, size)
             if ready:
-                log.warning("camera %s: frame size changed to %dx%d; background model reset",
-                            self.calib_rig[c].name, *size)  # fmt: skip
+                log.warning(
+                    "camera %s: frame size changed to %dx%d; background model reset", self.calib_rig[c].name, *size
+                )
         return resize_to(bgr, self._cams[c].size)
 
     def _gains(self, c: int, small: np.ndarray) -> np.ndarray:
@@ -321,8 +331,10 @@ class CueExtractor:
         if mode == "none":
             return
         if mode == "lost":
-            head, l_hand, r_hand = (x if self.tracker.pos[p] is None else None
-                                    for p, x in zip(("head", "l_hand", "r_hand"), (head, l_hand, r_hand)))  # fmt: skip
+            head, l_hand, r_hand = (
+                x if self.tracker.pos[p] is None else None
+                for p, x in zip(("head", "l_hand", "r_hand"), (head, l_hand, r_hand))
+            )
         self.tracker.feedback(head, l_hand, r_hand)
 
     # ---------------------------------------------------------------- per frame
@@ -343,8 +355,16 @@ class CueExtractor:
         C = len(self.calib_rig)
         if len(frames) != C:
             raise ValueError(f"process() needs {C} frames (one per camera, None for missing), got {len(frames)}")
-        tm = {"preprocess": 0.0, "background_skin": 0.0, "cleanup": 0.0, "blobs_2d": 0.0, "blobs_3d": 0.0,
-              "apex": 0.0, "labelling": 0.0, "update": 0.0}  # fmt: skip
+        tm = {
+            "preprocess": 0.0,
+            "background_skin": 0.0,
+            "cleanup": 0.0,
+            "blobs_2d": 0.0,
+            "blobs_3d": 0.0,
+            "apex": 0.0,
+            "labelling": 0.0,
+            "update": 0.0,
+        }
         t_start = time.perf_counter()
         sils, skins, blobs, valid, images, fgs, wbs, apexes = [], [], [], [], [], [], [], []
         lut = self.skin_model.lut
@@ -364,8 +384,10 @@ class CueExtractor:
             if not bgm.ready or bgm._boot:
                 if not bgm.ready and not self._warned_boot:
                     self._warned_boot = True
-                    log.warning("no background frames: learning the background from the stream; "
-                                "the first frames give incomplete silhouettes")  # fmt: skip
+                    log.warning(
+                        "no background frames: learning the background from the stream; "
+                        "the first frames give incomplete silhouettes"
+                    )
                 if len(bgm._boot) < cfg.bootstrap_frames:
                     bgm.bootstrap(self._apply_wb(small, wb), cfg.bootstrap_frames, every=3)
                     if len(bgm._boot) >= cfg.bootstrap_frames:
@@ -381,16 +403,20 @@ class CueExtractor:
             tm["cleanup"] += t3 - t2
             m2px = self._m2px[c]
             r_min = cfg.min_blob_radius_m * m2px
-            bl = find_blobs(
-                skin,
-                threshold=int(round(255 * cfg.skin_threshold)),
-                min_area=max(4, int(np.pi * r_min * r_min)),
-                large_area=np.pi * (cfg.large_radius_m * m2px) ** 2,
-                open_px=cfg.open_m * m2px,
-                hand_px=cfg.hand_m * m2px,
-                roi=roi,
-                body_center=None if roi is None else self._body_center(fg, roi),
-            ) if roi is not None else []
+            bl = (
+                find_blobs(
+                    skin,
+                    threshold=int(round(255 * cfg.skin_threshold)),
+                    min_area=max(4, int(np.pi * r_min * r_min)),
+                    large_area=np.pi * (cfg.large_radius_m * m2px) ** 2,
+                    open_px=cfg.open_m * m2px,
+                    hand_px=cfg.hand_m * m2px,
+                    roi=roi,
+                    body_center=None if roi is None else self._body_center(fg, roi),
+                )
+                if roi is not None
+                else []
+            )
             t3b = time.perf_counter()
             tm["blobs_2d"] += t3b - t3
             ap = None

@@ -175,8 +175,9 @@ class BlobTracker:
                 self.misses[part] = 0
 
 
-def label_blobs(blobs: list[Blob3D], tracker: BlobTracker | None = None, dt: float = 1 / 30,
-                params: LabelParams | None = None) -> list[Hypothesis]:  # fmt: skip
+def label_blobs(
+    blobs: list[Blob3D], tracker: BlobTracker | None = None, dt: float = 1 / 30, params: LabelParams | None = None
+) -> list[Hypothesis]:
     """Scored head/left-hand/right-hand hypotheses of one frame.
 
     Parameters
@@ -208,14 +209,16 @@ def label_blobs(blobs: list[Blob3D], tracker: BlobTracker | None = None, dt: flo
     o = np.arange(N + 1)
     H, L, Rr = np.meshgrid(o, o, o, indexing="ij")
     H, L, Rr = H.ravel(), L.ravel(), Rr.ravel()
-    distinct = ((H == 0) | (L == 0) | (H != L)) & ((H == 0) | (Rr == 0) | (H != Rr)) & ((L == 0) | (Rr == 0) | (L != Rr))
+    distinct = (
+        ((H == 0) | (L == 0) | (H != L)) & ((H == 0) | (Rr == 0) | (H != Rr)) & ((L == 0) | (Rr == 0) | (L != Rr))
+    )
     H, L, Rr = H[distinct], L[distinct], Rr[distinct]
     score = np.zeros(len(H))
 
     # Per-candidate terms, with a leading 0 entry for "none".
     det = p.w_det - p.w_err * E / p.err0
-    head_size = -np.log(R / p.head_radius) ** 2 / (2 * p.size_sigma**2)
-    hand_size = -np.log(R / p.hand_radius) ** 2 / (2 * p.size_sigma**2)
+    head_size = -(np.log(R / p.head_radius) ** 2) / (2 * p.size_sigma**2)
+    hand_size = -(np.log(R / p.hand_radius) ** 2) / (2 * p.size_sigma**2)
     head_term = np.where(is_apex, p.w_apex - 0.5 * p.w_err * E / p.err0, det + head_size)
     hand_term = np.where(is_apex, -np.inf, det + hand_size)
     z0 = lambda a: np.concatenate([[0.0], a])  # noqa: E731

@@ -149,7 +149,7 @@ class SkinModel:
 
     # -------------------------------------------------------------- file IO
     @classmethod
-    def load(cls, path: str | Path | None = None) -> "SkinModel":
+    def load(cls, path: str | Path | None = None) -> SkinModel:
         """Model from an ``.npz`` file (default: the shipped ``skin_model.npz``).
 
         A missing or unreadable default file falls back to the generic prior with a warning.
@@ -167,7 +167,10 @@ class SkinModel:
 
     def save(self, path: str | Path) -> None:
         """Write the model as a small ``.npz`` (float32 histograms)."""
-        d = {k: getattr(self, k) for k in ("prior", "w_hist", "w_generic", "y_min", "y_max", "generic_mean", "generic_cov")}
+        d = {
+            k: getattr(self, k)
+            for k in ("prior", "w_hist", "w_generic", "y_min", "y_max", "generic_mean", "generic_cov")
+        }
         if self.h_skin is not None:
             d["h_skin"] = self.h_skin.astype(np.float32)
             d["h_nonskin"] = self.h_nonskin.astype(np.float32)
@@ -255,14 +258,19 @@ class SkinModel:
         self.h_skin = (1.0 - rate) * hs + rate * h_new * (scale / tot)
         self._lut = None
 
-    def copy(self) -> "SkinModel":
+    def copy(self) -> SkinModel:
         """Independent copy (adaptation of one camera's model does not touch another's)."""
         return SkinModel(
             None if self.h_skin is None else np.array(self.h_skin, float),
             None if self.h_nonskin is None else np.array(self.h_nonskin, float),
-            self.prior, self.w_hist, self.w_generic, self.y_min, self.y_max,
-            np.array(self.generic_mean, float), np.array(self.generic_cov, float),
-        )  # fmt: skip
+            self.prior,
+            self.w_hist,
+            self.w_generic,
+            self.y_min,
+            self.y_max,
+            np.array(self.generic_mean, float),
+            np.array(self.generic_cov, float),
+        )
 
 
 def ycrcb(bgr: np.ndarray) -> np.ndarray:

@@ -32,8 +32,9 @@ __all__ = ["synthetic_training_pixels", "train_default_model"]
 log = logging.getLogger(__name__)
 
 
-def synthetic_training_pixels(n_subjects: int = 18, poses_per_subject: int = 4, seed: int = 0,
-                              size=(320, 240)) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def synthetic_training_pixels(
+    n_subjects: int = 18, poses_per_subject: int = 4, seed: int = 0, size=(320, 240)
+) -> tuple[np.ndarray, np.ndarray]:
     """Labelled skin / non-skin colours from synthetic renders.
 
     Returns
@@ -62,8 +63,7 @@ def synthetic_training_pixels(n_subjects: int = 18, poses_per_subject: int = 4, 
         app = Appearance.random(int(rng.integers(1 << 30)), short_sleeves=bool(s % 2))
         app.skin = tuple(float(v) for v in tone)
         centre = states[:, :2].mean(axis=0)
-        rig = room_cameras(2, 3.5, 2.5, 90.0, (centre[0], centre[1], 1.0), size, 60.0,
-                           seed=int(rng.integers(1 << 30)))  # fmt: skip
+        rig = room_cameras(2, 3.5, 2.5, 90.0, (centre[0], centre[1], 1.0), size, 60.0, seed=int(rng.integers(1 << 30)))
         room = build_room(rig.centers, centre, 1.5, seed=int(rng.integers(1 << 30)), clutter=True)
         light = (rng.uniform(-0.6, 0.6), rng.uniform(-0.6, 0.6), 1.0)
         ren = Renderer(rig, model, app, room, light=light, ambient=float(rng.uniform(0.35, 0.55)))

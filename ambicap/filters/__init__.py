@@ -12,18 +12,27 @@ and the kernels (``resampling``, ``qmc``) are plain functions.
 from . import qmc, resampling
 from .annealed import AnnealedFilter, survival_exponent
 from .base import (
-    Estimate, FrameEvidence, ParticleFilter, evals_per_particle, particles_for_budget, weighted_cov,
+    Estimate,
+    FrameEvidence,
+    ParticleFilter,
+    evals_per_particle,
+    particles_for_budget,
+    weighted_cov,
     weighted_mean,
-)  # fmt: skip
+)
 from .dynamics import GaussianPrior, RandomWalk, table2_variances
 from .hybrid import HybridFilter
 from .icondensation import ICondensationFilter
 from .sir import SIRFilter
 
 FILTERS = {
-    "hybrid": HybridFilter, "annealed": AnnealedFilter, "apf": AnnealedFilter, "sir": SIRFilter,
-    "condensation": SIRFilter, "icondensation": ICondensationFilter,
-}  # fmt: skip
+    "hybrid": HybridFilter,
+    "annealed": AnnealedFilter,
+    "apf": AnnealedFilter,
+    "sir": SIRFilter,
+    "condensation": SIRFilter,
+    "icondensation": ICondensationFilter,
+}
 
 
 def make_filter(kind: str, model, evals_per_frame: int | None = None, n_particles: int | None = None, **kwargs):
@@ -45,8 +54,23 @@ def make_filter(kind: str, model, evals_per_frame: int | None = None, n_particle
 
 
 __all__ = [
-    "AnnealedFilter", "Estimate", "FILTERS", "FrameEvidence", "GaussianPrior", "HybridFilter",
-    "ICondensationFilter", "ParticleFilter", "RandomWalk", "SIRFilter", "evals_per_particle",
-    "make_filter", "particles_for_budget", "qmc", "resampling", "survival_exponent", "table2_variances",
-    "weighted_cov", "weighted_mean",
-]  # fmt: skip
+    "AnnealedFilter",
+    "Estimate",
+    "FILTERS",
+    "FrameEvidence",
+    "GaussianPrior",
+    "HybridFilter",
+    "ICondensationFilter",
+    "ParticleFilter",
+    "RandomWalk",
+    "SIRFilter",
+    "evals_per_particle",
+    "make_filter",
+    "particles_for_budget",
+    "qmc",
+    "resampling",
+    "survival_exponent",
+    "table2_variances",
+    "weighted_cov",
+    "weighted_mean",
+]

@@ -40,7 +40,7 @@ import numpy as np
 
 from . import qmc
 from .base import Estimate, FrameEvidence, ParticleFilter, weighted_cov, weighted_mean
-from .resampling import ess, exp_and_normalise, resample
+from .resampling import exp_and_normalise, resample
 
 __all__ = ["AnnealedFilter", "survival_exponent"]
 
@@ -52,8 +52,9 @@ def _survival(beta: float, ll: np.ndarray) -> float:
     return float(np.sum(w) ** 2 / np.sum(w * w) / ll.size)
 
 
-def survival_exponent(ll: np.ndarray, target: float = 0.5, beta_min: float = 1e-12, beta_max: float = 1e6,
-                      iters: int = 60) -> tuple[float, float]:
+def survival_exponent(
+    ll: np.ndarray, target: float = 0.5, beta_min: float = 1e-12, beta_max: float = 1e6, iters: int = 60
+) -> tuple[float, float]:
     """Exponent ``beta`` with ``ESS(exp(beta ll)) / N == target``, by bisection on ``log beta``.
 
     Returns ``(beta, survival)``. Particles with ``ll = -inf`` have zero weight
@@ -85,10 +86,24 @@ class AnnealedFilter(ParticleFilter):
 
     name = "annealed"
 
-    def __init__(self, model, dynamics=None, n_particles: int = 400, seed=None, *, n_layers: int = 5,
-                 survival: float = 0.5, shrink: float = 0.5, diffusion: str = "dynamics",
-                 beta_max: float = 1e6, floor=None, prior_mean=None, prior_var=None,
-                 resampling: str = "systematic", initial_state=None):
+    def __init__(
+        self,
+        model,
+        dynamics=None,
+        n_particles: int = 400,
+        seed=None,
+        *,
+        n_layers: int = 5,
+        survival: float = 0.5,
+        shrink: float = 0.5,
+        diffusion: str = "dynamics",
+        beta_max: float = 1e6,
+        floor=None,
+        prior_mean=None,
+        prior_var=None,
+        resampling: str = "systematic",
+        initial_state=None,
+    ):
         if n_layers < 1:
             raise ValueError("n_layers must be >= 1")
         if not 0 < survival < 1:
@@ -132,5 +147,4 @@ class AnnealedFilter(ParticleFilter):
                 A = resample(W, N, self.rng, self.resampling)
                 z = self.rng.standard_normal((N, self.model.n_dof))
                 x = self.dynamics.clip(x[A] + np.sqrt(self.shrink**m) * z @ L.T)
-        return self._estimate(x, lw, ll, reinitialised=first, betas=np.array(betas),
-                              survival=np.array(survivals))
+        return self._estimate(x, lw, ll, reinitialised=first, betas=np.array(betas), survival=np.array(survivals))

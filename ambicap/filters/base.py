@@ -36,8 +36,8 @@ the annealed filter M N, SIR and ICONDENSATION N).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -45,9 +45,14 @@ from .qmc import wrap_angle
 from .resampling import ess, exp_and_normalise, normalise_log
 
 __all__ = [
-    "FrameEvidence", "Estimate", "ParticleFilter", "weighted_mean", "weighted_cov",
-    "evals_per_particle", "particles_for_budget",
-]  # fmt: skip
+    "FrameEvidence",
+    "Estimate",
+    "ParticleFilter",
+    "weighted_mean",
+    "weighted_cov",
+    "evals_per_particle",
+    "particles_for_budget",
+]
 
 LogLikelihood = Callable[[np.ndarray], np.ndarray]
 
@@ -147,8 +152,17 @@ class ParticleFilter:
     evals_per_particle: int = 1
     name: str = "filter"
 
-    def __init__(self, model, dynamics=None, n_particles: int = 400, seed=None, prior_mean=None,
-                 prior_var=None, resampling: str = "systematic", initial_state=None):
+    def __init__(
+        self,
+        model,
+        dynamics=None,
+        n_particles: int = 400,
+        seed=None,
+        prior_mean=None,
+        prior_var=None,
+        resampling: str = "systematic",
+        initial_state=None,
+    ):
         from .dynamics import GaussianPrior, RandomWalk
 
         self.model = model
@@ -220,11 +234,18 @@ class ParticleFilter:
         self.particles, self.log_weights = x, lw
         self.frame += 1
         return Estimate(
-            particles=x, log_weights=lw, log_likelihoods=ll, mean=mu, cov=cov, ess=ess(W),
+            particles=x,
+            log_weights=lw,
+            log_likelihoods=ll,
+            mean=mu,
+            cov=cov,
+            ess=ess(W),
             max_log_likelihood=float(np.max(ll)) if ll.size else -np.inf,
             mean_log_likelihood=float(np.mean(finite)) if finite.size else -np.inf,
-            n_likelihood_evals=int(self._evals), reinitialised=bool(reinitialised), info=info,
-        )  # fmt: skip
+            n_likelihood_evals=int(self._evals),
+            reinitialised=bool(reinitialised),
+            info=info,
+        )
 
 
 _COST = {"hybrid": 2, "icondensation": 1, "sir": 1, "condensation": 1}

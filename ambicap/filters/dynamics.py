@@ -47,16 +47,23 @@ import numpy as np
 from .qmc import wrap_angle
 
 __all__ = [
-    "TRANSLATION_VARIANCE", "ROTATION_VARIANCE", "table2_variances", "diag_gaussian_logpdf",
-    "pairwise_sqdist", "RandomWalk", "GaussianPrior",
-]  # fmt: skip
+    "TRANSLATION_VARIANCE",
+    "ROTATION_VARIANCE",
+    "table2_variances",
+    "diag_gaussian_logpdf",
+    "pairwise_sqdist",
+    "RandomWalk",
+    "GaussianPrior",
+]
 
 TRANSLATION_VARIANCE = 0.07  # m^2 per frame (Table 2)
 ROTATION_VARIANCE = 0.1  # rad^2 per frame (Table 2)
 _LOG2PI = np.log(2 * np.pi)
 
 
-def table2_variances(model, translation: float = TRANSLATION_VARIANCE, rotation: float = ROTATION_VARIANCE) -> np.ndarray:
+def table2_variances(
+    model, translation: float = TRANSLATION_VARIANCE, rotation: float = ROTATION_VARIANCE
+) -> np.ndarray:
     """The diagonal of :math:`\\Delta`, ``(D,)``: ``translation`` on the root position, ``rotation`` elsewhere."""
     return np.where(model.is_translation, translation, rotation).astype(float)
 
@@ -139,11 +146,17 @@ class RandomWalk:
         self._var = self.variances * float(self.scale)
 
     @classmethod
-    def for_model(cls, model, scale: float = 1.0, translation: float = TRANSLATION_VARIANCE,
-                  rotation: float = ROTATION_VARIANCE) -> "RandomWalk":
+    def for_model(
+        cls, model, scale: float = 1.0, translation: float = TRANSLATION_VARIANCE, rotation: float = ROTATION_VARIANCE
+    ) -> RandomWalk:
         """Table 2 dynamics for a :class:`~ambicap.body.BodyModel` (variances times ``scale``)."""
-        return cls(table2_variances(model, translation, rotation), model.is_circular.copy(),
-                   model.lower.copy(), model.upper.copy(), scale)
+        return cls(
+            table2_variances(model, translation, rotation),
+            model.is_circular.copy(),
+            model.lower.copy(),
+            model.upper.copy(),
+            scale,
+        )
 
     @property
     def dim(self) -> int:
@@ -167,7 +180,10 @@ class RandomWalk:
         return x
 
     def sample(self, x_prev: np.ndarray, rng: np.random.Generator, var: np.ndarray | None = None) -> np.ndarray:
-        r""":math:`x^{(i)} \sim \mathcal N(x_{k-1}^{(i)}, \Delta)`, clipped, ``(N, D)`` (``var`` overrides the variances)."""
+        r""":math:`x^{(i)} \sim \mathcal N(x_{k-1}^{(i)}, \Delta)`, clipped, ``(N, D)``.
+
+        ``var`` overrides the variances.
+        """
         x_prev = np.atleast_2d(x_prev)
         v = self._var if var is None else np.asarray(var, float)
         return self.clip(x_prev + rng.standard_normal(x_prev.shape) * np.sqrt(v))
@@ -219,7 +235,7 @@ class GaussianPrior:
         self.circular = np.asarray(self.circular, bool)
 
     @classmethod
-    def around(cls, mean: np.ndarray, dynamics: RandomWalk, var: np.ndarray | None = None) -> "GaussianPrior":
+    def around(cls, mean: np.ndarray, dynamics: RandomWalk, var: np.ndarray | None = None) -> GaussianPrior:
         return cls(mean, dynamics.cov_diag.copy() if var is None else var, dynamics.circular.copy(), dynamics.clip)
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:

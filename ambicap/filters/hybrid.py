@@ -163,9 +163,9 @@ import numpy as np
 from scipy import linalg
 
 from . import qmc
-from .base import Estimate, FrameEvidence, ParticleFilter, weighted_cov, weighted_mean
-from .dynamics import diag_gaussian_logpdf, pairwise_sqdist
 from .annealed import survival_exponent
+from .base import Estimate, FrameEvidence, ParticleFilter, weighted_cov, weighted_mean
+from .dynamics import pairwise_sqdist
 from .resampling import ess, exp_and_normalise, normalise_log, resample
 
 __all__ = ["HybridFilter"]
@@ -212,13 +212,36 @@ class HybridFilter(ParticleFilter):
     evals_per_particle = 2
     name = "hybrid"
 
-    def __init__(self, model, dynamics=None, n_particles: int = 400, seed=None, *, lam: float = 3.0,
-                 alpha: float = 0.5, beta: float = 0.4, qmc_method: str = "sobol",
-                 resample_threshold: float = 0.5, reinit_drop: float = 25.0, reference_rate: float = 0.2,
-                 ik_var=None, floor=None, fit_min_ess: float = 10.0, layer2: bool = True, prior_mean=None, prior_var=None,
-                 resampling: str = "systematic", initial_state=None, switch_margin: float = np.inf,
-                 pool_layers: bool = True, layer2_weights: str | None = None, layer2_proposal: str = "local",
-                 n_layer2: int | None = None, ratio_exponent: float = 1.0, parent_min_ess: float | None = None):
+    def __init__(
+        self,
+        model,
+        dynamics=None,
+        n_particles: int = 400,
+        seed=None,
+        *,
+        lam: float = 3.0,
+        alpha: float = 0.5,
+        beta: float = 0.4,
+        qmc_method: str = "sobol",
+        resample_threshold: float = 0.5,
+        reinit_drop: float = 25.0,
+        reference_rate: float = 0.2,
+        ik_var=None,
+        floor=None,
+        fit_min_ess: float = 10.0,
+        layer2: bool = True,
+        prior_mean=None,
+        prior_var=None,
+        resampling: str = "systematic",
+        initial_state=None,
+        switch_margin: float = np.inf,
+        pool_layers: bool = True,
+        layer2_weights: str | None = None,
+        layer2_proposal: str = "local",
+        n_layer2: int | None = None,
+        ratio_exponent: float = 1.0,
+        parent_min_ess: float | None = None,
+    ):
         if not (0 <= alpha and 0 <= beta and alpha + beta <= 1):
             raise ValueError("need 0 <= alpha, 0 <= beta, alpha + beta <= 1")
         if lam <= 0:
@@ -349,8 +372,7 @@ class HybridFilter(ParticleFilter):
         # dynamics p(x | x_{k-1}) of an IK draw a metre away is ~0, so the
         # weights alone could never hand the cloud over to the cues.
         best_ik = float(np.max(ll1[labels == 1])) if np.any(labels == 1) else None
-        outbid = (has_past and best_ik is not None and best_dyn is not None
-                  and best_ik > best_dyn + self.switch_margin)  # fmt: skip
+        outbid = has_past and best_ik is not None and best_dyn is not None and best_ik > best_dyn + self.switch_margin
         reinit = (not has_past) or ((collapsed or outbid) and K > 0)
         if reinit and has_past:
             # alpha -> 0: redraw the dynamics share from the IK/prior mixture.
@@ -388,11 +410,18 @@ class HybridFilter(ParticleFilter):
             tau, _ = survival_exponent(lw1, min(self.fit_min_ess, N) / N, beta_max=1.0)
         sigma = weighted_cov(x1, W1 if tau == 1.0 else exp_and_normalise(tau * lw1), mu, self.circular)
         info = {
-            "proportions": (a, b, c), "n_candidates": K, "collapsed": bool(collapsed), "outbid": bool(outbid),
-            "best_dynamics_log_likelihood": best_dyn, "reference": self.reference,
-            "layer1_ess": ess(W1), "layer1_max_log_likelihood": float(np.max(ll1)),
-            "mu": mu, "sigma": sigma, "fit_temperature": tau,
-        }  # fmt: skip
+            "proportions": (a, b, c),
+            "n_candidates": K,
+            "collapsed": bool(collapsed),
+            "outbid": bool(outbid),
+            "best_dynamics_log_likelihood": best_dyn,
+            "reference": self.reference,
+            "layer1_ess": ess(W1),
+            "layer1_max_log_likelihood": float(np.max(ll1)),
+            "mu": mu,
+            "sigma": sigma,
+            "fit_temperature": tau,
+        }
 
         # running reference of the predicted cloud's best log-likelihood
         if reinit and has_past:
@@ -468,8 +497,13 @@ class HybridFilter(ParticleFilter):
             lw2_pooled = lw2  # already on layer 1's scale
         else:
             lw2_pooled = lw2 + (np.log(N) - np.log(M) if reinit else -np.log(M))
-        return self._estimate(np.concatenate([x1, x2]), np.concatenate([lw1, lw2_pooled]),
-                              np.concatenate([ll1, ll2]), reinitialised=reinit, **info)  # fmt: skip
+        return self._estimate(
+            np.concatenate([x1, x2]),
+            np.concatenate([lw1, lw2_pooled]),
+            np.concatenate([ll1, ll2]),
+            reinitialised=reinit,
+            **info,
+        )
 
     def _log_local_mixture(self, x2, x1, Wp, L) -> np.ndarray:
         """log sum_j Wp_j N(x2; x1_j, L L^T) for each row of ``x2`` (negligible parents skipped)."""

@@ -21,8 +21,9 @@ Choices
 * Sobol points: a scrambled Sobol net from ``scipy.stats.qmc.Sobol(d,
   scramble=True)``, built once per size with a fixed seed, under a random
   digital shift drawn from the caller's generator for every call, so a seed
-  fixes every draw and successive frames get independent randomisations. (Re-scrambling with scipy on every call gave the same
-  moments and cost 1.1 ms a frame, the largest fixed cost of layer 2.)
+  fixes every draw and successive frames get independent randomisations.
+  (Re-scrambling with scipy on every call gave the same moments and cost
+  1.1 ms a frame, the largest fixed cost of layer 2.)
   Sobol balance holds for powers of two; for other M we draw the next
   power of two, ``2^m >= M``, and keep the first M points (a prefix of a
   scrambled (t, s)-sequence is still low-discrepancy, only not perfectly
@@ -55,9 +56,17 @@ from scipy.special import ndtri
 from scipy.stats import qmc as _scipy_qmc
 
 __all__ = [
-    "UNIFORM_EPS", "TRANSLATION_FLOOR", "ROTATION_FLOOR", "variance_floor", "regularised_cholesky",
-    "sobol_uniforms", "uniforms", "sample_gaussian", "gaussian_logpdf", "wrap_angle",
-]  # fmt: skip
+    "UNIFORM_EPS",
+    "TRANSLATION_FLOOR",
+    "ROTATION_FLOOR",
+    "variance_floor",
+    "regularised_cholesky",
+    "sobol_uniforms",
+    "uniforms",
+    "sample_gaussian",
+    "gaussian_logpdf",
+    "wrap_angle",
+]
 
 UNIFORM_EPS = 1e-10
 TRANSLATION_FLOOR = 0.002**2  # m^2
@@ -73,8 +82,9 @@ def _as_rng(rng) -> np.random.Generator:
     return rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
 
 
-def variance_floor(is_translation: np.ndarray, translation: float = TRANSLATION_FLOOR,
-                   rotation: float = ROTATION_FLOOR) -> np.ndarray:
+def variance_floor(
+    is_translation: np.ndarray, translation: float = TRANSLATION_FLOOR, rotation: float = ROTATION_FLOOR
+) -> np.ndarray:
     """Per-DOF variance floor ``(D,)``: ``translation`` (m^2) on translations, ``rotation`` (rad^2) elsewhere."""
     is_translation = np.asarray(is_translation, bool)
     return np.where(is_translation, translation, rotation)

@@ -33,9 +33,20 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
-    "log_sum_exp", "log_mean_exp", "normalise_log", "exp_and_normalise", "ess", "ess_log",
-    "inverse_cdf", "multinomial", "stratified", "systematic", "resample", "SCHEMES", "counts",
-]  # fmt: skip
+    "log_sum_exp",
+    "log_mean_exp",
+    "normalise_log",
+    "exp_and_normalise",
+    "ess",
+    "ess_log",
+    "inverse_cdf",
+    "multinomial",
+    "stratified",
+    "systematic",
+    "resample",
+    "SCHEMES",
+    "counts",
+]
 
 
 def _as_rng(rng) -> np.random.Generator:

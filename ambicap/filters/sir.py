@@ -32,9 +32,19 @@ class SIRFilter(ParticleFilter):
     evals_per_particle = 1
     name = "sir"
 
-    def __init__(self, model, dynamics=None, n_particles: int = 400, seed=None, *,
-                 resample_threshold: float = 1.0, prior_mean=None, prior_var=None,
-                 resampling: str = "systematic", initial_state=None):
+    def __init__(
+        self,
+        model,
+        dynamics=None,
+        n_particles: int = 400,
+        seed=None,
+        *,
+        resample_threshold: float = 1.0,
+        prior_mean=None,
+        prior_var=None,
+        resampling: str = "systematic",
+        initial_state=None,
+    ):
         self.resample_threshold = float(resample_threshold)
         super().__init__(model, dynamics, n_particles, seed, prior_mean, prior_var, resampling, initial_state)
 
@@ -59,5 +69,4 @@ class SIRFilter(ParticleFilter):
         lw = lw_prev + ll
         if not np.any(np.isfinite(lw)):
             lw = np.zeros(N)
-        return self._estimate(x, lw, ll, reinitialised=first,
-                              resampled=resampled)
+        return self._estimate(x, lw, ll, reinitialised=first, resampled=resampled)

@@ -142,9 +142,14 @@ def _solve(model, head, hands, base, yaws, pitch, roll, sw):
             continue
         i0 = model.dof_index[f"{side}_shoulder_abd"]
         out[:, i0 : i0 + 4] = two_link_arm(
-            model, side, R, _shoulders(model, root, R, side), hands[side],
-            np.tile(sw[side], len(yaws)), base[i0 + 2],
-        )  # fmt: skip
+            model,
+            side,
+            R,
+            _shoulders(model, root, R, side),
+            hands[side],
+            np.tile(sw[side], len(yaws)),
+            base[i0 + 2],
+        )
     out = model.clip(out)
     joints = model.forward(out).joints
     err = np.zeros(k)
@@ -199,8 +204,15 @@ def ik_candidates(
     """
     head = np.asarray(head, float).reshape(3)
     if mirror and l_hand is not None and r_hand is not None:
-        kw = dict(prior=prior, n_swivel=n_swivel, swivel_range=swivel_range, n_yaw=n_yaw,
-                  yaw_offsets=yaw_offsets, rng=rng, return_error=True)  # fmt: skip
+        kw = dict(
+            prior=prior,
+            n_swivel=n_swivel,
+            swivel_range=swivel_range,
+            n_yaw=n_yaw,
+            yaw_offsets=yaw_offsets,
+            rng=rng,
+            return_error=True,
+        )
         out, err = ik_candidates(model, head, l_hand, r_hand, previous=previous, **kw)
         turned = None
         if previous is not None:
@@ -211,8 +223,10 @@ def ik_candidates(
         out, err = np.concatenate([out, out_m]), np.concatenate([err, err_m])
         order = np.argsort(err, kind="stable")
         return (out[order], err[order]) if return_error else out[order]
-    hands = {"l": None if l_hand is None else np.asarray(l_hand, float).reshape(3),
-             "r": None if r_hand is None else np.asarray(r_hand, float).reshape(3)}  # fmt: skip
+    hands = {
+        "l": None if l_hand is None else np.asarray(l_hand, float).reshape(3),
+        "r": None if r_hand is None else np.asarray(r_hand, float).reshape(3),
+    }
     base = model.default_state() if prior is None else np.asarray(prior, float).copy()
     if previous is not None:
         previous = np.asarray(previous, float)
@@ -241,7 +255,7 @@ def ik_candidates(
     out, err = _solve(model, head, hands, base, trial, pitch, roll, sw)
     score = err.reshape(len(trial), n_sw).min(1) + 0.01 * np.abs(np.tile(offsets, len(yaws)))
     best = score.reshape(len(yaws), len(offsets)).argmin(1)
-    keep = (np.arange(len(yaws)) * len(offsets) + best)
+    keep = np.arange(len(yaws)) * len(offsets) + best
     rows = (keep[:, None] * n_sw + np.arange(n_sw)[None]).ravel()
     out, err = out[rows], err[rows]
     order = np.argsort(err, kind="stable")

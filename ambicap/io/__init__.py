@@ -24,9 +24,25 @@ from .scene import (
 )
 
 __all__ = [
-    "Scene", "SceneError", "SceneWriter", "load_scene", "read_joints_csv", "read_states_csv",
-    "write_joints_csv", "write_states_csv",
-    "InputError", "MultiCameraInput", "open_inputs", "real_sequence_path",
-    "JointsWriter", "StatesWriter", "TrcWriter", "BvhWriter", "RunLog", "OverlayWriter",
-    "project_skeleton", "plot_trajectories", "read_trc",
-]  # fmt: skip
+    "Scene",
+    "SceneError",
+    "SceneWriter",
+    "load_scene",
+    "read_joints_csv",
+    "read_states_csv",
+    "write_joints_csv",
+    "write_states_csv",
+    "InputError",
+    "MultiCameraInput",
+    "open_inputs",
+    "real_sequence_path",
+    "JointsWriter",
+    "StatesWriter",
+    "TrcWriter",
+    "BvhWriter",
+    "RunLog",
+    "OverlayWriter",
+    "project_skeleton",
+    "plot_trajectories",
+    "read_trc",
+]

@@ -14,8 +14,8 @@ rows). At :meth:`close` the file is rewritten once with an unpadded header
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 __all__ = ["Closing", "CountedHeaderFile"]
 

@@ -118,9 +118,15 @@ def bvh_skeleton(model) -> list[BvhJoint]:
 
 # joint -> (bone frame of the joint, bone frame of its parent) in Pose.rotations; None: rigid (identity)
 _LOCAL = {
-    "l_shoulder": (1, 0), "l_elbow": (2, 1), "r_shoulder": (3, 0), "r_elbow": (4, 3),
-    "l_hip": (5, 0), "l_knee": (6, 5), "r_hip": (7, 0), "r_knee": (8, 7),
-}  # fmt: skip
+    "l_shoulder": (1, 0),
+    "l_elbow": (2, 1),
+    "r_shoulder": (3, 0),
+    "r_elbow": (4, 3),
+    "l_hip": (5, 0),
+    "l_knee": (6, 5),
+    "r_hip": (7, 0),
+    "r_knee": (8, 7),
+}
 
 
 def _continuous(e: np.ndarray, prev: np.ndarray | None) -> np.ndarray:
@@ -177,7 +183,7 @@ class BvhWriter(Closing):
     def _vec(self, v: np.ndarray) -> str:
         w = self.A @ (np.asarray(v, float) * self.scale)
         w = np.where(np.abs(w) < 1e-15, 0.0, w)  # no "-0"
-        return " ".join("%.9g" % x for x in w)
+        return " ".join(f"{x:.9g}" for x in w)
 
     def _hierarchy(self) -> str:
         children = {i: [k for k, j in enumerate(self.joints) if j.parent == i] for i in range(len(self.joints))}
@@ -225,10 +231,12 @@ class BvhWriter(Closing):
             else:
                 local[k] = np.eye(3)
         local = A @ local @ A.T
-        euler = np.concatenate([
-            Rotation.from_matrix(local[:1]).as_euler(self.root_order, degrees=True),
-            Rotation.from_matrix(local[1:]).as_euler(self.joint_order, degrees=True),
-        ])  # fmt: skip
+        euler = np.concatenate(
+            [
+                Rotation.from_matrix(local[:1]).as_euler(self.root_order, degrees=True),
+                Rotation.from_matrix(local[1:]).as_euler(self.joint_order, degrees=True),
+            ]
+        )
         values = list(A @ (pose.origins[0, 0] * self.scale))
         for j, e in zip(self.joints, euler):
             e = _continuous(e, self._prev.get(j.name))

@@ -97,9 +97,9 @@ import queue
 import re
 import threading
 import time
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator, Mapping, Sequence
 
 import cv2
 import numpy as np
@@ -253,8 +253,13 @@ class _Source:
         pass
 
     def describe(self) -> dict:
-        return {"kind": self.kind, "path": self.path, "n_frames": self.n_frames, "fps": self.fps,
-                "size": list(self.size)}  # fmt: skip
+        return {
+            "kind": self.kind,
+            "path": self.path,
+            "n_frames": self.n_frames,
+            "fps": self.fps,
+            "size": list(self.size),
+        }
 
 
 class _VideoSource(_Source):
@@ -267,7 +272,9 @@ class _VideoSource(_Source):
         self.cap = cv2.VideoCapture(int(path) if live else str(path))
         if not self.cap.isOpened():
             what = "camera" if live else "video"
-            raise InputError(f"OpenCV cannot open {what} {self.path}" + ("" if live else " (unreadable or not a video)"))
+            raise InputError(
+                f"OpenCV cannot open {what} {self.path}" + ("" if live else " (unreadable or not a video)")
+            )
         self.fps = float(self.cap.get(cv2.CAP_PROP_FPS)) or None
         n = int(round(self.cap.get(cv2.CAP_PROP_FRAME_COUNT)))
         self.n_frames = None if live else (n if n > 0 else None)
@@ -313,8 +320,9 @@ class _ImageFolderSource(_Source):
 
     def __init__(self, folder: Path, start_number: int | None = None, n_frames: int | None = None):
         self.path = str(folder)
-        files = sorted((p for p in folder.iterdir() if p.suffix.lower() in IMAGE_EXTENSIONS and p.is_file()),
-                       key=_natural_key)  # fmt: skip
+        files = sorted(
+            (p for p in folder.iterdir() if p.suffix.lower() in IMAGE_EXTENSIONS and p.is_file()), key=_natural_key
+        )
         if not files:
             raise InputError(f"image folder {folder} holds no {'/'.join(e[1:] for e in IMAGE_EXTENSIONS[:3])} files")
         nums = [re.search(r"(\d+)$", p.stem) for p in files]
@@ -409,10 +417,23 @@ class MultiCameraInput:
     stats : per-camera counts of bad frames (filled as the run goes).
     """
 
-    def __init__(self, rig, sources: dict[str, _Source], fps: float, frame_range: slice, calibration: str,
-                 mapping_how: str, size_policy: dict, image_sizes: dict, bayer=None, backgrounds=None,
-                 live: bool = False, pad_to_calibration: bool = False, scene: str | None = None,
-                 calib_sizes: dict | None = None):  # fmt: skip
+    def __init__(
+        self,
+        rig,
+        sources: dict[str, _Source],
+        fps: float,
+        frame_range: slice,
+        calibration: str,
+        mapping_how: str,
+        size_policy: dict,
+        image_sizes: dict,
+        bayer=None,
+        backgrounds=None,
+        live: bool = False,
+        pad_to_calibration: bool = False,
+        scene: str | None = None,
+        calib_sizes: dict | None = None,
+    ):
         self.rig = rig
         self.camera_names = list(rig.names)
         self._sources = sources
@@ -454,8 +475,11 @@ class MultiCameraInput:
         cams = {}
         for n in self.camera_names:
             d = self._sources[n].describe()
-            d.update(calibration_size=list(self._calib_sizes[n]),
-                     image_size=list(self.image_sizes[n]), size_policy=self.size_policy[n])  # fmt: skip
+            d.update(
+                calibration_size=list(self._calib_sizes[n]),
+                image_size=list(self.image_sizes[n]),
+                size_policy=self.size_policy[n],
+            )
             cams[n] = d
         return {
             "scene": self._scene,
@@ -463,15 +487,28 @@ class MultiCameraInput:
             "cameras": cams,
             "matched_by": self.mapping_how,
             "fps": self.fps,
-            "frames": {"start": self.start, "stop": self.stop, "step": self.step, "n_frames": self.n_frames,
-                       "common_length": self.common_length},  # fmt: skip
+            "frames": {
+                "start": self.start,
+                "stop": self.stop,
+                "step": self.step,
+                "n_frames": self.n_frames,
+                "common_length": self.common_length,
+            },
             "bayer": self.bayer,
         }
 
     def summary(self) -> dict:
         """Per-camera bad-frame counts so far, for run.json."""
-        return {n: {"delivered": s.delivered, "corrupt": s.corrupt, "missing": s.missing, "black": s.black,
-                    "ended_at": s.ended_at} for n, s in self.stats.items()}  # fmt: skip
+        return {
+            n: {
+                "delivered": s.delivered,
+                "corrupt": s.corrupt,
+                "missing": s.missing,
+                "black": s.black,
+                "ended_at": s.ended_at,
+            }
+            for n, s in self.stats.items()
+        }
 
     def __repr__(self) -> str:
         return f"MultiCameraInput(cameras={self.camera_names}, fps={self.fps:g}, n_frames={self.n_frames})"
@@ -484,8 +521,13 @@ class MultiCameraInput:
     # ------------------------------------------------------------- iteration
     def _warn_bad(self, cam: str, kind: str, index: int, count: int, what: str) -> None:
         if count == 1:
-            log.warning("camera %s: %s at frame %d (%s); using None for it (further ones summarised)",
-                        cam, what, index, self.mapping[cam])  # fmt: skip
+            log.warning(
+                "camera %s: %s at frame %d (%s); using None for it (further ones summarised)",
+                cam,
+                what,
+                index,
+                self.mapping[cam],
+            )
         elif count % _SUMMARY_EVERY == 0:
             log.warning("camera %s: %d frames so far %s (last at frame %d)", cam, count, what, index)
 
@@ -597,8 +639,13 @@ class MultiCameraInput:
                     st.ended_at = index
                     n_ended += 1
                     if self.common_length is not None and index < self.common_length:
-                        log.warning("camera %s stopped delivering at frame %d of %d (%s); None from then on",
-                                    cam, index, self.common_length, self.mapping[cam])  # fmt: skip
+                        log.warning(
+                            "camera %s stopped delivering at frame %d of %d (%s); None from then on",
+                            cam,
+                            index,
+                            self.common_length,
+                            self.mapping[cam],
+                        )
                     elif self.live:
                         log.warning("camera %s stopped delivering at frame %d; None from then on", cam, index)
                 elif status == "corrupt":
@@ -612,8 +659,11 @@ class MultiCameraInput:
                     self._warn_bad(cam, status, index, st.black, "empty (all-zero) frame")
             if n_ended == len(self.camera_names):
                 if self.common_length is not None and index < self.common_length:
-                    log.warning("every camera stopped delivering at frame %d (expected %d frames); stopping",
-                                index, self.common_length)  # fmt: skip
+                    log.warning(
+                        "every camera stopped delivering at frame %d (expected %d frames); stopping",
+                        index,
+                        self.common_length,
+                    )
                 break
             if self.live:
                 now = time.monotonic()
@@ -647,14 +697,29 @@ def _size_policy(cam, size: tuple[int, int], where: str):
         return cam, "same"
     dx, dy = abs(w - W) / W, abs(h - H) / H
     if dx <= _CROP_TOL and dy <= _CROP_TOL:
-        log.warning("camera %s: image is %dx%d but the calibration says %dx%d (%s); a few pixels of "
-                    "padding/cropping: keeping the calibration's intrinsics and principal point",
-                    cam.name, w, h, W, H, where)  # fmt: skip
+        log.warning(
+            "camera %s: image is %dx%d but the calibration says %dx%d (%s); a few pixels of "
+            "padding/cropping: keeping the calibration's intrinsics and principal point",
+            cam.name,
+            w,
+            h,
+            W,
+            H,
+            where,
+        )
         return cam, "cropped"
     if abs((w / h) / (W / H) - 1.0) <= _ASPECT_TOL:
-        log.warning("camera %s: image is %dx%d but the calibration says %dx%d (%s); same aspect ratio: "
-                    "the video was resized, scaling the intrinsics by %.4g",
-                    cam.name, w, h, W, H, where, w / W)  # fmt: skip
+        log.warning(
+            "camera %s: image is %dx%d but the calibration says %dx%d (%s); same aspect ratio: "
+            "the video was resized, scaling the intrinsics by %.4g",
+            cam.name,
+            w,
+            h,
+            W,
+            H,
+            where,
+            w / W,
+        )
         return cam.resized((w, h)), "resized"
     raise InputError(
         f"camera {cam.name}: image size {w}x{h} ({where}) does not fit the calibration's {W}x{H} "
@@ -699,8 +764,16 @@ def _load_backgrounds(background, names: Sequence[str]) -> dict[str, np.ndarray]
 
 
 # ------------------------------------------------------------------ entry point
-def open_inputs(scene=None, calib=None, videos=None, cameras=None, frames=None, background=None,
-                fps: float | None = None, pad_to_calibration: bool = False) -> MultiCameraInput:  # fmt: skip
+def open_inputs(
+    scene=None,
+    calib=None,
+    videos=None,
+    cameras=None,
+    frames=None,
+    background=None,
+    fps: float | None = None,
+    pad_to_calibration: bool = False,
+) -> MultiCameraInput:
     """Open the tracker's inputs.
 
     Parameters
@@ -794,9 +867,12 @@ def open_inputs(scene=None, calib=None, videos=None, cameras=None, frames=None, 
         if cameras:  # keep the order the user asked for
             names = [c for c in candidates if c in src]
         if how in ("order", "partial"):
-            log.warning("input names %s do not all match the calibration cameras %s: matched %s",
-                        [Path(v).name for v in src_names], list(candidates),
-                        "by order" if how == "order" else "partly by name, the rest by order")  # fmt: skip
+            log.warning(
+                "input names %s do not all match the calibration cameras %s: matched %s",
+                [Path(v).name for v in src_names],
+                list(candidates),
+                "by order" if how == "order" else "partly by name, the rest by order",
+            )
         rig = full_rig.select(names)
     for n in names:
         log.info("camera %s <- %s", n, src[n].path)
@@ -820,15 +896,20 @@ def open_inputs(scene=None, calib=None, videos=None, cameras=None, frames=None, 
     # lengths and rates
     lengths = {n: src[n].n_frames for n in names if src[n].n_frames is not None}
     if len(set(lengths.values())) > 1:
-        log.warning("inputs have different lengths %s: tracking the common part (%d frames)",
-                    lengths, min(lengths.values()))  # fmt: skip
+        log.warning(
+            "inputs have different lengths %s: tracking the common part (%d frames)", lengths, min(lengths.values())
+        )
     rates = {n: src[n].fps for n in names if src[n].fps}
     if fps is None:
         if rates:
             fps = rates[names[0]] if names[0] in rates else next(iter(rates.values()))
             if len({round(r, 3) for r in rates.values()}) > 1:
-                log.warning("inputs have different frame rates %s: using %g Hz (camera %s) for the time stamps",
-                            rates, fps, names[0] if names[0] in rates else next(iter(rates)))  # fmt: skip
+                log.warning(
+                    "inputs have different frame rates %s: using %g Hz (camera %s) for the time stamps",
+                    rates,
+                    fps,
+                    names[0] if names[0] in rates else next(iter(rates)),
+                )
         else:
             fps = _DEFAULT_FPS
             log.warning("no frame rate known for the inputs (image folders): assuming %g Hz (set fps)", fps)
@@ -841,9 +922,22 @@ def open_inputs(scene=None, calib=None, videos=None, cameras=None, frames=None, 
         for s in src.values():
             s.close()
         raise
-    inp = MultiCameraInput(rig, src, fps, frame_range, str(calib_path), how, policy, sizes, bayer=bayer,
-                           backgrounds=backgrounds, live=live, pad_to_calibration=pad_to_calibration,
-                           scene=scene_path, calib_sizes=calib_sizes)  # fmt: skip
+    inp = MultiCameraInput(
+        rig,
+        src,
+        fps,
+        frame_range,
+        str(calib_path),
+        how,
+        policy,
+        sizes,
+        bayer=bayer,
+        backgrounds=backgrounds,
+        live=live,
+        pad_to_calibration=pad_to_calibration,
+        scene=scene_path,
+        calib_sizes=calib_sizes,
+    )
     return inp
 
 
@@ -875,8 +969,10 @@ def _pick_sources(cams: Sequence[str], srcs: Sequence[str]) -> tuple[list[tuple[
         k = normalise_name(c)
         hits = [j for j, s in enumerate(keys) if s == k]
         if len(hits) != 1:
-            raise InputError(f"cannot tell which of the inputs {list(srcs)} is camera {c} "
-                             f"(--cameras {list(cams)}): give one input per selected camera")  # fmt: skip
+            raise InputError(
+                f"cannot tell which of the inputs {list(srcs)} is camera {c} "
+                f"(--cameras {list(cams)}): give one input per selected camera"
+            )
         pairs.append((c, hits[0]))
     log.info("using %d of the %d inputs (by name): %s", len(pairs), len(srcs), [srcs[j] for _, j in pairs])
     return pairs, "name"

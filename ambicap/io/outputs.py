@@ -50,17 +50,17 @@ import logging
 import os
 import platform
 import time
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, Mapping, Sequence
 
 import cv2
 import numpy as np
 
 from ..body.keypoints import BONES, KEYPOINT_INDEX, KEYPOINTS, keypoint_columns
+from ._json import json_default
 from ._streaming import Closing, CountedHeaderFile
 from .bvh_writer import BvhWriter
-from ._json import json_default
 
 __all__ = [
     "JointsWriter",
@@ -129,8 +129,14 @@ class JointsWriter(_CsvWriter):
     def __init__(self, path, fsync: bool = False):
         super().__init__(path, list(keypoint_columns()) + ["confidence", "cameras_ok"], fsync)
 
-    def write(self, frame: int, time_s: float, joints: np.ndarray | None = None,
-              confidence: float | None = None, cameras_ok: int | None = None) -> None:  # fmt: skip
+    def write(
+        self,
+        frame: int,
+        time_s: float,
+        joints: np.ndarray | None = None,
+        confidence: float | None = None,
+        cameras_ok: int | None = None,
+    ) -> None:
         """Append frame ``frame`` at ``time_s`` (s).
 
         Parameters
@@ -180,8 +186,7 @@ class TrcWriter(Closing):
     y_up : rotate ambicap's Z-up world to OpenSim's Y-up as Pose2Sim does.
     """
 
-    def __init__(self, path, fps: float, marker_names: Sequence[str] = KEYPOINTS, units: str = "m",
-                 y_up: bool = True):  # fmt: skip
+    def __init__(self, path, fps: float, marker_names: Sequence[str] = KEYPOINTS, units: str = "m", y_up: bool = True):
         if units not in ("m", "mm"):
             raise ValueError(f"TRC units must be 'm' or 'mm', not {units!r}")
         if not fps > 0:
@@ -195,7 +200,7 @@ class TrcWriter(Closing):
         self._file: CountedHeaderFile | None = None  # opened at the first frame (its number is in the header)
 
     def _open(self, start_frame: int) -> None:
-        rate = "%g" % self.fps
+        rate = f"{self.fps:g}"
         n = len(self.markers)
         name, units, start = self.path.name, self.units, str(int(start_frame) + 1)
 
@@ -250,8 +255,10 @@ def read_trc(path) -> tuple[dict, list[str], np.ndarray, np.ndarray, np.ndarray]
     names = [n for n in lines[3].split("\t")[2:] if n.strip()]
     rows = [ln.split("\t") for ln in lines[5:] if ln.strip()]
     m = len(names)
-    data = np.array([[float(v) if v.strip() else np.nan for v in (r + [""] * (2 + 3 * m - len(r)))[: 2 + 3 * m]]
-                     for r in rows], float).reshape(-1, 2 + 3 * m)  # fmt: skip
+    data = np.array(
+        [[float(v) if v.strip() else np.nan for v in (r + [""] * (2 + 3 * m - len(r)))[: 2 + 3 * m]] for r in rows],
+        float,
+    ).reshape(-1, 2 + 3 * m)
     return header, names, data[:, 0].astype(int), data[:, 1], data[:, 2:].reshape(-1, m, 3)
 
 
@@ -331,8 +338,9 @@ class RunLog:
         n = self.data["frames_done"]
         self.data["processing_fps"] = n / elapsed if elapsed > 0 and n else None
         counts = self.data["timing_counts"]
-        self.data["timings_per_call_ms"] = {k: 1000.0 * v / counts[k] for k, v in self.data["timings_s"].items()
-                                            if counts.get(k)}  # fmt: skip
+        self.data["timings_per_call_ms"] = {
+            k: 1000.0 * v / counts[k] for k, v in self.data["timings_s"].items() if counts.get(k)
+        }
         tmp = self.path.with_name(self.path.name + ".tmp")
         tmp.write_text(json.dumps(self.data, indent=2, default=json_default))
         os.replace(tmp, self.path)
@@ -419,11 +427,15 @@ class OverlayWriter(Closing):
             self._size[camera] = (w, h)
         return vw
 
-    def write(self, index: int, images: Mapping[str, np.ndarray | None],
-              skeleton: Mapping[str, np.ndarray] | np.ndarray | None = None,
-              outline: Mapping[str, object] | None = None,
-              draw: Callable[[str, np.ndarray], np.ndarray] | None = None,
-              label: str | None = None) -> None:  # fmt: skip
+    def write(
+        self,
+        index: int,
+        images: Mapping[str, np.ndarray | None],
+        skeleton: Mapping[str, np.ndarray] | np.ndarray | None = None,
+        outline: Mapping[str, object] | None = None,
+        draw: Callable[[str, np.ndarray], np.ndarray] | None = None,
+        label: str | None = None,
+    ) -> None:
         """Draw and append one frame for every camera of the rig.
 
         Parameters
@@ -464,8 +476,11 @@ class OverlayWriter(Closing):
             cv2.putText(frame, text, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 3, cv2.LINE_AA)
             cv2.putText(frame, text, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 1, cv2.LINE_AA)
             if self.scale != 1.0:
-                frame = cv2.resize(frame, (max(2, round(frame.shape[1] * self.scale)),
-                                           max(2, round(frame.shape[0] * self.scale))), interpolation=cv2.INTER_AREA)  # fmt: skip
+                frame = cv2.resize(
+                    frame,
+                    (max(2, round(frame.shape[1] * self.scale)), max(2, round(frame.shape[0] * self.scale))),
+                    interpolation=cv2.INTER_AREA,
+                )
             w, h = self._size.get(name, (frame.shape[1], frame.shape[0]))
             if (frame.shape[1], frame.shape[0]) != (w, h):
                 frame = cv2.resize(frame, (w, h), interpolation=cv2.INTER_AREA)
@@ -479,8 +494,9 @@ class OverlayWriter(Closing):
 
 
 # ------------------------------------------------------------------ plot
-def plot_trajectories(joints: np.ndarray, times: np.ndarray, path, n_instants: int = 5,
-                      title: str | None = None) -> Path:  # fmt: skip
+def plot_trajectories(
+    joints: np.ndarray, times: np.ndarray, path, n_instants: int = 5, title: str | None = None
+) -> Path:
     """Write ``trajectories.png``: the 3D skeleton at a few instants, head and hand paths, a top view.
 
     Parameters

@@ -37,9 +37,9 @@ from __future__ import annotations
 import csv
 import json
 import os
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator, Sequence
 
 import cv2
 import numpy as np
@@ -168,8 +168,17 @@ class SceneWriter:
     drop_mode : "black" or "duplicate": what a video gets for a dropped frame.
     """
 
-    def __init__(self, path, rig, fps: float, format: str = "video", bayer: str | None = None,
-                 metadata: dict | None = None, n_frames: int | None = None, drop_mode: str = "black"):  # fmt: skip
+    def __init__(
+        self,
+        path,
+        rig,
+        fps: float,
+        format: str = "video",
+        bayer: str | None = None,
+        metadata: dict | None = None,
+        n_frames: int | None = None,
+        drop_mode: str = "black",
+    ):
         from .. import __version__
         from ..cameras import save_calibration
 
@@ -235,8 +244,9 @@ class SceneWriter:
             d = self.path / "videos"
             d.mkdir(exist_ok=True)
             h, wd = shape[:2]
-            w = cv2.VideoWriter(str(d / f"{camera}.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (wd, h),
-                                isColor=True)  # fmt: skip
+            w = cv2.VideoWriter(
+                str(d / f"{camera}.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (wd, h), isColor=True
+            )
             if not w.isOpened():
                 raise SceneError(f"OpenCV could not open an mp4v writer for {d / f'{camera}.mp4'}")
             self._writers[camera] = w
@@ -371,8 +381,9 @@ class Scene:
             img = img[..., 0].copy()  # a raw mosaic stored in a colour video
         return img
 
-    def frames(self, cameras: Sequence[str] | None = None, start: int = 0, stop: int | None = None,
-               demosaic: bool = False) -> Iterator[tuple[int, dict[str, np.ndarray | None]]]:  # fmt: skip
+    def frames(
+        self, cameras: Sequence[str] | None = None, start: int = 0, stop: int | None = None, demosaic: bool = False
+    ) -> Iterator[tuple[int, dict[str, np.ndarray | None]]]:
         """Iterate over synchronised frames.
 
         Yields

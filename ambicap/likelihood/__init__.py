@@ -22,8 +22,8 @@ tapered capsule ~0.92 (the JSON in benchmarks/results has the figures).
 
 from .base import Cloud, Likelihood, LikelihoodTerm, Observation, as_cloud, sample_foreground
 from .collision import CollisionTerm, capsules, default_collision_pairs, segment_distance
-from .parts import PartsTerm
 from .inside import DEFAULT_SHAPE, SHAPES, projected_mask, projected_shapes
+from .parts import PartsTerm
 from .silhouette import DualSilhouetteTerm, SilhouetteTerm, dual_distance, silhouette_distance
 
 
@@ -48,8 +48,24 @@ def default_likelihood(
 
 
 __all__ = [
-    "Cloud", "CollisionTerm", "DEFAULT_SHAPE", "DualSilhouetteTerm", "Likelihood", "LikelihoodTerm",
-    "Observation", "PartsTerm", "SHAPES", "SilhouetteTerm", "as_cloud", "capsules", "default_collision_pairs",
-    "default_likelihood", "dual_distance", "projected_mask", "projected_shapes", "sample_foreground",
-    "segment_distance", "silhouette_distance",
-]  # fmt: skip
+    "Cloud",
+    "CollisionTerm",
+    "DEFAULT_SHAPE",
+    "DualSilhouetteTerm",
+    "Likelihood",
+    "LikelihoodTerm",
+    "Observation",
+    "PartsTerm",
+    "SHAPES",
+    "SilhouetteTerm",
+    "as_cloud",
+    "capsules",
+    "default_collision_pairs",
+    "default_likelihood",
+    "dual_distance",
+    "projected_mask",
+    "projected_shapes",
+    "sample_foreground",
+    "segment_distance",
+    "silhouette_distance",
+]

@@ -22,8 +22,28 @@ import numpy as np
 from numba import njit
 
 # Layout of one projected-segment record (see _segment_shape).
-(SH_VALID, SH_UMIN, SH_UMAX, SH_VMIN, SH_VMAX, SH_C0U, SH_C0V, SH_C1U, SH_C1V, SH_W0, SH_W1,
- SH_EU, SH_EV, SH_LEN, SH_Q0A, SH_Q0B, SH_Q0C, SH_Q1A, SH_Q1B, SH_Q1C) = range(20)  # fmt: skip
+(
+    SH_VALID,
+    SH_UMIN,
+    SH_UMAX,
+    SH_VMIN,
+    SH_VMAX,
+    SH_C0U,
+    SH_C0V,
+    SH_C1U,
+    SH_C1V,
+    SH_W0,
+    SH_W1,
+    SH_EU,
+    SH_EV,
+    SH_LEN,
+    SH_Q0A,
+    SH_Q0B,
+    SH_Q0C,
+    SH_Q1A,
+    SH_Q1B,
+    SH_Q1C,
+) = range(20)
 SH_SIZE = 20
 
 MODE_CAPSULE = 0
@@ -38,10 +58,14 @@ NEAR = 0.05
 def camera_vector(camera) -> np.ndarray:
     """Flat float64 parameter vector of a :class:`~ambicap.cameras.Camera` for the kernels."""
     K = camera.K
-    return np.concatenate([
-        camera.R.ravel(), camera.t,
-        [K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]], camera.dist[:5],
-    ]).astype(np.float64)  # fmt: skip
+    return np.concatenate(
+        [
+            camera.R.ravel(),
+            camera.t,
+            [K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]],
+            camera.dist[:5],
+        ]
+    ).astype(np.float64)
 
 
 @njit(cache=True, inline="always")
@@ -390,8 +414,9 @@ def point_grid(points: np.ndarray, cell: float = 16.0):
 
 
 @njit(cache=True, fastmath=True)
-def dual_grid_kernel(seg_rot, seg_org, length, r0, r1, aspect, order, cp, mode,
-                     points, offsets, origin, cell, n_cols, n_rows, out):  # fmt: skip
+def dual_grid_kernel(
+    seg_rot, seg_org, length, r0, r1, aspect, order, cp, mode, points, offsets, origin, cell, n_cols, n_rows, out
+):
     """As :func:`dual_kernel` with the points binned by :func:`point_grid`.
 
     Each segment visits only the points of the grid cells under its bounding
@@ -420,7 +445,12 @@ def dual_grid_kernel(seg_rot, seg_org, length, r0, r1, aspect, order, cp, mode,
             c1 = max(0.0, min(n_cols - 1.0, np.floor((umax - origin[0]) * inv)))
             q0 = max(0.0, min(n_rows - 1.0, np.floor((vmin - origin[1]) * inv)))
             q1 = max(0.0, min(n_rows - 1.0, np.floor((vmax - origin[1]) * inv)))
-            if umax < origin[0] or vmax < origin[1] or umin > origin[0] + n_cols * cell or vmin > origin[1] + n_rows * cell:
+            if (
+                umax < origin[0]
+                or vmax < origin[1]
+                or umin > origin[0] + n_cols * cell
+                or vmin > origin[1] + n_rows * cell
+            ):
                 continue
             for q in range(int(q0), int(q1) + 1):
                 row = q * n_cols
@@ -507,8 +537,9 @@ def silhouette_grouped_kernel(rot, org, gframe, gstart, pts, cp, img, out):
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def dual_grid_hull_kernel(seg_rot, seg_org, length, r0, r1, aspect, order, cp,
-                          points, offsets, origin, cell, n_cols, n_rows, out):  # fmt: skip
+def dual_grid_hull_kernel(
+    seg_rot, seg_org, length, r0, r1, aspect, order, cp, points, offsets, origin, cell, n_cols, n_rows, out
+):
     """:func:`dual_grid_kernel` for the ``"hull"`` shape with a branch-free inner loop.
 
     Each segment tests every point of the grid rows under its bounding box
@@ -535,7 +566,12 @@ def dual_grid_hull_kernel(seg_rot, seg_org, length, r0, r1, aspect, order, cp,
                 continue
             umin, umax = rec[s, SH_UMIN], rec[s, SH_UMAX]
             vmin, vmax = rec[s, SH_VMIN], rec[s, SH_VMAX]
-            if umax < origin[0] or vmax < origin[1] or umin > origin[0] + n_cols * cell or vmin > origin[1] + n_rows * cell:
+            if (
+                umax < origin[0]
+                or vmax < origin[1]
+                or umin > origin[0] + n_cols * cell
+                or vmin > origin[1] + n_rows * cell
+            ):
                 continue
             c0 = max(0.0, min(n_cols - 1.0, np.floor((umin - origin[0]) * inv)))
             c1 = max(0.0, min(n_cols - 1.0, np.floor((umax - origin[0]) * inv)))

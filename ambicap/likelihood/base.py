@@ -39,8 +39,9 @@ Choices the paper leaves open
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -122,7 +123,7 @@ class Observation:
         seed: int | None = 0,
         threshold: float = 0.5,
         cues: Mapping[str, Any] | None = None,
-    ) -> "Observation":
+    ) -> Observation:
         """Build an observation, drawing ``n_foreground`` dual-term samples per camera."""
         rng = np.random.default_rng(seed)
         sil = [np.asarray(s, dtype=np.float32) for s in silhouettes]

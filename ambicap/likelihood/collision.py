@@ -1,4 +1,4 @@
-"""Self-collision penalty of the cone model (the "collision computation" cue of Fontmarty et al., ICIP 2008, end of 3.2).
+"""Self-collision penalty of the cone model ("collision computation" in Fontmarty et al., ICIP 2008, end of 3.2).
 
 The paper mentions a collision likelihood without describing it; this is the
 usual capsule version.
@@ -39,8 +39,8 @@ Choices
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from itertools import product
-from typing import Sequence
 
 import numpy as np
 

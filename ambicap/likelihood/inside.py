@@ -91,8 +91,12 @@ def segment_order(model: BodyModel) -> np.ndarray:
 
 def _segment_arrays(model: BodyModel):
     t = model.segment_table()
-    return (np.ascontiguousarray(t["length"], float), np.ascontiguousarray(t["r0"], float),
-            np.ascontiguousarray(t["r1"], float), np.ascontiguousarray(t["aspect"], float))  # fmt: skip
+    return (
+        np.ascontiguousarray(t["length"], float),
+        np.ascontiguousarray(t["r0"], float),
+        np.ascontiguousarray(t["r1"], float),
+        np.ascontiguousarray(t["aspect"], float),
+    )
 
 
 def projected_mask(
@@ -110,8 +114,16 @@ def projected_mask(
     rot, org = model.segment_frames(np.atleast_2d(state)[:1])
     w, h = camera.size
     out = np.zeros((h // scale, w // scale), np.uint8)
-    mask_kernel(np.ascontiguousarray(rot[0]), np.ascontiguousarray(org[0]), *_segment_arrays(model),
-                segment_order(model), camera_vector(camera), shape_mode(shape), float(scale), out)  # fmt: skip
+    mask_kernel(
+        np.ascontiguousarray(rot[0]),
+        np.ascontiguousarray(org[0]),
+        *_segment_arrays(model),
+        segment_order(model),
+        camera_vector(camera),
+        shape_mode(shape),
+        float(scale),
+        out,
+    )
     return out
 
 
@@ -119,6 +131,12 @@ def projected_shapes(model: BodyModel, states: np.ndarray, camera, shape: str = 
     """Per-particle, per-segment 2D shape records ``(N, S, 20)`` (layout in ``_kernels.SH_*``)."""
     rot, org = model.segment_frames(np.atleast_2d(states))
     out = np.zeros((rot.shape[0], rot.shape[1], SH_SIZE))
-    shapes_kernel(np.ascontiguousarray(rot), np.ascontiguousarray(org), *_segment_arrays(model),
-                  camera_vector(camera), shape_mode(shape), out)  # fmt: skip
+    shapes_kernel(
+        np.ascontiguousarray(rot),
+        np.ascontiguousarray(org),
+        *_segment_arrays(model),
+        camera_vector(camera),
+        shape_mode(shape),
+        out,
+    )
     return out

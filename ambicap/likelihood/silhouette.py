@@ -103,11 +103,29 @@ class SilhouetteTerm(LikelihoodTerm):
         org = np.ascontiguousarray(cloud.pose.origins)
         for c, cam in enumerate(observation.rig):
             if self.facing:
-                silhouette_kernel(rot, org, self._frame, self._pts, self._nrm, observation.camera_vector(c),
-                                  cam.center, observation.silhouettes[c], self.facing, out[c])  # fmt: skip
+                silhouette_kernel(
+                    rot,
+                    org,
+                    self._frame,
+                    self._pts,
+                    self._nrm,
+                    observation.camera_vector(c),
+                    cam.center,
+                    observation.silhouettes[c],
+                    self.facing,
+                    out[c],
+                )
             else:
-                silhouette_grouped_kernel(rot, org, self._gframe, self._gstart, self._gpts,
-                                          observation.camera_vector(c), observation.silhouettes[c], out[c])  # fmt: skip
+                silhouette_grouped_kernel(
+                    rot,
+                    org,
+                    self._gframe,
+                    self._gstart,
+                    self._gpts,
+                    observation.camera_vector(c),
+                    observation.silhouettes[c],
+                    out[c],
+                )
         return out
 
     def _evaluate(self, cloud: Cloud, observation: Observation) -> np.ndarray:
@@ -148,11 +166,26 @@ class DualSilhouetteTerm(LikelihoodTerm):
             if len(pts) == 0:
                 continue
             if self._mode == MODE_HULL:
-                dual_grid_hull_kernel(cloud.seg_rot, cloud.seg_org, *self._seg, self._order, observation.camera_vector(c),
-                                      *observation.foreground_grid(c, self.cell), out[c])  # fmt: skip
+                dual_grid_hull_kernel(
+                    cloud.seg_rot,
+                    cloud.seg_org,
+                    *self._seg,
+                    self._order,
+                    observation.camera_vector(c),
+                    *observation.foreground_grid(c, self.cell),
+                    out[c],
+                )
             else:
-                dual_grid_kernel(cloud.seg_rot, cloud.seg_org, *self._seg, self._order, observation.camera_vector(c),
-                                 self._mode, *observation.foreground_grid(c, self.cell), out[c])  # fmt: skip
+                dual_grid_kernel(
+                    cloud.seg_rot,
+                    cloud.seg_org,
+                    *self._seg,
+                    self._order,
+                    observation.camera_vector(c),
+                    self._mode,
+                    *observation.foreground_grid(c, self.cell),
+                    out[c],
+                )
         return out
 
     def distances(self, cloud: Cloud, observation: Observation) -> np.ndarray:

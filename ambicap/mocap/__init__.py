@@ -26,9 +26,16 @@ def default_motion_path() -> Path:
 
 
 __all__ = [
-    "DEFAULT_MOTION", "FAMILIES", "MocapClip", "MocapError", "clip_keypoints", "default_motion_path",
-    "detect_family", "dimensions_from_keypoints", "load_bvh",
-]  # fmt: skip
+    "DEFAULT_MOTION",
+    "FAMILIES",
+    "MocapClip",
+    "MocapError",
+    "clip_keypoints",
+    "default_motion_path",
+    "detect_family",
+    "dimensions_from_keypoints",
+    "load_bvh",
+]
 
 from .fit import FitResult, MotionFit, fit_clip, fit_states, initial_state, resample_keypoints  # noqa: E402
 

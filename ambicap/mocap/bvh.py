@@ -247,9 +247,16 @@ def load_bvh(
 
     pos = pos[start:] * scale @ _Y_UP_TO_Z_UP.T
     clip = MocapClip(
-        name=path.stem, fps=float(fps), joint_names=tuple(names), positions=pos, source_path=path,
-        family=fam, units_m=scale, start_frame=start, parents=parents,
-    )  # fmt: skip
+        name=path.stem,
+        fps=float(fps),
+        joint_names=tuple(names),
+        positions=pos,
+        source_path=path,
+        family=fam,
+        units_m=scale,
+        start_frame=start,
+        parents=parents,
+    )
     pelvis = pelvis_trajectory(clip)
     if on_floor:
         if spec.has_legs:

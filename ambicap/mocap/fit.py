@@ -98,7 +98,7 @@ class MotionFit:
     def __len__(self) -> int:
         return len(self.times)
 
-    def looped(self, n_frames: int) -> "MotionFit":
+    def looped(self, n_frames: int) -> MotionFit:
         """Exactly ``n_frames`` frames: cut, or played forwards then backwards.
 
         A clip shorter than a requested scene is extended by reversing it at
@@ -247,8 +247,18 @@ def fit_states(
 
     def solve(x0):
         x0 = np.clip(x0, lo + eps, hi - eps)
-        sol = least_squares(prob.fun, x0, jac=prob.jac, bounds=(lo, hi), x_scale=x_scale, method="trf",
-                            max_nfev=max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-10)  # fmt: skip
+        sol = least_squares(
+            prob.fun,
+            x0,
+            jac=prob.jac,
+            bounds=(lo, hi),
+            x_scale=x_scale,
+            method="trf",
+            max_nfev=max_nfev,
+            ftol=1e-10,
+            xtol=1e-10,
+            gtol=1e-10,
+        )
         return sol.x, sol.nfev
 
     def mean_err(x):
@@ -362,7 +372,15 @@ def fit_clip(
     model = BodyModel(dims, kind)
     res = fit_states(kp, model, **fit_kwargs)
     return MotionFit(
-        name=clip.name, fps=fps, times=times, keypoints=kp, states=res.states, dims=dims, kind=kind,
-        residual_mm=res.residual_mm, source_path=clip.source_path, fit_seconds=res.seconds,
+        name=clip.name,
+        fps=fps,
+        times=times,
+        keypoints=kp,
+        states=res.states,
+        dims=dims,
+        kind=kind,
+        residual_mm=res.residual_mm,
+        source_path=clip.source_path,
+        fit_seconds=res.seconds,
         extra={"n_eval": res.n_eval},
-    )  # fmt: skip
+    )

@@ -54,9 +54,20 @@ if TYPE_CHECKING:
     from .bvh import MocapClip
 
 _DIRECT = (
-    "neck", "l_shoulder", "l_elbow", "l_wrist", "r_shoulder", "r_elbow", "r_wrist",
-    "l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle",
-)  # fmt: skip
+    "neck",
+    "l_shoulder",
+    "l_elbow",
+    "l_wrist",
+    "r_shoulder",
+    "r_elbow",
+    "r_wrist",
+    "l_hip",
+    "l_knee",
+    "l_ankle",
+    "r_hip",
+    "r_knee",
+    "r_ankle",
+)
 
 
 @dataclass(frozen=True)
@@ -95,35 +106,84 @@ FAMILIES: dict[str, FamilySpec] = {
     # CMU ASF unit = 1/0.45 inch.
     "cmu_mb": FamilySpec(
         "cmu_mb",
-        _sided({"neck": "Neck1", "l_shoulder": "LeftArm", "l_elbow": "LeftForeArm", "l_wrist": "LeftHand",
-                "l_hip": "LeftUpLeg", "l_knee": "LeftLeg", "l_ankle": "LeftFoot"},
-               lambda v: v.replace("Left", "Right")),
-        ("LeftUpLeg", "RightUpLeg"), "Head", "Head_End", None, 0.0254 / 0.45, 1,
-    ),  # fmt: skip
+        _sided(
+            {
+                "neck": "Neck1",
+                "l_shoulder": "LeftArm",
+                "l_elbow": "LeftForeArm",
+                "l_wrist": "LeftHand",
+                "l_hip": "LeftUpLeg",
+                "l_knee": "LeftLeg",
+                "l_ankle": "LeftFoot",
+            },
+            lambda v: v.replace("Left", "Right"),
+        ),
+        ("LeftUpLeg", "RightUpLeg"),
+        "Head",
+        "Head_End",
+        None,
+        0.0254 / 0.45,
+        1,
+    ),
     # The DAZ-friendly cgspeed conversions come with and without eyes/fingers.
     "daz": FamilySpec(
         "daz",
-        _sided({"neck": "neck", "l_shoulder": "lShldr", "l_elbow": "lForeArm", "l_wrist": "lHand",
-                "l_hip": "lThigh", "l_knee": "lShin", "l_ankle": "lFoot"},
-               lambda v: "r" + v[1:]),
-        ("lThigh", "rThigh"), "head", "head_End", ("leftEye", "rightEye"), 0.01, 5, head_extend_m=0.0876,
-    ),  # fmt: skip
+        _sided(
+            {
+                "neck": "neck",
+                "l_shoulder": "lShldr",
+                "l_elbow": "lForeArm",
+                "l_wrist": "lHand",
+                "l_hip": "lThigh",
+                "l_knee": "lShin",
+                "l_ankle": "lFoot",
+            },
+            lambda v: "r" + v[1:],
+        ),
+        ("lThigh", "rThigh"),
+        "head",
+        "head_End",
+        ("leftEye", "rightEye"),
+        0.01,
+        5,
+        head_extend_m=0.0876,
+    ),
     "cc_rig": FamilySpec(
         "cc_rig",
-        _sided({"neck": "CC_Base_NeckTwist01", "l_shoulder": "CC_Base_L_Upperarm",
-                "l_elbow": "CC_Base_L_Forearm", "l_wrist": "CC_Base_L_Hand", "l_hip": "CC_Base_L_Thigh",
-                "l_knee": "CC_Base_L_Calf", "l_ankle": "CC_Base_L_Foot"},
-               lambda v: v.replace("_L_", "_R_")),
-        ("CC_Base_L_Thigh", "CC_Base_R_Thigh"), "CC_Base_Head", None, ("CC_Base_L_Eye", "CC_Base_R_Eye"),
-        0.01, 0,
-    ),  # fmt: skip
+        _sided(
+            {
+                "neck": "CC_Base_NeckTwist01",
+                "l_shoulder": "CC_Base_L_Upperarm",
+                "l_elbow": "CC_Base_L_Forearm",
+                "l_wrist": "CC_Base_L_Hand",
+                "l_hip": "CC_Base_L_Thigh",
+                "l_knee": "CC_Base_L_Calf",
+                "l_ankle": "CC_Base_L_Foot",
+            },
+            lambda v: v.replace("_L_", "_R_"),
+        ),
+        ("CC_Base_L_Thigh", "CC_Base_R_Thigh"),
+        "CC_Base_Head",
+        None,
+        ("CC_Base_L_Eye", "CC_Base_R_Eye"),
+        0.01,
+        0,
+    ),
     "tum": FamilySpec(
         "tum",
-        _sided({"neck": "neck", "l_shoulder": "left_upper_arm", "l_elbow": "left_forearm",
-                "l_wrist": "left_hand"},
-               lambda v: v.replace("left", "right")),
-        ("hip",), "head", "head_End", None, 0.001, 0, has_legs=False, head_valid=False,
-    ),  # fmt: skip
+        _sided(
+            {"neck": "neck", "l_shoulder": "left_upper_arm", "l_elbow": "left_forearm", "l_wrist": "left_hand"},
+            lambda v: v.replace("left", "right"),
+        ),
+        ("hip",),
+        "head",
+        "head_End",
+        None,
+        0.001,
+        0,
+        has_legs=False,
+        head_valid=False,
+    ),
 }
 
 
@@ -153,24 +213,24 @@ def detect_family(joint_names, path: str | Path = "<clip>") -> str:
     )
 
 
-def _get(clip: "MocapClip", name: str) -> np.ndarray:
+def _get(clip: MocapClip, name: str) -> np.ndarray:
     return clip.positions[:, clip.joint_names.index(name)]
 
 
-def pelvis_trajectory(clip: "MocapClip") -> np.ndarray:
+def pelvis_trajectory(clip: MocapClip) -> np.ndarray:
     """(T, 3) pelvis keypoint of a clip, m."""
     spec = FAMILIES[clip.family]
     return np.mean([_get(clip, j) for j in spec.pelvis], axis=0)
 
 
-def arm_length(clip: "MocapClip") -> float:
+def arm_length(clip: MocapClip) -> float:
     """Median left shoulder-elbow plus elbow-wrist length over the clip, m."""
     j = FAMILIES[clip.family].joints
     sh, el, wr = (_get(clip, j[k]) for k in ("l_shoulder", "l_elbow", "l_wrist"))
     return float(np.median(np.linalg.norm(el - sh, axis=-1)) + np.median(np.linalg.norm(wr - el, axis=-1)))
 
 
-def clip_keypoints(clip: "MocapClip", hand_center: float = DEFAULT_DIMENSIONS.hand_center) -> np.ndarray:
+def clip_keypoints(clip: MocapClip, hand_center: float = DEFAULT_DIMENSIONS.hand_center) -> np.ndarray:
     """The 17 keypoints of a clip (see module notes).
 
     Parameters
@@ -202,7 +262,9 @@ def clip_keypoints(clip: "MocapClip", hand_center: float = DEFAULT_DIMENSIONS.ha
     else:
         # No usable top or eyes: extend the neck axis by the family's head
         # centre offset, scaled with the skeleton (DAZ without eyes).
-        size = np.median(np.linalg.norm(kp[:, KEYPOINT_INDEX["l_shoulder"]] - kp[:, KEYPOINT_INDEX["l_elbow"]], axis=-1))
+        size = np.median(
+            np.linalg.norm(kp[:, KEYPOINT_INDEX["l_shoulder"]] - kp[:, KEYPOINT_INDEX["l_elbow"]], axis=-1)
+        )
         kp[:, KEYPOINT_INDEX["head"]] = head + spec.head_extend_m * (size / _DAZ_UPPER_ARM_M) * axis
 
     for s in ("l", "r"):
@@ -235,9 +297,7 @@ def _median_dist(kp: np.ndarray, a: str, b: str) -> float:
     return float(np.median(d)) if d.size else float("nan")
 
 
-def dimensions_from_keypoints(
-    keypoints: np.ndarray, template: BodyDimensions = DEFAULT_DIMENSIONS
-) -> BodyDimensions:
+def dimensions_from_keypoints(keypoints: np.ndarray, template: BodyDimensions = DEFAULT_DIMENSIONS) -> BodyDimensions:
     """Body dimensions measured from keypoints (median over frames).
 
     Parameters

@@ -12,6 +12,18 @@ from .room import Box, Room, Sphere, build_room
 from .sensor import bayer_code, bayer_mosaic, demosaic, finish_image, lighting_gains
 
 __all__ = [
-    "Appearance", "Box", "Renderer", "RenderResult", "Room", "SKIN_TONES", "Sphere", "bayer_code",
-    "bayer_mosaic", "build_room", "demosaic", "finish_image", "lighting_gains", "room_cameras",
-]  # fmt: skip
+    "Appearance",
+    "Box",
+    "Renderer",
+    "RenderResult",
+    "Room",
+    "SKIN_TONES",
+    "Sphere",
+    "bayer_code",
+    "bayer_mosaic",
+    "build_room",
+    "demosaic",
+    "finish_image",
+    "lighting_gains",
+    "room_cameras",
+]

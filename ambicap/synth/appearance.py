@@ -75,7 +75,7 @@ class Appearance:
     extra: dict = field(default_factory=dict)
 
     @classmethod
-    def random(cls, seed: int | None = None, short_sleeves: bool | None = None) -> "Appearance":
+    def random(cls, seed: int | None = None, short_sleeves: bool | None = None) -> Appearance:
         """A random but plausible outfit and skin tone."""
         rng = np.random.default_rng(seed)
 
@@ -103,7 +103,7 @@ class Appearance:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Appearance":
+    def from_dict(cls, d: dict) -> Appearance:
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
@@ -163,7 +163,9 @@ def person_albedo(model, appearance: Appearance, seg: np.ndarray, tex: np.ndarra
     mat[hair] = HAIR
 
     out = np.empty((len(seg), 3))
-    colours = np.array([appearance.shirt, appearance.trousers, appearance.skin, appearance.hair, appearance.shoes], float)
+    colours = np.array(
+        [appearance.shirt, appearance.trousers, appearance.skin, appearance.hair, appearance.shoes], float
+    )
     out[:] = colours[mat]
     sd = appearance.seed
 

@@ -161,8 +161,9 @@ def _cap_hit(ox, oy, oz, dx, dy, dz, zc, r, c, side, a):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def cast_cones(cam_c, dirs, x0, y0, x1, y1, rot, org, length, r0, r1, aspect, cap_depth,
-               bc, br, depth, seg, normal, tex):  # fmt: skip
+def cast_cones(
+    cam_c, dirs, x0, y0, x1, y1, rot, org, length, r0, r1, aspect, cap_depth, bc, br, depth, seg, normal, tex
+):
     """Nearest cone hit of every pixel in the box ``[y0:y1, x0:x1]``.
 
     Parameters
@@ -419,6 +420,7 @@ def cast_room(cam_c, dirs, lo, hi, box_rot, box_c, box_h, sph_c, sph_r, depth, o
 # High-level renderer: person layer, compositing over the room, sensor effects.
 # ---------------------------------------------------------------------------
 
+
 @dataclass
 class RenderResult:
     """One rendered camera frame.
@@ -457,9 +459,17 @@ class Renderer:
     shadow : draw a soft contact shadow under the subject.
     """
 
-    def __init__(self, rig, model, appearance: Appearance | None = None, room: Room | None = None,
-                 light=(0.35, 0.25, 1.0), ambient: float = 0.45, cap_depth: float = 0.6,
-                 shadow: bool = True):  # fmt: skip
+    def __init__(
+        self,
+        rig,
+        model,
+        appearance: Appearance | None = None,
+        room: Room | None = None,
+        light=(0.35, 0.25, 1.0),
+        ambient: float = 0.45,
+        cap_depth: float = 0.6,
+        shadow: bool = True,
+    ):
         self.cameras = list(rig)
         self.model = model
         self.appearance = appearance or Appearance()
@@ -512,15 +522,41 @@ class Renderer:
         seg = np.empty((h, w), np.int16)
         normal = np.empty((h, w, 3), np.float32)
         tex = np.empty((h, w, 2), np.float32)
-        cast_cones(np.asarray(camera.center, float), self._dirs[cam], x0, y0, x1, y1, rot, org, self._length,
-                   self._r0, self._r1, self._aspect, self.cap_depth, bc, br, depth, seg, normal, tex)  # fmt: skip
+        cast_cones(
+            np.asarray(camera.center, float),
+            self._dirs[cam],
+            x0,
+            y0,
+            x1,
+            y1,
+            rot,
+            org,
+            self._length,
+            self._r0,
+            self._r1,
+            self._aspect,
+            self.cap_depth,
+            bc,
+            br,
+            depth,
+            seg,
+            normal,
+            tex,
+        )
         colour = np.zeros((h, w, 3), np.float32)
         hit = seg >= 0
         if hit.any():
             alb = person_albedo(self.model, self.appearance, seg[hit].astype(np.int64), tex[hit])
             view = self._dirs[cam][y0:y1, x0:x1][hit]
-            colour[hit] = lambert(alb, normal[hit].astype(np.float64), view, self.light, ambient=self.ambient,
-                                  diffuse=0.95 - self.ambient, fill=0.2)  # fmt: skip
+            colour[hit] = lambert(
+                alb,
+                normal[hit].astype(np.float64),
+                view,
+                self.light,
+                ambient=self.ambient,
+                diffuse=0.95 - self.ambient,
+                fill=0.2,
+            )
         return box, colour, depth, seg
 
     def _shadow(self, state, cam):
@@ -546,8 +582,16 @@ class Renderer:
         fac = np.where(self._is_floor[cam][y0:y1, x0:x1], fac, 1.0).astype(np.float32)
         return (x0, y0, x1, y1), fac
 
-    def render(self, state: np.ndarray, cam: int = 0, substates=None, gain=(1.0, 1.0, 1.0),
-               noise_sigma: float = 0.0, seed: int = 0, float_image: bool = False) -> RenderResult:  # fmt: skip
+    def render(
+        self,
+        state: np.ndarray,
+        cam: int = 0,
+        substates=None,
+        gain=(1.0, 1.0, 1.0),
+        noise_sigma: float = 0.0,
+        seed: int = 0,
+        float_image: bool = False,
+    ) -> RenderResult:
         """Render one camera frame of ``state``.
 
         Parameters

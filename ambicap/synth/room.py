@@ -74,12 +74,23 @@ class Room:
 
     def as_dict(self) -> dict:
         return {
-            "lo": list(self.lo), "hi": list(self.hi), "floor": self.floor,
-            "boxes": [dict(label=b.label, centre=list(map(float, b.centre)), half=list(map(float, b.half)),
-                           yaw=float(b.yaw), texture=b.texture) for b in self.boxes],
-            "spheres": [dict(label=s.label, centre=list(map(float, s.centre)), radius=float(s.radius))
-                        for s in self.spheres],
-        }  # fmt: skip
+            "lo": list(self.lo),
+            "hi": list(self.hi),
+            "floor": self.floor,
+            "boxes": [
+                dict(
+                    label=b.label,
+                    centre=list(map(float, b.centre)),
+                    half=list(map(float, b.half)),
+                    yaw=float(b.yaw),
+                    texture=b.texture,
+                )
+                for b in self.boxes
+            ],
+            "spheres": [
+                dict(label=s.label, centre=list(map(float, s.centre)), radius=float(s.radius)) for s in self.spheres
+            ],
+        }
 
 
 def _rand_colour(rng, lo=40, hi=220):
@@ -127,7 +138,6 @@ def build_room(
         wall_colours=tuple(tuple(np.clip(wall_base + rng.normal(0, 12, 3), 0, 255)) for _ in range(4)),
         seed=int(rng.integers(1 << 30)),
     )
-    lo_a, hi_a = np.array(lo), np.array(hi)
 
     def free(x, y, r):
         # Keep furniture off the subject's area and out from under the cameras.
@@ -152,8 +162,17 @@ def build_room(
             for s in np.linspace(0.15, 0.85, 3)[rng.permutation(3)[: rng.integers(1, 3)]]:
                 w, h = rng.uniform(0.35, 0.8), rng.uniform(0.4, 0.9)
                 x, y, yaw = along_wall(wall, s + rng.uniform(-0.05, 0.05), 0.006)
-                boxes.append(Box((x, y, rng.uniform(1.2, 1.8)), (w / 2, 0.006, h / 2), yaw, _rand_colour(rng), "poster",
-                                 int(rng.integers(1 << 30)), "poster"))  # fmt: skip
+                boxes.append(
+                    Box(
+                        (x, y, rng.uniform(1.2, 1.8)),
+                        (w / 2, 0.006, h / 2),
+                        yaw,
+                        _rand_colour(rng),
+                        "poster",
+                        int(rng.integers(1 << 30)),
+                        "poster",
+                    )
+                )
         # Furniture against the walls: shelves with books, a cabinet, a sofa-like block, a table.
         kinds = ["shelf", "cabinet", "table", "sofa", "shelf", "cabinet"]
         for kind in kinds:
@@ -182,16 +201,34 @@ def build_room(
         away = np.array([sx, sy]) - c0[:2]
         wall = (1 if away[0] > 0 else 0) if abs(away[0]) >= abs(away[1]) else (3 if away[1] > 0 else 2)
         x, y, yaw = along_wall(wall, rng.uniform(0.3, 0.7), 0.008)
-        boxes.append(Box((x, y, 1.45), (0.35, 0.008, 0.45), yaw, tuple(tone), "skinposter",
-                         int(rng.integers(1 << 30)), "skin_poster"))  # fmt: skip
+        boxes.append(
+            Box(
+                (x, y, 1.45),
+                (0.35, 0.008, 0.45),
+                yaw,
+                tuple(tone),
+                "skinposter",
+                int(rng.integers(1 << 30)),
+                "skin_poster",
+            )
+        )
         # A peach box and a ball on the floor, beside the subject's area.
         ang = np.arctan2(-away[1], -away[0]) + np.pi  # behind the subject as seen from that camera
         for k, off in enumerate((0.7, -0.7)):
             px = sx + (subject_radius + 0.5) * np.cos(ang + off)
             py = sy + (subject_radius + 0.5) * np.sin(ang + off)
             if k == 0:
-                boxes.append(Box((px, py, 0.25), (0.22, 0.2, 0.25), float(rng.uniform(0, np.pi)),
-                                 tuple(np.clip(tone * 1.05, 0, 255)), "skin", 0, "skin_box"))  # fmt: skip
+                boxes.append(
+                    Box(
+                        (px, py, 0.25),
+                        (0.22, 0.2, 0.25),
+                        float(rng.uniform(0, np.pi)),
+                        tuple(np.clip(tone * 1.05, 0, 255)),
+                        "skin",
+                        0,
+                        "skin_box",
+                    )
+                )
             else:
                 room.spheres.append(Sphere((px, py, 0.13), 0.13, tuple(np.clip(tone * 0.95, 0, 255)), "skin_ball"))
     if occluder:
@@ -203,7 +240,9 @@ def build_room(
         yaw = float(np.arctan2(u[1], u[0]) + np.pi / 2)
         if occluder == "pillar":
             p = np.array([sx, sy]) + u * min(1.2, 0.4 * dist) + perp * 0.15
-            boxes.append(Box((p[0], p[1], hi[2] / 2), (0.15, 0.15, hi[2] / 2), yaw, (150, 150, 160), "plain", 0, "occluder"))
+            boxes.append(
+                Box((p[0], p[1], hi[2] / 2), (0.15, 0.15, hi[2] / 2), yaw, (150, 150, 160), "plain", 0, "occluder")
+            )
         else:
             p = np.array([sx, sy]) + u * min(1.2, 0.4 * dist)
             boxes.append(Box((p[0], p[1], 0.5), (0.35, 0.2, 0.5), yaw, (60, 90, 120), "wood", 1, "occluder"))
@@ -219,7 +258,17 @@ def _add_furniture(boxes, kind, c, R, yaw, w, d, h, rng):
 
     wood = _rand_colour(rng, 40, 160)
     if kind == "shelf":
-        boxes.append(Box((*at(0, 0.02), h / 2), (w / 2, d / 2 - 0.02, h / 2), yaw, wood, "wood", int(rng.integers(1 << 30)), "shelf"))
+        boxes.append(
+            Box(
+                (*at(0, 0.02), h / 2),
+                (w / 2, d / 2 - 0.02, h / 2),
+                yaw,
+                wood,
+                "wood",
+                int(rng.integers(1 << 30)),
+                "shelf",
+            )
+        )
         n_rows = int(h // 0.4)
         for r in range(n_rows):
             z0 = 0.05 + r * 0.4
@@ -227,20 +276,43 @@ def _add_furniture(boxes, kind, c, R, yaw, w, d, h, rng):
             while x < w / 2 - 0.08:
                 bw = rng.uniform(0.025, 0.06)
                 bh = rng.uniform(0.2, 0.33)
-                boxes.append(Box((*at(x + bw / 2, -d / 2 + 0.01), z0 + bh / 2), (bw / 2, 0.012, bh / 2), yaw,
-                                 _rand_colour(rng, 20, 230), "plain", 0, "book"))  # fmt: skip
+                boxes.append(
+                    Box(
+                        (*at(x + bw / 2, -d / 2 + 0.01), z0 + bh / 2),
+                        (bw / 2, 0.012, bh / 2),
+                        yaw,
+                        _rand_colour(rng, 20, 230),
+                        "plain",
+                        0,
+                        "book",
+                    )
+                )
                 x += bw + rng.uniform(0.0, 0.01)
     elif kind == "cabinet":
-        boxes.append(Box((*at(0, 0), h / 2), (w / 2, d / 2, h / 2), yaw, wood, "wood", int(rng.integers(1 << 30)), "cabinet"))
+        boxes.append(
+            Box((*at(0, 0), h / 2), (w / 2, d / 2, h / 2), yaw, wood, "wood", int(rng.integers(1 << 30)), "cabinet")
+        )
     elif kind == "sofa":
         col = _rand_colour(rng, 30, 200)
         boxes.append(Box((*at(0, 0), h / 2), (w / 2, d / 2, h / 2), yaw, col, "plain", 0, "sofa"))
         boxes.append(Box((*at(0, d / 2 - 0.1), 0.6), (w / 2, 0.1, 0.3), yaw, col, "plain", 0, "sofa"))
     else:
-        boxes.append(Box((*at(0, 0), h - 0.02), (w / 2, d / 2, 0.02), yaw, wood, "wood", int(rng.integers(1 << 30)), "table"))
+        boxes.append(
+            Box((*at(0, 0), h - 0.02), (w / 2, d / 2, 0.02), yaw, wood, "wood", int(rng.integers(1 << 30)), "table")
+        )
         for lx in (-w / 2 + 0.04, w / 2 - 0.04):
             for ly in (-d / 2 + 0.04, d / 2 - 0.04):
-                boxes.append(Box((*at(lx, ly), (h - 0.04) / 2), (0.025, 0.025, (h - 0.04) / 2), yaw, wood, "plain", 0, "table_leg"))
+                boxes.append(
+                    Box(
+                        (*at(lx, ly), (h - 0.04) / 2),
+                        (0.025, 0.025, (h - 0.04) / 2),
+                        yaw,
+                        wood,
+                        "plain",
+                        0,
+                        "table_leg",
+                    )
+                )
 
 
 def _room_arrays(room: Room):
@@ -301,8 +373,22 @@ def render_background(room: Room, camera, dirs: np.ndarray, light, ambient: floa
     from .render import cast_room  # render imports this module
 
     box_rot, box_c, box_h, sph_c, sph_r = _room_arrays(room)
-    cast_room(np.asarray(camera.center, float), dirs, np.array(room.lo, float), np.array(room.hi, float),
-              box_rot, box_c, box_h, sph_c, sph_r, depth, obj, face, pos, normal)  # fmt: skip
+    cast_room(
+        np.asarray(camera.center, float),
+        dirs,
+        np.array(room.lo, float),
+        np.array(room.hi, float),
+        box_rot,
+        box_c,
+        box_h,
+        sph_c,
+        sph_r,
+        depth,
+        obj,
+        face,
+        pos,
+        normal,
+    )
     alb = np.zeros((H, W, 3))
     p = pos.astype(np.float64)
     sd = room.seed
@@ -317,11 +403,13 @@ def render_background(room: Room, camera, dirs: np.ndarray, light, ambient: floa
             seg = np.floor((x + off) / 1.2)
             tone = 0.8 + 0.35 * hash_noise(plank, seg, sd + 1)
             grain = 0.93 + 0.07 * np.sin(x * 37 + 4 * np.sin(y * 80 + plank))
-            seam = (np.abs((y / 0.14) - np.round(y / 0.14)) < 0.04) | (np.abs((x + off) / 1.2 - np.round((x + off) / 1.2)) < 0.005)
+            seam = (np.abs((y / 0.14) - np.round(y / 0.14)) < 0.04) | (
+                np.abs((x + off) / 1.2 - np.round((x + off) / 1.2)) < 0.005
+            )
             alb[m] = base * (tone * grain * np.where(seam, 0.55, 1.0))[:, None]
         else:
             tx, ty = np.floor(x / 0.4), np.floor(y / 0.4)
-            chk = ((tx + ty) % 2 == 0)
+            chk = (tx + ty) % 2 == 0
             tone = np.where(chk, 1.0, 0.8) * (0.92 + 0.12 * hash_noise(tx, ty, sd))
             grout = (np.abs(x / 0.4 - np.round(x / 0.4)) < 0.02) | (np.abs(y / 0.4 - np.round(y / 0.4)) < 0.02)
             alb[m] = np.where(grout[:, None], [180, 180, 180], base * tone[:, None])

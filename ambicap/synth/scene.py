@@ -34,8 +34,16 @@ from .sensor import bayer_mosaic, lighting_gains
 
 __all__ = ["SceneConfig", "SUBJECT_PRESETS", "subject_dimensions", "generate_scene", "interpolate_states"]
 
-_RADII = ("pelvis_radius", "chest_radius", "waist_radius", "neck_radius", "upper_arm_radius",
-          "forearm_radius", "thigh_radius", "shin_radius")  # fmt: skip
+_RADII = (
+    "pelvis_radius",
+    "chest_radius",
+    "waist_radius",
+    "neck_radius",
+    "upper_arm_radius",
+    "forearm_radius",
+    "thigh_radius",
+    "shin_radius",
+)
 
 
 def _thicker(d: BodyDimensions, factor: float) -> BodyDimensions:
@@ -150,8 +158,16 @@ def interpolate_states(states: np.ndarray, t: np.ndarray, circular: np.ndarray) 
     return states[i0] + w * d
 
 
-def generate_scene(states, model, fps: float | None, out_dir, config: SceneConfig | None = None,
-                   joints_gt=None, progress: bool = True, rig=None) -> Path:  # fmt: skip
+def generate_scene(
+    states,
+    model,
+    fps: float | None,
+    out_dir,
+    config: SceneConfig | None = None,
+    joints_gt=None,
+    progress: bool = True,
+    rig=None,
+) -> Path:
     """Render a state sequence from every camera and write the scene folder.
 
     Parameters
@@ -194,13 +210,28 @@ def generate_scene(states, model, fps: float | None, out_dir, config: SceneConfi
     reach = float(np.max(np.linalg.norm(states[:, :2] - centre, axis=1))) + 0.6
     if rig is None:
         target = (centre[0], centre[1], 1.0)
-        rig = room_cameras(cfg.n_cameras, cfg.camera_radius + max(0.0, reach - 1.0), cfg.camera_height,
-                           cfg.spread_deg, target, tuple(cfg.size), cfg.fov_deg,
-                           seed=int(rng.integers(1 << 30)) if cfg.camera_jitter else None)  # fmt: skip
+        rig = room_cameras(
+            cfg.n_cameras,
+            cfg.camera_radius + max(0.0, reach - 1.0),
+            cfg.camera_height,
+            cfg.spread_deg,
+            target,
+            tuple(cfg.size),
+            cfg.fov_deg,
+            seed=int(rng.integers(1 << 30)) if cfg.camera_jitter else None,
+        )
     appearance = cfg.appearance or Appearance.random(int(rng.integers(1 << 30)), cfg.short_sleeves)
-    room = build_room(rig.centers, centre, reach, seed=int(rng.integers(1 << 30)), clutter=cfg.clutter,
-                      skin_distractors=cfg.skin_distractors, occluder=cfg.occluder,
-                      occluder_camera=cfg.occluder_camera, skin_tone=appearance.skin)  # fmt: skip
+    room = build_room(
+        rig.centers,
+        centre,
+        reach,
+        seed=int(rng.integers(1 << 30)),
+        clutter=cfg.clutter,
+        skin_distractors=cfg.skin_distractors,
+        occluder=cfg.occluder,
+        occluder_camera=cfg.occluder_camera,
+        skin_tone=appearance.skin,
+    )
     renderer = Renderer(rig, model, appearance, room, cap_depth=cfg.cap_depth, shadow=cfg.shadow)
     names = list(rig.names)
 

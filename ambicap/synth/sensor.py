@@ -82,8 +82,13 @@ def demosaic(raw: np.ndarray, pattern: str = "BG") -> np.ndarray:
     return cv2.cvtColor(raw, bayer_code(pattern))
 
 
-def lighting_gains(t: float, amplitude: float = 0.0, period_s: float = 20.0,
-                   temperature: float = 0.0, temperature_period_s: float = 31.0) -> np.ndarray:  # fmt: skip
+def lighting_gains(
+    t: float,
+    amplitude: float = 0.0,
+    period_s: float = 20.0,
+    temperature: float = 0.0,
+    temperature_period_s: float = 31.0,
+) -> np.ndarray:
     """Per-channel (B, G, R) gains of the lighting drift at time ``t`` (s), shape (3,)."""
     g = 1.0 + amplitude * np.sin(2 * np.pi * t / period_s)
     w = temperature * np.sin(2 * np.pi * t / temperature_period_s + 1.0)

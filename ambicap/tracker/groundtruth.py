@@ -44,8 +44,9 @@ class GroundTruthCues:
     seed : seed of the noise.
     """
 
-    def __init__(self, scene: Scene, rig: CameraRig | None = None, noise_m: float = 0.02,
-                 miss_rate: float = 0.1, seed: int = 0):  # fmt: skip
+    def __init__(
+        self, scene: Scene, rig: CameraRig | None = None, noise_m: float = 0.02, miss_rate: float = 0.1, seed: int = 0
+    ):
         self.scene = scene
         self.rig = rig or scene.rig
         _, _, self.joints = scene.joints()

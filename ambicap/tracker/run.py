@@ -71,8 +71,9 @@ class RunSummary:
             + (f", {self.n_dropped} dropped to keep up" if self.n_dropped else ""),
             f"speed           {self.fps:.1f} frames/s",
             "per stage       " + ", ".join(f"{k} {v:.1f} ms" for k, v in self.stage_ms.items()),
-            f"unreliable      {self.n_unreliable} frame(s)" + (f": {_ranges(self.unreliable_frames)}" if self.unreliable_frames else ""),
-        ]  # fmt: skip
+            f"unreliable      {self.n_unreliable} frame(s)"
+            + (f": {_ranges(self.unreliable_frames)}" if self.unreliable_frames else ""),
+        ]
         if self.holdout_iou is not None:
             out.append(f"held-out IoU    {self.holdout_iou:.3f} (median over frames)")
         out.append(f"results in      {self.out_dir}")
@@ -189,10 +190,17 @@ def track(
     tracker = Tracker(ex.rig, inp.fps, cfg)
     model = tracker.model
 
-    run = RunLog(out / "run.json", software=f"ambicap {__version__}", inputs=inp.sources, cameras=names,
-                 holdout=holdout, parameters=cfg.as_dict(), no_video=no_video, realtime=realtime,
-                 model={"kind": model.kind, "dof_names": list(model.dof_names),
-                        "dimensions": model.dimensions.as_dict()})  # fmt: skip
+    run = RunLog(
+        out / "run.json",
+        software=f"ambicap {__version__}",
+        inputs=inp.sources,
+        cameras=names,
+        holdout=holdout,
+        parameters=cfg.as_dict(),
+        no_video=no_video,
+        realtime=realtime,
+        model={"kind": model.kind, "dof_names": list(model.dof_names), "dimensions": model.dimensions.as_dict()},
+    )
     joints_w = JointsWriter(out / "joints.csv")
     states_w = StatesWriter(out / "states.csv", model.dof_names)
     trc_w = TrcWriter(out / f"{name}.trc", inp.fps)
@@ -262,14 +270,21 @@ def track(
                 hold_csv.writerow([index, f"{t:.4f}", f"{iou:.4f}" if iou != "" else ""])
                 hold_f.flush()
             if overlay is not None:
-                overlay.write(index, images, skeleton=step.joints if est else None,
-                              label=("" if est else "no estimate") + (" unreliable" if est and step.unreliable else ""))  # fmt: skip
+                overlay.write(
+                    index,
+                    images,
+                    skeleton=step.joints if est else None,
+                    label=("" if est else "no estimate") + (" unreliable" if est and step.unreliable else ""),
+                )
             stage_tot["output"] = stage_tot.get("output", 0.0) + 1e3 * (time.perf_counter() - t2)
             run.frame_done()
             done = max(1, summary.n_frames - summary.n_dropped)
             bar.set_postfix(fps=f"{summary.n_frames / (time.perf_counter() - wall0):.1f}", refresh=False)
-            run.update(frames=summary.n_frames, estimated=summary.n_estimated,
-                       stage_ms={k: v / done for k, v in stage_tot.items()})  # fmt: skip
+            run.update(
+                frames=summary.n_frames,
+                estimated=summary.n_estimated,
+                stage_ms={k: v / done for k, v in stage_tot.items()},
+            )
         status = "complete"
     except KeyboardInterrupt:
         status = "interrupted"
@@ -293,9 +308,16 @@ def track(
                 plot_trajectories(np.array(all_joints), np.array(all_times), out / "trajectories.png")
             except Exception as exc:  # a plot must never cost the results
                 log.warning("could not draw trajectories.png: %s", exc)
-        run.update(frames=summary.n_frames, estimated=summary.n_estimated, unreliable=summary.unreliable_frames,
-                   dropped=summary.n_dropped, fps=summary.fps, stage_ms=summary.stage_ms,
-                   holdout_iou=summary.holdout_iou, input_stats=inp.summary())  # fmt: skip
+        run.update(
+            frames=summary.n_frames,
+            estimated=summary.n_estimated,
+            unreliable=summary.unreliable_frames,
+            dropped=summary.n_dropped,
+            fps=summary.fps,
+            stage_ms=summary.stage_ms,
+            holdout_iou=summary.holdout_iou,
+            input_stats=inp.summary(),
+        )
         run.close(status)
     return summary
 

@@ -175,16 +175,26 @@ class Tracker:
         to ``config.subject_height`` when given).
     """
 
-    def __init__(self, rig: CameraRig, fps: float, config: TrackerConfig | None = None,
-                 dimensions: BodyDimensions | None = None):  # fmt: skip
+    def __init__(
+        self, rig: CameraRig, fps: float, config: TrackerConfig | None = None, dimensions: BodyDimensions | None = None
+    ):
         self.config = cfg = config or TrackerConfig()
         self.rig = rig
         self.fps = float(fps)
         if dimensions is None:
-            dimensions = DEFAULT_DIMENSIONS if cfg.subject_height is None else DEFAULT_DIMENSIONS.scaled(cfg.subject_height)
+            dimensions = (
+                DEFAULT_DIMENSIONS if cfg.subject_height is None else DEFAULT_DIMENSIONS.scaled(cfg.subject_height)
+            )
         self.model = BodyModel(dimensions, cfg.model)
-        self.likelihood = default_likelihood(self.model, cfg.n_points, cfg.sigma_s1, cfg.sigma_s2,
-                                             collision=cfg.collision, parts=cfg.parts, sigma_p=cfg.sigma_p)  # fmt: skip
+        self.likelihood = default_likelihood(
+            self.model,
+            cfg.n_points,
+            cfg.sigma_s1,
+            cfg.sigma_s2,
+            collision=cfg.collision,
+            parts=cfg.parts,
+            sigma_p=cfg.sigma_p,
+        )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
         self.dynamics = RandomWalk.for_model(self.model, scale=scale)
         cx, cy = capture_centre(rig)
@@ -199,8 +209,16 @@ class Tracker:
             kwargs.update(lam=cfg.lam)
         if kind == "annealed":
             kwargs.update(n_layers=cfg.apf_layers)
-        self.filter = make_filter(kind, self.model, n_particles=cfg.particles, dynamics=self.dynamics,
-                                  seed=cfg.seed, prior_mean=self.prior_mean, prior_var=prior_var, **kwargs)  # fmt: skip
+        self.filter = make_filter(
+            kind,
+            self.model,
+            n_particles=cfg.particles,
+            dynamics=self.dynamics,
+            seed=cfg.seed,
+            prior_mean=self.prior_mean,
+            prior_var=prior_var,
+            **kwargs,
+        )
         self.previous: np.ndarray | None = None
         self._missing = 0
         self._frame = 0
@@ -224,9 +242,17 @@ class Tracker:
                 if prev_head is None or (hyp.l_hand is None and hyp.r_hand is None):
                     continue
                 head = prev_head
-            k = ik_candidates(self.model, head, hyp.l_hand, hyp.r_hand, previous=self.previous,
-                              prior=self.prior_mean, n_swivel=cfg.n_swivel, rng=self._frame,
-                              mirror=cfg.mirror)  # fmt: skip
+            k = ik_candidates(
+                self.model,
+                head,
+                hyp.l_hand,
+                hyp.r_hand,
+                previous=self.previous,
+                prior=self.prior_mean,
+                n_swivel=cfg.n_swivel,
+                rng=self._frame,
+                mirror=cfg.mirror,
+            )
             out.append(k)
         if not out:
             return np.zeros((0, self.model.n_dof))
@@ -285,6 +311,11 @@ class Tracker:
         joints = self.model.joints(state)[0]
         t3 = time.perf_counter()
         return TrackStep(
-            state, joints, conf, conf < cfg.unreliable_below, bool(est.reinitialised), len(cand),
+            state,
+            joints,
+            conf,
+            conf < cfg.unreliable_below,
+            bool(est.reinitialised),
+            len(cand),
             {"ik_ms": 1e3 * (t1 - t0), "filter_ms": 1e3 * (t2 - t1), "estimate_ms": 1e3 * (t3 - t2)},
-        )  # fmt: skip
+        )

@@ -86,7 +86,15 @@ def contact_sheet(rows: Sequence[Sequence[np.ndarray]], tile_width: int = 320, g
     """
     if not rows or not any(len(r) for r in rows):
         raise ValueError("contact_sheet needs at least one image")
-    tiles = [[cv2.resize(im, (tile_width, max(1, round(im.shape[0] * tile_width / im.shape[1]))), interpolation=cv2.INTER_AREA) for im in row] for row in rows]  # fmt: skip
+    tiles = [
+        [
+            cv2.resize(
+                im, (tile_width, max(1, round(im.shape[0] * tile_width / im.shape[1]))), interpolation=cv2.INTER_AREA
+            )
+            for im in row
+        ]
+        for row in rows
+    ]
     th = max(t.shape[0] for row in tiles for t in row)
     ncol = max(len(row) for row in tiles)
     sheet = np.full((len(tiles) * (th + gap) + gap, ncol * (tile_width + gap) + gap, 3), 60, np.uint8)
