@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .bvh import MocapClip, load_bvh
+from .bvh import load_bvh
+from .clip import MocapClip
 from .errors import MocapError
 from .mapping import FAMILIES, clip_keypoints, detect_family, dimensions_from_keypoints
 

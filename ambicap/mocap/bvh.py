@@ -38,13 +38,13 @@ are detected from the joint names; see :mod:`ambicap.mocap.mapping` and
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .clip import MocapClip
 from .errors import MocapError
-from .mapping import FAMILIES, detect_family
+from .mapping import FAMILIES, arm_length, detect_family, pelvis_trajectory
 
 # Y-up BVH -> Z-up world (Rx(+90 deg)).
 _Y_UP_TO_Z_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
@@ -58,50 +58,6 @@ _CMU_60FPS_TRIAL = re.compile(r"(?:^|[^0-9])62_\d\d(?:[^0-9]|$)")
 #: Standing height of the pelvis keypoint for the 1.75 m template, used to put
 #: skeletons without legs (TUM) at a plausible height.
 STANDING_PELVIS_HEIGHT_M = 0.95
-
-
-@dataclass
-class MocapClip:
-    """A motion-capture clip as world joint positions.
-
-    Attributes
-    ----------
-    name : clip name (file stem).
-    fps : true frame rate, frames per second.
-    joint_names : J names; end sites are named ``<leaf joint>_End``.
-    positions : (T, J, 3) world positions, m, Z up, subject on the floor.
-    source_path : the BVH file.
-    family : skeleton family key (see :data:`ambicap.mocap.mapping.FAMILIES`).
-    units_m : metres per BVH unit used.
-    start_frame : index in the file of ``positions[0]``.
-    parents : (J,) index of each joint's parent (-1 for the root).
-    """
-
-    name: str
-    fps: float
-    joint_names: tuple[str, ...]
-    positions: np.ndarray
-    source_path: Path
-    family: str = ""
-    units_m: float = 1.0
-    start_frame: int = 0
-    parents: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
-
-    @property
-    def n_frames(self) -> int:
-        return self.positions.shape[0]
-
-    @property
-    def times(self) -> np.ndarray:
-        """(T,) time of every frame from the clip start, s."""
-        return np.arange(self.n_frames) / self.fps
-
-    def joint(self, name: str) -> np.ndarray:
-        """(T, 3) trajectory of one joint, m."""
-        try:
-            return self.positions[:, self.joint_names.index(name)]
-        except ValueError:
-            raise KeyError(f"{self.name}: no joint {name!r}") from None
 
 
 def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -203,7 +159,7 @@ def load_bvh(
     units_m : metres per file unit; default from the skeleton family (CMU
         ASF units 0.05644, DAZ and CC rig cm, TUM mm).
     fps : true frame rate; default ``1 / Frame Time`` except for CMU trial
-        62_xx files, which are read at 60 fps (see module notes).
+        62_xx files, which are read at 60 fps (see ``_CMU_60FPS_TRIAL``).
     start_frame : first frame to keep; default skips the T-pose and blend-in
         frames of the family (DAZ 5, CMU-MB 1, others 0).
     family : skeleton family key, to override the detection from joint names.
@@ -222,8 +178,6 @@ def load_bvh(
     ------
     MocapError : missing or unparsable file, unknown skeleton.
     """
-    from .mapping import arm_length, pelvis_trajectory
-
     path = Path(path)
     bvh = _read(path)
     try:

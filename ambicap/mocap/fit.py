@@ -39,7 +39,8 @@ from tqdm import tqdm
 
 from ambicap.body import KEYPOINT_INDEX, KEYPOINTS, BodyDimensions, BodyModel
 
-from .bvh import MocapClip, load_bvh
+from .bvh import load_bvh
+from .clip import MocapClip
 from .mapping import clip_keypoints, dimensions_from_keypoints
 
 #: Default per-keypoint weights (KEYPOINTS order).

@@ -17,9 +17,8 @@ Each skeleton family names the joints that give our keypoints directly
   neck, i.e. behind the eyes. DAZ files without eyes have a placeholder end
   site, so the head joint is moved 8.76 cm (the eye-based value of the DAZ
   figure, scaled by upper-arm length) along that axis. TUM's ``head`` point
-  is 0.36-0.44 m from ``neck`` and 0.2-0.3 m behind it in the motion (it is
-  not an anatomical joint; checked against an independent FK, so it is not a
-  channel-order error), so the TUM head keypoint is NaN.
+  is not an anatomical joint (it lies far above and behind the neck; see
+  ``docs/experiments-synth.md``), so the TUM head keypoint is NaN.
 * ``hand``: the body model puts the hand keypoint on the forearm axis at
   ``wrist + hand_center * hand`` (no wrist joint), so the mocap hand keypoint
   is built the same way, ``wrist + hand_center * hand * unit(wrist - elbow)``,
@@ -42,16 +41,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, KEYPOINTS, BodyDimensions
 
+from .clip import MocapClip
 from .errors import MocapError
-
-if TYPE_CHECKING:
-    from .bvh import MocapClip
 
 _DIRECT = (
     "neck",
