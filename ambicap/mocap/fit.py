@@ -38,6 +38,7 @@ from scipy.optimize import least_squares
 from tqdm import tqdm
 
 from ambicap.body import KEYPOINT_INDEX, KEYPOINTS, BodyDimensions, BodyModel
+from ambicap.body.model import ModelKind
 
 from .bvh import load_bvh
 from .clip import MocapClip
@@ -86,7 +87,7 @@ class MotionFit:
     keypoints: np.ndarray
     states: np.ndarray
     dims: BodyDimensions
-    kind: str
+    kind: ModelKind
     residual_mm: np.ndarray
     source_path: Path | None = None
     fit_seconds: float = 0.0
@@ -329,7 +330,7 @@ def resample_keypoints(keypoints: np.ndarray, fps: float, target_fps: float) -> 
 
 def fit_clip(
     clip: MocapClip | str | Path,
-    kind: str = "full",
+    kind: ModelKind = "full",
     *,
     frames: slice | None = None,
     target_fps: float | None = None,

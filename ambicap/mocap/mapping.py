@@ -196,12 +196,13 @@ def detect_family(joint_names, path: str | Path = "<clip>") -> str:
         closest family's missing joints).
     """
     names = set(joint_names)
-    best, best_missing = None, None
+    best: str | None = None
+    best_missing: set[str] = set()
     for key, spec in FAMILIES.items():
         missing = _required(spec) - names
         if not missing:
             return key
-        if best_missing is None or len(missing) < len(best_missing):
+        if best is None or len(missing) < len(best_missing):
             best, best_missing = key, missing
     raise MocapError(
         f"{path}: skeleton joints cannot be mapped to keypoints "

@@ -25,6 +25,7 @@ stored.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -46,8 +47,8 @@ _TROUSERS = ((110, 60, 30), (40, 40, 40), (80, 110, 140), (60, 80, 60), (130, 90
 _SHOES = ((25, 25, 25), (230, 230, 230), (40, 60, 100))
 
 
-def hash_noise(i: np.ndarray, j: np.ndarray, seed: int = 0) -> np.ndarray:
-    """Uniform [0, 1) pseudo-random value per integer lattice cell ``(i, j)``."""
+def hash_noise(i: np.ndarray | int, j: np.ndarray | int, seed: int = 0) -> np.ndarray:
+    """Uniform [0, 1) pseudo-random value per integer lattice cell ``(i, j)`` (broadcast)."""
     h = (np.asarray(i, np.int64) * 374761393 + np.asarray(j, np.int64) * 668265263 + seed * 1442695041) & 0xFFFFFFFF
     h = ((h ^ (h >> 13)) * 1274126177) & 0xFFFFFFFF
     h = h ^ (h >> 16)
@@ -104,7 +105,8 @@ class Appearance:
 
     @classmethod
     def from_dict(cls, d: dict) -> Appearance:
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+        fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+        return cls(**fields)
 
 
 # Material ids of the person's surface.

@@ -65,5 +65,7 @@ def room_cameras(
             h += rng.uniform(-0.15, 0.15)
             aim = aim + rng.uniform(-0.1, 0.1, 3)
         pos = np.array([tgt[0] + r * np.cos(az), tgt[1] + r * np.sin(az), h])
-        cams.append(Camera.look_at(f"cam{i + 1:02d}", pos, aim, fov=np.deg2rad(fov_deg), size=size, dist=dist))
+        cams.append(
+            Camera.look_at(f"cam{i + 1:02d}", tuple(pos), tuple(aim), fov=np.deg2rad(fov_deg), size=size, dist=dist)
+        )
     return CameraRig(cams)

@@ -235,7 +235,7 @@ def generate_scene(
     renderer = Renderer(rig, model, appearance, room, cap_depth=cfg.cap_depth, shadow=cfg.shadow)
     names = list(rig.names)
 
-    drops = {n: set() for n in names}
+    drops: dict[str, set[int]] = {n: set() for n in names}
     for n, frames in (cfg.drop_frames or {}).items():
         if n not in drops:
             raise ValueError(f"drop_frames names unknown camera {n!r} (cameras: {names})")
