@@ -3,9 +3,10 @@
 Conventions: positions in metres, world Z up, the subject standing on the
 floor (z = 0) and, by default, centred on the origin in x, y (see
 :func:`ambicap.mocap.bvh.load_bvh`). Frame ``i`` is at time ``i / fps``
-seconds from the clip start, ``fps`` being the true frame rate (which some
-files misstate; :func:`ambicap.mocap.bvh.load_bvh` corrects the known cases). End sites are joints named
-``<leaf joint>_End`` so that one (T, J, 3) array holds the whole skeleton.
+seconds from the clip start, ``fps`` being the true frame rate, which some
+files misstate (:func:`~ambicap.mocap.bvh.load_bvh` corrects the known
+cases). End sites are joints named ``<leaf joint>_End``, so that one
+(T, J, 3) array holds the whole skeleton.
 """
 
 from __future__ import annotations
