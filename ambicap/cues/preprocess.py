@@ -2,9 +2,9 @@
 
 Maths
 -----
-*Demosaicing* uses OpenCV's bilinear ``COLOR_Bayer<XY>2BGR`` conversion
-(pattern names as in :mod:`ambicap.synth.sensor`: "BG", "GB", "RG", "GR", or
-the sensor layouts "RGGB", "GRBG", "BGGR", "GBRG").
+*Demosaicing* is :func:`ambicap.imaging.bayer.demosaic` (OpenCV's bilinear
+``COLOR_Bayer<XY>2BGR`` conversion; pattern names "BG", "GB", "RG", "GR", or
+the sensor layouts "RGGB", "GRBG", "BGGR", "GBRG"), re-exported here.
 
 *Working size.* Frames are reduced with area averaging (``cv2.INTER_AREA``)
 to fit a box of ``(640, 480)`` (landscape) or ``(480, 640)`` (portrait)
@@ -36,6 +36,7 @@ import cv2
 import numpy as np
 
 from ambicap.cameras import Camera, CameraRig
+from ambicap.imaging.bayer import demosaic
 
 __all__ = [
     "demosaic",
@@ -48,8 +49,6 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-_BAYER = {"BG": "BG", "GB": "GB", "RG": "RG", "GR": "GR", "RGGB": "BG", "GRBG": "GB", "BGGR": "RG", "GBRG": "GR"}
-
 # Size differences up to this many pixels per side are taken for encoder
 # padding/cropping rather than rescaling (H.264 pads to multiples of 16).
 PAD_TOLERANCE_PX = 16
@@ -61,24 +60,6 @@ def _warn_once(key, msg: str) -> None:
     if key not in _warned:
         _warned.add(key)
         log.warning(msg)
-
-
-def demosaic(raw: np.ndarray, pattern: str = "BG") -> np.ndarray:
-    """BGR image from a single-channel Bayer mosaic.
-
-    Parameters
-    ----------
-    raw : (H, W) uint8 or uint16 mosaic.
-    pattern : OpenCV pattern name ("BG", "GB", "RG", "GR") or sensor layout ("RGGB", ...).
-
-    Returns
-    -------
-    (H, W, 3) BGR image of the same dtype.
-    """
-    key = _BAYER.get(str(pattern).upper())
-    if key is None:
-        raise ValueError(f"unknown Bayer pattern {pattern!r} (use BG, GB, RG, GR or RGGB, GRBG, BGGR, GBRG)")
-    return cv2.cvtColor(raw, getattr(cv2, f"COLOR_Bayer{key}2BGR"))
 
 
 def to_bgr(frame: np.ndarray, bayer: str | None = None) -> np.ndarray:

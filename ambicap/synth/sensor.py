@@ -1,4 +1,4 @@
-"""Sensor effects: gain and colour drift, Gaussian noise, Bayer mosaic.
+"""Sensor effects: gain and colour drift, Gaussian noise (the Bayer mosaic is in :mod:`ambicap.imaging.bayer`).
 
 Maths
 -----
@@ -18,68 +18,21 @@ come from a table of standard normals indexed by a per-row xorshift64
 generator (Marsaglia, J. Stat. Softw. 8(14), 2003), which is an order of
 magnitude faster than drawing fresh normals and statistically adequate here.
 
-*Bayer mosaic* keeps one channel per pixel in a 2x2 colour filter array
-(Bayer, US patent 3,971,065, 1976). Patterns are named as in OpenCV's
-``COLOR_Bayer<XY>2BGR`` codes, so that ``cv2.cvtColor(raw,
-cv2.COLOR_BayerBG2BGR)`` demosaics a mosaic made with ``pattern="BG"``.
-OpenCV's names refer to the second row's second and third pixels, so the
-top-left 2x2 cell is: "BG" = RGGB, "GB" = GRBG, "RG" = BGGR, "GR" = GBRG
-(checked against ``cv2.cvtColor`` in the tests). The usual sensor names
-("RGGB", ...) are accepted too.
+*Bayer mosaic*: :func:`ambicap.imaging.bayer.mosaic` (re-exported here as
+``bayer_mosaic``, with ``demosaic``, ``bayer_code`` and ``BAYER_LAYOUTS``).
 """
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 from numba import njit, prange
 
+from ambicap.imaging.bayer import BAYER_LAYOUTS, bayer_code, demosaic
+from ambicap.imaging.bayer import mosaic as bayer_mosaic
+
 __all__ = ["BAYER_LAYOUTS", "bayer_mosaic", "demosaic", "finish_image", "lighting_gains", "bayer_code"]
 
-#: OpenCV pattern name -> top-left 2x2 cell (row-major).
-BAYER_LAYOUTS = {"BG": "RGGB", "GB": "GRBG", "RG": "BGGR", "GR": "GBRG"}
-_FROM_LAYOUT = {v: k for k, v in BAYER_LAYOUTS.items()}
-_CHANNEL = {"B": 0, "G": 1, "R": 2}
-
 _GAUSS = np.random.default_rng(12345).standard_normal(1 << 16).astype(np.float32)
-
-
-def _opencv_name(pattern: str) -> str:
-    p = str(pattern).upper()
-    if p in BAYER_LAYOUTS:
-        return p
-    if p in _FROM_LAYOUT:
-        return _FROM_LAYOUT[p]
-    raise ValueError(f"unknown Bayer pattern {pattern!r} (use one of BG, GB, RG, GR or RGGB, GRBG, BGGR, GBRG)")
-
-
-def bayer_code(pattern: str) -> int:
-    """The ``cv2.COLOR_Bayer*2BGR`` code that demosaics ``pattern``."""
-    return getattr(cv2, f"COLOR_Bayer{_opencv_name(pattern)}2BGR")
-
-
-def bayer_mosaic(image: np.ndarray, pattern: str = "BG") -> np.ndarray:
-    """Single-channel Bayer mosaic of a BGR image.
-
-    Parameters
-    ----------
-    image : (H, W, 3) BGR image (any dtype).
-    pattern : OpenCV pattern name ("BG", "GB", "RG", "GR") or layout ("RGGB", ...).
-
-    Returns
-    -------
-    (H, W) mosaic of the same dtype.
-    """
-    layout = BAYER_LAYOUTS[_opencv_name(pattern)]
-    out = np.empty(image.shape[:2], image.dtype)
-    for k, (dy, dx) in enumerate(((0, 0), (0, 1), (1, 0), (1, 1))):
-        out[dy::2, dx::2] = image[dy::2, dx::2, _CHANNEL[layout[k]]]
-    return out
-
-
-def demosaic(raw: np.ndarray, pattern: str = "BG") -> np.ndarray:
-    """BGR image from a mosaic (OpenCV bilinear demosaicing)."""
-    return cv2.cvtColor(raw, bayer_code(pattern))
 
 
 def lighting_gains(
