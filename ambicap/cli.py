@@ -197,7 +197,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- track
 def _open_track_inputs(args):
-    from ambicap.io.inputs import open_inputs
+    from ambicap.io import open_inputs
 
     # Frames of "cropped" cameras (a few pixels of encoder padding) are padded
     # back to the calibration's size so that every later stage sees one size.
@@ -335,7 +335,7 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
 
 # ----------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from ambicap.io.inputs import open_inputs, real_sequence_path
+    from ambicap.io import open_inputs, real_sequence_path
     from ambicap.io.scene import read_joints_csv
     from ambicap.tracker import TrackerConfig
     from ambicap.tracker.run import track

@@ -24,7 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import write_json  # noqa: E402
 
-from ambicap.io.inputs import open_inputs  # noqa: E402
+from ambicap.io import open_inputs  # noqa: E402
 from ambicap.mocap import default_motion_path, fit_clip  # noqa: E402
 from ambicap.synth.scene import SceneConfig, generate_scene  # noqa: E402
 from ambicap.tracker import TrackerConfig  # noqa: E402

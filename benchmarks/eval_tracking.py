@@ -47,7 +47,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import RESULTS, mocap_scene, write_json  # noqa: E402
 
 from ambicap.body import KEYPOINTS as KEYPOINT_NAMES  # noqa: E402
-from ambicap.io.inputs import open_inputs  # noqa: E402
+from ambicap.io import open_inputs  # noqa: E402
 from ambicap.io.scene import load_scene, read_joints_csv  # noqa: E402
 from ambicap.mocap import default_motion_path  # noqa: E402
 from ambicap.tracker import GroundTruthCues, Tracker, TrackerConfig  # noqa: E402

@@ -10,7 +10,8 @@ import pytest
 
 from ambicap.cameras import Camera, CameraRig, load_calibration, save_calibration
 from ambicap.io import InputError, open_inputs, real_sequence_path
-from ambicap.io.inputs import match_cameras, normalise_name, parse_frames
+from ambicap.io.naming import match_cameras, normalise_name
+from ambicap.io.sources import parse_frames
 
 
 # ----------------------------------------------------------------- helpers

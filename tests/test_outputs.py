@@ -16,17 +16,16 @@ from ambicap.cameras import Camera, CameraRig
 from ambicap.io import (
     BvhWriter,
     JointsWriter,
-    OverlayWriter,
     RunLog,
     StatesWriter,
     TrcWriter,
-    plot_trajectories,
     read_joints_csv,
     read_states_csv,
     read_trc,
 )
 from ambicap.io.bvh_writer import Z_UP_TO_Y_UP
 from ambicap.io.outputs import ZUP_TO_TRC_YUP
+from ambicap.viz import OverlayWriter, plot_trajectories
 
 
 def _states(model, T, seed=0):

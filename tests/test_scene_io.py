@@ -168,7 +168,7 @@ def test_broken_scene_errors(tmp_path, model, states):
     with pytest.raises(SceneError, match="scene folder not found"):
         load_scene(tmp_path / "nope")
     (tmp_path / "empty").mkdir()
-    with pytest.raises(SceneError, match="scene.json"):
+    with pytest.raises(SceneError, match="calibration.toml"):  # scene.json is optional, the calibration is not
         load_scene(tmp_path / "empty")
     path = generate_scene(states[:2], model, 30, tmp_path / "s", small_config(write_silhouettes=False), progress=False)
     (path / "videos" / "cam02.mp4").unlink()

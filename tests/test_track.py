@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ambicap.body import BodyModel
-from ambicap.io.inputs import open_inputs
+from ambicap.io import open_inputs
 from ambicap.io.scene import read_joints_csv
 from ambicap.synth.scene import SceneConfig, generate_scene
 from ambicap.tracker import TrackerConfig

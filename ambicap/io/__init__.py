@@ -1,17 +1,18 @@
-"""Input/output: scene folders, multi-camera inputs of the tracker, and its streaming result writers."""
+"""Input/output: scene folders, multi-camera inputs of the tracker, and its streaming result writers.
+
+Inputs: :mod:`~ambicap.io.sources` (one frame source per camera),
+:mod:`~ambicap.io.naming` (camera names <-> files), :mod:`~ambicap.io.multicam`
+(:func:`open_inputs`, the synchronised :class:`MultiCameraInput`),
+:mod:`~ambicap.io.scene` (the scene folder). Outputs: :mod:`~ambicap.io.outputs`
+(CSV, TRC, run.json) and :mod:`~ambicap.io.bvh_writer`. Drawing (overlay
+videos, plots) is in :mod:`ambicap.viz`, which imports this package, never the
+reverse.
+"""
 
 from .bvh_writer import BvhWriter
-from .inputs import InputError, MultiCameraInput, open_inputs, real_sequence_path
-from .outputs import (
-    JointsWriter,
-    OverlayWriter,
-    RunLog,
-    StatesWriter,
-    TrcWriter,
-    plot_trajectories,
-    project_skeleton,
-    read_trc,
-)
+from .errors import InputError
+from .multicam import MultiCameraInput, open_inputs, real_sequence_path
+from .outputs import JointsWriter, RunLog, StatesWriter, TrcWriter, read_trc
 from .scene import (
     Scene,
     SceneError,
@@ -41,8 +42,5 @@ __all__ = [
     "TrcWriter",
     "BvhWriter",
     "RunLog",
-    "OverlayWriter",
-    "project_skeleton",
-    "plot_trajectories",
     "read_trc",
 ]

@@ -1,4 +1,4 @@
-"""Streaming result writers of a tracking run: CSV, TRC, BVH, run.json, overlay videos, trajectory plot.
+"""Streaming result writers of a tracking run: CSV, TRC, BVH, run.json.
 
 Every writer writes as the run goes (one row per input frame, flushed), so a
 run that is killed keeps every frame it finished.
@@ -34,13 +34,9 @@ BVH
     :class:`RunLog`: inputs, parameters, software versions, per-stage
     timings, processing rate, status; rewritten atomically (temporary file +
     ``os.replace``) every ``every`` frames and at close.
-``overlay/<camera>.mp4``
-    :class:`OverlayWriter`: each view with the model drawn over it (mp4v; an
-    mp4 is only readable once closed, so a killed run may lose its overlays but
-    never the CSV/TRC/BVH results; pass ``ext=".avi"`` for MJPG files that
-    stay readable when cut short).
-``trajectories.png``
-    :func:`plot_trajectories`.
+
+The overlay videos and the trajectory plot of a run are drawn by
+:mod:`ambicap.viz.overlay` and :mod:`ambicap.viz.plots`.
 """
 
 from __future__ import annotations
@@ -50,14 +46,14 @@ import logging
 import os
 import platform
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from ..body.keypoints import BONES, KEYPOINT_INDEX, KEYPOINTS, keypoint_columns
+from ..body.keypoints import KEYPOINTS, keypoint_columns
 from ._json import json_default
 from ._streaming import Closing, CountedHeaderFile
 from .bvh_writer import BvhWriter
@@ -68,9 +64,6 @@ __all__ = [
     "TrcWriter",
     "BvhWriter",
     "RunLog",
-    "OverlayWriter",
-    "project_skeleton",
-    "plot_trajectories",
     "read_trc",
     "ZUP_TO_TRC_YUP",
 ]
@@ -363,211 +356,3 @@ class RunLog:
         else:
             self.close("failed", f"{exc_type.__name__}: {exc}")
         return False
-
-
-# ------------------------------------------------------------------ overlays
-def project_skeleton(rig, joints: np.ndarray) -> dict[str, np.ndarray]:
-    """Pixels of the 17 keypoints in every camera: ``{camera: (17, 2)}``, NaN behind a camera or for NaN joints."""
-    j = np.asarray(joints, float)
-    out = {}
-    for cam in rig:
-        uv, z = cam.project(j, return_depth=True)
-        uv = np.where((z > 0)[:, None], uv, np.nan)
-        out[cam.name] = uv
-    return out
-
-
-class OverlayWriter(Closing):
-    """Write ``overlay/<camera>.mp4``: each input view with the model drawn over it.
-
-    Parameters
-    ----------
-    out_dir : run folder; videos go to ``out_dir/overlay/``.
-    rig : CameraRig (camera names, sizes of missing frames, projection).
-    fps : frame rate of the videos (Hz).
-    scale : resize factor of the written frames (e.g. 0.5 for smaller files).
-    bayer : OpenCV Bayer pattern of raw single-channel frames (demosaiced for display).
-    ext : ".mp4" (mp4v) or ".avi" (MJPG, readable even when the run is killed).
-
-    A missing image (None) gives a dark grey frame, so the videos stay in step
-    with the input.
-    """
-
-    def __init__(self, out_dir, rig, fps: float, scale: float = 1.0, bayer: str | None = None, ext: str = ".mp4"):
-        if ext not in (".mp4", ".avi"):
-            raise ValueError(f"overlay extension must be .mp4 or .avi, not {ext!r}")
-        self.dir = Path(out_dir) / "overlay"
-        self.dir.mkdir(parents=True, exist_ok=True)
-        self.rig = rig
-        self.fps = float(fps)
-        self.scale = float(scale)
-        self.bayer = bayer
-        self.ext = ext
-        self._writers: dict[str, cv2.VideoWriter] = {}
-        self._size: dict[str, tuple[int, int]] = {}
-        self.frames_written = 0
-
-    def path(self, camera: str) -> Path:
-        return self.dir / f"{camera}{self.ext}"
-
-    def _to_bgr(self, img: np.ndarray) -> np.ndarray:
-        if img.ndim == 2:
-            code = getattr(cv2, f"COLOR_Bayer{self.bayer}2BGR") if self.bayer else cv2.COLOR_GRAY2BGR
-            return cv2.cvtColor(img, code)
-        return img
-
-    def _writer(self, camera: str, w: int, h: int) -> cv2.VideoWriter:
-        vw = self._writers.get(camera)
-        if vw is None:
-            fourcc = cv2.VideoWriter_fourcc(*("mp4v" if self.ext == ".mp4" else "MJPG"))
-            vw = cv2.VideoWriter(str(self.path(camera)), fourcc, self.fps, (w, h), isColor=True)
-            if not vw.isOpened():
-                raise OSError(f"OpenCV cannot open a video writer for {self.path(camera)}")
-            self._writers[camera] = vw
-            self._size[camera] = (w, h)
-        return vw
-
-    def write(
-        self,
-        index: int,
-        images: Mapping[str, np.ndarray | None],
-        skeleton: Mapping[str, np.ndarray] | np.ndarray | None = None,
-        outline: Mapping[str, object] | None = None,
-        draw: Callable[[str, np.ndarray], np.ndarray] | None = None,
-        label: str | None = None,
-    ) -> None:
-        """Draw and append one frame for every camera of the rig.
-
-        Parameters
-        ----------
-        index : frame number (written in the corner with ``label``).
-        images : {camera: image or None}.
-        skeleton : {camera: (17, 2) pixels}, or (17, 3) world keypoints
-            projected here with the rig; None draws no skeleton.
-        outline : {camera: (H, W) bool mask, or a list of (K, 2) pixel polygons}
-            of the projected model silhouette (drawn as a thin outline).
-        draw : callable ``draw(camera, image) -> image`` applied last
-            (e.g. the tracker's own drawing).
-        label : text shown with the frame number.
-        """
-        from ..viz import draw_skeleton
-
-        if skeleton is not None and not isinstance(skeleton, Mapping):
-            skeleton = project_skeleton(self.rig, skeleton)
-        text = f"{index}" + (f" {label}" if label else "")
-        for cam in self.rig:
-            name = cam.name
-            img = images.get(name)
-            if img is None:
-                frame = np.full((cam.height, cam.width, 3), 40, np.uint8)
-            else:
-                frame = self._to_bgr(img).copy()
-            if outline is not None and outline.get(name) is not None:
-                o = outline[name]
-                if isinstance(o, np.ndarray) and o.ndim == 2 and o.shape[:2] == frame.shape[:2] and o.dtype == bool:
-                    contours, _ = cv2.findContours(o.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-                else:
-                    contours = [np.round(np.asarray(p, float)).astype(np.int32).reshape(-1, 1, 2) for p in o]
-                cv2.polylines(frame, contours, True, (80, 255, 80), 1, cv2.LINE_AA)
-            if skeleton is not None and skeleton.get(name) is not None:
-                frame = draw_skeleton(frame, skeleton[name], thickness=max(1, round(2 / max(self.scale, 1e-3))))
-            if draw is not None:
-                frame = draw(name, frame)
-            cv2.putText(frame, text, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 0), 3, cv2.LINE_AA)
-            cv2.putText(frame, text, (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (255, 255, 255), 1, cv2.LINE_AA)
-            if self.scale != 1.0:
-                frame = cv2.resize(
-                    frame,
-                    (max(2, round(frame.shape[1] * self.scale)), max(2, round(frame.shape[0] * self.scale))),
-                    interpolation=cv2.INTER_AREA,
-                )
-            w, h = self._size.get(name, (frame.shape[1], frame.shape[0]))
-            if (frame.shape[1], frame.shape[0]) != (w, h):
-                frame = cv2.resize(frame, (w, h), interpolation=cv2.INTER_AREA)
-            self._writer(name, w, h).write(np.ascontiguousarray(frame))
-        self.frames_written += 1
-
-    def close(self) -> None:
-        for vw in self._writers.values():
-            vw.release()
-        self._writers.clear()
-
-
-# ------------------------------------------------------------------ plot
-def plot_trajectories(
-    joints: np.ndarray, times: np.ndarray, path, n_instants: int = 5, title: str | None = None
-) -> Path:
-    """Write ``trajectories.png``: the 3D skeleton at a few instants, head and hand paths, a top view.
-
-    Parameters
-    ----------
-    joints : (T, 17, 3) keypoints (m, world, Z up); NaN rows (frames without an estimate) are skipped.
-    times : (T,) time stamps (s).
-    path : output PNG.
-    n_instants : number of skeletons drawn, evenly spaced over the valid frames.
-    title : figure title.
-
-    Returns
-    -------
-    Path of the written file. Left limbs are orange, right limbs blue, the
-    centre line grey; axes in metres.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    J = np.asarray(joints, float)
-    t = np.asarray(times, float)
-    if J.ndim != 3 or J.shape[1:] != (len(KEYPOINTS), 3):
-        raise ValueError(f"joints must have shape (T, {len(KEYPOINTS)}, 3), got {J.shape}")
-    if t.shape != (len(J),):
-        raise ValueError(f"times must have shape ({len(J)},), got {t.shape}")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    valid = np.flatnonzero(np.isfinite(J[:, KEYPOINT_INDEX["pelvis"]]).all(axis=1))
-    fig = Figure(figsize=(13, 5.5), dpi=100)
-    FigureCanvasAgg(fig)
-    ax3 = fig.add_subplot(1, 3, 1, projection="3d")
-    axp = fig.add_subplot(1, 3, 2, projection="3d")
-    axt = fig.add_subplot(1, 3, 3)
-    colour = lambda a, b: "tab:orange" if "l_" in a[:2] + b[:2] else ("tab:blue" if "r_" in a[:2] + b[:2] else "0.4")  # noqa: E731
-    tracks = {"head": "k", "l_hand": "tab:orange", "r_hand": "tab:blue"}
-    if len(valid):
-        inst = valid[np.unique(np.linspace(0, len(valid) - 1, max(1, n_instants)).round().astype(int))]
-        for k, f in enumerate(inst):
-            alpha = 0.35 + 0.65 * (k + 1) / len(inst)
-            for a, b in BONES:
-                p, q = J[f, KEYPOINT_INDEX[a]], J[f, KEYPOINT_INDEX[b]]
-                if np.all(np.isfinite(p)) and np.all(np.isfinite(q)):
-                    ax3.plot(*np.stack([p, q]).T, color=colour(a, b), alpha=alpha, lw=2)
-            ax3.text(*J[f, KEYPOINT_INDEX["head"]] + [0, 0, 0.15], f"{t[f]:.2f} s", fontsize=7, ha="center")
-        for name, c in tracks.items():
-            P = J[:, KEYPOINT_INDEX[name]]
-            axp.plot(*P.T, color=c, lw=1.2, label=name)
-            axt.plot(P[:, 0], P[:, 1], color=c, lw=1.2, label=name)
-        axt.plot(J[:, 0, 0], J[:, 0, 1], color="0.5", lw=1, ls="--", label="pelvis")
-        pts = J[valid].reshape(-1, 3)
-        pts = pts[np.all(np.isfinite(pts), axis=1)]
-        lo, hi = pts.min(0), pts.max(0)
-        mid, half = (lo + hi) / 2, max(0.5, float((hi - lo).max()) / 2 + 0.1)
-        for ax in (ax3, axp):
-            ax.set_xlim(mid[0] - half, mid[0] + half)
-            ax.set_ylim(mid[1] - half, mid[1] + half)
-            ax.set_zlim(max(0.0, mid[2] - half) if lo[2] >= 0 else mid[2] - half, mid[2] + half)
-    else:
-        ax3.text2D(0.5, 0.5, "no frame estimated", transform=ax3.transAxes, ha="center")
-    for ax, name in ((ax3, "skeleton at a few instants"), (axp, "head and hand paths")):
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.set_zlabel("z (m)")
-        ax.set_title(name, fontsize=10)
-    axt.set_xlabel("x (m)")
-    axt.set_ylabel("y (m)")
-    axt.set_aspect("equal", adjustable="datalim")
-    axt.set_title("top view", fontsize=10)
-    axt.grid(alpha=0.3)
-    if len(valid):
-        axt.legend(fontsize=8, loc="best")
-    fig.suptitle(title or f"{len(valid)} of {len(J)} frames estimated (left orange, right blue)", fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path)
-    return path

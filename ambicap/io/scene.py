@@ -12,13 +12,26 @@ Layout (the contract between the synthesiser, real recordings and the tracker)::
       groundtruth/silhouettes/<camera>/000000.png   optional 0/255 masks of the visible subject
       scene.json                metadata (below)
 
-``scene.json`` holds at least ``fps``, ``n_frames`` (frames planned),
+``scene.json`` is optional metadata. A folder without it (a user's own
+recording laid out as above) is read from its other files: the cameras are
+the calibration's cameras that have a video (or an image folder), matched by
+name as :mod:`ambicap.io.naming` does (``videos/cam01.mp4`` is calibration
+camera ``cam_01``), in calibration order; the frame rate is the first video's
+(30 Hz for image folders, with a warning) and the length the shortest
+video's. The same is done for ``fps`` or ``cameras`` missing from a
+``scene.json``.
+
+``scene.json`` as written by :class:`SceneWriter` holds ``fps``, ``n_frames`` (frames planned),
 ``frames_written``, ``complete`` (false until the writer closed cleanly),
 ``cameras`` (names, in rig order), ``format`` ("video" or "images"),
 ``video_ext``, ``bayer`` (None, or the OpenCV pattern name of single-channel
-raw frames: demosaic with ``cv2.COLOR_Bayer<pattern>2BGR``), ``model_kind``,
+raw frames, see :mod:`ambicap.imaging.bayer`), ``model_kind``,
 ``subject_dimensions`` (:meth:`BodyDimensions.as_dict`), ``dropped``
 (``{camera: [frame, ...]}``), ``config`` and ``software`` ({"ambicap": version}).
+A ``videos`` entry (``{camera: file name}``) names video files that are not
+``<camera><video_ext>``. ``fps`` must be a positive number and ``cameras`` a
+list of names; anything else, or a file that is not UTF-8 JSON, is a
+:class:`SceneError` naming the file and the field.
 
 Frame ``i`` is at ``time_s = i / fps``. A dropped frame is *missing* from an
 image sequence (its file is absent) and *black* (or a duplicate of the
@@ -36,6 +49,8 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
+import math
 import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -45,7 +60,9 @@ import cv2
 import numpy as np
 
 from ..body.keypoints import KEYPOINTS, keypoint_columns
+from ..imaging.bayer import demosaic as demosaic_bayer
 from ._json import json_default
+from .naming import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS, normalise_name
 
 __all__ = [
     "SceneError",
@@ -58,7 +75,10 @@ __all__ = [
     "read_states_csv",
 ]
 
+log = logging.getLogger("ambicap")
+
 _FMT = "%.9g"
+_DEFAULT_FPS = 30.0  # frame rate of a scene of image folders without scene.json
 
 
 class SceneError(ValueError):
@@ -91,8 +111,11 @@ def _read_table(path) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
     path = Path(path)
     if not path.is_file():
         raise SceneError(f"missing file: {path}")
-    with open(path, newline="") as f:
-        rows = list(csv.reader(f))
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except UnicodeDecodeError as e:
+        raise SceneError(f"{path}: not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset {e.start})") from None
     if not rows or rows[0][:2] != ["frame", "time_s"]:
         raise SceneError(f"{path}: expected a header starting with 'frame,time_s'")
     header = rows[0][2:]
@@ -345,6 +368,20 @@ class Scene:
     def times(self) -> np.ndarray:
         return np.arange(self.n_frames) / self.fps
 
+    @property
+    def format(self) -> str:
+        """ "video" (``videos/``) or "images" (``images/<camera>/``)."""
+        return self.meta.get("format", "video")
+
+    def video_path(self, camera: str) -> Path:
+        """The video file of ``camera`` (``videos/<camera><video_ext>`` unless ``scene.json`` names it)."""
+        name = (self.meta.get("videos") or {}).get(camera) or f"{camera}{self.meta.get('video_ext', '.mp4')}"
+        return self.path / "videos" / name
+
+    def image_folder(self, camera: str) -> Path:
+        """The image folder of ``camera`` (``images/<camera>/`` unless ``scene.json`` names it)."""
+        return self.path / "images" / ((self.meta.get("image_folders") or {}).get(camera) or camera)
+
     def _need(self, p: Path) -> Path:
         if not p.exists():
             raise SceneError(f"missing {'folder' if not p.suffix else 'file'}: {p}")
@@ -394,14 +431,11 @@ class Scene:
         """
         names = list(cameras) if cameras is not None else self.camera_names
         stop = self.n_frames if stop is None else min(stop, self.n_frames)
-        code = None
-        if demosaic and self.bayer:
-            code = getattr(cv2, f"COLOR_Bayer{self.bayer}2BGR")
+        pattern = self.bayer if demosaic else None
         caps = {}
-        if self.meta.get("format", "video") == "video":
-            ext = self.meta.get("video_ext", ".mp4")
+        if self.format == "video":
             for n in names:
-                p = self._need(self.path / "videos" / f"{n}{ext}")
+                p = self._need(self.video_path(n))
                 cap = cv2.VideoCapture(str(p))
                 if not cap.isOpened():
                     raise SceneError(f"OpenCV cannot open video: {p}")
@@ -410,7 +444,7 @@ class Scene:
                 caps[n] = cap
         else:
             for n in names:
-                self._need(self.path / "images" / n)
+                self._need(self.image_folder(n))
         try:
             for i in range(start, stop):
                 out = {}
@@ -419,11 +453,11 @@ class Scene:
                         ok, img = caps[n].read()
                         img = img if ok else None
                     else:
-                        p = self.path / "images" / n / f"{i:06d}.png"
+                        p = self.image_folder(n) / f"{i:06d}.png"
                         img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED) if p.is_file() else None
                     img = self._decode(img)
-                    if img is not None and code is not None:
-                        img = cv2.cvtColor(img, code)
+                    if img is not None and pattern:
+                        img = demosaic_bayer(img, pattern)
                     out[n] = img
                 yield i, out
         finally:
@@ -438,27 +472,134 @@ class Scene:
 
 
 def load_scene(path) -> Scene:
-    """Open a scene folder; raises :class:`SceneError` naming what is missing."""
+    """Open a scene folder; raises :class:`SceneError` naming what is missing.
+
+    ``scene.json`` is optional (see the module docstring): without it, or
+    without its ``fps`` or ``cameras``, they are taken from the videos (or
+    image folders) and the calibration.
+    """
     from ..cameras import load_calibration
 
     path = Path(path)
     if not path.is_dir():
         raise SceneError(f"scene folder not found: {path}")
     mp = path / "scene.json"
-    if not mp.is_file():
-        raise SceneError(f"missing file: {mp}")
-    try:
-        meta = json.loads(mp.read_text())
-    except json.JSONDecodeError as e:
-        raise SceneError(f"{mp}: invalid JSON ({e})") from None
-    for key in ("fps", "cameras"):
-        if key not in meta:
-            raise SceneError(f"{mp}: missing key {key!r}")
+    meta = _read_meta(mp) if mp.is_file() else {}
     cp = path / "calibration.toml"
     if not cp.is_file():
         raise SceneError(f"missing file: {cp}")
     rig = load_calibration(cp)
+    if "cameras" not in meta or "fps" not in meta:
+        meta = {**_derive_meta(path, rig, meta), **meta}
     missing = [n for n in meta["cameras"] if n not in rig]
     if missing:
         raise SceneError(f"{cp}: no calibration for camera(s) {missing}")
     return Scene(path, meta, rig.select(meta["cameras"]) if hasattr(rig, "select") else rig)
+
+
+def _read_meta(mp: Path) -> dict:
+    """``scene.json``, its types checked: one line naming the file and the field otherwise."""
+    try:
+        meta = json.loads(mp.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as e:
+        raise SceneError(f"{mp}: not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset {e.start})") from None
+    except json.JSONDecodeError as e:
+        raise SceneError(f"{mp}: invalid JSON ({e})") from None
+    if not isinstance(meta, dict):
+        raise SceneError(f"{mp}: expected a JSON object, got {type(meta).__name__}")
+    if "fps" in meta:
+        fps = meta["fps"]
+        ok = isinstance(fps, (int, float)) and not isinstance(fps, bool) and math.isfinite(fps) and fps > 0
+        if not ok:
+            raise SceneError(f"{mp}: field 'fps' must be a positive number (frames per second), not {fps!r}")
+    if "cameras" in meta:
+        cams = meta["cameras"]
+        if not isinstance(cams, list) or not cams or not all(isinstance(c, str) and c for c in cams):
+            raise SceneError(f"{mp}: field 'cameras' must be a non-empty list of camera names, not {cams!r}")
+    fmt = meta.get("format", "video")
+    if fmt not in ("video", "images"):
+        raise SceneError(f"{mp}: field 'format' must be 'video' or 'images', not {fmt!r}")
+    for key in ("videos", "image_folders"):
+        if key in meta and not isinstance(meta[key], dict):
+            raise SceneError(f"{mp}: field {key!r} must map camera names to file names, not {meta[key]!r}")
+    return meta
+
+
+def _derive_meta(path: Path, rig, meta: dict) -> dict:
+    """Cameras, frame rate and length of a scene folder from its files (no ``scene.json``, or one without them)."""
+    videos_dir, images_dir = path / "videos", path / "images"
+    fmt = meta.get("format") or ("video" if videos_dir.is_dir() or not images_dir.is_dir() else "images")
+    if fmt == "video":
+        if not videos_dir.is_dir():
+            raise SceneError(f"missing folder: {videos_dir} (and no scene.json describing the scene)")
+        files = sorted(p for p in videos_dir.iterdir() if p.is_file() and p.suffix.lower() in VIDEO_EXTENSIONS)
+    else:
+        files = sorted(p for p in images_dir.iterdir() if p.is_dir()) if images_dir.is_dir() else []
+    where = videos_dir if fmt == "video" else images_dir
+    if not files:
+        raise SceneError(f"{where}: no {'video files' if fmt == 'video' else 'image folders'} of the cameras")
+    wanted = list(meta["cameras"]) if "cameras" in meta else list(rig.names)
+    pairs = _matching_files(wanted, files)
+    if not pairs:
+        raise SceneError(f"{where}: no file matches a camera of {path / 'calibration.toml'} (cameras {wanted})")
+    by_camera = {cam: files[j] for cam, j in pairs}
+    cameras = [c for c in wanted if c in by_camera]
+    derived: dict = {"cameras": cameras, "format": fmt, "bayer": None, "dropped": {}, "complete": True}
+    if fmt == "video":
+        derived["videos"] = {c: by_camera[c].name for c in cameras}
+        rates, lengths = _video_rates_and_lengths([by_camera[c] for c in cameras])
+        if rates and len({round(r, 3) for r in rates}) > 1:
+            log.warning("%s: videos of different frame rates %s: using %g Hz", videos_dir, rates, rates[0])
+        fps = rates[0] if rates else None
+        n = min(lengths) if lengths else 0
+    else:
+        derived["image_folders"] = {c: by_camera[c].name for c in cameras}
+        fps = None
+        n = max((_image_count(by_camera[c]) for c in cameras), default=0)
+    if fps is None and "fps" not in meta:
+        log.warning("%s: no frame rate known (no scene.json): assuming %g Hz", path, _DEFAULT_FPS)
+        fps = _DEFAULT_FPS
+    derived["fps"] = fps
+    derived["n_frames"] = derived["frames_written"] = n
+    return derived
+
+
+def _matching_files(cameras: Sequence[str], files: Sequence[Path]) -> list[tuple[str, int]]:
+    """``(camera, file index)`` of the files named as exactly one camera (exact stem, else normalised name).
+
+    Files that match no camera (a stray clip) are left out rather than
+    guessed at: without ``scene.json`` nothing says which camera they are.
+    """
+    keys: dict[str, list[str]] = {}
+    for c in cameras:
+        keys.setdefault(normalise_name(c), []).append(c)
+    pairs: list[tuple[str, int]] = []
+    used: set[str] = set()
+    for j, p in enumerate(files):
+        hits = [c for c in cameras if c == p.stem] or keys.get(normalise_name(p.name), [])
+        if len(hits) == 1 and hits[0] not in used:
+            pairs.append((hits[0], j))
+            used.add(hits[0])
+    return pairs
+
+
+def _video_rates_and_lengths(paths: Sequence[Path]) -> tuple[list[float], list[int]]:
+    rates, lengths = [], []
+    for p in paths:
+        cap = cv2.VideoCapture(str(p))
+        if not cap.isOpened():
+            raise SceneError(f"OpenCV cannot open video: {p}")
+        fps = float(cap.get(cv2.CAP_PROP_FPS))
+        n = int(round(cap.get(cv2.CAP_PROP_FRAME_COUNT)))
+        cap.release()
+        if fps > 0:
+            rates.append(fps)
+        if n > 0:
+            lengths.append(n)
+    return rates, lengths
+
+
+def _image_count(folder: Path) -> int:
+    """Frames of an image folder of ``000000.png``-style files: the highest number + 1."""
+    nums = [int(p.stem) for p in folder.iterdir() if p.suffix.lower() in IMAGE_EXTENSIONS and p.stem.isdigit()]
+    return max(nums) + 1 if nums else 0

@@ -1,6 +1,6 @@
 """``ambicap track``: inputs -> cues -> tracker -> outputs, written as the run goes.
 
-One pass over the synchronised frames of a :class:`~ambicap.io.inputs.MultiCameraInput`:
+One pass over the synchronised frames of a :class:`~ambicap.io.MultiCameraInput`:
 
 1. background: the scene's empty frames when there are some, else learned
    from ``background_frames`` frames spread over the clip (a second,
@@ -34,17 +34,9 @@ from tqdm import tqdm
 from ambicap import __version__
 from ambicap.cameras import CameraRig
 from ambicap.cues import CueConfig, CueExtractor
-from ambicap.io.inputs import MultiCameraInput
-from ambicap.io.outputs import (
-    BvhWriter,
-    JointsWriter,
-    OverlayWriter,
-    RunLog,
-    StatesWriter,
-    TrcWriter,
-    plot_trajectories,
-)
+from ambicap.io import BvhWriter, JointsWriter, MultiCameraInput, RunLog, StatesWriter, TrcWriter
 from ambicap.likelihood import projected_mask
+from ambicap.viz import OverlayWriter, plot_trajectories
 
 from .tracker import Tracker, TrackerConfig
 
@@ -152,7 +144,7 @@ def track(
 
     Parameters
     ----------
-    inp : opened inputs (:func:`ambicap.io.inputs.open_inputs`).
+    inp : opened inputs (:func:`ambicap.io.open_inputs`).
     out_dir : output folder (created).
     config : tracker settings.
     no_video : skip the overlay videos.

@@ -1,47 +1,24 @@
-"""Multi-camera input for the tracker: calibration + one frame source per camera, synchronised.
+"""Multi-camera input of the tracker: calibration + one frame source per camera, synchronised.
 
 What it implements
 ------------------
 :func:`open_inputs` opens a scene folder (:mod:`ambicap.io.scene`) or a
 calibration file plus video files / image-sequence folders / live camera
-indices, matches the calibration's cameras to the sources, reconciles image
-sizes with the calibration and yields synchronised frames::
+indices (:mod:`ambicap.io.sources`), matches the calibration's cameras to
+the sources (:mod:`ambicap.io.naming`), reconciles image sizes with the
+calibration and yields synchronised frames::
 
     inp = open_inputs(calib="Calib.toml", videos=["cam01.mp4", "cam02.mp4"])
     for index, time_s, images in inp:      # images: {camera: ndarray or None}
         ...
     inp.close()
 
-Sources
--------
-* a video file (anything OpenCV's ``cv2.VideoCapture`` decodes); frames are
-  BGR uint8;
-* a folder of images (``.png``, ``.jpg``, ``.jpeg``, ``.bmp``, ``.tif``,
-  ``.tiff``), in natural sort order. When every file name ends with a number
-  (``000123.png``) the number is the frame index, so a missing file is a
-  missing frame (``None``), as in a scene folder;
-* a live camera: an integer string such as ``"0"`` (``cv2.VideoCapture(0)``);
-  its time stamps are wall-clock seconds since the first frame and
-  ``n_frames`` is None;
-* a scene folder (``scene=``): its ``calibration.toml`` and its
-  ``videos/<camera>.<ext>`` or ``images/<camera>/`` (raw single-channel frames
-  for a Bayer scene, see ``bayer``).
-
-Calibration files are read by :func:`ambicap.cameras.load_calibration`
-(Pose2Sim / anipose TOML, Qualisys ``.qca.txt``, EasyMocap ``intri.yml`` +
-``extri.yml``).
-
-Camera <-> source matching
---------------------------
-Names are compared after normalisation: lower case, alphanumerics only,
-``camera`` shortened to ``cam``, leading zeros of digit runs dropped, so
-``cam01.mp4``, ``cam_01``, ``Cam1`` and ``camera01`` are one camera. When
-every source matches a distinct calibration camera the match is by name
-(fewer sources than calibration cameras select that subset). Otherwise, with
-as many sources as cameras, the unmatched ones are paired in order, with a
-warning. ``cameras=`` selects (and orders) a subset of the calibration's
-cameras first. A mismatch that cannot be resolved is an :class:`InputError`
-naming both lists. The mapping is logged (logger ``"ambicap"``, INFO).
+A scene folder gives its ``calibration.toml`` and its
+``videos/<camera>.<ext>`` or ``images/<camera>/`` (raw single-channel frames
+for a Bayer scene, see ``bayer``). Calibration files are read by
+:func:`ambicap.cameras.load_calibration` (Pose2Sim / anipose TOML, Qualisys
+``.qca.txt``, EasyMocap ``intri.yml`` + ``extri.yml``). The camera <-> source
+mapping is logged (logger ``"ambicap"``, INFO).
 
 Image size policy
 -----------------
@@ -58,13 +35,17 @@ For each camera whose source size ``(w, h)`` differs from the calibration's
   camera is replaced by :meth:`Camera.resized` (intrinsics scaled);
 * otherwise it is an :class:`InputError`.
 
+A background image must have the size of its camera's frames (as read, or as
+delivered with ``pad_to_calibration``); any other size is an :class:`InputError`.
+
 Length and frame rate
 ---------------------
 Sources of different lengths are tracked over their common part (the
 shortest), with a warning; different frame rates give a warning and the first
 camera's rate is used for every time stamp, ``time_s = index / fps``. Image
 folders have no rate of their own: ``fps=`` sets it (default: the videos'
-rate, else 30 Hz with a warning).
+rate, else 30 Hz with a warning). Live cameras' time stamps are wall-clock
+seconds since the first frame.
 
 Bad frames
 ----------
@@ -84,7 +65,7 @@ their order and the bad-frame handling are those of a plain loop. Live
 cameras are read when the consumer asks.
 
 Errors are :class:`InputError` (a ``ValueError``) with a one-line message
-naming the file or camera.
+naming the file or camera, and the input it is about in ``field``.
 
 References: OpenCV ``cv::VideoCapture`` (videoio) documentation; Pose2Sim
 calibration TOML layout (github.com/perfanalytics/pose2sim).
@@ -94,39 +75,28 @@ from __future__ import annotations
 
 import logging
 import queue
-import re
 import threading
 import time
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 
-__all__ = [
-    "InputError",
-    "MultiCameraInput",
-    "open_inputs",
-    "normalise_name",
-    "match_cameras",
-    "parse_frames",
-    "real_sequence_path",
-    "IMAGE_EXTENSIONS",
-]
+from .errors import InputError
+from .naming import IMAGE_EXTENSIONS, match_cameras, normalise_name, pick_sources, select_cameras
+from .sources import FrameSource, ImageFolderSource, VideoSource, imread, open_source, parse_frames
+
+__all__ = ["InputError", "MultiCameraInput", "open_inputs", "real_sequence_path"]
 
 log = logging.getLogger("ambicap")
 
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 _CROP_TOL = 0.02  # per-axis relative size difference treated as cropping/padding
 _ASPECT_TOL = 0.01  # aspect-ratio difference treated as a resize
 _DEFAULT_FPS = 30.0
 _SUMMARY_EVERY = 100  # rate limit of repeated bad-frame warnings (one per this many)
 _PREFETCH = 2  # frames decoded ahead by the reader thread of file inputs
-
-
-class InputError(ValueError):
-    """An input (calibration, video, image folder, camera selection) is missing or inconsistent."""
 
 
 def real_sequence_path() -> Path:
@@ -136,249 +106,6 @@ def real_sequence_path() -> Path:
     ``calibration/Calib.qca.txt``; see its ``README.md``.
     """
     return Path(__file__).resolve().parent.parent / "data" / "real" / "pose2sim_balancing"
-
-
-# ------------------------------------------------------------------ helpers
-def normalise_name(name: str) -> str:
-    """Key used to match a camera name with a file name.
-
-    ``Path(name).stem`` for names with a known media suffix, lower case,
-    alphanumerics only, ``camera`` -> ``cam``, leading zeros of digit runs
-    dropped: ``"cam01.mp4"``, ``"cam_01"``, ``"Cam1"``, ``"camera01"`` all give
-    ``"cam1"``.
-    """
-    s = str(name)
-    p = Path(s)
-    if p.suffix.lower() in IMAGE_EXTENSIONS + (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg"):
-        s = p.stem
-    else:
-        s = p.name or s
-    s = re.sub(r"[^0-9a-z]", "", s.lower())
-    s = s.replace("camera", "cam")
-    return re.sub(r"\d+", lambda m: str(int(m.group())), s)
-
-
-def parse_frames(frames) -> slice:
-    """A frame range as a slice: None (all), a slice, ``"A:B"``, ``"A:B:S"``, ``"A:"`` or ``":B"``."""
-    if frames is None:
-        return slice(0, None, 1)
-    if isinstance(frames, slice):
-        s = frames
-    elif isinstance(frames, str):
-        parts = frames.strip().split(":")
-        if len(parts) not in (2, 3):
-            raise InputError(f"frame range must look like A:B or A:B:S, not {frames!r}")
-        try:
-            vals = [int(p) if p.strip() else None for p in parts]
-        except ValueError:
-            raise InputError(f"frame range must look like A:B or A:B:S with integers, not {frames!r}") from None
-        s = slice(*vals)
-    else:
-        raise InputError(f"frames must be a slice or an 'A:B' string, not {frames!r}")
-    start = 0 if s.start is None else int(s.start)
-    step = 1 if s.step is None else int(s.step)
-    if start < 0 or (s.stop is not None and s.stop < 0):
-        raise InputError(f"frame range {frames!r}: negative frame numbers are not supported")
-    if step <= 0:
-        raise InputError(f"frame range {frames!r}: the step must be positive")
-    if s.stop is not None and s.stop <= start:
-        raise InputError(f"frame range {frames!r} is empty")
-    return slice(start, s.stop, step)
-
-
-def _natural_key(p: Path):
-    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", p.name)]
-
-
-def match_cameras(camera_names: Sequence[str], source_names: Sequence[str]) -> tuple[list[tuple[str, int]], str]:
-    """Pair calibration cameras with sources by normalised name, else by order.
-
-    Parameters
-    ----------
-    camera_names : names of the calibration cameras (candidates), in rig order.
-    source_names : names (file names, folder names, camera indices) of the sources.
-
-    Returns
-    -------
-    pairs : [(camera name, source index), ...] in source order.
-    how : "name", "partial" (some by name, the rest in order) or "order".
-
-    Raises
-    ------
-    InputError
-        When the sources cannot be matched (more sources than cameras, or fewer
-        sources whose names do not all match), naming both lists.
-    """
-    cams = list(camera_names)
-    srcs = list(source_names)
-    ckeys = [normalise_name(c) for c in cams]
-    skeys = [normalise_name(s) for s in srcs]
-    by_key: dict[str, int] = {}
-    for i, k in enumerate(ckeys):
-        by_key[k] = -1 if k in by_key else i  # -1: ambiguous key
-    matched: dict[int, int] = {}  # source index -> camera index
-    used: set[int] = set()
-    for j, (s, k) in enumerate(zip(srcs, skeys)):
-        i = cams.index(s) if s in cams else by_key.get(k, -1)
-        if i >= 0 and i not in used and skeys.count(k) == 1:
-            matched[j] = i
-            used.add(i)
-    if len(matched) == len(srcs):
-        return [(cams[matched[j]], j) for j in range(len(srcs))], "name"
-    if len(srcs) == len(cams):
-        rest = iter(i for i in range(len(cams)) if i not in used)
-        pairs = [(cams[matched[j]] if j in matched else cams[next(rest)], j) for j in range(len(srcs))]
-        return pairs, ("partial" if matched else "order")
-    raise InputError(
-        f"cannot match {len(srcs)} input(s) {srcs} to the {len(cams)} calibration camera(s) {cams}: "
-        f"name the cameras with --cameras (in the order of the inputs) or rename the files"
-    )
-
-
-# ------------------------------------------------------------------ sources
-class _Source:
-    """One camera's frames. ``read(index)`` is called with increasing indices."""
-
-    kind = "?"
-    path: str = ""
-    n_frames: int | None = None
-    fps: float | None = None
-    size: tuple[int, int] = (0, 0)
-
-    def read(self, index: int) -> tuple[np.ndarray | None, str]:
-        """``(image, status)`` with status "ok", "corrupt", "missing" or "ended"."""
-        raise NotImplementedError
-
-    def close(self) -> None:
-        pass
-
-    def describe(self) -> dict:
-        return {
-            "kind": self.kind,
-            "path": self.path,
-            "n_frames": self.n_frames,
-            "fps": self.fps,
-            "size": list(self.size),
-        }
-
-
-class _VideoSource(_Source):
-    kind = "video"
-
-    def __init__(self, path: Path | int, live: bool = False):
-        self.live = live
-        self.kind = "live" if live else "video"
-        self.path = str(path)
-        self.cap = cv2.VideoCapture(int(path) if live else str(path))
-        if not self.cap.isOpened():
-            what = "camera" if live else "video"
-            raise InputError(
-                f"OpenCV cannot open {what} {self.path}" + ("" if live else " (unreadable or not a video)")
-            )
-        self.fps = float(self.cap.get(cv2.CAP_PROP_FPS)) or None
-        n = int(round(self.cap.get(cv2.CAP_PROP_FRAME_COUNT)))
-        self.n_frames = None if live else (n if n > 0 else None)
-        w, h = int(self.cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(self.cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
-        self._pending: np.ndarray | None = None
-        if w <= 0 or h <= 0 or (not live and self.n_frames is None):
-            ok, img = self.cap.read()
-            if not ok or img is None:
-                raise InputError(f"video {self.path} has no decodable frame")
-            h, w = img.shape[:2]
-            self._pending = img
-        self.size = (w, h)
-        self._pos = 0  # index of the next frame the capture returns
-        self._ended = False
-
-    def read(self, index: int):
-        if self._ended:
-            return None, "ended"
-        while self._pos < index:  # frames skipped by a step or a start: grab without decoding
-            if self._pending is not None:
-                self._pending = None
-            elif not self.cap.grab():
-                self._ended = True
-                return None, "ended"
-            self._pos += 1
-        if self._pending is not None:
-            ok, img = True, self._pending
-            self._pending = None
-        else:
-            ok, img = self.cap.read()
-        if not ok:
-            self._ended = True
-            return None, "ended"
-        self._pos += 1
-        return (img, "ok") if img is not None and img.size else (None, "corrupt")
-
-    def close(self):
-        self.cap.release()
-
-
-class _ImageFolderSource(_Source):
-    kind = "images"
-
-    def __init__(self, folder: Path, start_number: int | None = None, n_frames: int | None = None):
-        self.path = str(folder)
-        files = sorted(
-            (p for p in folder.iterdir() if p.suffix.lower() in IMAGE_EXTENSIONS and p.is_file()), key=_natural_key
-        )
-        if not files:
-            raise InputError(f"image folder {folder} holds no {'/'.join(e[1:] for e in IMAGE_EXTENSIONS[:3])} files")
-        nums = [re.search(r"(\d+)$", p.stem) for p in files]
-        self.files: dict[int, Path]
-        if all(nums) and len({int(m.group(1)) for m in nums}) == len(files):
-            values = [int(m.group(1)) for m in nums]
-            first = min(values) if start_number is None else int(start_number)
-            self.files = {v - first: p for v, p in zip(values, files) if v >= first}
-        else:
-            self.files = dict(enumerate(files))
-        self.n_frames = n_frames if n_frames is not None else (max(self.files) + 1 if self.files else 0)
-        self.fps = None
-        self.size = (0, 0)
-        for k in sorted(self.files):
-            img = _imread(self.files[k])
-            if img is not None:
-                self.size = (img.shape[1], img.shape[0])
-                break
-        if self.size == (0, 0):
-            raise InputError(f"image folder {folder}: no image can be decoded")
-
-    def read(self, index: int):
-        if self.n_frames is not None and index >= self.n_frames:
-            return None, "ended"
-        p = self.files.get(index)
-        if p is None:
-            return None, "missing"
-        img = _imread(p)
-        return (img, "ok") if img is not None else (None, "corrupt")
-
-
-def _imread(path: Path) -> np.ndarray | None:
-    try:
-        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    except cv2.error:
-        return None
-    if img is None or img.size == 0:
-        return None
-    if img.dtype == np.uint16:
-        img = (img >> 8).astype(np.uint8)
-    if img.ndim == 3 and img.shape[2] == 4:
-        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
-    return img
-
-
-def _open_source(spec, *, what: str = "input") -> _Source:
-    if isinstance(spec, int) or (isinstance(spec, str) and spec.strip().isdigit()):
-        return _VideoSource(int(spec), live=True)
-    p = Path(spec)
-    if not p.exists():
-        raise InputError(f"{what} not found: {p}")
-    if p.is_dir():
-        return _ImageFolderSource(p)
-    if p.stat().st_size == 0:
-        raise InputError(f"video {p} is empty (0 bytes)")
-    return _VideoSource(p)
 
 
 # ------------------------------------------------------------------ the input
@@ -420,7 +147,7 @@ class MultiCameraInput:
     def __init__(
         self,
         rig,
-        sources: dict[str, _Source],
+        sources: dict[str, FrameSource],
         fps: float,
         frame_range: slice,
         calibration: str,
@@ -456,7 +183,10 @@ class MultiCameraInput:
         stop = frame_range.stop
         if self.common_length is not None:
             if self.start >= self.common_length:
-                raise InputError(f"frame range starts at {self.start} but the inputs have {self.common_length} frames")
+                raise InputError(
+                    f"frame range starts at {self.start} but the inputs have {self.common_length} frames",
+                    field="frames",
+                )
             stop = self.common_length if stop is None else min(stop, self.common_length)
         self.stop = stop
         self.n_frames = None if stop is None else len(range(self.start, stop, self.step))
@@ -733,10 +463,13 @@ def _load_calibration(calib):
     try:
         return load_calibration(calib)
     except (ValueError, OSError) as e:  # CalibrationError is a ValueError
-        raise InputError(str(e).splitlines()[0] if str(e) else f"cannot read calibration {calib}") from None
+        raise InputError(
+            str(e).splitlines()[0] if str(e) else f"cannot read calibration {calib}", field="calib"
+        ) from None
 
 
-def _load_backgrounds(background, names: Sequence[str]) -> dict[str, np.ndarray]:
+def _load_backgrounds(background, names: Sequence[str], sizes: Mapping[str, Sequence[tuple[int, int]]]):
+    """``{camera: image}`` of a background folder or ``{camera: path}``; ``sizes``: the allowed (w, h) per camera."""
     if background is None:
         return {}
     if isinstance(background, Mapping):
@@ -744,7 +477,7 @@ def _load_backgrounds(background, names: Sequence[str]) -> dict[str, np.ndarray]
     else:
         folder = Path(background)
         if not folder.is_dir():
-            raise InputError(f"background folder not found: {folder}")
+            raise InputError(f"background folder not found: {folder}", field="background")
         files = [p for p in folder.iterdir() if p.suffix.lower() in IMAGE_EXTENSIONS]
         keys = {normalise_name(p.name): p for p in files}
         items = {}
@@ -756,11 +489,33 @@ def _load_backgrounds(background, names: Sequence[str]) -> dict[str, np.ndarray]
                 items[n] = p
     out = {}
     for n, p in items.items():
-        img = _imread(p)
+        img = imread(p)
         if img is None:
-            raise InputError(f"background image {p} (camera {n}) is missing or unreadable")
+            raise InputError(f"background image {p} (camera {n}) is missing or unreadable", field="background")
+        size = (img.shape[1], img.shape[0])
+        allowed = sizes.get(n)
+        if allowed and size not in allowed:
+            raise InputError(
+                f"background image {p} (camera {n}) is {size[0]}x{size[1]} but the camera's frames are "
+                + " or ".join(f"{w}x{h}" for w, h in dict.fromkeys(allowed)),
+                field="background",
+            )
         out[n] = img
     return out
+
+
+def _scene_sources(sc, names: Sequence[str], stack: ExitStack) -> dict[str, FrameSource]:
+    src: dict[str, FrameSource] = {}
+    for n in names:
+        if sc.format == "video":
+            src[n] = open_source(sc.video_path(n), what=f"video of camera {n}")
+        else:
+            p = sc.image_folder(n)
+            if not p.is_dir():
+                raise InputError(f"image folder of camera {n} not found: {p}", field="scene")
+            src[n] = ImageFolderSource(p, start_number=0, n_frames=sc.n_frames)
+        stack.callback(src[n].close)
+    return src
 
 
 # ------------------------------------------------------------------ entry point
@@ -798,181 +553,125 @@ def open_inputs(
     Raises
     ------
     InputError
-        Missing/unreadable file, unknown camera, unmatched sources, impossible size.
+        Missing/unreadable file, unknown camera, unmatched sources, impossible
+        size; its ``field`` names the parameter the problem is about.
     """
     frame_range = parse_frames(frames)
     if isinstance(cameras, str):
         cameras = [c.strip() for c in cameras.split(",") if c.strip()]
     bayer = None
     scene_path = None
-    if scene is not None:
-        from .scene import SceneError, load_scene
+    # Every source opened so far is closed again if a later step fails.
+    with ExitStack() as stack:
+        if scene is not None:
+            from .scene import SceneError, load_scene
 
-        if calib is not None or videos:
-            raise InputError("give either a scene folder or --calib with --videos, not both")
-        try:
-            sc = load_scene(scene)
-        except SceneError as e:
-            raise InputError(str(e)) from None
-        scene_path = str(sc.path)
-        calib_path = sc.path / "calibration.toml"
-        full_rig = sc.rig
-        bayer = sc.bayer
-        fps = sc.fps if fps is None else fps
-        names = _select(full_rig.names, cameras, calib_path) if cameras else list(sc.camera_names)
-        src: dict[str, _Source] = {}
-        try:
-            for n in names:
-                if sc.meta.get("format", "video") == "video":
-                    p = sc.path / "videos" / f"{n}{sc.meta.get('video_ext', '.mp4')}"
-                    src[n] = _open_source(p, what=f"video of camera {n}")
-                else:
-                    p = sc.path / "images" / n
-                    if not p.is_dir():
-                        raise InputError(f"image folder of camera {n} not found: {p}")
-                    src[n] = _ImageFolderSource(p, start_number=0, n_frames=sc.n_frames)
-        except InputError:
-            for s in src.values():
-                s.close()
-            raise
-        how = "scene"
-        if background is None and (sc.path / "background").is_dir():
-            background = sc.path / "background"
-        rig = full_rig.select(names)
-    else:
-        if calib is None:
-            raise InputError("no calibration: give a scene folder or --calib FILE")
-        if not videos:
-            raise InputError("no inputs: give --videos (video files, image folders or camera indices)")
-        calib_path = Path(calib)
-        full_rig = _load_calibration(calib_path)
-        videos = [videos] if isinstance(videos, (str, Path, int)) else list(videos)
-        candidates = _select(full_rig.names, cameras, calib_path) if cameras else list(full_rig.names)
-        src_names = [str(v) for v in videos]
-        if cameras and len(candidates) == len(videos):
-            pairs, how = match_cameras(candidates, src_names)
-        elif cameras and len(videos) > len(candidates):
-            pairs, how = _pick_sources(candidates, src_names)
+            if calib is not None or videos:
+                raise InputError("give either a scene folder or a calibration with videos, not both", field="scene")
+            try:
+                sc = load_scene(scene)
+            except SceneError as e:
+                raise InputError(str(e), field="scene") from None
+            scene_path = str(sc.path)
+            calib_path = sc.path / "calibration.toml"
+            full_rig = sc.rig
+            bayer = sc.bayer
+            fps = sc.fps if fps is None else fps
+            names = select_cameras(full_rig.names, cameras, calib_path) if cameras else list(sc.camera_names)
+            src = _scene_sources(sc, names, stack)
+            how = "scene"
+            if background is None and (sc.path / "background").is_dir():
+                background = sc.path / "background"
+            rig = full_rig.select(names)
         else:
-            pairs, how = match_cameras(candidates, src_names)
-        src = {}
-        try:
+            if calib is None:
+                raise InputError("no calibration: give a scene folder or a calibration file", field="calib")
+            if not videos:
+                raise InputError(
+                    "no inputs: give video files, image folders or camera indices, one per camera", field="videos"
+                )
+            calib_path = Path(calib)
+            full_rig = _load_calibration(calib_path)
+            videos = [videos] if isinstance(videos, (str, Path, int)) else list(videos)
+            candidates = select_cameras(full_rig.names, cameras, calib_path) if cameras else list(full_rig.names)
+            src_names = [str(v) for v in videos]
+            if cameras and len(videos) > len(candidates):
+                pairs, how = pick_sources(candidates, src_names)
+            else:
+                pairs, how = match_cameras(candidates, src_names)
+            src = {}
             for cam, j in pairs:
-                src[cam] = _open_source(videos[j], what=f"input of camera {cam}")
-        except InputError:
-            for s in src.values():
-                s.close()
-            raise
-        names = [c for c, _ in pairs]
-        if cameras:  # keep the order the user asked for
-            names = [c for c in candidates if c in src]
-        if how in ("order", "partial"):
-            log.warning(
-                "input names %s do not all match the calibration cameras %s: matched %s",
-                [Path(v).name for v in src_names],
-                list(candidates),
-                "by order" if how == "order" else "partly by name, the rest by order",
-            )
-        rig = full_rig.select(names)
-    for n in names:
-        log.info("camera %s <- %s", n, src[n].path)
+                src[cam] = open_source(videos[j], what=f"input of camera {cam}")
+                stack.callback(src[cam].close)
+            names = [c for c, _ in pairs]
+            if cameras:  # keep the order the user asked for
+                names = [c for c in candidates if c in src]
+            if how in ("order", "partial"):
+                log.warning(
+                    "input names %s do not all match the calibration cameras %s: matched %s",
+                    [Path(v).name for v in src_names],
+                    list(candidates),
+                    "by order" if how == "order" else "partly by name, the rest by order",
+                )
+            rig = full_rig.select(names)
+        for n in names:
+            log.info("camera %s <- %s", n, src[n].path)
 
-    # sizes
-    cams, policy, sizes, calib_sizes = [], {}, {}, {}
-    try:
+        # sizes
+        cams, policy, sizes, calib_sizes = [], {}, {}, {}
         for c in rig:
             size = src[c.name].size
             cam, pol = _size_policy(c, size, src[c.name].path)
             cams.append(cam)
             policy[c.name], sizes[c.name], calib_sizes[c.name] = pol, tuple(size), tuple(c.size)
-    except InputError:
-        for s in src.values():
-            s.close()
-        raise
-    from ..cameras import CameraRig
+        from ..cameras import CameraRig
 
-    rig = CameraRig(cams)
+        rig = CameraRig(cams)
 
-    # lengths and rates
-    lengths = {n: src[n].n_frames for n in names if src[n].n_frames is not None}
-    if len(set(lengths.values())) > 1:
-        log.warning(
-            "inputs have different lengths %s: tracking the common part (%d frames)", lengths, min(lengths.values())
-        )
-    rates = {n: src[n].fps for n in names if src[n].fps}
-    if fps is None:
-        if rates:
-            fps = rates[names[0]] if names[0] in rates else next(iter(rates.values()))
-            if len({round(r, 3) for r in rates.values()}) > 1:
-                log.warning(
-                    "inputs have different frame rates %s: using %g Hz (camera %s) for the time stamps",
-                    rates,
-                    fps,
-                    names[0] if names[0] in rates else next(iter(rates)),
-                )
-        else:
-            fps = _DEFAULT_FPS
-            log.warning("no frame rate known for the inputs (image folders): assuming %g Hz (set fps)", fps)
-    if not fps > 0:
-        raise InputError(f"frame rate must be positive, not {fps}")
-    live = any(isinstance(s, _VideoSource) and s.live for s in src.values())
-    try:
-        backgrounds = _load_backgrounds(background, names)
-    except InputError:
-        for s in src.values():
-            s.close()
-        raise
-    inp = MultiCameraInput(
-        rig,
-        src,
-        fps,
-        frame_range,
-        str(calib_path),
-        how,
-        policy,
-        sizes,
-        bayer=bayer,
-        backgrounds=backgrounds,
-        live=live,
-        pad_to_calibration=pad_to_calibration,
-        scene=scene_path,
-        calib_sizes=calib_sizes,
-    )
-    return inp
-
-
-def _select(all_names: Sequence[str], wanted: Sequence[str], calib_path) -> list[str]:
-    """Resolve ``--cameras`` names against the calibration (exact, then normalised)."""
-    all_names = list(all_names)
-    keys = {}
-    for n in all_names:
-        keys.setdefault(normalise_name(n), []).append(n)
-    out = []
-    for w in wanted:
-        if w in all_names:
-            out.append(w)
-            continue
-        hits = keys.get(normalise_name(w), [])
-        if len(hits) != 1:
-            raise InputError(f"camera {w!r} is not in the calibration {calib_path} (cameras: {all_names})")
-        out.append(hits[0])
-    if len(set(out)) != len(out):
-        raise InputError(f"--cameras names a camera twice: {list(wanted)}")
-    return out
-
-
-def _pick_sources(cams: Sequence[str], srcs: Sequence[str]) -> tuple[list[tuple[str, int]], str]:
-    """More sources than selected cameras: the sources must be found by name."""
-    keys = [normalise_name(s) for s in srcs]
-    pairs = []
-    for c in cams:
-        k = normalise_name(c)
-        hits = [j for j, s in enumerate(keys) if s == k]
-        if len(hits) != 1:
-            raise InputError(
-                f"cannot tell which of the inputs {list(srcs)} is camera {c} "
-                f"(--cameras {list(cams)}): give one input per selected camera"
+        # lengths and rates
+        lengths = {n: src[n].n_frames for n in names if src[n].n_frames is not None}
+        if len(set(lengths.values())) > 1:
+            log.warning(
+                "inputs have different lengths %s: tracking the common part (%d frames)",
+                lengths,
+                min(lengths.values()),
             )
-        pairs.append((c, hits[0]))
-    log.info("using %d of the %d inputs (by name): %s", len(pairs), len(srcs), [srcs[j] for _, j in pairs])
-    return pairs, "name"
+        rates = {n: src[n].fps for n in names if src[n].fps}
+        if fps is None:
+            if rates:
+                fps = rates[names[0]] if names[0] in rates else next(iter(rates.values()))
+                if len({round(r, 3) for r in rates.values()}) > 1:
+                    log.warning(
+                        "inputs have different frame rates %s: using %g Hz (camera %s) for the time stamps",
+                        rates,
+                        fps,
+                        names[0] if names[0] in rates else next(iter(rates)),
+                    )
+            else:
+                fps = _DEFAULT_FPS
+                log.warning("no frame rate known for the inputs (image folders): assuming %g Hz (set fps)", fps)
+        if not fps > 0:
+            raise InputError(f"frame rate must be positive, not {fps}", field="fps")
+        live = any(isinstance(s, VideoSource) and s.live for s in src.values())
+        # A background is compared with the frames as they are read, or as they
+        # are delivered when padded to the calibration size.
+        allowed = {n: [sizes[n]] + ([rig[n].size] if pad_to_calibration else []) for n in names}
+        backgrounds = _load_backgrounds(background, names, allowed)
+        inp = MultiCameraInput(
+            rig,
+            src,
+            fps,
+            frame_range,
+            str(calib_path),
+            how,
+            policy,
+            sizes,
+            bayer=bayer,
+            backgrounds=backgrounds,
+            live=live,
+            pad_to_calibration=pad_to_calibration,
+            scene=scene_path,
+            calib_sizes=calib_sizes,
+        )
+        stack.pop_all()  # the input owns its sources now
+    return inp
