@@ -455,8 +455,27 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         if args.debug:
             raise
-        print(f"ambicap {args.command}: error: {exc}", file=sys.stderr)
+        print(f"ambicap {args.command}: error: {_error_line(exc)}", file=sys.stderr)
         return 2
+
+
+# The library names the input a problem is about (InputError.field) in its own
+# terms; the command line says which of its options that is.
+_FIELD_OPTIONS = {
+    "calib": "--calib",
+    "videos": "--videos",
+    "cameras": "--cameras",
+    "frames": "--frames",
+    "background": "--background",
+    "holdout": "--holdout",
+}
+
+
+def _error_line(exc: BaseException) -> str:
+    """The one-line message of a library error, prefixed with the option it is about."""
+    option = _FIELD_OPTIONS.get(getattr(exc, "field", None) or "")
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return f"{option}: {text}" if option else text
 
 
 if __name__ == "__main__":

@@ -331,3 +331,28 @@ def test_bvh_angles_stay_continuous_across_the_yaw_wrap(tmp_path):
     np.testing.assert_allclose(yaw, np.degrees(S[:, 3]), atol=1e-6)
     assert np.all(np.abs(np.diff(np.array(rows)[:, 3:], axis=0)) < 20)
     w.close()
+
+
+def test_overlay_of_a_bayer_scene_is_drawn_on_the_demosaiced_image(tmp_path):
+    from ambicap.imaging.bayer import demosaic
+    from ambicap.io import load_scene, open_inputs
+    from ambicap.synth.scene import SceneConfig, generate_scene
+    from ambicap.tracker import TrackerConfig
+    from ambicap.tracker.run import track
+
+    model = BodyModel()
+    states = np.repeat(model.default_state()[None], 3, 0)
+    cfg = SceneConfig(size=(160, 120), noise_sigma=1.0, seed=3, bayer="GB", output="images")
+    path = generate_scene(states, model, 25.0, tmp_path / "raw", cfg, progress=False)
+    with open_inputs(scene=path) as inp:
+        track(inp, tmp_path / "run", TrackerConfig(particles=50), progress=False)
+    raw = load_scene(path).read_frame(0)["cam01"]
+    assert raw.ndim == 2
+    cap = cv2.VideoCapture(str(tmp_path / "run" / "overlay" / "cam01.mp4"))
+    ok, shown = cap.read()
+    cap.release()
+    assert ok and shown.shape[:2] == raw.shape
+    colour = demosaic(raw, "GB").astype(float)
+    grey = cv2.cvtColor(raw, cv2.COLOR_GRAY2BGR).astype(float)
+    # median over pixels: the skeleton and the frame number cover only a few
+    assert np.median(np.abs(shown - colour)) < 0.5 * np.median(np.abs(shown - grey))

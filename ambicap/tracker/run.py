@@ -34,7 +34,7 @@ from tqdm import tqdm
 from ambicap import __version__
 from ambicap.cameras import CameraRig
 from ambicap.cues import CueConfig, CueExtractor
-from ambicap.io import BvhWriter, JointsWriter, MultiCameraInput, RunLog, StatesWriter, TrcWriter
+from ambicap.io import BvhWriter, InputError, JointsWriter, MultiCameraInput, RunLog, StatesWriter, TrcWriter
 from ambicap.likelihood import projected_mask
 from ambicap.viz import OverlayWriter, plot_trajectories
 
@@ -168,7 +168,7 @@ def track(
     names = list(inp.camera_names)
     if holdout is not None:
         if holdout not in names:
-            raise ValueError(f"--holdout {holdout!r} is not one of the cameras {names}")
+            raise InputError(f"holdout camera {holdout!r} is not one of the cameras {names}", field="holdout")
         names = [n for n in names if n != holdout]
     if len(names) < 2:
         raise ValueError(f"tracking needs at least 2 cameras, got {names}")
@@ -201,7 +201,7 @@ def track(
     # Overlays at about 640 px on the long side: full-HD videos cost more to
     # encode than the tracking itself.
     scale = min(1.0, 640.0 / max(max(c.size) for c in all_rig))
-    overlay = None if no_video else OverlayWriter(out, all_rig, inp.fps, scale=scale)
+    overlay = None if no_video else OverlayWriter(out, all_rig, inp.fps, scale=scale, bayer=inp.bayer)
     hold_f = open(out / "holdout.csv", "w", newline="") if holdout else None
     hold_csv = csv.writer(hold_f) if hold_f else None
     if hold_csv:
