@@ -104,3 +104,32 @@ def test_demo_writes_contact_sheet(tmp_path):
     sheet = cv2.imread(str(tmp_path / "demo" / "contact_sheet.png"))
     assert sheet is not None and sheet.shape[0] > 200
     assert "contact sheet" in r.stdout
+
+
+def test_library_errors_are_mapped_to_the_option(tmp_path, capsys):
+    from ambicap.cli import _error_line
+    from ambicap.io import InputError
+
+    assert _error_line(InputError("frame range 'x' is empty", field="frames")) == "--frames: frame range 'x' is empty"
+    assert _error_line(InputError("video a.mp4 is empty (0 bytes)")) == "video a.mp4 is empty (0 bytes)"
+    calib = DATA / "calibration" / "Calib.qca.txt"
+    video = tmp_path / "cam_01.mp4"
+    video.write_bytes(b"x")
+    assert main(["track", "--calib", str(calib), "--videos", str(video), "--cameras", "cam_09"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ambicap track: error: --cameras: camera 'cam_09' is not in"), err
+
+
+def test_track_a_scene_folder_without_scene_json(tmp_path, capsys):
+    from ambicap.body import BodyModel
+    from ambicap.synth.scene import SceneConfig, generate_scene
+
+    model = BodyModel()
+    states = np.repeat(model.default_state()[None], 4, 0)
+    cfg = SceneConfig(size=(160, 120), noise_sigma=1.0, seed=3, write_silhouettes=False)
+    scene = generate_scene(states, model, 25.0, tmp_path / "rec", cfg, progress=False)
+    (scene / "scene.json").unlink()
+    out = tmp_path / "out"
+    assert main(["track", str(scene), "--particles", "50", "--no-video", "--out", str(out)]) == 0
+    assert "tracking 2 cameras (cam01, cam02) at 25 fps" in capsys.readouterr().out
+    assert len((out / "joints.csv").read_text().splitlines()) == 1 + 4

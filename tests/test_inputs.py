@@ -370,3 +370,54 @@ def test_real_sequence_all_cameras_qca():
     assert inp.size_policy == {"cam_01": "cropped", "cam_02": "cropped", "cam_03": "same", "cam_04": "same"}
     assert [i for i, _, _ in inp] == [98, 99]
     inp.close()
+
+
+# ----------------------------------------------------------------- scene folders, fields
+def _scene(tmp_path, background_size=(64, 48)):
+    from ambicap.io import SceneWriter
+
+    rig = _rig(["cam_a", "cam_b"])
+    with SceneWriter(tmp_path / "scene", rig, fps=15) as w:
+        for i in range(4):
+            w.write_frame(i, {"cam_a": _frame(i, (64, 48)), "cam_b": _frame(i, (64, 48))})
+        w.write_background("cam_a", _frame(0, background_size))
+    return tmp_path / "scene"
+
+
+def test_background_of_the_wrong_size_is_reported_as_such(tmp_path):
+    path = _scene(tmp_path, background_size=(32, 24))
+    with pytest.raises(InputError) as e:
+        open_inputs(scene=path)
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith("background image") and "cam_a" in msg and "32x24" in msg
+    assert "64x48" in msg and e.value.field == "background"
+
+
+def test_scene_folder_without_scene_json(tmp_path):
+    path = _scene(tmp_path)
+    (path / "scene.json").unlink()
+    (path / "videos" / "cam_b.mp4").rename(path / "videos" / "CamB.mp4")
+    with open_inputs(scene=path) as inp:
+        assert inp.camera_names == ["cam_a", "cam_b"] and inp.fps == pytest.approx(15) and inp.n_frames == 4
+        assert inp.mapping["cam_b"].endswith("CamB.mp4") and set(inp.backgrounds) == {"cam_a"}
+        assert [i for i, _, ims in inp if all(v is not None for v in ims.values())] == [0, 1, 2, 3]
+
+
+def test_input_errors_name_their_field_not_a_command_line_option(tmp_path):
+    calib = _calib(tmp_path, ["cam_01", "cam_02"])
+    good = _video(tmp_path / "cam01.mp4")
+    cases = [
+        (dict(calib=calib, videos=[good], cameras=["cam_09"]), "cameras"),
+        (dict(calib=calib, videos=[good, good, good]), "cameras"),
+        (dict(calib=calib, videos=[good], frames="9:"), "frames"),
+        (dict(calib=calib, videos=[good], frames="a:b"), "frames"),
+        (dict(calib=calib), "videos"),
+        (dict(videos=[good]), "calib"),
+        (dict(calib=tmp_path / "nope.toml", videos=[good]), "calib"),
+        (dict(calib=calib, videos=[good], background=tmp_path / "nope"), "background"),
+    ]
+    for kwargs, field in cases:
+        with pytest.raises(InputError) as e:
+            open_inputs(**kwargs)
+        assert e.value.field == field, kwargs
+        assert "--" not in str(e.value), str(e.value)

@@ -182,3 +182,64 @@ def test_broken_scene_errors(tmp_path, model, states):
     with pytest.raises(SceneError, match="calibration.toml"):
         load_scene(path)
     assert issubclass(SceneError, ValueError)
+
+
+# ------------------------------------------------------------ without scene.json
+def _recording(tmp_path, model, states):
+    """A generated scene turned into a user's recording: no scene.json, video files named differently."""
+    path = generate_scene(states, model, 25.0, tmp_path / "rec", small_config(write_silhouettes=False), progress=False)
+    (path / "scene.json").unlink()
+    (path / "videos" / "cam01.mp4").rename(path / "videos" / "Camera_01.mp4")
+    return path
+
+
+def test_scene_without_scene_json_reads_the_videos_and_calibration(tmp_path, model, states):
+    path = _recording(tmp_path, model, states)
+    scene = load_scene(path)
+    assert scene.camera_names == ["cam01", "cam02"]
+    assert scene.fps == pytest.approx(25.0) and scene.n_frames == T and scene.bayer is None
+    assert scene.video_path("cam01").name == "Camera_01.mp4"
+    frames = list(scene.frames())
+    assert len(frames) == T and frames[0][1]["cam01"].shape == (120, 160, 3)
+    assert scene.background("cam02").shape == (120, 160, 3) and scene.joints()[2].shape == (T, 17, 3)
+
+
+def test_scene_without_scene_json_needs_a_matching_video(tmp_path, model, states):
+    path = _recording(tmp_path, model, states)
+    for p in (path / "videos").iterdir():
+        p.rename(p.with_name(f"clip_{p.name}"))
+    with pytest.raises(SceneError, match="no file matches a camera"):
+        load_scene(path)
+
+
+@pytest.mark.parametrize(
+    "field, value, words",
+    [
+        ("fps", None, "'fps' must be a positive number"),
+        ("fps", "abc", "'fps' must be a positive number"),
+        ("fps", -25, "'fps' must be a positive number"),
+        ("cameras", "cam01", "'cameras' must be a non-empty list of camera names, not 'cam01'"),
+    ],
+)
+def test_bad_scene_json_field_is_one_line_naming_file_and_field(tmp_path, model, states, field, value, words):
+    cfg = small_config(write_silhouettes=False)
+    path = generate_scene(states[:2], model, 25.0, tmp_path / "s", cfg, progress=False)
+    meta = json.loads((path / "scene.json").read_text())
+    meta[field] = value
+    (path / "scene.json").write_text(json.dumps(meta))
+    with pytest.raises(SceneError) as e:
+        load_scene(path)
+    msg = str(e.value)
+    assert "\n" not in msg and "scene.json" in msg and words in msg
+
+
+def test_non_utf8_scene_json_and_csv_name_the_file(tmp_path, model, states):
+    cfg = small_config(write_silhouettes=False)
+    path = generate_scene(states[:2], model, 25.0, tmp_path / "s", cfg, progress=False)
+    csv_path = path / "groundtruth" / "joints.csv"
+    csv_path.write_bytes(csv_path.read_bytes().replace(b"pelvis_x", b"pelvis_\xe9x", 1))
+    with pytest.raises(SceneError, match=r"joints\.csv: not UTF-8 text \(byte 0xe9"):
+        load_scene(path).joints()
+    (path / "scene.json").write_bytes(b'{"fps": 25, "name": "\xff"}')
+    with pytest.raises(SceneError, match=r"scene\.json: not UTF-8 text \(byte 0xff"):
+        load_scene(path)
