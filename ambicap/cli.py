@@ -197,7 +197,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- track
 def _open_track_inputs(args):
-    from ambicap.io.inputs import open_inputs
+    from ambicap.io import open_inputs
 
     # Frames of "cropped" cameras (a few pixels of encoder padding) are padded
     # back to the calibration's size so that every later stage sees one size.
@@ -335,7 +335,7 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
 
 # ----------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from ambicap.io.inputs import open_inputs, real_sequence_path
+    from ambicap.io import open_inputs, real_sequence_path
     from ambicap.io.scene import read_joints_csv
     from ambicap.tracker import TrackerConfig
     from ambicap.tracker.run import track
@@ -455,8 +455,27 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         if args.debug:
             raise
-        print(f"ambicap {args.command}: error: {exc}", file=sys.stderr)
+        print(f"ambicap {args.command}: error: {_error_line(exc)}", file=sys.stderr)
         return 2
+
+
+# The library names the input a problem is about (InputError.field) in its own
+# terms; the command line says which of its options that is.
+_FIELD_OPTIONS = {
+    "calib": "--calib",
+    "videos": "--videos",
+    "cameras": "--cameras",
+    "frames": "--frames",
+    "background": "--background",
+    "holdout": "--holdout",
+}
+
+
+def _error_line(exc: BaseException) -> str:
+    """The one-line message of a library error, prefixed with the option it is about."""
+    option = _FIELD_OPTIONS.get(getattr(exc, "field", None) or "")
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return f"{option}: {text}" if option else text
 
 
 if __name__ == "__main__":
