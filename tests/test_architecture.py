@@ -45,15 +45,10 @@ TRACKING_PATH = (
 )
 EVAL = "ambicap.eval"
 
-# Known violations on main, to be emptied by the integrator once the branches
-# that remove them are merged. Modules by dotted name; cycles as the set of
-# sub-packages of one strongly connected component of the graph.
-KNOWN_LONG: set[str] = {
-    "ambicap.io.inputs",
-}
-KNOWN_CYCLES: set[frozenset[str]] = {
-    frozenset({"ambicap.io", "ambicap.viz"}),
-}
+# Allowed violations (none today). Modules by dotted name; cycles as the set
+# of sub-packages of one strongly connected component of the graph.
+KNOWN_LONG: set[str] = set()
+KNOWN_CYCLES: set[frozenset[str]] = set()
 KNOWN_EVAL_IMPORTS: set[str] = set()
 
 
