@@ -4,7 +4,9 @@
 distortion (OpenCV calib3d documentation); ``CameraRig`` adds batched
 projection and linear DLT triangulation (Hartley & Zisserman, *Multiple View
 Geometry*, 2nd ed., 12.2); ``calibration_io`` reads Pose2Sim/anipose TOML,
-Qualisys ``.qca.txt`` and EasyMocap ``intri.yml``/``extri.yml``.
+Qualisys ``.qca.txt`` and EasyMocap ``intri.yml``/``extri.yml``
+(``easymocap_io``); ``validate`` holds the plausibility rules every reader
+applies to the cameras it reads.
 """
 
 from .calibration_io import (
@@ -19,6 +21,7 @@ from .calibration_io import (
 )
 from .camera import Camera
 from .rig import CameraRig
+from .validate import validate_camera, validate_rig
 
 __all__ = [
     "Camera",
@@ -31,4 +34,6 @@ __all__ = [
     "read_qca",
     "read_easymocap",
     "write_easymocap",
+    "validate_camera",
+    "validate_rig",
 ]

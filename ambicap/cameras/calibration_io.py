@@ -35,8 +35,12 @@ Formats
   optionally ``H_<name>``/``W_<name>`` (image size; when absent the size is
   estimated as twice the principal point, with a warning).
 
-Errors are raised as :class:`CalibrationError` (a ``ValueError``) with a
-one-line message naming the file, the camera and the offending field.
+Every camera read is checked by :mod:`ambicap.cameras.validate` (finite
+values, plausible focal length, invertible distortion, proper rotation, image
+size, rig extent). Errors are raised as :class:`CalibrationError` (a
+``ValueError``) with a one-line message naming the file, the camera and the
+offending field. The EasyMocap reader and writer live in
+:mod:`ambicap.cameras.easymocap_io`.
 """
 
 from __future__ import annotations
@@ -49,12 +53,13 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import tomli_w
 
-from .camera import Camera
+from .calibration_common import camera_error, field_array, make_camera, make_rig, rodrigues, unit_scale
+from .easymocap_io import read_easymocap, write_easymocap
 from .rig import CameraRig
+from .validate import CalibrationError
 
 __all__ = [
     "CalibrationError",
@@ -67,66 +72,16 @@ __all__ = [
     "write_easymocap",
 ]
 
-_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 _CAMERA_KEYS = {"matrix", "distortions", "rotation", "translation", "size"}
+_TOML_FIELDS = {"K": "matrix", "dist": "distortions", "R": "rotation", "t": "translation", "size": "size"}
+_QCA_FIELDS = {"K": "intrinsic", "dist": "intrinsic", "R": "transform", "t": "transform", "size": "fov_video"}
 
 
-class CalibrationError(ValueError):
-    """A calibration file is missing, of unknown format, or malformed."""
-
-
-def _unit_scale(units: str | float) -> float:
-    if isinstance(units, str):
-        try:
-            return _UNITS[units.lower()]
-        except KeyError:
-            raise ValueError(
-                f"units must be one of {sorted(_UNITS)} or a float factor to metres, got {units!r}"
-            ) from None
-    scale = float(units)
-    if not scale > 0:
-        raise ValueError(f"units scale factor must be > 0, got {units!r}")
-    return scale
-
-
-def _err(path, cam, msg) -> CalibrationError:
-    where = f"{path}: camera {cam!r}: " if cam is not None else f"{path}: "
-    return CalibrationError(where + msg)
-
-
-def _array(value: Any, shape: tuple, path, cam, field: str, sizes: tuple | None = None) -> np.ndarray:
-    """Convert a field to a float array of the given shape, or raise CalibrationError."""
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise _err(path, cam, f"field {field!r} is not numeric: {value!r}") from None
-    if sizes is not None:
-        if arr.ndim != 1 and arr.size in sizes:
-            arr = arr.ravel()
-        if arr.ndim != 1 or arr.size not in sizes:
-            raise _err(
-                path, cam, f"field {field!r} must hold {' or '.join(map(str, sizes))} values, got shape {arr.shape}"
-            )
-    elif arr.shape != shape:
-        if arr.size == int(np.prod(shape)) and len(shape) == 1:
-            arr = arr.reshape(shape)
-        else:
-            want = "x".join(map(str, shape))
-            raise _err(path, cam, f"field {field!r} must be {want}, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise _err(path, cam, f"field {field!r} contains non-finite values")
-    return arr
-
-
-def _make_camera(path, cam, K, dist, R, t, size) -> Camera:
-    try:
-        return Camera(cam, K, dist, R, t, size)
-    except ValueError as exc:
-        raise _err(path, cam, str(exc)) from None
-
-
-def _rodrigues(rvec: np.ndarray) -> np.ndarray:
-    return cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3, 1))[0]
+def _undecodable(path: Path, exc: UnicodeDecodeError) -> CalibrationError:
+    return CalibrationError(
+        f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}): "
+        "not a calibration file, or a corrupted one"
+    )
 
 
 # ----------------------------------------------------------------------- TOML
@@ -148,14 +103,19 @@ def read_toml(path: str | os.PathLike, units: str | float = "m") -> CameraRig:
         Cameras in file order.
     """
     path = Path(path)
-    scale = _unit_scale(units)
+    scale = unit_scale(units)
     try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+        raw = path.read_bytes()
     except FileNotFoundError:
         raise CalibrationError(f"calibration file not found: {path}") from None
+    except OSError as exc:
+        raise CalibrationError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise _undecodable(path, exc) from None
     except tomllib.TOMLDecodeError as exc:
-        raise CalibrationError(f"{path}: invalid TOML: {exc}") from None
+        raise camera_error(path, None, f"invalid TOML: {exc}") from None
     cams = []
     for key, sec in data.items():
         if not isinstance(sec, dict) or key == "metadata":
@@ -165,25 +125,19 @@ def read_toml(path: str | os.PathLike, units: str | float = "m") -> CameraRig:
         name = str(sec.get("name", key))
         for field in ("size", "matrix", "distortions", "rotation", "translation"):
             if field not in sec:
-                raise _err(path, name, f"missing field {field!r} (section [{key}])")
+                raise camera_error(path, name, f"missing field {field!r} (section [{key}])")
         if sec.get("fisheye", False):
-            raise _err(path, name, "field 'fisheye' is true: the fisheye model is not supported")
-        size = _array(sec["size"], (2,), path, name, "size")
-        K = _array(sec["matrix"], (3, 3), path, name, "matrix")
-        dist = _array(sec["distortions"], (), path, name, "distortions", sizes=(4, 5, 8, 12, 14))
-        rvec = _array(sec["rotation"], (3,), path, name, "rotation")
-        t = _array(sec["translation"], (3,), path, name, "translation") * scale
-        cams.append(_make_camera(path, name, K, dist, _rodrigues(rvec), t, size))
+            raise camera_error(path, name, "field 'fisheye' is true: the fisheye model is not supported")
+        size = field_array(sec["size"], (2,), path, name, "size")
+        K = field_array(sec["matrix"], (3, 3), path, name, "matrix")
+        dist = field_array(sec["distortions"], (), path, name, "distortions", sizes=(4, 5, 8, 12, 14))
+        rvec = field_array(sec["rotation"], (3,), path, name, "rotation")
+        t = field_array(sec["translation"], (3,), path, name, "translation") * scale
+        R = rodrigues(rvec, path, name, "rotation")
+        cams.append(make_camera(path, name, K, dist, R, t, size, _TOML_FIELDS))
     if not cams:
         raise CalibrationError(f"{path}: no camera sections found")
-    return _rig(path, cams)
-
-
-def _rig(path, cams) -> CameraRig:
-    try:
-        return CameraRig(cams)
-    except ValueError as exc:
-        raise CalibrationError(f"{path}: {exc}") from None
+    return make_rig(path, cams, _TOML_FIELDS)
 
 
 def write_toml(rig: CameraRig, path: str | os.PathLike, units: str | float = "m") -> None:
@@ -199,7 +153,7 @@ def write_toml(rig: CameraRig, path: str | os.PathLike, units: str | float = "m"
     units : {"m", "cm", "mm"} or float
         Unit for ``translation`` (metres by default, as Pose2Sim expects).
     """
-    scale = _unit_scale(units)
+    scale = unit_scale(units)
     doc: dict[str, Any] = {}
     for cam in rig:
         dist = cam.dist if cam.dist[4] != 0.0 else cam.dist[:4]
@@ -251,210 +205,69 @@ def read_qca(path: str | os.PathLike) -> CameraRig:
     except FileNotFoundError:
         raise CalibrationError(f"calibration file not found: {path}") from None
     except ET.ParseError as exc:
-        raise CalibrationError(f"{path}: invalid XML: {exc}") from None
+        raise camera_error(path, None, f"invalid XML: {exc}") from None
+    except UnicodeError as exc:
+        # expat refuses undecodable bytes itself; this is an encoding the declaration names but Python cannot decode
+        raise camera_error(path, None, f"invalid XML: {exc}") from None
+    except LookupError as exc:
+        raise camera_error(path, None, f"invalid XML: unknown encoding: {exc}") from None
+    except OSError as exc:
+        raise CalibrationError(f"{path}: cannot read: {exc.strerror or exc}") from None
     cams = []
     for i, el in enumerate(root.iter("camera")):
         if el.get("active", "1").strip() == "0":
             continue
         name = _qca_name(el.get("serial"), i)
-
-        def attrs(tag: str, keys: tuple[str, ...]) -> list[float]:
-            node = el.find(tag)
-            if node is None:
-                raise _err(path, name, f"missing field {tag!r}")
-            out = []
-            for k in keys:
-                if k not in node.attrib:
-                    raise _err(path, name, f"missing field '{tag}.{k}'")
-                try:
-                    out.append(float(node.attrib[k]))
-                except ValueError:
-                    raise _err(path, name, f"field '{tag}.{k}' is not numeric: {node.attrib[k]!r}") from None
-            return out
-
-        rkeys = tuple(f"r{a}{b}" for a in (1, 2, 3) for b in (1, 2, 3))
-        tr = attrs("transform", ("x", "y", "z") + rkeys)
-        C = np.array(tr[:3]) / 1000.0
-        M = np.array(tr[3:]).reshape(3, 3)
-        fu, fv, cu, cv = attrs("intrinsic", ("focalLengthU", "focalLengthV", "centerPointU", "centerPointV"))
-        left, top, right, bottom = attrs("fov_video", ("left", "top", "right", "bottom"))
-        intr = el.find("intrinsic")
-        dist = []
-        for k in (
-            "radialDistortion1",
-            "radialDistortion2",
-            "tangentalDistortion1",
-            "tangentalDistortion2",
-            "radialDistortion3",
-        ):
-            try:
-                dist.append(float(intr.attrib.get(k, 0.0)) / 64.0)
-            except ValueError:
-                raise _err(path, name, f"field 'intrinsic.{k}' is not numeric: {intr.attrib[k]!r}") from None
-        skew = float(intr.attrib.get("skew", 0.0) or 0.0)
-        if skew != 0.0:
-            warnings.warn(f"{path}: camera {name!r}: non-zero skew {skew} ignored", stacklevel=2)
-        if el.get("viewrotation", "0").strip() not in ("0", ""):
-            warnings.warn(f"{path}: camera {name!r}: viewrotation={el.get('viewrotation')} ignored", stacklevel=2)
-        # Qualisys camera frame has y up and z backwards; flipping y and z gives OpenCV's.
-        R = np.diag([1.0, -1.0, -1.0]) @ M
-        t = -R @ C
-        K = np.array([[fu / 64.0, 0.0, cu / 64.0 - left], [0.0, fv / 64.0, cv / 64.0 - top], [0.0, 0.0, 1.0]])
-        size = (right - left + 1, bottom - top + 1)
-        cams.append(_make_camera(path, name, K, dist, R, t, size))
+        cams.append(_qca_camera(path, name, el))
     if not cams:
         raise CalibrationError(f"{path}: no camera sections found")
-    return _rig(path, cams)
+    return make_rig(path, cams, _QCA_FIELDS)
 
 
-# ------------------------------------------------------------------ EasyMocap
-def _easymocap_paths(path: Path) -> tuple[Path, Path]:
-    if path.is_dir():
-        intri, extri = path / "intri.yml", path / "extri.yml"
-    else:
-        stem = path.name
-        if "intri" in stem:
-            intri, extri = path, path.with_name(stem.replace("intri", "extri"))
-        elif "extri" in stem:
-            intri, extri = path.with_name(stem.replace("extri", "intri")), path
-        else:
-            raise CalibrationError(f"{path}: cannot tell whether this is intri.yml or extri.yml")
-    for p in (intri, extri):
-        if not p.is_file():
-            raise CalibrationError(f"calibration file not found: {p}")
-    return intri, extri
-
-
-def _open_fs(path: Path) -> cv2.FileStorage:
+def _qca_number(path: Path, name: str, node: ET.Element, tag: str, key: str, default: float | None = None) -> float:
+    """Attribute ``key`` of ``node`` as a float; CalibrationError naming ``tag.key`` if missing or not a number."""
+    text = node.attrib.get(key)
+    if text is None or (default is not None and not text.strip()):
+        if default is None:
+            raise camera_error(path, name, f"missing field '{tag}.{key}'")
+        return default
     try:
-        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except (cv2.error, SystemError) as exc:
-        # cv2 surfaces parser failures as cv2.error or, in some builds, SystemError
-        inner = exc.__cause__ or exc.__context__ or exc
-        msg = " ".join(str(inner).split())
-        raise CalibrationError(f"{path}: cannot parse OpenCV FileStorage: {msg}") from None
-    if not fs.isOpened():
-        raise CalibrationError(f"{path}: cannot open as OpenCV FileStorage")
-    return fs
+        value = float(text)
+    except ValueError:
+        raise camera_error(path, name, f"field '{tag}.{key}' is not numeric: {text!r}") from None
+    if not np.isfinite(value):
+        raise camera_error(path, name, f"field '{tag}.{key}' is not finite: {text!r}")
+    return value
 
 
-def _fs_names(fs: cv2.FileStorage, path: Path) -> list[str]:
-    node = fs.getNode("names")
-    if node.empty() or node.isNone():
-        raise _err(path, None, "missing field 'names'")
-    if not node.isSeq():
-        raise _err(path, None, "field 'names' must be a list")
-    names = []
-    for i in range(node.size()):
-        item = node.at(i)
-        names.append(item.string() if item.isString() else str(int(item.real())))
-    return names
+def _qca_camera(path: Path, name: str, el: ET.Element):
+    def attrs(tag: str, keys: tuple[str, ...]) -> list[float]:
+        node = el.find(tag)
+        if node is None:
+            raise camera_error(path, name, f"missing field {tag!r}")
+        return [_qca_number(path, name, node, tag, k) for k in keys]
 
-
-def _fs_mat(fs, path, cam, key, required=True):
-    node = fs.getNode(key)
-    if node.empty() or node.isNone():
-        if required:
-            raise _err(path, cam, f"missing field {key!r}")
-        return None
-    if node.isReal() or node.isInt():
-        return np.array(node.real())
-    mat = node.mat()
-    if mat is None:
-        raise _err(path, cam, f"field {key!r} is not a matrix")
-    return np.asarray(mat, dtype=np.float64)
-
-
-def read_easymocap(path: str | os.PathLike, units: str | float = "m") -> CameraRig:
-    """Read EasyMocap / OpenCV ``intri.yml`` + ``extri.yml``.
-
-    Parameters
-    ----------
-    path : path-like
-        A folder holding both files, or the path of either one (the other is
-        found by swapping ``intri`` and ``extri`` in the file name).
-    units : {"m", "cm", "mm"} or float
-        Unit of ``T_<name>`` (metres by default).
-
-    Returns
-    -------
-    CameraRig
-        Cameras in the order of ``intri.yml``'s ``names``.
-    """
-    path = Path(path)
-    if not path.exists():
-        raise CalibrationError(f"calibration file not found: {path}")
-    scale = _unit_scale(units)
-    intri_p, extri_p = _easymocap_paths(path)
-    fi, fe = _open_fs(intri_p), _open_fs(extri_p)
-    try:
-        names = _fs_names(fi, intri_p)
-        cams = []
-        for n in names:
-            K = _array(_fs_mat(fi, intri_p, n, f"K_{n}"), (3, 3), intri_p, n, f"K_{n}")
-            dist = _array(_fs_mat(fi, intri_p, n, f"dist_{n}"), (), intri_p, n, f"dist_{n}", sizes=(4, 5, 8, 12, 14))
-            rot = _fs_mat(fe, extri_p, n, f"Rot_{n}", required=False)
-            if rot is not None:
-                R = _array(rot, (3, 3), extri_p, n, f"Rot_{n}")
-            else:
-                rvec = _fs_mat(fe, extri_p, n, f"R_{n}", required=False)
-                if rvec is None:
-                    raise _err(extri_p, n, f"missing field 'R_{n}' (or 'Rot_{n}')")
-                R = _rodrigues(_array(rvec, (3,), extri_p, n, f"R_{n}"))
-            t = _array(_fs_mat(fe, extri_p, n, f"T_{n}"), (3,), extri_p, n, f"T_{n}") * scale
-            W = _fs_mat(fi, intri_p, n, f"W_{n}", required=False)
-            H = _fs_mat(fi, intri_p, n, f"H_{n}", required=False)
-            if W is not None and H is not None:
-                size = (int(W), int(H))
-            else:
-                # EasyMocap files often lack the image size; the principal point is the best guess.
-                size = (int(round(2 * K[0, 2] + 1)), int(round(2 * K[1, 2] + 1)))
-                warnings.warn(f"{intri_p}: camera {n!r}: no W_{n}/H_{n}, image size estimated as {size}", stacklevel=2)
-            cams.append(_make_camera(intri_p, n, K, dist, R, t, size))
-    finally:
-        fi.release()
-        fe.release()
-    if not cams:
-        raise CalibrationError(f"{intri_p}: no cameras listed in 'names'")
-    return _rig(intri_p, cams)
-
-
-def write_easymocap(rig: CameraRig, folder: str | os.PathLike, units: str | float = "m") -> tuple[Path, Path]:
-    """Write ``intri.yml`` and ``extri.yml`` (EasyMocap layout) into ``folder``.
-
-    Besides EasyMocap's keys, ``W_<name>`` and ``H_<name>`` store the image
-    size so that a round trip is lossless.
-
-    Returns
-    -------
-    (Path, Path)
-        The intri and extri paths.
-    """
-    scale = _unit_scale(units)
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    intri_p, extri_p = folder / "intri.yml", folder / "extri.yml"
-    fi = cv2.FileStorage(str(intri_p), cv2.FILE_STORAGE_WRITE)
-    fe = cv2.FileStorage(str(extri_p), cv2.FILE_STORAGE_WRITE)
-    try:
-        for fs in (fi, fe):
-            fs.startWriteStruct("names", cv2.FileNode_SEQ)
-            for n in rig.names:
-                fs.write("", n)
-            fs.endWriteStruct()
-        for cam in rig:
-            n = cam.name
-            fi.write(f"K_{n}", cam.K)
-            fi.write(f"dist_{n}", cam.dist.reshape(1, 5))
-            fi.write(f"W_{n}", int(cam.size[0]))
-            fi.write(f"H_{n}", int(cam.size[1]))
-            fe.write(f"R_{n}", cam.rvec.reshape(3, 1))
-            fe.write(f"Rot_{n}", cam.R)
-            fe.write(f"T_{n}", (cam.t / scale).reshape(3, 1))
-    finally:
-        fi.release()
-        fe.release()
-    return intri_p, extri_p
+    rkeys = tuple(f"r{a}{b}" for a in (1, 2, 3) for b in (1, 2, 3))
+    tr = attrs("transform", ("x", "y", "z") + rkeys)
+    C = np.array(tr[:3]) / 1000.0
+    M = np.array(tr[3:]).reshape(3, 3)
+    fu, fv, cu, cv = attrs("intrinsic", ("focalLengthU", "focalLengthV", "centerPointU", "centerPointV"))
+    left, top, right, bottom = attrs("fov_video", ("left", "top", "right", "bottom"))
+    intr = el.find("intrinsic")
+    assert intr is not None  # attrs("intrinsic") raised otherwise
+    dist_keys = ("radialDistortion1", "radialDistortion2", "tangentalDistortion1", "tangentalDistortion2")
+    dist = [_qca_number(path, name, intr, "intrinsic", k, 0.0) / 64.0 for k in dist_keys + ("radialDistortion3",)]
+    skew = _qca_number(path, name, intr, "intrinsic", "skew", 0.0)
+    if skew != 0.0:
+        warnings.warn(f"{path}: camera {name!r}: non-zero skew {skew} ignored", stacklevel=3)
+    if el.get("viewrotation", "0").strip() not in ("0", ""):
+        warnings.warn(f"{path}: camera {name!r}: viewrotation={el.get('viewrotation')} ignored", stacklevel=3)
+    # Qualisys camera frame has y up and z backwards; flipping y and z gives OpenCV's.
+    R = np.diag([1.0, -1.0, -1.0]) @ M
+    t = -R @ C
+    K = np.array([[fu / 64.0, 0.0, cu / 64.0 - left], [0.0, fv / 64.0, cv / 64.0 - top], [0.0, 0.0, 1.0]])
+    size = (right - left + 1, bottom - top + 1)
+    return make_camera(path, name, K, dist, R, t, size, _QCA_FIELDS)
 
 
 # --------------------------------------------------------------- dispatching

@@ -123,7 +123,7 @@ class Camera:
         size = tuple(int(round(float(s))) for s in np.asarray(self.size).ravel())
         if len(size) != 2 or size[0] <= 0 or size[1] <= 0:
             raise ValueError(f"camera {self.name!r}: size must be (width, height) > 0, got {self.size}")
-        self.K, self.dist, self.R, self.t, self.size = K, dist, R, t, size  # type: ignore[assignment]
+        self.K, self.dist, self.R, self.t, self.size = K, dist, R, t, size
         # Precision-specific copies of the parameters so project() does no
         # conversion work per call on float32 clouds.
         self._cache: dict = {}
@@ -431,7 +431,7 @@ class Camera:
         return origins, d
 
     # ------------------------------------------------------------ constructors
-    def resized(self, new_size: Sequence[int]) -> Camera:
+    def resized(self, new_size: Sequence[int] | np.ndarray) -> Camera:
         """Camera for the same view with the image resized to ``new_size``.
 
         Parameters
@@ -519,4 +519,4 @@ class Camera:
                 raise ValueError("look_at: fov must be in (0, pi) radians")
             f = 0.5 * w / np.tan(0.5 * hfov)
             K = np.array([[f, 0.0, (w - 1) / 2.0], [0.0, f, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
-        return cls(name, K, np.zeros(5) if dist is None else dist, R, -R @ C, (w, h))
+        return cls(name, K, np.zeros(5) if dist is None else np.asarray(dist, dtype=np.float64), R, -R @ C, (w, h))
