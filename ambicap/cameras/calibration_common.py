@@ -18,7 +18,7 @@ import numpy as np
 
 from .camera import Camera
 from .rig import CameraRig
-from .validate import CalibrationError, FieldNames, camera_error, check_parameters, check_rig_layout
+from .validate import CalibrationError, FieldNames, camera_error, check_parameters, check_rig_layout, short_repr
 
 __all__ = ["unit_scale", "field_array", "make_camera", "make_rig", "rodrigues", "camera_error", "CalibrationError"]
 
@@ -52,7 +52,7 @@ def field_array(
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
-        raise camera_error(path, cam, f"field {field!r} is not numeric: {value!r}") from None
+        raise camera_error(path, cam, f"field {field!r} is not numeric: {short_repr(value)}") from None
     if sizes is not None:
         if arr.ndim != 1 and arr.size in sizes:
             arr = arr.ravel()
@@ -106,4 +106,4 @@ def rodrigues(rvec: np.ndarray, path: str | os.PathLike[str], cam: str, field: s
     try:
         return cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3, 1))[0]
     except cv2.error:
-        raise camera_error(path, cam, f"field {field!r} is not a usable Rodrigues vector: {rvec!r}") from None
+        raise camera_error(path, cam, f"field {field!r} is not a usable Rodrigues vector: {short_repr(rvec)}") from None

@@ -59,7 +59,7 @@ import tomli_w
 from .calibration_common import camera_error, field_array, make_camera, make_rig, rodrigues, unit_scale
 from .easymocap_io import read_easymocap, write_easymocap
 from .rig import CameraRig
-from .validate import CalibrationError
+from .validate import CalibrationError, short_repr
 
 __all__ = [
     "CalibrationError",
@@ -206,11 +206,9 @@ def read_qca(path: str | os.PathLike) -> CameraRig:
         raise CalibrationError(f"calibration file not found: {path}") from None
     except ET.ParseError as exc:
         raise camera_error(path, None, f"invalid XML: {exc}") from None
-    except UnicodeError as exc:
-        # expat refuses undecodable bytes itself; this is an encoding the declaration names but Python cannot decode
+    except (UnicodeError, LookupError) as exc:
+        # expat itself reports undecodable bytes as ParseError; these come from an encoding the declaration names
         raise camera_error(path, None, f"invalid XML: {exc}") from None
-    except LookupError as exc:
-        raise camera_error(path, None, f"invalid XML: unknown encoding: {exc}") from None
     except OSError as exc:
         raise CalibrationError(f"{path}: cannot read: {exc.strerror or exc}") from None
     cams = []
@@ -234,9 +232,9 @@ def _qca_number(path: Path, name: str, node: ET.Element, tag: str, key: str, def
     try:
         value = float(text)
     except ValueError:
-        raise camera_error(path, name, f"field '{tag}.{key}' is not numeric: {text!r}") from None
+        raise camera_error(path, name, f"field '{tag}.{key}' is not numeric: {short_repr(text)}") from None
     if not np.isfinite(value):
-        raise camera_error(path, name, f"field '{tag}.{key}' is not finite: {text!r}")
+        raise camera_error(path, name, f"field '{tag}.{key}' is not finite: {short_repr(text)}")
     return value
 
 

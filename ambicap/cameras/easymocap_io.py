@@ -36,7 +36,7 @@ import numpy as np
 
 from .calibration_common import camera_error, field_array, make_camera, make_rig, rodrigues, unit_scale
 from .rig import CameraRig
-from .validate import CalibrationError
+from .validate import CalibrationError, short_repr
 
 __all__ = ["read_easymocap", "write_easymocap"]
 
@@ -67,35 +67,36 @@ def _matrix(node: cv2.FileNode) -> np.ndarray | _Unreadable:
     keys = set(node.keys())
     missing = [k for k in ("rows", "cols", "dt", "data") if k not in keys]
     if missing:
-        return _Unreadable(f"not an OpenCV matrix (no {', '.join(missing)})")
+        return _Unreadable(f"no {', '.join(repr(k) for k in missing)}")
     shape = []
     for k in ("rows", "cols"):
         n = node.getNode(k)
         v = n.real() if n.isInt() else float("nan")
         if not 1 <= v <= _MAX_MATRIX_SIDE:
-            return _Unreadable(f"matrix {k!r} must be an integer in 1..{_MAX_MATRIX_SIDE}")
+            return _Unreadable(f"{k!r} must be an integer in 1..{_MAX_MATRIX_SIDE}")
         shape.append(int(v))
     dt = node.getNode("dt")
     if not dt.isString() or dt.string() not in _ONE_CHANNEL_DT:
-        return _Unreadable(f"matrix 'dt' must be one of {sorted(_ONE_CHANNEL_DT)}")
+        return _Unreadable(f"'dt' must be one of {''.join(sorted(_ONE_CHANNEL_DT))}")
     data = node.getNode("data")
     if not data.isSeq():
-        return _Unreadable("matrix 'data' must be a list of numbers")
+        return _Unreadable("'data' must be a list of numbers")
     count = data.size()
     if count != shape[0] * shape[1]:
-        return _Unreadable(f"matrix 'data' holds {count} values, rows x cols = {shape[0]}x{shape[1]}")
+        return _Unreadable(f"'data' holds {count} values for rows x cols = {shape[0]}x{shape[1]}")
     values = []
     for i in range(count):
         item = data.at(i)
         if not (item.isInt() or item.isReal()):
-            return _Unreadable("matrix 'data' must be a list of numbers")
+            return _Unreadable("'data' must be a list of numbers")
         values.append(item.real())
     return np.array(values, dtype=np.float64).reshape(shape)
 
 
 def _value(node: cv2.FileNode) -> Any:
     if node.isMap():
-        return _matrix(node)
+        mat = _matrix(node)
+        return _Unreadable(f"not a usable OpenCV matrix: {mat.reason}") if isinstance(mat, _Unreadable) else mat
     if node.isSeq():
         if node.size() > _MAX_LIST:
             return _Unreadable(f"a list of {node.size()} items")
@@ -174,7 +175,7 @@ def _names(entries: dict[str, Any], path: Path) -> list[str]:
         elif isinstance(item, float) and item.is_integer():
             out.append(str(int(item)))
         else:
-            raise camera_error(path, None, f"field 'names' must list strings or integers, got {item!r}")
+            raise camera_error(path, None, f"field 'names' must list strings or integers, got {short_repr(item)}")
     return out
 
 
@@ -187,7 +188,7 @@ def _field(entries: dict[str, Any], path: Path, cam: str, key: str, required: bo
     if isinstance(value, _Unreadable):
         raise camera_error(path, cam, f"field {key!r} is {value.reason}")
     if isinstance(value, str):
-        raise camera_error(path, cam, f"field {key!r} is not numeric: {value!r}")
+        raise camera_error(path, cam, f"field {key!r} is not numeric: {short_repr(value)}")
     return value
 
 

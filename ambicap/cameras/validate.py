@@ -44,6 +44,7 @@ from .rig import CameraRig
 __all__ = [
     "CalibrationError",
     "camera_error",
+    "short_repr",
     "check_parameters",
     "check_rig_layout",
     "validate_camera",
@@ -99,6 +100,12 @@ class _Fields:
         return camera_error(source, self.name, f"field {label!r}: {problem}")
 
 
+def short_repr(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters, for quoting file contents in a one-line message."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _fmt(values: Any) -> str:
     return np.array2string(np.asarray(values, dtype=np.float64), precision=6, separator=", ")
 
@@ -107,7 +114,7 @@ def _as_array(f: _Fields, attr: str, value: Any) -> np.ndarray:
     try:
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError, OverflowError):
-        raise f.error(attr, f"is not numeric: {value!r}") from None
+        raise f.error(attr, f"is not numeric: {short_repr(value)}") from None
     if not np.all(np.isfinite(arr)):
         raise f.error(attr, f"contains non-finite values: {_fmt(arr)}")
     return arr
