@@ -69,7 +69,7 @@ YML_MATRIX_CASES = {
     "no rows": (K_BLOCK, b"K_cam_02: !!opencv-matrix\n   cols: 3\n   dt: d\n", "'rows'"),
     "non-numeric": (K_BLOCK + b"   data: [ 1673.", K_BLOCK + b"   data: [ abc", "numbers"),
     "scalar": (K_BLOCK, b"K_cam_02: 3.5\nunused: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n", "3x3"),
-    "multi-channel": (K_BLOCK, K_BLOCK.replace(b"dt: d", b"dt: \"3d\""), "'dt'"),
+    "multi-channel": (K_BLOCK, K_BLOCK.replace(b"dt: d", b'dt: "3d"'), "'dt'"),
 }
 
 
