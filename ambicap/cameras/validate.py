@@ -183,12 +183,12 @@ def _check_dist(f: _Fields, dist: Any, K: np.ndarray, w: float, h: float) -> Non
     dg = 1.0 + r2 * (3.0 * k1 + r2 * (5.0 * k2 + r2 * 7.0 * k3))
     fold = int(np.argmax(dg <= 0.0)) if np.any(dg <= 0.0) else r.size
     if np.max(g[:fold]) < r_corner:
-        where = f"folds back at {r[fold] * fx:.0f} px" if fold < r.size else "does not reach it"
-        raise f.error(
-            "dist",
-            f"radial distortion k1={k1:g} k2={k2:g} k3={k3:g} is not invertible over the image: the map "
-            f"{where} before the corner {r_corner * fx:.0f} px from the principal point",
-        )
+        corner = f"the image corner {r_corner * fx:.0f} px from the principal point"
+        if fold < r.size:
+            how = f"folds back at {r[fold] * fx:.0f} px (undistorted), before reaching {corner}"
+        else:
+            how = f"does not reach {corner} within {_FOLD_SEARCH:g}x that radius"
+        raise f.error("dist", f"radial distortion k1={k1:g} k2={k2:g} k3={k3:g} is not invertible: the map {how}")
 
 
 def _check_R(f: _Fields, R: Any) -> np.ndarray:
