@@ -147,8 +147,9 @@ def test_read_anipose_toml(tmp_path):
         np.testing.assert_allclose(c.t, r.t, atol=1e-12)
         np.testing.assert_allclose(c.R, r.R, atol=1e-12)
         assert c.size == r.size
-    # default units are metres: the same file is then 1000x too large
-    assert np.allclose(load_calibration(p)[0].t, ref[0].t * 1000)
+    # default units are metres: the same file then spans kilometres, which names the units
+    with pytest.raises(CalibrationError, match="units"):
+        load_calibration(p)
     # a numeric factor works too
     np.testing.assert_allclose(load_calibration(p, units=0.001)[2].t, ref[2].t, atol=1e-12)
     with pytest.raises(ValueError, match="units"):

@@ -58,7 +58,7 @@ MAX_FOV_DEG = 179.0
 MAX_RADIAL = 100.0
 MAX_TANGENTIAL = 1.0
 MAX_DISTANCE_FROM_ORIGIN_M = 1e6
-MAX_RIG_SPAN_M = 1e4
+MAX_RIG_SPAN_M = 1e3  # a room, a hall or a sports field; a millimetre file read as metres is kilometres
 _ROTATION_ATOL = 1e-6  # as Camera's own check
 _FOLD_SEARCH = 4.0  # undistorted radii searched, in units of the corner's distorted radius
 
