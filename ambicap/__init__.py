@@ -1,3 +1,50 @@
-"""ambicap: markerless human motion capture from ambient cameras."""
+"""ambicap: markerless human motion capture from ambient cameras.
+
+The names a Python user needs are here, imported on first use so that
+``import ambicap`` stays light: :class:`Pipeline` (cues -> tracker, per frame),
+its settings :class:`CueConfig` and :class:`TrackerConfig`, its per-frame
+result :class:`TrackStep`, the cameras (:class:`CameraRig`,
+:func:`load_calibration`), the body (:class:`BodyModel`) and the inputs
+(:func:`open_inputs`).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
+
+_EXPORTS = {
+    "Pipeline": "ambicap.pipeline",
+    "CueConfig": "ambicap.cues",
+    "TrackerConfig": "ambicap.tracker",
+    "TrackStep": "ambicap.tracker",
+    "CameraRig": "ambicap.cameras",
+    "load_calibration": "ambicap.cameras",
+    "BodyModel": "ambicap.body",
+    "open_inputs": "ambicap.io",
+}
+
+__all__ = ["__version__", *_EXPORTS]
+
+if TYPE_CHECKING:
+    from ambicap.body import BodyModel
+    from ambicap.cameras import CameraRig, load_calibration
+    from ambicap.cues import CueConfig
+    from ambicap.io import open_inputs
+    from ambicap.pipeline import Pipeline
+    from ambicap.tracker import TrackerConfig, TrackStep
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ambicap' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_EXPORTS])

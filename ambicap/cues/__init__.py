@@ -12,6 +12,7 @@ from .apex import Apex2D, ApexParams, silhouette_apex, triangulate_apex
 from .background import BackgroundModel, BackgroundParams, clean_mask, masked_median
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs
 from .extractor import CueConfig, CueExtractor, FrameCues
+from .hypothesis import HeadHandsHypothesis
 from .labelling import BlobTracker, Hypothesis, LabelParams, arm_reach, label_blobs
 from .preprocess import camera_for_footage, demosaic, grey_world_gains, working_size
 from .skin import SkinModel
@@ -29,6 +30,7 @@ __all__ = [
     "CueConfig",
     "CueExtractor",
     "FrameCues",
+    "HeadHandsHypothesis",
     "Hypothesis",
     "LabelParams",
     "MatchParams",

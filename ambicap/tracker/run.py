@@ -1,22 +1,22 @@
-"""``ambicap track``: inputs -> cues -> tracker -> outputs, written as the run goes.
+"""``ambicap track``: inputs -> :class:`~ambicap.Pipeline` -> collectors, written as the run goes.
 
 One pass over the synchronised frames of a :class:`~ambicap.io.inputs.MultiCameraInput`:
 
-1. background: the scene's empty frames when there are some, else learned
+1. background: the input's empty frames when there are some, else learned
    from ``background_frames`` frames spread over the clip (a second,
-   skipping read of the files; live cameras bootstrap from their first frames);
-2. per frame, :class:`~ambicap.cues.CueExtractor` (silhouettes, skin blobs,
-   labelled 3D head/hands), :class:`~ambicap.tracker.Tracker` (IK, likelihood,
-   filter), the estimate fed back to the blob tracker;
-3. ``joints.csv``, ``states.csv``, TRC, BVH rows flushed per frame, overlay
+   skipping read of the files, :func:`ambicap.pipeline.background_samples_of`;
+   live cameras bootstrap from their first frames);
+2. per frame, the pipeline's step (cues, IK, likelihood, filter, feedback);
+3. every frame handed to the collectors (:mod:`ambicap.tracker.collectors`):
+   ``joints.csv``, ``states.csv``, TRC, BVH rows flushed per frame, overlay
    videos (unless ``no_video``), ``run.json`` rewritten every 25 frames and at
-   the end, ``trajectories.png`` at the end.
+   the end, ``trajectories.png`` at the end, and those given in ``collect``.
 
 With ``holdout`` a camera is left out of tracking and used to measure the
-result: its silhouette comes from a cue front end of its own, and the IoU
-between it and the model projected with the estimate is written per frame to
-``holdout.csv``. ``realtime`` drops frames whenever processing falls behind
-the input's frame rate (their rows stay empty).
+result (:class:`ambicap.eval.HoldoutIoU`, ``holdout.csv``). ``realtime`` drops
+frames whenever processing falls behind the input's frame rate (their rows
+stay empty). Per-stage milliseconds (:class:`~ambicap.timing.StageTimer`) are
+means over the processed frames.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from __future__ import annotations
 import csv
 import logging
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,22 +32,23 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from ambicap import __version__
-from ambicap.cameras import CameraRig
-from ambicap.cues import CueConfig, CueExtractor
 from ambicap.io.inputs import MultiCameraInput
-from ambicap.io.outputs import (
-    BvhWriter,
-    JointsWriter,
-    OverlayWriter,
-    RunLog,
-    StatesWriter,
-    TrcWriter,
-    plot_trajectories,
-)
-from ambicap.likelihood import projected_mask
+from ambicap.pipeline import Pipeline, background_samples_of, extractor_for_inputs
+from ambicap.timing import StageTimer
 
-from .tracker import Tracker, TrackerConfig
+from .collectors import (
+    BvhCollector,
+    Collector,
+    FrameRecord,
+    JointsCollector,
+    OverlayCollector,
+    RunContext,
+    RunLogCollector,
+    StatesCollector,
+    TrajectoryPlot,
+    TrcCollector,
+)
+from .tracker import TrackerConfig
 
 log = logging.getLogger("ambicap")
 
@@ -64,6 +66,12 @@ class RunSummary:
     fps: float = 0.0
     stage_ms: dict = field(default_factory=dict)
     holdout_iou: float | None = None
+    status: str = "running"
+
+    def per_frame_ms(self, timer: StageTimer) -> dict[str, float]:
+        """Mean milliseconds per processed frame of each stage of ``timer``."""
+        done = max(1, self.n_frames - self.n_dropped)
+        return {k: v / done for k, v in timer.ms.items()}
 
     def lines(self) -> list[str]:
         out = [
@@ -95,46 +103,6 @@ def _ranges(frames: list[int], limit: int = 12) -> str:
     return text + (f" and {len(runs) - limit} more" if len(runs) > limit else "")
 
 
-def _spread_frames(inp: MultiCameraInput, reopen, n: int) -> list[list[np.ndarray]] | None:
-    """``n`` frames per camera spread over the whole of a file input, read by a second, skipping pass."""
-    # Spread over the whole clip, not only the frames asked for: a person who
-    # stands still through a short range would otherwise become background.
-    total = getattr(inp, "common_length", None) or inp.n_frames
-    if reopen is None or total is None or total < 2:
-        return None
-    step = max(1, total // n)
-    # The same inputs again: their warnings were already given once.
-    level = log.level
-    log.setLevel(logging.ERROR)
-    try:
-        second = reopen(slice(0, total, step))
-    finally:
-        log.setLevel(level)
-    per_cam: list[list[np.ndarray]] = [[] for _ in inp.camera_names]
-    try:
-        for _, _, images in second:
-            for c, name in enumerate(inp.camera_names):
-                if images.get(name) is not None:
-                    per_cam[c].append(images[name])
-    finally:
-        second.close()
-    return per_cam
-
-
-def _extractor(inp: MultiCameraInput, names: list[str], fps: float, background_frames: int, learned):
-    rig = CameraRig([inp.rig[n] for n in names])
-    # Padded frames have the calibration's size; others their own.
-    sizes = [inp.rig[n].size if inp.pad_to_calibration else inp.image_sizes[n] for n in names]
-    ex = CueExtractor(rig, CueConfig(bayer=inp.bayer, fps=fps), footage_sizes=sizes)
-    bgs = {n: inp.backgrounds[n] for n in names if n in inp.backgrounds}
-    for n, img in bgs.items():
-        ex.set_background(n, img)
-    missing = [n for n in names if n not in bgs]
-    if missing and learned is not None:
-        ex.learn_background([learned[inp.camera_names.index(n)] if n in missing else None for n in names])
-    return ex
-
-
 def track(
     inp: MultiCameraInput,
     out_dir,
@@ -147,6 +115,7 @@ def track(
     progress: bool = True,
     name: str = "ambicap",
     reopen=None,
+    collect: Sequence[Collector] = (),
 ) -> RunSummary:
     """Track every frame of ``inp`` and write the results to ``out_dir``.
 
@@ -165,6 +134,8 @@ def track(
     reopen : ``reopen(frames: slice) -> MultiCameraInput`` opening the same
         inputs again, used to learn the background from frames spread over
         the clip (None: bootstrap from the first frames of the stream).
+    collect : more collectors (:class:`~ambicap.tracker.collectors.Collector`), given every
+        frame after the built-in writers.
 
     Returns
     -------
@@ -181,46 +152,32 @@ def track(
     if len(names) < 2:
         raise ValueError(f"tracking needs at least 2 cameras, got {names}")
 
-    learned = None
+    samples = None
     if any(n not in inp.backgrounds for n in inp.camera_names):
-        log.info("no empty background frames: learning the background from %d frames of the clip", background_frames)
-        learned = _spread_frames(inp, reopen, background_frames)
-    ex = _extractor(inp, names, inp.fps, background_frames, learned)
-    ex_hold = _extractor(inp, [holdout], inp.fps, background_frames, learned) if holdout else None
-    tracker = Tracker(ex.rig, inp.fps, cfg)
-    model = tracker.model
+        samples = background_samples_of(inp, reopen, background_frames)
+    pipeline = Pipeline.from_inputs(inp, cfg, cameras=names, background_samples=samples)
 
-    run = RunLog(
-        out / "run.json",
-        software=f"ambicap {__version__}",
-        inputs=inp.sources,
-        cameras=names,
-        holdout=holdout,
-        parameters=cfg.as_dict(),
-        no_video=no_video,
-        realtime=realtime,
-        model={"kind": model.kind, "dof_names": list(model.dof_names), "dimensions": model.dimensions.as_dict()},
-    )
-    joints_w = JointsWriter(out / "joints.csv")
-    states_w = StatesWriter(out / "states.csv", model.dof_names)
-    trc_w = TrcWriter(out / f"{name}.trc", inp.fps)
-    bvh_w = BvhWriter(out / f"{name}.bvh", model, inp.fps)
-    all_rig = CameraRig([inp.rig[n] for n in inp.camera_names])
-    # Overlays at about 640 px on the long side: full-HD videos cost more to
-    # encode than the tracking itself.
-    scale = min(1.0, 640.0 / max(max(c.size) for c in all_rig))
-    overlay = None if no_video else OverlayWriter(out, all_rig, inp.fps, scale=scale)
-    hold_f = open(out / "holdout.csv", "w", newline="") if holdout else None
-    hold_csv = csv.writer(hold_f) if hold_f else None
-    if hold_csv:
-        hold_csv.writerow(["frame", "time_s", "iou"])
+    collectors: list[Collector] = [JointsCollector(), StatesCollector(), TrcCollector(), BvhCollector()]
+    if not no_video:
+        collectors.append(OverlayCollector())
+    if holdout is not None:
+        # The one evaluation tool of the run loop, imported only when asked for.
+        from ambicap.eval.holdout import HoldoutIoU
+
+        collectors.append(HoldoutIoU(holdout))
+    collectors += [TrajectoryPlot(), *collect]
+    # Last: it writes the per-frame figures and, at the end, what the others added to the summary.
+    run_log = RunLogCollector()
 
     summary = RunSummary(out)
-    stage_tot: dict[str, float] = {}
-    all_joints, all_times, ious = [], [], []
+    timer = StageTimer()
+    context = RunContext(out, inp, pipeline, name, holdout, samples, no_video, realtime, summary, timer)
+    for c in [*collectors, run_log]:
+        c.open(context)
+
     wall0 = time.perf_counter()
     bar = tqdm(total=inp.n_frames, desc="tracking", unit="frame", disable=not progress)
-    status = "failed"
+    summary.status = "failed"
     try:
         for index, t, images in inp:
             summary.n_frames += 1
@@ -230,95 +187,31 @@ def track(
             if behind:
                 summary.n_dropped += 1
             else:
-                t0 = time.perf_counter()
-                cues = ex.process([images.get(n) for n in names], t=t)
-                t1 = time.perf_counter()
-                step = tracker.step(cues.silhouettes, cues.hypotheses)
-                stage_tot["cues"] = stage_tot.get("cues", 0.0) + 1e3 * (t1 - t0)
+                step = pipeline.step(images, t)
                 for k, v in step.timings.items():
-                    key = k.removesuffix("_ms")
-                    stage_tot[key] = stage_tot.get(key, 0.0) + v
-                if step.state is not None:
-                    j = step.joints
-                    ex.feedback(j[2], j[6], j[10])
-            t2 = time.perf_counter()
-            est = step is not None and step.state is not None
-            n_ok = sum(images.get(n) is not None for n in names)
-            joints_w.write(index, t, step.joints if est else None, step.confidence if est else None, n_ok)
-            states_w.write(index, t, step.state if est else None)
-            trc_w.write(index, t, step.joints if est else None)
-            bvh_w.write(step.state if est else None)
-            if est:
+                    timer.add(k.removesuffix("_ms"), v)
+            frame = FrameRecord(index, t, images, step, sum(images.get(n) is not None for n in names))
+            if frame.estimated:
                 summary.n_estimated += 1
-                all_joints.append(step.joints)
-                all_times.append(t)
                 if step.unreliable:
                     summary.n_unreliable += 1
                     summary.unreliable_frames.append(index)
-            if hold_csv is not None:
-                iou = ""
-                if est:
-                    hc = ex_hold.process([images.get(holdout)], t=t)
-                    sil = hc.silhouettes[0]
-                    if sil is not None:
-                        pm = projected_mask(model, step.state, ex_hold.rig[0]) > 0
-                        fg = sil > 0.5
-                        union = np.count_nonzero(pm | fg)
-                        iou = np.count_nonzero(pm & fg) / union if union else ""
-                        if iou != "":
-                            ious.append(iou)
-                hold_csv.writerow([index, f"{t:.4f}", f"{iou:.4f}" if iou != "" else ""])
-                hold_f.flush()
-            if overlay is not None:
-                overlay.write(
-                    index,
-                    images,
-                    skeleton=step.joints if est else None,
-                    label=("" if est else "no estimate") + (" unreliable" if est and step.unreliable else ""),
-                )
-            stage_tot["output"] = stage_tot.get("output", 0.0) + 1e3 * (time.perf_counter() - t2)
-            run.frame_done()
-            done = max(1, summary.n_frames - summary.n_dropped)
+            with timer("output"):
+                for c in collectors:
+                    c.write(frame)
             bar.set_postfix(fps=f"{summary.n_frames / (time.perf_counter() - wall0):.1f}", refresh=False)
-            run.update(
-                frames=summary.n_frames,
-                estimated=summary.n_estimated,
-                stage_ms={k: v / done for k, v in stage_tot.items()},
-            )
-        status = "complete"
+            run_log.write(frame)
+        summary.status = "complete"
     except KeyboardInterrupt:
-        status = "interrupted"
+        summary.status = "interrupted"
         raise
     finally:
         bar.close()
         elapsed = time.perf_counter() - wall0
-        done = max(1, summary.n_frames - summary.n_dropped)
         summary.fps = summary.n_frames / elapsed if elapsed > 0 else 0.0
-        summary.stage_ms = {k: v / done for k, v in stage_tot.items()}
-        if ious:
-            summary.holdout_iou = float(np.median(ious))
-        for w in (joints_w, states_w, trc_w, bvh_w):
-            w.close()
-        if overlay is not None:
-            overlay.close()
-        if hold_f:
-            hold_f.close()
-        if all_joints:
-            try:
-                plot_trajectories(np.array(all_joints), np.array(all_times), out / "trajectories.png")
-            except Exception as exc:  # a plot must never cost the results
-                log.warning("could not draw trajectories.png: %s", exc)
-        run.update(
-            frames=summary.n_frames,
-            estimated=summary.n_estimated,
-            unreliable=summary.unreliable_frames,
-            dropped=summary.n_dropped,
-            fps=summary.fps,
-            stage_ms=summary.stage_ms,
-            holdout_iou=summary.holdout_iou,
-            input_stats=inp.summary(),
-        )
-        run.close(status)
+        summary.stage_ms = summary.per_frame_ms(timer)
+        for c in [*collectors, run_log]:
+            c.close(summary)
     return summary
 
 
@@ -347,11 +240,10 @@ def run_cues(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = list(inp.camera_names)
-    learned = None
+    samples = None
     if any(n not in inp.backgrounds for n in names):
-        log.info("no empty background frames: learning the background from %d frames of the clip", background_frames)
-        learned = _spread_frames(inp, reopen, background_frames)
-    ex = _extractor(inp, names, inp.fps, background_frames, learned)
+        samples = background_samples_of(inp, reopen, background_frames)
+    ex = extractor_for_inputs(inp, names, background_samples=samples)
     n = det_head = det_hand = 0
     timings: list[dict] = []
     keys: list[str] | None = None

@@ -76,7 +76,9 @@ over frames and seeds 0-1):
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -86,6 +88,9 @@ from ambicap.filters import FrameEvidence, RandomWalk, make_filter
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates
 from ambicap.likelihood import Cloud, Observation, default_likelihood
+
+if TYPE_CHECKING:
+    from ambicap.cues import FrameCues, HeadHandsHypothesis
 
 FILTER_NAMES = {"hybrid": "hybrid", "apf": "annealed", "sir": "sir", "icond": "icondensation"}
 
@@ -145,6 +150,7 @@ class TrackStep:
     reinitialised : the filter rebuilt its cloud from the IK/prior components.
     n_candidates : IK configurations offered to the filter.
     timings : stage -> ms.
+    cues : the frame's :class:`~ambicap.cues.FrameCues` when a :class:`~ambicap.Pipeline` made the step.
     """
 
     state: np.ndarray | None
@@ -154,6 +160,7 @@ class TrackStep:
     reinitialised: bool = False
     n_candidates: int = 0
     timings: dict = field(default_factory=dict)
+    cues: FrameCues | None = None
 
 
 def capture_centre(rig: CameraRig) -> np.ndarray:
@@ -229,7 +236,7 @@ class Tracker:
         self.previous = None
 
     # ------------------------------------------------------------------ cues
-    def candidates(self, hypotheses) -> np.ndarray:
+    def candidates(self, hypotheses: Sequence[HeadHandsHypothesis]) -> np.ndarray:
         """IK configurations ``(K, D)`` for the best labelled hypotheses."""
         cfg = self.config
         out = []
@@ -259,7 +266,7 @@ class Tracker:
         cand = np.concatenate(out)
         return cand[: cfg.max_candidates]
 
-    def observation(self, silhouettes, hypotheses=()) -> Observation:
+    def observation(self, silhouettes, hypotheses: Sequence[HeadHandsHypothesis] = ()) -> Observation:
         sil = []
         for cam, s in zip(self.rig, silhouettes):
             if s is None:
@@ -279,15 +286,15 @@ class Tracker:
         return float(np.clip((1 - d_s[seen].mean()) * (1 - d_d[seen].mean()), 0.0, 1.0))
 
     # ------------------------------------------------------------------ step
-    def step(self, silhouettes, hypotheses=()) -> TrackStep:
+    def step(self, silhouettes, hypotheses: Sequence[HeadHandsHypothesis] = ()) -> TrackStep:
         """Track one frame.
 
         Parameters
         ----------
         silhouettes : per camera (H, W) float silhouette in [0, 1] (or 0/255),
             or None for a camera that delivered nothing.
-        hypotheses : labelled head/hands hypotheses, best first (objects with
-            ``head``, ``l_hand``, ``r_hand`` attributes, each (3,) or None).
+        hypotheses : labelled head/hands hypotheses, best first
+            (:class:`~ambicap.cues.HeadHandsHypothesis`: ``head``, ``l_hand``, ``r_hand``, each (3,) or None).
         """
         cfg = self.config
         t0 = time.perf_counter()

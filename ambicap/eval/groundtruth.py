@@ -8,23 +8,33 @@ silhouettes and one labelled hypothesis made of the true head and hand
 centres plus Gaussian noise (``noise_m`` per axis), with each hand missing
 with probability ``miss_rate`` (a hand hidden by the body or merged with the
 torso blob), as the cue front end would report them.
+
+:func:`groundtruth_mpjpe` compares a run's ``joints.csv`` with a scene's
+``groundtruth/joints.csv`` (:func:`ambicap.eval.mpjpe`, frames matched by number).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
 
 from ambicap.body import KEYPOINT_INDEX
 from ambicap.cameras import CameraRig
-from ambicap.io.scene import Scene
+from ambicap.io.scene import Scene, read_joints_csv
+
+from .metrics import mpjpe
 
 
 @dataclass
 class Part3D:
-    """A labelled head/hands hypothesis (same attributes as the cue front end's)."""
+    """A labelled head/hands hypothesis from ground truth (a :class:`~ambicap.cues.HeadHandsHypothesis`).
+
+    head, l_hand, r_hand : (3,) world positions (m), or None for a part not detected.
+    score : log-score (0: ground truth has a single hypothesis per frame).
+    """
 
     head: np.ndarray | None
     l_hand: np.ndarray | None
@@ -74,3 +84,24 @@ class GroundTruthCues:
             missing = name != "head" and self.rng.random() < self.miss_rate
             parts[name] = None if missing or not np.all(np.isfinite(p)) else p
         return [Part3D(parts["head"], parts["l_hand"], parts["r_hand"])]
+
+
+def groundtruth_mpjpe(scene_dir, joints_csv) -> dict | None:
+    """MPJPE of the estimated keypoints in ``joints_csv`` against a scene folder's ground truth.
+
+    Frames are matched by number; a frame counts when the estimate has its 11
+    upper-body keypoints. Returns None when the scene has no
+    ``groundtruth/joints.csv`` or no frame to compare, else ``mpjpe_mean_mm``,
+    ``mpjpe_median_mm`` (over frames, mm) and ``frames``.
+    """
+    gt_path = Path(scene_dir) / "groundtruth" / "joints.csv"
+    if not gt_path.exists():
+        return None
+    gf, _, gj = read_joints_csv(gt_path)
+    ef, _, ej = read_joints_csv(joints_csv)
+    index = {int(f): i for i, f in enumerate(gf)}
+    pairs = [(j, gj[index[int(f)]]) for f, j in zip(ef, ej) if int(f) in index and np.all(np.isfinite(j[:11]))]
+    if not pairs:
+        return None
+    err = 1e3 * np.asarray(mpjpe(np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])))
+    return {"mpjpe_mean_mm": float(err.mean()), "mpjpe_median_mm": float(np.median(err)), "frames": len(err)}

@@ -1,0 +1,254 @@
+"""The whole capture for one person: images of calibrated cameras in, a body estimate out, frame after frame.
+
+A :class:`Pipeline` chains the two halves of Fontmarty, Lerasle & Danes
+(ICIP 2008, fig. 1):
+
+1. :class:`~ambicap.cues.CueExtractor` on the calibration rig: silhouettes
+   from background subtraction and labelled 3D head/hands hypotheses from
+   skin blobs (sections 3.1, 3.2, 4.1); it works on images resized to a
+   working size, with cameras scaled to match (its *working rig*);
+2. :class:`~ambicap.tracker.Tracker` on that working rig: IK proposals, the
+   silhouette likelihood and the particle filter;
+3. the estimated head and hands fed back to the cue front end's blob tracker
+   (:meth:`~ambicap.cues.CueExtractor.feedback`), named by keypoint.
+
+Images are given per camera name, as a :class:`~ambicap.io.MultiCameraInput`
+yields them; :meth:`Pipeline.from_inputs` builds a pipeline for such an input
+and initialises its background (the input's empty frames where it has them,
+else frames spread over the clip).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ambicap.body import KEYPOINT_INDEX, BodyModel
+from ambicap.cameras import CameraRig
+from ambicap.cues import CueConfig, CueExtractor, FrameCues
+from ambicap.timing import StageTimer
+from ambicap.tracker import Tracker, TrackerConfig, TrackStep
+
+if TYPE_CHECKING:
+    from ambicap.io.inputs import MultiCameraInput
+
+log = logging.getLogger("ambicap")
+
+#: Keypoints of the estimate fed back to the cue front end's head/hand tracks, in its argument order.
+FEEDBACK_KEYPOINTS: tuple[str, str, str] = ("head", "l_hand", "r_hand")
+
+
+class Pipeline:
+    """Cue front end + tracker + feedback for one subject.
+
+    Parameters
+    ----------
+    rig : the calibrated cameras (calibration image sizes), in the order of the cues.
+    fps : frame rate of the input, frames/s (for the dynamics).
+    cues : :class:`~ambicap.cues.CueConfig` (default: BGR frames, ``fps`` as its time step).
+    tracker : :class:`~ambicap.tracker.TrackerConfig` (default settings).
+    footage_sizes : per camera (w, h) of the delivered frames when known in advance
+        (default: the calibration's). The tracker's cameras are fixed when the
+        pipeline is built, so give them when the footage differs from the calibration.
+    """
+
+    def __init__(
+        self,
+        rig: CameraRig,
+        fps: float,
+        cues: CueConfig | None = None,
+        tracker: TrackerConfig | None = None,
+        footage_sizes: Sequence[tuple[int, int] | None] | None = None,
+    ):
+        self._extractor = CueExtractor(rig, cues or CueConfig(fps=fps), footage_sizes=footage_sizes)
+        self._tracker = Tracker(self._extractor.rig, fps, tracker)
+        self._feedback_index = [KEYPOINT_INDEX[k] for k in FEEDBACK_KEYPOINTS]
+
+    @classmethod
+    def from_inputs(
+        cls,
+        inp: MultiCameraInput,
+        tracker: TrackerConfig | None = None,
+        cues: CueConfig | None = None,
+        *,
+        cameras: Sequence[str] | None = None,
+        background_samples: Mapping[str, Sequence[np.ndarray]] | None = None,
+        background_frames: int = 25,
+        reopen=None,
+    ) -> Pipeline:
+        """A pipeline for the cameras of an opened input, its background initialised.
+
+        Parameters
+        ----------
+        inp : opened inputs (:func:`ambicap.io.open_inputs`).
+        tracker : tracker settings.
+        cues : cue settings (default: the input's Bayer pattern and frame rate).
+        cameras : the cameras to track with (default: all of the input's).
+        background_samples : camera -> frames of the clip to learn a background from,
+            for cameras the input has no empty frame of (default: read with
+            :func:`background_samples` when ``reopen`` is given).
+        background_frames, reopen : see :func:`background_samples`.
+        """
+        names = list(cameras if cameras is not None else inp.camera_names)
+        if background_samples is None and any(n not in inp.backgrounds for n in names):
+            background_samples = background_samples_of(inp, reopen, background_frames)
+        cue_config = cues or CueConfig(bayer=inp.bayer, fps=inp.fps)
+        pipe = cls(CameraRig([inp.rig[n] for n in names]), inp.fps, cue_config, tracker, footage_sizes=footage_sizes_of(inp, names))
+        initialise_background(pipe._extractor, inp, names, background_samples)
+        return pipe
+
+    # ------------------------------------------------------------ properties
+    @property
+    def rig(self) -> CameraRig:
+        """The calibrated cameras (calibration image sizes)."""
+        return self._extractor.calib_rig
+
+    @property
+    def working_rig(self) -> CameraRig:
+        """The cameras at the working size: they match ``step.cues.silhouettes`` and the tracker."""
+        return self._extractor.rig
+
+    @property
+    def cameras(self) -> list[str]:
+        """Camera names, in the order of the cues."""
+        return list(self._extractor.calib_rig.names)
+
+    @property
+    def model(self) -> BodyModel:
+        """The tracked body model (its ``dof_names``, ``joints(state)``, dimensions)."""
+        return self._tracker.model
+
+    @property
+    def fps(self) -> float:
+        return self._tracker.fps
+
+    @property
+    def config(self) -> TrackerConfig:
+        return self._tracker.config
+
+    @property
+    def cue_config(self) -> CueConfig:
+        return self._extractor.config
+
+    @property
+    def extractor(self) -> CueExtractor:
+        """The cue front end (for its debug drawing and per-camera state)."""
+        return self._extractor
+
+    @property
+    def tracker(self) -> Tracker:
+        """The tracker (its filter, prior and likelihood)."""
+        return self._tracker
+
+    # ------------------------------------------------------------ background
+    def set_background(self, camera: str | int, image: np.ndarray) -> None:
+        """Initialise one camera's background from an empty frame (camera name or index)."""
+        self._extractor.set_background(camera, image)
+
+    def learn_background(
+        self, images_per_camera: Mapping[str, Sequence[np.ndarray]] | Sequence[Sequence[np.ndarray] | None]
+    ) -> None:
+        """Learn backgrounds from frames of the clip (the person may be in all of them).
+
+        ``images_per_camera``: camera name -> frames (>= 5 recommended), or a list in
+        camera order with None for a camera to leave as it is.
+        """
+        if isinstance(images_per_camera, Mapping):
+            images_per_camera = [images_per_camera.get(n) for n in self.cameras]
+        self._extractor.learn_background(images_per_camera)
+
+    # ------------------------------------------------------------- per frame
+    def cues(self, images: Mapping[str, np.ndarray | None], t: float | None = None) -> FrameCues:
+        """The cues of one synchronised set of images (camera name -> frame or None), time ``t`` in s."""
+        return self._extractor.process([images.get(n) for n in self.cameras], t=t)
+
+    def step(self, images: Mapping[str, np.ndarray | None], t: float | None = None) -> TrackStep:
+        """Track one frame: camera name -> image (None or absent: no frame), time ``t`` in s.
+
+        Returns the :class:`~ambicap.tracker.TrackStep` with its ``cues``; its
+        ``timings`` hold ``cues_ms`` before the tracker's stages.
+        """
+        timer = StageTimer()
+        with timer("cues_ms"):
+            cues = self.cues(images, t)
+        step = self._tracker.step(cues.silhouettes, cues.hypotheses)
+        step.cues = cues
+        step.timings = {**timer.ms, **step.timings}
+        if step.joints is not None:
+            self._extractor.feedback(*(step.joints[k] for k in self._feedback_index))
+        return step
+
+    def run(self, frames: Iterable[tuple[int, float, Mapping[str, np.ndarray | None]]]) -> Iterator[TrackStep]:
+        """:meth:`step` over ``(index, t, images)`` tuples, as a :class:`~ambicap.io.MultiCameraInput` yields them."""
+        for _, t, images in frames:
+            yield self.step(images, t)
+
+
+# ------------------------------------------------------------------ helpers on inputs
+def footage_sizes_of(inp: MultiCameraInput, cameras: Sequence[str]) -> list[tuple[int, int]]:
+    """Per camera (w, h) of the frames ``inp`` delivers: padded frames have the calibration's size."""
+    return [inp.rig[n].size if inp.pad_to_calibration else inp.image_sizes[n] for n in cameras]
+
+
+def background_samples_of(inp: MultiCameraInput, reopen, n: int) -> dict[str, list[np.ndarray]] | None:
+    """``n`` frames per camera spread over the whole of a file input, read by a second, skipping pass.
+
+    ``reopen(frames: slice) -> MultiCameraInput`` opens the same inputs again.
+    Returns camera name -> frames, or None for a live input or without ``reopen``
+    (the cue front end then learns from the first frames of the stream).
+    """
+    # Spread over the whole clip, not only the frames asked for: a person who
+    # stands still through a short range would otherwise become background.
+    log.info("no empty background frames: learning the background from %d frames of the clip", n)
+    total = getattr(inp, "common_length", None) or inp.n_frames
+    if reopen is None or total is None or total < 2:
+        return None
+    step = max(1, total // n)
+    # The same inputs again: their warnings were already given once.
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        second = reopen(slice(0, total, step))
+    finally:
+        log.setLevel(level)
+    per_cam: dict[str, list[np.ndarray]] = {name: [] for name in inp.camera_names}
+    try:
+        for _, _, images in second:
+            for name in inp.camera_names:
+                if images.get(name) is not None:
+                    per_cam[name].append(images[name])
+    finally:
+        second.close()
+    return per_cam
+
+
+def initialise_background(
+    extractor: CueExtractor,
+    inp: MultiCameraInput,
+    cameras: Sequence[str],
+    samples: Mapping[str, Sequence[np.ndarray]] | None,
+) -> None:
+    """The input's empty frames where it has them, else a background learned from ``samples``."""
+    have = {n: inp.backgrounds[n] for n in cameras if n in inp.backgrounds}
+    for n, img in have.items():
+        extractor.set_background(n, img)
+    missing = [n for n in cameras if n not in have]
+    if missing and samples is not None:
+        extractor.learn_background([samples[n] if n in missing else None for n in cameras])
+
+
+def extractor_for_inputs(
+    inp: MultiCameraInput,
+    cameras: Sequence[str],
+    config: CueConfig | None = None,
+    background_samples: Mapping[str, Sequence[np.ndarray]] | None = None,
+) -> CueExtractor:
+    """A cue front end alone for some cameras of ``inp``, its background initialised."""
+    names = list(cameras)
+    cfg = config or CueConfig(bayer=inp.bayer, fps=inp.fps)
+    ex = CueExtractor(CameraRig([inp.rig[n] for n in names]), cfg, footage_sizes=footage_sizes_of(inp, names))
+    initialise_background(ex, inp, names, background_samples)
+    return ex
