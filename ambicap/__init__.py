@@ -26,7 +26,17 @@ _EXPORTS = {
     "open_inputs": "ambicap.io",
 }
 
-__all__ = ["__version__", *_EXPORTS]
+__all__ = [
+    "BodyModel",
+    "CameraRig",
+    "CueConfig",
+    "Pipeline",
+    "TrackStep",
+    "TrackerConfig",
+    "__version__",
+    "load_calibration",
+    "open_inputs",
+]
 
 if TYPE_CHECKING:
     from ambicap.body import BodyModel

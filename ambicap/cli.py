@@ -93,40 +93,20 @@ def _parse_distractors(text: str | None) -> set[str]:
 
 
 def make_scene(args: argparse.Namespace, out: Path) -> Path:
-    """Fit the motion clip and render it into a scene folder (shared by synth and demo)."""
-    import numpy as np
-
+    """The scene options -> :func:`ambicap.synth.recipes.scene_from_mocap` (shared by synth and demo)."""
     size = _parse_size(args.size)
     distractors = _parse_distractors(args.distractors)
-    if args.subject != "mocap":
-        _parse_subject(args.subject)
+    subject = None if args.subject == "mocap" else _parse_subject(args.subject)
     if args.frames < 1:
         raise UsageError("--frames must be positive")
 
-    from ambicap.mocap import default_motion_path, fit_clip
-    from ambicap.synth.scene import SceneConfig, generate_scene
+    from ambicap.mocap import default_motion_path
+    from ambicap.synth.recipes import scene_from_mocap
+    from ambicap.synth.scene import SceneConfig
 
-    motion = Path(args.motion) if args.motion else default_motion_path()
-    first = round((args.start or 0.0) * args.fps)
-    fit = fit_clip(
-        motion, kind=args.model, target_fps=args.fps, frames=slice(first, first + args.frames), progress=True
-    )
-    if len(fit) < args.frames:
-        log.warning(
-            "%s gives %d frames at %g fps from %.2f s; playing it back and forth to make %d",
-            motion.name,
-            len(fit),
-            args.fps,
-            first / args.fps,
-            args.frames,
-        )
-        fit = fit.looped(args.frames)
-    log.info("motion %s: %d frames, fit residual %.1f mm", motion.name, len(fit.states), fit.residual_mm.mean())
-    subject = None if args.subject == "mocap" else _parse_subject(args.subject)
     config = SceneConfig(
         n_cameras=args.cameras,
         size=size,
-        fps=fit.fps,
         subject=subject,
         noise_sigma=args.noise,
         blur=0.5 if args.blur else 0.0,
@@ -141,13 +121,17 @@ def make_scene(args: argparse.Namespace, out: Path) -> Path:
     )
     if args.bayer and args.format == "video":
         log.info("raw Bayer frames are written as PNG images (lossy video would damage the mosaic)")
-    # The mocap keypoints are the ground truth when the rendered body is the
-    # mocap subject's own; another subject's truth is its forward kinematics.
-    joints_gt = None
-    if subject is None:
-        fk = fit.model.joints(fit.states)
-        joints_gt = np.where(np.isfinite(fit.keypoints), fit.keypoints, fk)
-    return generate_scene(fit.states, fit.model, fit.fps, out, config, joints_gt=joints_gt, progress=True)
+    motion = Path(args.motion) if args.motion else default_motion_path()
+    return scene_from_mocap(
+        motion,
+        out,
+        config,
+        kind=args.model,
+        frames=args.frames,
+        fps=args.fps,
+        start_s=args.start or 0.0,
+        progress=True,
+    )
 
 
 def _parse_subject(text: str):
@@ -197,30 +181,25 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- track
 def _open_track_inputs(args):
-    from ambicap.io.inputs import open_inputs
+    from ambicap.tracker.run import open_for_tracking
 
-    # Frames of "cropped" cameras (a few pixels of encoder padding) are padded
-    # back to the calibration's size so that every later stage sees one size.
-    kwargs = dict(
+    if args.scene and (args.calib or args.videos):
+        raise UsageError("give either SCENE_DIR or --calib with --videos, not both")
+    if not args.scene and not (args.calib and args.videos):
+        raise UsageError("give a scene folder, or --calib FILE --videos V1 V2 [...]")
+    return open_for_tracking(
         scene=args.scene,
         calib=args.calib,
         videos=args.videos,
         cameras=args.cameras,
         background=args.background,
-        pad_to_calibration=True,
+        frames=args.frames,
+        bayer=args.bayer,
     )
-    if args.scene and (args.calib or args.videos):
-        raise UsageError("give either SCENE_DIR or --calib with --videos, not both")
-    if not args.scene and not (args.calib and args.videos):
-        raise UsageError("give a scene folder, or --calib FILE --videos V1 V2 [...]")
-    inp = open_inputs(frames=args.frames, **kwargs)
-    if args.bayer:
-        inp.bayer = args.bayer
-    return inp, (lambda frames: open_inputs(frames=frames, **kwargs))
 
 
 def _tracker_config(args):
-    from ambicap.tracker import TrackerConfig
+    from ambicap import TrackerConfig
 
     return TrackerConfig(
         model=args.model, filter=args.filter, particles=args.particles, seed=args.seed, subject_height=args.height
@@ -257,28 +236,23 @@ def _cmd_track(args: argparse.Namespace) -> int:
 
 
 def _report_groundtruth(scene_dir: Path, out: Path) -> dict | None:
-    """MPJPE of a run against a scene's ground truth, printed; None without ground truth."""
-    import numpy as np
+    """MPJPE of a run against a scene's ground truth, printed; None without it. Never fails the run."""
+    from ambicap.eval import groundtruth_mpjpe
 
-    from ambicap.io.scene import read_joints_csv
-
-    gt_path = scene_dir / "groundtruth" / "joints.csv"
-    if not gt_path.exists():
+    try:
+        res = groundtruth_mpjpe(scene_dir, out / "joints.csv")
+    except Exception as exc:  # the tracking results are written: a bad ground truth must not fail the run
+        log.warning("could not compare with the ground truth of %s: %s", scene_dir, exc)
         return None
-    gf, _, gj = read_joints_csv(gt_path)
-    ef, _, ej = read_joints_csv(out / "joints.csv")
-    index = {int(f): i for i, f in enumerate(gf)}
-    err = []
-    for f, j in zip(ef, ej):
-        if int(f) in index and np.all(np.isfinite(j[:11])):
-            e = np.linalg.norm(j - gj[index[int(f)]], axis=-1)
-            err.append(np.nanmean(e))
-    if not err:
-        print("no estimated frame to compare with the ground truth")
+    if res is None:
+        if (scene_dir / "groundtruth" / "joints.csv").exists():
+            print("no estimated frame to compare with the ground truth")
         return None
-    err = 1e3 * np.array(err)
-    print(f"MPJPE vs ground truth: mean {err.mean():.0f} mm, median {np.median(err):.0f} mm over {len(err)} frames")
-    return {"mpjpe_mean_mm": float(err.mean()), "mpjpe_median_mm": float(np.median(err)), "frames": len(err)}
+    print(
+        f"MPJPE vs ground truth: mean {res['mpjpe_mean_mm']:.0f} mm, median {res['mpjpe_median_mm']:.0f} mm "
+        f"over {res['frames']} frames"
+    )
+    return res
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
@@ -335,10 +309,10 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
 
 # ----------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from ambicap.io.inputs import open_inputs, real_sequence_path
+    from ambicap import TrackerConfig
+    from ambicap.io.inputs import real_sequence_path
     from ambicap.io.scene import read_joints_csv
-    from ambicap.tracker import TrackerConfig
-    from ambicap.tracker.run import track
+    from ambicap.tracker.run import track_files
     from ambicap.viz.scene_sheet import scene_contact_sheet
 
     out = Path(args.out)
@@ -349,11 +323,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     print("2/3  tracking it (no initialisation given)")
     cfg = TrackerConfig(seed=args.seed)
-    inp = open_inputs(scene=scene_dir)
-    try:
-        synth = track(inp, out / "track_synthetic", cfg)
-    finally:
-        inp.close()
+    synth = track_files(out / "track_synthetic", cfg, inputs=dict(scene=scene_dir))
     print("\n".join("     " + line for line in synth.lines()))
     gt = _report_groundtruth(scene_dir, out / "track_synthetic")
     _, _, est = read_joints_csv(out / "track_synthetic" / "joints.csv")
@@ -363,16 +333,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     real_summary = None
     if real.is_dir():
         print("3/3  tracking the real four-camera sequence with cam01 + cam02 (Pose2Sim demo data)")
-        kw = dict(
-            calib=real / "calibration" / "Calib.toml",
-            videos=[real / "videos" / "cam01.mp4", real / "videos" / "cam02.mp4"],
-            pad_to_calibration=True,
+        videos = [real / "videos" / "cam01.mp4", real / "videos" / "cam02.mp4"]
+        real_summary = track_files(
+            out / "track_real", cfg, inputs=dict(calib=real / "calibration" / "Calib.toml", videos=videos)
         )
-        inp = open_inputs(**kw)
-        try:
-            real_summary = track(inp, out / "track_real", cfg, reopen=lambda fr: open_inputs(frames=fr, **kw))
-        finally:
-            inp.close()
         print("\n".join("     " + line for line in real_summary.lines()))
 
     print(f"\nDemo written to {out.resolve()}:")

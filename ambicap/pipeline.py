@@ -96,7 +96,8 @@ class Pipeline:
         if background_samples is None and any(n not in inp.backgrounds for n in names):
             background_samples = background_samples_of(inp, reopen, background_frames)
         cue_config = cues or CueConfig(bayer=inp.bayer, fps=inp.fps)
-        pipe = cls(CameraRig([inp.rig[n] for n in names]), inp.fps, cue_config, tracker, footage_sizes=footage_sizes_of(inp, names))
+        rig = CameraRig([inp.rig[n] for n in names])
+        pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=footage_sizes_of(inp, names))
         initialise_background(pipe._extractor, inp, names, background_samples)
         return pipe
 

@@ -7,5 +7,4 @@ from .groundtruth import GroundTruthCues, Part3D, groundtruth_mpjpe
 from .holdout import HoldoutIoU
 from .metrics import LEG_KEYPOINTS, keypoint_errors, mpjpe
 
-__all__ = ["LEG_KEYPOINTS", "GroundTruthCues",
-    "HoldoutIoU", "Part3D", "groundtruth_mpjpe", "keypoint_errors", "mpjpe"]
+__all__ = ["LEG_KEYPOINTS", "GroundTruthCues", "HoldoutIoU", "Part3D", "groundtruth_mpjpe", "keypoint_errors", "mpjpe"]

@@ -129,7 +129,7 @@ class Collector(Protocol):
 
 
 class JointsCollector:
-    """``joints.csv``: keypoints, confidence and usable cameras per frame (:class:`~ambicap.io.outputs.JointsWriter`)."""
+    """``joints.csv``: keypoints, confidence, usable cameras per frame (:class:`~ambicap.io.outputs.JointsWriter`)."""
 
     def __init__(self, filename: str = "joints.csv"):
         self.filename = filename
@@ -200,7 +200,7 @@ class BvhCollector:
 
 
 class OverlayCollector:
-    """``overlay/<camera>.mp4``: every camera's view with the estimate drawn (:class:`~ambicap.io.outputs.OverlayWriter`).
+    """``overlay/<camera>.mp4``: each view with the estimate drawn over it (:class:`~ambicap.io.outputs.OverlayWriter`).
 
     ``max_side``: the videos are scaled down to about this many pixels on the long side
     (full-HD videos cost more to encode than the tracking itself).

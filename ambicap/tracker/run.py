@@ -215,6 +215,52 @@ def track(
     return summary
 
 
+def open_for_tracking(
+    *,
+    scene=None,
+    calib=None,
+    videos=None,
+    cameras=None,
+    background=None,
+    frames=None,
+    bayer: str | None = None,
+):
+    """Open inputs as ``ambicap track`` does, and a ``reopen`` for learning the background.
+
+    The arguments are those of :func:`ambicap.io.inputs.open_inputs` (a scene folder, or a
+    calibration file with videos). Frames of "cropped" cameras (a few pixels of encoder
+    padding) are padded back to the calibration's size so that every later stage sees one
+    size. ``bayer``: the inputs are raw Bayer frames of this pattern.
+
+    Returns
+    -------
+    (inp, reopen) : the opened :class:`~ambicap.io.inputs.MultiCameraInput` (close it) and
+        ``reopen(frames: slice)`` opening the same inputs again.
+    """
+    from ambicap.io.inputs import open_inputs
+
+    kwargs = dict(
+        scene=scene, calib=calib, videos=videos, cameras=cameras, background=background, pad_to_calibration=True
+    )
+    inp = open_inputs(frames=frames, **kwargs)
+    if bayer:
+        inp.bayer = bayer
+
+    return inp, (lambda selection: open_inputs(frames=selection, **kwargs))
+
+
+def track_files(out_dir, config: TrackerConfig | None = None, *, inputs: dict, **options) -> RunSummary:
+    """Open ``inputs`` (the keyword arguments of :func:`open_for_tracking`), :func:`track` them, close them.
+
+    ``options`` go to :func:`track` (``no_video``, ``holdout``, ``collect``, ...).
+    """
+    inp, reopen = open_for_tracking(**inputs)
+    try:
+        return track(inp, out_dir, config, reopen=reopen, **options)
+    finally:
+        inp.close()
+
+
 def run_cues(
     inp: MultiCameraInput,
     out_dir,
