@@ -179,8 +179,15 @@ class Pipeline:
         step.cues = cues
         step.timings = {**timer.ms, **step.timings}
         if step.joints is not None:
-            self._extractor.feedback(*(step.joints[k] for k in self._feedback_index))
+            self.feedback(step.joints)
         return step
+
+    def feedback(self, joints: np.ndarray) -> None:
+        """Seed the cue front end's head/hand tracks with an estimate's (17, 3) keypoints (world, m).
+
+        :meth:`step` does it; call it when stepping :attr:`tracker` with cues of your own.
+        """
+        self._extractor.feedback(*(joints[k] for k in self._feedback_index))
 
     def run(self, frames: Iterable[tuple[int, float, Mapping[str, np.ndarray | None]]]) -> Iterator[TrackStep]:
         """:meth:`step` over ``(index, t, images)`` tuples, as a :class:`~ambicap.io.MultiCameraInput` yields them."""

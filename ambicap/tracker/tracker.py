@@ -126,6 +126,9 @@ class TrackerConfig:
     lost_after: int = 5
     unreliable_below: float = 0.5
     estimator: str = "mean"
+    #: Further constructor arguments of the filter (e.g. ``{"layer2_proposal": "global"}`` for the hybrid
+    #: filter); they override those derived from the fields above.
+    filter_options: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.model not in ("full", "upper"):
@@ -216,6 +219,7 @@ class Tracker:
             kwargs.update(lam=cfg.lam)
         if kind == "annealed":
             kwargs.update(n_layers=cfg.apf_layers)
+        kwargs.update(cfg.filter_options)
         self.filter = make_filter(
             kind,
             self.model,

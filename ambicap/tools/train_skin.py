@@ -14,7 +14,7 @@ albedo than to its hair, shirt or eye colours (the head carries hair and
 eyes); every other person pixel and a random sample of room pixels are
 *non-skin*. The counts feed :func:`ambicap.cues.skin.train_histograms`.
 
-Run ``python -m ambicap.cues.train_skin`` to rebuild
+Run ``python -m ambicap.tools.train_skin`` to rebuild
 ``ambicap/data/skin/skin_model.npz`` (about a minute).
 """
 
@@ -25,7 +25,7 @@ import logging
 
 import numpy as np
 
-from .skin import DEFAULT_SKIN_MODEL, SkinModel, rg_chromaticity, train_histograms
+from ambicap.cues.skin import DEFAULT_SKIN_MODEL, SkinModel, rg_chromaticity, train_histograms
 
 __all__ = ["synthetic_training_pixels", "train_default_model"]
 
