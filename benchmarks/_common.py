@@ -1,17 +1,35 @@
-"""Shared helpers of the benchmark scripts: timing and JSON output."""
+"""Shared helpers of the benchmark scripts: timing, JSON output, the smoke mode, cached scenes."""
 
 from __future__ import annotations
 
 import json
+import os
 import platform
 import time
 from pathlib import Path
 
 RESULTS = Path(__file__).resolve().parent / "results"
+#: Where the mocap clips of the larger benchmarks live (beside the repository), when present.
+SHARED_MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
+
+_smoke = False
+
+
+def set_smoke(on: bool = True) -> None:
+    """Smoke mode: :func:`median_ms` times one call without warm-up (the figures mean nothing)."""
+    global _smoke
+    _smoke = bool(on)
+
+
+def results_dir() -> Path:
+    """``$AMBICAP_BENCH_RESULTS`` when set (the tests write there), else ``benchmarks/results``."""
+    return Path(os.environ.get("AMBICAP_BENCH_RESULTS") or RESULTS)
 
 
 def median_ms(fn, repeats: int = 30, warmup: int = 3) -> float:
     """Median wall time of ``fn()`` in milliseconds."""
+    if _smoke:
+        repeats, warmup = 1, 0
     for _ in range(warmup):
         fn()
     times = []
@@ -24,9 +42,10 @@ def median_ms(fn, repeats: int = 30, warmup: int = 3) -> float:
 
 
 def write_json(name: str, figures: dict) -> Path:
-    """Write ``figures`` with machine facts to ``benchmarks/results/<name>.json``."""
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    path = RESULTS / f"{name}.json"
+    """Write ``figures`` with machine facts to ``<results>/<name>.json``."""
+    out = results_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{name}.json"
     payload = {
         "benchmark": name,
         "python": platform.python_version(),
@@ -42,25 +61,15 @@ def write_json(name: str, figures: dict) -> Path:
 def mocap_scene(clip, kind: str, frames: int, out: Path, start_s: float = 0.0, fps: float = 25.0, **config) -> Path:
     """A 2-camera synthetic scene of ``frames`` frames from a mocap clip, cached in ``out``.
 
-    The clip is fitted with the ``kind`` body model from ``start_s`` on and
-    played back and forth if too short; the mocap keypoints are the ground
-    truth (the fitted model's where the skeleton lacks one). ``config`` goes
-    to :class:`ambicap.synth.scene.SceneConfig` (default: 2 cameras, seed 1).
+    :func:`ambicap.synth.recipes.scene_from_mocap` with ``config`` going to
+    :class:`ambicap.synth.scene.SceneConfig` (default: 2 cameras, videos, seed 1).
     """
-    import numpy as np
-
     from ambicap.io.scene import load_scene
-    from ambicap.mocap import fit_clip
-    from ambicap.synth.scene import SceneConfig, generate_scene
+    from ambicap.synth.recipes import scene_from_mocap
+    from ambicap.synth.scene import SceneConfig
 
     out = Path(out)
     if (out / "scene.json").exists() and load_scene(out).n_frames >= frames:
         return out
-    first = round(start_s * fps)
-    fit = fit_clip(clip, kind=kind, target_fps=fps, frames=slice(first, first + frames))
-    if len(fit) < frames:
-        fit = fit.looped(frames)
-    fk = fit.model.joints(fit.states)
-    gt = np.where(np.isfinite(fit.keypoints), fit.keypoints, fk)
     cfg = SceneConfig(**{"n_cameras": 2, "output": "video", "seed": 1, **config})
-    return generate_scene(fit.states, fit.model, fit.fps, out, cfg, joints_gt=gt, progress=False)
+    return scene_from_mocap(clip, out, cfg, kind=kind, frames=frames, fps=fps, start_s=start_s)

@@ -10,51 +10,48 @@ process and reports the median of the runs (fps and each stage). ``--scene DIR``
 keeps the rendered scene in ``DIR`` (rendered there when missing) so that
 repeated invocations skip the rendering.
 
-Run: .venv/bin/python benchmarks/bench_tracker.py [--frames 100] [--filter hybrid] [--repeat 3] [--scene DIR]
+Run: .venv/bin/python -m benchmarks.bench_tracker [--frames 100] [--filter hybrid] [--repeat 3] [--scene DIR]
+     [--smoke] (4 frames: checks that it runs)
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import write_json  # noqa: E402
+from ambicap import TrackerConfig
+from ambicap.mocap import default_motion_path
+from ambicap.synth.recipes import scene_from_mocap
+from ambicap.synth.scene import SceneConfig
+from ambicap.tracker.run import track_files
 
-from ambicap.io.inputs import open_inputs  # noqa: E402
-from ambicap.mocap import default_motion_path, fit_clip  # noqa: E402
-from ambicap.synth.scene import SceneConfig, generate_scene  # noqa: E402
-from ambicap.tracker import TrackerConfig  # noqa: E402
-from ambicap.tracker.run import track  # noqa: E402
+from ._common import write_json
 
 
 def make_scene(frames: int, where: Path) -> Path:
     """The benchmark scene in ``where`` (rendered unless a complete one is there)."""
     if (where / "scene.json").exists():
         return where
-    fit = fit_clip(default_motion_path(), target_fps=25.0, frames=slice(0, frames)).looped(frames)
-    return Path(generate_scene(fit.states, fit.model, fit.fps, where, SceneConfig(seed=3), progress=False))
+    return scene_from_mocap(default_motion_path(), where, SceneConfig(seed=3), frames=frames, fps=25.0)
 
 
 def run_once(scene: Path, out: Path, cfg: TrackerConfig):
-    inp = open_inputs(scene=scene)
-    try:
-        return track(inp, out, cfg, no_video=True, progress=False)
-    finally:
-        inp.close()
+    return track_files(out, cfg, inputs=dict(scene=scene), no_video=True, progress=False)
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--filter", default="hybrid", choices=("hybrid", "apf", "sir", "icond"))
     ap.add_argument("--particles", type=int, default=400)
     ap.add_argument("--repeat", type=int, default=1, help="track the scene this many times, report medians")
     ap.add_argument("--scene", type=Path, default=None, help="keep the rendered scene here (reused when present)")
-    args = ap.parse_args()
+    ap.add_argument("--smoke", action="store_true", help="4 frames, to check that it runs")
+    args = ap.parse_args(argv)
+    if args.smoke:
+        args.frames, args.repeat = 4, 1
     with tempfile.TemporaryDirectory() as tmp:
         scene = make_scene(args.frames, args.scene if args.scene is not None else Path(tmp) / "scene")
         cfg = TrackerConfig(filter=args.filter, particles=args.particles)

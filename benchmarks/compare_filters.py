@@ -2,7 +2,7 @@
 
 For each scene (made from a mocap clip with ``ambicap synth``'s machinery) and
 each filter, track with ground-truth silhouettes and noisy ground-truth
-head/hands (``ambicap.tracker.GroundTruthCues``: 2 cm noise, 10 % of hands
+head/hands (``ambicap.eval.GroundTruthCues``: 2 cm noise, 10 % of hands
 missed), over several seeds, and report the MPJPE (mm, mean over the 17
 keypoints; legs excluded for the upper model), its spread over the seeds, and
 frames per second of the filter + likelihood + IK. Budget: 800 likelihood
@@ -17,34 +17,36 @@ own error before the event, for filters that never reach 100 mm).
 
 Rows: the four filters as the tracker builds them ("hybrid" with its default
 layer 2, the covariance-scaled QMC move) and, with ``--filters``, hybrid
-variants (``VARIANTS``: "hyb-table1" is Table 1 exactly, "hyb-move" the
+variants (``VARIANTS``, options of the filter's constructor given through
+``TrackerConfig.filter_options``: "hyb-table1" is Table 1 exactly, "hyb-move" the
 default layer 2 at lambda = 1, others the weightings tried).
 
-Run: .venv/bin/python benchmarks/compare_filters.py [--seeds 5] [--frames 60]
+Run: .venv/bin/python -m benchmarks.compare_filters [--seeds 5] [--frames 60]
      [--filters icond,sir,apf,hybrid,hyb-table1,hyb-move] [--no-recovery] [--name NAME]
+     [--smoke] (1 seed, 4 frames, walk only, no recovery: checks that it runs)
 Writes benchmarks/results/compare_filters.json and prints a table.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, mocap_scene, write_json  # noqa: E402
+from ambicap import TrackerConfig
+from ambicap.eval import GroundTruthCues, mpjpe
+from ambicap.io.scene import load_scene
+from ambicap.mocap import default_motion_path
+from ambicap.tracker import Tracker
 
-from ambicap.io.scene import load_scene  # noqa: E402
-from ambicap.mocap import default_motion_path  # noqa: E402
-from ambicap.tracker import GroundTruthCues, Tracker, TrackerConfig  # noqa: E402
+from ._common import SHARED_MOCAP, mocap_scene, results_dir, write_json
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
+SHARED = SHARED_MOCAP
 BUDGET = 800
 FILTERS = {"hybrid": 400, "icond": 800, "sir": 800, "apf": 160}
-# Hybrid-filter variants: row name -> (tracker filter, N, HybridFilter attributes set after construction).
+# Hybrid-filter variants: row name -> (tracker filter, N, HybridFilter constructor options).
 VARIANTS = {
     # Table 1 as printed: global N(mu, lambda Sigma) redraw, exact weights, layer 2 alone, plain weighted covariance.
     "hyb-table1": (
@@ -62,24 +64,12 @@ VARIANTS = {
     "hyb-move-.3": ("hybrid", 400, {"lam": 0.3}),
     "hyb-600+200-move": ("hybrid", 600, {"lam": 1.0, "n_layer2": 200}),
 }
-LEGS = [12, 13, 15, 16]
-
-
-def mpjpe(joints, truth, kind):
-    err = np.linalg.norm(joints - truth, axis=-1)
-    if kind == "upper":
-        err = np.delete(err, LEGS, axis=-1)
-    return 1e3 * np.nanmean(err, axis=-1)
 
 
 def track(scene, kind, filt, n, seed, frames, blank=(), wrong_start=False, overrides=None):
     gt = GroundTruthCues(scene, seed=seed)
-    cfg = TrackerConfig(model=kind, filter=filt, particles=n, seed=seed)
+    cfg = TrackerConfig(model=kind, filter=filt, particles=n, seed=seed, filter_options=dict(overrides or {}))
     tr = Tracker(scene.rig, scene.fps, cfg)
-    for key, value in (overrides or {}).items():
-        if not hasattr(tr.filter, key):
-            raise AttributeError(f"{type(tr.filter).__name__} has no attribute {key!r}")
-        setattr(tr.filter, key, value)
     if wrong_start:
         # A converged-looking cloud in the wrong place: the track must be
         # handed back to the cues (or found by the search) by itself.
@@ -94,7 +84,7 @@ def track(scene, kind, filt, n, seed, frames, blank=(), wrong_start=False, overr
         hide = i in blank
         st = tr.step(gt.silhouettes(i, blank=hide), [] if hide else gt.hypotheses(i))
         if st.joints is not None:
-            errs[i] = mpjpe(st.joints, gt.joints[i], kind)
+            errs[i] = 1e3 * mpjpe(st.joints, gt.joints[i], kind)
     return errs, frames / (time.perf_counter() - t0)
 
 
@@ -108,18 +98,22 @@ def frames_to_recover(errs, start, before):
     return out
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--frames", type=int, default=60)
-    ap.add_argument("--scenes", default=str(RESULTS / "scenes"), help="folder caching the generated scenes")
+    ap.add_argument("--scenes", default=None, help="folder caching the generated scenes (default results/scenes)")
     ap.add_argument(
         "--filters", default=",".join(FILTERS), help=f"comma-separated rows among {', '.join([*FILTERS, *VARIANTS])}"
     )
     ap.add_argument("--name", default="compare_filters", help="results file name (benchmarks/results/NAME.json)")
     ap.add_argument("--no-recovery", action="store_true", help="skip the recovery experiments")
     ap.add_argument("--recovery-only", action="store_true", help="skip the accuracy table")
-    args = ap.parse_args()
+    ap.add_argument("--smoke", action="store_true", help="1 seed, 4 frames, walk only, no recovery")
+    args = ap.parse_args(argv)
+    if args.smoke:
+        args.seeds, args.frames, args.no_recovery = 1, 4, True
+    args.scenes = args.scenes or str(results_dir() / "scenes")
     table = {}
     for row in args.filters.split(","):
         if row in FILTERS:
@@ -134,6 +128,8 @@ def main() -> None:
         clips.append(("drink", SHARED / "cmu_62_12_drink_daz.bvh", "full", 2.0))
     if (SHARED / "tum_pointing_0.bvh").exists():
         clips.append(("pointing (upper)", SHARED / "tum_pointing_0.bvh", "upper", 4.0))
+    if args.smoke:
+        clips = clips[:1]
     figures = {
         "budget_evals_per_frame": BUDGET,
         "rows": {k: list(v) for k, v in table.items()},
@@ -185,7 +181,7 @@ def main() -> None:
     figures["recovery"] = {"scene": name, "blank_frames": [20, 29], **rec}
     path = write_json(args.name, figures)
     print(f"wrote {path}")
-    print(f"wrote {plot_recovery(curves, blank, args.seeds, RESULTS / f'{args.name}_recovery.png')}")
+    print(f"wrote {plot_recovery(curves, blank, args.seeds, results_dir() / f'{args.name}_recovery.png')}")
 
 
 def plot_recovery(curves: dict, blank, seeds: int, path: Path) -> Path:

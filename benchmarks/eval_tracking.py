@@ -9,14 +9,14 @@ Three synthetic 2-camera 640x480 scenes of 60 frames (cached in
 * ``pointing``: ``tum_pointing_0.bvh``, upper model.
 
 (The last two only when the shared clips exist.) Each is tracked by the
-whole pipeline, ``ambicap.tracker.run.track`` on ``open_inputs(scene=...)``
-with ``no_video=True`` (mode ``cues``), and reported: MPJPE (mm; mean over the
+whole pipeline, ``ambicap.tracker.run.track`` on the scene folder with
+``no_video=True`` (mode ``cues``), and reported: MPJPE (mm; mean over the
 17 keypoints per frame, legs excluded for the upper model; mean and median
 over frames), the per-keypoint error, the fraction of frames flagged
 unreliable, and frames per second.
 
-Attribution modes (``--modes``), a loop of the same cue front end and tracker
-with some inputs swapped for ground truth (``GroundTruthCues``: exact
+Attribution modes (``--modes``), a loop of the same :class:`ambicap.Pipeline`
+with some inputs swapped for ground truth (``ambicap.eval.GroundTruthCues``: exact
 silhouettes; true head/hands + 2 cm noise, 10 % of hands missed):
 ``gtsil`` = ground-truth silhouettes + cue hypotheses, ``gthyp`` = cue
 silhouettes + ground-truth hypotheses, ``gt`` = both from ground truth.
@@ -26,8 +26,9 @@ threshold, the fraction of good frames (MPJPE < 150 mm) and of bad frames
 flagged unreliable; the threshold with the best balanced accuracy is
 reported.
 
-Run: .venv/bin/python benchmarks/eval_tracking.py [--modes cues,gtsil,gthyp,gt]
+Run: .venv/bin/python -m benchmarks.eval_tracking [--modes cues,gtsil,gthyp,gt]
      [--seeds 1] [--set key=value ...] [--name eval_tracking]
+     [--smoke] (4 frames of the walk: checks that it runs)
 ``--set`` overrides a TrackerConfig field (e.g. ``--set max_hypotheses=6``).
 Writes benchmarks/results/<name>.json and prints a table.
 """
@@ -35,7 +36,7 @@ Writes benchmarks/results/<name>.json and prints a table.
 from __future__ import annotations
 
 import argparse
-import sys
+import csv
 import tempfile
 import time
 from dataclasses import fields
@@ -43,20 +44,17 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import RESULTS, mocap_scene, write_json  # noqa: E402
+from ambicap import Pipeline, TrackerConfig, open_inputs
+from ambicap.body import KEYPOINTS as KEYPOINT_NAMES
+from ambicap.eval import GroundTruthCues, keypoint_errors
+from ambicap.io.scene import load_scene, read_joints_csv
+from ambicap.mocap import default_motion_path
+from ambicap.tracker.run import track_files
 
-from ambicap.body import KEYPOINTS as KEYPOINT_NAMES  # noqa: E402
-from ambicap.io.inputs import open_inputs  # noqa: E402
-from ambicap.io.scene import load_scene, read_joints_csv  # noqa: E402
-from ambicap.mocap import default_motion_path  # noqa: E402
-from ambicap.tracker import GroundTruthCues, Tracker, TrackerConfig  # noqa: E402
-from ambicap.tracker import run as run_mod  # noqa: E402
+from ._common import SHARED_MOCAP, mocap_scene, results_dir, write_json
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
-SCENES = RESULTS / "scenes_e2e"
+SHARED = SHARED_MOCAP
 FRAMES = 60
-LEGS = [12, 13, 15, 16]
 GOOD_MM = 150.0
 
 
@@ -71,22 +69,11 @@ def clips():
     return out
 
 
-def keypoint_errors(joints: np.ndarray, truth: np.ndarray, kind: str) -> np.ndarray:
-    """(F, 17) errors in mm, NaN where not estimated or excluded (legs of the upper model)."""
-    err = 1e3 * np.linalg.norm(joints - truth, axis=-1)
-    if kind == "upper":
-        err[:, LEGS] = np.nan
-    return err
-
-
 def run_full(scene_dir: Path, cfg: TrackerConfig):
     """The whole pipeline as ``ambicap track`` runs it: (joints (F,17,3), confidence (F,), unreliable (F,), fps)."""
-    inp = open_inputs(scene=scene_dir)
     with tempfile.TemporaryDirectory() as tmp:
-        summary = run_mod.track(inp, tmp, cfg, no_video=True, progress=False)
+        summary = track_files(tmp, cfg, inputs=dict(scene=scene_dir), no_video=True, progress=False)
         frames, _, joints = read_joints_csv(Path(tmp) / "joints.csv")
-        import csv
-
         with open(Path(tmp) / "joints.csv") as f:
             rows = list(csv.DictReader(f))
         conf = np.array([float(r["confidence"]) if r["confidence"] else np.nan for r in rows])
@@ -98,22 +85,20 @@ def run_full(scene_dir: Path, cfg: TrackerConfig):
 
 
 def run_mixed(scene_dir: Path, cfg: TrackerConfig, gt_sil: bool, gt_hyp: bool):
-    """Cue front end + tracker with silhouettes and/or hypotheses from ground truth."""
+    """The pipeline with silhouettes and/or hypotheses from ground truth."""
     inp = open_inputs(scene=scene_dir)
     scene = load_scene(scene_dir)
-    names = list(inp.camera_names)
-    ex = run_mod._extractor(inp, names, inp.fps, 25, None)
-    tracker = Tracker(ex.rig, inp.fps, cfg)
-    gt = GroundTruthCues(scene, rig=ex.rig, seed=cfg.seed)
+    pipe = Pipeline.from_inputs(inp, cfg)
+    gt = GroundTruthCues(scene, rig=pipe.working_rig, seed=cfg.seed)
     J, C, U = [], [], []
     t0 = time.perf_counter()
     for index, t, images in inp:
-        cues = ex.process([images.get(n) for n in names], t=t)
+        cues = pipe.cues(images, t)
         sil = gt.silhouettes(index) if gt_sil else cues.silhouettes
         hyp = gt.hypotheses(index) if gt_hyp else cues.hypotheses
-        st = tracker.step(sil, hyp)
+        st = pipe.tracker.step(sil, hyp)
         if st.state is not None:
-            ex.feedback(st.joints[2], st.joints[6], st.joints[10])
+            pipe.feedback(st.joints)
             J.append(st.joints)
         else:
             J.append(np.full((17, 3), np.nan))
@@ -158,14 +143,20 @@ def parse_value(text: str):
     return {"true": True, "false": False, "none": None}.get(text.lower(), text)
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--modes", default="cues,gtsil,gthyp,gt", help="comma-separated: cues, gtsil, gthyp, gt")
     ap.add_argument("--seeds", type=int, default=1, help="tracker seeds per scene and mode")
     ap.add_argument("--scenes", default="", help="comma-separated subset of walk,drink,pointing")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="TrackerConfig override")
     ap.add_argument("--name", default="eval_tracking")
-    args = ap.parse_args()
+    ap.add_argument("--frames", type=int, default=FRAMES, help=f"frames per scene (default {FRAMES})")
+    ap.add_argument("--scene-dir", default=None, help="folder caching the scenes (default results/scenes_e2e)")
+    ap.add_argument("--smoke", action="store_true", help="4 frames of the walk")
+    args = ap.parse_args(argv)
+    if args.smoke:
+        args.frames, args.scenes, args.seeds = 4, "walk", 1
+    scenes_dir = Path(args.scene_dir) if args.scene_dir else results_dir() / "scenes_e2e"
     over = {}
     names = {f.name for f in fields(TrackerConfig)}
     for kv in args.set:
@@ -176,14 +167,14 @@ def main() -> None:
     modes = args.modes.split(",")
     wanted = set(args.scenes.split(",")) if args.scenes else None
 
-    figures = {"frames": FRAMES, "overrides": over, "seeds": args.seeds, "scenes": {}}
+    figures = {"frames": args.frames, "overrides": over, "seeds": args.seeds, "scenes": {}}
     all_conf, all_err = [], []
     print(f"{'scene':10s} {'mode':6s} {'mean mm':>8s} {'median':>7s} {'unrel%':>7s} {'fps':>6s}")
     summary = {m: [] for m in modes}
     for name, clip, kind, start, extra in clips():
         if wanted and name not in wanted:
             continue
-        sdir = mocap_scene(clip, kind, FRAMES, SCENES / name, start, size=(640, 480), **extra)
+        sdir = mocap_scene(clip, kind, args.frames, scenes_dir / name, start, size=(640, 480), **extra)
         _, _, truth = load_scene(sdir).joints()
         res = {"clip": Path(clip).name, "model": kind, "scene_config": extra, "modes": {}}
         for mode in modes:
@@ -193,9 +184,10 @@ def main() -> None:
                 if mode == "cues":
                     J, C, U, fps = run_full(sdir, cfg)
                 else:
-                    J, C, U, fps = run_mixed(sdir, cfg, gt_sil=mode in ("gtsil", "gt"), gt_hyp=mode in ("gthyp", "gt"))
+                    gts, gth = mode in ("gtsil", "gt"), mode in ("gthyp", "gt")
+                    J, C, U, fps = run_mixed(sdir, cfg, gt_sil=gts, gt_hyp=gth)
                 n = min(len(J), len(truth))
-                ek = keypoint_errors(J[:n], truth[:n], kind)
+                ek = 1e3 * keypoint_errors(J[:n], truth[:n], kind)
                 ef = np.nanmean(ek, axis=1)
                 if mode == "cues":
                     all_conf.append(C[:n])
