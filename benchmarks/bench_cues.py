@@ -11,25 +11,25 @@ ground-truth masks, 3D error of head and hands (best hypothesis vs the
 two left/right assignments, mm, median and 90th percentile) and detection rate
 per frame.
 
-    .venv/bin/python benchmarks/bench_cues.py [--frames 60] [--scenes DIR]
+    .venv/bin/python -m benchmarks.bench_cues [--frames 60] [--scenes DIR] [--smoke]
+
+``--smoke``: 3 frames per scene and one timing repeat, to check that it runs.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
-import sys
 import tempfile
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import median_ms, write_json  # noqa: E402
+from ambicap.body import KEYPOINT_INDEX
+from ambicap.cues import CueConfig, CueExtractor
 
-from ambicap.body import KEYPOINT_INDEX  # noqa: E402
-from ambicap.cues import CueConfig, CueExtractor  # noqa: E402
+from ._common import median_ms, set_smoke, write_json
 
 SCENES = {
     "clean": dict(n_cameras=2, noise_sigma=1.0, seed=1),
@@ -150,7 +150,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--scenes", default=None, help="folder to render/cache the scenes in (default: a temp dir)")
+    ap.add_argument("--smoke", action="store_true", help="3 frames per scene, one timing repeat")
     a = ap.parse_args(argv)
+    if a.smoke:
+        a.frames = 3
+        set_smoke()
     logging.basicConfig(level=logging.WARNING)
     root = Path(a.scenes) if a.scenes else Path(tempfile.mkdtemp(prefix="ambicap_cues_"))
     figures = {}

@@ -1,29 +1,30 @@
 """Throughput of forward kinematics and projection for a cloud of 1,000 states.
 
 Prints milliseconds per call and writes benchmarks/results/bench_kinematics.json.
-Run: .venv/bin/python benchmarks/bench_kinematics.py [--states 1000] [--points 500]
+Run: .venv/bin/python -m benchmarks.bench_kinematics [--states 1000] [--points 500] [--smoke]
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import median_ms, write_json  # noqa: E402
+from ambicap.body import BodyModel, sample_surface
+from ambicap.cameras import Camera, CameraRig
 
-from ambicap.body import BodyModel, sample_surface  # noqa: E402
-from ambicap.cameras import Camera, CameraRig  # noqa: E402
+from ._common import median_ms, set_smoke, write_json
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--states", type=int, default=1000)
     ap.add_argument("--points", type=int, default=500, help="surface points per state")
-    args = ap.parse_args()
+    ap.add_argument("--smoke", action="store_true", help="20 states, 20 points, one repeat")
+    args = ap.parse_args(argv)
+    if args.smoke:
+        args.states, args.points = 20, 20
+        set_smoke()
 
     rng = np.random.default_rng(0)
     figures = {"states": args.states, "surface_points": args.points}

@@ -5,23 +5,20 @@ cameras, N_p = N_s = 300. Accuracy: IoU of each projected-cone shape against
 the exact ray-cast silhouette (ambicap.synth.render, flat end caps) over
 random plausible poses; "hull@4" is the hull shape rasterised at 1/4 scale
 (one sample per 4x4 block, upsampled), the low-resolution lookup option.
+The test scene (two cameras, an exact ray-cast silhouette, random poses) is
+the one of ``tests/test_likelihood.py``.
+
+Run: .venv/bin/python -m benchmarks.bench_likelihood [--smoke]
 """
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
+import argparse
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-
-from _common import median_ms, write_json  # noqa: E402
-from test_likelihood import RIG, exact_silhouette, random_states, true_state  # noqa: E402
-
-from ambicap.body import BodyModel  # noqa: E402
-from ambicap.likelihood import (  # noqa: E402
+from ambicap.body import BodyModel
+from ambicap.likelihood import (
     Cloud,
     CollisionTerm,
     DualSilhouetteTerm,
@@ -29,9 +26,17 @@ from ambicap.likelihood import (  # noqa: E402
     SilhouetteTerm,
     projected_mask,
 )
+from tests.test_likelihood import RIG, exact_silhouette, random_states, true_state
+
+from ._common import median_ms, set_smoke, write_json
 
 
-def main() -> None:
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--smoke", action="store_true", help="one repeat, 2 poses for the IoU")
+    args = ap.parse_args(argv)
+    if args.smoke:
+        set_smoke()
     model = BodyModel()
     x = true_state(model)
     obs = Observation.from_silhouettes(RIG, [exact_silhouette(model, x, c) for c in RIG], n_foreground=300, seed=1)
@@ -66,7 +71,7 @@ def main() -> None:
         },
     }
     ious: dict[str, list[float]] = {"hull": [], "capsule": [], "hull@4": []}
-    for xs in random_states(model, 20, np.random.default_rng(7)):
+    for xs in random_states(model, 2 if args.smoke else 20, np.random.default_rng(7)):
         for cam in RIG:
             gt = exact_silhouette(model, xs, cam) > 0.5
             for shape in ("hull", "capsule"):

@@ -8,7 +8,8 @@ the fit time per frame. Writes ``benchmarks/results/mocap_fit.json``.
 
 Usage::
 
-    python benchmarks/bench_mocap_fit.py [MOCAP_DIR] [--frames 300] [--fps 30]
+    python -m benchmarks.bench_mocap_fit [MOCAP_DIR] [--frames 300] [--fps 30] [--out FILE]
+    python -m benchmarks.bench_mocap_fit --smoke   # 5 frames of the shipped clip
 """
 
 from __future__ import annotations
@@ -32,7 +33,12 @@ def main(argv=None) -> dict:
     ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--out", default=str(HERE / "results" / "mocap_fit.json"))
+    ap.add_argument("--smoke", action="store_true", help="5 frames of the shipped clip (ambicap/data/motion)")
     args = ap.parse_args(argv)
+    if args.smoke:
+        from ambicap.mocap import default_motion_path
+
+        args.mocap_dir, args.frames = str(default_motion_path().parent), 5
 
     files = sorted(Path(args.mocap_dir).glob("*.bvh"))
     if not files:

@@ -1,6 +1,6 @@
 """Throughput of Camera.project and CameraRig.triangulate.
 
-Run: ``python benchmarks/bench_projection.py [--repeats N]``. Prints the
+Run: ``python -m benchmarks.bench_projection [--repeats N] [--out FILE] [--smoke]``. Prints the
 median wall time per call (ms) and writes it to
 ``benchmarks/results/bench_projection.json``.
 
@@ -50,15 +50,18 @@ def median_ms(fn, repeats: int) -> float:
     return 1000.0 * float(np.median(times))
 
 
-def main() -> dict:
+def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=15)
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "bench_projection.json")
-    args = ap.parse_args()
+    ap.add_argument("--smoke", action="store_true", help="one repeat, a 10 x 50 cloud, 100 points to triangulate")
+    args = ap.parse_args(argv)
+    if args.smoke:
+        args.repeats = 1
 
     rng = np.random.default_rng(0)
     cam = ring(1)[0]
-    cloud = rng.uniform([-1, -1, 0], [1, 1, 2], size=(1000, 500, 3))
+    cloud = rng.uniform([-1, -1, 0], [1, 1, 2], size=(10, 50, 3) if args.smoke else (1000, 500, 3))
     cloud32 = cloud.astype(np.float32)
     results: dict = {
         "python": platform.python_version(),
@@ -72,7 +75,7 @@ def main() -> dict:
         ms = median_ms(lambda: cam.project(pts, return_depth=True), args.repeats)
         results["cases"][label] = {"ms_per_call": ms, "points": n, "mpoints_per_s": n / ms / 1000.0}
 
-    X = rng.uniform([-1, -1, 0], [1, 1, 2], size=(10_000, 3))
+    X = rng.uniform([-1, -1, 0], [1, 1, 2], size=(100 if args.smoke else 10_000, 3))
     for c in (2, 4):
         rig = ring(c)
         uv, _ = rig.project(X)

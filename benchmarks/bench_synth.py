@@ -5,7 +5,7 @@ circle and waving) and reports milliseconds per frame (both cameras) for
 rendering alone and for writing (mp4v encode + PNG silhouettes), printed and
 saved to ``benchmarks/results/bench_synth.json``.
 
-Run: ``python benchmarks/bench_synth.py [--frames N] [--out DIR]``.
+Run: ``python -m benchmarks.bench_synth [--frames N] [--out FILE] [--smoke]`` (smoke: 2 frames).
 """
 
 from __future__ import annotations
@@ -48,7 +48,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=200)
     ap.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "bench_synth.json")
+    ap.add_argument("--smoke", action="store_true", help="2 frames")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.frames = 2
 
     model = BodyModel()
     states = walking_states(model, args.frames)

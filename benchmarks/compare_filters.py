@@ -146,7 +146,7 @@ def main(argv=None) -> None:
             means, fps = [], []
             for seed in range(args.seeds):
                 e, f = track(scene, kind, filt, n, seed, args.frames, overrides=over)
-                means.append(float(np.nanmean(e[5:])))
+                means.append(float(np.nanmean(e[min(5, args.frames // 2) :])))  # past the first frames
                 fps.append(f)
             res[row] = {
                 "mpjpe_mm": float(np.mean(means)),

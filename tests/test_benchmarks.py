@@ -1,0 +1,82 @@
+"""Every benchmark script runs once in its smoke mode (a few frames, one repeat), so that none rots.
+
+The figures are not checked; the JSON goes to a temporary folder. Deselect with ``-m "not bench"``.
+"""
+
+import pytest
+
+from ambicap.mocap import default_motion_path
+from benchmarks import (
+    bench_cues,
+    bench_kinematics,
+    bench_likelihood,
+    bench_mocap_fit,
+    bench_projection,
+    bench_synth,
+    bench_tracker,
+    compare_filters,
+    eval_tracking,
+)
+from benchmarks._common import mocap_scene, set_smoke
+
+pytestmark = pytest.mark.bench
+
+
+@pytest.fixture(autouse=True)
+def results(tmp_path, monkeypatch):
+    monkeypatch.setenv("AMBICAP_BENCH_RESULTS", str(tmp_path / "results"))
+    yield tmp_path / "results"
+    set_smoke(False)
+
+
+@pytest.fixture(scope="module")
+def scenes(tmp_path_factory):
+    """One 4-frame walk scene shared by the tracking benchmarks (the one compare_filters and eval_tracking make)."""
+    root = tmp_path_factory.mktemp("bench_scenes")
+    mocap_scene(default_motion_path(), "full", 4, root / "walk", 0.0, size=(640, 480))
+    return root
+
+
+def test_bench_kinematics(results):
+    bench_kinematics.main(["--smoke"])
+    assert (results / "bench_kinematics.json").exists()
+
+
+def test_bench_projection(tmp_path):
+    bench_projection.main(["--smoke", "--out", str(tmp_path / "p.json")])
+    assert (tmp_path / "p.json").exists()
+
+
+def test_bench_likelihood(results):
+    bench_likelihood.main(["--smoke"])
+    assert (results / "bench_likelihood.json").exists()
+
+
+def test_bench_mocap_fit(tmp_path):
+    bench_mocap_fit.main(["--smoke", "--out", str(tmp_path / "m.json")])
+    assert (tmp_path / "m.json").exists()
+
+
+def test_bench_synth(tmp_path):
+    bench_synth.main(["--smoke", "--out", str(tmp_path / "s.json")])
+    assert (tmp_path / "s.json").exists()
+
+
+def test_bench_cues(results, tmp_path):
+    bench_cues.main(["--smoke", "--scenes", str(tmp_path / "scenes")])
+    assert (results / "bench_cues.json").exists()
+
+
+def test_bench_tracker(results, scenes):
+    bench_tracker.main(["--smoke", "--scene", str(scenes / "walk")])
+    assert (results / "bench_tracker.json").exists()
+
+
+def test_compare_filters(results, scenes):
+    compare_filters.main(["--smoke", "--scenes", str(scenes), "--filters", "icond,hyb-table1"])
+    assert (results / "compare_filters.json").exists()
+
+
+def test_eval_tracking(results, scenes):
+    eval_tracking.main(["--smoke", "--scene-dir", str(scenes), "--modes", "cues,gt"])
+    assert (results / "eval_tracking.json").exists()
