@@ -32,7 +32,7 @@ lint: install-dev
 
 bench: install
 	$(BIN)/python -m pip install --quiet -e '.[bench]'
-	$(BIN)/python benchmarks/bench_kinematics.py
+	$(BIN)/python -m benchmarks.bench_kinematics
 
 clean:
 	rm -rf $(VENV) ambicap-demo .pytest_cache
