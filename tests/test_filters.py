@@ -12,6 +12,7 @@ import pytest
 from scipy.stats import multivariate_normal
 
 from ambicap.body import BodyModel
+from ambicap.eval import mpjpe as keypoint_mpjpe
 from ambicap.filters import (
     AnnealedFilter,
     FrameEvidence,
@@ -96,10 +97,9 @@ def evidences(model, X, seed=0, with_candidates=True, blank=()):
 
 
 def mpjpe(model, x, x_true):
-    """Mean per-joint position error (m) over the model's keypoints (legs excluded for upper)."""
+    """Mean per-joint position error (m) between the keypoints of two states (:func:`ambicap.eval.mpjpe`)."""
     a, b = model.joints(np.stack([x, x_true]))
-    v = np.all(np.isfinite(b), axis=1)
-    return float(np.mean(np.linalg.norm(a[v] - b[v], axis=1)))
+    return keypoint_mpjpe(a, b, model.kind)
 
 
 def errors(model, estimates, X):

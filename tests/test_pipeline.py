@@ -80,7 +80,7 @@ def test_pipeline_gives_the_joints_of_track_and_collectors_get_every_frame(scene
         steps = list(pipe.run(inp))
     finally:
         inp.close()
-    assert len(steps) == 5
+    assert len(steps) == 5 and any(s.joints is not None for s in steps)
     for step, frame in zip(steps, rec.frames):
         assert isinstance(step.cues, FrameCues)
         assert (step.joints is None) == (frame.step.joints is None)
@@ -96,3 +96,18 @@ def test_readme_python_example_runs():
     namespace: dict = {}
     exec(compile(code, str(README), "exec"), namespace)
     assert namespace["n_estimated"] >= 1
+
+
+def test_a_malformed_ground_truth_only_warns(scene, tmp_path, caplog):
+    from ambicap.cli import _report_groundtruth
+
+    bad = tmp_path / "scene"
+    (bad / "groundtruth").mkdir(parents=True)
+    (bad / "groundtruth" / "joints.csv").write_text("frame,time_s,pelvis_x\n0,zero,oops\n")
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "joints.csv").write_text((scene / "groundtruth" / "joints.csv").read_text())
+    with caplog.at_level("WARNING", logger="ambicap"):
+        assert _report_groundtruth(bad, run) is None
+    assert "ground truth" in caplog.text
+    assert _report_groundtruth(scene, run)["mpjpe_mean_mm"] == pytest.approx(0.0, abs=1e-6)
