@@ -172,12 +172,19 @@ def track(
     summary = RunSummary(out)
     timer = StageTimer()
     context = RunContext(out, inp, pipeline, name, holdout, samples, no_video, realtime, summary, timer)
-    for c in [*collectors, run_log]:
-        c.open(context)
+    summary.status = "failed"
+    opened: list[Collector] = []
+    try:
+        for c in [*collectors, run_log]:
+            c.open(context)
+            opened.append(c)
+    except BaseException:
+        for c in opened:
+            c.close(summary)
+        raise
 
     wall0 = time.perf_counter()
     bar = tqdm(total=inp.n_frames, desc="tracking", unit="frame", disable=not progress)
-    summary.status = "failed"
     try:
         for index, t, images in inp:
             summary.n_frames += 1
@@ -210,7 +217,7 @@ def track(
         elapsed = time.perf_counter() - wall0
         summary.fps = summary.n_frames / elapsed if elapsed > 0 else 0.0
         summary.stage_ms = summary.per_frame_ms(timer)
-        for c in [*collectors, run_log]:
+        for c in opened:
             c.close(summary)
     return summary
 
