@@ -11,10 +11,12 @@ result :class:`TrackStep`, the cameras (:class:`CameraRig`,
 from __future__ import annotations
 
 import importlib
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 __version__ = "0.1.0"
 
+# Resolved lazily by __getattr__; no TYPE_CHECKING imports of them either, which would
+# pull every package into the mypy run that ``make lint`` restricts to the typed ones.
 _EXPORTS = {
     "Pipeline": "ambicap.pipeline",
     "CueConfig": "ambicap.cues",
@@ -37,15 +39,6 @@ __all__ = [
     "load_calibration",
     "open_inputs",
 ]
-
-if TYPE_CHECKING:
-    from ambicap.body import BodyModel
-    from ambicap.cameras import CameraRig, load_calibration
-    from ambicap.cues import CueConfig
-    from ambicap.io import open_inputs
-    from ambicap.pipeline import Pipeline
-    from ambicap.tracker import TrackerConfig, TrackStep
-
 
 def __getattr__(name: str) -> Any:
     module = _EXPORTS.get(name)
