@@ -40,6 +40,7 @@ __all__ = [
     "open_inputs",
 ]
 
+
 def __getattr__(name: str) -> Any:
     module = _EXPORTS.get(name)
     if module is None:
