@@ -334,11 +334,11 @@ def test_bvh_angles_stay_continuous_across_the_yaw_wrap(tmp_path):
 
 
 def test_overlay_of_a_bayer_scene_is_drawn_on_the_demosaiced_image(tmp_path):
+    from ambicap.app import track
     from ambicap.imaging.bayer import demosaic
     from ambicap.io import load_scene, open_inputs
     from ambicap.synth.scene import SceneConfig, generate_scene
     from ambicap.tracker import TrackerConfig
-    from ambicap.tracker.run import track
 
     model = BodyModel()
     states = np.repeat(model.default_state()[None], 3, 0)

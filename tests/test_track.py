@@ -8,12 +8,12 @@ import bvhio
 import numpy as np
 import pytest
 
+from ambicap.app import track
 from ambicap.body import BodyModel
 from ambicap.io import open_inputs
 from ambicap.io.scene import read_joints_csv
 from ambicap.synth.scene import SceneConfig, generate_scene
 from ambicap.tracker import TrackerConfig
-from ambicap.tracker.run import track
 
 MODEL = BodyModel()
 

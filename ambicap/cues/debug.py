@@ -1,4 +1,4 @@
-"""Debug drawing of the cue front end (used by ``ambicap cues``, :func:`ambicap.tracker.run.run_cues`).
+"""Debug drawing of the cue front end (used by ``ambicap cues``, :func:`ambicap.app.run_cues`).
 
 :func:`draw_overlay` draws, over the working image:
 

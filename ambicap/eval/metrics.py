@@ -8,6 +8,9 @@ truth :math:`J` over the K keypoints both have,
 in metres. Keypoints missing (NaN) on either side are left out of K, and for
 the upper-body model the knees and ankles are always left out (the model has
 no legs to estimate).
+
+The overlap of two binary masks A and B (a projected model and a silhouette)
+is their intersection over union, :math:`|A \cap B| / |A \cup B|`.
 """
 
 from __future__ import annotations
@@ -55,3 +58,9 @@ def mpjpe(joints: np.ndarray, truth: np.ndarray, model: str = "full") -> np.ndar
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where(n > 0, total / np.maximum(n, 1), np.nan)
     return float(out) if out.ndim == 0 else out
+
+
+def mask_iou(a: np.ndarray, b: np.ndarray) -> float | None:
+    """Intersection over union of two boolean ``(H, W)`` masks; None when both are empty."""
+    union = np.count_nonzero(a | b)
+    return np.count_nonzero(a & b) / union if union else None
