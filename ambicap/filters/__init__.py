@@ -15,48 +15,45 @@ from .base import (
     Estimate,
     FrameEvidence,
     ParticleFilter,
-    evals_per_particle,
-    particles_for_budget,
     weighted_cov,
     weighted_mean,
 )
 from .dynamics import GaussianPrior, RandomWalk, table2_variances
 from .hybrid import HybridFilter
 from .icondensation import ICondensationFilter
+from .registry import FILTER_SPECS, FilterSpec, evals_per_particle, filter_names, filter_spec, particles_for_budget
 from .sir import SIRFilter
 
-FILTERS = {
-    "hybrid": HybridFilter,
-    "annealed": AnnealedFilter,
-    "apf": AnnealedFilter,
-    "sir": SIRFilter,
-    "condensation": SIRFilter,
-    "icondensation": ICondensationFilter,
-}
+#: name or alias -> filter class (read from :data:`FILTER_SPECS`)
+FILTERS = {name: spec.cls for spec in FILTER_SPECS for name in spec.names}
 
 
-def make_filter(kind: str, model, evals_per_frame: int | None = None, n_particles: int | None = None, **kwargs):
+def make_filter(kind: str, model, evals_per_frame: int | None = None, n_particles: int | None = None, **options):
     """Build a filter by name, sizing its cloud from a per-frame likelihood budget.
 
     ``make_filter("annealed", model, evals_per_frame=2000, n_layers=5)`` gives
     an APF of 400 particles; ``make_filter("hybrid", model, 800)`` a hybrid
-    filter of 400. Give either ``evals_per_frame`` or ``n_particles``.
+    filter of 400. Give either ``evals_per_frame`` or ``n_particles``; every
+    other keyword is an option of that filter (``TypeError`` naming the
+    filter and the option if it takes no such option).
     """
-    try:
-        cls = FILTERS[kind.lower()]
-    except KeyError:
-        raise ValueError(f"unknown filter {kind!r}; choose one of {sorted(FILTERS)}") from None
+    spec = filter_spec(kind)
     if (evals_per_frame is None) == (n_particles is None):
         raise ValueError("give exactly one of evals_per_frame and n_particles")
+    spec.check_options(options)
     if n_particles is None:
-        n_particles = particles_for_budget(evals_per_frame, kind, kwargs.get("n_layers", 5))
-    return cls(model, n_particles=n_particles, **kwargs)
+        n_particles = int(evals_per_frame) // spec.evals_per_particle(options)
+        if n_particles < 2:
+            raise ValueError(f"a budget of {evals_per_frame} evaluations is too small for {kind!r}")
+    return spec.cls(model, n_particles=n_particles, **options)
 
 
 __all__ = [
     "AnnealedFilter",
     "Estimate",
     "FILTERS",
+    "FILTER_SPECS",
+    "FilterSpec",
     "FrameEvidence",
     "GaussianPrior",
     "HybridFilter",
@@ -65,6 +62,8 @@ __all__ = [
     "RandomWalk",
     "SIRFilter",
     "evals_per_particle",
+    "filter_names",
+    "filter_spec",
     "make_filter",
     "particles_for_budget",
     "qmc",

@@ -30,7 +30,7 @@ Cost accounting
 Each estimate reports ``n_likelihood_evals``, the number of states passed to
 the likelihood during that step: the likelihood dominates the cost of a real
 tracker, so filters are compared at equal evaluations per frame
-(:func:`particles_for_budget`: the hybrid filter evaluates 2N states a frame,
+(:func:`~ambicap.filters.registry.particles_for_budget`: the hybrid filter evaluates 2N states a frame,
 the annealed filter M N, SIR and ICONDENSATION N).
 """
 
@@ -50,8 +50,6 @@ __all__ = [
     "ParticleFilter",
     "weighted_mean",
     "weighted_cov",
-    "evals_per_particle",
-    "particles_for_budget",
 ]
 
 LogLikelihood = Callable[[np.ndarray], np.ndarray]
@@ -246,34 +244,3 @@ class ParticleFilter:
             reinitialised=bool(reinitialised),
             info=info,
         )
-
-
-_COST = {"hybrid": 2, "icondensation": 1, "sir": 1, "condensation": 1}
-
-
-def evals_per_particle(kind: str, n_layers: int = 5) -> int:
-    """Likelihood evaluations per particle and frame of a filter kind.
-
-    ``"hybrid"`` 2 (two layers), ``"annealed"``/``"apf"`` ``n_layers``,
-    ``"sir"``/``"condensation"`` and ``"icondensation"`` 1.
-    """
-    kind = kind.lower()
-    if kind in ("annealed", "apf"):
-        return int(n_layers)
-    try:
-        return _COST[kind]
-    except KeyError:
-        raise ValueError(f"unknown filter kind {kind!r}") from None
-
-
-def particles_for_budget(evals_per_frame: int, kind: str, n_layers: int = 5) -> int:
-    """Cloud size N giving at most ``evals_per_frame`` likelihood evaluations per frame.
-
-    The hybrid filter's re-initialisation may add up to ``alpha N`` evaluations
-    on a frame where the track collapsed; :attr:`Estimate.n_likelihood_evals`
-    reports what was actually spent.
-    """
-    n = int(evals_per_frame) // evals_per_particle(kind, n_layers)
-    if n < 2:
-        raise ValueError(f"a budget of {evals_per_frame} evaluations is too small for {kind!r}")
-    return n

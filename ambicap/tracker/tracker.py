@@ -82,17 +82,45 @@ import numpy as np
 
 from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, BodyModel
 from ambicap.cameras import CameraRig
-from ambicap.filters import FrameEvidence, RandomWalk, make_filter
+from ambicap.filters import FrameEvidence, RandomWalk, filter_names, filter_spec, make_filter
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates
 from ambicap.likelihood import Cloud, Observation, default_likelihood
 
-FILTER_NAMES = {"hybrid": "hybrid", "apf": "annealed", "sir": "sir", "icond": "icondensation"}
+#: accepted ``TrackerConfig.filter`` names -> canonical filter name (from :data:`ambicap.filters.FILTER_SPECS`)
+FILTER_NAMES = {name: filter_spec(name).name for name in filter_names()}
+
+#: ``TrackerConfig`` fields that are options of the filters taking them
+_FIELD_OPTIONS = {
+    "alpha": "alpha",
+    "beta": "beta",
+    "reinit_drop": "reinit_drop",
+    "switch_margin": "switch_margin",
+    "lam": "lam",
+    "apf_layers": "n_layers",
+}
+#: filter parameters the tracker sets itself
+_TRACKER_SET = ("dynamics", "n_particles", "seed", "prior_mean", "prior_var", "initial_state")
+_ESTIMATORS = ("mean", "map")
+
+
+def _json_value(v) -> bool:
+    if v is None or isinstance(v, bool | int | float | str):
+        return True
+    return isinstance(v, list | tuple) and all(_json_value(x) for x in v)
 
 
 @dataclass
 class TrackerConfig:
-    """Settings of :class:`Tracker` (defaults from the paper's Table 2 where it gives one)."""
+    """Settings of :class:`Tracker` (defaults from the paper's Table 2 where it gives one).
+
+    ``filter`` is a name of :data:`FILTER_NAMES` (``hybrid``, ``apf``, ``sir``,
+    ``icond`` and their long forms); ``filter_options`` are extra keyword
+    options of that filter's constructor (e.g. ``{"lam": 1.0, "n_layer2": 200}``
+    for ``hybrid``), JSON values only, checked against the filter's
+    parameters (see :meth:`resolved_filter_options`). ``estimator`` is
+    ``"mean"`` (the weighted mean) or ``"map"`` (the particle of largest weight).
+    """
 
     model: str = "full"
     filter: str = "icond"
@@ -121,14 +149,39 @@ class TrackerConfig:
     lost_after: int = 5
     unreliable_below: float = 0.5
     estimator: str = "mean"
+    filter_options: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.model not in ("full", "upper"):
-            raise ValueError(f"model must be 'full' or 'upper', not {self.model!r}")
+            raise ValueError(f"TrackerConfig.model must be 'full' or 'upper', not {self.model!r}")
         if self.filter not in FILTER_NAMES:
-            raise ValueError(f"filter must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
+            raise ValueError(f"TrackerConfig.filter must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
         if self.particles < 10:
-            raise ValueError(f"need at least 10 particles, not {self.particles}")
+            raise ValueError(f"TrackerConfig.particles: need at least 10 particles, not {self.particles}")
+        if self.estimator not in _ESTIMATORS:
+            raise ValueError(f"TrackerConfig.estimator must be one of {', '.join(_ESTIMATORS)}, not {self.estimator!r}")
+        self.filter_options = dict(self.filter_options)
+        for key, value in self.filter_options.items():
+            if key in _TRACKER_SET:
+                raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
+            if not _json_value(value):
+                raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a number, string or list, not {value!r}")
+        try:
+            filter_spec(self.filter).check_options(self.filter_options)
+        except TypeError as e:
+            raise ValueError(f"TrackerConfig.filter_options: {e}") from None
+
+    def resolved_filter_options(self) -> dict:
+        """Options given to the filter's constructor: the fields that apply to it, then ``filter_options``.
+
+        ``lam`` applies to ``hybrid``; ``alpha``, ``beta``, ``reinit_drop`` and
+        ``switch_margin`` to ``hybrid`` and ``icond``; ``apf_layers`` to
+        ``apf`` (as ``n_layers``). ``filter_options`` overrides them.
+        """
+        accepted = filter_spec(self.filter).options
+        opts = {opt: getattr(self, f) for f, opt in _FIELD_OPTIONS.items() if opt in accepted}
+        opts.update(self.filter_options)
+        return opts
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -201,23 +254,15 @@ class Tracker:
         self.prior_mean = self.model.default_state(position=(cx, cy, None))
         prior_var = table2_variances(self.model)
         prior_var[:2] = 0.5
-        kind = FILTER_NAMES[cfg.filter]
-        kwargs = {}
-        if kind in ("hybrid", "icondensation"):
-            kwargs.update(alpha=cfg.alpha, beta=cfg.beta, reinit_drop=cfg.reinit_drop, switch_margin=cfg.switch_margin)
-        if kind == "hybrid":
-            kwargs.update(lam=cfg.lam)
-        if kind == "annealed":
-            kwargs.update(n_layers=cfg.apf_layers)
         self.filter = make_filter(
-            kind,
+            cfg.filter,
             self.model,
             n_particles=cfg.particles,
             dynamics=self.dynamics,
             seed=cfg.seed,
             prior_mean=self.prior_mean,
             prior_var=prior_var,
-            **kwargs,
+            **cfg.resolved_filter_options(),
         )
         self.previous: np.ndarray | None = None
         self._missing = 0
