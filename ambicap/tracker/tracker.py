@@ -165,7 +165,7 @@ class TrackerConfig:
             if key in _TRACKER_SET:
                 raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
             if not _json_value(value):
-                raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a number, string or list, not {value!r}")
+                raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
         try:
             filter_spec(self.filter).check_options(self.filter_options)
         except TypeError as e:
