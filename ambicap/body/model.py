@@ -271,9 +271,12 @@ class BodyModel:
         self.frame_names = FRAME_NAMES[: self.n_frames]
         self.segments: tuple[Segment, ...] = self._build_segments()
         self.segment_names = tuple(s.name for s in self.segments)
-        self._seg_frame = np.array([s.frame for s in self.segments], dtype=np.int64)
-        self._seg_basis = np.stack([s.basis for s in self.segments])
-        self._seg_p0 = np.stack([s.p0 for s in self.segments])
+        #: (S,) int64, index of the bone frame each segment is attached to.
+        self.segment_frame = np.array([s.frame for s in self.segments], dtype=np.int64)
+        #: (S, 3, 3) segment axes (columns, z along the cone) in its bone frame.
+        self.segment_basis = np.stack([s.basis for s in self.segments])
+        #: (S, 3) centre of each cone's proximal end in its bone frame, m.
+        self.segment_origin = np.stack([s.p0 for s in self.segments])
         d = dimensions
         self._geom = np.array(
             [
@@ -428,7 +431,13 @@ class BodyModel:
         rotations = np.empty((n, n_seg, 3, 3))
         origins = np.empty((n, n_seg, 3))
         segment_frames_kernel(
-            pose.rotations, pose.origins, self._seg_frame, self._seg_basis, self._seg_p0, rotations, origins
+            pose.rotations,
+            pose.origins,
+            self.segment_frame,
+            self.segment_basis,
+            self.segment_origin,
+            rotations,
+            origins,
         )
         return rotations, origins
 
@@ -441,6 +450,11 @@ class BodyModel:
             "aspect": np.array([s.aspect for s in self.segments]),
             "frame": np.array([s.frame for s in self.segments]),
         }
+
+    def to_bone(self, local_points: np.ndarray, segment: np.ndarray) -> np.ndarray:
+        """Points given in segment frames, ``(M, 3)``, expressed in their bone frames (``segment_frame``), m."""
+        segment = np.asarray(segment, dtype=np.int64)
+        return self.segment_origin[segment] + np.einsum("mij,mj->mi", self.segment_basis[segment], local_points)
 
     def to_world(self, states: np.ndarray | Pose, local_points: np.ndarray, segment: np.ndarray) -> np.ndarray:
         """Map points given in segment frames to the world for every state.
@@ -460,9 +474,9 @@ class BodyModel:
         local_points = np.asarray(local_points, dtype=float)
         # Express the points in their bone frames once, then one chained
         # transform per (state, point).
-        bone_points = self._seg_p0[segment] + np.einsum("mij,mj->mi", self._seg_basis[segment], local_points)
+        bone_points = self.to_bone(local_points, segment)
         out = np.empty((pose.rotations.shape[0], len(segment), 3))
-        bone_points_kernel(pose.rotations, pose.origins, self._seg_frame[segment], bone_points, out)
+        bone_points_kernel(pose.rotations, pose.origins, self.segment_frame[segment], bone_points, out)
         return out
 
 

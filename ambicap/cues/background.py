@@ -301,6 +301,23 @@ class BackgroundModel:
         self._prev_person = None
         self.gain = np.ones(3, np.float32)
 
+    @property
+    def bootstrapping(self) -> bool:
+        """Frames of the stream are being buffered by :meth:`bootstrap_from_stream`."""
+        return bool(self._boot)
+
+    def bootstrap_from_stream(self, frame: np.ndarray, n: int = 15, every: int = 3) -> None:
+        """Learn the model from the first ``n`` frames of the stream, then stop buffering.
+
+        Each call adds a frame (white-balanced BGR uint8, working size) with
+        :meth:`bootstrap`; once ``n`` frames are in, the buffer is dropped and
+        the model is only updated from then on (:attr:`bootstrapping` false).
+        """
+        if len(self._boot) < n:
+            self.bootstrap(frame, n, every=every)
+            if len(self._boot) >= n:
+                self._boot = []
+
     def bootstrap(self, frame: np.ndarray, n: int = 15, every: int = 1) -> None:
         """Collect a frame for a model learned from the sequence; re-initialise from the buffer as it grows."""
         self._boot.append(np.asarray(frame).copy())

@@ -21,13 +21,13 @@ any rig.
 from __future__ import annotations
 
 import logging
-import time
 from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
 from ambicap.cameras import CameraRig
+from ambicap.timing import StageTimer
 
 from .apex import ApexParams, silhouette_apex, triangulate_apex
 from .background import BackgroundModel, BackgroundParams, clean_mask
@@ -41,6 +41,8 @@ __all__ = ["CueConfig", "CueExtractor", "FrameCues"]
 log = logging.getLogger(__name__)
 
 _WB_MODES = ("none", "greyworld", "greyworld-dynamic", "fixed")
+#: keys of ``FrameCues.timings`` (ms), in this order; "apex" adds the 2D and 3D apex stages
+_STAGES = ("preprocess", "background_skin", "cleanup", "blobs_2d", "blobs_3d", "apex", "labelling", "update", "total")
 
 
 @dataclass
@@ -142,6 +144,19 @@ class FrameCues:
     def best(self) -> Hypothesis | None:
         """The best hypothesis, or None."""
         return self.hypotheses[0] if self.hypotheses else None
+
+
+@dataclass
+class _CameraCues:
+    """One camera's cues of a frame (working size): silhouette in {0, 1}, uint8 skin and foreground."""
+
+    silhouette: np.ndarray
+    skin: np.ndarray
+    blobs: list
+    image: np.ndarray
+    foreground: np.ndarray
+    wb: np.ndarray
+    apex: object
 
 
 class CueExtractor:
@@ -351,96 +366,101 @@ class CueExtractor:
         -------
         FrameCues
         """
-        cfg = self.config
         C = len(self.calib_rig)
         if len(frames) != C:
             raise ValueError(f"process() needs {C} frames (one per camera, None for missing), got {len(frames)}")
-        tm = {
-            "preprocess": 0.0,
-            "background_skin": 0.0,
-            "cleanup": 0.0,
-            "blobs_2d": 0.0,
-            "blobs_3d": 0.0,
-            "apex": 0.0,
-            "labelling": 0.0,
-            "update": 0.0,
-        }
-        t_start = time.perf_counter()
-        sils, skins, blobs, valid, images, fgs, wbs, apexes = [], [], [], [], [], [], [], []
-        lut = self.skin_model.lut
-        for c, frame in enumerate(frames):
-            t0 = time.perf_counter()
-            if frame is None or (hasattr(frame, "size") and frame.size == 0):
-                for lst in (sils, skins, images, fgs, wbs, apexes):
-                    lst.append(None)
-                blobs.append([])
-                valid.append(False)
-                continue
+        timer = StageTimer()
+        for stage in _STAGES:
+            timer.add(stage, 0.0)
+        with timer("total"):
+            views = [self._camera_cues(c, frame, timer) for c, frame in enumerate(frames)]
+            with timer("blobs_3d"):
+                blobs = [[] if v is None else v.blobs for v in views]
+                n_valid = sum(v is not None for v in views)
+                b3 = match_blobs(self.rig, blobs, self._match, self._F) if n_valid >= 2 else []
+            with timer("apex"):
+                b3 = b3 + self._apex_head(views)
+            with timer("labelling"):
+                hyps = self._label(b3, t)
+            with timer("update"):
+                self._update_models(views, hyps, b3)
+        skins = [None if v is None else v.skin for v in views]
+        skin_f = [None if s is None else s.astype(np.float32) * np.float32(1.0 / 255.0) for s in skins]
+        disp = [None if v is None else self._apply_wb(v.image, v.wb) for v in views]
+        return FrameCues(
+            [None if v is None else v.silhouette for v in views],
+            skin_f,
+            blobs,
+            b3,
+            hyps,
+            dict(timer.ms),
+            [v is not None for v in views],
+            disp,
+            [None if v is None else v.apex for v in views],
+        )
+
+    def _camera_cues(self, c: int, frame, timer: StageTimer) -> _CameraCues | None:
+        """Silhouette, skin, blobs and apex of one camera's frame (None if it delivered nothing)."""
+        cfg = self.config
+        if frame is None or (hasattr(frame, "size") and frame.size == 0):
+            return None
+        with timer("preprocess"):
             small = self._prepare(c, frame)
             wb = self._gains(c, small)
-            bgm = self._bg[c]
-            t1 = time.perf_counter()
-            tm["preprocess"] += t1 - t0
-            if not bgm.ready or bgm._boot:
+        bgm = self._bg[c]
+        with timer("background_skin"):
+            if not bgm.ready or bgm.bootstrapping:
                 if not bgm.ready and not self._warned_boot:
                     self._warned_boot = True
                     log.warning(
                         "no background frames: learning the background from the stream; "
                         "the first frames give incomplete silhouettes"
                     )
-                if len(bgm._boot) < cfg.bootstrap_frames:
-                    bgm.bootstrap(self._apply_wb(small, wb), cfg.bootstrap_frames, every=3)
-                    if len(bgm._boot) >= cfg.bootstrap_frames:
-                        bgm._boot = []
-            fg, skin = bgm.subtract(small, wb, lut)
-            t2 = time.perf_counter()
-            tm["background_skin"] += t2 - t1
+                bgm.bootstrap_from_stream(self._apply_wb(small, wb), cfg.bootstrap_frames, every=3)
+            fg, skin = bgm.subtract(small, wb, self.skin_model.lut)
+        with timer("cleanup"):
             fg, roi = clean_mask(fg, self._min_area(c), return_bbox=True)
             cv2.bitwise_and(skin, fg, dst=skin)
             sil = fg.astype(np.float32)
             sil *= np.float32(1.0 / 255.0)
-            t3 = time.perf_counter()
-            tm["cleanup"] += t3 - t2
-            m2px = self._m2px[c]
-            r_min = cfg.min_blob_radius_m * m2px
-            bl = (
-                find_blobs(
-                    skin,
-                    threshold=int(round(255 * cfg.skin_threshold)),
-                    min_area=max(4, int(np.pi * r_min * r_min)),
-                    large_area=np.pi * (cfg.large_radius_m * m2px) ** 2,
-                    open_px=cfg.open_m * m2px,
-                    hand_px=cfg.hand_m * m2px,
-                    roi=roi,
-                    body_center=None if roi is None else self._body_center(fg, roi),
-                )
-                if roi is not None
-                else []
-            )
-            t3b = time.perf_counter()
-            tm["blobs_2d"] += t3b - t3
+        with timer("blobs_2d"):
+            bl = [] if roi is None else self._skin_blobs(c, skin, fg, roi)
+        with timer("apex"):
             ap = None
             if cfg.apex.enabled and roi is not None:
                 ap = silhouette_apex(fg, self._cams[c], float(self._ref_depth[c]), roi, cfg.apex)
-            apexes.append(ap)
-            tm["apex"] += time.perf_counter() - t3b
-            sils.append(sil)
-            skins.append(skin)
-            blobs.append(bl)
-            valid.append(True)
-            images.append(small)
-            fgs.append(fg)
-            wbs.append(wb)
+        return _CameraCues(sil, skin, bl, small, fg, wb, ap)
 
-        t4 = time.perf_counter()
-        b3 = match_blobs(self.rig, blobs, self._match, self._F) if sum(valid) >= 2 else []
-        t5 = time.perf_counter()
+    def _skin_blobs(self, c: int, skin: np.ndarray, fg: np.ndarray, roi) -> list[Blob2D]:
+        """Skin blobs of one camera inside the silhouette's bounding box, sizes from metres to pixels."""
+        cfg = self.config
+        m2px = self._m2px[c]
+        r_min = cfg.min_blob_radius_m * m2px
+        return find_blobs(
+            skin,
+            threshold=int(round(255 * cfg.skin_threshold)),
+            min_area=max(4, int(np.pi * r_min * r_min)),
+            large_area=np.pi * (cfg.large_radius_m * m2px) ** 2,
+            open_px=cfg.open_m * m2px,
+            hand_px=cfg.hand_m * m2px,
+            roi=roi,
+            body_center=self._body_center(fg, roi),
+        )
+
+    def _apex_head(self, views: list[_CameraCues | None]) -> list[Blob3D]:
+        """The head from the silhouette apexes, as a one-element list (empty if under two cameras see one)."""
+        cfg = self.config
+        apexes = [None if v is None else v.apex for v in views]
         if cfg.apex.enabled and sum(a is not None for a in apexes) >= 2:
+            fgs = [None if v is None else v.foreground for v in views]
             hb = triangulate_apex(self.rig, apexes, fgs, cfg.apex)
             if hb is not None:
-                b3 = b3 + [hb]
-        t5b = time.perf_counter()
-        tm["apex"] += t5b - t5
+                return [hb]
+        return []
+
+    def _label(self, b3: list[Blob3D], t: float | None) -> list[Hypothesis]:
+        """Labelled head/hand hypotheses of the frame at time ``t`` (s), and the blob tracks moved on."""
+        cfg = self.config
         if t is None:
             t = self._frame_index / cfg.fps
         dt = 1.0 / cfg.fps if self._last_t is None else max(1e-3, float(t) - self._last_t)
@@ -448,26 +468,23 @@ class CueExtractor:
         self._frame_index += 1
         hyps = label_blobs(b3, self.tracker, dt, cfg.label)
         self.tracker.update(hyps[0] if hyps else None, dt)
-        t6 = time.perf_counter()
+        return hyps
 
-        for c in range(C):
-            if fgs[c] is None:
+    def _update_models(self, views: list[_CameraCues | None], hyps: list[Hypothesis], b3: list[Blob3D]) -> None:
+        """Background update away from the (dilated) person; skin adaptation on the best hypothesis."""
+        cfg = self.config
+        for c, v in enumerate(views):
+            if v is None:
                 continue
             k = max(3, int(round(2 * cfg.person_margin_m * self._m2px[c])) | 1)
-            person = cv2.dilate(fgs[c], cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
-            self._bg[c].update(images[c], wbs[c], person)
+            person = cv2.dilate(v.foreground, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
+            self._bg[c].update(v.image, v.wb, person)
         if cfg.adapt_skin and hyps:
+            blobs = [[] if v is None else v.blobs for v in views]
+            images = [None if v is None else v.image for v in views]
+            skins = [None if v is None else v.skin for v in views]
+            wbs = [None if v is None else v.wb for v in views]
             self._adapt_skin(hyps[0], b3, blobs, images, skins, wbs)
-        t7 = time.perf_counter()
-
-        tm["blobs_3d"] = t5 - t4
-        tm["labelling"] = t6 - t5b
-        tm["update"] = t7 - t6
-        timings = {k: 1e3 * v for k, v in tm.items()}
-        timings["total"] = 1e3 * (t7 - t_start)
-        skin_f = [None if s is None else s.astype(np.float32) * np.float32(1.0 / 255.0) for s in skins]
-        disp = [None if im is None else self._apply_wb(im, wb) for im, wb in zip(images, wbs)]
-        return FrameCues(sils, skin_f, blobs, b3, hyps, timings, valid, disp, apexes)
 
     def _adapt_skin(self, hyp: Hypothesis, b3: list[Blob3D], blobs: list[list[Blob2D]], images, skins, wbs) -> None:
         """Feed the pixels of the tracked head/hand blobs (well triangulated ones) to the skin model."""

@@ -84,9 +84,9 @@ class SilhouetteTerm(LikelihoodTerm):
         # Points and normals in their bone frames, so that the kernel does a
         # single rigid transform per point and particle.
         seg = self.samples.segment
-        basis = model._seg_basis[seg]
-        self._frame = np.ascontiguousarray(model._seg_frame[seg], dtype=np.int64)
-        self._pts = np.ascontiguousarray(model._seg_p0[seg] + np.einsum("mij,mj->mi", basis, self.samples.local))
+        basis = model.segment_basis[seg]
+        self._frame = np.ascontiguousarray(model.segment_frame[seg], dtype=np.int64)
+        self._pts = np.ascontiguousarray(model.to_bone(self.samples.local, seg))
         self._nrm = np.ascontiguousarray(np.einsum("mij,mj->mi", basis, self.samples.normal))
         # The same points grouped by bone frame for the compiled kernel
         # (one composed bone-to-camera map per particle and group).
