@@ -159,6 +159,8 @@ Choices where the paper is silent or loose
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy import linalg
 
@@ -178,6 +180,32 @@ def _logaddexp_rows(*terms: np.ndarray) -> np.ndarray:
     m = np.where(np.isfinite(m), m, 0.0)
     with np.errstate(divide="ignore"):
         return m + np.log(np.sum(np.exp(a - m), axis=0))
+
+
+@dataclass
+class _Previous:
+    """Last frame's cloud as layer 1 and layer 2 need it."""
+
+    has_past: bool
+    x: np.ndarray | None  # (N', D) previous cloud, weighted by ``lw`` (N',), for the layer-2 predictive
+    lw: np.ndarray | None
+    anc: np.ndarray  # (N, D) layer-1 ancestors, with log-weights ``lw_anc`` (N,)
+    lw_anc: np.ndarray
+
+
+@dataclass
+class _Layer1:
+    """Layer 1's weighted cloud and what decided it."""
+
+    x: np.ndarray  # (N, D)
+    ll: np.ndarray  # (N,) log-likelihoods
+    lw: np.ndarray  # (N,) log-weights
+    labels: np.ndarray  # (N,) component of each draw: 0 dynamics, 1 IK, 2 prior
+    proportions: tuple[float, float, float]
+    reinit: bool
+    collapsed: bool
+    outbid: bool
+    best_dyn: float | None  # best log-likelihood of the dynamics draws
 
 
 class HybridFilter(ParticleFilter):
@@ -340,27 +368,73 @@ class HybridFilter(ParticleFilter):
     # ------------------------------------------------------------------ step
     def step(self, evidence: FrameEvidence) -> Estimate:
         self._begin()
-        N, D = self.n_particles, self.model.n_dof
-        cand = evidence.candidate_array(D)
-        K = cand.shape[0]
-        has_past = self.initialised
-
-        # Previous cloud, kept weighted for the layer-2 predictive; resampled for layer 1.
-        if has_past:
-            x_prev, lw_prev = self.particles, self.log_weights
-            W_prev = exp_and_normalise(lw_prev)
-            if len(x_prev) != N or ess(W_prev) < self.resample_threshold * N:
-                A = resample(W_prev, N, self.rng, self.resampling)
-                anc, lw_anc = x_prev[A], np.full(N, -np.log(N))
-            else:
-                anc, lw_anc = x_prev, normalise_log(lw_prev)
+        cand = evidence.candidate_array(self.model.n_dof)
+        prev = self._previous_cloud()
+        l1 = self._layer1(evidence, cand, prev)
+        mu, sigma, tau = self._gaussian_fit(l1.x, l1.lw)
+        info = {
+            "proportions": l1.proportions,
+            "n_candidates": cand.shape[0],
+            "collapsed": bool(l1.collapsed),
+            "outbid": bool(l1.outbid),
+            "best_dynamics_log_likelihood": l1.best_dyn,
+            "reference": self.reference,
+            "layer1_ess": ess(exp_and_normalise(l1.lw)),
+            "layer1_max_log_likelihood": float(np.max(l1.ll)),
+            "mu": mu,
+            "sigma": sigma,
+            "fit_temperature": tau,
+        }
+        self._update_reference(l1, prev.has_past)
+        M = self.n_particles if self.n_layer2 is None else self.n_layer2
+        if not self.layer2 or M <= 0:
+            return self._estimate(l1.x, l1.lw, l1.ll, reinitialised=l1.reinit, **info)
+        x2, lw2, ll2 = self._layer2(evidence, cand, prev, l1, mu, sigma, M)
+        info["layer2_draws"] = M
+        if not self.pool_layers:
+            return self._estimate(x2, lw2, ll2, reinitialised=l1.reinit, **info)
+        # Both layers are importance samples of the same target: the layer-1
+        # weights (ancestor weights summing to one; N times Z on a
+        # re-initialisation, where they are the likelihood alone) and the
+        # layer-2 weights divided by M estimate the same normalising constant,
+        # so the two clouds pool into one of N + M particles.
+        if self.layer2_weights == "move":
+            lw2_pooled = lw2  # already on layer 1's scale
         else:
-            x_prev = lw_prev = None
-            anc, lw_anc = np.repeat(self.prior.mean[None], N, 0), np.full(N, -np.log(N))
+            lw2_pooled = lw2 + (np.log(self.n_particles) - np.log(M) if l1.reinit else -np.log(M))
+        return self._estimate(
+            np.concatenate([l1.x, x2]),
+            np.concatenate([l1.lw, lw2_pooled]),
+            np.concatenate([l1.ll, ll2]),
+            reinitialised=l1.reinit,
+            **info,
+        )
 
-        # ---- layer 1
+    def _previous_cloud(self) -> _Previous:
+        """The previous cloud, kept weighted for the layer-2 predictive, and layer 1's ancestors.
+
+        The ancestors are resampled (uniform weights) when the ESS is under
+        ``resample_threshold * N``; without a past they are N copies of the
+        prior mean.
+        """
+        N = self.n_particles
+        if self.particles is None or self.log_weights is None:
+            anc, lw_anc = np.repeat(self.prior.mean[None], N, 0), np.full(N, -np.log(N))
+            return _Previous(False, None, None, anc, lw_anc)
+        x_prev, lw_prev = self.particles, self.log_weights
+        W_prev = exp_and_normalise(lw_prev)
+        if len(x_prev) != N or ess(W_prev) < self.resample_threshold * N:
+            A = resample(W_prev, N, self.rng, self.resampling)
+            anc, lw_anc = x_prev[A], np.full(N, -np.log(N))
+        else:
+            anc, lw_anc = x_prev, normalise_log(lw_prev)
+        return _Previous(True, x_prev, lw_prev, anc, lw_anc)
+
+    def _layer1(self, evidence: FrameEvidence, cand: np.ndarray, prev: _Previous) -> _Layer1:
+        """Importance sampling from the dynamics/IK/prior mixture, with the (re)initialisation rules."""
+        N, K, has_past = self.n_particles, cand.shape[0], prev.has_past
         a, b, c = self._proportions(has_past, K, reinit=False)
-        x1, labels = self._draw_layer1(N, anc, cand, a, b)
+        x1, labels = self._draw_layer1(N, prev.anc, cand, a, b)
         ll1 = self._loglik(evidence, x1)
 
         collapsed = False
@@ -375,20 +449,8 @@ class HybridFilter(ParticleFilter):
         outbid = has_past and best_ik is not None and best_dyn is not None and best_ik > best_dyn + self.switch_margin
         reinit = (not has_past) or ((collapsed or outbid) and K > 0)
         if reinit and has_past:
-            # alpha -> 0: redraw the dynamics share from the IK/prior mixture.
             a, b, c = self._proportions(has_past, K, reinit=True)
-            idx = np.flatnonzero(labels == 0)
-            n_ik = int(round(b * N)) - int(np.sum(labels == 1))
-            n_ik = int(np.clip(n_ik, 0, idx.size))
-            sub = self.rng.permutation(idx)
-            ik_idx, pri_idx = sub[:n_ik], sub[n_ik:]
-            if ik_idx.size:
-                x1[ik_idx] = self._draw_ik(ik_idx.size, cand)
-                labels[ik_idx] = 1
-            if pri_idx.size:
-                x1[pri_idx] = self.prior.sample(pri_idx.size, self.rng)
-                labels[pri_idx] = 2
-            ll1[idx] = self._loglik(evidence, x1[idx])
+            self._redraw_dynamics_share(evidence, x1, ll1, labels, cand, b)
 
         if reinit:
             # The past is forgotten and the IK/prior mixture q' itself is the
@@ -398,10 +460,31 @@ class HybridFilter(ParticleFilter):
             # the cloud to the broad prior draws far from the detections.
             lw1 = ll1.copy()
         else:
-            lq = self._log_q(x1, anc, cand, a, b, c)
-            lw1 = lw_anc + ll1 + self.dynamics.logpdf(x1, anc) - lq
+            lq = self._log_q(x1, prev.anc, cand, a, b, c)
+            lw1 = prev.lw_anc + ll1 + self.dynamics.logpdf(x1, prev.anc) - lq
         if not np.any(np.isfinite(lw1)):
             lw1 = np.zeros(N)  # nothing scored: fall back on the unweighted cloud
+        return _Layer1(x1, ll1, lw1, labels, (a, b, c), reinit, bool(collapsed), bool(outbid), best_dyn)
+
+    def _redraw_dynamics_share(self, evidence, x1, ll1, labels, cand, b: float) -> None:
+        """alpha -> 0 on a collapse: redraw the dynamics share from the IK/prior mixture (in place)."""
+        N = self.n_particles
+        idx = np.flatnonzero(labels == 0)
+        n_ik = int(round(b * N)) - int(np.sum(labels == 1))
+        n_ik = int(np.clip(n_ik, 0, idx.size))
+        sub = self.rng.permutation(idx)
+        ik_idx, pri_idx = sub[:n_ik], sub[n_ik:]
+        if ik_idx.size:
+            x1[ik_idx] = self._draw_ik(ik_idx.size, cand)
+            labels[ik_idx] = 1
+        if pri_idx.size:
+            x1[pri_idx] = self.prior.sample(pri_idx.size, self.rng)
+            labels[pri_idx] = 2
+        ll1[idx] = self._loglik(evidence, x1[idx])
+
+    def _gaussian_fit(self, x1: np.ndarray, lw1: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """:math:`(\\mu_k, \\Sigma_k)` of the layer-1 cloud and the temperature of the spread's weights."""
+        N = self.n_particles
         W1 = exp_and_normalise(lw1)
         mu = weighted_mean(x1, W1, self.circular)
         tau = 1.0
@@ -409,45 +492,33 @@ class HybridFilter(ParticleFilter):
             # tempered weights W1^tau for the spread only (see the module docstring)
             tau, _ = survival_exponent(lw1, min(self.fit_min_ess, N) / N, beta_max=1.0)
         sigma = weighted_cov(x1, W1 if tau == 1.0 else exp_and_normalise(tau * lw1), mu, self.circular)
-        info = {
-            "proportions": (a, b, c),
-            "n_candidates": K,
-            "collapsed": bool(collapsed),
-            "outbid": bool(outbid),
-            "best_dynamics_log_likelihood": best_dyn,
-            "reference": self.reference,
-            "layer1_ess": ess(W1),
-            "layer1_max_log_likelihood": float(np.max(ll1)),
-            "mu": mu,
-            "sigma": sigma,
-            "fit_temperature": tau,
-        }
+        return mu, sigma, tau
 
-        # running reference of the predicted cloud's best log-likelihood
-        if reinit and has_past:
-            self.reference = float(np.max(ll1))  # re-anchor on what the new cloud achieves
-        elif best_dyn is not None and np.isfinite(best_dyn):
-            if self.reference is None or best_dyn > self.reference:
-                self.reference = best_dyn  # peak hold: follow improvements at once, decay slowly
+    def _update_reference(self, l1: _Layer1, has_past: bool) -> None:
+        """Running reference of the predicted cloud's best log-likelihood (peak hold, slow decay)."""
+        if l1.reinit and has_past:
+            self.reference = float(np.max(l1.ll))  # re-anchor on what the new cloud achieves
+        elif l1.best_dyn is not None and np.isfinite(l1.best_dyn):
+            if self.reference is None or l1.best_dyn > self.reference:
+                self.reference = l1.best_dyn  # peak hold: follow improvements at once, decay slowly
             else:
-                rate = self.reference_rate / 4 if collapsed else self.reference_rate
-                self.reference += rate * (best_dyn - self.reference)
+                rate = self.reference_rate / 4 if l1.collapsed else self.reference_rate
+                self.reference += rate * (l1.best_dyn - self.reference)
 
-        if not self.layer2:
-            return self._estimate(x1, lw1, ll1, reinitialised=reinit, **info)
-
-        # ---- layer 2
-        M = N if self.n_layer2 is None else self.n_layer2
-        if M <= 0:
-            return self._estimate(x1, lw1, ll1, reinitialised=reinit, **info)
+    def _layer2(self, evidence, cand, prev: _Previous, l1: _Layer1, mu, sigma, M: int):
+        """Layer-2 draws ``(M, D)``, their log-weights ``(M,)`` (before pooling) and log-likelihoods ``(M,)``."""
+        N, D = self.n_particles, self.model.n_dof
+        x1, ll1, lw1, reinit = l1.x, l1.ll, l1.lw, l1.reinit
+        b, c = l1.proportions[1], l1.proportions[2]
         L, _ = qmc.regularised_cholesky(sigma, self.floor)
         L = np.sqrt(self.lam) * L
 
         def log_prior(x):
             if reinit:  # same target as layer 1, p(z|x) q'(x): the IK/prior mixture is the prior
                 return self._log_q(x, None, cand, 0.0, b, c)
-            return self.dynamics.logpdf_mixture(x, x_prev, lw_prev)
+            return self.dynamics.logpdf_mixture(x, prev.x, prev.lw)
 
+        log_prop = None
         if self.layer2_proposal == "global":
             x2 = self.dynamics.clip(qmc.sample_gaussian(mu, L, M, self.rng, self.qmc_method))
             ll2 = self._loglik(evidence, x2)
@@ -455,6 +526,7 @@ class HybridFilter(ParticleFilter):
         else:
             # Mean-shifted QMC: parents resampled from the tempered layer-1
             # weights, each moved by a QMC draw of N(0, lambda Sigma).
+            W1 = exp_and_normalise(lw1)
             min_ess = self.fit_min_ess if self.parent_min_ess is None else float(self.parent_min_ess)
             tp = 1.0
             if min_ess > 0 and ess(W1) < min(min_ess, N):
@@ -465,10 +537,8 @@ class HybridFilter(ParticleFilter):
             step = qmc.sample_gaussian(np.zeros(D), L, M, self.rng, self.qmc_method)
             x2 = self.dynamics.clip(x1[A] + step)
             ll2 = self._loglik(evidence, x2)
-            log_prop = None
             if self.layer2_weights != "move":
                 log_prop = self._log_local_mixture(x2, x1, Wp, L)
-        info["layer2_draws"] = M
         if self.layer2_weights == "likelihood":
             lw2 = ll2.copy()
         elif self.layer2_weights == "move":
@@ -486,24 +556,7 @@ class HybridFilter(ParticleFilter):
             lw2[bad] = -np.inf
         if not np.any(np.isfinite(lw2)):
             lw2 = np.zeros(M)
-        if not self.pool_layers:
-            return self._estimate(x2, lw2, ll2, reinitialised=reinit, **info)
-        # Both layers are importance samples of the same target: the layer-1
-        # weights (ancestor weights summing to one; N times Z on a
-        # re-initialisation, where they are the likelihood alone) and the
-        # layer-2 weights divided by M estimate the same normalising constant,
-        # so the two clouds pool into one of N + M particles.
-        if self.layer2_weights == "move":
-            lw2_pooled = lw2  # already on layer 1's scale
-        else:
-            lw2_pooled = lw2 + (np.log(N) - np.log(M) if reinit else -np.log(M))
-        return self._estimate(
-            np.concatenate([x1, x2]),
-            np.concatenate([lw1, lw2_pooled]),
-            np.concatenate([ll1, ll2]),
-            reinitialised=reinit,
-            **info,
-        )
+        return x2, lw2, ll2
 
     def _log_local_mixture(self, x2, x1, Wp, L) -> np.ndarray:
         """log sum_j Wp_j N(x2; x1_j, L L^T) for each row of ``x2`` (negligible parents skipped)."""
