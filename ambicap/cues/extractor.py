@@ -339,8 +339,7 @@ class CueExtractor:
         Overwriting live tracks ("all", the earlier behaviour) locks a wrong left/right choice
         of the filter into the labeller: the track of "left" sits on the right hand's blob, the
         continuity term then labels that blob "left" in the next frame, and the parts term
-        keeps the filter there. Measured with ``benchmarks/eval_tracking.py`` (3 scenes, real
-        cues): see the :mod:`ambicap.tracker.tracker` docstring.
+        keeps the filter there (end-to-end figures of the three modes in ``docs/experiments.md``).
         """
         mode = self.config.feedback
         if mode == "none":

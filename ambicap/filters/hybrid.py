@@ -52,15 +52,9 @@ They are exact importance weights on the extended space (parent, child), on
 layer 1's scale, so the pooled cloud of N + M particles targets the same
 posterior. Only a *ratio* of the predictive at two nearby points enters, not
 the predictive against a broad Gaussian, so the weights stay ruled by the
-likelihood. Measured with ``benchmarks/compare_filters.py`` (ground-truth
-silhouettes, 800 evaluations a frame, 3 seeds x 40 frames; walk / drink /
-pointing MPJPE, mm): Table 1 weights pooled 195 / 133 / 144; likelihood-only
-weights 107 / 108 / 119; density ratio tempered by 0.3 152 / 117 / 113;
-local proposal with mixture-density weights 212 / 151 / 133; **local move
-(lambda = 1) 104 / 96 / 105**, (lambda = 0.3) 104 / 95 / 105, 600 + 200
-split 110 / 91 / 101; ICONDENSATION N = 800 96 / 94 / 94. The move is the
-best layer 2 found but does not beat the importance layer alone at equal
-budget (see the benchmark's full 5 x 60 table in the README / results).
+likelihood. It is the best layer 2 found with
+``benchmarks/compare_filters.py``, but it does not beat the importance
+layer alone at equal budget (figures in ``docs/experiments.md``).
 The local proposal with ``layer2_weights="exact"`` (the matching mixture
 density, :math:`\pi(x) / \sum_j \tilde W_j \mathcal N(x; x_1^{(j)}, \lambda\Sigma)`),
 ``"likelihood"`` (annealing-style, ratio dropped) and ``"tempered"`` (ratio
@@ -104,10 +98,9 @@ Choices where the paper is silent or loose
   mean as in Table 1, but :math:`\Sigma_k` is computed (around
   :math:`\mu_k`) with tempered weights :math:`W^\tau`, :math:`\tau \le 1`
   the largest exponent giving an ESS of at least ``fit_min_ess = 10``
-  (bisection, as the annealed filter's survival rule). On the stand-in
-  keypoint likelihood (22 DOF, wrong start) this lowered the mean MPJPE from
-  about 80 to 60 mm and removed most spikes; ``fit_min_ess = 0`` restores
-  Table 1 exactly.
+  (bisection, as the annealed filter's survival rule); it lowered the
+  error on the stand-in keypoint likelihood and removed most spikes
+  (``docs/experiments.md``); ``fit_min_ess = 0`` restores Table 1 exactly.
 * **Floor.** :math:`\Sigma_k` gets the per-DOF floor of
   :mod:`ambicap.filters.qmc` (2 mm, 0.005 rad) before scaling by
   :math:`\lambda`; ``lam = 3`` (the paper gives 2 to 5). Layer-2 draws are
@@ -149,9 +142,8 @@ Choices where the paper is silent or loose
   importance sample of 2N particles of the same posterior. In 14-22 D the
   best of N draws from :math:`\mathcal N(\mu, \lambda\Sigma)` is often
   worse than the best layer-1 particle it was centred on; keeping both never
-  loses what layer 1 found, for no extra likelihood evaluation. On
-  ground-truth silhouettes of a walking subject (22 DOF, N = 400) this took
-  the MPJPE from about 235 to 150 mm (see ``benchmarks/compare_filters.py``).
+  loses what layer 1 found, for no extra likelihood evaluation (measured
+  in ``docs/experiments.md``).
 * The prior mean :math:`x_0` is ``model.default_state()`` unless given, its
   covariance the dynamics' :math:`\Delta` (section 3.1); the IK components
   use :math:`\Delta` too, optionally overridden by ``ik_var``.

@@ -13,11 +13,8 @@ A new cue (skin colour, motion) subclasses :class:`LikelihoodTerm`, reads its
 per-frame data from ``Observation.cues[name]`` and joins with
 ``Likelihood(model, [..., term])``; see :mod:`.base`.
 
-Measured with ``benchmarks/bench_likelihood.py`` on the 2-core development
-machine: 400 particles, 22-DOF model, 2 cameras 640x480, N_p = N_s = 300,
-silhouette + dual together about 7-9 ms per cloud (FK included); the "hull"
-inside test has IoU ~0.99 against the exact ray-cast silhouette, the
-tapered capsule ~0.92 (the JSON in benchmarks/results has the figures).
+Cost and accuracy of the terms (``benchmarks/bench_likelihood.py``) are in
+``docs/experiments.md``.
 """
 
 from .base import Cloud, Likelihood, LikelihoodTerm, Observation, as_cloud, sample_foreground

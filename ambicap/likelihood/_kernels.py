@@ -11,8 +11,7 @@ so that the kernels need no Python objects:
 ``R (9, row-major), t (3), fx, s, cx, fy, cy, k1, k2, p1, p2, k3``.
 
 The kernels are serial: on the 2-core target machine numba's OpenMP pool made
-the silhouette kernel 4.6 times *slower* than one thread (8.0 vs 1.7 ms for
-400 particles x 300 points, measured with other work on the other core), and
+the silhouette kernel slower than one thread (``docs/experiments.md``), and
 a tracker can parallelise at a coarser grain (cameras, clouds) if it wants.
 """
 

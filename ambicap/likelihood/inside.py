@@ -39,24 +39,12 @@ image (not clipped): room cameras never see the body that close.
 
 Choice
 ------
-``benchmarks/bench_likelihood.py`` rasterises both against the exact
-ray-cast silhouette of :mod:`ambicap.synth.render` (flat end caps, the same
-cones) over 20 random plausible poses x 2 room cameras (640x480), and times
-the dual term with each (400 particles, 2 cameras, N_s = 300):
-
-=================  ===========  ==========  =================
-shape              IoU mean     IoU min     dual term, ms
-=================  ===========  ==========  =================
-hull               0.994        0.991       4.7
-capsule            0.919        0.894       5.4
-hull at 1/4 scale  0.900        0.869       ~680 (0.85 / particle / camera)
-=================  ===========  ==========  =================
-
-The per-particle low-resolution rasterisation (the third row: a mask per
-particle and camera, then a lookup) is both slower by two orders of
-magnitude and less accurate, since a body of 60 x 200 pixels has few 4x4
-blocks across a forearm. "hull" is the default: the most accurate and, with
-its tighter bounding boxes, also the fastest.
+``"hull"`` is the default: against the exact ray-cast silhouette of
+:mod:`ambicap.synth.render` it is the most accurate (IoU about 0.99, the
+capsule about 0.92) and, with its tighter bounding boxes, also the fastest;
+a per-particle low-resolution rasterisation was both two orders of
+magnitude slower and less accurate. ``benchmarks/bench_likelihood.py``
+measures both; the table is in ``docs/experiments.md``.
 """
 
 from __future__ import annotations

@@ -39,15 +39,10 @@ Choices the paper leaves open
 * N_s = 300 foreground points per camera by default.
 * The inside test: :data:`.inside.DEFAULT_SHAPE` (``"hull"``), see below.
 
-Measured (``benchmarks/bench_likelihood.py``, 2-core machine shared with
-other work, 400 particles, 22-DOF model, 2 cameras 640x480, N_p = N_s = 300,
-medians): FK and segment frames 0.15 ms, silhouette term 3.1 ms, dual term
-4.7 ms, both together with FK 8.2 ms per cloud (target: 10 ms). With the
-grouped silhouette kernel (one composed bone-to-camera map per bone frame,
-no distortion terms for a distortion-free camera) and the branch-free hull
-test of the dual term, on a cloud of the tracker benchmark's scene (thread
-CPU time, both kernels measured back to back, load ~6 on 2 cores):
-silhouette 3.6 -> 1.6 ms, dual 4.8 -> 3.5 ms, same values.
+Both terms run in compiled kernels (:mod:`._kernels`), the silhouette term
+grouped by bone frame (one composed bone-to-camera map per group) and the
+dual term with a branch-free hull test; their cost per cloud
+(``benchmarks/bench_likelihood.py``) is in ``docs/experiments.md``.
 """
 
 from __future__ import annotations

@@ -29,12 +29,9 @@ Choices the paper leaves open
   frame gets no estimate; after ``lost_after`` such frames the filter is
   reset and re-initialises from the IK component when the person comes back.
 * Default filter: ICONDENSATION, i.e. the hybrid filter's importance layer
-  alone. At the same likelihood budget (800 evaluations a frame) it tracked
-  ground-truth cues of three synthetic scenes at 98 / 98 / 91 mm MPJPE; the
-  hybrid filter with its default covariance-scaled QMC move as layer 2 at
-  103 / 95 / 113 mm, and with Table 1's layer-2 weights at 207 / 245 / 130 mm
-  (``benchmarks/compare_filters.py``, 5 seeds x 60 frames). ``filter="hybrid"``
-  runs the two-layer filter.
+  alone, the most accurate at equal likelihood budget in
+  ``benchmarks/compare_filters.py``; ``filter="hybrid"`` runs the two-layer
+  filter.
 * The 3D head/hands detections also enter the likelihood (``parts``,
   :class:`~ambicap.likelihood.PartsTerm`), not only the proposal: without
   them an arm seen against the torso has no say in the weights.
@@ -43,39 +40,14 @@ Choices the paper leaves open
   fraction of the silhouettes explained by the model; a frame below
   ``unreliable_below`` is flagged unreliable.
 
-Changes measured end to end (``benchmarks/eval_tracking.py --seeds 2``: real
-cue front end on 3 synthetic 2-camera scenes, walk / drink with skin
-distractors and noise / pointing with the upper model, 60 frames, MPJPE mean
-over frames and seeds 0-1):
-
-* before: 189 / 282 / 334 mm (mean 269); ground-truth hypotheses with the
-  cue silhouettes 105 / 100 / 119 mm: the labelled hypotheses, not the
-  silhouettes, were the main loss.
-* ``PartsTerm``: a part that a hypothesis leaves unassigned while another
-  one observes it now pays the outlier cost (it scored 0, so the maximum over
-  hypotheses preferred those explaining the fewest blobs);
-* ``CueExtractor.feedback`` (``CueConfig.feedback="lost"``): the estimate
-  only seeds lost blob tracks instead of overwriting live ones, which locked
-  a wrong left/right choice into the labeller (with both other changes:
-  feedback "all" 165 / 245 / 332 mm, "lost" 206 / 203 / 169, "none"
-  206 / 157 / 194);
-* ``headless_from_previous`` (new, default True): a hypothesis with hands but
-  no head (the labeller emits them; the apex cue fails in some frames) gets
-  IK candidates from the previous estimate's head instead of none.
-* after: 206 / 203 / 169 mm (mean 193). Differences under ~30 mm between
-  settings are within the seed-to-seed spread of these runs.
-* ``mirror`` (new, default False): offering the depth-mirrored IK solution of
-  every hypothesis made it worse (319 vs 277 mm mean, seed 0, before the
-  feedback change).
-* ``unreliable_below`` stays 0.5: the confidence hardly separates good frames
-  (MPJPE < 150 mm, median 0.53) from bad ones (median 0.49); the best
-  balanced accuracy over thresholds is 0.62 at 0.55, which flags 64 % of the
-  good frames and 87 % of the bad; 0.5 flags 37 % / 55 % (balanced 0.59).
+Defaults of the cue-related settings (``parts``, ``headless_from_previous``
+on, ``mirror`` off, ``unreliable_below = 0.5``) and of
+``CueConfig.feedback`` were chosen from end-to-end runs; the figures, with
+their commands, are in ``docs/experiments.md``.
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -86,6 +58,7 @@ from ambicap.filters import FrameEvidence, RandomWalk, filter_names, filter_spec
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates
 from ambicap.likelihood import Cloud, Observation, default_likelihood
+from ambicap.timing import StageTimer
 
 #: accepted ``TrackerConfig.filter`` names -> canonical filter name (from :data:`ambicap.filters.FILTER_SPECS`)
 FILTER_NAMES = {name: filter_spec(name).name for name in filter_names()}
@@ -335,32 +308,24 @@ class Tracker:
             ``head``, ``l_hand``, ``r_hand`` attributes, each (3,) or None).
         """
         cfg = self.config
-        t0 = time.perf_counter()
-        self._frame += 1
-        obs = self.observation(silhouettes, hypotheses)
-        seen = any(len(f) > 0 for f in obs.foreground)
-        cand = self.candidates(hypotheses)
-        t1 = time.perf_counter()
+        timer = StageTimer()
+        with timer("ik_ms"):
+            self._frame += 1
+            obs = self.observation(silhouettes, hypotheses)
+            seen = any(len(f) > 0 for f in obs.foreground)
+            cand = self.candidates(hypotheses)
         if not seen and len(cand) == 0:
             self._missing += 1
             if self._missing == cfg.lost_after:
                 self.reset()
-            return TrackStep(None, None, 0.0, True, timings={"ik_ms": 1e3 * (t1 - t0), "filter_ms": 0.0})
+            timer.add("filter_ms", 0.0)
+            return TrackStep(None, None, 0.0, True, timings=timer.ms)
         self._missing = 0
-        evidence = FrameEvidence(lambda x: self.likelihood(x, obs), cand)
-        est = self.filter.step(evidence)
-        t2 = time.perf_counter()
-        state = est.mean if self.config.estimator == "mean" else est.map_particle
-        self.previous = state
-        conf = self.confidence(state, obs)
-        joints = self.model.joints(state)[0]
-        t3 = time.perf_counter()
-        return TrackStep(
-            state,
-            joints,
-            conf,
-            conf < cfg.unreliable_below,
-            bool(est.reinitialised),
-            len(cand),
-            {"ik_ms": 1e3 * (t1 - t0), "filter_ms": 1e3 * (t2 - t1), "estimate_ms": 1e3 * (t3 - t2)},
-        )
+        with timer("filter_ms"):
+            est = self.filter.step(FrameEvidence(lambda x: self.likelihood(x, obs), cand))
+        with timer("estimate_ms"):
+            state = est.mean if cfg.estimator == "mean" else est.map_particle
+            self.previous = state
+            conf = self.confidence(state, obs)
+            joints = self.model.joints(state)[0]
+        return TrackStep(state, joints, conf, conf < cfg.unreliable_below, bool(est.reinitialised), len(cand), timer.ms)
