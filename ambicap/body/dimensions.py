@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -88,7 +89,7 @@ class BodyDimensions:
     def scaled_by(self, factor: float) -> BodyDimensions:
         """Every length and radius multiplied by ``factor`` (ratios kept)."""
         ratios = {"torso_aspect", "hand_aspect", "foot_aspect", "hand_center"}
-        changes = {}
+        changes: dict[str, Any] = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
             if f.name in ratios:
@@ -112,7 +113,8 @@ class BodyDimensions:
         unknown = set(values) - known
         if unknown:
             raise ValueError(f"unknown body dimension(s): {', '.join(sorted(unknown))}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else float(v) for k, v in values.items()})
+        converted: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else float(v) for k, v in values.items()}
+        return cls(**converted)
 
 
 DEFAULT_DIMENSIONS = BodyDimensions()

@@ -41,10 +41,12 @@ def make_filter(kind: str, model, evals_per_frame: int | None = None, n_particle
     if (evals_per_frame is None) == (n_particles is None):
         raise ValueError("give exactly one of evals_per_frame and n_particles")
     spec.check_options(options)
-    if n_particles is None:
+    if evals_per_frame is not None:
         n_particles = int(evals_per_frame) // spec.evals_per_particle(options)
         if n_particles < 2:
             raise ValueError(f"a budget of {evals_per_frame} evaluations is too small for {kind!r}")
+    if n_particles is None:  # excluded above; narrows the type
+        raise ValueError("give exactly one of evals_per_frame and n_particles")
     return spec.cls(model, n_particles=n_particles, **options)
 
 

@@ -120,12 +120,13 @@ class AnnealedFilter(ParticleFilter):
     def step(self, evidence: FrameEvidence) -> Estimate:
         self._begin()
         N = self.n_particles
-        first = not self.initialised
-        if first:
+        prev = self._previous()
+        first = prev is None
+        if prev is None:
             x = self.prior.sample(N, self.rng)
         else:
-            A = resample(exp_and_normalise(self.log_weights), N, self.rng, self.resampling)
-            x = self.dynamics.sample(self.particles[A], self.rng)
+            A = resample(exp_and_normalise(prev[1]), N, self.rng, self.resampling)
+            x = self.dynamics.sample(prev[0][A], self.rng)
         betas, survivals = [], []
         for m in range(1, self.n_layers + 1):
             ll = self._loglik(evidence, x)

@@ -187,6 +187,8 @@ class ParticleFilter:
         """
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.frame = 0
+        self.particles: np.ndarray | None
+        self.log_weights: np.ndarray | None
         if initial_state is None:
             self.particles = None
             self.log_weights = None
@@ -202,6 +204,12 @@ class ParticleFilter:
     @property
     def initialised(self) -> bool:
         return self.particles is not None
+
+    def _previous(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The previous cloud ``(N, D)`` and its log-weights ``(N,)``, or None before the first step."""
+        if self.particles is None or self.log_weights is None:
+            return None
+        return self.particles, self.log_weights
 
     def step(self, evidence: FrameEvidence) -> Estimate:  # pragma: no cover - abstract
         raise NotImplementedError

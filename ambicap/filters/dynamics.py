@@ -40,6 +40,7 @@ Angles and limits
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -227,7 +228,7 @@ class GaussianPrior:
     mean: np.ndarray
     var: np.ndarray
     circular: np.ndarray
-    clip_fn: object = None
+    clip_fn: Callable[[np.ndarray], np.ndarray] | None = None
 
     def __post_init__(self):
         self.mean = np.asarray(self.mean, float)

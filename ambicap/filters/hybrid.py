@@ -296,7 +296,7 @@ class HybridFilter(ParticleFilter):
         self.floor = qmc.variance_floor(model.is_translation) if floor is None else np.asarray(floor, float)
 
     def _on_reset(self) -> None:
-        self.reference = None
+        self.reference: float | None = None
 
     # ------------------------------------------------------------ components
     def _proportions(self, has_past: bool, n_cand: int, reinit: bool):
@@ -410,10 +410,11 @@ class HybridFilter(ParticleFilter):
         prior mean.
         """
         N = self.n_particles
-        if self.particles is None or self.log_weights is None:
+        previous = self._previous()
+        if previous is None:
             anc, lw_anc = np.repeat(self.prior.mean[None], N, 0), np.full(N, -np.log(N))
             return _Previous(False, None, None, anc, lw_anc)
-        x_prev, lw_prev = self.particles, self.log_weights
+        x_prev, lw_prev = previous
         W_prev = exp_and_normalise(lw_prev)
         if len(x_prev) != N or ess(W_prev) < self.resample_threshold * N:
             A = resample(W_prev, N, self.rng, self.resampling)

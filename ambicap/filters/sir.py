@@ -51,19 +51,20 @@ class SIRFilter(ParticleFilter):
     def step(self, evidence: FrameEvidence) -> Estimate:
         self._begin()
         N = self.n_particles
-        first = not self.initialised
-        if first:
+        prev = self._previous()
+        first = prev is None
+        if prev is None:
             x = self.prior.sample(N, self.rng)
             lw_prev = np.zeros(N)
             resampled = False
         else:
-            W = exp_and_normalise(self.log_weights)
+            W = exp_and_normalise(prev[1])
             resampled = ess(W) < self.resample_threshold * N * (1 - 1e-12)
             if resampled:
                 A = resample(W, N, self.rng, self.resampling)
-                x_anc, lw_prev = self.particles[A], np.zeros(N)
+                x_anc, lw_prev = prev[0][A], np.zeros(N)
             else:
-                x_anc, lw_prev = self.particles, self.log_weights
+                x_anc, lw_prev = prev
             x = self.dynamics.sample(x_anc, self.rng)
         ll = self._loglik(evidence, x)
         lw = lw_prev + ll

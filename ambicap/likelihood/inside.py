@@ -102,7 +102,7 @@ def projected_mask(
     rot, org = model.segment_frames(np.atleast_2d(state)[:1])
     w, h = camera.size
     out = np.zeros((h // scale, w // scale), np.uint8)
-    mask_kernel(
+    mask_kernel(  # type: ignore[call-arg]  # numba Dispatcher stub, star-args
         np.ascontiguousarray(rot[0]),
         np.ascontiguousarray(org[0]),
         *_segment_arrays(model),
@@ -119,7 +119,7 @@ def projected_shapes(model: BodyModel, states: np.ndarray, camera, shape: str = 
     """Per-particle, per-segment 2D shape records ``(N, S, 20)`` (layout in ``_kernels.SH_*``)."""
     rot, org = model.segment_frames(np.atleast_2d(states))
     out = np.zeros((rot.shape[0], rot.shape[1], SH_SIZE))
-    shapes_kernel(
+    shapes_kernel(  # type: ignore[call-arg]  # numba Dispatcher stub, star-args
         np.ascontiguousarray(rot),
         np.ascontiguousarray(org),
         *_segment_arrays(model),

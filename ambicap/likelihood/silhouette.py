@@ -161,7 +161,7 @@ class DualSilhouetteTerm(LikelihoodTerm):
             if len(pts) == 0:
                 continue
             if self._mode == MODE_HULL:
-                dual_grid_hull_kernel(
+                dual_grid_hull_kernel(  # type: ignore[call-arg]  # numba Dispatcher stub, star-args
                     cloud.seg_rot,
                     cloud.seg_org,
                     *self._seg,
@@ -171,7 +171,7 @@ class DualSilhouetteTerm(LikelihoodTerm):
                     out[c],
                 )
             else:
-                dual_grid_kernel(
+                dual_grid_kernel(  # type: ignore[call-arg]  # numba Dispatcher stub, star-args
                     cloud.seg_rot,
                     cloud.seg_org,
                     *self._seg,
