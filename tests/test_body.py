@@ -253,3 +253,15 @@ def test_surface_points_move_with_the_body():
     z = FULL.to_world(FULL.default_state(), s.local, s.segment)[0, :, 2]
     assert z.max() == pytest.approx(DEFAULT_DIMENSIONS.height, abs=0.01)
     assert z.min() < 0.02
+
+
+def test_segment_arrays_are_public_and_consistent():
+    m = BodyModel()
+    S = len(m.segments)
+    assert m.segment_frame.shape == (S,) and m.segment_basis.shape == (S, 3, 3) and m.segment_origin.shape == (S, 3)
+    seg = np.arange(S)
+    local = np.tile([0.0, 0.0, 0.05], (S, 1))
+    world = m.to_world(m.default_state()[None], local, seg)[0]
+    rot, org = m.segment_frames(m.default_state()[None])
+    np.testing.assert_allclose(world, org[0] + np.einsum("sij,sj->si", rot[0], local), atol=1e-12)
+    np.testing.assert_allclose(m.to_bone(np.zeros((S, 3)), seg), m.segment_origin)

@@ -7,18 +7,23 @@ state with noise (plus a wrong, arms-swapped candidate; legs at the default
 pose, since head and hands say nothing about them).
 """
 
+import json
+
 import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
 from ambicap.body import BodyModel
 from ambicap.filters import (
+    FILTER_SPECS,
+    FILTERS,
     AnnealedFilter,
     FrameEvidence,
     HybridFilter,
     ICondensationFilter,
     RandomWalk,
     SIRFilter,
+    filter_spec,
     make_filter,
     particles_for_budget,
     qmc,
@@ -27,6 +32,8 @@ from ambicap.filters import (
     weighted_mean,
 )
 from ambicap.filters.dynamics import GaussianPrior, pairwise_sqdist
+from ambicap.tracker.tracker import FILTER_NAMES as TRACKER_FILTERS
+from ambicap.tracker.tracker import TrackerConfig
 
 UPPER = BodyModel(kind="upper")
 FULL = BodyModel(kind="full")
@@ -387,6 +394,43 @@ def test_budget_helper():
         assert f.n_particles * f.evals_per_particle == 800
     with pytest.raises(ValueError):
         particles_for_budget(800, "kalman")
+
+
+def test_one_registry_names_every_filter():
+    assert {spec.name for spec in FILTER_SPECS} == {"hybrid", "annealed", "sir", "icondensation"}
+    for cli, name in (("hybrid", "hybrid"), ("apf", "annealed"), ("sir", "sir"), ("icond", "icondensation")):
+        assert filter_spec(cli).name == name and TRACKER_FILTERS[cli] == name
+        assert isinstance(make_filter(cli, UPPER, n_particles=10), filter_spec(cli).cls)
+    assert FILTERS["condensation"] is SIRFilter
+
+
+def test_a_filter_takes_only_its_own_options():
+    with pytest.raises(TypeError, match="'icondensation' has no option 'lam'"):
+        make_filter("icond", UPPER, n_particles=10, lam=1.0)
+    with pytest.raises(TypeError, match="'sir' has no option 'n_layers'"):
+        make_filter("sir", UPPER, evals_per_frame=800, n_layers=3)
+    with pytest.raises(TypeError):
+        ICondensationFilter(UPPER, n_particles=10, n_layer2=5)
+    f = make_filter("hybrid", UPPER, n_particles=10, lam=1.0, n_layer2=4)
+    assert (f.lam, f.n_layer2) == (1.0, 4)
+
+
+def test_tracker_config_carries_filter_options():
+    cfg = TrackerConfig(filter="hybrid", filter_options={"lam": 1.0, "n_layer2": 200})
+    opts = cfg.resolved_filter_options()
+    assert opts["lam"] == 1.0 and opts["n_layer2"] == 200 and opts["alpha"] == cfg.alpha
+    assert json.loads(json.dumps(cfg.as_dict()))["filter_options"] == {"lam": 1.0, "n_layer2": 200}
+    assert "lam" not in TrackerConfig(filter="icond").resolved_filter_options()
+    assert TrackerConfig(filter="apf", apf_layers=3).resolved_filter_options() == {"n_layers": 3}
+    for bad in (
+        dict(filter="icond", filter_options={"lam": 1.0}),
+        dict(filter="hybrid", filter_options={"seed": 1}),
+        dict(filter="hybrid", filter_options={"ik_var": np.ones(3)}),
+        dict(filter="kalman"),
+        dict(estimator="median"),
+    ):
+        with pytest.raises(ValueError, match="TrackerConfig"):
+            TrackerConfig(**bad)
 
 
 @pytest.mark.parametrize(
