@@ -124,7 +124,8 @@ class FrameCues:
     blobs_3d : list of :class:`Blob3D` (world, m); the skin blobs, then at most one of kind
         "apex" (the head centre from the top of the silhouettes, ``views`` = {camera: -1}).
     hypotheses : list of :class:`Hypothesis`, best first (empty when nothing was found).
-    timings : stage -> milliseconds.
+    timings : stage -> milliseconds: ``preprocess``, ``background_skin``, ``cleanup``, ``blobs_2d``,
+        ``blobs_3d``, ``apex``, ``labelling``, ``update`` and ``total`` (the CLI and benchmarks print them).
     valid : per camera, whether it delivered a frame.
     images : per camera working-size white-balanced BGR uint8 image (or None), for display.
     apex_2d : per camera :class:`ambicap.cues.apex.Apex2D` (top of the silhouette) or None.

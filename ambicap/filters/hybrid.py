@@ -89,8 +89,8 @@ Choices where the paper is silent or loose
   previous weighted cloud,
   :math:`\hat p(x \mid z_{1:k-1}) = \sum_j W_{k-1}^{(j)} \mathcal N(x; x_{k-1}^{(j)}, \Delta)`,
   evaluated for all N particles in O(N^2 D) by one GEMM
-  (:meth:`RandomWalk.logpdf_mixture`; 2-3 ms at N = 400, D = 22 on a 2-core
-  machine, the largest item of the filter's own 6-8 ms a step).
+  (:meth:`RandomWalk.logpdf_mixture`, the largest item of the filter's own
+  cost a step; timing in ``docs/experiments.md``).
 * **Gaussian fit from a degenerate cloud.** With a sharp likelihood the
   layer-1 ESS is often 1 or 2, and the weighted covariance then describes
   one particle, not the posterior: :math:`\Sigma_k` collapses to the floor

@@ -22,8 +22,8 @@ Choices
   scramble=True)``, built once per size with a fixed seed, under a random
   digital shift drawn from the caller's generator for every call, so a seed
   fixes every draw and successive frames get independent randomisations.
-  (Re-scrambling with scipy on every call gave the same moments and cost
-  1.1 ms a frame, the largest fixed cost of layer 2.)
+  (Re-scrambling with scipy on every call gave the same moments at a much
+  higher cost, see ``docs/experiments.md``.)
   Sobol balance holds for powers of two; for other M we draw the next
   power of two, ``2^m >= M``, and keep the first M points (a prefix of a
   scrambled (t, s)-sequence is still low-discrepancy, only not perfectly
@@ -135,8 +135,8 @@ def sobol_uniforms(M: int, D: int, rng=None) -> np.ndarray:
     integer per dimension drawn from ``rng``. A digital shift keeps a digital
     net a net with the same quality parameter and makes every point uniform
     (Dick and Pillichshammer, *Digital Nets and Sequences*, 2010, ch. 4), so
-    every call gets a fresh randomisation for one XOR instead of scipy's 1 ms
-    of scrambling.
+    every call gets a fresh randomisation for one XOR instead of a scipy
+    re-scrambling.
     """
     rng = _as_rng(rng)
     if M <= 0:

@@ -138,8 +138,8 @@ class DualSilhouetteTerm(LikelihoodTerm):
     shape : projected-cone shape of the inside test, ``"hull"`` or ``"capsule"``.
     cell : size (pixels) of the grid cells the foreground samples are binned in;
         each segment then visits only the samples under its bounding box
-        (8 px measured fastest: 2.2 ms per camera against 7.3 ms for the plain
-        loop over points x segments, identical values).
+        (8 px measured fastest, identical values to the plain loop over
+        points x segments; ``docs/experiments.md``).
     """
 
     name = "dual"
