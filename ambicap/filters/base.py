@@ -30,7 +30,7 @@ Cost accounting
 Each estimate reports ``n_likelihood_evals``, the number of states passed to
 the likelihood during that step: the likelihood dominates the cost of a real
 tracker, so filters are compared at equal evaluations per frame
-(:func:`particles_for_budget`: the hybrid filter evaluates 2N states a frame,
+(:func:`~ambicap.filters.registry.particles_for_budget`: the hybrid filter evaluates 2N states a frame,
 the annealed filter M N, SIR and ICONDENSATION N).
 """
 
@@ -50,8 +50,6 @@ __all__ = [
     "ParticleFilter",
     "weighted_mean",
     "weighted_cov",
-    "evals_per_particle",
-    "particles_for_budget",
 ]
 
 LogLikelihood = Callable[[np.ndarray], np.ndarray]
@@ -189,6 +187,8 @@ class ParticleFilter:
         """
         self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         self.frame = 0
+        self.particles: np.ndarray | None
+        self.log_weights: np.ndarray | None
         if initial_state is None:
             self.particles = None
             self.log_weights = None
@@ -204,6 +204,12 @@ class ParticleFilter:
     @property
     def initialised(self) -> bool:
         return self.particles is not None
+
+    def _previous(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The previous cloud ``(N, D)`` and its log-weights ``(N,)``, or None before the first step."""
+        if self.particles is None or self.log_weights is None:
+            return None
+        return self.particles, self.log_weights
 
     def step(self, evidence: FrameEvidence) -> Estimate:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -246,34 +252,3 @@ class ParticleFilter:
             reinitialised=bool(reinitialised),
             info=info,
         )
-
-
-_COST = {"hybrid": 2, "icondensation": 1, "sir": 1, "condensation": 1}
-
-
-def evals_per_particle(kind: str, n_layers: int = 5) -> int:
-    """Likelihood evaluations per particle and frame of a filter kind.
-
-    ``"hybrid"`` 2 (two layers), ``"annealed"``/``"apf"`` ``n_layers``,
-    ``"sir"``/``"condensation"`` and ``"icondensation"`` 1.
-    """
-    kind = kind.lower()
-    if kind in ("annealed", "apf"):
-        return int(n_layers)
-    try:
-        return _COST[kind]
-    except KeyError:
-        raise ValueError(f"unknown filter kind {kind!r}") from None
-
-
-def particles_for_budget(evals_per_frame: int, kind: str, n_layers: int = 5) -> int:
-    """Cloud size N giving at most ``evals_per_frame`` likelihood evaluations per frame.
-
-    The hybrid filter's re-initialisation may add up to ``alpha N`` evaluations
-    on a frame where the track collapsed; :attr:`Estimate.n_likelihood_evals`
-    reports what was actually spent.
-    """
-    n = int(evals_per_frame) // evals_per_particle(kind, n_layers)
-    if n < 2:
-        raise ValueError(f"a budget of {evals_per_frame} evaluations is too small for {kind!r}")
-    return n

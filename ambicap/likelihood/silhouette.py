@@ -39,15 +39,10 @@ Choices the paper leaves open
 * N_s = 300 foreground points per camera by default.
 * The inside test: :data:`.inside.DEFAULT_SHAPE` (``"hull"``), see below.
 
-Measured (``benchmarks/bench_likelihood.py``, 2-core machine shared with
-other work, 400 particles, 22-DOF model, 2 cameras 640x480, N_p = N_s = 300,
-medians): FK and segment frames 0.15 ms, silhouette term 3.1 ms, dual term
-4.7 ms, both together with FK 8.2 ms per cloud (target: 10 ms). With the
-grouped silhouette kernel (one composed bone-to-camera map per bone frame,
-no distortion terms for a distortion-free camera) and the branch-free hull
-test of the dual term, on a cloud of the tracker benchmark's scene (thread
-CPU time, both kernels measured back to back, load ~6 on 2 cores):
-silhouette 3.6 -> 1.6 ms, dual 4.8 -> 3.5 ms, same values.
+Both terms run in compiled kernels (:mod:`._kernels`), the silhouette term
+grouped by bone frame (one composed bone-to-camera map per group) and the
+dual term with a branch-free hull test; their cost per cloud
+(``benchmarks/bench_likelihood.py``) is in ``docs/experiments.md``.
 """
 
 from __future__ import annotations
@@ -84,9 +79,9 @@ class SilhouetteTerm(LikelihoodTerm):
         # Points and normals in their bone frames, so that the kernel does a
         # single rigid transform per point and particle.
         seg = self.samples.segment
-        basis = model._seg_basis[seg]
-        self._frame = np.ascontiguousarray(model._seg_frame[seg], dtype=np.int64)
-        self._pts = np.ascontiguousarray(model._seg_p0[seg] + np.einsum("mij,mj->mi", basis, self.samples.local))
+        basis = model.segment_basis[seg]
+        self._frame = np.ascontiguousarray(model.segment_frame[seg], dtype=np.int64)
+        self._pts = np.ascontiguousarray(model.to_bone(self.samples.local, seg))
         self._nrm = np.ascontiguousarray(np.einsum("mij,mj->mi", basis, self.samples.normal))
         # The same points grouped by bone frame for the compiled kernel
         # (one composed bone-to-camera map per particle and group).
@@ -143,8 +138,8 @@ class DualSilhouetteTerm(LikelihoodTerm):
     shape : projected-cone shape of the inside test, ``"hull"`` or ``"capsule"``.
     cell : size (pixels) of the grid cells the foreground samples are binned in;
         each segment then visits only the samples under its bounding box
-        (8 px measured fastest: 2.2 ms per camera against 7.3 ms for the plain
-        loop over points x segments, identical values).
+        (8 px measured fastest, identical values to the plain loop over
+        points x segments; ``docs/experiments.md``).
     """
 
     name = "dual"
@@ -166,7 +161,7 @@ class DualSilhouetteTerm(LikelihoodTerm):
             if len(pts) == 0:
                 continue
             if self._mode == MODE_HULL:
-                dual_grid_hull_kernel(
+                dual_grid_hull_kernel(  # type: ignore[call-arg]  # numba Dispatcher stub, star-args
                     cloud.seg_rot,
                     cloud.seg_org,
                     *self._seg,
@@ -176,7 +171,7 @@ class DualSilhouetteTerm(LikelihoodTerm):
                     out[c],
                 )
             else:
-                dual_grid_kernel(
+                dual_grid_kernel(  # type: ignore[call-arg]  # numba Dispatcher stub, star-args
                     cloud.seg_rot,
                     cloud.seg_org,
                     *self._seg,

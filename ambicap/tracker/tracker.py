@@ -29,12 +29,9 @@ Choices the paper leaves open
   frame gets no estimate; after ``lost_after`` such frames the filter is
   reset and re-initialises from the IK component when the person comes back.
 * Default filter: ICONDENSATION, i.e. the hybrid filter's importance layer
-  alone. At the same likelihood budget (800 evaluations a frame) it tracked
-  ground-truth cues of three synthetic scenes at 98 / 98 / 91 mm MPJPE; the
-  hybrid filter with its default covariance-scaled QMC move as layer 2 at
-  103 / 95 / 113 mm, and with Table 1's layer-2 weights at 207 / 245 / 130 mm
-  (``benchmarks/compare_filters.py``, 5 seeds x 60 frames). ``filter="hybrid"``
-  runs the two-layer filter.
+  alone, the most accurate at equal likelihood budget in
+  ``benchmarks/compare_filters.py``; ``filter="hybrid"`` runs the two-layer
+  filter.
 * The 3D head/hands detections also enter the likelihood (``parts``,
   :class:`~ambicap.likelihood.PartsTerm`), not only the proposal: without
   them an arm seen against the torso has no say in the weights.
@@ -43,39 +40,14 @@ Choices the paper leaves open
   fraction of the silhouettes explained by the model; a frame below
   ``unreliable_below`` is flagged unreliable.
 
-Changes measured end to end (``benchmarks/eval_tracking.py --seeds 2``: real
-cue front end on 3 synthetic 2-camera scenes, walk / drink with skin
-distractors and noise / pointing with the upper model, 60 frames, MPJPE mean
-over frames and seeds 0-1):
-
-* before: 189 / 282 / 334 mm (mean 269); ground-truth hypotheses with the
-  cue silhouettes 105 / 100 / 119 mm: the labelled hypotheses, not the
-  silhouettes, were the main loss.
-* ``PartsTerm``: a part that a hypothesis leaves unassigned while another
-  one observes it now pays the outlier cost (it scored 0, so the maximum over
-  hypotheses preferred those explaining the fewest blobs);
-* ``CueExtractor.feedback`` (``CueConfig.feedback="lost"``): the estimate
-  only seeds lost blob tracks instead of overwriting live ones, which locked
-  a wrong left/right choice into the labeller (with both other changes:
-  feedback "all" 165 / 245 / 332 mm, "lost" 206 / 203 / 169, "none"
-  206 / 157 / 194);
-* ``headless_from_previous`` (new, default True): a hypothesis with hands but
-  no head (the labeller emits them; the apex cue fails in some frames) gets
-  IK candidates from the previous estimate's head instead of none.
-* after: 206 / 203 / 169 mm (mean 193). Differences under ~30 mm between
-  settings are within the seed-to-seed spread of these runs.
-* ``mirror`` (new, default False): offering the depth-mirrored IK solution of
-  every hypothesis made it worse (319 vs 277 mm mean, seed 0, before the
-  feedback change).
-* ``unreliable_below`` stays 0.5: the confidence hardly separates good frames
-  (MPJPE < 150 mm, median 0.53) from bad ones (median 0.49); the best
-  balanced accuracy over thresholds is 0.62 at 0.55, which flags 64 % of the
-  good frames and 87 % of the bad; 0.5 flags 37 % / 55 % (balanced 0.59).
+Defaults of the cue-related settings (``parts``, ``headless_from_previous``
+on, ``mirror`` off, ``unreliable_below = 0.5``) and of
+``CueConfig.feedback`` were chosen from end-to-end runs; the figures, with
+their commands, are in ``docs/experiments.md``.
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING
@@ -84,20 +56,49 @@ import numpy as np
 
 from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, BodyModel
 from ambicap.cameras import CameraRig
-from ambicap.filters import FrameEvidence, RandomWalk, make_filter
+from ambicap.filters import FrameEvidence, RandomWalk, filter_names, filter_spec, make_filter
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates
 from ambicap.likelihood import Cloud, Observation, default_likelihood
+from ambicap.timing import StageTimer
 
 if TYPE_CHECKING:
     from ambicap.cues import FrameCues, HeadHandsHypothesis
 
-FILTER_NAMES = {"hybrid": "hybrid", "apf": "annealed", "sir": "sir", "icond": "icondensation"}
+#: accepted ``TrackerConfig.filter`` names -> canonical filter name (from :data:`ambicap.filters.FILTER_SPECS`)
+FILTER_NAMES = {name: filter_spec(name).name for name in filter_names()}
+
+#: ``TrackerConfig`` fields that are options of the filters taking them
+_FIELD_OPTIONS = {
+    "alpha": "alpha",
+    "beta": "beta",
+    "reinit_drop": "reinit_drop",
+    "switch_margin": "switch_margin",
+    "lam": "lam",
+    "apf_layers": "n_layers",
+}
+#: filter parameters the tracker sets itself
+_TRACKER_SET = ("dynamics", "n_particles", "seed", "prior_mean", "prior_var", "initial_state")
+_ESTIMATORS = ("mean", "map")
+
+
+def _json_value(v) -> bool:
+    if v is None or isinstance(v, bool | int | float | str):
+        return True
+    return isinstance(v, list | tuple) and all(_json_value(x) for x in v)
 
 
 @dataclass
 class TrackerConfig:
-    """Settings of :class:`Tracker` (defaults from the paper's Table 2 where it gives one)."""
+    """Settings of :class:`Tracker` (defaults from the paper's Table 2 where it gives one).
+
+    ``filter`` is a name of :data:`FILTER_NAMES` (``hybrid``, ``apf``, ``sir``,
+    ``icond`` and their long forms); ``filter_options`` are extra keyword
+    options of that filter's constructor (e.g. ``{"lam": 1.0, "n_layer2": 200}``
+    for ``hybrid``), JSON values only, checked against the filter's
+    parameters (see :meth:`resolved_filter_options`). ``estimator`` is
+    ``"mean"`` (the weighted mean) or ``"map"`` (the particle of largest weight).
+    """
 
     model: str = "full"
     filter: str = "icond"
@@ -127,16 +128,40 @@ class TrackerConfig:
     unreliable_below: float = 0.5
     estimator: str = "mean"
     #: Further constructor arguments of the filter (e.g. ``{"layer2_proposal": "global"}`` for the hybrid
-    #: filter); they override those derived from the fields above.
+    #: filter), checked against its options; they override those derived from the fields above.
     filter_options: dict = field(default_factory=dict)
 
     def __post_init__(self):
         if self.model not in ("full", "upper"):
-            raise ValueError(f"model must be 'full' or 'upper', not {self.model!r}")
+            raise ValueError(f"TrackerConfig.model must be 'full' or 'upper', not {self.model!r}")
         if self.filter not in FILTER_NAMES:
-            raise ValueError(f"filter must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
+            raise ValueError(f"TrackerConfig.filter must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
         if self.particles < 10:
-            raise ValueError(f"need at least 10 particles, not {self.particles}")
+            raise ValueError(f"TrackerConfig.particles: need at least 10 particles, not {self.particles}")
+        if self.estimator not in _ESTIMATORS:
+            raise ValueError(f"TrackerConfig.estimator must be one of {', '.join(_ESTIMATORS)}, not {self.estimator!r}")
+        self.filter_options = dict(self.filter_options)
+        for key, value in self.filter_options.items():
+            if key in _TRACKER_SET:
+                raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
+            if not _json_value(value):
+                raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
+        try:
+            filter_spec(self.filter).check_options(self.filter_options)
+        except TypeError as e:
+            raise ValueError(f"TrackerConfig.filter_options: {e}") from None
+
+    def resolved_filter_options(self) -> dict:
+        """Options given to the filter's constructor: the fields that apply to it, then ``filter_options``.
+
+        ``lam`` applies to ``hybrid``; ``alpha``, ``beta``, ``reinit_drop`` and
+        ``switch_margin`` to ``hybrid`` and ``icond``; ``apf_layers`` to
+        ``apf`` (as ``n_layers``). ``filter_options`` overrides them.
+        """
+        accepted = filter_spec(self.filter).options
+        opts = {opt: getattr(self, f) for f, opt in _FIELD_OPTIONS.items() if opt in accepted}
+        opts.update(self.filter_options)
+        return opts
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -211,24 +236,15 @@ class Tracker:
         self.prior_mean = self.model.default_state(position=(cx, cy, None))
         prior_var = table2_variances(self.model)
         prior_var[:2] = 0.5
-        kind = FILTER_NAMES[cfg.filter]
-        kwargs = {}
-        if kind in ("hybrid", "icondensation"):
-            kwargs.update(alpha=cfg.alpha, beta=cfg.beta, reinit_drop=cfg.reinit_drop, switch_margin=cfg.switch_margin)
-        if kind == "hybrid":
-            kwargs.update(lam=cfg.lam)
-        if kind == "annealed":
-            kwargs.update(n_layers=cfg.apf_layers)
-        kwargs.update(cfg.filter_options)
         self.filter = make_filter(
-            kind,
+            cfg.filter,
             self.model,
             n_particles=cfg.particles,
             dynamics=self.dynamics,
             seed=cfg.seed,
             prior_mean=self.prior_mean,
             prior_var=prior_var,
-            **kwargs,
+            **cfg.resolved_filter_options(),
         )
         self.previous: np.ndarray | None = None
         self._missing = 0
@@ -301,32 +317,24 @@ class Tracker:
             (:class:`~ambicap.cues.HeadHandsHypothesis`: ``head``, ``l_hand``, ``r_hand``, each (3,) or None).
         """
         cfg = self.config
-        t0 = time.perf_counter()
-        self._frame += 1
-        obs = self.observation(silhouettes, hypotheses)
-        seen = any(len(f) > 0 for f in obs.foreground)
-        cand = self.candidates(hypotheses)
-        t1 = time.perf_counter()
+        timer = StageTimer()
+        with timer("ik_ms"):
+            self._frame += 1
+            obs = self.observation(silhouettes, hypotheses)
+            seen = any(len(f) > 0 for f in obs.foreground)
+            cand = self.candidates(hypotheses)
         if not seen and len(cand) == 0:
             self._missing += 1
             if self._missing == cfg.lost_after:
                 self.reset()
-            return TrackStep(None, None, 0.0, True, timings={"ik_ms": 1e3 * (t1 - t0), "filter_ms": 0.0})
+            timer.add("filter_ms", 0.0)
+            return TrackStep(None, None, 0.0, True, timings=timer.ms)
         self._missing = 0
-        evidence = FrameEvidence(lambda x: self.likelihood(x, obs), cand)
-        est = self.filter.step(evidence)
-        t2 = time.perf_counter()
-        state = est.mean if self.config.estimator == "mean" else est.map_particle
-        self.previous = state
-        conf = self.confidence(state, obs)
-        joints = self.model.joints(state)[0]
-        t3 = time.perf_counter()
-        return TrackStep(
-            state,
-            joints,
-            conf,
-            conf < cfg.unreliable_below,
-            bool(est.reinitialised),
-            len(cand),
-            {"ik_ms": 1e3 * (t1 - t0), "filter_ms": 1e3 * (t2 - t1), "estimate_ms": 1e3 * (t3 - t2)},
-        )
+        with timer("filter_ms"):
+            est = self.filter.step(FrameEvidence(lambda x: self.likelihood(x, obs), cand))
+        with timer("estimate_ms"):
+            state = est.mean if cfg.estimator == "mean" else est.map_particle
+            self.previous = state
+            conf = self.confidence(state, obs)
+            joints = self.model.joints(state)[0]
+        return TrackStep(state, joints, conf, conf < cfg.unreliable_below, bool(est.reinitialised), len(cand), timer.ms)
