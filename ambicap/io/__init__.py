@@ -10,7 +10,7 @@ reverse.
 """
 
 from .bvh_writer import BvhWriter
-from .errors import InputError
+from .errors import FileFormatError, InputError
 from .multicam import MultiCameraInput, open_inputs, real_sequence_path
 from .outputs import JointsWriter, RunLog, StatesWriter, TrcWriter, read_trc
 from .scene import (
@@ -34,6 +34,7 @@ __all__ = [
     "write_joints_csv",
     "write_states_csv",
     "InputError",
+    "FileFormatError",
     "MultiCameraInput",
     "open_inputs",
     "real_sequence_path",

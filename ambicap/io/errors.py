@@ -1,12 +1,14 @@
-"""The error of the multi-camera input: :class:`InputError`, with the input field it is about.
+"""The errors of :mod:`ambicap.io`: :class:`InputError` (with the input field it is about) and :class:`FileFormatError`.
 
 The library names what is wrong in its own terms; a front end (the command
-line) maps :attr:`InputError.field` to its own option names.
+line) maps :attr:`InputError.field` to its own option names. Both are
+``ValueError`` subclasses whose message is one line naming the file, camera or
+value (and the field, where there is one).
 """
 
 from __future__ import annotations
 
-__all__ = ["InputError", "INPUT_FIELDS"]
+__all__ = ["InputError", "FileFormatError", "INPUT_FIELDS"]
 
 #: Values of :attr:`InputError.field`: the parameters of :func:`ambicap.io.open_inputs`
 #: (and ``holdout``, the camera a tracking run leaves out).
@@ -29,3 +31,11 @@ class InputError(ValueError):
 
     def __reduce__(self):
         return type(self), (str(self), self.field)
+
+
+class FileFormatError(ValueError):
+    """A file ambicap reads (scene.json, a CSV table, a TRC file) is missing or malformed.
+
+    The message is one line naming the file and, where there is one, the
+    field, row or column. :class:`ambicap.io.SceneError` is the scene folder's kind.
+    """

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import platform
 import time
@@ -57,6 +58,7 @@ from ..body.keypoints import KEYPOINTS, keypoint_columns
 from ._json import json_default
 from ._streaming import Closing, CountedHeaderFile
 from .bvh_writer import BvhWriter
+from .errors import FileFormatError
 
 __all__ = [
     "JointsWriter",
@@ -237,22 +239,51 @@ class TrcWriter(Closing):
 def read_trc(path) -> tuple[dict, list[str], np.ndarray, np.ndarray, np.ndarray]:
     """Minimal TRC reader: ``(header dict, marker names, frame numbers (T,), times (T,), points (T, M, 3))``.
 
-    Points are as stored (file units and axes); empty or ``NaN`` fields give NaN.
+    Points are as stored (file units and axes); empty or ``NaN`` fields give
+    NaN, and a row short of fields (trailing empty ones left out) is padded
+    with NaN. A file that is not UTF-8 text, has no ``PathFileType`` line, a
+    field that is not a number or a ``Frame#`` that is not an integer is a
+    :class:`~ambicap.io.errors.FileFormatError` naming the file and the line.
     """
     path = Path(path)
-    with open(path) as f:
-        lines = f.read().split("\n")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise FileFormatError(f"{path}: not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset {e.start})") from None
+    except OSError as e:
+        raise FileFormatError(f"cannot read TRC file {path}: {e.strerror or e}") from None
+    lines = text.split("\n")
     if len(lines) < 5 or not lines[0].startswith("PathFileType"):
-        raise ValueError(f"{path}: not a TRC file (no PathFileType line)")
+        raise FileFormatError(f"{path}: not a TRC file (no PathFileType line)")
     header = dict(zip(lines[1].split("\t"), lines[2].split("\t")))
     names = [n for n in lines[3].split("\t")[2:] if n.strip()]
-    rows = [ln.split("\t") for ln in lines[5:] if ln.strip()]
     m = len(names)
-    data = np.array(
-        [[float(v) if v.strip() else np.nan for v in (r + [""] * (2 + 3 * m - len(r)))[: 2 + 3 * m]] for r in rows],
-        float,
-    ).reshape(-1, 2 + 3 * m)
+    width = 2 + 3 * m
+    data = np.full((0, width), np.nan)
+    values = []
+    for number, line in enumerate(lines[5:], start=6):
+        if not line.strip():
+            continue
+        cells = (line.split("\t") + [""] * width)[:width]
+        try:
+            values.append([float(v) if v.strip() else np.nan for v in cells])
+        except ValueError:
+            bad = next(v for v in cells if v.strip() and not _is_float(v))
+            raise FileFormatError(f"{path}: line {number}: not a number: {bad!r}") from None
+        frame = values[-1][0]
+        if not (math.isfinite(frame) and frame == round(frame)):
+            raise FileFormatError(f"{path}: line {number}: Frame# must be an integer, not {cells[0]!r}")
+    if values:
+        data = np.array(values, float)
     return header, names, data[:, 0].astype(int), data[:, 1], data[:, 2:].reshape(-1, m, 3)
+
+
+def _is_float(v: str) -> bool:
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True
 
 
 # ------------------------------------------------------------------ run.json

@@ -52,16 +52,19 @@ import json
 import logging
 import math
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NoReturn
 
 import cv2
 import numpy as np
 
 from ..body.keypoints import KEYPOINTS, keypoint_columns
 from ..imaging.bayer import demosaic as demosaic_bayer
+from ..imaging.bayer import pattern_name
 from ._json import json_default
+from .errors import FileFormatError
 from .naming import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS, normalise_name
 
 __all__ = [
@@ -81,8 +84,8 @@ _FMT = "%.9g"
 _DEFAULT_FPS = 30.0  # frame rate of a scene of image folders without scene.json
 
 
-class SceneError(ValueError):
-    """A scene folder or one of its files is missing or malformed."""
+class SceneError(FileFormatError):
+    """A scene folder or one of its files is missing or malformed (one line naming the file and field)."""
 
 
 # ------------------------------------------------------------------ CSV files
@@ -108,23 +111,61 @@ def _write_table(path, header: list[str], frames, times, values: np.ndarray, ext
 
 
 def _read_table(path) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
+    """``(column names after time_s, frames (T,) int, times (T,) s, values (T, C))`` of a CSV table.
+
+    Empty fields (and ``nan``) are NaN; blank lines are skipped. Anything
+    else that is not a finite number, a frame number that is not an integer,
+    a non-finite time or a row whose length is not the header's is a
+    :class:`SceneError` naming the file, the line and the column.
+    """
     path = Path(path)
     if not path.is_file():
         raise SceneError(f"missing file: {path}")
     try:
         with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
+            reader = csv.reader(f)
+            rows, lines = [], []
+            for r in reader:
+                if r:
+                    rows.append(r)
+                    lines.append(reader.line_num)
     except UnicodeDecodeError as e:
         raise SceneError(f"{path}: not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset {e.start})") from None
+    except csv.Error as e:  # a NUL byte, an unterminated quote, an oversized field
+        raise SceneError(f"{path}: not a CSV table ({e})") from None
     if not rows or rows[0][:2] != ["frame", "time_s"]:
         raise SceneError(f"{path}: expected a header starting with 'frame,time_s'")
-    header = rows[0][2:]
+    names = rows[0]
+    for r, line in zip(rows[1:], lines[1:]):
+        if len(r) != len(names):
+            raise SceneError(f"{path}: line {line} has {len(r)} fields but the header has {len(names)}")
     try:
         data = np.array([[float(v) if v not in ("", "nan", "NaN") else np.nan for v in r] for r in rows[1:]], float)
-    except ValueError as e:
-        raise SceneError(f"{path}: {e}") from None
-    data = data.reshape(-1, len(rows[0]))
-    return header, data[:, 0].astype(int), data[:, 1], data[:, 2:]
+    except ValueError:
+        data = None
+    data = np.empty((0, len(names))) if len(rows) == 1 else data
+    if data is None or not np.all(np.isfinite(data) | np.isnan(data)) or not np.all(np.isfinite(data[:, :2])):
+        _raise_bad_cell(path, names, rows[1:], lines[1:])
+    frames = data[:, 0]
+    bad = np.flatnonzero(frames != np.round(frames))
+    if bad.size:
+        raise SceneError(
+            f"{path}: line {lines[1 + bad[0]]}, column 'frame': not a frame number: {rows[1 + bad[0]][0]!r}"
+        )
+    return names[2:], frames.astype(int), data[:, 1], data[:, 2:]
+
+
+def _raise_bad_cell(path: Path, names: list[str], rows: list[list[str]], lines: list[int]) -> NoReturn:
+    """The :class:`SceneError` of the first cell that is not a number (or a finite one, where it must be)."""
+    for r, line in zip(rows, lines):
+        for j, v in enumerate(r):
+            try:
+                x = float(v) if v not in ("", "nan", "NaN") else np.nan
+            except ValueError:
+                raise SceneError(f"{path}: line {line}, column {names[j]!r}: not a number: {v!r}") from None
+            if math.isinf(x) or (j < 2 and math.isnan(x)):
+                raise SceneError(f"{path}: line {line}, column {names[j]!r}: not a finite number: {v!r}")
+    raise AssertionError("no bad cell")  # pragma: no cover
 
 
 def write_joints_csv(path, joints: np.ndarray, times: np.ndarray, frames=None, extra_columns=None) -> None:
@@ -365,6 +406,11 @@ class Scene:
         return self.meta.get("bayer")
 
     @property
+    def complete(self) -> bool:
+        """False for a scene whose writer did not close cleanly (a killed run: a readable prefix)."""
+        return bool(self.meta.get("complete", True))
+
+    @property
     def times(self) -> np.ndarray:
         return np.arange(self.n_frames) / self.fps
 
@@ -390,7 +436,7 @@ class Scene:
     def background(self, camera: str) -> np.ndarray:
         """Empty frame of ``camera``, (H, W, 3) uint8 BGR."""
         p = self._need(self.path / "background" / f"{camera}.png")
-        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+        img = _imread(p, cv2.IMREAD_UNCHANGED)
         if img is None:
             raise SceneError(f"unreadable image: {p}")
         return img
@@ -411,7 +457,10 @@ class Scene:
         p = self.path / "groundtruth" / "silhouettes" / camera / f"{index:06d}.png"
         if not p.is_file():
             return None
-        return cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 127
+        img = _imread(p, cv2.IMREAD_GRAYSCALE)
+        if img is None:
+            raise SceneError(f"unreadable image: {p}")
+        return img > 127
 
     def _decode(self, img: np.ndarray | None) -> np.ndarray | None:
         if img is not None and self.bayer and img.ndim == 3:
@@ -454,7 +503,7 @@ class Scene:
                         img = img if ok else None
                     else:
                         p = self.image_folder(n) / f"{i:06d}.png"
-                        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED) if p.is_file() else None
+                        img = _imread(p, cv2.IMREAD_UNCHANGED) if p.is_file() else None
                     img = self._decode(img)
                     if img is not None and pattern:
                         img = demosaic_bayer(img, pattern)
@@ -493,7 +542,7 @@ def load_scene(path) -> Scene:
         meta = {**_derive_meta(path, rig, meta), **meta}
     missing = [n for n in meta["cameras"] if n not in rig]
     if missing:
-        raise SceneError(f"{cp}: no calibration for camera(s) {missing}")
+        raise SceneError(f"{mp}: field 'cameras': no calibration for camera(s) {missing} in {cp}")
     return Scene(path, meta, rig.select(meta["cameras"]) if hasattr(rig, "select") else rig)
 
 
@@ -507,22 +556,81 @@ def _read_meta(mp: Path) -> dict:
         raise SceneError(f"{mp}: invalid JSON ({e})") from None
     if not isinstance(meta, dict):
         raise SceneError(f"{mp}: expected a JSON object, got {type(meta).__name__}")
+
+    def bad(key: str, what: str):
+        value = repr(meta[key])
+        value = value if len(value) <= 60 else value[:57] + "..."
+        return SceneError(f"{mp}: field {key!r} must be {what}, not {value}")
+
     if "fps" in meta:
         fps = meta["fps"]
-        ok = isinstance(fps, (int, float)) and not isinstance(fps, bool) and math.isfinite(fps) and fps > 0
-        if not ok:
-            raise SceneError(f"{mp}: field 'fps' must be a positive number (frames per second), not {fps!r}")
+        if not (_is_number(fps) and math.isfinite(fps) and fps > 0):
+            raise bad("fps", "a positive number (frames per second)")
     if "cameras" in meta:
         cams = meta["cameras"]
         if not isinstance(cams, list) or not cams or not all(isinstance(c, str) and c for c in cams):
-            raise SceneError(f"{mp}: field 'cameras' must be a non-empty list of camera names, not {cams!r}")
-    fmt = meta.get("format", "video")
-    if fmt not in ("video", "images"):
-        raise SceneError(f"{mp}: field 'format' must be 'video' or 'images', not {fmt!r}")
+            raise bad("cameras", "a non-empty list of camera names")
+        if len(set(cams)) != len(cams):
+            raise SceneError(f"{mp}: field 'cameras' names a camera twice: {cams}")
+    if meta.get("format", "video") not in ("video", "images"):
+        raise bad("format", "'video' or 'images'")
     for key in ("videos", "image_folders"):
-        if key in meta and not isinstance(meta[key], dict):
-            raise SceneError(f"{mp}: field {key!r} must map camera names to file names, not {meta[key]!r}")
+        if key in meta:
+            files = meta[key]
+            if not isinstance(files, dict) or not all(isinstance(v, str) and v for v in files.values()):
+                raise bad(key, "a map of camera names to file names")
+            _check_distinct_files(mp, key, files)
+    for key in ("n_frames", "frames_written"):
+        n = meta.get(key)
+        if n is not None and not (isinstance(n, int) and not isinstance(n, bool) and n >= 0):
+            raise bad(key, "a number of frames (an integer >= 0) or null")
+    dropped = meta.get("dropped")
+    if dropped is not None and not (
+        isinstance(dropped, dict)
+        and all(
+            isinstance(v, list) and all(isinstance(i, int) and not isinstance(i, bool) for i in v)
+            for v in dropped.values()
+        )
+    ):
+        raise bad("dropped", "a map of camera names to lists of frame numbers")
+    bayer = meta.get("bayer")
+    if bayer is not None and not (isinstance(bayer, str) and _is_bayer_pattern(bayer)):
+        raise bad("bayer", "null or a Bayer pattern (BG, GB, RG, GR or RGGB, GRBG, BGGR, GBRG)")
+    if "video_ext" in meta and not isinstance(meta["video_ext"], str):
+        raise bad("video_ext", "a file extension such as '.mp4'")
+    if "complete" in meta and not isinstance(meta["complete"], bool):
+        raise bad("complete", "true or false")
     return meta
+
+
+def _imread(p: Path, flags: int) -> np.ndarray | None:
+    """``cv2.imread``, None for a file it cannot decode (some broken files raise instead of returning None)."""
+    try:
+        img = cv2.imread(str(p), flags)
+    except cv2.error:
+        return None
+    return img if img is not None and img.size else None
+
+
+def _is_bayer_pattern(name: str) -> bool:
+    try:
+        pattern_name(name)
+    except ValueError:
+        return False
+    return True
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _check_distinct_files(where, key: str, files: Mapping[str, str]) -> None:
+    """One file given for two cameras is a mistake (the same view twice), not a rig: say which."""
+    seen: dict[str, str] = {}
+    for cam, name in files.items():
+        if name in seen:
+            raise SceneError(f"{where}: field {key!r} gives the same file {name!r} for cameras {seen[name]} and {cam}")
+        seen[name] = cam
 
 
 def _derive_meta(path: Path, rig, meta: dict) -> dict:
