@@ -46,6 +46,8 @@ from ambicap.io.scene import read_joints_csv, read_states_csv
 T = 3
 SIZE = (32, 24)
 NAMES = ["cam01", "cam02"]
+# A reader that casts garbage (NaN or 1e300 to int) only warns: make that a failure here.
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 ODD_VALUES = [None, "abc", -1, 0, 1e300, float("nan"), float("inf"), [], [1, "x"], {}, {"a": 1}, "", True, "cam01"]

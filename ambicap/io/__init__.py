@@ -1,7 +1,8 @@
 """Input/output: scene folders, multi-camera inputs of the tracker, and its streaming result writers.
 
 Inputs: :mod:`~ambicap.io.sources` (one frame source per camera),
-:mod:`~ambicap.io.naming` (camera names <-> files), :mod:`~ambicap.io.multicam`
+:mod:`~ambicap.io.naming` (camera names <-> files), :mod:`~ambicap.io.size_policy`
+(frames not of the calibration's size), :mod:`~ambicap.io.multicam`
 (:func:`open_inputs`, the synchronised :class:`MultiCameraInput`),
 :mod:`~ambicap.io.scene` (the scene folder). Outputs: :mod:`~ambicap.io.outputs`
 (CSV, TRC, run.json) and :mod:`~ambicap.io.bvh_writer`. Drawing (overlay

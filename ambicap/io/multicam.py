@@ -20,23 +20,13 @@ for a Bayer scene, see ``bayer``). Calibration files are read by
 ``.qca.txt``, EasyMocap ``intri.yml`` + ``extri.yml``). The camera <-> source
 mapping is logged (logger ``"ambicap"``, INFO).
 
-Image size policy
------------------
-For each camera whose source size ``(w, h)`` differs from the calibration's
-``(W, H)`` a warning is logged once, and:
-
-* if every axis differs by at most 2 % (e.g. 1080 vs 1088 in the shipped real
-  sequence: encoder padding or cropping), the image was cropped or padded at
-  the right/bottom: the calibration's intrinsics *and size* are kept for
-  projection (``rig``), the actual size is reported in ``image_sizes``
-  (with ``pad_to_calibration=True`` each frame is padded with black or cropped
-  at the right/bottom to the calibration size instead);
-* else, if the aspect ratios agree within 1 %, the video was resized: the
-  camera is replaced by :meth:`Camera.resized` (intrinsics scaled);
-* otherwise it is an :class:`InputError`.
-
-A background image must have the size of its camera's frames (as read, or as
-delivered with ``pad_to_calibration``); any other size is an :class:`InputError`.
+Image sizes
+-----------
+A source whose size differs from the calibration's is handled by
+:mod:`ambicap.io.size_policy` (kept as a few pixels of cropping/padding,
+taken as a resize, or an :class:`InputError`). A background image must have
+the size of its camera's frames (as read, or as delivered with
+``pad_to_calibration``); any other size is an :class:`InputError`.
 
 Length and frame rate
 ---------------------
@@ -85,15 +75,22 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .naming import IMAGE_EXTENSIONS, match_cameras, normalise_name, pick_sources, select_cameras
+from .naming import (
+    IMAGE_EXTENSIONS,
+    check_distinct_sources,
+    match_cameras,
+    normalise_name,
+    parse_camera_selection,
+    pick_sources,
+    select_cameras,
+)
+from .size_policy import fit_to_size, size_policy
 from .sources import FrameSource, ImageFolderSource, VideoSource, imread, open_source, parse_frames
 
 __all__ = ["InputError", "MultiCameraInput", "open_inputs", "real_sequence_path"]
 
 log = logging.getLogger("ambicap")
 
-_CROP_TOL = 0.02  # per-axis relative size difference treated as cropping/padding
-_ASPECT_TOL = 0.01  # aspect-ratio difference treated as a resize
 _DEFAULT_FPS = 30.0
 _SUMMARY_EVERY = 100  # rate limit of repeated bad-frame warnings (one per this many)
 _PREFETCH = 2  # frames decoded ahead by the reader thread of file inputs
@@ -261,15 +258,6 @@ class MultiCameraInput:
         elif count % _SUMMARY_EVERY == 0:
             log.warning("camera %s: %d frames so far %s (last at frame %d)", cam, count, what, index)
 
-    def _fit(self, cam: str, img: np.ndarray) -> np.ndarray:
-        W, H = self.rig[cam].size
-        h, w = img.shape[:2]
-        if (w, h) == (W, H):
-            return img
-        out = np.zeros((H, W) + img.shape[2:], img.dtype)
-        out[: min(h, H), : min(w, W)] = img[:H, :W]
-        return out
-
     def _read_one(self, cam: str, index: int):
         img, status = self._sources[cam].read(index)
         if status == "ok" and img is not None and not img.any():
@@ -360,7 +348,7 @@ class MultiCameraInput:
                     if self.bayer and img.ndim == 3:
                         img = np.ascontiguousarray(img[..., 0])  # a raw mosaic stored in a colour video
                     if self.pad_to_calibration:
-                        img = self._fit(cam, img)
+                        img = fit_to_size(img, self.rig[cam].size)
                     st.delivered += 1
                     images[cam] = img
                     continue
@@ -418,45 +406,6 @@ class MultiCameraInput:
         return False
 
 
-# ------------------------------------------------------------------ size policy
-def _size_policy(cam, size: tuple[int, int], where: str):
-    """``(camera for projection, policy)`` for a source of ``size`` (see the module docstring)."""
-    W, H = cam.size
-    w, h = size
-    if (w, h) == (W, H):
-        return cam, "same"
-    dx, dy = abs(w - W) / W, abs(h - H) / H
-    if dx <= _CROP_TOL and dy <= _CROP_TOL:
-        log.warning(
-            "camera %s: image is %dx%d but the calibration says %dx%d (%s); a few pixels of "
-            "padding/cropping: keeping the calibration's intrinsics and principal point",
-            cam.name,
-            w,
-            h,
-            W,
-            H,
-            where,
-        )
-        return cam, "cropped"
-    if abs((w / h) / (W / H) - 1.0) <= _ASPECT_TOL:
-        log.warning(
-            "camera %s: image is %dx%d but the calibration says %dx%d (%s); same aspect ratio: "
-            "the video was resized, scaling the intrinsics by %.4g",
-            cam.name,
-            w,
-            h,
-            W,
-            H,
-            where,
-            w / W,
-        )
-        return cam.resized((w, h)), "resized"
-    raise InputError(
-        f"camera {cam.name}: image size {w}x{h} ({where}) does not fit the calibration's {W}x{H} "
-        f"(neither a resize nor a few pixels of cropping): wrong calibration or wrong video?"
-    )
-
-
 def _load_calibration(calib):
     from ..cameras import load_calibration
 
@@ -505,6 +454,8 @@ def _load_backgrounds(background, names: Sequence[str], sizes: Mapping[str, Sequ
 
 
 def _scene_sources(sc, names: Sequence[str], stack: ExitStack) -> dict[str, FrameSource]:
+    paths = {n: sc.video_path(n) if sc.format == "video" else sc.image_folder(n) for n in names}
+    check_distinct_sources(paths, field="scene")
     src: dict[str, FrameSource] = {}
     for n in names:
         if sc.format == "video":
@@ -557,8 +508,7 @@ def open_inputs(
         size; its ``field`` names the parameter the problem is about.
     """
     frame_range = parse_frames(frames)
-    if isinstance(cameras, str):
-        cameras = [c.strip() for c in cameras.split(",") if c.strip()]
+    cameras = parse_camera_selection(cameras)
     bayer = None
     scene_path = None
     # Every source opened so far is closed again if a later step fails.
@@ -599,6 +549,7 @@ def open_inputs(
                 pairs, how = pick_sources(candidates, src_names)
             else:
                 pairs, how = match_cameras(candidates, src_names)
+            check_distinct_sources({cam: videos[j] for cam, j in pairs})
             src = {}
             for cam, j in pairs:
                 src[cam] = open_source(videos[j], what=f"input of camera {cam}")
@@ -621,7 +572,7 @@ def open_inputs(
         cams, policy, sizes, calib_sizes = [], {}, {}, {}
         for c in rig:
             size = src[c.name].size
-            cam, pol = _size_policy(c, size, src[c.name].path)
+            cam, pol = size_policy(c, size, src[c.name].path)
             cams.append(cam)
             policy[c.name], sizes[c.name], calib_sizes[c.name] = pol, tuple(size), tuple(c.size)
         from ..cameras import CameraRig

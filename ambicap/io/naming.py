@@ -8,21 +8,36 @@ by name (fewer sources than calibration cameras select that subset).
 Otherwise, with as many sources as cameras, the unmatched ones are paired in
 order (:func:`match_cameras` says so; :func:`ambicap.io.open_inputs` warns).
 A selection of cameras (``cameras=``) is resolved against the calibration
-first (:func:`select_cameras`). A mismatch that cannot be resolved is an
-:class:`~ambicap.io.errors.InputError` naming both lists, with
-``field="cameras"``.
+first (:func:`select_cameras`); a selection is a list of names or a
+comma-separated string (:func:`parse_camera_selection`), and an empty name in
+it (``""``, ``","``, ``"cam1,"``) is an error rather than "all cameras": a
+front end that splits its option must hand the names over as given. A
+mismatch that cannot be resolved is an :class:`~ambicap.io.errors.InputError`
+naming both lists, with ``field="cameras"``. One file (or camera index) given
+for two cameras is an error too (:func:`check_distinct_sources`,
+``field="videos"``): every camera would see the other's view.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 import re
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["IMAGE_EXTENSIONS", "VIDEO_EXTENSIONS", "normalise_name", "match_cameras", "select_cameras", "pick_sources"]
+__all__ = [
+    "IMAGE_EXTENSIONS",
+    "VIDEO_EXTENSIONS",
+    "normalise_name",
+    "match_cameras",
+    "parse_camera_selection",
+    "select_cameras",
+    "pick_sources",
+    "check_distinct_sources",
+]
 
 log = logging.getLogger("ambicap")
 
@@ -133,3 +148,47 @@ def pick_sources(cams: Sequence[str], srcs: Sequence[str]) -> tuple[list[tuple[s
         pairs.append((c, hits[0]))
     log.info("using %d of the %d inputs (by name): %s", len(pairs), len(srcs), [srcs[j] for _, j in pairs])
     return pairs, "name"
+
+
+def parse_camera_selection(cameras) -> list[str] | None:
+    """A camera selection as a list of names: None (all cameras), a list, or a comma-separated string.
+
+    Names are stripped of blanks. An empty selection or an empty name (``""``,
+    ``","``, ``["cam1", ""]``) is an :class:`InputError` (``field="cameras"``),
+    not "all cameras": it is a typo or an empty shell variable.
+    """
+    if cameras is None:
+        return None
+    given = cameras
+    names = [c.strip() for c in cameras.split(",")] if isinstance(cameras, str) else [str(c).strip() for c in cameras]
+    if not names or not all(names):
+        raise InputError(
+            f"empty camera name in the camera selection {given!r}: name the cameras to use, "
+            "or give no selection for all cameras",
+            field="cameras",
+        )
+    return names
+
+
+def _source_identity(spec) -> tuple:
+    """What makes two sources the same: the camera index, or the file (links and relative paths resolved)."""
+    if isinstance(spec, int) or (isinstance(spec, str) and spec.strip().isdigit()):
+        return ("live", int(spec))
+    try:
+        st = os.stat(spec)
+    except OSError:
+        return ("path", os.path.realpath(spec))
+    return ("file", st.st_dev, st.st_ino)
+
+
+def check_distinct_sources(sources: Mapping[str, object], field: str = "videos") -> None:
+    """:class:`InputError` when one file, folder or camera index is given for two cameras.
+
+    ``sources`` maps camera names to their source (path or camera index).
+    """
+    seen: dict[tuple, str] = {}
+    for cam, spec in sources.items():
+        key = _source_identity(spec)
+        if key in seen:
+            raise InputError(f"the same input {spec} is given for cameras {seen[key]} and {cam}", field=field)
+        seen[key] = cam

@@ -271,8 +271,8 @@ def read_trc(path) -> tuple[dict, list[str], np.ndarray, np.ndarray, np.ndarray]
             bad = next(v for v in cells if v.strip() and not _is_float(v))
             raise FileFormatError(f"{path}: line {number}: not a number: {bad!r}") from None
         frame = values[-1][0]
-        if not (math.isfinite(frame) and frame == round(frame)):
-            raise FileFormatError(f"{path}: line {number}: Frame# must be an integer, not {cells[0]!r}")
+        if not (math.isfinite(frame) and frame == round(frame) and 0 <= frame <= 2**53):
+            raise FileFormatError(f"{path}: line {number}: Frame# must be an integer >= 0, not {cells[0]!r}")
     if values:
         data = np.array(values, float)
     return header, names, data[:, 0].astype(int), data[:, 1], data[:, 2:].reshape(-1, m, 3)

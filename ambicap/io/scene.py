@@ -82,6 +82,7 @@ log = logging.getLogger("ambicap")
 
 _FMT = "%.9g"
 _DEFAULT_FPS = 30.0  # frame rate of a scene of image folders without scene.json
+_MAX_FRAME = 2**53  # larger frame numbers are not exact in the float64 columns
 
 
 class SceneError(FileFormatError):
@@ -147,10 +148,11 @@ def _read_table(path) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
     if data is None or not np.all(np.isfinite(data) | np.isnan(data)) or not np.all(np.isfinite(data[:, :2])):
         _raise_bad_cell(path, names, rows[1:], lines[1:])
     frames = data[:, 0]
-    bad = np.flatnonzero(frames != np.round(frames))
+    bad = np.flatnonzero((frames != np.round(frames)) | (frames < 0) | (frames > _MAX_FRAME))
     if bad.size:
+        i = bad[0]
         raise SceneError(
-            f"{path}: line {lines[1 + bad[0]]}, column 'frame': not a frame number: {rows[1 + bad[0]][0]!r}"
+            f"{path}: line {lines[1 + i]}, column 'frame': not a frame number (an integer >= 0): {rows[1 + i][0]!r}"
         )
     return names[2:], frames.astype(int), data[:, 1], data[:, 2:]
 
