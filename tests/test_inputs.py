@@ -421,3 +421,78 @@ def test_input_errors_name_their_field_not_a_command_line_option(tmp_path):
             open_inputs(**kwargs)
         assert e.value.field == field, kwargs
         assert "--" not in str(e.value), str(e.value)
+
+
+# ----------------------------------------------------------------- silently accepted mistakes
+def test_the_same_input_for_two_cameras_is_an_error(tmp_path):
+    calib = _calib(tmp_path, ["cam_01", "cam_02"])
+    a = _video(tmp_path / "cam01.mp4")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "link.mp4").symlink_to(a)
+    images = _images(tmp_path / "frames")
+    for videos in ([a, a], [a, tmp_path / "sub" / ".." / "cam01.mp4"], [a, tmp_path / "link.mp4"], [images, images]):
+        with pytest.raises(InputError) as e:
+            open_inputs(calib=calib, videos=videos)
+        msg = str(e.value)
+        assert "\n" not in msg and "same input" in msg and "cam_01 and cam_02" in msg and e.value.field == "videos"
+
+
+def test_a_scene_giving_one_video_to_two_cameras_is_an_error(tmp_path):
+    import json
+
+    path = _scene(tmp_path)
+    meta = json.loads((path / "scene.json").read_text())
+    meta["videos"] = {"cam_b": "cam_a.mp4"}
+    (path / "scene.json").write_text(json.dumps(meta))
+    with pytest.raises(InputError) as e:
+        open_inputs(scene=path)
+    assert "cam_a.mp4" in str(e.value) and "cam_a and cam_b" in str(e.value) and e.value.field == "scene"
+    meta["videos"] = {"cam_a": "cam_a.mp4", "cam_b": "cam_a.mp4"}
+    (path / "scene.json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match="field 'videos' gives the same file 'cam_a.mp4' for cameras cam_a and cam_b"):
+        open_inputs(scene=path)
+
+
+@pytest.mark.parametrize("cameras", ["", ",", " , ", "cam_01,", ["cam_01", ""], [""], [" "], []])
+def test_an_empty_camera_name_is_an_error_not_all_cameras(tmp_path, cameras):
+    calib = _calib(tmp_path, ["cam_01", "cam_02"])
+    vids = [_video(tmp_path / "cam01.mp4"), _video(tmp_path / "cam02.mp4")]
+    with pytest.raises(InputError) as e:
+        open_inputs(calib=calib, videos=vids, cameras=cameras)
+    assert e.value.field == "cameras" and "empty camera name" in str(e.value) and "\n" not in str(e.value)
+    scene = _scene(tmp_path / "s")
+    with pytest.raises(InputError, match="empty camera name"):
+        open_inputs(scene=scene, cameras=cameras)
+    with open_inputs(calib=calib, videos=vids, cameras=" cam_02 , cam_01 ") as inp:  # blanks around names are fine
+        assert inp.camera_names == ["cam_02", "cam_01"]
+
+
+# ----------------------------------------------------------------- cameras that deliver nothing or change size
+def test_camera_that_delivers_nothing_gives_none_with_one_warning(tmp_path, caplog):
+    calib = _calib(tmp_path, ["cam_01", "cam_02"])
+    vids = [_video(tmp_path / "cam01.mp4", n=5), _video(tmp_path / "cam02.mp4", n=5)]
+    inp = open_inputs(calib=calib, videos=vids)
+    inp._sources["cam_01"].cap = _FailingCapture(inp._sources["cam_01"].cap, 0)
+    with caplog.at_level(logging.WARNING, logger="ambicap"):
+        frames = list(inp)
+    assert [i for i, _, _ in frames] == [0, 1, 2, 3, 4]
+    assert all(ims["cam_01"] is None and ims["cam_02"] is not None for _, _, ims in frames)
+    warned = _warnings(caplog, "stopped delivering at frame 0")
+    assert len(warned) == 1 and "cam_01" in warned[0].getMessage()
+    assert inp.summary()["cam_01"]["ended_at"] == 0 and inp.summary()["cam_01"]["delivered"] == 0
+    inp.close()
+
+
+def test_image_folder_whose_frames_change_size_gives_none_for_those(tmp_path, caplog):
+    calib = _calib(tmp_path, ["cam_01", "cam_02"])
+    a = _images(tmp_path / "cam01", n=6)
+    for i in (2, 4):
+        cv2.imwrite(str(a / f"{i:06d}.png"), _frame(i, (32, 24)))
+    b = _images(tmp_path / "cam02", n=6)
+    with caplog.at_level(logging.WARNING, logger="ambicap"):
+        with open_inputs(calib=calib, videos=[a, b], fps=10) as inp:
+            got = {i: ims["cam_01"] is None for i, _, ims in inp}
+            assert inp.summary()["cam_01"]["wrong_size"] == 2
+    assert got == {0: False, 1: False, 2: True, 3: False, 4: True, 5: False}
+    warned = _warnings(caplog, "frame of shape (24, 32, 3)")
+    assert len(warned) == 1 and "cam_01" in warned[0].getMessage()

@@ -39,10 +39,12 @@ seconds since the first frame.
 
 Bad frames
 ----------
-A frame that cannot be decoded, or is all zero, is ``None`` for that camera,
-with a warning (the first one per camera, then one summary per 100 more). A
-video whose ``read()`` fails before the common length has stopped delivering:
-it gives ``None`` from then on, with one warning, while the other cameras go
+A frame that cannot be decoded, is all zero, or is not of the shape of the
+camera's first frame (a source whose frames change size) is ``None`` for that
+camera, with a warning (the first one per camera, then one summary per 100
+more). A video whose ``read()`` fails before the common length has stopped
+delivering (from its first frame on: a camera that delivers nothing): it
+gives ``None`` from then on, with one warning, while the other cameras go
 on. Iteration ends at the common length, at ``frames``' stop, or when every
 source has ended. Per-camera counts are in :attr:`MultiCameraInput.stats`.
 
@@ -111,6 +113,8 @@ class _CamState:
     corrupt: int = 0
     missing: int = 0
     black: int = 0
+    wrong_size: int = 0
+    shape: tuple | None = None  # of the camera's first decoded frame
     ended_at: int | None = None
     delivered: int = 0
     _reported: dict = field(default_factory=dict)
@@ -232,6 +236,7 @@ class MultiCameraInput:
                 "corrupt": s.corrupt,
                 "missing": s.missing,
                 "black": s.black,
+                "wrong_size": s.wrong_size,
                 "ended_at": s.ended_at,
             }
             for n, s in self.stats.items()
@@ -345,6 +350,11 @@ class MultiCameraInput:
                     continue
                 img, status = frame[cam] if frame is not None else self._read_one(cam, index)
                 if status == "ok":
+                    # A source whose frames change size (clips joined, a mixed image folder)
+                    # would break every per-camera image of later stages.
+                    st.shape = img.shape if st.shape is None else st.shape
+                    status = "ok" if img.shape == st.shape else "wrong_size"
+                if status == "ok":
                     if self.bayer and img.ndim == 3:
                         img = np.ascontiguousarray(img[..., 0])  # a raw mosaic stored in a colour video
                     if self.pad_to_calibration:
@@ -375,6 +385,10 @@ class MultiCameraInput:
                 elif status == "black":
                     st.black += 1
                     self._warn_bad(cam, status, index, st.black, "empty (all-zero) frame")
+                elif status == "wrong_size":
+                    st.wrong_size += 1
+                    what = f"frame of shape {img.shape}, not the {st.shape} of its first frame"
+                    self._warn_bad(cam, status, index, st.wrong_size, what)
             if n_ended == len(self.camera_names):
                 if self.common_length is not None and index < self.common_length:
                     log.warning(
