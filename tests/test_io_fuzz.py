@@ -25,7 +25,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ambicap.body import KEYPOINTS, BodyModel
@@ -48,7 +48,8 @@ SIZE = (32, 24)
 NAMES = ["cam01", "cam02"]
 # A reader that casts garbage (NaN or 1e300 to int) only warns: make that a failure here.
 pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
-FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+# derandomize: the same examples on every run (a reproducible suite); raise max_examples locally to hunt.
+FUZZ = settings(max_examples=150, deadline=None, derandomize=True)
 
 ODD_VALUES = [None, "abc", -1, 0, 1e300, float("nan"), float("inf"), [], [1, "x"], {}, {"a": 1}, "", True, "cam01"]
 ODD_CELLS = ["abc", "", "nan", "inf", "-inf", "1e999", "0x10", "1.5", "--", " ", "NaN", "1e300"]

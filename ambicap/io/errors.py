@@ -1,4 +1,4 @@
-"""The errors of :mod:`ambicap.io`: :class:`InputError` (with the input field it is about) and :class:`FileFormatError`.
+"""The errors of :mod:`ambicap.io`: :class:`InputError` (with the input field it is about), :class:`FileFormatError`.
 
 The library names what is wrong in its own terms; a front end (the command
 line) maps :attr:`InputError.field` to its own option names. Both are
@@ -8,7 +8,7 @@ value (and the field, where there is one).
 
 from __future__ import annotations
 
-__all__ = ["InputError", "FileFormatError", "INPUT_FIELDS"]
+__all__ = ["InputError", "FileFormatError", "SceneError", "INPUT_FIELDS"]
 
 #: Values of :attr:`InputError.field`: the parameters of :func:`ambicap.io.open_inputs`
 #: (and ``holdout``, the camera a tracking run leaves out).
@@ -37,5 +37,9 @@ class FileFormatError(ValueError):
     """A file ambicap reads (scene.json, a CSV table, a TRC file) is missing or malformed.
 
     The message is one line naming the file and, where there is one, the
-    field, row or column. :class:`ambicap.io.SceneError` is the scene folder's kind.
+    field, row or column. :class:`SceneError` is the scene folder's kind.
     """
+
+
+class SceneError(FileFormatError):
+    """A scene folder or one of its files (scene.json, a CSV table, an image) is missing or malformed."""

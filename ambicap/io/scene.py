@@ -29,9 +29,12 @@ raw frames, see :mod:`ambicap.imaging.bayer`), ``model_kind``,
 ``subject_dimensions`` (:meth:`BodyDimensions.as_dict`), ``dropped``
 (``{camera: [frame, ...]}``), ``config`` and ``software`` ({"ambicap": version}).
 A ``videos`` entry (``{camera: file name}``) names video files that are not
-``<camera><video_ext>``. ``fps`` must be a positive number and ``cameras`` a
-list of names; anything else, or a file that is not UTF-8 JSON, is a
-:class:`SceneError` naming the file and the field.
+``<camera><video_ext>`` (one file for two cameras is an error). The fields
+the reader uses are checked: ``fps`` a positive number, ``cameras`` a list of
+distinct names, ``n_frames``/``frames_written`` integers >= 0 or null,
+``dropped`` lists of frame numbers, ``bayer`` null or a pattern, ``format``,
+``video_ext``, ``complete`` of their types; anything else, or a file that is
+not UTF-8 JSON, is a :class:`SceneError` naming the file and the field.
 
 Frame ``i`` is at ``time_s = i / fps``. A dropped frame is *missing* from an
 image sequence (its file is absent) and *black* (or a duplicate of the
@@ -40,14 +43,12 @@ is listed in ``dropped``. :meth:`Scene.frames` yields ``None`` for a missing
 image file and the decoded frame otherwise (a tracker must cope with black
 or repeated frames as with a real camera; ``dropped`` is for evaluation).
 
-CSV files are plain comma-separated text with a header row, written with
-``repr``-exact floats (``%.9g``), so that values survive a round trip to
-float32 precision or better.
+The ground-truth CSV tables are read and written by :mod:`ambicap.io.tables`
+(re-exported here).
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import logging
 import math
@@ -55,17 +56,16 @@ import os
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NoReturn
 
 import cv2
 import numpy as np
 
-from ..body.keypoints import KEYPOINTS, keypoint_columns
 from ..imaging.bayer import demosaic as demosaic_bayer
 from ..imaging.bayer import pattern_name
 from ._json import json_default
-from .errors import FileFormatError
+from .errors import SceneError
 from .naming import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS, normalise_name
+from .tables import read_joints_csv, read_states_csv, write_joints_csv, write_states_csv
 
 __all__ = [
     "SceneError",
@@ -80,137 +80,7 @@ __all__ = [
 
 log = logging.getLogger("ambicap")
 
-_FMT = "%.9g"
 _DEFAULT_FPS = 30.0  # frame rate of a scene of image folders without scene.json
-_MAX_FRAME = 2**53  # larger frame numbers are not exact in the float64 columns
-
-
-class SceneError(FileFormatError):
-    """A scene folder or one of its files is missing or malformed (one line naming the file and field)."""
-
-
-# ------------------------------------------------------------------ CSV files
-def _write_table(path, header: list[str], frames, times, values: np.ndarray, extra_columns=None):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    T = values.shape[0]
-    frames = np.arange(T) if frames is None else np.asarray(frames, int)
-    times = np.asarray(times, float)
-    if frames.shape != (T,) or times.shape != (T,):
-        raise ValueError(f"frames and times must have shape ({T},), got {frames.shape} and {times.shape}")
-    cols = [values]
-    names = list(header)
-    for name, col in (extra_columns or {}).items():
-        col = np.asarray(col, float).reshape(T, -1)
-        cols.append(col)
-        names += [name] if col.shape[1] == 1 else [f"{name}_{k}" for k in range(col.shape[1])]
-    data = np.concatenate(cols, axis=1)
-    with open(path, "w", newline="") as f:
-        f.write(",".join(["frame", "time_s"] + names) + "\n")
-        for i in range(T):
-            f.write(f"{frames[i]},{_FMT % times[i]}," + ",".join(_FMT % v for v in data[i]) + "\n")
-
-
-def _read_table(path) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
-    """``(column names after time_s, frames (T,) int, times (T,) s, values (T, C))`` of a CSV table.
-
-    Empty fields (and ``nan``) are NaN; blank lines are skipped. Anything
-    else that is not a finite number, a frame number that is not an integer,
-    a non-finite time or a row whose length is not the header's is a
-    :class:`SceneError` naming the file, the line and the column.
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise SceneError(f"missing file: {path}")
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            reader = csv.reader(f)
-            rows, lines = [], []
-            for r in reader:
-                if r:
-                    rows.append(r)
-                    lines.append(reader.line_num)
-    except UnicodeDecodeError as e:
-        raise SceneError(f"{path}: not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset {e.start})") from None
-    except csv.Error as e:  # a NUL byte, an unterminated quote, an oversized field
-        raise SceneError(f"{path}: not a CSV table ({e})") from None
-    if not rows or rows[0][:2] != ["frame", "time_s"]:
-        raise SceneError(f"{path}: expected a header starting with 'frame,time_s'")
-    names = rows[0]
-    for r, line in zip(rows[1:], lines[1:]):
-        if len(r) != len(names):
-            raise SceneError(f"{path}: line {line} has {len(r)} fields but the header has {len(names)}")
-    try:
-        data = np.array([[float(v) if v not in ("", "nan", "NaN") else np.nan for v in r] for r in rows[1:]], float)
-    except ValueError:
-        data = None
-    data = np.empty((0, len(names))) if len(rows) == 1 else data
-    if data is None or not np.all(np.isfinite(data) | np.isnan(data)) or not np.all(np.isfinite(data[:, :2])):
-        _raise_bad_cell(path, names, rows[1:], lines[1:])
-    frames = data[:, 0]
-    bad = np.flatnonzero((frames != np.round(frames)) | (frames < 0) | (frames > _MAX_FRAME))
-    if bad.size:
-        i = bad[0]
-        raise SceneError(
-            f"{path}: line {lines[1 + i]}, column 'frame': not a frame number (an integer >= 0): {rows[1 + i][0]!r}"
-        )
-    return names[2:], frames.astype(int), data[:, 1], data[:, 2:]
-
-
-def _raise_bad_cell(path: Path, names: list[str], rows: list[list[str]], lines: list[int]) -> NoReturn:
-    """The :class:`SceneError` of the first cell that is not a number (or a finite one, where it must be)."""
-    for r, line in zip(rows, lines):
-        for j, v in enumerate(r):
-            try:
-                x = float(v) if v not in ("", "nan", "NaN") else np.nan
-            except ValueError:
-                raise SceneError(f"{path}: line {line}, column {names[j]!r}: not a number: {v!r}") from None
-            if math.isinf(x) or (j < 2 and math.isnan(x)):
-                raise SceneError(f"{path}: line {line}, column {names[j]!r}: not a finite number: {v!r}")
-    raise AssertionError("no bad cell")  # pragma: no cover
-
-
-def write_joints_csv(path, joints: np.ndarray, times: np.ndarray, frames=None, extra_columns=None) -> None:
-    """Write keypoints to ``frame,time_s,pelvis_x,pelvis_y,pelvis_z,...``.
-
-    Parameters
-    ----------
-    path : output file.
-    joints : (T, 17, 3) keypoints in :data:`KEYPOINTS` order (m, world); NaN allowed.
-    times : (T,) times (s).
-    frames : (T,) frame numbers (default 0..T-1).
-    extra_columns : optional {name: (T,) or (T, k)} appended columns.
-    """
-    joints = np.asarray(joints, float)
-    if joints.ndim != 3 or joints.shape[1:] != (len(KEYPOINTS), 3):
-        raise ValueError(f"joints must have shape (T, {len(KEYPOINTS)}, 3), got {joints.shape}")
-    _write_table(path, list(keypoint_columns()), frames, times, joints.reshape(len(joints), -1), extra_columns)
-
-
-def read_joints_csv(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Read a joints CSV: ``(frames (T,) int, times (T,) s, joints (T, 17, 3) m)``.
-
-    Extra columns after the keypoints are ignored.
-    """
-    header, frames, times, data = _read_table(path)
-    cols = list(keypoint_columns())
-    if header[: len(cols)] != cols:
-        raise SceneError(f"{path}: columns do not match the 17 keypoints (pelvis_x, pelvis_y, ...)")
-    return frames, times, data[:, : len(cols)].reshape(-1, len(KEYPOINTS), 3)
-
-
-def write_states_csv(path, states: np.ndarray, times: np.ndarray, dof_names: Sequence[str], frames=None) -> None:
-    """Write model states ``(T, D)`` to ``frame,time_s,<dof names>`` (m, rad)."""
-    states = np.asarray(states, float)
-    if states.ndim != 2 or states.shape[1] != len(dof_names):
-        raise ValueError(f"states must have shape (T, {len(dof_names)}), got {states.shape}")
-    _write_table(path, list(dof_names), frames, times, states)
-
-
-def read_states_csv(path) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
-    """Read a states CSV: ``(frames (T,), times (T,), states (T, D), dof_names)``."""
-    header, frames, times, data = _read_table(path)
-    return frames, times, data, header
 
 
 # --------------------------------------------------------------------- writer
