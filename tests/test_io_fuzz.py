@@ -41,7 +41,8 @@ from ambicap.io import (
     open_inputs,
     read_trc,
 )
-from ambicap.io.scene import read_joints_csv, read_states_csv
+from ambicap.io.sources import parse_frames
+from ambicap.io.tables import read_joints_csv, read_states_csv
 
 T = 3
 SIZE = (32, 24)
@@ -175,6 +176,11 @@ def _check_scene(sc, path: Path) -> None:
         except SceneError as e:
             _assert_one_line_naming(e, path)
     assert isinstance(sc.complete, bool)
+    try:
+        for _, images in sc.frames(stop=2, demosaic=True):
+            assert set(images) == set(names)
+    except SceneError as e:
+        _assert_one_line_naming(e, path)
 
 
 def _load_and_check(path: Path) -> None:
@@ -311,3 +317,32 @@ def test_unreadable_background_png_is_one_line(template):
         with pytest.raises(SceneError) as e:
             load_scene(path).background("cam01")
         _assert_one_line_naming(e.value, path / "background" / "cam01.png")
+
+
+_FRAME_VALUES = st.one_of(st.none(), st.integers(-3, 12), st.sampled_from([1.5, "a", True, float("nan")]))
+
+
+@FUZZ
+@given(
+    frames=st.one_of(
+        st.none(),
+        st.text(alphabet="0123456789:-ab ", max_size=8),
+        st.builds(slice, _FRAME_VALUES, _FRAME_VALUES, _FRAME_VALUES),
+        st.sampled_from([5, 2.5, [1, 2], b"1:2"]),
+    )
+)
+def test_frame_range_is_a_slice_of_integers_or_an_input_error(frames):
+    try:
+        s = parse_frames(frames)
+    except InputError as e:
+        assert e.field == "frames" and "\n" not in str(e)
+        return
+    assert isinstance(s.start, int) and s.start >= 0 and isinstance(s.step, int) and s.step > 0
+    assert s.stop is None or (isinstance(s.stop, int) and s.stop > s.start)
+
+
+@pytest.mark.parametrize("fps", ["25", float("inf"), float("nan"), -1, 0, True, [25]])
+def test_bad_fps_argument_is_an_input_error(template, fps):
+    with pytest.raises(InputError) as e:
+        open_inputs(scene=template, fps=fps)
+    assert e.value.field == "fps" and "\n" not in str(e.value)

@@ -66,6 +66,7 @@ calibration TOML layout (github.com/perfanalytics/pose2sim).
 from __future__ import annotations
 
 import logging
+import math
 import queue
 import threading
 import time
@@ -615,8 +616,8 @@ def open_inputs(
             else:
                 fps = _DEFAULT_FPS
                 log.warning("no frame rate known for the inputs (image folders): assuming %g Hz (set fps)", fps)
-        if not fps > 0:
-            raise InputError(f"frame rate must be positive, not {fps}", field="fps")
+        if isinstance(fps, bool) or not isinstance(fps, (int, float, np.number)) or not 0 < fps < math.inf:
+            raise InputError(f"frame rate must be a positive number (Hz), not {fps!r}", field="fps")
         live = any(isinstance(s, VideoSource) and s.live for s in src.values())
         # A background is compared with the frames as they are read, or as they
         # are delivered when padded to the calibration size.

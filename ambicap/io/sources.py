@@ -202,6 +202,10 @@ def parse_frames(frames) -> slice:
         s = slice(*vals)
     else:
         raise InputError(f"frames must be a slice or an 'A:B' string, not {frames!r}", field="frames")
+    if not all(
+        v is None or (isinstance(v, (int, np.integer)) and not isinstance(v, bool)) for v in (s.start, s.stop, s.step)
+    ):
+        raise InputError(f"frame range {frames!r}: frame numbers must be integers", field="frames")
     start = 0 if s.start is None else int(s.start)
     step = 1 if s.step is None else int(s.step)
     if start < 0 or (s.stop is not None and s.stop < 0):
