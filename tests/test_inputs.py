@@ -408,7 +408,8 @@ def test_input_errors_name_their_field_not_a_command_line_option(tmp_path):
     good = _video(tmp_path / "cam01.mp4")
     cases = [
         (dict(calib=calib, videos=[good], cameras=["cam_09"]), "cameras"),
-        (dict(calib=calib, videos=[good, good, good]), "cameras"),
+        (dict(calib=calib, videos=[good, _video(tmp_path / "x.mp4"), _video(tmp_path / "y.mp4")]), "cameras"),
+        (dict(calib=calib, videos=[good, good, good]), "videos"),  # the same file given thrice
         (dict(calib=calib, videos=[good], frames="9:"), "frames"),
         (dict(calib=calib, videos=[good], frames="a:b"), "frames"),
         (dict(calib=calib), "videos"),
@@ -435,6 +436,10 @@ def test_the_same_input_for_two_cameras_is_an_error(tmp_path):
             open_inputs(calib=calib, videos=videos)
         msg = str(e.value)
         assert "\n" not in msg and "same input" in msg and "cam_01 and cam_02" in msg and e.value.field == "videos"
+    calib4 = _calib(tmp_path, ["cam_01", "cam_02", "cam_03", "cam_04"], fname="calib4.toml")
+    with pytest.raises(InputError) as e:  # names cannot match: the repeated input is the reason given
+        open_inputs(calib=calib4, videos=[a, a])
+    assert "same input" in str(e.value) and "inputs 1 and 2" in str(e.value) and e.value.field == "videos"
 
 
 def test_a_scene_giving_one_video_to_two_cameras_is_an_error(tmp_path):

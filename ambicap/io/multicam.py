@@ -560,10 +560,15 @@ def open_inputs(
             videos = [videos] if isinstance(videos, (str, Path, int)) else list(videos)
             candidates = select_cameras(full_rig.names, cameras, calib_path) if cameras else list(full_rig.names)
             src_names = [str(v) for v in videos]
-            if cameras and len(videos) > len(candidates):
-                pairs, how = pick_sources(candidates, src_names)
-            else:
-                pairs, how = match_cameras(candidates, src_names)
+            try:
+                if cameras and len(videos) > len(candidates):
+                    pairs, how = pick_sources(candidates, src_names)
+                else:
+                    pairs, how = match_cameras(candidates, src_names)
+            except InputError:
+                # An input given twice is why names did not match: say that instead.
+                check_distinct_sources({str(j + 1): v for j, v in enumerate(videos)}, what="inputs")
+                raise
             check_distinct_sources({cam: videos[j] for cam, j in pairs})
             src = {}
             for cam, j in pairs:

@@ -181,14 +181,15 @@ def _source_identity(spec) -> tuple:
     return ("file", st.st_dev, st.st_ino)
 
 
-def check_distinct_sources(sources: Mapping[str, object], field: str = "videos") -> None:
-    """:class:`InputError` when one file, folder or camera index is given for two cameras.
+def check_distinct_sources(sources: Mapping[str, object], field: str = "videos", what: str = "cameras") -> None:
+    """:class:`InputError` when one file, folder or camera index is given twice.
 
-    ``sources`` maps camera names to their source (path or camera index).
+    ``sources`` maps labels (camera names, or input positions with
+    ``what="inputs"``) to their source (path or camera index).
     """
     seen: dict[tuple, str] = {}
-    for cam, spec in sources.items():
+    for label, spec in sources.items():
         key = _source_identity(spec)
         if key in seen:
-            raise InputError(f"the same input {spec} is given for cameras {seen[key]} and {cam}", field=field)
-        seen[key] = cam
+            raise InputError(f"the same input {spec} is given for {what} {seen[key]} and {label}", field=field)
+        seen[key] = label
