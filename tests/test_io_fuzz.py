@@ -346,3 +346,31 @@ def test_bad_fps_argument_is_an_input_error(template, fps):
     with pytest.raises(InputError) as e:
         open_inputs(scene=template, fps=fps)
     assert e.value.field == "fps" and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize(
+    "body, words",
+    [
+        ("0,0,1\n1,0.1\n", "line 3 has 2 fields but the header has 3"),
+        ("0,0,1\n1,0.1,abc\n", "line 3, column 'x': not a number: 'abc'"),
+        ("0,0,1\nnan,0.1,2\n", "line 3, column 'frame': not a finite number: 'nan'"),
+        ("0,0,1\n1.5,0.1,2\n", "line 3, column 'frame': not a frame number (an integer >= 0): '1.5'"),
+        ("0,inf,1\n", "line 2, column 'time_s': not a finite number: 'inf'"),
+        ("0,0,1\x00\n", "line 2, column 'x': not a number: '1\\x00'"),
+    ],
+)
+def test_table_errors_name_the_line_and_column(tmp_path, body, words):
+    path = tmp_path / "t.csv"
+    path.write_text("frame,time_s,x\n" + body)
+    with pytest.raises(SceneError) as e:
+        read_states_csv(path)
+    _assert_one_line_naming(e.value, path)
+    assert words in str(e.value)
+
+
+def test_tables_keep_nan_and_infinite_values_and_skip_blank_lines(tmp_path):
+    path = tmp_path / "t.csv"
+    path.write_text("frame,time_s,x,y\n0,0,,inf\n\n1,0.1,nan,-1e999\n")
+    frames, times, values, names = read_states_csv(path)
+    assert frames.tolist() == [0, 1] and names == ["x", "y"]
+    assert np.isnan(values[:, 0]).all() and values[:, 1].tolist() == [np.inf, -np.inf]

@@ -8,10 +8,10 @@ tracking run (:mod:`ambicap.io.outputs` streams the same layout).
 
 CSV files are plain comma-separated text with a header row, written with
 ``%.9g`` floats, so that values survive a round trip to float32 precision or
-better. Reading one, an empty field is NaN; a row of another length than the
-header, a field that is not a number, an infinite value, a frame number that
-is not an integer >= 0 or a time that is not finite is a :class:`SceneError`
-naming the file, the line and the column.
+better. Reading one, an empty field is NaN (values may be NaN or infinite, as
+written); a row of another length than the header, a field that is not a
+number, a frame number that is not an integer >= 0 or a time that is not
+finite is a :class:`SceneError` naming the file, the line and the column.
 """
 
 from __future__ import annotations
@@ -57,9 +57,9 @@ def _write_table(path, header: list[str], frames, times, values: np.ndarray, ext
 def _read_table(path) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
     """``(column names after time_s, frames (T,) int, times (T,) s, values (T, C))`` of a CSV table.
 
-    Empty fields (and ``nan``) are NaN; blank lines are skipped. Anything
-    else that is not a finite number, a frame number that is not an integer,
-    a non-finite time or a row whose length is not the header's is a
+    Empty fields (and ``nan``) are NaN; blank lines are skipped. A field that
+    is not a number, a frame number that is not an integer >= 0, a time that
+    is not finite or a row whose length is not the header's is a
     :class:`SceneError` naming the file, the line and the column.
     """
     path = Path(path)
@@ -84,11 +84,11 @@ def _read_table(path) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
         if len(r) != len(names):
             raise SceneError(f"{path}: line {line} has {len(r)} fields but the header has {len(names)}")
     try:
-        data = np.array([[float(v) if v not in ("", "nan", "NaN") else np.nan for v in r] for r in rows[1:]], float)
+        cells = [[float(v) if v not in ("", "nan", "NaN") else np.nan for v in r] for r in rows[1:]]
     except ValueError:
-        data = None
-    data = np.empty((0, len(names))) if len(rows) == 1 else data
-    if data is None or not np.all(np.isfinite(data) | np.isnan(data)) or not np.all(np.isfinite(data[:, :2])):
+        _raise_bad_cell(path, names, rows[1:], lines[1:])
+    data = np.array(cells, float).reshape(len(cells), len(names))
+    if not np.all(np.isfinite(data[:, :2])):
         _raise_bad_cell(path, names, rows[1:], lines[1:])
     frames = data[:, 0]
     bad = np.flatnonzero((frames != np.round(frames)) | (frames < 0) | (frames > _MAX_FRAME))
@@ -101,14 +101,14 @@ def _read_table(path) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _raise_bad_cell(path: Path, names: list[str], rows: list[list[str]], lines: list[int]) -> NoReturn:
-    """The :class:`SceneError` of the first cell that is not a number (or a finite one, where it must be)."""
+    """The :class:`SceneError` of the first field that is not a number (a finite one in frame and time_s)."""
     for r, line in zip(rows, lines):
         for j, v in enumerate(r):
             try:
                 x = float(v) if v not in ("", "nan", "NaN") else np.nan
             except ValueError:
                 raise SceneError(f"{path}: line {line}, column {names[j]!r}: not a number: {v!r}") from None
-            if math.isinf(x) or (j < 2 and math.isnan(x)):
+            if j < 2 and not math.isfinite(x):
                 raise SceneError(f"{path}: line {line}, column {names[j]!r}: not a finite number: {v!r}")
     raise AssertionError("no bad cell")  # pragma: no cover
 
