@@ -20,23 +20,13 @@ for a Bayer scene, see ``bayer``). Calibration files are read by
 ``.qca.txt``, EasyMocap ``intri.yml`` + ``extri.yml``). The camera <-> source
 mapping is logged (logger ``"ambicap"``, INFO).
 
-Image size policy
------------------
-For each camera whose source size ``(w, h)`` differs from the calibration's
-``(W, H)`` a warning is logged once, and:
-
-* if every axis differs by at most 2 % (e.g. 1080 vs 1088 in the shipped real
-  sequence: encoder padding or cropping), the image was cropped or padded at
-  the right/bottom: the calibration's intrinsics *and size* are kept for
-  projection (``rig``), the actual size is reported in ``image_sizes``
-  (with ``pad_to_calibration=True`` each frame is padded with black or cropped
-  at the right/bottom to the calibration size instead);
-* else, if the aspect ratios agree within 1 %, the video was resized: the
-  camera is replaced by :meth:`Camera.resized` (intrinsics scaled);
-* otherwise it is an :class:`InputError`.
-
-A background image must have the size of its camera's frames (as read, or as
-delivered with ``pad_to_calibration``); any other size is an :class:`InputError`.
+Image sizes
+-----------
+A source whose size differs from the calibration's is handled by
+:mod:`ambicap.io.size_policy` (kept as a few pixels of cropping/padding,
+taken as a resize, or an :class:`InputError`). A background image must have
+the size of its camera's frames (as read, or as delivered with
+``pad_to_calibration``); any other size is an :class:`InputError`.
 
 Length and frame rate
 ---------------------
@@ -49,10 +39,12 @@ seconds since the first frame.
 
 Bad frames
 ----------
-A frame that cannot be decoded, or is all zero, is ``None`` for that camera,
-with a warning (the first one per camera, then one summary per 100 more). A
-video whose ``read()`` fails before the common length has stopped delivering:
-it gives ``None`` from then on, with one warning, while the other cameras go
+A frame that cannot be decoded, is all zero, or is not of the shape of the
+camera's first frame (a source whose frames change size) is ``None`` for that
+camera, with a warning (the first one per camera, then one summary per 100
+more). A video whose ``read()`` fails before the common length has stopped
+delivering (from its first frame on: a camera that delivers nothing): it
+gives ``None`` from then on, with one warning, while the other cameras go
 on. Iteration ends at the common length, at ``frames``' stop, or when every
 source has ended. Per-camera counts are in :attr:`MultiCameraInput.stats`.
 
@@ -74,6 +66,7 @@ calibration TOML layout (github.com/perfanalytics/pose2sim).
 from __future__ import annotations
 
 import logging
+import math
 import queue
 import threading
 import time
@@ -85,15 +78,22 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .naming import IMAGE_EXTENSIONS, match_cameras, normalise_name, pick_sources, select_cameras
+from .naming import (
+    IMAGE_EXTENSIONS,
+    check_distinct_sources,
+    match_cameras,
+    normalise_name,
+    parse_camera_selection,
+    pick_sources,
+    select_cameras,
+)
+from .size_policy import fit_to_size, size_policy
 from .sources import FrameSource, ImageFolderSource, VideoSource, imread, open_source, parse_frames
 
 __all__ = ["InputError", "MultiCameraInput", "open_inputs", "real_sequence_path"]
 
 log = logging.getLogger("ambicap")
 
-_CROP_TOL = 0.02  # per-axis relative size difference treated as cropping/padding
-_ASPECT_TOL = 0.01  # aspect-ratio difference treated as a resize
 _DEFAULT_FPS = 30.0
 _SUMMARY_EVERY = 100  # rate limit of repeated bad-frame warnings (one per this many)
 _PREFETCH = 2  # frames decoded ahead by the reader thread of file inputs
@@ -114,6 +114,8 @@ class _CamState:
     corrupt: int = 0
     missing: int = 0
     black: int = 0
+    wrong_size: int = 0
+    shape: tuple | None = None  # of the camera's first decoded frame
     ended_at: int | None = None
     delivered: int = 0
     _reported: dict = field(default_factory=dict)
@@ -235,6 +237,7 @@ class MultiCameraInput:
                 "corrupt": s.corrupt,
                 "missing": s.missing,
                 "black": s.black,
+                "wrong_size": s.wrong_size,
                 "ended_at": s.ended_at,
             }
             for n, s in self.stats.items()
@@ -260,15 +263,6 @@ class MultiCameraInput:
             )
         elif count % _SUMMARY_EVERY == 0:
             log.warning("camera %s: %d frames so far %s (last at frame %d)", cam, count, what, index)
-
-    def _fit(self, cam: str, img: np.ndarray) -> np.ndarray:
-        W, H = self.rig[cam].size
-        h, w = img.shape[:2]
-        if (w, h) == (W, H):
-            return img
-        out = np.zeros((H, W) + img.shape[2:], img.dtype)
-        out[: min(h, H), : min(w, W)] = img[:H, :W]
-        return out
 
     def _read_one(self, cam: str, index: int):
         img, status = self._sources[cam].read(index)
@@ -357,10 +351,15 @@ class MultiCameraInput:
                     continue
                 img, status = frame[cam] if frame is not None else self._read_one(cam, index)
                 if status == "ok":
+                    # A source whose frames change size (clips joined, a mixed image folder)
+                    # would break every per-camera image of later stages.
+                    st.shape = img.shape if st.shape is None else st.shape
+                    status = "ok" if img.shape == st.shape else "wrong_size"
+                if status == "ok":
                     if self.bayer and img.ndim == 3:
                         img = np.ascontiguousarray(img[..., 0])  # a raw mosaic stored in a colour video
                     if self.pad_to_calibration:
-                        img = self._fit(cam, img)
+                        img = fit_to_size(img, self.rig[cam].size)
                     st.delivered += 1
                     images[cam] = img
                     continue
@@ -387,6 +386,10 @@ class MultiCameraInput:
                 elif status == "black":
                     st.black += 1
                     self._warn_bad(cam, status, index, st.black, "empty (all-zero) frame")
+                elif status == "wrong_size":
+                    st.wrong_size += 1
+                    what = f"frame of shape {img.shape}, not the {st.shape} of its first frame"
+                    self._warn_bad(cam, status, index, st.wrong_size, what)
             if n_ended == len(self.camera_names):
                 if self.common_length is not None and index < self.common_length:
                     log.warning(
@@ -416,45 +419,6 @@ class MultiCameraInput:
     def __exit__(self, *exc):
         self.close()
         return False
-
-
-# ------------------------------------------------------------------ size policy
-def _size_policy(cam, size: tuple[int, int], where: str):
-    """``(camera for projection, policy)`` for a source of ``size`` (see the module docstring)."""
-    W, H = cam.size
-    w, h = size
-    if (w, h) == (W, H):
-        return cam, "same"
-    dx, dy = abs(w - W) / W, abs(h - H) / H
-    if dx <= _CROP_TOL and dy <= _CROP_TOL:
-        log.warning(
-            "camera %s: image is %dx%d but the calibration says %dx%d (%s); a few pixels of "
-            "padding/cropping: keeping the calibration's intrinsics and principal point",
-            cam.name,
-            w,
-            h,
-            W,
-            H,
-            where,
-        )
-        return cam, "cropped"
-    if abs((w / h) / (W / H) - 1.0) <= _ASPECT_TOL:
-        log.warning(
-            "camera %s: image is %dx%d but the calibration says %dx%d (%s); same aspect ratio: "
-            "the video was resized, scaling the intrinsics by %.4g",
-            cam.name,
-            w,
-            h,
-            W,
-            H,
-            where,
-            w / W,
-        )
-        return cam.resized((w, h)), "resized"
-    raise InputError(
-        f"camera {cam.name}: image size {w}x{h} ({where}) does not fit the calibration's {W}x{H} "
-        f"(neither a resize nor a few pixels of cropping): wrong calibration or wrong video?"
-    )
 
 
 def _load_calibration(calib):
@@ -505,6 +469,8 @@ def _load_backgrounds(background, names: Sequence[str], sizes: Mapping[str, Sequ
 
 
 def _scene_sources(sc, names: Sequence[str], stack: ExitStack) -> dict[str, FrameSource]:
+    paths = {n: sc.video_path(n) if sc.format == "video" else sc.image_folder(n) for n in names}
+    check_distinct_sources(paths, field="scene")
     src: dict[str, FrameSource] = {}
     for n in names:
         if sc.format == "video":
@@ -557,8 +523,7 @@ def open_inputs(
         size; its ``field`` names the parameter the problem is about.
     """
     frame_range = parse_frames(frames)
-    if isinstance(cameras, str):
-        cameras = [c.strip() for c in cameras.split(",") if c.strip()]
+    cameras = parse_camera_selection(cameras)
     bayer = None
     scene_path = None
     # Every source opened so far is closed again if a later step fails.
@@ -595,10 +560,16 @@ def open_inputs(
             videos = [videos] if isinstance(videos, (str, Path, int)) else list(videos)
             candidates = select_cameras(full_rig.names, cameras, calib_path) if cameras else list(full_rig.names)
             src_names = [str(v) for v in videos]
-            if cameras and len(videos) > len(candidates):
-                pairs, how = pick_sources(candidates, src_names)
-            else:
-                pairs, how = match_cameras(candidates, src_names)
+            try:
+                if cameras and len(videos) > len(candidates):
+                    pairs, how = pick_sources(candidates, src_names)
+                else:
+                    pairs, how = match_cameras(candidates, src_names)
+            except InputError:
+                # An input given twice is why names did not match: say that instead.
+                check_distinct_sources({str(j + 1): v for j, v in enumerate(videos)}, what="inputs")
+                raise
+            check_distinct_sources({cam: videos[j] for cam, j in pairs})
             src = {}
             for cam, j in pairs:
                 src[cam] = open_source(videos[j], what=f"input of camera {cam}")
@@ -621,7 +592,7 @@ def open_inputs(
         cams, policy, sizes, calib_sizes = [], {}, {}, {}
         for c in rig:
             size = src[c.name].size
-            cam, pol = _size_policy(c, size, src[c.name].path)
+            cam, pol = size_policy(c, size, src[c.name].path)
             cams.append(cam)
             policy[c.name], sizes[c.name], calib_sizes[c.name] = pol, tuple(size), tuple(c.size)
         from ..cameras import CameraRig
@@ -650,8 +621,8 @@ def open_inputs(
             else:
                 fps = _DEFAULT_FPS
                 log.warning("no frame rate known for the inputs (image folders): assuming %g Hz (set fps)", fps)
-        if not fps > 0:
-            raise InputError(f"frame rate must be positive, not {fps}", field="fps")
+        if isinstance(fps, bool) or not isinstance(fps, (int, float, np.number)) or not 0 < fps < math.inf:
+            raise InputError(f"frame rate must be a positive number (Hz), not {fps!r}", field="fps")
         live = any(isinstance(s, VideoSource) and s.live for s in src.values())
         # A background is compared with the frames as they are read, or as they
         # are delivered when padded to the calibration size.

@@ -29,9 +29,12 @@ raw frames, see :mod:`ambicap.imaging.bayer`), ``model_kind``,
 ``subject_dimensions`` (:meth:`BodyDimensions.as_dict`), ``dropped``
 (``{camera: [frame, ...]}``), ``config`` and ``software`` ({"ambicap": version}).
 A ``videos`` entry (``{camera: file name}``) names video files that are not
-``<camera><video_ext>``. ``fps`` must be a positive number and ``cameras`` a
-list of names; anything else, or a file that is not UTF-8 JSON, is a
-:class:`SceneError` naming the file and the field.
+``<camera><video_ext>`` (one file for two cameras is an error). The fields
+the reader uses are checked: ``fps`` a positive number, ``cameras`` a list of
+distinct names, ``n_frames``/``frames_written`` integers >= 0 or null,
+``dropped`` lists of frame numbers, ``bayer`` null or a pattern, ``format``,
+``video_ext``, ``complete`` of their types; anything else, or a file that is
+not UTF-8 JSON, is a :class:`SceneError` naming the file and the field.
 
 Frame ``i`` is at ``time_s = i / fps``. A dropped frame is *missing* from an
 image sequence (its file is absent) and *black* (or a duplicate of the
@@ -40,29 +43,29 @@ is listed in ``dropped``. :meth:`Scene.frames` yields ``None`` for a missing
 image file and the decoded frame otherwise (a tracker must cope with black
 or repeated frames as with a real camera; ``dropped`` is for evaluation).
 
-CSV files are plain comma-separated text with a header row, written with
-``repr``-exact floats (``%.9g``), so that values survive a round trip to
-float32 precision or better.
+The ground-truth CSV tables are read and written by :mod:`ambicap.io.tables`
+(re-exported here).
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import logging
 import math
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from ..body.keypoints import KEYPOINTS, keypoint_columns
 from ..imaging.bayer import demosaic as demosaic_bayer
+from ..imaging.bayer import pattern_name
 from ._json import json_default
+from .errors import SceneError
 from .naming import IMAGE_EXTENSIONS, VIDEO_EXTENSIONS, normalise_name
+from .tables import read_joints_csv, read_states_csv, write_joints_csv, write_states_csv
 
 __all__ = [
     "SceneError",
@@ -77,97 +80,7 @@ __all__ = [
 
 log = logging.getLogger("ambicap")
 
-_FMT = "%.9g"
 _DEFAULT_FPS = 30.0  # frame rate of a scene of image folders without scene.json
-
-
-class SceneError(ValueError):
-    """A scene folder or one of its files is missing or malformed."""
-
-
-# ------------------------------------------------------------------ CSV files
-def _write_table(path, header: list[str], frames, times, values: np.ndarray, extra_columns=None):
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    T = values.shape[0]
-    frames = np.arange(T) if frames is None else np.asarray(frames, int)
-    times = np.asarray(times, float)
-    if frames.shape != (T,) or times.shape != (T,):
-        raise ValueError(f"frames and times must have shape ({T},), got {frames.shape} and {times.shape}")
-    cols = [values]
-    names = list(header)
-    for name, col in (extra_columns or {}).items():
-        col = np.asarray(col, float).reshape(T, -1)
-        cols.append(col)
-        names += [name] if col.shape[1] == 1 else [f"{name}_{k}" for k in range(col.shape[1])]
-    data = np.concatenate(cols, axis=1)
-    with open(path, "w", newline="") as f:
-        f.write(",".join(["frame", "time_s"] + names) + "\n")
-        for i in range(T):
-            f.write(f"{frames[i]},{_FMT % times[i]}," + ",".join(_FMT % v for v in data[i]) + "\n")
-
-
-def _read_table(path) -> tuple[list[str], np.ndarray, np.ndarray, np.ndarray]:
-    path = Path(path)
-    if not path.is_file():
-        raise SceneError(f"missing file: {path}")
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
-    except UnicodeDecodeError as e:
-        raise SceneError(f"{path}: not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset {e.start})") from None
-    if not rows or rows[0][:2] != ["frame", "time_s"]:
-        raise SceneError(f"{path}: expected a header starting with 'frame,time_s'")
-    header = rows[0][2:]
-    try:
-        data = np.array([[float(v) if v not in ("", "nan", "NaN") else np.nan for v in r] for r in rows[1:]], float)
-    except ValueError as e:
-        raise SceneError(f"{path}: {e}") from None
-    data = data.reshape(-1, len(rows[0]))
-    return header, data[:, 0].astype(int), data[:, 1], data[:, 2:]
-
-
-def write_joints_csv(path, joints: np.ndarray, times: np.ndarray, frames=None, extra_columns=None) -> None:
-    """Write keypoints to ``frame,time_s,pelvis_x,pelvis_y,pelvis_z,...``.
-
-    Parameters
-    ----------
-    path : output file.
-    joints : (T, 17, 3) keypoints in :data:`KEYPOINTS` order (m, world); NaN allowed.
-    times : (T,) times (s).
-    frames : (T,) frame numbers (default 0..T-1).
-    extra_columns : optional {name: (T,) or (T, k)} appended columns.
-    """
-    joints = np.asarray(joints, float)
-    if joints.ndim != 3 or joints.shape[1:] != (len(KEYPOINTS), 3):
-        raise ValueError(f"joints must have shape (T, {len(KEYPOINTS)}, 3), got {joints.shape}")
-    _write_table(path, list(keypoint_columns()), frames, times, joints.reshape(len(joints), -1), extra_columns)
-
-
-def read_joints_csv(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Read a joints CSV: ``(frames (T,) int, times (T,) s, joints (T, 17, 3) m)``.
-
-    Extra columns after the keypoints are ignored.
-    """
-    header, frames, times, data = _read_table(path)
-    cols = list(keypoint_columns())
-    if header[: len(cols)] != cols:
-        raise SceneError(f"{path}: columns do not match the 17 keypoints (pelvis_x, pelvis_y, ...)")
-    return frames, times, data[:, : len(cols)].reshape(-1, len(KEYPOINTS), 3)
-
-
-def write_states_csv(path, states: np.ndarray, times: np.ndarray, dof_names: Sequence[str], frames=None) -> None:
-    """Write model states ``(T, D)`` to ``frame,time_s,<dof names>`` (m, rad)."""
-    states = np.asarray(states, float)
-    if states.ndim != 2 or states.shape[1] != len(dof_names):
-        raise ValueError(f"states must have shape (T, {len(dof_names)}), got {states.shape}")
-    _write_table(path, list(dof_names), frames, times, states)
-
-
-def read_states_csv(path) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:
-    """Read a states CSV: ``(frames (T,), times (T,), states (T, D), dof_names)``."""
-    header, frames, times, data = _read_table(path)
-    return frames, times, data, header
 
 
 # --------------------------------------------------------------------- writer
@@ -365,6 +278,11 @@ class Scene:
         return self.meta.get("bayer")
 
     @property
+    def complete(self) -> bool:
+        """False for a scene whose writer did not close cleanly (a killed run: a readable prefix)."""
+        return bool(self.meta.get("complete", True))
+
+    @property
     def times(self) -> np.ndarray:
         return np.arange(self.n_frames) / self.fps
 
@@ -390,7 +308,7 @@ class Scene:
     def background(self, camera: str) -> np.ndarray:
         """Empty frame of ``camera``, (H, W, 3) uint8 BGR."""
         p = self._need(self.path / "background" / f"{camera}.png")
-        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+        img = _imread(p, cv2.IMREAD_UNCHANGED)
         if img is None:
             raise SceneError(f"unreadable image: {p}")
         return img
@@ -411,7 +329,10 @@ class Scene:
         p = self.path / "groundtruth" / "silhouettes" / camera / f"{index:06d}.png"
         if not p.is_file():
             return None
-        return cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 127
+        img = _imread(p, cv2.IMREAD_GRAYSCALE)
+        if img is None:
+            raise SceneError(f"unreadable image: {p}")
+        return img > 127
 
     def _decode(self, img: np.ndarray | None) -> np.ndarray | None:
         if img is not None and self.bayer and img.ndim == 3:
@@ -454,7 +375,7 @@ class Scene:
                         img = img if ok else None
                     else:
                         p = self.image_folder(n) / f"{i:06d}.png"
-                        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED) if p.is_file() else None
+                        img = _imread(p, cv2.IMREAD_UNCHANGED) if p.is_file() else None
                     img = self._decode(img)
                     if img is not None and pattern:
                         img = demosaic_bayer(img, pattern)
@@ -493,7 +414,7 @@ def load_scene(path) -> Scene:
         meta = {**_derive_meta(path, rig, meta), **meta}
     missing = [n for n in meta["cameras"] if n not in rig]
     if missing:
-        raise SceneError(f"{cp}: no calibration for camera(s) {missing}")
+        raise SceneError(f"{mp}: field 'cameras': no calibration for camera(s) {missing} in {cp}")
     return Scene(path, meta, rig.select(meta["cameras"]) if hasattr(rig, "select") else rig)
 
 
@@ -507,22 +428,81 @@ def _read_meta(mp: Path) -> dict:
         raise SceneError(f"{mp}: invalid JSON ({e})") from None
     if not isinstance(meta, dict):
         raise SceneError(f"{mp}: expected a JSON object, got {type(meta).__name__}")
+
+    def bad(key: str, what: str):
+        value = repr(meta[key])
+        value = value if len(value) <= 60 else value[:57] + "..."
+        return SceneError(f"{mp}: field {key!r} must be {what}, not {value}")
+
     if "fps" in meta:
         fps = meta["fps"]
-        ok = isinstance(fps, (int, float)) and not isinstance(fps, bool) and math.isfinite(fps) and fps > 0
-        if not ok:
-            raise SceneError(f"{mp}: field 'fps' must be a positive number (frames per second), not {fps!r}")
+        if not (_is_number(fps) and math.isfinite(fps) and fps > 0):
+            raise bad("fps", "a positive number (frames per second)")
     if "cameras" in meta:
         cams = meta["cameras"]
         if not isinstance(cams, list) or not cams or not all(isinstance(c, str) and c for c in cams):
-            raise SceneError(f"{mp}: field 'cameras' must be a non-empty list of camera names, not {cams!r}")
-    fmt = meta.get("format", "video")
-    if fmt not in ("video", "images"):
-        raise SceneError(f"{mp}: field 'format' must be 'video' or 'images', not {fmt!r}")
+            raise bad("cameras", "a non-empty list of camera names")
+        if len(set(cams)) != len(cams):
+            raise SceneError(f"{mp}: field 'cameras' names a camera twice: {cams}")
+    if meta.get("format", "video") not in ("video", "images"):
+        raise bad("format", "'video' or 'images'")
     for key in ("videos", "image_folders"):
-        if key in meta and not isinstance(meta[key], dict):
-            raise SceneError(f"{mp}: field {key!r} must map camera names to file names, not {meta[key]!r}")
+        if key in meta:
+            files = meta[key]
+            if not isinstance(files, dict) or not all(isinstance(v, str) and v for v in files.values()):
+                raise bad(key, "a map of camera names to file names")
+            _check_distinct_files(mp, key, files)
+    for key in ("n_frames", "frames_written"):
+        n = meta.get(key)
+        if n is not None and not (isinstance(n, int) and not isinstance(n, bool) and n >= 0):
+            raise bad(key, "a number of frames (an integer >= 0) or null")
+    dropped = meta.get("dropped")
+    if dropped is not None and not (
+        isinstance(dropped, dict)
+        and all(
+            isinstance(v, list) and all(isinstance(i, int) and not isinstance(i, bool) for i in v)
+            for v in dropped.values()
+        )
+    ):
+        raise bad("dropped", "a map of camera names to lists of frame numbers")
+    bayer = meta.get("bayer")
+    if bayer is not None and not (isinstance(bayer, str) and _is_bayer_pattern(bayer)):
+        raise bad("bayer", "null or a Bayer pattern (BG, GB, RG, GR or RGGB, GRBG, BGGR, GBRG)")
+    if "video_ext" in meta and not isinstance(meta["video_ext"], str):
+        raise bad("video_ext", "a file extension such as '.mp4'")
+    if "complete" in meta and not isinstance(meta["complete"], bool):
+        raise bad("complete", "true or false")
     return meta
+
+
+def _imread(p: Path, flags: int) -> np.ndarray | None:
+    """``cv2.imread``, None for a file it cannot decode (some broken files raise instead of returning None)."""
+    try:
+        img = cv2.imread(str(p), flags)
+    except cv2.error:
+        return None
+    return img if img is not None and img.size else None
+
+
+def _is_bayer_pattern(name: str) -> bool:
+    try:
+        pattern_name(name)
+    except ValueError:
+        return False
+    return True
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _check_distinct_files(where, key: str, files: Mapping[str, str]) -> None:
+    """One file given for two cameras is a mistake (the same view twice), not a rig: say which."""
+    seen: dict[str, str] = {}
+    for cam, name in files.items():
+        if name in seen:
+            raise SceneError(f"{where}: field {key!r} gives the same file {name!r} for cameras {seen[name]} and {cam}")
+        seen[name] = cam
 
 
 def _derive_meta(path: Path, rig, meta: dict) -> dict:
