@@ -226,6 +226,8 @@ def _cmd_track(args: argparse.Namespace) -> int:
             realtime=args.realtime,
             holdout=getattr(args, "holdout", None),
             reopen=reopen,
+            oracle=args.oracle,
+            oracle_noise=args.oracle_noise,
         )
     finally:
         inp.close()
@@ -305,6 +307,15 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--realtime", action="store_true", help="drop frames to keep up with the input rate")
     p.add_argument("--no-video", action="store_true", help="skip the overlay videos")
+    p.add_argument(
+        "--oracle",
+        metavar="DIR",
+        help="use the silhouettes/<camera>/NNNNNN.png and joints.csv (head, hands) of DIR instead of "
+        "the image cues, e.g. SCENE/groundtruth (measures the estimator alone)",
+    )
+    p.add_argument(
+        "--oracle-noise", type=float, default=0.0, metavar="M", help="Gaussian noise on the oracle positions, m"
+    )
 
 
 # ----------------------------------------------------------------------- demo
@@ -432,6 +443,7 @@ _FIELD_OPTIONS = {
     "frames": "--frames",
     "background": "--background",
     "holdout": "--holdout",
+    "oracle": "--oracle",
 }
 
 

@@ -12,6 +12,13 @@ A :class:`Pipeline` chains the two halves of Fontmarty, Lerasle & Danes
 3. the estimated head and hands fed back to the cue front end's blob tracker
    (:meth:`~ambicap.cues.CueExtractor.feedback`), named by keypoint.
 
+A *cue source* can stand in for the image cues: any object with
+``for_rig(working_rig)`` (bind, returns the source) and ``process(frames, t, index)``
+returning a :class:`~ambicap.cues.FrameCues`, such as
+:class:`~ambicap.cues.oracle.OracleCues` (silhouettes and head/hand positions
+read from a folder, to measure the estimator apart from the cues). The
+tracker, its working rig and the feedback are then unchanged.
+
 Images are given per camera name, as a :class:`~ambicap.io.MultiCameraInput`
 yields them; :meth:`Pipeline.from_inputs` builds a pipeline for such an input
 and initialises its background (the input's empty frames where it has them,
@@ -22,7 +29,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -53,6 +60,8 @@ class Pipeline:
     footage_sizes : per camera (w, h) of the delivered frames when known in advance
         (default: the calibration's). The tracker's cameras are fixed when the
         pipeline is built, so give them when the footage differs from the calibration.
+    cue_source : a cue source in place of the image cues (see the module docstring),
+        e.g. :class:`~ambicap.cues.oracle.OracleCues`; bound here to the working rig.
     """
 
     def __init__(
@@ -62,9 +71,11 @@ class Pipeline:
         cues: CueConfig | None = None,
         tracker: TrackerConfig | None = None,
         footage_sizes: Sequence[tuple[int, int] | None] | None = None,
+        cue_source: Any = None,
     ):
         self._extractor = CueExtractor(rig, cues or CueConfig(fps=fps), footage_sizes=footage_sizes)
         self._tracker = Tracker(self._extractor.rig, fps, tracker)
+        self._source = None if cue_source is None else cue_source.for_rig(self._extractor.rig)
         self._feedback_index = [KEYPOINT_INDEX[k] for k in FEEDBACK_KEYPOINTS]
 
     @classmethod
@@ -78,6 +89,7 @@ class Pipeline:
         background_samples: Mapping[str, Sequence[np.ndarray]] | None = None,
         background_frames: int = 25,
         reopen=None,
+        cue_source: Any = None,
     ) -> Pipeline:
         """A pipeline for the cameras of an opened input, its background initialised.
 
@@ -91,13 +103,17 @@ class Pipeline:
             for cameras the input has no empty frame of (default: read with
             :func:`background_samples` when ``reopen`` is given).
         background_frames, reopen : see :func:`background_samples`.
+        cue_source : a cue source in place of the image cues (no background is then learned).
         """
         names = list(cameras if cameras is not None else inp.camera_names)
-        if background_samples is None and any(n not in inp.backgrounds for n in names):
-            background_samples = background_samples_of(inp, reopen, background_frames)
         cue_config = cues or CueConfig(bayer=inp.bayer, fps=inp.fps)
         rig = CameraRig([inp.rig[n] for n in names])
-        pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=footage_sizes_of(inp, names))
+        sizes = footage_sizes_of(inp, names)
+        if cue_source is not None:
+            return cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source)
+        if background_samples is None and any(n not in inp.backgrounds for n in names):
+            background_samples = background_samples_of(inp, reopen, background_frames)
+        pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes)
         initialise_background(pipe._extractor, inp, names, background_samples)
         return pipe
 
@@ -140,6 +156,11 @@ class Pipeline:
         return self._extractor
 
     @property
+    def cue_source(self) -> Any:
+        """The cue source in place of the image cues, or None (the extractor's cues)."""
+        return self._source
+
+    @property
     def tracker(self) -> Tracker:
         """The tracker (its filter, prior and likelihood)."""
         return self._tracker
@@ -162,19 +183,29 @@ class Pipeline:
         self._extractor.learn_background(images_per_camera)
 
     # ------------------------------------------------------------- per frame
-    def cues(self, images: Mapping[str, np.ndarray | None], t: float | None = None) -> FrameCues:
-        """The cues of one synchronised set of images (camera name -> frame or None), time ``t`` in s."""
-        return self._extractor.process([images.get(n) for n in self.cameras], t=t)
+    def cues(
+        self, images: Mapping[str, np.ndarray | None], t: float | None = None, index: int | None = None
+    ) -> FrameCues:
+        """The cues of one synchronised set of images (camera name -> frame or None), time ``t`` in s.
 
-    def step(self, images: Mapping[str, np.ndarray | None], t: float | None = None) -> TrackStep:
-        """Track one frame: camera name -> image (None or absent: no frame), time ``t`` in s.
+        ``index`` is the frame number, which a cue source reads its cues by (the image cues ignore it).
+        """
+        frames = [images.get(n) for n in self.cameras]
+        if self._source is not None:
+            return self._source.process(frames, t=t, index=index)
+        return self._extractor.process(frames, t=t)
+
+    def step(
+        self, images: Mapping[str, np.ndarray | None], t: float | None = None, index: int | None = None
+    ) -> TrackStep:
+        """Track one frame: camera name -> image (None or absent: no frame), time ``t`` in s, frame number ``index``.
 
         Returns the :class:`~ambicap.tracker.TrackStep` with its ``cues``; its
         ``timings`` hold ``cues_ms`` before the tracker's stages.
         """
         timer = StageTimer()
         with timer("cues_ms"):
-            cues = self.cues(images, t)
+            cues = self.cues(images, t, index)
         step = self._tracker.step(cues.silhouettes, cues.hypotheses)
         step.cues = cues
         step.timings = {**timer.ms, **step.timings}
@@ -191,8 +222,8 @@ class Pipeline:
 
     def run(self, frames: Iterable[tuple[int, float, Mapping[str, np.ndarray | None]]]) -> Iterator[TrackStep]:
         """:meth:`step` over ``(index, t, images)`` tuples, as a :class:`~ambicap.io.MultiCameraInput` yields them."""
-        for _, t, images in frames:
-            yield self.step(images, t)
+        for index, t, images in frames:
+            yield self.step(images, t, index)
 
 
 # ------------------------------------------------------------------ helpers on inputs

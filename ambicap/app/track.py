@@ -12,6 +12,11 @@ One pass over the synchronised frames of a :class:`~ambicap.io.MultiCameraInput`
    videos (unless ``no_video``), ``run.json`` rewritten every 25 frames and at
    the end, ``trajectories.png`` at the end, and those given in ``collect``.
 
+With ``oracle`` (a folder such as a scene's ``groundtruth/``) the image cues are
+replaced by the silhouettes and head/hand positions read from it
+(:class:`ambicap.cues.oracle.OracleCues`, ``oracle_noise`` m of Gaussian noise
+seeded from the tracker's seed), to measure the estimator apart from the cues.
+
 With ``holdout`` a camera is left out of tracking and used to measure the
 result (:class:`ambicap.app.HoldoutIoU`, ``holdout.csv``). ``realtime`` drops
 frames whenever processing falls behind the input's frame rate (their rows
@@ -116,6 +121,8 @@ def track(
     name: str = "ambicap",
     reopen=None,
     collect: Sequence[Collector] = (),
+    oracle=None,
+    oracle_noise: float = 0.0,
 ) -> RunSummary:
     """Track every frame of ``inp`` and write the results to ``out_dir``.
 
@@ -136,6 +143,9 @@ def track(
         the clip (None: bootstrap from the first frames of the stream).
     collect : more collectors (:class:`~ambicap.app.collectors.Collector`), given every
         frame after the built-in writers.
+    oracle : folder of silhouettes and head/hand positions to use instead of the image cues
+        (:class:`~ambicap.cues.oracle.OracleCues`), or None.
+    oracle_noise : standard deviation of the noise added to the oracle's positions, m.
 
     Returns
     -------
@@ -153,9 +163,14 @@ def track(
         raise ValueError(f"tracking needs at least 2 cameras, got {names}")
 
     samples = None
-    if any(n not in inp.backgrounds for n in inp.camera_names):
+    source = None
+    if oracle is not None:
+        from ambicap.cues.oracle import OracleCues
+
+        source = OracleCues(oracle, noise_m=oracle_noise, seed=cfg.seed)
+    elif any(n not in inp.backgrounds for n in inp.camera_names):
         samples = background_samples_of(inp, reopen, background_frames)
-    pipeline = Pipeline.from_inputs(inp, cfg, cameras=names, background_samples=samples)
+    pipeline = Pipeline.from_inputs(inp, cfg, cameras=names, background_samples=samples, cue_source=source)
 
     collectors: list[Collector] = [JointsCollector(), StatesCollector(), TrcCollector(), BvhCollector()]
     if not no_video:
@@ -194,7 +209,7 @@ def track(
             if behind:
                 summary.n_dropped += 1
             else:
-                step = pipeline.step(images, t)
+                step = pipeline.step(images, t, index)
                 for k, v in step.timings.items():
                     timer.add(k.removesuffix("_ms"), v)
             frame = FrameRecord(index, t, images, step, sum(images.get(n) is not None for n in names))

@@ -15,35 +15,24 @@ torso blob), as the cue front end would report them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from ambicap.body import KEYPOINT_INDEX
 from ambicap.cameras import CameraRig
+from ambicap.cues.oracle import OracleCues, Part3D
 from ambicap.io.scene import Scene, read_joints_csv
 
 from .metrics import mpjpe
 
 
-@dataclass
-class Part3D:
-    """A labelled head/hands hypothesis from ground truth (a :class:`~ambicap.cues.HeadHandsHypothesis`).
-
-    head, l_hand, r_hand : (3,) world positions (m), or None for a part not detected.
-    score : log-score (0: ground truth has a single hypothesis per frame).
-    """
-
-    head: np.ndarray | None
-    l_hand: np.ndarray | None
-    r_hand: np.ndarray | None
-    score: float = 0.0
-
-
 class GroundTruthCues:
     """Per-frame ground-truth silhouettes and noisy head/hands of a scene.
+
+    The reading and the noise are those of :class:`~ambicap.cues.oracle.OracleCues` on the
+    scene's ``groundtruth/`` folder; here masks are resized with ``cv2.INTER_AREA`` (fractional
+    edges) and a missing mask is an error.
 
     Parameters
     ----------
@@ -62,28 +51,26 @@ class GroundTruthCues:
         _, _, self.joints = scene.joints()
         self.noise_m = noise_m
         self.miss_rate = miss_rate
-        self.rng = np.random.default_rng(seed)
+        self.oracle = OracleCues(
+            scene.path / "groundtruth", noise_m, miss_rate, seed, rig=self.rig, interpolation=cv2.INTER_AREA
+        )
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The generator of the noise."""
+        return self.oracle.rng
 
     def silhouettes(self, index: int, blank: bool = False) -> list[np.ndarray]:
         out = []
-        for cam, name in zip(self.rig, self.scene.camera_names):
-            mask = self.scene.silhouette(name, index)
-            if mask is None:
+        for c, name in enumerate(self.rig.names):
+            m = self.oracle.mask(c, index)
+            if m is None:
                 raise FileNotFoundError(f"{self.scene.path}: no ground-truth silhouette for {name} frame {index}")
-            m = mask.astype(np.float32)
-            if m.shape != (cam.height, cam.width):
-                m = cv2.resize(m, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
             out.append(np.zeros_like(m) if blank else m)
         return out
 
     def hypotheses(self, index: int) -> list[Part3D]:
-        j = self.joints[index]
-        parts = {}
-        for name in ("head", "l_hand", "r_hand"):
-            p = j[KEYPOINT_INDEX[name]] + self.rng.normal(0, self.noise_m, 3)
-            missing = name != "head" and self.rng.random() < self.miss_rate
-            parts[name] = None if missing or not np.all(np.isfinite(p)) else p
-        return [Part3D(parts["head"], parts["l_hand"], parts["r_hand"])]
+        return [self.oracle.hypothesis(index)]
 
 
 def groundtruth_mpjpe(scene_dir, joints_csv) -> dict | None:

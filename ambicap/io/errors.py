@@ -9,8 +9,8 @@ from __future__ import annotations
 __all__ = ["InputError", "INPUT_FIELDS"]
 
 #: Values of :attr:`InputError.field`: the parameters of :func:`ambicap.io.open_inputs`
-#: (and ``holdout``, the camera a tracking run leaves out).
-INPUT_FIELDS = ("scene", "calib", "videos", "cameras", "frames", "background", "fps", "holdout")
+#: (and ``holdout``, the camera a tracking run leaves out, and ``oracle``, the folder of oracle cues).
+INPUT_FIELDS = ("scene", "calib", "videos", "cameras", "frames", "background", "fps", "holdout", "oracle")
 
 
 class InputError(ValueError):
