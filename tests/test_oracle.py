@@ -107,11 +107,12 @@ def test_missing_cells_and_files_mean_not_detected(scene, tmp_path, caplog):
     (gt / "silhouettes" / "cam02" / "000001.png").unlink()
     (gt / "silhouettes" / "cam02" / "000004.png").unlink()
     o = OracleCues(gt, rig=open_inputs(scene=scene).rig)
-    assert o.process(index=1).hypotheses[0].l_hand is None
     with caplog.at_level("WARNING", logger="ambicap"):
-        first = o.process(index=0)
+        first = o.process(index=1)
+        assert first.hypotheses[0].l_hand is None and first.hypotheses[0].r_hand is not None
         assert first.silhouettes[1] is None and first.valid == [True, False]
-        assert o.process(index=3).silhouettes[1] is None
+        assert o.process(index=4).silhouettes[1] is None
+        assert o.process(index=2).valid == [True, True]
     assert sum("no silhouette" in r.getMessage() for r in caplog.records) == 1
 
 
