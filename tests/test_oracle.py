@@ -1,4 +1,4 @@
-"""Oracle cues (``ambicap track --oracle DIR``): reading, resizing, noise, errors, and accuracy against the real cues."""
+"""Oracle cues (``ambicap track --oracle DIR``): reading, resizing, noise, errors, accuracy against the cues."""
 
 import shutil
 

@@ -4,6 +4,29 @@ Nothing in the tracking path imports this package.
 """
 
 from .groundtruth import GroundTruthCues, Part3D, groundtruth_mpjpe
-from .metrics import LEG_KEYPOINTS, keypoint_errors, mask_iou, mpjpe
+from .metrics import (
+    LEG_KEYPOINTS,
+    backwards_fraction,
+    exchanged_fraction,
+    hands_exchanged,
+    keypoint_errors,
+    mask_iou,
+    mpjpe,
+    torso_yaw,
+    torso_yaw_error,
+)
 
-__all__ = ["LEG_KEYPOINTS", "GroundTruthCues", "Part3D", "groundtruth_mpjpe", "keypoint_errors", "mask_iou", "mpjpe"]
+__all__ = [
+    "LEG_KEYPOINTS",
+    "GroundTruthCues",
+    "Part3D",
+    "backwards_fraction",
+    "exchanged_fraction",
+    "groundtruth_mpjpe",
+    "hands_exchanged",
+    "keypoint_errors",
+    "mask_iou",
+    "mpjpe",
+    "torso_yaw",
+    "torso_yaw_error",
+]

@@ -11,6 +11,14 @@ no legs to estimate).
 
 The overlap of two binary masks A and B (a projected model and a silhouette)
 is their intersection over union, :math:`|A \cap B| / |A \cup B|`.
+
+Left/right and front/back (issue 9): the torso's yaw is the azimuth of its
+left-pointing axis in the floor plane, the sum of the shoulder line
+:math:`J_{ls} - J_{rs}` and the hip line :math:`J_{lh} - J_{rh}` projected on
+XY; an estimate *faces backwards* in a frame when its yaw is more than 90
+degrees from the truth's. Its hands are *exchanged* when the estimated left
+hand is nearer the true right hand than the true left one by more than a
+margin, and the estimated right hand nearer the true left hand by as much.
 """
 
 from __future__ import annotations
@@ -64,3 +72,64 @@ def mask_iou(a: np.ndarray, b: np.ndarray) -> float | None:
     """Intersection over union of two boolean ``(H, W)`` masks; None when both are empty."""
     union = np.count_nonzero(a | b)
     return np.count_nonzero(a & b) / union if union else None
+
+
+_SHOULDERS = (KEYPOINT_INDEX["l_shoulder"], KEYPOINT_INDEX["r_shoulder"])
+_HIPS = (KEYPOINT_INDEX["l_hip"], KEYPOINT_INDEX["r_hip"])
+_HANDS = (KEYPOINT_INDEX["l_hand"], KEYPOINT_INDEX["r_hand"])
+
+
+def torso_yaw(joints: np.ndarray) -> np.ndarray | float:
+    """Azimuth (rad, in (-pi, pi]) of the torso's left axis from the shoulder and hip lines, ``(..., 17, 3)`` in.
+
+    NaN where the four keypoints are not all known or the lines cancel in the floor plane.
+    """
+    j = np.asarray(joints, float)
+    axis = (j[..., _SHOULDERS[0], :2] - j[..., _SHOULDERS[1], :2]) + (j[..., _HIPS[0], :2] - j[..., _HIPS[1], :2])
+    with np.errstate(invalid="ignore"):
+        yaw = np.arctan2(axis[..., 1], axis[..., 0])
+    yaw = np.where(np.linalg.norm(axis, axis=-1) > 1e-9, yaw, np.nan)
+    return float(yaw) if yaw.ndim == 0 else yaw
+
+
+def torso_yaw_error(joints: np.ndarray, truth: np.ndarray) -> np.ndarray | float:
+    """Absolute torso yaw difference (rad, in [0, pi]) of an estimate against the truth, ``(..., 17, 3)`` each."""
+    d = np.asarray(torso_yaw(joints)) - np.asarray(torso_yaw(truth))
+    err = np.abs((d + np.pi) % (2 * np.pi) - np.pi)
+    return float(err) if err.ndim == 0 else err
+
+
+def backwards_fraction(joints: np.ndarray, truth: np.ndarray, threshold_rad: float = np.pi / 2) -> float:
+    """Fraction of the frames (with a yaw on both sides) whose torso yaw is more than ``threshold_rad`` off.
+
+    ``joints``, ``truth``: ``(F, 17, 3)`` (m). NaN when no frame has a yaw on both sides.
+    """
+    err = np.atleast_1d(torso_yaw_error(joints, truth))
+    ok = np.isfinite(err)
+    return float(np.mean(err[ok] > threshold_rad)) if ok.any() else float("nan")
+
+
+def hands_exchanged(joints: np.ndarray, truth: np.ndarray, margin_m: float = 0.05) -> np.ndarray | bool:
+    """Whether the estimated hands are the true ones exchanged, ``(...,)`` bool from ``(..., 17, 3)`` keypoints (m).
+
+    True when the estimated left hand is nearer the true right hand than the true left one by more
+    than ``margin_m``, and the estimated right hand nearer the true left hand by more than
+    ``margin_m``; False where a hand is unknown.
+    """
+    j, t = np.asarray(joints, float), np.asarray(truth, float)
+    el, er = j[..., _HANDS[0], :], j[..., _HANDS[1], :]
+    tl, tr = t[..., _HANDS[0], :], t[..., _HANDS[1], :]
+    with np.errstate(invalid="ignore"):
+        left = np.linalg.norm(el - tr, axis=-1) + margin_m < np.linalg.norm(el - tl, axis=-1)
+        right = np.linalg.norm(er - tl, axis=-1) + margin_m < np.linalg.norm(er - tr, axis=-1)
+    out = left & right
+    return bool(out) if out.ndim == 0 else out
+
+
+def exchanged_fraction(joints: np.ndarray, truth: np.ndarray, margin_m: float = 0.05) -> float:
+    """Fraction of the frames (both hands known on both sides) with the hands exchanged (:func:`hands_exchanged`)."""
+    j, t = np.asarray(joints, float), np.asarray(truth, float)
+    known = np.isfinite(j[..., _HANDS, :]).all(axis=(-1, -2)) & np.isfinite(t[..., _HANDS, :]).all(axis=(-1, -2))
+    known = np.atleast_1d(known)
+    swapped = np.atleast_1d(hands_exchanged(j, t, margin_m))
+    return float(np.mean(swapped[known])) if known.any() else float("nan")
