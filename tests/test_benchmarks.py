@@ -15,6 +15,7 @@ from benchmarks import (
     bench_synth,
     bench_tracker,
     compare_filters,
+    eval_accuracy,
     eval_tracking,
 )
 from benchmarks._common import mocap_scene, set_smoke
@@ -80,3 +81,8 @@ def test_compare_filters(results, scenes):
 def test_eval_tracking(results, scenes):
     eval_tracking.main(["--smoke", "--scene-dir", str(scenes), "--modes", "cues,gt"])
     assert (results / "eval_tracking.json").exists()
+
+
+def test_eval_accuracy(results, scenes):
+    eval_accuracy.main(["--smoke", "--scene-dir", str(scenes)])
+    assert (results / "eval_accuracy.json").exists()

@@ -1,0 +1,205 @@
+"""Pose accuracy of ``ambicap track`` per scene and per joint, with the image cues and with oracle cues (issue 9).
+
+Scenes:
+
+* the two scenes of another renderer in ``../shared/data/synthetic_independent/``
+  (``jumpturn2``, ``pointing3``; skipped when absent), tracked on their own
+  videos, backgrounds and ground truth;
+* four of ours made with :func:`ambicap.synth.recipes.scene_from_mocap` at
+  30 fps and 640x480, cached in ``<results>/scenes_accuracy/`` so that reruns
+  skip rendering (the clips are from ``../shared/data/mocap``; without them
+  the shipped walk drives every scene):
+
+  ======== ===================================== ========= ======= =================
+  scene    clip                                  subject   cameras other
+  ======== ===================================== ========= ======= =================
+  walk     shipped ``cmu_07_03_walk_daz.bvh``    short     2
+  drink    ``cmu_62_12_drink_daz.bvh``           tall      3       skin distractors
+  reach    ``cmu_02_06_bend_scoop_lift_arm``     child     2
+  dance    ``cmu_05_14_dance_daz.bvh``           stocky    3
+  ======== ===================================== ========= ======= =================
+
+Modes: ``cues`` (the image cue front end, as ``ambicap track`` runs) and
+``oracle`` (``ambicap track --oracle SCENE/groundtruth --oracle-noise 0.02``:
+the ground-truth silhouettes and head/hand centres with 2 cm of noise, which
+measures the estimator alone). Each run is
+:func:`ambicap.app.track_files` with ``no_video=True`` on the first
+``--frames`` frames, the default tracker settings and ``--seed``.
+
+Figures per scene and mode: MPJPE (mm; per frame the mean over the 17
+keypoints, legs excluded for the upper model; mean and median over frames),
+the mean error per keypoint (mm), the fraction of frames whose torso yaw is
+more than 90 degrees off the truth's and of frames with the hands exchanged
+(:mod:`ambicap.eval.metrics`, 5 cm margin), the height of the tracked body
+(``run.json``'s model dimensions) minus the subject's (``scene.json``'s
+``subject_height_m``, when the scene has one), mm, and frames per second.
+
+Run: .venv/bin/python -m benchmarks.eval_accuracy [--frames 90] [--modes oracle,cues]
+     [--scenes walk,drink,...] [--seed 0] [--scene-dir DIR] [--name eval_accuracy]
+     [--smoke] (4 frames of the walk: checks that it runs)
+Writes <results>/<name>.json and prints a table per scene and per joint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from ambicap.app import track_files
+from ambicap.body import KEYPOINTS, BodyDimensions
+from ambicap.eval import backwards_fraction, exchanged_fraction, keypoint_errors
+from ambicap.io.scene import read_joints_csv
+from ambicap.mocap import default_motion_path
+
+from ._common import SHARED_MOCAP, mocap_scene, results_dir, set_smoke, write_json
+
+INDEPENDENT = SHARED_MOCAP.parent / "synthetic_independent"
+FRAMES = 90
+ORACLE_NOISE_M = 0.02
+MODES = ("oracle", "cues")
+SCENE_FPS = 30.0
+
+#: Our scenes: name -> (clip file in the shared mocap folder, start in s, SceneConfig fields).
+OWN_SCENES: dict[str, tuple[str | None, float, dict]] = {
+    "walk": (None, 0.0, {"subject": "short", "n_cameras": 2}),
+    "drink": ("cmu_62_12_drink_daz.bvh", 2.0, {"subject": "tall", "n_cameras": 3, "skin_distractors": True}),
+    "reach": ("cmu_02_06_bend_scoop_lift_arm_ccrig.bvh", 1.0, {"subject": "child", "n_cameras": 2}),
+    "dance": ("cmu_05_14_dance_daz.bvh", 1.0, {"subject": "stocky", "n_cameras": 3, "seed": 2}),
+}
+INDEPENDENT_SCENES = ("jumpturn2", "pointing3")
+
+
+def scene_dirs(names, frames: int, cache: Path) -> dict[str, Path]:
+    """Scene name -> folder, rendering (once) those of ours; independent scenes only when present."""
+    out = {}
+    for name in names:
+        if name in INDEPENDENT_SCENES:
+            if (INDEPENDENT / name / "calibration.toml").exists():
+                out[name] = INDEPENDENT / name
+            continue
+        clip_name, start, config = OWN_SCENES[name]
+        clip = SHARED_MOCAP / clip_name if clip_name else None
+        if clip is None or not clip.exists():
+            clip, start = default_motion_path(), 0.0
+        out[name] = mocap_scene(clip, "full", frames, cache / name, start, fps=SCENE_FPS, size=(640, 480), **config)
+    return out
+
+
+def subject_height(scene_dir: Path) -> float | None:
+    """The rendered subject's height (m) from ``scene.json``, or None."""
+    meta = scene_dir / "scene.json"
+    if not meta.exists():
+        return None
+    h = json.loads(meta.read_text()).get("subject_height_m")
+    return float(h) if h is not None else None
+
+
+def run_mode(scene_dir: Path, mode: str, frames: int, seed: int) -> dict:
+    """Track ``frames`` frames of a scene in one mode and measure the result against its ground truth."""
+    from ambicap import TrackerConfig
+
+    cfg = TrackerConfig(seed=seed)
+    options = {"oracle": scene_dir / "groundtruth", "oracle_noise": ORACLE_NOISE_M} if mode == "oracle" else {}
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = track_files(
+            tmp, cfg, inputs=dict(scene=scene_dir, frames=slice(0, frames)), no_video=True, progress=False, **options
+        )
+        ef, _, est = read_joints_csv(Path(tmp) / "joints.csv")
+        run = json.loads((Path(tmp) / "run.json").read_text())
+    gf, _, gt = read_joints_csv(scene_dir / "groundtruth" / "joints.csv")
+    index = {int(f): i for i, f in enumerate(gf)}
+    keep = [i for i, f in enumerate(ef) if int(f) in index]
+    est, truth = est[keep], gt[[index[int(ef[i])] for i in keep]]
+    model = run.get("model", {})
+    err = 1e3 * keypoint_errors(est, truth, model.get("kind", "full"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows: frames without an estimate
+        per_frame = np.nanmean(err, axis=1)
+        per_joint = np.nanmean(err, axis=0)
+    tracked = np.isfinite(per_frame)
+    dims = model.get("dimensions")
+    true_h = subject_height(scene_dir)
+    height_err = None
+    if dims and true_h is not None:
+        height_err = 1e3 * (BodyDimensions.from_dict(dims).height - true_h)
+    return {
+        "frames": len(ef),
+        "estimated": int(tracked.sum()),
+        "mpjpe_mean_mm": float(per_frame[tracked].mean()) if tracked.any() else None,
+        "mpjpe_median_mm": float(np.median(per_frame[tracked])) if tracked.any() else None,
+        "per_joint_mm": {k: (float(v) if np.isfinite(v) else None) for k, v in zip(KEYPOINTS, per_joint)},
+        "backwards_fraction": backwards_fraction(est, truth),
+        "exchanged_fraction": exchanged_fraction(est, truth),
+        "height_error_mm": height_err,
+        "fps": summary.fps,
+    }
+
+
+def _cell(v, fmt="{:.0f}") -> str:
+    return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else fmt.format(v)
+
+
+def tables(results: dict) -> str:
+    """The per-scene and per-joint tables (Markdown) of ``results`` (scene -> mode -> figures)."""
+    lines = [
+        "| scene | mode | MPJPE mean (mm) | median (mm) | backwards | hands exchanged | height error (mm) | fps |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for scene, modes in results.items():
+        for mode, r in modes.items():
+            lines.append(
+                f"| {scene} | {mode} | {_cell(r['mpjpe_mean_mm'])} | {_cell(r['mpjpe_median_mm'])} | "
+                f"{_cell(100 * r['backwards_fraction'], '{:.0f} %')} | "
+                f"{_cell(100 * r['exchanged_fraction'], '{:.0f} %')} | "
+                f"{_cell(r['height_error_mm'], '{:+.0f}')} | {r['fps']:.1f} |"
+            )
+    columns = [(s, m) for s, modes in results.items() for m in modes]
+    lines += ["", "| joint (mm) | " + " | ".join(f"{s} {m}" for s, m in columns) + " |"]
+    lines.append("|---|" + "---|" * len(columns))
+    for k in KEYPOINTS:
+        lines.append(f"| {k} | " + " | ".join(_cell(results[s][m]["per_joint_mm"][k]) for s, m in columns) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=FRAMES, help=f"frames per scene (default {FRAMES})")
+    ap.add_argument("--modes", default=",".join(MODES), help="comma list of oracle, cues")
+    ap.add_argument("--scenes", default=",".join([*INDEPENDENT_SCENES, *OWN_SCENES]), help="comma list of scenes")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes")
+    ap.add_argument("--name", default="eval_accuracy")
+    ap.add_argument("--smoke", action="store_true", help="4 frames of the walk")
+    args = ap.parse_args(argv)
+    modes = [m for m in args.modes.split(",") if m]
+    if any(m not in MODES for m in modes):
+        ap.error(f"--modes: choose from {', '.join(MODES)}")
+    names = [s for s in args.scenes.split(",") if s]
+    unknown = [s for s in names if s not in OWN_SCENES and s not in INDEPENDENT_SCENES]
+    if unknown:
+        ap.error(f"--scenes: unknown {', '.join(unknown)}")
+    frames = args.frames
+    if args.smoke:
+        set_smoke(True)
+        frames, names = 4, ["walk"]
+    cache = args.scene_dir or results_dir() / "scenes_accuracy"
+    dirs = scene_dirs(names, frames, cache)
+    results: dict = {}
+    for name, path in dirs.items():
+        results[name] = {}
+        for mode in modes:
+            results[name][mode] = run_mode(path, mode, frames, args.seed)
+            r = results[name][mode]
+            print(f"{name:10s} {mode:7s} MPJPE {_cell(r['mpjpe_mean_mm'])} mm, {r['fps']:.1f} fps", flush=True)
+    print(tables(results))
+    write_json(args.name, {"frames": frames, "seed": args.seed, "oracle_noise_m": ORACLE_NOISE_M, "scenes": results})
+    return results
+
+
+if __name__ == "__main__":
+    main()
