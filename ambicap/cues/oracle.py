@@ -165,7 +165,7 @@ class OracleCues:
         m = (img > 127).astype(np.float32)
         cam = self.rig[c]
         if m.shape != (cam.height, cam.width):
-            m = cv2.resize(m, (cam.width, cam.height), interpolation=self.interpolation)
+            m = np.asarray(cv2.resize(m, (cam.width, cam.height), interpolation=self.interpolation), np.float32)
         return m
 
     def silhouettes(self, index: int) -> list[np.ndarray | None]:

@@ -47,7 +47,7 @@ class GroundTruthCues:
         self, scene: Scene, rig: CameraRig | None = None, noise_m: float = 0.02, miss_rate: float = 0.1, seed: int = 0
     ):
         self.scene = scene
-        self.rig = rig or scene.rig
+        self.rig: CameraRig = rig if rig is not None else scene.rig  # type: ignore[assignment]
         _, _, self.joints = scene.joints()
         self.noise_m = noise_m
         self.miss_rate = miss_rate
