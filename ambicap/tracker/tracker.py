@@ -82,6 +82,60 @@ _TRACKER_SET = ("dynamics", "n_particles", "seed", "prior_mean", "prior_var", "i
 _ESTIMATORS = ("mean", "map")
 
 
+#: fewest and most particles a tracker accepts; memory bounds the usable count further (:mod:`ambicap.app.limits`)
+MIN_PARTICLES = 10
+MAX_PARTICLES = 200_000
+#: integer fields -> their smallest value
+_INT_MINIMA = {
+    "particles": MIN_PARTICLES,
+    "seed": 0,
+    "n_points": 1,
+    "n_foreground": 1,
+    "apf_layers": 1,
+    "max_hypotheses": 1,
+    "n_swivel": 1,
+    "max_candidates": 1,
+    "lost_after": 1,
+}
+#: real fields -> (low, high, both bounds excluded)
+_REAL_RANGES = {
+    "sigma_s1": (0.0, np.inf, True),
+    "sigma_s2": (0.0, np.inf, True),
+    "sigma_p": (0.0, np.inf, True),
+    "dynamics_scale": (0.0, np.inf, True),
+    "lam": (0.0, np.inf, False),
+    "alpha": (0.0, 1.0, False),
+    "beta": (0.0, 1.0, False),
+    "reinit_drop": (0.0, np.inf, False),
+    "switch_margin": (0.0, np.inf, False),
+    "unreliable_below": (0.0, 1.0, False),
+    "subject_height": (0.5, 2.6, True),  # m, as BodyDimensions.scaled accepts
+}
+_OPTIONAL_REALS = ("dynamics_scale", "subject_height")
+#: infinity switches these off (the filters' tests run so)
+_INFINITE_OK = ("reinit_drop", "switch_margin")
+
+
+class ConfigError(ValueError):
+    """A :class:`TrackerConfig` field has a value it cannot take.
+
+    ``field`` names the field, ``reason`` says what is wrong with it; the message is
+    ``"TrackerConfig.<field>: <reason>"``.
+    """
+
+    def __init__(self, field: str, reason: str):
+        super().__init__(f"TrackerConfig.{field}: {reason}")
+        self.field = field
+        self.reason = reason
+
+    def __reduce__(self):
+        return type(self), (self.field, self.reason)
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int | np.integer) and not isinstance(v, bool)
+
+
 def _json_value(v) -> bool:
     if v is None or isinstance(v, bool | int | float | str):
         return True
@@ -133,13 +187,12 @@ class TrackerConfig:
 
     def __post_init__(self):
         if self.model not in ("full", "upper"):
-            raise ValueError(f"TrackerConfig.model must be 'full' or 'upper', not {self.model!r}")
+            raise ConfigError("model", f"must be 'full' or 'upper', not {self.model!r}")
         if self.filter not in FILTER_NAMES:
-            raise ValueError(f"TrackerConfig.filter must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
-        if self.particles < 10:
-            raise ValueError(f"TrackerConfig.particles: need at least 10 particles, not {self.particles}")
+            raise ConfigError("filter", f"must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
+        self._check_numbers()
         if self.estimator not in _ESTIMATORS:
-            raise ValueError(f"TrackerConfig.estimator must be one of {', '.join(_ESTIMATORS)}, not {self.estimator!r}")
+            raise ConfigError("estimator", f"must be one of {', '.join(_ESTIMATORS)}, not {self.estimator!r}")
         self.filter_options = dict(self.filter_options)
         for key, value in self.filter_options.items():
             if key in _TRACKER_SET:
@@ -150,6 +203,31 @@ class TrackerConfig:
             filter_spec(self.filter).check_options(self.filter_options)
         except TypeError as e:
             raise ValueError(f"TrackerConfig.filter_options: {e}") from None
+
+    def _check_numbers(self) -> None:
+        """Counts are integers of their range (:data:`_INT_MINIMA`), reals numbers of theirs (:data:`_REAL_RANGES`)."""
+        for name, low in _INT_MINIMA.items():
+            value = getattr(self, name)
+            if not _is_int(value):
+                raise ConfigError(name, f"must be an integer, not {value!r}")
+            if value < low:
+                if name == "particles":
+                    raise ConfigError(name, f"need at least {low} particles, not {value}")
+                raise ConfigError(name, f"must be {'non-negative' if low == 0 else f'at least {low}'}, not {value}")
+        if self.particles > MAX_PARTICLES:
+            raise ConfigError("particles", f"at most {MAX_PARTICLES} particles are supported, not {self.particles}")
+        for name, (low, high, open_interval) in _REAL_RANGES.items():
+            value = getattr(self, name)
+            if value is None and name in _OPTIONAL_REALS:
+                continue
+            if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+                raise ConfigError(name, f"must be a number, not {value!r}")
+            inside = low < value < high if open_interval else low <= value <= high
+            if np.isnan(value) or not (inside or (np.isinf(value) and name in _INFINITE_OK)):
+                bound = f"above {low:g}" if open_interval else f"at least {low:g}"
+                if np.isfinite(high):
+                    bound += f" and below {high:g}" if open_interval else f" and at most {high:g}"
+                raise ConfigError(name, f"must be a number {bound}, not {value!r}")
 
     def resolved_filter_options(self) -> dict:
         """Options given to the filter's constructor: the fields that apply to it, then ``filter_options``.
