@@ -49,6 +49,8 @@ from .collectors import (
     TrajectoryPlot,
     TrcCollector,
 )
+from .limits import check_particle_memory
+from .signals import RunTerminated, StopSignals, stop_signals
 
 log = logging.getLogger("ambicap")
 
@@ -67,6 +69,8 @@ class RunSummary:
     stage_ms: dict = field(default_factory=dict)
     holdout_iou: float | None = None
     status: str = "running"
+    message: str | None = None
+    warnings: list = field(default_factory=list)
 
     def per_frame_ms(self, timer: StageTimer) -> dict[str, float]:
         """Mean milliseconds per processed frame of each stage of ``timer``."""
@@ -142,8 +146,7 @@ def track(
     RunSummary
     """
     cfg = config or TrackerConfig()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    _check_background_frames(background_frames)
     names = list(inp.camera_names)
     if holdout is not None:
         if holdout not in names:
@@ -151,7 +154,44 @@ def track(
         names = [n for n in names if n != holdout]
     if len(names) < 2:
         raise ValueError(f"tracking needs at least 2 cameras, got {names}")
+    check_particle_memory(cfg, len(names))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with stop_signals() as signals:
+        return _track(
+            inp,
+            out,
+            cfg,
+            names,
+            signals,
+            no_video=no_video,
+            realtime=realtime,
+            holdout=holdout,
+            background_frames=background_frames,
+            progress=progress,
+            name=name,
+            reopen=reopen,
+            collect=collect,
+        )
 
+
+def _track(
+    inp: MultiCameraInput,
+    out: Path,
+    cfg: TrackerConfig,
+    names: list[str],
+    signals: StopSignals,
+    *,
+    no_video: bool,
+    realtime: bool,
+    holdout: str | None,
+    background_frames: int,
+    progress: bool,
+    name: str,
+    reopen,
+    collect: Sequence[Collector],
+) -> RunSummary:
+    """:func:`track` once its arguments are checked, with Ctrl-C and SIGTERM handled by ``signals``."""
     samples = None
     if any(n not in inp.backgrounds for n in inp.camera_names):
         samples = background_samples_of(inp, reopen, background_frames)
@@ -178,48 +218,73 @@ def track(
         for c in [*collectors, run_log]:
             c.open(context)
             opened.append(c)
-    except BaseException:
-        for c in opened:
-            c.close(summary)
+    except BaseException as exc:
+        summary.status, summary.message = _stopped(exc)
+        _close_all(opened, summary)
         raise
 
     wall0 = time.perf_counter()
     bar = tqdm(total=inp.n_frames, desc="tracking", unit="frame", disable=not progress)
     try:
         for index, t, images in inp:
-            summary.n_frames += 1
             bar.update(1)
-            behind = realtime and (time.perf_counter() - wall0) > (summary.n_frames / inp.fps)
+            behind = realtime and (time.perf_counter() - wall0) > ((summary.n_frames + 1) / inp.fps)
             step = None
-            if behind:
-                summary.n_dropped += 1
-            else:
+            if not behind:
                 step = pipeline.step(images, t)
                 for k, v in step.timings.items():
                     timer.add(k.removesuffix("_ms"), v)
             frame = FrameRecord(index, t, images, step, sum(images.get(n) is not None for n in names))
-            if frame.estimated:
-                summary.n_estimated += 1
-                if step.unreliable:
-                    summary.n_unreliable += 1
-                    summary.unreliable_frames.append(index)
-            with timer("output"):
-                for c in collectors:
-                    c.write(frame)
+            # A frame is counted once every collector has it: Ctrl-C and SIGTERM wait for the end of the block.
+            with signals.deferred():
+                with timer("output"):
+                    for c in collectors:
+                        c.write(frame)
+                summary.n_frames += 1
+                summary.n_dropped += int(behind)
+                if frame.estimated:
+                    summary.n_estimated += 1
+                    if step.unreliable:
+                        summary.n_unreliable += 1
+                        summary.unreliable_frames.append(index)
+                run_log.write(frame)
             bar.set_postfix(fps=f"{summary.n_frames / (time.perf_counter() - wall0):.1f}", refresh=False)
-            run_log.write(frame)
         summary.status = "complete"
-    except KeyboardInterrupt:
-        summary.status = "interrupted"
+    except BaseException as exc:
+        summary.status, summary.message = _stopped(exc)
         raise
     finally:
         bar.close()
         elapsed = time.perf_counter() - wall0
         summary.fps = summary.n_frames / elapsed if elapsed > 0 else 0.0
         summary.stage_ms = summary.per_frame_ms(timer)
-        for c in opened:
-            c.close(summary)
+        _close_all(opened, summary)
     return summary
+
+
+def _stopped(exc: BaseException) -> tuple[str, str | None]:
+    """The run's status and message after ``exc`` ended it."""
+    if isinstance(exc, RunTerminated):
+        return "terminated", str(exc)
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted", None
+    return "failed", f"{type(exc).__name__}: {exc}"
+
+
+def _close_all(collectors: Sequence[Collector], summary: RunSummary) -> None:
+    """Close every collector, in order; one that fails is reported in the summary and the others still close."""
+    for c in collectors:
+        try:
+            c.close(summary)
+        except Exception as exc:  # an output that cannot be finished must not cost the others
+            text = f"{type(c).__name__} could not finish: {type(exc).__name__}: {exc}"
+            log.warning("%s", text)
+            summary.warnings.append(text)
+
+
+def _check_background_frames(n) -> None:
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ValueError(f"background_frames must be a positive integer, not {n!r}")
 
 
 def open_for_tracking(
@@ -290,6 +355,7 @@ def run_cues(
     """
     from ambicap.cues.debug import HYPOTHESIS_COLUMNS, draw_overlay, hypothesis_row
 
+    _check_background_frames(background_frames)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = list(inp.camera_names)
