@@ -255,10 +255,11 @@ def test_run_log_atomic_rewrites(tmp_path, monkeypatch):
         d = json.loads(path.read_text())  # always complete JSON
     assert len(replaced) - n0 == 2  # frames 2 and 4
     assert all(a.endswith(".tmp") and b == str(path) for a, b in replaced)
-    assert d["frames_done"] == 4
+    assert d["frames_written"] == 4
     log.close()
     d = json.loads(path.read_text())
-    assert d["status"] == "complete" and d["frames_done"] == 5
+    assert d["status"] == "complete" and d["frames_written"] == 5
+    assert d["pid"] == os.getpid() and d["host"] and d["updated"] and d["started"]
     assert d["software"]["ambicap"] == ambicap.__version__
     assert d["inputs"] == {"calibration": "c.toml"} and d["parameters"] == {"particles": 200}
     assert d["timing_counts"] == {"cues": 5, "filter": 5} and d["timings_s"]["filter"] == pytest.approx(0.05)

@@ -248,7 +248,8 @@ class TrajectoryPlot:
 class RunLogCollector:
     """``run.json``: inputs, parameters, version, per-stage timings, counts; rewritten as the run goes.
 
-    Closed last so that it records what the other collectors added to the summary.
+    Written last for every frame, so that ``frames_written`` counts the frames every other
+    collector has; closed last, so that it records what they added to the summary.
     """
 
     def __init__(self, filename: str = "run.json"):
@@ -274,12 +275,17 @@ class RunLogCollector:
     def write(self, frame: FrameRecord) -> None:
         assert self._ctx is not None
         s = self._ctx.summary
-        self._log.frame_done()
         self._log.update(frames=s.n_frames, estimated=s.n_estimated, stage_ms=s.per_frame_ms(self._ctx.timer))
+        self._log.frame_done()
 
     def close(self, summary: RunSummary) -> None:
         if self._log is None:
             return
+        try:
+            input_stats = self._ctx.inputs.summary() if self._ctx else None
+        except Exception as exc:  # a figure of the end must not keep run.json at "running"
+            input_stats = None
+            summary.warnings.append(f"input statistics unavailable: {type(exc).__name__}: {exc}")
         self._log.update(
             frames=summary.n_frames,
             estimated=summary.n_estimated,
@@ -288,6 +294,7 @@ class RunLogCollector:
             fps=summary.fps,
             stage_ms=summary.stage_ms,
             holdout_iou=summary.holdout_iou,
-            input_stats=self._ctx.inputs.summary() if self._ctx else None,
+            input_stats=input_stats,
+            warnings=list(summary.warnings),
         )
-        self._log.close(summary.status)
+        self._log.close(summary.status, summary.message)

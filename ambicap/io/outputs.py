@@ -33,7 +33,12 @@ BVH
 ``run.json``
     :class:`RunLog`: inputs, parameters, software versions, per-stage
     timings, processing rate, status; rewritten atomically (temporary file +
-    ``os.replace``) every ``every`` frames and at close.
+    ``os.replace``) every ``every`` frames, at least every ``interval_s``
+    seconds while frames come, and at close. ``frames_written`` counts the
+    frames every writer has; ``pid``, ``host``, ``process_start`` (the
+    kernel's start time of the process, to tell a reused pid) and
+    ``updated`` let a reader decide whether a run still at ``status:
+    running`` was killed (:func:`ambicap.app.run_status`).
 
 The overlay videos and the trajectory plot of a run are drawn by
 :mod:`ambicap.viz.overlay` and :mod:`ambicap.viz.plots`.
@@ -45,6 +50,7 @@ import json
 import logging
 import os
 import platform
+import socket
 import time
 from collections.abc import Sequence
 from contextlib import contextmanager
@@ -263,25 +269,32 @@ class RunLog:
     ----------
     path : output file.
     every : rewrite the file every this many frames (and at close).
+    interval_s : rewrite it also when a frame is done this many seconds after the last rewrite.
     **initial : entries to record at once (``inputs=..., parameters=...``).
 
     Use :meth:`set` / :meth:`update` for entries, :meth:`stage` (a context
     manager) or :meth:`add_time` for per-stage timings (seconds, summed over
-    frames), :meth:`frame_done` once per frame, :meth:`close` at the end
-    (status "complete", or "failed"/"interrupted" with a message). The file is
-    always replaced atomically, so a reader never sees half of it.
+    frames), :meth:`frame_done` once per frame written by every writer,
+    :meth:`close` at the end (status "complete", or
+    "failed"/"interrupted"/"terminated" with a message). The file is always
+    replaced atomically, so a reader never sees half of it.
     """
 
-    def __init__(self, path, every: int = 25, **initial):
+    def __init__(self, path, every: int = 25, interval_s: float = 2.0, **initial):
         from .. import __version__
 
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.every = max(1, int(every))
-        self._t0 = time.perf_counter()
+        self.interval_s = float(interval_s)
+        self._t0 = self._last_write = time.perf_counter()
         self.data: dict = {
             "status": "running",
-            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "started": _now(),
+            "updated": None,
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "process_start": process_start_time(os.getpid()),
             "software": {
                 "ambicap": __version__,
                 "python": platform.python_version(),
@@ -291,7 +304,7 @@ class RunLog:
             },
             "inputs": {},
             "parameters": {},
-            "frames_done": 0,
+            "frames_written": 0,
             "timings_s": {},
             "timing_counts": {},
         }
@@ -320,15 +333,19 @@ class RunLog:
             self.add_time(name, time.perf_counter() - t)
 
     def frame_done(self, n: int = 1) -> None:
-        self.data["frames_done"] += int(n)
-        if self.data["frames_done"] % self.every == 0:
+        """``n`` more frames are in every output file."""
+        self.data["frames_written"] += int(n)
+        due = time.perf_counter() - self._last_write >= self.interval_s
+        if self.data["frames_written"] % self.every == 0 or due:
             self.write()
 
     def write(self) -> None:
         """Rewrite ``run.json`` atomically now."""
-        elapsed = time.perf_counter() - self._t0
+        self._last_write = now = time.perf_counter()
+        elapsed = now - self._t0
         self.data["elapsed_s"] = elapsed
-        n = self.data["frames_done"]
+        self.data["updated"] = _now()
+        n = self.data["frames_written"]
         self.data["processing_fps"] = n / elapsed if elapsed > 0 and n else None
         counts = self.data["timing_counts"]
         self.data["timings_per_call_ms"] = {
@@ -342,7 +359,7 @@ class RunLog:
         self.data["status"] = status
         if message:
             self.data["message"] = message
-        self.data["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        self.data["finished"] = _now()
         self.write()
 
     def __enter__(self):
@@ -352,7 +369,24 @@ class RunLog:
         if exc_type is None:
             self.close("complete")
         elif issubclass(exc_type, KeyboardInterrupt):
-            self.close("interrupted")
+            self.close("terminated" if getattr(exc, "signum", None) else "interrupted")
         else:
             self.close("failed", f"{exc_type.__name__}: {exc}")
         return False
+
+
+def _now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")
+
+
+def process_start_time(pid: int) -> int | None:
+    """Start time of process ``pid`` in clock ticks since boot (``/proc/<pid>/stat`` field 22), or None.
+
+    Together with the pid it names one process: a pid reused later has another start time.
+    """
+    try:
+        text = Path(f"/proc/{int(pid)}/stat").read_text()
+        # the command name (field 2) is in parentheses and may hold spaces
+        return int(text[text.rindex(")") + 2 :].split()[19])
+    except (OSError, ValueError, IndexError):
+        return None
