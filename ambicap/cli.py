@@ -1,14 +1,20 @@
 """The ``ambicap`` command line: one subcommand per job.
 
 Every error a user can cause (a wrong path, a broken calibration or BVH file,
-a bad option value) ends in a one-line message and exit status 2; ``--debug``
-shows the traceback instead.
+a bad option value) ends in a one-line message naming the file, camera or
+option, and exit status 2. Anything else is an internal error: one line
+``ambicap: internal error: <type>: <message>`` and exit status 1. ``--debug``
+(or the environment variable ``AMBICAP_DEBUG=1``) shows the traceback
+instead. Ctrl-C exits with 130, SIGTERM with 143, the files written so far
+kept and closed (:mod:`ambicap.app.signals`).
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
+import os
 import sys
 from pathlib import Path
 
@@ -16,9 +22,53 @@ from ambicap import __version__
 
 log = logging.getLogger("ambicap")
 
+EXIT_USAGE = 2  # an error of the user's input
+EXIT_INTERNAL = 1  # a bug: an exception no input should cause
+EXIT_NOT_COMPLETE = 3  # ``ambicap status`` of a run that did not complete
+
 
 class UsageError(ValueError):
     """A problem with the command line itself."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (usage is in ``--help``)."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _count(low: int):
+    """argparse type: an integer of at least ``low``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, not {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(
+                f"must be {'non-negative' if low == 0 else f'at least {low}'}, not {value}"
+            )
+        return value
+
+    return parse
+
+
+def _real(low: float, *, above: bool = False):
+    """argparse type: a finite number of at least ``low`` (``above``: greater than ``low``)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a number, not {text!r}") from None
+        if not math.isfinite(value) or value < low or (above and value == low):
+            bound = "positive" if above and low == 0 else ("non-negative" if low == 0 else f"at least {low:g}")
+            raise argparse.ArgumentTypeError(f"must be a finite {bound} number, not {text!r}")
+        return value
+
+    return parse
 
 
 # ---------------------------------------------------------------- calibration
@@ -76,10 +126,13 @@ def _parse_size(text: str) -> tuple[int, int]:
         raise UsageError(f"--size must look like 640x480, not {text!r}") from None
     if w < 16 or h < 16:
         raise UsageError(f"--size {text} is too small")
+    if w > _MAX_SIDE or h > _MAX_SIDE:
+        raise UsageError(f"--size {text} is too large (at most {_MAX_SIDE} pixels a side)")
     return w, h
 
 
 _DISTRACTORS = ("skin", "occluder", "drop")
+_MAX_SIDE = 8192  # px: a rendered frame is held in memory with its depth and label buffers
 
 
 def _parse_distractors(text: str | None) -> set[str]:
@@ -150,10 +203,12 @@ def _parse_subject(text: str):
 def _add_scene_options(p: argparse.ArgumentParser, frames: int) -> None:
     g = p.add_argument_group("scene")
     g.add_argument("--motion", metavar="BVH", help="mocap clip driving the subject (default: the shipped walk)")
-    g.add_argument("--cameras", type=int, default=2, help="number of cameras (default 2)")
-    g.add_argument("--frames", type=int, default=frames, help=f"number of frames (default {frames})")
-    g.add_argument("--start", type=float, default=0.0, help="start time in the clip after its T-pose, s (default 0)")
-    g.add_argument("--fps", type=float, default=25.0, help="video frame rate (default 25)")
+    g.add_argument("--cameras", type=_count(2), default=2, help="number of cameras, 2 or more (default 2)")
+    g.add_argument("--frames", type=_count(1), default=frames, help=f"number of frames (default {frames})")
+    g.add_argument(
+        "--start", type=_real(0.0), default=0.0, help="start time in the clip after its T-pose, s (default 0)"
+    )
+    g.add_argument("--fps", type=_real(0.0, above=True), default=25.0, help="video frame rate (default 25)")
     g.add_argument("--size", default="640x480", help="image size WxH (default 640x480)")
     g.add_argument("--model", choices=("full", "upper"), default="full", help="body model fitted to the clip")
     g.add_argument(
@@ -162,13 +217,13 @@ def _add_scene_options(p: argparse.ArgumentParser, frames: int) -> None:
         help="rendered body: mocap (the clip's own proportions), default (the tracker's template), "
         "tall, short, stocky, slim, child, or a height in metres (default: mocap)",
     )
-    g.add_argument("--noise", type=float, default=2.0, help="sensor noise sigma, grey levels (default 2)")
+    g.add_argument("--noise", type=_real(0.0), default=2.0, help="sensor noise sigma, grey levels (default 2)")
     g.add_argument("--blur", action="store_true", help="motion blur")
     g.add_argument("--bayer", metavar="PATTERN", choices=("BG", "GB", "RG", "GR"), help="write raw Bayer frames")
     g.add_argument("--drift", action="store_true", help="slow lighting drift")
     g.add_argument("--distractors", metavar="LIST", help="comma list of: skin, occluder, drop")
     g.add_argument("--format", choices=("video", "images"), default="video", help="videos/*.mp4 or images/*/")
-    g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    g.add_argument("--seed", type=_count(0), default=0, help="random seed, a non-negative integer (default 0)")
 
 
 def _cmd_synth(args: argparse.Namespace) -> int:
@@ -207,24 +262,28 @@ def _tracker_config(args):
 
 
 def _cmd_track(args: argparse.Namespace) -> int:
-    from ambicap.app import track
+    from ambicap.app import check_particle_memory, track
+    from ambicap.io.sources import parse_frames
 
-    config = _tracker_config(args)  # option errors before any file is opened
-    if args.height is not None:
-        from ambicap.body import DEFAULT_DIMENSIONS
-
-        DEFAULT_DIMENSIONS.scaled(args.height)
+    # option errors before any file is opened
+    config = _tracker_config(args)
+    parse_frames(args.frames)
+    if args.background_frames < 1:
+        raise UsageError(f"--background-frames must be at least 1, not {args.background_frames}")
+    holdout = getattr(args, "holdout", None)
     inp, reopen = _open_track_inputs(args)
-    out = Path(args.out) if args.out else (Path(args.scene) / "track" if args.scene else Path("ambicap-track"))
-    print(f"tracking {len(inp.camera_names)} cameras ({', '.join(inp.camera_names)}) at {inp.fps:g} fps -> {out}")
     try:
+        check_particle_memory(config, len([n for n in inp.camera_names if n != holdout]))
+        out = Path(args.out) if args.out else (Path(args.scene) / "track" if args.scene else Path("ambicap-track"))
+        print(f"tracking {len(inp.camera_names)} cameras ({', '.join(inp.camera_names)}) at {inp.fps:g} fps -> {out}")
         summary = track(
             inp,
             out,
             config,
             no_video=args.no_video,
             realtime=args.realtime,
-            holdout=getattr(args, "holdout", None),
+            holdout=holdout,
+            background_frames=args.background_frames,
             reopen=reopen,
         )
     finally:
@@ -253,6 +312,14 @@ def _report_groundtruth(scene_dir: Path, out: Path) -> dict | None:
         f"over {res['frames']} frames"
     )
     return res
+
+
+def _cmd_status(args: argparse.Namespace) -> int:
+    from ambicap.app import run_status
+
+    status = run_status(args.run_dir)
+    print(status.line())
+    return 0 if status.state == "complete" else EXIT_NOT_COMPLETE
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
@@ -298,11 +365,18 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
         help="particle filter: icond (default, the most accurate at equal cost in "
         "benchmarks/compare_filters.py), hybrid (the paper's two layers), apf, sir",
     )
-    p.add_argument("--particles", type=int, default=400, help="particles (default 400)")
+    p.add_argument("--particles", type=int, default=400, help="particles (default 400; 10 to 200000, as memory allows)")
     p.add_argument("--height", type=float, default=None, help="subject height in m (default: the template, 1.74 m)")
     p.add_argument("--background", help="folder of <camera>.png empty frames")
     p.add_argument("--bayer", choices=("BG", "GB", "RG", "GR"), help="inputs are raw Bayer frames of this pattern")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="random seed, a non-negative integer (default 0)")
+    p.add_argument(
+        "--background-frames",
+        type=int,
+        default=25,
+        metavar="N",
+        help="without --background: learn the background from N frames spread over the clip (default 25)",
+    )
     p.add_argument("--realtime", action="store_true", help="drop frames to keep up with the input rate")
     p.add_argument("--no-video", action="store_true", help="skip the overlay videos")
 
@@ -352,12 +426,12 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="ambicap",
         description="Markerless motion capture from two or more calibrated ambient cameras.",
     )
     parser.add_argument("--version", action="version", version=f"ambicap {__version__}")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks (also: AMBICAP_DEBUG=1)")
     parser.add_argument("-v", "--verbose", action="store_true", help="more log output")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
@@ -380,6 +454,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--holdout", required=True, metavar="CAM", help="camera left out of tracking, used for the IoU")
     p.set_defaults(func=_cmd_evaluate)
 
+    p = sub.add_parser("status", help="how a tracking run ended (or whether it still runs) and the frames it wrote")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="output folder of ambicap track (holds run.json)")
+    p.description = (
+        "States: complete, interrupted (Ctrl-C), terminated (SIGTERM), failed, running, killed (run.json says "
+        "running but its process is gone). Exit status 0 when complete, 3 otherwise."
+    )
+    p.set_defaults(func=_cmd_status)
+
     p = sub.add_parser("cues", help="image cues only: silhouettes, skin blobs, 3D head/hands, debug overlays")
     _add_input_options(p)
     p.add_argument("--background", help="folder of <camera>.png empty frames")
@@ -390,8 +472,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("mocap", help="fit the body model to a BVH clip and report the residual")
     p.add_argument("bvh", nargs="?", help="BVH file (default: the shipped walk)")
     p.add_argument("--model", choices=("full", "upper"), default="full")
-    p.add_argument("--fps", type=float, default=30.0, help="resample to this rate before fitting (default 30)")
-    p.add_argument("--frames", type=int, default=None, help="fit at most this many frames")
+    p.add_argument(
+        "--fps", type=_real(0.0, above=True), default=30.0, help="resample to this rate before fitting (default 30)"
+    )
+    p.add_argument("--frames", type=_count(1), default=None, help="fit at most this many frames")
     p.add_argument("--out", help="folder for joints.csv (mocap keypoints) and states.csv (fitted states)")
     p.set_defaults(func=_cmd_mocap)
 
@@ -399,28 +483,51 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=("show", "convert"))
     p.add_argument("file", help="Pose2Sim/anipose TOML, Qualisys .qca.txt, or EasyMocap intri/extri folder")
     p.add_argument("output", nargs="?", help="output file for convert (Pose2Sim TOML, or a folder for EasyMocap)")
-    p.add_argument("--units", default="m", help="length unit of the file's translations: m, cm, mm (default m)")
+    p.add_argument(
+        "--units", choices=("m", "cm", "mm"), default="m", help="length unit of the file's translations (default m)"
+    )
     p.set_defaults(func=_cmd_calib)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    from ambicap.app.signals import EXIT_INTERRUPTED, EXIT_TERMINATED, RunTerminated, stop_signals
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    debug = args.debug or os.environ.get("AMBICAP_DEBUG", "").strip() not in ("", "0")
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="%(levelname)s: %(message)s")
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
     try:
-        return int(args.func(args) or 0)
+        with stop_signals():
+            return int(args.func(args) or 0)
+    except RunTerminated:
+        print("ambicap: terminated; files written so far are kept", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print("ambicap: interrupted; files written so far are kept", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except (ValueError, OSError) as exc:
-        if args.debug:
+        if debug:
             raise
         print(f"ambicap {args.command}: error: {_error_line(exc)}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
+    except MemoryError as exc:
+        if debug:
+            raise
+        detail = f" ({_first_line(exc)})" if str(exc) else ""
+        print(f"ambicap {args.command}: error: out of memory{detail}; try fewer particles or frames", file=sys.stderr)
+        return EXIT_USAGE
+    except Exception as exc:
+        if debug:
+            raise
+        print(
+            f"ambicap: internal error: {type(exc).__name__}: {_first_line(exc)} (rerun with --debug for the traceback)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
 
 
 # The library names the input a problem is about (InputError.field) in its own
@@ -432,14 +539,30 @@ _FIELD_OPTIONS = {
     "frames": "--frames",
     "background": "--background",
     "holdout": "--holdout",
+    # TrackerConfig fields (ConfigError.field)
+    "particles": "--particles",
+    "seed": "--seed",
+    "subject_height": "--height",
+    "model": "--model",
+    "filter": "--filter",
 }
 
 
 def _error_line(exc: BaseException) -> str:
-    """The one-line message of a library error, prefixed with the option it is about."""
+    """The one-line message of a library error, prefixed with the option it is about.
+
+    An error that names its field in its own message (``ConfigError.reason``) gives that reason
+    after the option, without the library's name of the field.
+    """
     option = _FIELD_OPTIONS.get(getattr(exc, "field", None) or "")
-    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    reason = getattr(exc, "reason", None)
+    text = reason if option and reason else _first_line(exc)
     return f"{option}: {text}" if option else text
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).splitlines()
+    return lines[0] if lines and lines[0].strip() else type(exc).__name__
 
 
 if __name__ == "__main__":
