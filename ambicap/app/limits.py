@@ -45,7 +45,7 @@ def particle_bytes(config: TrackerConfig, n_cameras: int) -> tuple[float, float]
     ``config`` gives the model, the filter and its options (``n_layer2`` of the hybrid filter);
     ``n_cameras`` the tracked cameras.
     """
-    model = BodyModel(kind=config.model)
+    model = BodyModel(kind="upper" if config.model == "upper" else "full")
     cloud = _FLOAT * (3 * 17 + 12 * model.n_frames + 12 * len(model.segments))
     linear = _FLOAT * _STATE_COPIES * model.n_dof + _CLOUDS * cloud + _FLOAT * _TERMS * max(1, n_cameras)
     quadratic = 0.0
@@ -90,8 +90,8 @@ def check_particle_memory(config: TrackerConfig, n_cameras: int, memory: int | N
     ``memory``: bytes available (default :func:`available_memory`; no check when unknown).
     """
     memory = available_memory() if memory is None else memory
-    limit = max_particles(config, n_cameras, memory)
-    if limit is None or config.particles <= limit:
+    limit = None if memory is None else max_particles(config, n_cameras, memory)
+    if memory is None or limit is None or config.particles <= limit:
         return
     a, b = particle_bytes(config, n_cameras)
     need = a * config.particles + b * config.particles**2

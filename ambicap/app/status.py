@@ -95,7 +95,7 @@ def run_status(run_dir) -> RunStatus:
     if state in ("running", "killed"):
         frames = _rows_in_every_file(out)
     else:
-        frames = int(data.get("frames_written", data.get("frames_done", 0)))
+        frames = int(data.get("frames_written") or data.get("frames_done") or 0)
     return RunStatus(
         out,
         state,

@@ -97,7 +97,7 @@ _INT_MINIMA = {
     "max_candidates": 1,
     "lost_after": 1,
 }
-#: real fields -> (low, high, both bounds excluded)
+#: real fields -> (lowest, highest, both bounds excluded)
 _REAL_RANGES = {
     "sigma_s1": (0.0, np.inf, True),
     "sigma_s2": (0.0, np.inf, True),
@@ -216,17 +216,17 @@ class TrackerConfig:
                 raise ConfigError(name, f"must be {'non-negative' if low == 0 else f'at least {low}'}, not {value}")
         if self.particles > MAX_PARTICLES:
             raise ConfigError("particles", f"at most {MAX_PARTICLES} particles are supported, not {self.particles}")
-        for name, (low, high, open_interval) in _REAL_RANGES.items():
+        for name, (lo, hi, open_interval) in _REAL_RANGES.items():
             value = getattr(self, name)
             if value is None and name in _OPTIONAL_REALS:
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
                 raise ConfigError(name, f"must be a number, not {value!r}")
-            inside = low < value < high if open_interval else low <= value <= high
+            inside = lo < value < hi if open_interval else lo <= value <= hi
             if np.isnan(value) or not (inside or (np.isinf(value) and name in _INFINITE_OK)):
-                bound = f"above {low:g}" if open_interval else f"at least {low:g}"
-                if np.isfinite(high):
-                    bound += f" and below {high:g}" if open_interval else f" and at most {high:g}"
+                bound = f"above {lo:g}" if open_interval else f"at least {lo:g}"
+                if np.isfinite(hi):
+                    bound += f" and below {hi:g}" if open_interval else f" and at most {hi:g}"
                 raise ConfigError(name, f"must be a number {bound}, not {value!r}")
 
     def resolved_filter_options(self) -> dict:
