@@ -10,7 +10,7 @@ import pytest
 from ambicap.cli import build_parser, main
 
 DATA = Path(__file__).parent / "data"
-SUBCOMMANDS = ("demo", "track", "evaluate", "cues", "synth", "mocap", "calib")
+SUBCOMMANDS = ("demo", "track", "evaluate", "status", "cues", "synth", "mocap", "calib")
 
 
 def run(*args):

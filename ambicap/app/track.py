@@ -12,6 +12,14 @@ One pass over the synchronised frames of a :class:`~ambicap.io.MultiCameraInput`
    videos (unless ``no_video``), ``run.json`` rewritten every 25 frames and at
    the end, ``trajectories.png`` at the end, and those given in ``collect``.
 
+Before any work, the particle count is checked against the memory available
+(:mod:`ambicap.app.limits`). A frame counts (``RunSummary.n_frames``,
+``frames_written`` of ``run.json``) once every collector has written it;
+Ctrl-C and SIGTERM wait for that and end the run with status
+``interrupted`` / ``terminated``, every file closed (:mod:`ambicap.app.signals`).
+A collector that fails to close (an end-of-run extra such as the plot) is a
+warning in the summary and in ``run.json``, never a lost result.
+
 With ``holdout`` a camera is left out of tracking and used to measure the
 result (:class:`ambicap.app.HoldoutIoU`, ``holdout.csv``). ``realtime`` drops
 frames whenever processing falls behind the input's frame rate (their rows
