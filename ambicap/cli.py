@@ -271,10 +271,14 @@ def _cmd_track(args: argparse.Namespace) -> int:
     if args.background_frames < 1:
         raise UsageError(f"--background-frames must be at least 1, not {args.background_frames}")
     holdout = getattr(args, "holdout", None)
+    out = Path(args.out) if args.out else (Path(args.scene) / "track" if args.scene else Path("ambicap-track"))
+    _check_out_dir(out)
     inp, reopen = _open_track_inputs(args)
     try:
-        check_particle_memory(config, len([n for n in inp.camera_names if n != holdout]))
-        out = Path(args.out) if args.out else (Path(args.scene) / "track" if args.scene else Path("ambicap-track"))
+        tracked = [n for n in inp.camera_names if n != holdout]
+        if holdout in inp.camera_names and len(tracked) < 2:
+            raise UsageError(f"--holdout {holdout} leaves {len(tracked)} camera(s) to track with; tracking needs 2")
+        check_particle_memory(config, len(tracked))
         print(f"tracking {len(inp.camera_names)} cameras ({', '.join(inp.camera_names)}) at {inp.fps:g} fps -> {out}")
         summary = track(
             inp,
@@ -292,6 +296,11 @@ def _cmd_track(args: argparse.Namespace) -> int:
     if args.scene:
         _report_groundtruth(Path(args.scene), out)
     return 0
+
+
+def _check_out_dir(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out: {out} exists and is not a folder")
 
 
 def _report_groundtruth(scene_dir: Path, out: Path) -> dict | None:
@@ -331,6 +340,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _cmd_cues(args: argparse.Namespace) -> int:
     from ambicap.app import run_cues
 
+    _check_out_dir(Path(args.out))
     inp, reopen = _open_track_inputs(args)
     try:
         res = run_cues(inp, args.out, reopen=reopen)

@@ -278,3 +278,14 @@ def test_failing_extras_never_fail_the_run(scene, tmp_path, monkeypatch):
     run = json.loads((tmp_path / "o" / "run.json").read_text())
     assert run["status"] == "complete" and run["frames_written"] == 4 and run["warnings"]
     assert rows(tmp_path / "o" / "joints.csv") == 4 and not (tmp_path / "o" / "trajectories.png").exists()
+
+
+def test_an_output_path_that_is_a_file_and_a_holdout_leaving_one_camera(scene, tmp_path, capsys):
+    blocker = tmp_path / "out.txt"
+    blocker.write_text("")
+    assert main(["track", str(scene), "--out", str(blocker)]) == 2
+    assert one_error_line(capsys).endswith(f"--out: {blocker} exists and is not a folder")
+    assert main(["cues", str(scene), "--out", str(blocker)]) == 2
+    assert "--out:" in one_error_line(capsys)
+    assert main(["evaluate", str(scene), "--holdout", "cam01", "--out", str(tmp_path / "o")]) == 2
+    assert "--holdout cam01 leaves 1 camera(s)" in one_error_line(capsys)
