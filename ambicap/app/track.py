@@ -17,6 +17,14 @@ replaced by the silhouettes and head/hand positions read from it
 (:class:`ambicap.cues.oracle.OracleCues`, ``oracle_noise`` m of Gaussian noise
 seeded from the tracker's seed), to measure the estimator apart from the cues.
 
+Before any work, the particle count is checked against the memory available
+(:mod:`ambicap.app.limits`). A frame counts (``RunSummary.n_frames``,
+``frames_written`` of ``run.json``) once every collector has written it;
+Ctrl-C and SIGTERM wait for that and end the run with status
+``interrupted`` / ``terminated``, every file closed (:mod:`ambicap.app.signals`).
+A collector that fails to close (an end-of-run extra such as the plot) is a
+warning in the summary and in ``run.json``, never a lost result.
+
 With ``holdout`` a camera is left out of tracking and used to measure the
 result (:class:`ambicap.app.HoldoutIoU`, ``holdout.csv``). ``realtime`` drops
 frames whenever processing falls behind the input's frame rate (their rows
@@ -54,6 +62,8 @@ from .collectors import (
     TrajectoryPlot,
     TrcCollector,
 )
+from .limits import check_particle_memory
+from .signals import RunTerminated, StopSignals, stop_signals
 
 log = logging.getLogger("ambicap")
 
@@ -72,6 +82,8 @@ class RunSummary:
     stage_ms: dict = field(default_factory=dict)
     holdout_iou: float | None = None
     status: str = "running"
+    message: str | None = None
+    warnings: list = field(default_factory=list)
 
     def per_frame_ms(self, timer: StageTimer) -> dict[str, float]:
         """Mean milliseconds per processed frame of each stage of ``timer``."""
@@ -152,8 +164,7 @@ def track(
     RunSummary
     """
     cfg = config or TrackerConfig()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    _check_background_frames(background_frames)
     names = list(inp.camera_names)
     if holdout is not None:
         if holdout not in names:
@@ -161,7 +172,48 @@ def track(
         names = [n for n in names if n != holdout]
     if len(names) < 2:
         raise ValueError(f"tracking needs at least 2 cameras, got {names}")
+    check_particle_memory(cfg, len(names))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with stop_signals() as signals:
+        return _track(
+            inp,
+            out,
+            cfg,
+            names,
+            signals,
+            no_video=no_video,
+            realtime=realtime,
+            holdout=holdout,
+            background_frames=background_frames,
+            progress=progress,
+            name=name,
+            reopen=reopen,
+            collect=collect,
+            oracle=oracle,
+            oracle_noise=oracle_noise,
+        )
 
+
+def _track(
+    inp: MultiCameraInput,
+    out: Path,
+    cfg: TrackerConfig,
+    names: list[str],
+    signals: StopSignals,
+    *,
+    no_video: bool,
+    realtime: bool,
+    holdout: str | None,
+    background_frames: int,
+    progress: bool,
+    name: str,
+    reopen,
+    collect: Sequence[Collector],
+    oracle,
+    oracle_noise: float,
+) -> RunSummary:
+    """:func:`track` once its arguments are checked, with Ctrl-C and SIGTERM handled by ``signals``."""
     samples = None
     source = None
     if oracle is not None:
@@ -193,48 +245,73 @@ def track(
         for c in [*collectors, run_log]:
             c.open(context)
             opened.append(c)
-    except BaseException:
-        for c in opened:
-            c.close(summary)
+    except BaseException as exc:
+        summary.status, summary.message = _stopped(exc)
+        _close_all(opened, summary)
         raise
 
     wall0 = time.perf_counter()
     bar = tqdm(total=inp.n_frames, desc="tracking", unit="frame", disable=not progress)
     try:
         for index, t, images in inp:
-            summary.n_frames += 1
             bar.update(1)
-            behind = realtime and (time.perf_counter() - wall0) > (summary.n_frames / inp.fps)
+            behind = realtime and (time.perf_counter() - wall0) > ((summary.n_frames + 1) / inp.fps)
             step = None
-            if behind:
-                summary.n_dropped += 1
-            else:
+            if not behind:
                 step = pipeline.step(images, t, index)
                 for k, v in step.timings.items():
                     timer.add(k.removesuffix("_ms"), v)
             frame = FrameRecord(index, t, images, step, sum(images.get(n) is not None for n in names))
-            if frame.estimated:
-                summary.n_estimated += 1
-                if step.unreliable:
-                    summary.n_unreliable += 1
-                    summary.unreliable_frames.append(index)
-            with timer("output"):
-                for c in collectors:
-                    c.write(frame)
+            # A frame is counted once every collector has it: Ctrl-C and SIGTERM wait for the end of the block.
+            with signals.deferred():
+                with timer("output"):
+                    for c in collectors:
+                        c.write(frame)
+                summary.n_frames += 1
+                summary.n_dropped += int(behind)
+                if frame.estimated:
+                    summary.n_estimated += 1
+                    if step.unreliable:
+                        summary.n_unreliable += 1
+                        summary.unreliable_frames.append(index)
+                run_log.write(frame)
             bar.set_postfix(fps=f"{summary.n_frames / (time.perf_counter() - wall0):.1f}", refresh=False)
-            run_log.write(frame)
         summary.status = "complete"
-    except KeyboardInterrupt:
-        summary.status = "interrupted"
+    except BaseException as exc:
+        summary.status, summary.message = _stopped(exc)
         raise
     finally:
         bar.close()
         elapsed = time.perf_counter() - wall0
         summary.fps = summary.n_frames / elapsed if elapsed > 0 else 0.0
         summary.stage_ms = summary.per_frame_ms(timer)
-        for c in opened:
-            c.close(summary)
+        _close_all(opened, summary)
     return summary
+
+
+def _stopped(exc: BaseException) -> tuple[str, str | None]:
+    """The run's status and message after ``exc`` ended it."""
+    if isinstance(exc, RunTerminated):
+        return "terminated", str(exc)
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted", None
+    return "failed", f"{type(exc).__name__}: {exc}"
+
+
+def _close_all(collectors: Sequence[Collector], summary: RunSummary) -> None:
+    """Close every collector, in order; one that fails is reported in the summary and the others still close."""
+    for c in collectors:
+        try:
+            c.close(summary)
+        except Exception as exc:  # an output that cannot be finished must not cost the others
+            text = f"{type(c).__name__} could not finish: {type(exc).__name__}: {exc}"
+            log.warning("%s", text)
+            summary.warnings.append(text)
+
+
+def _check_background_frames(n) -> None:
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ValueError(f"background_frames must be a positive integer, not {n!r}")
 
 
 def open_for_tracking(
@@ -305,6 +382,7 @@ def run_cues(
     """
     from ambicap.cues.debug import HYPOTHESIS_COLUMNS, draw_overlay, hypothesis_row
 
+    _check_background_frames(background_frames)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = list(inp.camera_names)
