@@ -77,6 +77,26 @@ def _quat_to_matrix(q: np.ndarray) -> np.ndarray:
     return out
 
 
+def _check_structure(path: Path) -> None:
+    """Refuse files bvhio cannot end on: it loops forever on an empty or truncated file."""
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise MocapError(f"{path}: cannot read the BVH file ({exc.strerror or exc})") from None
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    if not lines or lines[0].upper() != "HIERARCHY":
+        raise MocapError(f"{path}: not a BVH file (it does not start with HIERARCHY)")
+    upper = [ln.upper() for ln in lines]
+    if "MOTION" not in upper:
+        raise MocapError(f"{path}: truncated BVH file (no MOTION section)")
+    m = upper.index("MOTION")
+    hierarchy = "\n".join(lines[1:m])
+    if not any(ln.startswith("ROOT") for ln in upper[1:m]) or hierarchy.count("{") != hierarchy.count("}"):
+        raise MocapError(f"{path}: truncated BVH file (the HIERARCHY section is incomplete)")
+    if len(lines) < m + 4 or not upper[m + 1].startswith("FRAMES:") or not upper[m + 2].startswith("FRAME TIME:"):
+        raise MocapError(f"{path}: truncated BVH file (MOTION needs 'Frames:', 'Frame Time:' and at least one frame)")
+
+
 def _read(path: Path):
     import warnings
 
@@ -87,6 +107,7 @@ def _read(path: Path):
 
     if not path.is_file():
         raise MocapError(f"{path}: no such BVH file")
+    _check_structure(path)
     try:
         bvh = bvhio.readAsBvh(str(path))
     except (SyntaxError, ValueError, IndexError, TypeError, UnicodeDecodeError, AttributeError) as exc:
