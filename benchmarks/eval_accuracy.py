@@ -99,11 +99,14 @@ def subject_height(scene_dir: Path) -> float | None:
     return float(h) if h is not None else None
 
 
-def run_mode(scene_dir: Path, mode: str, frames: int, seed: int) -> dict:
-    """Track ``frames`` frames of a scene in one mode and measure the result against its ground truth."""
+def run_mode(scene_dir: Path, mode: str, frames: int, seed: int, overrides: dict | None = None) -> dict:
+    """Track ``frames`` frames of a scene in one mode and measure the result against its ground truth.
+
+    ``overrides`` are :class:`~ambicap.TrackerConfig` fields (``--set``).
+    """
     from ambicap import TrackerConfig
 
-    cfg = TrackerConfig(seed=seed)
+    cfg = TrackerConfig(seed=seed, **(overrides or {}))
     options = {"oracle": scene_dir / "groundtruth", "oracle_noise": ORACLE_NOISE_M} if mode == "oracle" else {}
     with tempfile.TemporaryDirectory() as tmp:
         summary = track_files(
@@ -175,7 +178,21 @@ def main(argv=None) -> dict:
     ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes")
     ap.add_argument("--name", default="eval_accuracy")
     ap.add_argument("--smoke", action="store_true", help="4 frames of the walk")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="TrackerConfig override, VALUE as JSON (e.g. --set refine=true --set 'refine_options={\"max_nfev\": 4}')",
+    )
     args = ap.parse_args(argv)
+    overrides = {}
+    for kv in args.set:
+        key, _, value = kv.partition("=")
+        try:
+            overrides[key] = json.loads(value)
+        except json.JSONDecodeError:
+            overrides[key] = value
     modes = [m for m in args.modes.split(",") if m]
     if any(m not in MODES for m in modes):
         ap.error(f"--modes: choose from {', '.join(MODES)}")
@@ -193,11 +210,20 @@ def main(argv=None) -> dict:
     for name, path in dirs.items():
         results[name] = {}
         for mode in modes:
-            results[name][mode] = run_mode(path, mode, frames, args.seed)
+            results[name][mode] = run_mode(path, mode, frames, args.seed, overrides)
             r = results[name][mode]
             print(f"{name:10s} {mode:7s} MPJPE {_cell(r['mpjpe_mean_mm'])} mm, {r['fps']:.1f} fps", flush=True)
     print(tables(results))
-    write_json(args.name, {"frames": frames, "seed": args.seed, "oracle_noise_m": ORACLE_NOISE_M, "scenes": results})
+    write_json(
+        args.name,
+        {
+            "frames": frames,
+            "seed": args.seed,
+            "overrides": overrides,
+            "oracle_noise_m": ORACLE_NOISE_M,
+            "scenes": results,
+        },
+    )
     return results
 
 

@@ -211,6 +211,17 @@ class ParticleFilter:
             return None
         return self.particles, self.log_weights
 
+    def shift(self, delta: np.ndarray) -> None:
+        """Translate the posterior cloud by ``delta`` (D,), weights kept, states clipped to the limits.
+
+        The tracker recentres the cloud on a locally refined estimate
+        (:mod:`ambicap.refine`) so that the next frame's proposal starts there:
+        the posterior's spread is kept, its mean moved to the refined mode.
+        """
+        if self.particles is None:
+            return
+        self.particles = self.dynamics.clip(self.particles + np.asarray(delta, float).reshape(1, -1))
+
     def step(self, evidence: FrameEvidence) -> Estimate:  # pragma: no cover - abstract
         raise NotImplementedError
 

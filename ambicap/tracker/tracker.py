@@ -60,6 +60,7 @@ from ambicap.filters import FrameEvidence, RandomWalk, filter_names, filter_spec
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates
 from ambicap.likelihood import Cloud, Observation, default_likelihood
+from ambicap.refine import LocalRefiner, RefineConfig
 from ambicap.timing import StageTimer
 
 if TYPE_CHECKING:
@@ -181,6 +182,10 @@ class TrackerConfig:
     lost_after: int = 5
     unreliable_below: float = 0.5
     estimator: str = "mean"
+    #: Refine each estimate by a local least-squares fit (:mod:`ambicap.refine`) and recentre the cloud on it.
+    refine: bool = False
+    #: Fields of :class:`~ambicap.refine.RefineConfig` (weights, points, solver budget).
+    refine_options: dict = field(default_factory=dict)
     #: Further constructor arguments of the filter (e.g. ``{"layer2_proposal": "global"}`` for the hybrid
     #: filter), checked against its options; they override those derived from the fields above.
     filter_options: dict = field(default_factory=dict)
@@ -199,6 +204,13 @@ class TrackerConfig:
                 raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
             if not _json_value(value):
                 raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
+        if not isinstance(self.refine, bool):
+            raise ConfigError("refine", f"must be True or False, not {self.refine!r}")
+        self.refine_options = dict(self.refine_options)
+        try:
+            RefineConfig(**self.refine_options)
+        except (TypeError, ValueError) as e:
+            raise ConfigError("refine_options", str(e)) from None
         try:
             filter_spec(self.filter).check_options(self.filter_options)
         except TypeError as e:
@@ -299,6 +311,7 @@ class Tracker:
                 DEFAULT_DIMENSIONS if cfg.subject_height is None else DEFAULT_DIMENSIONS.scaled(cfg.subject_height)
             )
         self.model = BodyModel(dimensions, cfg.model)
+        self.refiner = LocalRefiner(self.model, RefineConfig(**cfg.refine_options)) if cfg.refine else None
         self.likelihood = default_likelihood(
             self.model,
             cfg.n_points,
@@ -410,8 +423,13 @@ class Tracker:
         self._missing = 0
         with timer("filter_ms"):
             est = self.filter.step(FrameEvidence(lambda x: self.likelihood(x, obs), cand))
+        state = est.mean if cfg.estimator == "mean" else est.map_particle
+        if self.refiner is not None:
+            with timer("refine_ms"):
+                refined = self.refiner.refine(state, obs, hypotheses)
+                self.filter.shift(refined - state)
+                state = refined
         with timer("estimate_ms"):
-            state = est.mean if cfg.estimator == "mean" else est.map_particle
             self.previous = state
             conf = self.confidence(state, obs)
             joints = self.model.joints(state)[0]

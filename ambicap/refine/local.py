@@ -1,0 +1,286 @@
+r"""Local refinement: a robust least-squares fit of one state to the frame's evidence.
+
+Given the filter's estimate :math:`\hat x` (m, rad), the refined state is
+
+.. math::
+
+    x^* = \arg\min_{l \le x \le u} \sum_i w_i \, \rho\big(r_i(x)^2\big),
+
+with joint limits :math:`l, u` as bounds, :math:`\rho` the soft-L1 loss
+(:math:`\rho(s) = 2(\sqrt{1+s} - 1)`, quadratic near zero, linear for
+outliers) applied to each image point and each part on its own, and
+residuals, each in units of its own standard deviation (the image terms
+weighted by one over their number of points, so that each camera's term is
+a mean over its points):
+
+* **model in the silhouette** (the smooth counterpart of 3.2.1): for M model
+  surface points :math:`p_m(x)` projected into camera c,
+  :math:`r = \mathrm{DT}_c(\pi_c(p_m)) \, z_m / (f_c \sigma_s \sqrt{M})`, where
+  :math:`\mathrm{DT}_c` is the Euclidean distance (px) to the nearest
+  foreground pixel (0 inside the silhouette) and :math:`z_m / f_c` turns
+  pixels into metres at the point's depth;
+* **silhouette covered by the model** (the counterpart of 3.2.2): for
+  :math:`N_s` foreground samples :math:`s_j` of camera c, the distance (px)
+  from :math:`s_j` to the nearest projected segment, each segment drawn as
+  the 2D capsule between its projected end centres with the projected radii,
+  :math:`r = \max(0, d_j) \, \bar z / (f_c \sigma_c \sqrt{N_s})`;
+* **head and hands**: :math:`(J_k(x) - h_k) / \sigma_p` for the 3D positions
+  :math:`h_k` of the hypothesis that best agrees with :math:`\hat x` (each
+  part gated at ``gate`` metres, left/right taken in the order that fits
+  :math:`\hat x` better);
+* **the floor** (Z = 0 of the world): :math:`\min(0, z - r) / \sigma_f` for
+  each ankle (the proximal end of the foot, of radius r), so that no foot
+  goes below it;
+* **a prior at the estimate**: :math:`(x - \hat x) / \sigma_x`, which keeps
+  directions the images do not constrain where the filter put them.
+
+The Jacobian is taken by forward differences, all D perturbed states
+evaluated as one ``(D+1, D)`` cloud, and the problem is solved by a few
+Levenberg-Marquardt steps (Marquardt's diagonal damping, each step projected
+onto the joint limits). Each trial state is evaluated together with its
+perturbations, so an accepted step costs one batch and no extra evaluation;
+``scipy.optimize.least_squares`` did the same in ten times the time, most of
+it in its per-iteration SVD, which a 22-DOF normal-equation solve does not need.
+
+References: C. Sminchisescu and B. Triggs, *Covariance scaled sampling for
+monocular 3D body tracking*, CVPR 2001 (each sample paired with a local
+optimisation); J. Gall, B. Rosenhahn, T. Brox and H.-P. Seidel, *Optimization
+and filtering for human motion capture*, IJCV 87 (2010) (global stochastic
+search followed by local optimisation).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ambicap.body import KEYPOINT_INDEX, BodyModel
+from ambicap.body.surface import sample_surface
+from ambicap.likelihood import Observation
+
+from ._kernels import coverage_kernel
+
+_PARTS = ("head", "l_hand", "r_hand")
+
+
+@dataclass(frozen=True)
+class RefineConfig:
+    """Settings of :class:`LocalRefiner` (standard deviations in metres and radians)."""
+
+    n_points: int = 200
+    n_coverage: int = 150
+    sigma_silhouette: float = 0.02
+    sigma_coverage: float = 0.03
+    sigma_parts: float = 0.03
+    sigma_floor: float = 0.01
+    sigma_translation: float = 0.10
+    sigma_angle: float = 0.35
+    gate: float = 0.35
+    max_nfev: int = 4  # Levenberg-Marquardt trial steps
+    step: float = 1e-3
+    floor: bool = False
+    seed: int = 0
+
+    def __post_init__(self):
+        for name in ("sigma_silhouette", "sigma_coverage", "sigma_parts", "sigma_floor", "sigma_translation"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"RefineConfig.{name} must be positive, got {getattr(self, name)!r}")
+        if not self.sigma_angle > 0 or not self.step > 0 or not self.gate > 0:
+            raise ValueError("RefineConfig.sigma_angle, step and gate must be positive")
+        if self.n_points < 8 or self.n_coverage < 0 or self.max_nfev < 1:
+            raise ValueError("RefineConfig: n_points >= 8, n_coverage >= 0 and max_nfev >= 1 are required")
+
+
+@dataclass
+class _Camera:
+    index: int
+    focal: float
+    distance: np.ndarray  # (H, W) float32, px to the nearest foreground pixel
+    samples: np.ndarray  # (Ns, 2) foreground samples, px
+
+
+class LocalRefiner:
+    """Refines one state against a frame's :class:`~ambicap.likelihood.Observation` (module docstring).
+
+    Parameters
+    ----------
+    model : the body model of the states.
+    config : the cost's weights and the solver's budget.
+    """
+
+    def __init__(self, model: BodyModel, config: RefineConfig | None = None):
+        self.model = model
+        self.config = cfg = config or RefineConfig()
+        surface = sample_surface(model, cfg.n_points, seed=cfg.seed)
+        self._local = surface.local
+        self._segment = surface.segment
+        table = model.segment_table()
+        self._length = table["length"]
+        # A capsule's radius for an elliptic section: the mean of its semi-axes.
+        self._r0 = table["r0"] * (1.0 + table["aspect"]) / 2.0
+        self._r1 = table["r1"] * (1.0 + table["aspect"]) / 2.0
+        self._feet = [i for i, n in enumerate(model.segment_names) if n.endswith("_foot")]
+        self._foot_r0 = table["r0"][self._feet]
+        self._sigma_x = np.where(model.is_translation, cfg.sigma_translation, cfg.sigma_angle)
+        self._lower = np.where(model.is_circular, -np.inf, model.lower)
+        self._upper = np.where(model.is_circular, np.inf, model.upper)
+
+    # ---------------------------------------------------------------- evidence
+    def _cameras(self, observation: Observation) -> list[_Camera]:
+        out = []
+        for c, (cam, sil) in enumerate(zip(observation.rig, observation.silhouettes)):
+            fg = sil > 0.5
+            if not fg.any():
+                continue  # a camera that saw nothing says nothing about the pose
+            distance = cv2.distanceTransform((~fg).astype(np.uint8), cv2.DIST_L2, 3)
+            samples = observation.foreground[c]
+            if len(samples) > self.config.n_coverage:
+                samples = samples[:: int(np.ceil(len(samples) / max(1, self.config.n_coverage)))]
+            out.append(_Camera(c, float(cam.K[0, 0]), distance, samples))
+        return out
+
+    def _targets(self, state: np.ndarray, hypotheses: Sequence) -> dict[str, np.ndarray]:
+        """Head and hand positions of the hypothesis closest to ``state``, gated, in the better l/r order."""
+        joints = self.model.joints(state)[0]
+        here = {p: joints[KEYPOINT_INDEX[p]] for p in _PARTS}
+        best: dict[str, np.ndarray] = {}
+        best_cost = np.inf
+        for h in hypotheses:
+            for swap in (False, True):
+                left, right = (h.r_hand, h.l_hand) if swap else (h.l_hand, h.r_hand)
+                parts = {"head": h.head, "l_hand": left, "r_hand": right}
+                kept, cost = {}, 0.0
+                for p, pos in parts.items():
+                    if pos is None:
+                        cost += self.config.gate
+                        continue
+                    d = float(np.linalg.norm(np.asarray(pos, float) - here[p]))
+                    if d <= self.config.gate:
+                        kept[p] = np.asarray(pos, float)
+                        cost += d
+                    else:
+                        cost += self.config.gate
+                if cost < best_cost:
+                    best, best_cost = kept, cost
+        return best
+
+    # --------------------------------------------------------------- residuals
+    def residuals(
+        self, states: np.ndarray, cameras: list[_Camera], observation: Observation, targets: dict, reference: np.ndarray
+    ) -> np.ndarray:
+        """Residuals ``(K, R)`` of a cloud ``(K, D)`` (module docstring)."""
+        cfg = self.config
+        model = self.model
+        states = np.atleast_2d(states)
+        k = states.shape[0]
+        pose = model.forward(states)
+        world = model.to_world(pose, self._local, self._segment)  # (K, M, 3)
+        rot, org = model.segment_frames(pose)
+        ends = org + rot[..., :, 2] * self._length[None, :, None]  # (K, S, 3)
+        out = []
+        for cam in cameras:
+            cm = observation.rig[cam.index]
+            uv, z = cm.project(world, return_depth=True)
+            d = _bilinear(cam.distance, uv)
+            r = _robust(d * np.abs(z) / (cam.focal * cfg.sigma_silhouette))
+            out.append(r / np.sqrt(world.shape[1]))
+            if len(cam.samples):
+                out.append(self._coverage(cm, cam, org, ends, np.median(np.abs(z), axis=1)))
+        for p, pos in targets.items():
+            out.append(_robust((pose.joints[:, KEYPOINT_INDEX[p]] - pos) / cfg.sigma_parts))
+        if cfg.floor and self._feet:
+            # The ankle (proximal end of the foot), not the toe: the model's foot is rigid on the
+            # shin, so a toe held above the floor would bend a walking leg instead.
+            z0 = org[:, self._feet, 2] - self._foot_r0
+            out.append(np.minimum(z0, 0.0) / cfg.sigma_floor)
+        dx = states - reference
+        dx[:, self.model.is_circular] = (dx[:, self.model.is_circular] + np.pi) % (2 * np.pi) - np.pi
+        out.append(dx / self._sigma_x)
+        return np.concatenate([r.reshape(k, -1) for r in out], axis=1)
+
+    def _coverage(self, cm, cam: _Camera, a3: np.ndarray, b3: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """Distance (in sigma units) from each foreground sample to the nearest projected capsule, ``(K, Ns)``."""
+        a, za = cm.project(a3, return_depth=True)  # (K, S, 2), (K, S)
+        b, zb = cm.project(b3, return_depth=True)
+        ra = self._r0 * cam.focal / np.maximum(za, 1e-3)
+        rb = self._r1 * cam.focal / np.maximum(zb, 1e-3)
+        d = np.empty((a.shape[0], len(cam.samples)))
+        coverage_kernel(
+            np.ascontiguousarray(cam.samples, dtype=np.float64),
+            np.ascontiguousarray(a, dtype=np.float64),
+            np.ascontiguousarray(b, dtype=np.float64),
+            np.ascontiguousarray(ra, dtype=np.float64),
+            np.ascontiguousarray(rb, dtype=np.float64),
+            d,
+        )
+        r = _robust(d * depth[:, None] / (cam.focal * self.config.sigma_coverage))
+        return r / np.sqrt(len(cam.samples))
+
+    # ------------------------------------------------------------------ solver
+    def refine(self, state: np.ndarray, observation: Observation, hypotheses: Sequence = ()) -> np.ndarray:
+        """The refined state ``(D,)`` (m, rad), within the joint limits; ``state`` itself when nothing is seen."""
+        cfg = self.config
+        x0 = np.asarray(state, float).reshape(-1)
+        cameras = self._cameras(observation)
+        if not cameras:
+            return x0.copy()
+        targets = self._targets(x0, hypotheses)
+        x = np.clip(x0, self._lower, self._upper)
+
+        def batch(x):
+            """Residuals at ``x`` (R,) and the forward-difference Jacobian there (R, D), one cloud of D + 1."""
+            h = np.full(x.shape, cfg.step)
+            # Step inwards at an upper bound so that every perturbed state is feasible.
+            h = np.where(x + h > self._upper, -h, h)
+            cloud = np.vstack([x[None, :], x[None, :] + np.diag(h)])
+            rs = self.residuals(cloud, cameras, observation, targets, x0)
+            return rs[0], ((rs[1:] - rs[:1]) / h[:, None]).T
+
+        # Levenberg-Marquardt with Marquardt's diagonal scaling; each trial point is evaluated with
+        # its Jacobian in one batch, so an accepted step needs no further evaluation.
+        r, jac = batch(x)
+        cost = float(r @ r)
+        damping = 1e-2
+        for _ in range(cfg.max_nfev):
+            g = jac.T @ r
+            hess = jac.T @ jac
+            diag = np.diag(hess) + 1e-9
+            dx = np.linalg.solve(hess + damping * np.diag(diag), -g)
+            x_new = np.clip(x + dx, self._lower, self._upper)
+            r_new, jac_new = batch(x_new)
+            cost_new = float(r_new @ r_new)
+            if cost_new < cost:
+                x, r, jac, cost = x_new, r_new, jac_new, cost_new
+                damping = max(damping / 3.0, 1e-6)
+                if np.all(np.abs(dx) < 1e-4):
+                    break
+            else:
+                damping *= 5.0
+        x[self.model.is_circular] = (x[self.model.is_circular] + np.pi) % (2 * np.pi) - np.pi
+        return self.model.clip(x[None])[0]
+
+
+def _robust(r: np.ndarray) -> np.ndarray:
+    """Signed square root of the soft-L1 loss, so that sum(_robust(r)**2) = sum(2 (sqrt(1 + r^2) - 1))."""
+    return np.sign(r) * np.sqrt(2.0 * (np.sqrt(1.0 + r * r) - 1.0))
+
+
+def _bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """``image`` (H, W) sampled bilinearly at ``uv`` (..., 2), plus the distance (px) of ``uv`` outside the image."""
+    h, w = image.shape
+    u_raw = np.nan_to_num(uv[..., 0], nan=0.0, posinf=1e6, neginf=-1e6)
+    v_raw = np.nan_to_num(uv[..., 1], nan=0.0, posinf=1e6, neginf=-1e6)
+    u = np.clip(u_raw, 0.0, w - 1.001)
+    v = np.clip(v_raw, 0.0, h - 1.001)
+    # Beyond the border the distance keeps growing with the distance to the image.
+    outside = np.hypot(u_raw - u, v_raw - v)
+    u0 = u.astype(np.int64)
+    v0 = v.astype(np.int64)
+    fu = u - u0
+    fv = v - v0
+    top = image[v0, u0] * (1 - fu) + image[v0, u0 + 1] * fu
+    bottom = image[v0 + 1, u0] * (1 - fu) + image[v0 + 1, u0 + 1] * fu
+    return top * (1 - fv) + bottom * fv + outside
