@@ -23,17 +23,39 @@ Images are given per camera name, as a :class:`~ambicap.io.MultiCameraInput`
 yields them; :meth:`Pipeline.from_inputs` builds a pipeline for such an input
 and initialises its background (the input's empty frames where it has them,
 else frames spread over the clip).
+
+Body size
+---------
+The model is the template scaled to the subject's stature
+(:meth:`~ambicap.body.BodyDimensions.scaled`), the stature coming from, in
+this order: ``TrackerConfig.subject_height`` (``--height``); an estimate
+(:mod:`ambicap.body.size`: the top of the head in the silhouettes over many
+frames) before tracking, from the cues of ``size_frames`` frames spread over a
+file input (the background samples when they were read, else a second,
+skipping read with ``reopen``; for a cue source, its frames at spread
+indices); for a live input (or one without ``reopen``), an estimate from the
+cues of the first second of tracking, after which the tracker is rebuilt once
+with the estimated dimensions (:meth:`Pipeline.set_dimensions`: the filter
+re-initialises from the next frame's cues). Outputs opened before that
+rebuild (the BVH hierarchy, ``run.json``'s model when written at open) keep
+the template unless their writer reads :attr:`Pipeline.model` again; the
+rows are the DOF vectors of whichever model was tracking. :attr:`Pipeline.size_info`
+says where the dimensions came from (``source``: ``subject_height``,
+``estimated``, ``template``, ``given``) and, for an estimate, its height, the
+frames it used and their spread.
 """
 
 from __future__ import annotations
 
+import copy
 import logging
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ambicap.body import KEYPOINT_INDEX, BodyModel
+from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, BodyModel
+from ambicap.body.size import SizeEstimator
 from ambicap.cameras import CameraRig
 from ambicap.cues import CueConfig, CueExtractor, FrameCues
 from ambicap.timing import StageTimer
@@ -62,6 +84,8 @@ class Pipeline:
         pipeline is built, so give them when the footage differs from the calibration.
     cue_source : a cue source in place of the image cues (see the module docstring),
         e.g. :class:`~ambicap.cues.oracle.OracleCues`; bound here to the working rig.
+    dimensions : body dimensions of the model (default: the template, scaled to
+        ``tracker.subject_height`` when given); :meth:`from_inputs` estimates them.
     """
 
     def __init__(
@@ -72,11 +96,22 @@ class Pipeline:
         tracker: TrackerConfig | None = None,
         footage_sizes: Sequence[tuple[int, int] | None] | None = None,
         cue_source: Any = None,
+        dimensions: BodyDimensions | None = None,
     ):
         self._extractor = CueExtractor(rig, cues or CueConfig(fps=fps), footage_sizes=footage_sizes)
-        self._tracker = Tracker(self._extractor.rig, fps, tracker)
+        self._tracker = Tracker(self._extractor.rig, fps, tracker, dimensions=dimensions)
         self._source = None if cue_source is None else cue_source.for_rig(self._extractor.rig)
         self._feedback_index = [KEYPOINT_INDEX[k] for k in FEEDBACK_KEYPOINTS]
+        cfg = self._tracker.config
+        if cfg.subject_height is not None:
+            self.size_info: dict = {"source": "subject_height", "height_m": float(cfg.subject_height)}
+        elif dimensions is not None:
+            self.size_info = {"source": "given", "height_m": dimensions.height}
+        else:
+            self.size_info = {"source": "template", "height_m": self._tracker.model.dimensions.height}
+        # Live estimate (see the module docstring): None when off or done.
+        self._live_size: SizeEstimator | None = None
+        self._live_frames = 0
 
     @classmethod
     def from_inputs(
@@ -90,8 +125,9 @@ class Pipeline:
         background_frames: int = 25,
         reopen=None,
         cue_source: Any = None,
+        size_frames: int = 25,
     ) -> Pipeline:
-        """A pipeline for the cameras of an opened input, its background initialised.
+        """A pipeline for the cameras of an opened input, its background initialised, its model sized.
 
         Parameters
         ----------
@@ -104,17 +140,31 @@ class Pipeline:
             :func:`background_samples` when ``reopen`` is given).
         background_frames, reopen : see :func:`background_samples`.
         cue_source : a cue source in place of the image cues (no background is then learned).
+        size_frames : frames spread over a file input to estimate the subject's height from
+            (see the module docstring; 0: keep the template), unless ``tracker.subject_height`` is given.
         """
         names = list(cameras if cameras is not None else inp.camera_names)
         cue_config = cues or CueConfig(bayer=inp.bayer, fps=inp.fps)
         rig = CameraRig([inp.rig[n] for n in names])
         sizes = footage_sizes_of(inp, names)
+        estimate = size_frames > 0 and (tracker is None or tracker.subject_height is None)
         if cue_source is not None:
-            return cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source)
+            pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source)
+            if estimate:
+                pipe.estimate_size_from_source(spread_indices(inp, size_frames))
+            return pipe
         if background_samples is None and any(n not in inp.backgrounds for n in names):
             background_samples = background_samples_of(inp, reopen, background_frames)
         pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes)
         initialise_background(pipe._extractor, inp, names, background_samples)
+        if estimate:
+            frames = synchronised_frames(background_samples, names)
+            if frames is None and reopen is not None:
+                frames = synchronised_frames(background_samples_of(inp, reopen, size_frames), names)
+            if frames is not None:
+                pipe.estimate_size_from_frames(frames)
+            else:
+                pipe.start_live_size(max(1, round(inp.fps)))
         return pipe
 
     # ------------------------------------------------------------ properties
@@ -165,6 +215,70 @@ class Pipeline:
         """The tracker (its filter, prior and likelihood)."""
         return self._tracker
 
+    # ------------------------------------------------------------ body size
+    def set_dimensions(self, dimensions: BodyDimensions, info: dict | None = None) -> None:
+        """Rebuild the tracker's model with other dimensions; the filter starts afresh (re-initialises from the cues).
+
+        ``info`` replaces :attr:`size_info` (what the dimensions came from, for run.json).
+        """
+        t = self._tracker
+        self._tracker = Tracker(t.rig, t.fps, t.config, dimensions=dimensions)
+        self.size_info = dict(info) if info is not None else {"source": "given", "height_m": dimensions.height}
+
+    def _apply_estimate(self, estimator: SizeEstimator, frames: str) -> None:
+        est = estimator.estimate()
+        if est is None:
+            log.warning(
+                "body size: no estimate from %s (%d frames with a head); tracking with the template of %.2f m "
+                "(give --height)",
+                frames,
+                len(estimator.head_heights),
+                self.model.dimensions.height,
+            )
+            self.size_info = {"source": "template", "height_m": self.model.dimensions.height, "frames": frames}
+            return
+        log.info("body size: %.3f m from %s (%s, %d frames)", est.height, frames, est.source, est.n_frames)
+        info = {"source": "estimated", "frames": frames, **est.as_dict()}
+        self.set_dimensions(DEFAULT_DIMENSIONS.scaled(est.height), info)
+
+    def estimate_size_from_frames(self, frames: Iterable[Mapping[str, np.ndarray | None]]) -> None:
+        """Size the model from frames spread over the clip (camera name -> image), before tracking.
+
+        The image cues of these frames come from a copy of the cue front end, so its
+        tracks and adaptive models are left as they are.
+        """
+        extractor = copy.deepcopy(self._extractor)
+        estimator = SizeEstimator()
+        n = 0
+        for images in frames:
+            cues = extractor.process([images.get(c) for c in self.cameras])
+            estimator.add_cues(cues, extractor.rig)
+            n += 1
+        self._apply_estimate(estimator, f"{n} frames spread over the clip")
+
+    def estimate_size_from_source(self, indices: Sequence[int]) -> None:
+        """Size the model from the cue source's frames ``indices`` (a copy of it: its noise draws are kept)."""
+        source = copy.deepcopy(self._source)
+        estimator = SizeEstimator()
+        for i in indices:
+            estimator.add_cues(source.process(None, index=int(i)), self.working_rig)
+        self._apply_estimate(estimator, f"{len(indices)} frames spread over the clip")
+
+    def start_live_size(self, n_frames: int) -> None:
+        """Estimate from the first ``n_frames`` frames tracked, then rebuild the model once (live inputs)."""
+        if self.size_info.get("source") in ("subject_height", "given"):
+            return
+        self._live_size = SizeEstimator()
+        self._live_frames = int(n_frames)
+
+    def _live_step(self, cues: FrameCues) -> None:
+        assert self._live_size is not None
+        self._live_size.add_cues(cues, self.working_rig)
+        self._live_frames -= 1
+        if self._live_frames <= 0:
+            estimator, self._live_size = self._live_size, None
+            self._apply_estimate(estimator, "the first frames")
+
     # ------------------------------------------------------------ background
     def set_background(self, camera: str | int, image: np.ndarray) -> None:
         """Initialise one camera's background from an empty frame (camera name or index)."""
@@ -206,6 +320,8 @@ class Pipeline:
         timer = StageTimer()
         with timer("cues_ms"):
             cues = self.cues(images, t, index)
+        if self._live_size is not None:
+            self._live_step(cues)
         step = self._tracker.step(cues.silhouettes, cues.hypotheses)
         step.cues = cues
         step.timings = {**timer.ms, **step.timings}
@@ -230,6 +346,24 @@ class Pipeline:
 def footage_sizes_of(inp: MultiCameraInput, cameras: Sequence[str]) -> list[tuple[int, int]]:
     """Per camera (w, h) of the frames ``inp`` delivers: padded frames have the calibration's size."""
     return [inp.rig[n].size if inp.pad_to_calibration else inp.image_sizes[n] for n in cameras]
+
+
+def spread_indices(inp: MultiCameraInput, n: int) -> list[int]:
+    """``n`` frame numbers spread over the whole of a file input (its first ``n`` for an input of unknown length)."""
+    total = getattr(inp, "common_length", None) or inp.n_frames or n
+    return list(range(0, total, max(1, total // n)))[:n]
+
+
+def synchronised_frames(
+    samples: Mapping[str, Sequence[np.ndarray]] | None, cameras: Sequence[str]
+) -> list[dict[str, np.ndarray]] | None:
+    """The frames of :func:`background_samples_of` as synchronised sets, or None (none, or a camera missed some)."""
+    if not samples or any(n not in samples for n in cameras):
+        return None
+    counts = {len(samples[n]) for n in cameras}
+    if len(counts) != 1 or 0 in counts:
+        return None
+    return [{n: samples[n][i] for n in cameras} for i in range(counts.pop())]
 
 
 def background_samples_of(inp: MultiCameraInput, reopen, n: int) -> dict[str, list[np.ndarray]] | None:

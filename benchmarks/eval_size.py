@@ -1,0 +1,154 @@
+"""Height error of the body-size estimate (:mod:`ambicap.body.size`) on synthetic subjects, cues and oracle (issue 9).
+
+Scenes: for each subject preset (``child`` 1.25 m, ``short`` 1.55, ``stocky``
+1.70, ``default`` 1.744, ``slim`` 1.78, ``tall`` 1.92;
+:data:`ambicap.synth.scene.SUBJECT_PRESETS`) a clip of ``--frames`` frames of
+the shipped walk rendered by :func:`ambicap.synth.recipes.scene_from_mocap`
+(2 cameras, 640x480, 30 fps, cached in ``<results>/scenes_size/``); and the
+two scenes of the independent renderer (``../shared/data/synthetic_independent/``,
+when present), whose true stature is not given: their row shows the estimate
+and the ground-truth head centre's height (0.8 quantile over frames) divided by
+the estimate, the head-centre-to-stature ratio of that renderer (the template's
+is 0.935).
+
+Each estimate is what :meth:`ambicap.Pipeline.from_inputs` does before
+tracking: ``cues`` runs the image cue front end on ``--size-frames`` frames
+spread over the clip (read again from the files), ``oracle`` takes the
+ground-truth silhouettes and head centres with 2 cm of noise
+(:class:`ambicap.cues.oracle.OracleCues`) at the same frames.
+
+Run: .venv/bin/python -m benchmarks.eval_size [--frames 60] [--size-frames 25] [--subjects child,tall]
+     [--modes cues,oracle] [--no-independent] [--scene-dir DIR] [--smoke] (one subject, 6 frames)
+Writes <results>/eval_size.json and prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ambicap.body.size import HEAD_CENTRE_RATIO
+from ambicap.io.scene import read_joints_csv
+from ambicap.mocap import default_motion_path
+from ambicap.synth.scene import SUBJECT_PRESETS
+
+from ._common import SHARED_MOCAP, mocap_scene, results_dir, set_smoke, write_json
+
+INDEPENDENT = SHARED_MOCAP.parent / "synthetic_independent"
+INDEPENDENT_SCENES = ("jumpturn2", "pointing3")
+SUBJECTS = ("child", "short", "stocky", "default", "slim", "tall")
+MODES = ("cues", "oracle")
+ORACLE_NOISE_M = 0.02
+SCENE_FPS = 30.0
+
+
+def estimate(scene_dir: Path, mode: str, size_frames: int, seed: int = 0) -> dict:
+    """The pipeline's size estimate of a scene folder in one mode: ``Pipeline.size_info`` and the seconds it took."""
+    from ambicap import TrackerConfig
+    from ambicap.app.track import open_for_tracking
+    from ambicap.pipeline import Pipeline
+
+    inp, reopen = open_for_tracking(scene=scene_dir)
+    try:
+        source = None
+        if mode == "oracle":
+            from ambicap.cues.oracle import OracleCues
+
+            source = OracleCues(scene_dir / "groundtruth", noise_m=ORACLE_NOISE_M, seed=seed)
+        t0 = time.perf_counter()
+        pipe = Pipeline.from_inputs(
+            inp, TrackerConfig(seed=seed), reopen=reopen, cue_source=source, size_frames=size_frames
+        )
+        seconds = time.perf_counter() - t0
+    finally:
+        inp.close()
+    return {**pipe.size_info, "seconds": seconds}
+
+
+def true_height(scene_dir: Path) -> float | None:
+    meta = scene_dir / "scene.json"
+    if not meta.exists():
+        return None
+    h = json.loads(meta.read_text()).get("subject_height_m")
+    return None if h is None else float(h)
+
+
+def gt_head_height(scene_dir: Path, quantile: float = 0.8) -> float:
+    """The ground-truth head centre's height, ``quantile`` over the frames, m."""
+    _, _, joints = read_joints_csv(scene_dir / "groundtruth" / "joints.csv")
+    z = joints[:, 2, 2]  # keypoint 2 is the head
+    return float(np.nanquantile(z, quantile))
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=60, help="frames per rendered clip (default 60)")
+    ap.add_argument("--size-frames", type=int, default=25, help="frames the estimate uses (default 25)")
+    ap.add_argument("--subjects", default=",".join(SUBJECTS), help="comma list of subject presets")
+    ap.add_argument("--modes", default=",".join(MODES), help="comma list of cues, oracle")
+    ap.add_argument("--no-independent", action="store_true", help="skip the independent renderer's scenes")
+    ap.add_argument("--scene-dir", type=Path, default=None, help="cache of the rendered clips")
+    ap.add_argument("--smoke", action="store_true", help="one subject, 6 frames: checks that it runs")
+    args = ap.parse_args(argv)
+    subjects = [s for s in args.subjects.split(",") if s]
+    unknown = [s for s in subjects if s not in SUBJECT_PRESETS]
+    if unknown:
+        ap.error(f"--subjects: unknown {', '.join(unknown)} (choose from {', '.join(SUBJECT_PRESETS)})")
+    modes = [m for m in args.modes.split(",") if m]
+    if any(m not in MODES for m in modes):
+        ap.error(f"--modes: choose from {', '.join(MODES)}")
+    frames, size_frames, independent = args.frames, args.size_frames, not args.no_independent
+    if args.smoke:
+        set_smoke(True)
+        frames, size_frames, subjects, independent = 6, 6, subjects[:1], False
+    cache = args.scene_dir or results_dir() / "scenes_size"
+    dirs = {
+        s: mocap_scene(
+            default_motion_path(), "full", frames, cache / s, fps=SCENE_FPS, size=(640, 480), subject=s, n_cameras=2
+        )
+        for s in subjects
+    }
+    if independent:
+        dirs.update({s: INDEPENDENT / s for s in INDEPENDENT_SCENES if (INDEPENDENT / s / "calibration.toml").exists()})
+    results: dict = {}
+    print("| scene | true height (m) | mode | estimate (m) | error (mm) | source | frames | IQR (mm) | head ratio |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for name, path in dirs.items():
+        truth = true_height(path)
+        results[name] = {"true_height_m": truth}
+        for mode in modes:
+            r = estimate(path, mode, size_frames)
+            h = r.get("height_m") if r.get("source") == "estimated" else None
+            r["error_mm"] = None if h is None or truth is None else 1e3 * (h - truth)
+            r["head_ratio"] = None if h is None else gt_head_height(path) / h
+            results[name][mode] = r
+            err = "-" if r["error_mm"] is None else f"{r['error_mm']:+.0f}"
+            ratio = "-" if r["head_ratio"] is None else f"{r['head_ratio']:.3f}"
+            print(
+                f"| {name} | {'-' if truth is None else f'{truth:.3f}'} | {mode} | "
+                f"{'-' if h is None else f'{h:.3f}'} | {err} | {r.get('source')}: {r.get('method', '-')} | "
+                f"{r.get('n_frames', '-')} | {1e3 * r.get('spread_m', float('nan')):.0f} | {ratio} |",
+                flush=True,
+            )
+    errors = [abs(m["error_mm"]) for r in results.values() for k, m in r.items() if k in MODES and m["error_mm"]]
+    if errors:
+        print(f"max |error| {max(errors):.0f} mm, mean |error| {np.mean(errors):.0f} mm over {len(errors)} estimates")
+    write_json(
+        "eval_size",
+        {
+            "frames": frames,
+            "size_frames": size_frames,
+            "oracle_noise_m": ORACLE_NOISE_M,
+            "template_ratio": HEAD_CENTRE_RATIO,
+            "scenes": results,
+        },
+    )
+    return results
+
+
+if __name__ == "__main__":
+    main()
