@@ -126,6 +126,7 @@ class Pipeline:
         reopen=None,
         cue_source: Any = None,
         size_frames: int = 25,
+        live_size_frames: int | None = None,
     ) -> Pipeline:
         """A pipeline for the cameras of an opened input, its background initialised, its model sized.
 
@@ -142,6 +143,8 @@ class Pipeline:
         cue_source : a cue source in place of the image cues (no background is then learned).
         size_frames : frames spread over a file input to estimate the subject's height from
             (see the module docstring; 0: keep the template), unless ``tracker.subject_height`` is given.
+        live_size_frames : without such frames (a live input, no ``reopen``), the first frames tracked
+            that the estimate is made from (default: one second).
         """
         names = list(cameras if cameras is not None else inp.camera_names)
         cue_config = cues or CueConfig(bayer=inp.bayer, fps=inp.fps)
@@ -164,7 +167,7 @@ class Pipeline:
             if frames is not None:
                 pipe.estimate_size_from_frames(frames)
             else:
-                pipe.start_live_size(max(1, round(inp.fps)))
+                pipe.start_live_size(live_size_frames or max(1, round(inp.fps)))
         return pipe
 
     # ------------------------------------------------------------ properties

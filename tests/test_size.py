@@ -1,0 +1,187 @@
+"""Body-size estimate: the top of the head in one view, over frames, and the pipeline's sizing of its model."""
+
+import cv2
+import numpy as np
+import pytest
+
+from ambicap import TrackerConfig
+from ambicap.app.track import open_for_tracking
+from ambicap.body import DEFAULT_DIMENSIONS, BodyModel
+from ambicap.body.size import HEAD_CENTRE_RATIO, SizeEstimator, SizeParams, frame_top_height, head_top_height
+from ambicap.cameras import Camera, CameraRig
+from ambicap.pipeline import Pipeline
+from ambicap.synth.scene import SceneConfig, generate_scene, subject_dimensions
+
+SIZE = (640, 480)
+
+
+def camera(azimuth_deg: float, name: str = "cam") -> Camera:
+    a = np.radians(azimuth_deg)
+    return Camera.look_at(name, (3.5 * np.cos(a), 3.5 * np.sin(a), 2.5), (0, 0, 1.0), fov=np.radians(60.0), size=SIZE)
+
+
+def box_silhouette(cam: Camera, boxes) -> np.ndarray:
+    """(H, W) silhouette of axis-aligned boxes ``(x0, x1, y0, y1, z0, z1)``, m: the convex hull of each's corners."""
+    sil = np.zeros((cam.height, cam.width), np.uint8)
+    for x0, x1, y0, y1, z0, z1 in boxes:
+        corners = np.array([(x, y, z) for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)], float)
+        uv = cam.project(corners)
+        cv2.fillConvexPoly(sil, cv2.convexHull(np.round(uv).astype(np.int32)), 1)
+    return sil.astype(np.float32)
+
+
+BODY = (-0.12, 0.12, -0.2, 0.2, 0.0, 1.45)  # torso and legs
+HEAD = (-0.09, 0.09, -0.09, 0.09, 1.45, 1.70)  # the top of the head at 1.70 m
+HEAD_CENTRE = np.array([0.0, 0.0, 1.58])
+
+
+def test_top_of_the_head_in_one_view():
+    for az in (0.0, 60.0, 150.0):
+        cam = camera(az)
+        z = head_top_height(box_silhouette(cam, [BODY, HEAD]), cam, HEAD_CENTRE)
+        # the box's near top edge seen from above back-projects a little above 1.70 (module docstring)
+        assert z == pytest.approx(1.70, abs=0.03)
+
+
+def test_raised_hand_apart_from_the_head_is_not_the_top():
+    cam = camera(0.0)
+    beside = (-0.05, 0.05, 0.25, 0.35, 1.3, 2.0)  # a raised arm beside the head, outside the head's column
+    above = (-0.04, 0.04, -0.04, 0.04, 1.85, 1.95)  # a hand above the head, apart from it
+    for extra in (beside, above):
+        z = head_top_height(box_silhouette(cam, [BODY, HEAD, extra]), cam, HEAD_CENTRE)
+        assert z == pytest.approx(1.70, abs=0.03)
+    # an arm straight up against the head: the column runs on, no top
+    arm = (-0.04, 0.04, -0.04, 0.04, 1.6, 2.3)
+    assert head_top_height(box_silhouette(cam, [BODY, HEAD, arm]), cam, HEAD_CENTRE) is None
+
+
+def test_no_top_without_the_head_on_the_silhouette():
+    cam = camera(0.0)
+    sil = box_silhouette(cam, [BODY, HEAD])
+    assert head_top_height(np.zeros_like(sil), cam, HEAD_CENTRE) is None
+    assert head_top_height(sil, cam, HEAD_CENTRE + (0.0, 1.5, 0.0)) is None  # a "head" off the person
+
+
+def test_top_touching_the_border_gives_nothing():
+    cam = Camera.look_at("low", (3.5, 0.0, 1.0), (0, 0, 1.0), fov=np.radians(40.0), size=SIZE)
+    tall = (-0.09, 0.09, -0.09, 0.09, 1.45, 2.4)  # reaches out of the top of the image
+    sil = box_silhouette(cam, [BODY, tall])
+    assert sil[0].any()
+    assert head_top_height(sil, cam, HEAD_CENTRE, SizeParams(max_above_m=2.0)) is None
+
+
+def test_frame_median_and_implausible_tops():
+    rig = CameraRig([camera(0.0, "a"), camera(90.0, "b"), camera(200.0, "c")])
+    sils = [box_silhouette(c, [BODY, HEAD]) for c in rig]
+    assert frame_top_height(sils, rig, HEAD_CENTRE) == pytest.approx(1.70, abs=0.03)
+    assert frame_top_height([None, None, None], rig, HEAD_CENTRE) is None
+    # the head hypothesis 1 cm under the top: "top" too close above it
+    assert frame_top_height(sils, rig, np.array([0.0, 0.0, 1.69])) is None
+
+
+def test_estimator_quantile_fallback_and_minimum():
+    rig = CameraRig([camera(0.0, "a"), camera(90.0, "b")])
+    est = SizeEstimator()
+    assert est.estimate() is None
+    sils = [box_silhouette(c, [BODY, HEAD]) for c in rig]
+    for _ in range(4):
+        est.add(sils, rig, HEAD_CENTRE)
+    assert est.estimate() is None  # under min_frames
+    bent = [
+        box_silhouette(c, [(-0.12, 0.12, -0.2, 0.2, 0.0, 1.15), (-0.09, 0.09, -0.09, 0.09, 1.15, 1.40)]) for c in rig
+    ]
+    for _ in range(2):
+        est.add(bent, rig, np.array([0.0, 0.0, 1.28]))  # a few bent frames do not pull the estimate down
+    est.add(sils, rig, None)  # no head: ignored
+    e = est.estimate()
+    assert e is not None and e.source == "silhouette top" and e.n_frames == 6
+    assert e.height == pytest.approx(1.70, abs=0.03)
+    assert est.dimensions().height == pytest.approx(e.height)
+    # without any silhouette top the head centre's height gives it
+    heads = SizeEstimator()
+    for _ in range(5):
+        heads.add([None, None], rig, np.array([0.0, 0.0, 1.60]))
+    e = heads.estimate()
+    assert e is not None and e.source == "head centre"
+    assert e.height == pytest.approx(1.60 / HEAD_CENTRE_RATIO)
+    assert HEAD_CENTRE_RATIO == pytest.approx(0.935, abs=0.001)
+    # an implausible height gives no estimate
+    tiny = SizeEstimator()
+    for _ in range(5):
+        tiny.add([None, None], rig, np.array([0.0, 0.0, 0.3]))
+    assert tiny.estimate() is None
+
+
+@pytest.fixture(scope="module")
+def short_scene(tmp_path_factory):
+    """A 1.55 m subject standing and swinging an arm, 8 frames, 2 cameras at 320x240."""
+    dims = subject_dimensions("short")
+    model = BodyModel(dims)
+    x = np.tile(model.default_state(), (8, 1))
+    x[:, model.dof_index["l_shoulder_flex"]] = np.linspace(0, 0.8, 8)
+    cfg = SceneConfig(n_cameras=2, size=(320, 240), seed=3, noise_sigma=1.0, subject="short")
+    return generate_scene(x, model, 25.0, tmp_path_factory.mktemp("size") / "s", cfg, progress=False)
+
+
+def rendered_top(dims) -> float:
+    """Top of the rendered head: our renderer domes the head's end disc by ``cap_depth * 0.9 r`` above the
+    model's nominal stature (``SceneConfig.cap_depth`` 0.6), a little more seen from above (flat top)."""
+    return dims.height + 0.6 * 0.9 * dims.head_radius
+
+
+def near_rendered_top(h: float) -> bool:
+    top = rendered_top(subject_dimensions("short"))
+    return top - 0.02 <= h <= top + 0.04
+
+
+def test_pipeline_sizes_its_model_from_the_clip(short_scene):
+    inp, reopen = open_for_tracking(scene=short_scene)
+    try:
+        pipe = Pipeline.from_inputs(inp, TrackerConfig(), reopen=reopen, size_frames=8)
+    finally:
+        inp.close()
+    assert pipe.size_info["source"] == "estimated"
+    assert pipe.size_info["method"] == "silhouette top"
+    assert pipe.model.dimensions.height == pytest.approx(pipe.size_info["height_m"])
+    assert near_rendered_top(pipe.model.dimensions.height)
+    assert pipe.tracker.model is pipe.model
+
+
+def test_pipeline_subject_height_overrides(short_scene):
+    inp, reopen = open_for_tracking(scene=short_scene)
+    try:
+        pipe = Pipeline.from_inputs(inp, TrackerConfig(subject_height=1.80), reopen=reopen)
+    finally:
+        inp.close()
+    assert pipe.size_info == {"source": "subject_height", "height_m": 1.80}
+    assert pipe.model.dimensions.height == pytest.approx(1.80)
+
+
+def test_pipeline_sizes_from_oracle_cues(short_scene):
+    from ambicap.cues.oracle import OracleCues
+
+    inp, _ = open_for_tracking(scene=short_scene)
+    try:
+        source = OracleCues(short_scene / "groundtruth", noise_m=0.01, seed=0)
+        pipe = Pipeline.from_inputs(inp, TrackerConfig(), cue_source=source, size_frames=8)
+        first = pipe.cues({}, index=0).best.head  # the estimate used a copy: the noise draws start afresh
+        again = OracleCues(short_scene / "groundtruth", noise_m=0.01, seed=0).for_rig(pipe.working_rig)
+        assert np.allclose(first, again.process(index=0).best.head)
+    finally:
+        inp.close()
+    assert pipe.size_info["source"] == "estimated"
+    assert near_rendered_top(pipe.model.dimensions.height)
+
+
+def test_live_input_resizes_once_after_the_first_frames(short_scene):
+    inp, _ = open_for_tracking(scene=short_scene)  # no reopen: sized from the first frames
+    try:
+        pipe = Pipeline.from_inputs(inp, TrackerConfig(particles=50), size_frames=8, live_size_frames=5)
+        assert pipe.size_info["source"] == "template"
+        assert pipe.model.dimensions == DEFAULT_DIMENSIONS
+        steps = [pipe.step(images, t, index) for index, t, images in inp]
+    finally:
+        inp.close()
+    assert pipe.size_info["source"] == "estimated" and pipe.size_info["frames"] == "the first frames"
+    assert near_rendered_top(pipe.model.dimensions.height)
+    assert all(s.state is not None for s in steps)
