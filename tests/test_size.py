@@ -185,3 +185,17 @@ def test_live_input_resizes_once_after_the_first_frames(short_scene):
     assert pipe.size_info["source"] == "estimated" and pipe.size_info["frames"] == "the first frames"
     assert near_rendered_top(pipe.model.dimensions.height)
     assert all(s.state is not None for s in steps)
+
+
+@pytest.mark.bench
+def test_eval_size_smoke(tmp_path, monkeypatch):
+    from benchmarks import eval_size
+    from benchmarks._common import set_smoke
+
+    monkeypatch.setenv("AMBICAP_BENCH_RESULTS", str(tmp_path))
+    try:
+        results = eval_size.main(["--smoke", "--modes", "oracle"])
+    finally:
+        set_smoke(False)
+    assert (tmp_path / "eval_size.json").exists()
+    assert results["child"]["oracle"]["source"] == "estimated"
