@@ -38,8 +38,11 @@ def scene(tmp_path_factory):
 
 def run_track(scene, out, **options):
     inp = open_inputs(scene=scene)
+    # The subject's height is given: this compares the cues, not the size estimate (our renderer's domed
+    # head makes a standing subject measure ~8 cm taller than its nominal height, docs/experiments.md).
+    config = TrackerConfig(particles=200, subject_height=MODEL.dimensions.height)
     try:
-        return track(inp, out, TrackerConfig(particles=200), no_video=True, progress=False, **options)
+        return track(inp, out, config, no_video=True, progress=False, **options)
     finally:
         inp.close()
 
