@@ -267,6 +267,11 @@ class Pipeline:
             estimator.add_cues(source.process(None, index=int(i)), self.working_rig)
         self._apply_estimate(estimator, f"{len(indices)} frames spread over the clip")
 
+    @property
+    def size_pending(self) -> bool:
+        """True while the live body-size estimate may still resize the model."""
+        return self._live_size is not None
+
     def start_live_size(self, n_frames: int) -> None:
         """Estimate from the first ``n_frames`` frames tracked, then rebuild the model once (live inputs)."""
         if self.size_info.get("source") in ("subject_height", "given"):

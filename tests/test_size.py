@@ -199,3 +199,31 @@ def test_eval_size_smoke(tmp_path, monkeypatch):
         set_smoke(False)
     assert (tmp_path / "eval_size.json").exists()
     assert results["child"]["oracle"]["source"] == "estimated"
+
+
+def test_bvh_restarts_with_the_resized_model(tmp_path):
+    """A live resize restarts the BVH with the final hierarchy and every row so far."""
+    from types import SimpleNamespace
+
+    from ambicap.app.collectors import BvhCollector, FrameRecord
+    from ambicap.body import DEFAULT_DIMENSIONS, BodyModel
+
+    pipeline = SimpleNamespace(model=BodyModel(), size_pending=True)
+    ctx = SimpleNamespace(out_dir=tmp_path, name="run", fps=25.0, pipeline=pipeline)
+    bvh = BvhCollector()
+    bvh.open(ctx)
+    state = pipeline.model.default_state()
+    for i in range(6):
+        if i == 3:  # the live estimate lands: a smaller subject
+            pipeline.model, pipeline.size_pending = BodyModel(DEFAULT_DIMENSIONS.scaled(1.5)), False
+        bvh.write(FrameRecord(index=i, t=i / 25.0, images={}, step=SimpleNamespace(state=state), cameras_ok=2))
+    bvh.close(None)
+    text = (tmp_path / "run.bvh").read_text()
+    assert "Frames: 6" in text
+    assert len(text.split("Frame Time:")[1].strip().splitlines()[1:]) == 6
+    # The hierarchy is the resized model's, as a writer opened on that model writes it.
+    from ambicap.io import BvhWriter
+
+    ref = BvhWriter(tmp_path / "ref.bvh", pipeline.model, 25.0)
+    ref.close()
+    assert text.split("MOTION")[0] == (tmp_path / "ref.bvh").read_text().split("MOTION")[0]

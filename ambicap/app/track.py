@@ -222,7 +222,9 @@ def _track(
         source = OracleCues(oracle, noise_m=oracle_noise, seed=cfg.seed)
     elif any(n not in inp.backgrounds for n in inp.camera_names):
         samples = background_samples_of(inp, reopen, background_frames)
-    pipeline = Pipeline.from_inputs(inp, cfg, cameras=names, background_samples=samples, cue_source=source)
+    pipeline = Pipeline.from_inputs(
+        inp, cfg, cameras=names, background_samples=samples, cue_source=source, reopen=reopen
+    )
 
     collectors: list[Collector] = [JointsCollector(), StatesCollector(), TrcCollector(), BvhCollector()]
     if not no_video:
