@@ -214,14 +214,10 @@ def test_no_new_import_cycle():
     assert not new, "\n".join(_explain_cycle(c) for c in new)
 
 
-@pytest.mark.parametrize(
-    "cycle",
-    [pytest.param(c, marks=_XFAIL_KNOWN) for c in sorted(KNOWN_CYCLES, key=sorted)],
-    ids=lambda c: "-".join(sorted(n.split(".")[-1] for n in c)),
-)
-def test_known_cycle_is_gone(cycle):
-    left = [c for c in strongly_connected(_GRAPH) if len(c & cycle) > 1]
-    assert not left, "\n".join(_explain_cycle(c) for c in left)
+def test_known_cycles_are_still_there():
+    """An allowed cycle that is gone must leave the allow-list (which is empty today)."""
+    gone = [c for c in KNOWN_CYCLES if not any(len(c & comp) > 1 for comp in strongly_connected(_GRAPH))]
+    assert not gone, f"remove from KNOWN_CYCLES: {gone}"
 
 
 @pytest.mark.parametrize("package", [p for t in TRACKING_PATH for p in _known(KNOWN_EVAL_IMPORTS, t)])
