@@ -17,6 +17,7 @@ from benchmarks import (
     compare_filters,
     eval_accuracy,
     eval_tracking,
+    refine_ablation,
 )
 from benchmarks._common import mocap_scene, set_smoke
 
@@ -86,3 +87,9 @@ def test_eval_tracking(results, scenes):
 def test_eval_accuracy(results, scenes):
     eval_accuracy.main(["--smoke", "--scene-dir", str(scenes)])
     assert (results / "eval_accuracy.json").exists()
+
+
+def test_refine_ablation(results):
+    out = refine_ablation.main(["--smoke"])
+    assert (results / "refine_ablation.json").exists()
+    assert out["walk"]["recentred"]["refine_ms"] > 0

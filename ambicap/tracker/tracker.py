@@ -183,7 +183,7 @@ class TrackerConfig:
     unreliable_below: float = 0.5
     estimator: str = "mean"
     #: Refine each estimate by a local least-squares fit (:mod:`ambicap.refine`) and recentre the cloud on it.
-    refine: bool = False
+    refine: bool = True
     #: Fields of :class:`~ambicap.refine.RefineConfig` (weights, points, solver budget).
     refine_options: dict = field(default_factory=dict)
     #: Further constructor arguments of the filter (e.g. ``{"layer2_proposal": "global"}`` for the hybrid
