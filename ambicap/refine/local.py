@@ -82,6 +82,10 @@ class RefineConfig:
     max_nfev: int = 4  # Levenberg-Marquardt trial steps
     step: float = 1e-3
     floor: bool = False
+    #: Also start from the legs exchanged and from straight legs, keeping the cheapest start.
+    leg_restarts: bool = True
+    #: A start replaces the estimate only when it costs less by this fraction.
+    restart_margin: float = 0.05
     seed: int = 0
 
     def __post_init__(self):
@@ -125,6 +129,11 @@ class LocalRefiner:
         self._feet = [i for i, n in enumerate(model.segment_names) if n.endswith("_foot")]
         self._foot_r0 = table["r0"][self._feet]
         self._sigma_x = np.where(model.is_translation, cfg.sigma_translation, cfg.sigma_angle)
+        self._legs = None
+        if model.kind == "full":
+            left = [model.dof_index[f"l_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
+            right = [model.dof_index[f"r_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
+            self._legs = (np.array(left), np.array(right))
         self._lower = np.where(model.is_circular, -np.inf, model.lower)
         self._upper = np.where(model.is_circular, np.inf, model.upper)
 
@@ -229,6 +238,8 @@ class LocalRefiner:
             return x0.copy()
         targets = self._targets(x0, hypotheses)
         x = np.clip(x0, self._lower, self._upper)
+        if cfg.leg_restarts and self._legs is not None:
+            x = self._best_start(x, cameras, observation, targets, x0)
 
         def batch(x):
             """Residuals at ``x`` (R,) and the forward-difference Jacobian there (R, D), one cloud of D + 1."""
@@ -261,6 +272,33 @@ class LocalRefiner:
                 damping *= 5.0
         x[self.model.is_circular] = (x[self.model.is_circular] + np.pi) % (2 * np.pi) - np.pi
         return self.model.clip(x[None])[0]
+
+    def _leg_starts(self, x: np.ndarray) -> np.ndarray:
+        """``x``, ``x`` with the legs exchanged (the parametrisation is mirror-symmetric), and straight legs.
+
+        (Also starting from each leg's hip flexion mirrored or its knee straight was measured worse:
+        see docs/experiments.md.)
+        """
+        assert self._legs is not None
+        left, right = self._legs
+        swapped = x.copy()
+        swapped[left], swapped[right] = x[right], x[left]
+        straight = x.copy()
+        straight[left] = straight[right] = 0.0
+        straight[left[-1]] = straight[right[-1]] = 0.1
+        return np.clip(np.stack([x, swapped, straight]), self._lower, self._upper)
+
+    def _best_start(self, x, cameras, observation, targets, reference) -> np.ndarray:
+        """The start of least cost among :meth:`_leg_starts` (the estimate unless another is clearly cheaper).
+
+        The prior term is measured from each start itself, so that the starts compete on the images alone.
+        """
+        starts = self._leg_starts(x)
+        costs = [float(np.sum(self.residuals(s[None], cameras, observation, targets, s)[0] ** 2)) for s in starts]
+        best = int(np.argmin(costs))
+        if best != 0 and costs[best] < (1.0 - self.config.restart_margin) * costs[0]:
+            return starts[best]
+        return x
 
 
 def _robust(r: np.ndarray) -> np.ndarray:
