@@ -85,3 +85,22 @@ def test_refine_options_are_checked():
         TrackerConfig(refine_options={"sigma_parts": -1.0})
     with pytest.raises(ConfigError, match="refine"):
         TrackerConfig(refine="yes")
+
+
+def test_legs_exchanged_are_put_back(frame):
+    """The silhouettes of exchanged legs are close; the restart from the exchanged legs finds the truth."""
+    x, _, obs, hyp = frame
+    i = MODEL.dof_index
+    left = [i[f"l_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
+    right = [i[f"r_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
+    start = x.copy()
+    start[left], start[right] = x[right], x[left]
+    legs = [KEYPOINT_INDEX[k] for k in ("l_knee", "l_ankle", "r_knee", "r_ankle")]
+
+    def leg_error(state):
+        return float(np.linalg.norm(MODEL.joints(state)[0][legs] - MODEL.joints(x)[0][legs], axis=1).mean())
+
+    with_restarts = LocalRefiner(MODEL, RefineConfig(max_nfev=6)).refine(start, obs, [hyp])
+    without = LocalRefiner(MODEL, RefineConfig(max_nfev=6, leg_restarts=False)).refine(start, obs, [hyp])
+    assert leg_error(with_restarts) < 0.03 < leg_error(start)
+    assert leg_error(with_restarts) < leg_error(without)

@@ -31,8 +31,11 @@ a mean over its points):
 * **the floor** (Z = 0 of the world): :math:`\min(0, z - r) / \sigma_f` for
   each ankle (the proximal end of the foot, of radius r), so that no foot
   goes below it;
-* **a prior at the estimate**: :math:`(x - \hat x) / \sigma_x`, which keeps
-  directions the images do not constrain where the filter put them.
+* **a prior at the start**: :math:`(x - x_0) / \sigma_x`, which keeps
+  directions the images do not constrain where the filter put them; the
+  start :math:`x_0` is the estimate :math:`\hat x`, or, for the full model,
+  the estimate with the legs exchanged or straight when that costs clearly
+  less (the silhouettes confuse a leg forward with the other leg forward).
 
 The Jacobian is taken by forward differences, all D perturbed states
 evaluated as one ``(D+1, D)`` cloud, and the problem is solved by a few
@@ -240,6 +243,8 @@ class LocalRefiner:
         x = np.clip(x0, self._lower, self._upper)
         if cfg.leg_restarts and self._legs is not None:
             x = self._best_start(x, cameras, observation, targets, x0)
+        # The prior holds the start (the estimate, or the restart that beat it).
+        reference = x.copy()
 
         def batch(x):
             """Residuals at ``x`` (R,) and the forward-difference Jacobian there (R, D), one cloud of D + 1."""
@@ -247,7 +252,7 @@ class LocalRefiner:
             # Step inwards at an upper bound so that every perturbed state is feasible.
             h = np.where(x + h > self._upper, -h, h)
             cloud = np.vstack([x[None, :], x[None, :] + np.diag(h)])
-            rs = self.residuals(cloud, cameras, observation, targets, x0)
+            rs = self.residuals(cloud, cameras, observation, targets, reference)
             return rs[0], ((rs[1:] - rs[:1]) / h[:, None]).T
 
         # Levenberg-Marquardt with Marquardt's diagonal scaling; each trial point is evaluated with
