@@ -273,6 +273,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
     holdout = getattr(args, "holdout", None)
     out = Path(args.out) if args.out else (Path(args.scene) / "track" if args.scene else Path("ambicap-track"))
     _check_out_dir(out)
+    collect = _extra_collectors(args)
     inp, reopen = _open_track_inputs(args)
     try:
         tracked = [n for n in inp.camera_names if n != holdout]
@@ -291,12 +292,32 @@ def _cmd_track(args: argparse.Namespace) -> int:
             reopen=reopen,
             oracle=args.oracle,
             oracle_noise=args.oracle_noise,
+            collect=collect,
         )
     finally:
         inp.close()
     print("\n".join(summary.lines()))
     if args.scene:
         _report_groundtruth(Path(args.scene), out)
+    return 0
+
+
+def _extra_collectors(args) -> list:
+    """The C3D (unless ``--no-c3d``) and Rerun (``--rrd``) writers of ``ambicap track``."""
+    from ambicap.io.c3d_writer import C3dCollector
+
+    collect: list = [] if args.no_c3d else [C3dCollector()]
+    if args.rrd:
+        from ambicap.viz.rerun_view import RerunCollector
+
+        collect.append(RerunCollector())  # says how to install rerun-sdk, before any work, when it is missing
+    return collect
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from ambicap.viz.rerun_view import view
+
+    print(" ".join(view(args.run_dir, web=args.web, port=args.port, dry_run=args.dry_run)))
     return 0
 
 
@@ -391,6 +412,8 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--realtime", action="store_true", help="drop frames to keep up with the input rate")
     p.add_argument("--no-video", action="store_true", help="skip the overlay videos")
+    p.add_argument("--no-c3d", action="store_true", help="skip ambicap.c3d (markers in mm, Z up)")
+    p.add_argument("--rrd", action="store_true", help="also write ambicap.rrd for the Rerun viewer (extra 'viewer')")
     p.add_argument(
         "--oracle",
         metavar="DIR",
@@ -482,6 +505,13 @@ def build_parser() -> argparse.ArgumentParser:
         "running but its process is gone). Exit status 0 when complete, 3 otherwise."
     )
     p.set_defaults(func=_cmd_status)
+
+    p = sub.add_parser("view", help="open a run in the Rerun 3D viewer (builds ambicap.rrd when the run has none)")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="output folder of ambicap track")
+    p.add_argument("--web", action="store_true", help="serve Rerun's web viewer instead (no display needed)")
+    p.add_argument("--port", type=_count(1), default=9090, help="port of the web viewer (default 9090)")
+    p.add_argument("--dry-run", action="store_true", help="build the recording, print the viewer command, exit")
+    p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("cues", help="image cues only: silhouettes, skin blobs, 3D head/hands, debug overlays")
     _add_input_options(p)
