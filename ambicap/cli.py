@@ -321,6 +321,37 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from ambicap.app.batch import batch
+    from ambicap.io.sources import parse_frames
+
+    _check_out_dir(Path(args.out))
+    parse_frames(args.frames)
+    if args.rrd:
+        from ambicap.viz.rerun_view import require_rerun
+
+        require_rerun()
+    config = dict(model=args.model, filter=args.filter, particles=args.particles, seed=args.seed)
+    _tracker_config(argparse.Namespace(**config, height=args.height))  # option errors before any job
+    rows = batch(
+        args.inputs,
+        args.out,
+        address=args.address,
+        workers=args.workers,
+        threads=args.threads,
+        config=config | dict(subject_height=args.height),
+        options=dict(no_video=args.no_video),
+        frames=args.frames,
+        c3d=not args.no_c3d,
+        rrd=args.rrd,
+    )
+    failed = [r["name"] for r in rows if r["status"] != "complete"]
+    print(f"{len(rows) - len(failed)} of {len(rows)} input(s) complete; summary in {Path(args.out) / 'batch.csv'}")
+    if failed:
+        print(f"not complete: {', '.join(failed)}", file=sys.stderr)
+    return EXIT_NOT_COMPLETE if failed else 0
+
+
 def _check_out_dir(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out: {out} exists and is not a folder")
@@ -513,6 +544,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dry-run", action="store_true", help="build the recording, print the viewer command, exit")
     p.set_defaults(func=_cmd_view)
 
+    p = sub.add_parser("batch", help="track many scenes or trials, one job each, on Dask distributed")
+    p.add_argument("inputs", nargs="+", metavar="SCENE_OR_TRIAL", help="scene folders or trial folders")
+    p.add_argument("--out", required=True, help="batch folder: one sub-folder per input and batch.csv")
+    p.add_argument("--address", metavar="SCHEDULER", help="scheduler of an existing cluster (default: a local one)")
+    p.add_argument("--workers", type=_count(1), help="local worker processes (default: half the cores)")
+    p.add_argument("--threads", type=_count(1), help="threads per job (default: cores / workers; 1 with --address)")
+    p.add_argument("--frames", metavar="A:B", help="frame range of every input")
+    p.add_argument("--model", choices=("full", "upper"), default="full")
+    p.add_argument("--filter", choices=("hybrid", "apf", "sir", "icond"), default="icond")
+    p.add_argument("--particles", type=int, default=400, help="particles (default 400)")
+    p.add_argument("--height", type=float, default=None, help="subject height in m (default: the template)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--no-video", action="store_true", help="skip the overlay videos")
+    p.add_argument("--no-c3d", action="store_true", help="skip ambicap.c3d")
+    p.add_argument("--rrd", action="store_true", help="also write ambicap.rrd (extra 'viewer')")
+    p.set_defaults(func=_cmd_batch)
+
     p = sub.add_parser("cues", help="image cues only: silhouettes, skin blobs, 3D head/hands, debug overlays")
     _add_input_options(p)
     p.add_argument("--background", help="folder of <camera>.png empty frames")
@@ -591,6 +639,7 @@ _FIELD_OPTIONS = {
     "background": "--background",
     "holdout": "--holdout",
     "oracle": "--oracle",
+    "inputs": "SCENE_OR_TRIAL",
     # TrackerConfig fields (ConfigError.field)
     "particles": "--particles",
     "seed": "--seed",
