@@ -284,7 +284,8 @@ def view(run_dir, web: bool = False, port: int = 9090, dry_run: bool = False) ->
     cmd = [sys.executable, "-m", "rerun", str(rrd)]
     if web:
         cmd += ["--web-viewer", "--web-viewer-port", str(port)]
-        print(f"serving Rerun's web viewer at http://localhost:{port} (Ctrl-C to stop)")
+        # Rerun prints the address to open (the page on ``port``, its data through a gRPC proxy on 9876).
+        print(f"serving Rerun's web viewer on port {port} (Ctrl-C to stop)")
     if not dry_run:
         subprocess.run(cmd, check=False)
     return cmd
