@@ -245,10 +245,15 @@ class OverlayCollector:
 
 
 class TrajectoryPlot:
-    """``trajectories.png`` at the end: the skeleton at a few instants and the head/hands paths."""
+    """``trajectories.png`` at the end: the skeleton at a few instants and the head/hands paths.
 
-    def __init__(self, filename: str = "trajectories.png"):
+    ``smoothing``: the run's :class:`~ambicap.app.smoothing.SmoothingCollector`, or None; when it has
+    smoothed the outputs, the plot draws the smoothed joints (the figure shows what the files hold).
+    """
+
+    def __init__(self, filename: str = "trajectories.png", smoothing=None):
         self.filename = filename
+        self.smoothing = smoothing
         self._joints: list[np.ndarray] = []
         self._times: list[float] = []
         self._path: Path | None = None
@@ -262,6 +267,9 @@ class TrajectoryPlot:
             self._times.append(frame.t)
 
     def close(self, summary: RunSummary) -> None:
+        if self.smoothing is not None and self.smoothing.joints is not None:
+            pairs = [(j, t) for j, t in zip(self.smoothing.joints, self.smoothing.times) if j is not None]
+            self._joints, self._times = [j for j, _ in pairs], [t for _, t in pairs]
         if not self._joints or self._path is None:
             return
         try:
@@ -294,6 +302,7 @@ class RunLogCollector:
             no_video=context.no_video,
             realtime=context.realtime,
             model=self._model(),
+            smoothing=context.summary.smoothing,
         )
 
     def _model(self) -> dict:
@@ -332,6 +341,7 @@ class RunLogCollector:
             holdout_iou=summary.holdout_iou,
             input_stats=input_stats,
             warnings=list(summary.warnings),
+            smoothing=summary.smoothing,
             model=self._model() if self._ctx else self._log.data.get("model"),
         )
         self._log.close(summary.status, summary.message)

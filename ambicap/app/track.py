@@ -45,6 +45,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from ambicap.filters.smoothing import ButterworthSmoother, check_cutoff
 from ambicap.io import InputError, MultiCameraInput
 from ambicap.pipeline import Pipeline, background_samples_of, extractor_for_inputs
 from ambicap.timing import StageTimer
@@ -63,9 +64,13 @@ from .collectors import (
     TrcCollector,
 )
 from .limits import check_particle_memory
+from .smoothing import SmoothingCollector
 from .signals import RunTerminated, StopSignals, stop_signals
 
 log = logging.getLogger("ambicap")
+
+#: default cutoff of the end-of-run smoother, Hz (Pose2Sim's)
+DEFAULT_CUTOFF_HZ = 6.0
 
 
 @dataclass
@@ -81,6 +86,7 @@ class RunSummary:
     fps: float = 0.0
     stage_ms: dict = field(default_factory=dict)
     holdout_iou: float | None = None
+    smoothing: dict | None = None
     status: str = "running"
     message: str | None = None
     warnings: list = field(default_factory=list)
@@ -135,6 +141,8 @@ def track(
     collect: Sequence[Collector] = (),
     oracle=None,
     oracle_noise: float = 0.0,
+    smooth: bool | None = None,
+    smooth_cutoff: float = DEFAULT_CUTOFF_HZ,
 ) -> RunSummary:
     """Track every frame of ``inp`` and write the results to ``out_dir``.
 
@@ -158,6 +166,11 @@ def track(
     oracle : folder of silhouettes and head/hand positions to use instead of the image cues
         (:class:`~ambicap.cues.oracle.OracleCues`), or None.
     oracle_noise : standard deviation of the noise added to the oracle's positions, m.
+    smooth : at the end of a complete run, smooth the states with a zero-phase Butterworth low-pass
+        and rewrite joints, states, TRC and BVH from them (:mod:`ambicap.app.smoothing`); None (default):
+        on for files, off for live cameras (``inp.live``).
+    smooth_cutoff : the low-pass cutoff, Hz (default 6, as Pose2Sim); at or above the Nyquist frequency of
+        the input rate the outputs stay raw, with a warning.
 
     Returns
     -------
@@ -165,6 +178,9 @@ def track(
     """
     cfg = config or TrackerConfig()
     _check_background_frames(background_frames)
+    smoother = ButterworthSmoother(cutoff_hz=smooth_cutoff)  # ValueError naming the cutoff if it is not positive
+    if smooth is None:
+        smooth = not inp.live
     names = list(inp.camera_names)
     if holdout is not None:
         if holdout not in names:
@@ -192,6 +208,7 @@ def track(
             collect=collect,
             oracle=oracle,
             oracle_noise=oracle_noise,
+            smoother=smoother if smooth else None,
         )
 
 
@@ -212,6 +229,7 @@ def _track(
     collect: Sequence[Collector],
     oracle,
     oracle_noise: float,
+    smoother: ButterworthSmoother | None,
 ) -> RunSummary:
     """:func:`track` once its arguments are checked, with Ctrl-C and SIGTERM handled by ``signals``."""
     samples = None
@@ -226,7 +244,22 @@ def _track(
         inp, cfg, cameras=names, background_samples=samples, cue_source=source, reopen=reopen
     )
 
+    summary = RunSummary(out)
     collectors: list[Collector] = [JointsCollector(), StatesCollector(), TrcCollector(), BvhCollector()]
+    smoothing = None
+    if smoother is None:
+        summary.smoothing = {"method": "none", "applied": False}
+    else:
+        reason = check_cutoff(smoother.cutoff_hz, inp.fps)
+        if reason is None:
+            # after the four writers: it rewrites their files once they are closed
+            smoothing = SmoothingCollector(smoother)
+            collectors.append(smoothing)
+        else:
+            text = f"{reason}: the outputs are not smoothed (lower --smooth-cutoff)"
+            log.warning("%s", text)
+            summary.warnings.append(text)
+            summary.smoothing = {**smoother.describe(applied=False), "reason": reason}
     if not no_video:
         collectors.append(OverlayCollector())
     if holdout is not None:
@@ -234,11 +267,10 @@ def _track(
         from ambicap.app.holdout import HoldoutIoU
 
         collectors.append(HoldoutIoU(holdout))
-    collectors += [TrajectoryPlot(), *collect]
+    collectors += [TrajectoryPlot(smoothing=smoothing), *collect]
     # Last: it writes the per-frame figures and, at the end, what the others added to the summary.
     run_log = RunLogCollector()
 
-    summary = RunSummary(out)
     timer = StageTimer()
     context = RunContext(out, inp, pipeline, name, holdout, samples, no_video, realtime, summary, timer)
     summary.status = "failed"

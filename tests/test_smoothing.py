@@ -1,0 +1,201 @@
+"""The end-of-run smoother: zero lag, circular yaw, gaps and re-initialisations, and the rewritten outputs."""
+
+import numpy as np
+import pytest
+
+from ambicap.filters.smoothing import MIN_RUN, ButterworthSmoother, check_cutoff, runs_of, smooth_states
+
+FPS = 30.0
+
+
+def _noisy_track(T=300, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.arange(T) / FPS
+    clean = np.stack([0.3 * np.sin(2 * np.pi * 0.7 * t), 0.1 * np.cos(2 * np.pi * 1.3 * t) + 0.05 * t], axis=1)
+    return t, clean, clean + rng.normal(0.0, 0.02, clean.shape)
+
+
+def test_smoothing_removes_noise_without_lag():
+    _, clean, noisy = _noisy_track()
+    out = ButterworthSmoother().smooth(noisy, FPS)
+    err_raw = np.sqrt(np.mean((noisy - clean) ** 2))
+    err_smooth = np.sqrt(np.mean((out - clean) ** 2))
+    assert err_smooth < 0.7 * err_raw  # white noise keeps about 6/15 of its variance below 6 Hz
+    for d in range(clean.shape[1]):
+        a, b = clean[:, d] - clean[:, d].mean(), out[:, d] - out[:, d].mean()
+        lags = np.arange(-10, 11)
+        xc = [np.dot(a[max(0, -k) : len(a) - max(0, k)], b[max(0, k) : len(b) - max(0, -k)]) for k in lags]
+        assert lags[int(np.argmax(xc))] == 0
+
+
+def test_circular_dof_unwrapped_through_pi():
+    t = np.arange(120) / FPS
+    yaw = (2.0 + 1.5 * t + np.pi) % (2 * np.pi) - np.pi  # a steady turn crossing +-pi
+    out = ButterworthSmoother().smooth(yaw[:, None], FPS, circular=np.array([True]))[:, 0]
+    d = (out - yaw + np.pi) % (2 * np.pi) - np.pi
+    assert np.max(np.abs(d)) < 1e-3
+    assert np.all((out > -np.pi - 1e-12) & (out <= np.pi + 1e-12))
+
+
+def test_gaps_stay_gaps_and_runs_are_separate():
+    _, _, noisy = _noisy_track(100)
+    x = noisy.copy()
+    short = slice(72, 72 + MIN_RUN - 1)
+    x[40:45] = np.nan
+    x[70:72] = np.nan
+    x[short] += 5.0  # a run too short to smooth: stays raw
+    x[short.stop : short.stop + 2] = np.nan
+    x[short.stop + 2 :] -= 3.0
+    assert runs_of(np.isfinite(x[:, 0])) == [(0, 40), (45, 70), (72, short.stop), (short.stop + 2, 100)]
+    out = ButterworthSmoother().smooth(x, FPS)
+    assert np.array_equal(np.isnan(out), np.isnan(x))
+    assert np.array_equal(out[short], x[short])
+    # nothing of the later runs (offsets +5, -3) leaks into the first two
+    assert np.max(np.abs(out[:70][np.isfinite(out[:70, 0])] - noisy[:70][np.isfinite(out[:70, 0])])) < 0.1
+
+
+def test_reinitialisation_starts_a_new_run():
+    valid = np.ones(20, bool)
+    valid[5] = False
+    breaks = np.zeros(20, bool)
+    breaks[12] = True
+    assert runs_of(valid, breaks) == [(0, 5), (6, 12), (12, 20)]
+    x = np.zeros((40, 1))
+    x[20:] = 1.0  # a re-initialisation jumps
+    out = ButterworthSmoother().smooth(x, FPS, breaks=np.arange(40) == 20)
+    assert np.array_equal(out, x)  # constant runs are unchanged, the step is not smeared
+    smeared = ButterworthSmoother().smooth(x, FPS)
+    assert not np.allclose(smeared, x)
+
+
+def test_nyquist_and_options():
+    assert check_cutoff(6.0, 30.0) is None
+    reason = check_cutoff(15.0, 30.0)
+    assert reason is not None and "Nyquist" in reason and "\n" not in reason
+    with pytest.raises(ValueError, match="Nyquist"):
+        ButterworthSmoother(cutoff_hz=20.0).smooth(np.zeros((50, 1)), 30.0)
+    with pytest.raises(ValueError, match="cutoff"):
+        ButterworthSmoother(cutoff_hz=0.0)
+    with pytest.raises(ValueError, match="order"):
+        ButterworthSmoother(order=0)
+
+
+def test_smooth_states_list_keeps_none():
+    _, _, noisy = _noisy_track(60)
+    states = [None if i in (10, 11) else noisy[i] for i in range(60)]
+    out = smooth_states(states, FPS)
+    assert out[10] is None and out[11] is None
+    assert all(o is not None and o.shape == (2,) for i, o in enumerate(out) if i not in (10, 11))
+
+
+# ---------------------------------------------------------------- end to end: the rewritten outputs
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory):
+    from ambicap.body import BodyModel
+    from ambicap.synth.scene import SceneConfig, generate_scene
+
+    model = BodyModel()
+    n = 16
+    x = np.tile(model.default_state(), (n, 1))
+    x[:, 0] = np.linspace(0, 0.4, n)
+    x[:, model.dof_index["l_shoulder_flex"]] = 0.4 * np.sin(np.linspace(0, 2 * np.pi, n))
+    out = tmp_path_factory.mktemp("scene")
+    return generate_scene(x, model, 25.0, out / "s", SceneConfig(n_cameras=2, seed=3, noise_sigma=1.0), progress=False)
+
+
+class _Recorder:
+    """Keeps the raw states the collectors are given; optionally fails at frame ``fail_at``."""
+
+    def __init__(self, fail_at=None):
+        self.states, self.fail_at = [], fail_at
+
+    def open(self, context):
+        pass
+
+    def write(self, frame):
+        if frame.index == self.fail_at:
+            raise RuntimeError("stop here")
+        self.states.append(frame.state)
+
+    def close(self, summary):
+        pass
+
+
+def _run(scene, out, **options):
+    from ambicap.app import track
+    from ambicap.io import open_inputs
+    from ambicap.tracker import TrackerConfig
+
+    inp = open_inputs(scene=scene)
+    try:
+        return track(inp, out, TrackerConfig(particles=100), no_video=True, progress=False, **options)
+    finally:
+        inp.close()
+
+
+def _read_states(path):
+    rows = [ln.split(",") for ln in path.read_text().splitlines()[1:]]
+    return np.array([[float(v) if v else np.nan for v in r[2:]] for r in rows])
+
+
+def test_smoothed_outputs_agree_with_each_other(scene, tmp_path):
+    import json
+
+    import bvhio
+
+    from ambicap.body import BodyModel, BodyDimensions
+    from ambicap.io.outputs import ZUP_TO_TRC_YUP, read_trc
+    from ambicap.io.scene import read_joints_csv
+
+    rec = _Recorder()
+    out = tmp_path / "run"
+    _run(scene, out, collect=[rec])
+    run = json.loads((out / "run.json").read_text())
+    assert run["smoothing"] == {"method": "butterworth", "order": 4, "cutoff_hz": 6.0, "applied": True}
+    states = _read_states(out / "states.csv")
+    raw = np.array(rec.states, float)
+    assert states.shape == raw.shape and np.isfinite(states).all()
+    assert not np.allclose(states, raw, atol=1e-6)  # smoothed
+    # smoothing moves the trajectory little: the jitter, not the motion
+    assert np.max(np.abs(states[:, :3] - raw[:, :3])) < 0.15
+    model = BodyModel(BodyDimensions.from_dict(run["model"]["dimensions"]), run["model"]["kind"])
+    _, _, joints = read_joints_csv(out / "joints.csv")
+    assert np.allclose(joints, model.joints(states), atol=1e-6)
+    _, names, _, _, trc = read_trc(out / "ambicap.trc")
+    assert np.allclose(trc @ ZUP_TO_TRC_YUP, joints, atol=1e-6)  # TRC axes back to the world's
+    assert bvhio.readAsBvh(str(out / "ambicap.bvh")).FrameCount == len(states)
+    assert not (out / ".smoothing.tmp").exists()
+
+
+def test_no_smooth_keeps_the_raw_rows_and_says_so(scene, tmp_path):
+    import json
+
+    rec = _Recorder()
+    _run(scene, tmp_path / "raw", collect=[rec], smooth=False)
+    states = _read_states(tmp_path / "raw" / "states.csv")
+    assert np.allclose(states, np.array(rec.states, float), atol=1e-7)
+    assert json.loads((tmp_path / "raw" / "run.json").read_text())["smoothing"] == {"method": "none", "applied": False}
+
+
+def test_a_run_that_stops_keeps_the_raw_rows(scene, tmp_path):
+    import json
+
+    rec = _Recorder(fail_at=9)
+    with pytest.raises(RuntimeError):
+        _run(scene, tmp_path / "stopped", collect=[rec])
+    run = json.loads((tmp_path / "stopped" / "run.json").read_text())
+    assert run["status"] == "failed" and run["smoothing"]["applied"] is False
+    states = _read_states(tmp_path / "stopped" / "states.csv")
+    assert len(states) == 10  # frame 9 reached the built-in writers before the failing collector
+    assert np.allclose(states[:9], np.array(rec.states, float), atol=1e-7)
+
+
+def test_cutoff_above_nyquist_is_one_warning(scene, tmp_path):
+    import json
+
+    summary = _run(scene, tmp_path / "nyq", smooth_cutoff=13.0)  # the scene is 25 fps
+    assert any("Nyquist" in w for w in summary.warnings)
+    run = json.loads((tmp_path / "nyq" / "run.json").read_text())
+    assert run["smoothing"]["applied"] is False and "Nyquist" in run["smoothing"]["reason"]
