@@ -145,7 +145,7 @@ def test_smoothed_outputs_agree_with_each_other(scene, tmp_path):
 
     import bvhio
 
-    from ambicap.body import BodyModel, BodyDimensions
+    from ambicap.body import BodyDimensions, BodyModel
     from ambicap.io.outputs import ZUP_TO_TRC_YUP, read_trc
     from ambicap.io.scene import read_joints_csv
 

@@ -111,7 +111,8 @@ class SmoothingCollector:
     def write(self, frame: FrameRecord) -> None:
         state = frame.state
         conf = frame.step.confidence if frame.estimated else None
-        self._rows.append((frame.index, frame.t, None if state is None else np.array(state, float), conf, frame.cameras_ok))
+        state = None if state is None else np.array(state, float)
+        self._rows.append((frame.index, frame.t, state, conf, frame.cameras_ok))
         self._breaks.append(bool(frame.estimated and frame.step.reinitialised))
 
     def close(self, summary: RunSummary) -> None:

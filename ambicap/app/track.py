@@ -64,8 +64,8 @@ from .collectors import (
     TrcCollector,
 )
 from .limits import check_particle_memory
-from .smoothing import SmoothingCollector
 from .signals import RunTerminated, StopSignals, stop_signals
+from .smoothing import SmoothingCollector
 
 log = logging.getLogger("ambicap")
 
