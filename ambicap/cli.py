@@ -270,6 +270,8 @@ def _cmd_track(args: argparse.Namespace) -> int:
     parse_frames(args.frames)
     if args.background_frames < 1:
         raise UsageError(f"--background-frames must be at least 1, not {args.background_frames}")
+    if not args.smooth_cutoff > 0 or args.smooth_cutoff == float("inf"):
+        raise UsageError(f"--smooth-cutoff must be a positive number of Hz, not {args.smooth_cutoff:g}")
     holdout = getattr(args, "holdout", None)
     out = Path(args.out) if args.out else (Path(args.scene) / "track" if args.scene else Path("ambicap-track"))
     _check_out_dir(out)
@@ -291,6 +293,8 @@ def _cmd_track(args: argparse.Namespace) -> int:
             reopen=reopen,
             oracle=args.oracle,
             oracle_noise=args.oracle_noise,
+            smooth=args.smooth,
+            smooth_cutoff=args.smooth_cutoff,
         )
     finally:
         inp.close()
@@ -399,6 +403,20 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--oracle-noise", type=float, default=0.0, metavar="M", help="Gaussian noise on the oracle positions, m"
+    )
+    p.add_argument(
+        "--smooth",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="at the end, smooth the poses with a zero-phase Butterworth low-pass and rewrite the outputs "
+        "(default: on for files, off for live cameras)",
+    )
+    p.add_argument(
+        "--smooth-cutoff",
+        type=float,
+        default=6.0,
+        metavar="HZ",
+        help="cutoff of the smoothing low-pass, Hz, below half the frame rate (default 6, as Pose2Sim)",
     )
 
 

@@ -199,3 +199,27 @@ def test_cutoff_above_nyquist_is_one_warning(scene, tmp_path):
     assert any("Nyquist" in w for w in summary.warnings)
     run = json.loads((tmp_path / "nyq" / "run.json").read_text())
     assert run["smoothing"]["applied"] is False and "Nyquist" in run["smoothing"]["reason"]
+
+
+@pytest.mark.parametrize("value", ["0", "-3", "nan", "inf", "abc"])
+def test_bad_smooth_cutoff_is_one_line_naming_it(tmp_path, capsys, value):
+    from ambicap.cli import main
+
+    try:
+        code = main(["track", str(tmp_path / "scene"), "--out", str(tmp_path / "o"), "--smooth-cutoff", value])
+    except SystemExit as e:
+        code = int(e.code)
+    assert code == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and "--smooth-cutoff" in err[0] and "Traceback" not in err[0], err
+    assert not (tmp_path / "o").exists()
+
+
+def test_smooth_options_parse():
+    from ambicap.cli import build_parser
+
+    p = build_parser()
+    assert p.parse_args(["track", "s"]).smooth is None
+    assert p.parse_args(["track", "s", "--no-smooth"]).smooth is False
+    args = p.parse_args(["track", "s", "--smooth", "--smooth-cutoff", "4"])
+    assert args.smooth is True and args.smooth_cutoff == 4.0

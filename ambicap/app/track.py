@@ -105,6 +105,10 @@ class RunSummary:
             f"unreliable      {self.n_unreliable} frame(s)"
             + (f": {_ranges(self.unreliable_frames)}" if self.unreliable_frames else ""),
         ]
+        if self.smoothing is not None and self.smoothing.get("method") != "none":
+            sm = self.smoothing
+            done = "applied" if sm.get("applied") else "not applied"
+            out.append(f"smoothing       Butterworth order {sm['order']}, {sm['cutoff_hz']:g} Hz, {done}")
         if self.holdout_iou is not None:
             out.append(f"held-out IoU    {self.holdout_iou:.3f} (median over frames)")
         out.append(f"results in      {self.out_dir}")
