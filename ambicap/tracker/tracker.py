@@ -56,7 +56,7 @@ import numpy as np
 
 from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, BodyModel
 from ambicap.cameras import CameraRig
-from ambicap.filters import FrameEvidence, RandomWalk, filter_names, filter_spec, make_filter
+from ambicap.filters import DYNAMICS_KINDS, FrameEvidence, filter_names, filter_spec, make_dynamics, make_filter
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates
 from ambicap.likelihood import Cloud, Observation, default_likelihood
@@ -168,6 +168,8 @@ class TrackerConfig:
     parts: bool = True
     sigma_p: float = 0.05
     dynamics_scale: float | None = None
+    #: ``"random_walk"`` (Table 2) or ``"constant_velocity"`` (:class:`~ambicap.filters.ConstantVelocity`)
+    dynamics: str = "random_walk"
     lam: float = 3.0
     alpha: float = 0.5
     beta: float = 0.4
@@ -196,6 +198,8 @@ class TrackerConfig:
         if self.filter not in FILTER_NAMES:
             raise ConfigError("filter", f"must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
         self._check_numbers()
+        if self.dynamics not in DYNAMICS_KINDS:
+            raise ConfigError("dynamics", f"must be one of {', '.join(DYNAMICS_KINDS)}, not {self.dynamics!r}")
         if self.estimator not in _ESTIMATORS:
             raise ConfigError("estimator", f"must be one of {', '.join(_ESTIMATORS)}, not {self.estimator!r}")
         self.filter_options = dict(self.filter_options)
@@ -322,7 +326,7 @@ class Tracker:
             sigma_p=cfg.sigma_p,
         )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
-        self.dynamics = RandomWalk.for_model(self.model, scale=scale)
+        self.dynamics = make_dynamics(cfg.dynamics, self.model, scale=scale)
         cx, cy = capture_centre(rig)
         self.prior_mean = self.model.default_state(position=(cx, cy, None))
         prior_var = table2_variances(self.model)
