@@ -32,10 +32,19 @@ the mean error per keypoint (mm), the fraction of frames whose torso yaw is
 more than 90 degrees off the truth's and of frames with the hands exchanged
 (:mod:`ambicap.eval.metrics`, 5 cm margin), the height of the tracked body
 (``run.json``'s model dimensions) minus the subject's (``scene.json``'s
-``subject_height_m``, when the scene has one), mm, and frames per second.
+``subject_height_m``, when the scene has one), mm, the jitter of the hands and
+ankles (mean frame-to-frame acceleration, mm/frame^2, :func:`ambicap.eval.jitter`;
+the truth's own in ``truth_jitter_mm_f2``), and frames per second.
+
+Raw and smoothed: ``track_files`` smooths the outputs of a file run by default
+(:mod:`ambicap.app.smoothing`); the figures above are of what it writes
+(smoothed unless ``--no-smooth``), and the ``raw_*`` figures of the per-frame
+estimates before smoothing (recorded by a collector during the same run).
+``--smooth-cutoff HZ`` sets the cutoff.
 
 Run: .venv/bin/python -m benchmarks.eval_accuracy [--frames 90] [--modes oracle,cues]
      [--scenes walk,drink,...] [--seed 0] [--scene-dir DIR] [--name eval_accuracy]
+     [--set KEY=VALUE] [--no-smooth] [--smooth-cutoff HZ]
      [--smoke] (4 frames of the walk: checks that it runs)
 Writes <results>/<name>.json and prints a table per scene and per joint.
 """
@@ -52,7 +61,7 @@ import numpy as np
 
 from ambicap.app import track_files
 from ambicap.body import KEYPOINTS, BodyDimensions
-from ambicap.eval import backwards_fraction, exchanged_fraction, keypoint_errors
+from ambicap.eval import backwards_fraction, exchanged_fraction, jitter, keypoint_errors
 from ambicap.io.scene import read_joints_csv
 from ambicap.mocap import default_motion_path
 
@@ -99,48 +108,94 @@ def subject_height(scene_dir: Path) -> float | None:
     return float(h) if h is not None else None
 
 
-def run_mode(scene_dir: Path, mode: str, frames: int, seed: int, overrides: dict | None = None) -> dict:
-    """Track ``frames`` frames of a scene in one mode and measure the result against its ground truth.
+class RawJoints:
+    """A collector keeping each frame's raw joints ``(17, 3)`` (NaN without estimate), before any smoothing."""
 
-    ``overrides`` are :class:`~ambicap.TrackerConfig` fields (``--set``).
-    """
-    from ambicap import TrackerConfig
+    def __init__(self) -> None:
+        self.frames: list[int] = []
+        self.joints: list[np.ndarray] = []
 
-    cfg = TrackerConfig(seed=seed, **(overrides or {}))
-    options = {"oracle": scene_dir / "groundtruth", "oracle_noise": ORACLE_NOISE_M} if mode == "oracle" else {}
-    with tempfile.TemporaryDirectory() as tmp:
-        summary = track_files(
-            tmp, cfg, inputs=dict(scene=scene_dir, frames=slice(0, frames)), no_video=True, progress=False, **options
-        )
-        ef, _, est = read_joints_csv(Path(tmp) / "joints.csv")
-        run = json.loads((Path(tmp) / "run.json").read_text())
-    gf, _, gt = read_joints_csv(scene_dir / "groundtruth" / "joints.csv")
-    index = {int(f): i for i, f in enumerate(gf)}
-    keep = [i for i, f in enumerate(ef) if int(f) in index]
-    est, truth = est[keep], gt[[index[int(ef[i])] for i in keep]]
-    model = run.get("model", {})
-    err = 1e3 * keypoint_errors(est, truth, model.get("kind", "full"))
+    def open(self, context) -> None:
+        pass
+
+    def write(self, frame) -> None:
+        self.frames.append(frame.index)
+        self.joints.append(np.full((len(KEYPOINTS), 3), np.nan) if frame.joints is None else np.array(frame.joints))
+
+    def close(self, summary) -> None:
+        pass
+
+
+def _figures(ef, est, gt_index, gt, kind: str) -> dict:
+    """MPJPE, per joint, backwards, exchanged and jitter of estimates ``est`` (F, 17, 3) of frames ``ef``."""
+    keep = [i for i, f in enumerate(ef) if int(f) in gt_index]
+    est, truth = est[keep], gt[[gt_index[int(ef[i])] for i in keep]]
+    err = 1e3 * keypoint_errors(est, truth, kind)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows: frames without an estimate
         per_frame = np.nanmean(err, axis=1)
         per_joint = np.nanmean(err, axis=0)
     tracked = np.isfinite(per_frame)
-    dims = model.get("dimensions")
-    true_h = subject_height(scene_dir)
-    height_err = None
-    if dims and true_h is not None:
-        height_err = 1e3 * (BodyDimensions.from_dict(dims).height - true_h)
     return {
-        "frames": len(ef),
         "estimated": int(tracked.sum()),
         "mpjpe_mean_mm": float(per_frame[tracked].mean()) if tracked.any() else None,
         "mpjpe_median_mm": float(np.median(per_frame[tracked])) if tracked.any() else None,
         "per_joint_mm": {k: (float(v) if np.isfinite(v) else None) for k, v in zip(KEYPOINTS, per_joint)},
         "backwards_fraction": backwards_fraction(est, truth),
         "exchanged_fraction": exchanged_fraction(est, truth),
-        "height_error_mm": height_err,
-        "fps": summary.fps,
+        "jitter_mm_f2": 1e3 * jitter(est),
+        "truth_jitter_mm_f2": 1e3 * jitter(truth),
     }
+
+
+def run_mode(
+    scene_dir: Path,
+    mode: str,
+    frames: int,
+    seed: int,
+    overrides: dict | None = None,
+    smooth: bool = True,
+    smooth_cutoff: float = 6.0,
+) -> dict:
+    """Track ``frames`` frames of a scene in one mode and measure the result against its ground truth.
+
+    ``overrides`` are :class:`~ambicap.TrackerConfig` fields (``--set``); ``smooth``, ``smooth_cutoff``
+    those of :func:`~ambicap.app.track`. The figures are of the written (smoothed) joints, ``raw_*`` of
+    the per-frame estimates.
+    """
+    from ambicap import TrackerConfig
+
+    cfg = TrackerConfig(seed=seed, **(overrides or {}))
+    options = {"oracle": scene_dir / "groundtruth", "oracle_noise": ORACLE_NOISE_M} if mode == "oracle" else {}
+    raw = RawJoints()
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = track_files(
+            tmp,
+            cfg,
+            inputs=dict(scene=scene_dir, frames=slice(0, frames)),
+            no_video=True,
+            progress=False,
+            collect=[raw],
+            smooth=smooth,
+            smooth_cutoff=smooth_cutoff,
+            **options,
+        )
+        ef, _, est = read_joints_csv(Path(tmp) / "joints.csv")
+        run = json.loads((Path(tmp) / "run.json").read_text())
+    gf, _, gt = read_joints_csv(scene_dir / "groundtruth" / "joints.csv")
+    index = {int(f): i for i, f in enumerate(gf)}
+    model = run.get("model", {})
+    kind = model.get("kind", "full")
+    out = {"frames": len(ef), **_figures(ef, est, index, gt, kind)}
+    raw_figures = _figures(np.array(raw.frames), np.array(raw.joints).reshape(-1, len(KEYPOINTS), 3), index, gt, kind)
+    out.update({f"raw_{k}": v for k, v in raw_figures.items() if k not in ("estimated", "truth_jitter_mm_f2")})
+    dims = model.get("dimensions")
+    true_h = subject_height(scene_dir)
+    height_err = None
+    if dims and true_h is not None:
+        height_err = 1e3 * (BodyDimensions.from_dict(dims).height - true_h)
+    out.update(height_error_mm=height_err, fps=summary.fps, smoothing=run.get("smoothing"))
+    return out
 
 
 def _cell(v, fmt="{:.0f}") -> str:
@@ -150,16 +205,20 @@ def _cell(v, fmt="{:.0f}") -> str:
 def tables(results: dict) -> str:
     """The per-scene and per-joint tables (Markdown) of ``results`` (scene -> mode -> figures)."""
     lines = [
-        "| scene | mode | MPJPE mean (mm) | median (mm) | backwards | hands exchanged | height error (mm) | fps |",
-        "|---|---|---|---|---|---|---|---|",
+        "| scene | mode | MPJPE mean (mm) | median (mm) | raw MPJPE (mm) | backwards | hands exchanged "
+        "| height error (mm) | jitter (mm/f^2) | raw jitter | truth jitter | fps |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for scene, modes in results.items():
         for mode, r in modes.items():
             lines.append(
                 f"| {scene} | {mode} | {_cell(r['mpjpe_mean_mm'])} | {_cell(r['mpjpe_median_mm'])} | "
+                f"{_cell(r.get('raw_mpjpe_mean_mm'))} | "
                 f"{_cell(100 * r['backwards_fraction'], '{:.0f} %')} | "
                 f"{_cell(100 * r['exchanged_fraction'], '{:.0f} %')} | "
-                f"{_cell(r['height_error_mm'], '{:+.0f}')} | {r['fps']:.1f} |"
+                f"{_cell(r['height_error_mm'], '{:+.0f}')} | {_cell(r.get('jitter_mm_f2'), '{:.1f}')} | "
+                f"{_cell(r.get('raw_jitter_mm_f2'), '{:.1f}')} | {_cell(r.get('truth_jitter_mm_f2'), '{:.1f}')} | "
+                f"{r['fps']:.1f} |"
             )
     columns = [(s, m) for s, modes in results.items() for m in modes]
     lines += ["", "| joint (mm) | " + " | ".join(f"{s} {m}" for s, m in columns) + " |"]
@@ -178,6 +237,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes")
     ap.add_argument("--name", default="eval_accuracy")
     ap.add_argument("--smoke", action="store_true", help="4 frames of the walk")
+    ap.add_argument("--no-smooth", action="store_true", help="leave the outputs raw (the raw_* figures still come)")
+    ap.add_argument("--smooth-cutoff", type=float, default=6.0, metavar="HZ", help="smoothing cutoff (default 6)")
     ap.add_argument(
         "--set",
         action="append",
@@ -210,9 +271,16 @@ def main(argv=None) -> dict:
     for name, path in dirs.items():
         results[name] = {}
         for mode in modes:
-            results[name][mode] = run_mode(path, mode, frames, args.seed, overrides)
+            results[name][mode] = run_mode(
+                path, mode, frames, args.seed, overrides, smooth=not args.no_smooth, smooth_cutoff=args.smooth_cutoff
+            )
             r = results[name][mode]
-            print(f"{name:10s} {mode:7s} MPJPE {_cell(r['mpjpe_mean_mm'])} mm, {r['fps']:.1f} fps", flush=True)
+            print(
+                f"{name:10s} {mode:7s} MPJPE {_cell(r['mpjpe_mean_mm'])} mm (raw {_cell(r['raw_mpjpe_mean_mm'])}), "
+                f"jitter {_cell(r['jitter_mm_f2'], '{:.1f}')} (raw {_cell(r['raw_jitter_mm_f2'], '{:.1f}')}) "
+                f"mm/f^2, {r['fps']:.1f} fps",
+                flush=True,
+            )
     print(tables(results))
     write_json(
         args.name,
@@ -221,6 +289,8 @@ def main(argv=None) -> dict:
             "seed": args.seed,
             "overrides": overrides,
             "oracle_noise_m": ORACLE_NOISE_M,
+            "smooth": not args.no_smooth,
+            "smooth_cutoff_hz": args.smooth_cutoff,
             "scenes": results,
         },
     )

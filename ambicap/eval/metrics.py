@@ -19,6 +19,14 @@ XY; an estimate *faces backwards* in a frame when its yaw is more than 90
 degrees from the truth's. Its hands are *exchanged* when the estimated left
 hand is nearer the true right hand than the true left one by more than a
 margin, and the estimated right hand nearer the true left hand by as much.
+
+Jitter (issue 9, *Time*): the mean norm of the second difference of a
+keypoint's trajectory, :math:`\lVert J_{t+1} - 2 J_t + J_{t-1} \rVert_2`,
+the acceleration in m/frame^2, over the frames whose two neighbours are
+estimated too and over the hands and ankles (the extremities, where a
+particle filter's frame-to-frame noise is largest). Real motion has some
+(a hand waving at 1 Hz with 0.3 m amplitude, at 30 fps: about 13 mm/frame^2
+at its peak); compare with the ground truth's own.
 """
 
 from __future__ import annotations
@@ -26,6 +34,9 @@ from __future__ import annotations
 import numpy as np
 
 from ambicap.body.keypoints import KEYPOINT_INDEX
+
+#: Keypoints whose jitter :func:`jitter` averages by default: the extremities.
+JITTER_KEYPOINTS: tuple[str, ...] = ("l_hand", "r_hand", "l_ankle", "r_ankle")
 
 #: Keypoints the upper-body (14-DOF) model does not estimate.
 LEG_KEYPOINTS: tuple[str, ...] = ("l_knee", "l_ankle", "r_knee", "r_ankle")
@@ -133,3 +144,17 @@ def exchanged_fraction(joints: np.ndarray, truth: np.ndarray, margin_m: float = 
     known = np.atleast_1d(known)
     swapped = np.atleast_1d(hands_exchanged(j, t, margin_m))
     return float(np.mean(swapped[known])) if known.any() else float("nan")
+
+
+def jitter(joints: np.ndarray, keypoints=JITTER_KEYPOINTS) -> float:
+    """Mean frame-to-frame acceleration ``|J[t+1] - 2 J[t] + J[t-1]|`` of ``keypoints`` (m/frame^2, see above).
+
+    ``joints``: ``(F, 17, 3)`` (m), one row per consecutive frame, NaN where not estimated; the triples of
+    frames with a NaN are left out. NaN when no triple is complete.
+    """
+    j = np.asarray(joints, float)[:, [KEYPOINT_INDEX[k] for k in keypoints], :]
+    if j.shape[0] < 3:
+        return float("nan")
+    acc = np.linalg.norm(j[2:] - 2.0 * j[1:-1] + j[:-2], axis=-1)
+    ok = np.isfinite(acc)
+    return float(np.mean(acc[ok])) if ok.any() else float("nan")
