@@ -223,3 +223,17 @@ def test_smooth_options_parse():
     assert p.parse_args(["track", "s", "--no-smooth"]).smooth is False
     args = p.parse_args(["track", "s", "--smooth", "--smooth-cutoff", "4"])
     assert args.smooth is True and args.smooth_cutoff == 4.0
+
+
+def test_jitter_is_zero_on_uniform_motion_and_measures_noise():
+    from ambicap.eval import jitter
+
+    rng = np.random.default_rng(0)
+    steady = np.zeros((50, 17, 3)) + np.arange(50)[:, None, None] * np.array([0.01, -0.02, 0.0])
+    assert jitter(steady) == pytest.approx(0.0, abs=1e-12)
+    noisy = steady + rng.normal(0.0, 0.01, steady.shape)
+    # the second difference of white noise of sd s has sd sqrt(6) s per axis; its 3-D norm has mean 1.596 of that
+    assert jitter(noisy) == pytest.approx(0.01 * np.sqrt(6) * 1.596, rel=0.1)
+    noisy[20] = np.nan  # frames 19-21 lose their triples
+    assert np.isfinite(jitter(noisy))
+    assert np.isnan(jitter(np.full((10, 17, 3), np.nan)))
