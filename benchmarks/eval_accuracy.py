@@ -108,22 +108,58 @@ def subject_height(scene_dir: Path) -> float | None:
     return float(h) if h is not None else None
 
 
+#: offline smoothing variants of the raw states, measured from the same run: name -> (cutoff Hz, the
+#: displacement (m) above which a re-initialisation splits the trajectory: 0 at every one, inf at none)
+VARIANTS = {
+    "6hz_split_all": (6.0, 0.0),
+    "6hz_split_none": (6.0, np.inf),
+    "4hz": (4.0, 0.2),
+    "6hz": (6.0, 0.2),
+    "8hz": (8.0, 0.2),
+}
+
+
 class RawJoints:
-    """A collector keeping each frame's raw joints ``(17, 3)`` (NaN without estimate), before any smoothing."""
+    """A collector keeping each frame's raw joints ``(17, 3)`` (NaN without estimate), states and re-inits.
+
+    At close, it also smooths the raw states as each of :data:`VARIANTS` says
+    (:func:`ambicap.filters.smoothing.smooth_states`, joints by the final model's forward kinematics) into
+    ``variants``: name -> ``(F, 17, 3)`` joints.
+    """
 
     def __init__(self) -> None:
         self.frames: list[int] = []
         self.joints: list[np.ndarray] = []
+        self.states: list[np.ndarray | None] = []
+        self.reinit: list[bool] = []
+        self.variants: dict[str, np.ndarray] = {}
+        self._ctx = None
 
     def open(self, context) -> None:
-        pass
+        self._ctx = context
 
     def write(self, frame) -> None:
         self.frames.append(frame.index)
         self.joints.append(np.full((len(KEYPOINTS), 3), np.nan) if frame.joints is None else np.array(frame.joints))
+        self.states.append(frame.state)
+        self.reinit.append(bool(frame.estimated and frame.step.reinitialised))
 
     def close(self, summary) -> None:
-        pass
+        from ambicap.filters.smoothing import ButterworthSmoother, jump_breaks, smooth_states
+
+        model, fps = self._ctx.pipeline.model, self._ctx.fps
+        for name, (cutoff, jump_m) in VARIANTS.items():
+            smoothed = smooth_states(
+                self.states,
+                fps,
+                ButterworthSmoother(cutoff_hz=cutoff),
+                circular=model.is_circular,
+                breaks=jump_breaks(np.array(self.joints), np.array(self.reinit), jump_m),
+                clip=model.clip,
+            )
+            self.variants[name] = np.array(
+                [np.full((len(KEYPOINTS), 3), np.nan) if x is None else model.joints(x)[0] for x in smoothed]
+            )
 
 
 def _figures(ef, est, gt_index, gt, kind: str) -> dict:
@@ -189,6 +225,11 @@ def run_mode(
     out = {"frames": len(ef), **_figures(ef, est, index, gt, kind)}
     raw_figures = _figures(np.array(raw.frames), np.array(raw.joints).reshape(-1, len(KEYPOINTS), 3), index, gt, kind)
     out.update({f"raw_{k}": v for k, v in raw_figures.items() if k not in ("estimated", "truth_jitter_mm_f2")})
+    out["reinitialised_frames"] = int(np.sum(raw.reinit))
+    out["variants"] = {}
+    for name, joints in raw.variants.items():
+        v = _figures(np.array(raw.frames), joints, index, gt, kind)
+        out["variants"][name] = {k: v[k] for k in ("mpjpe_mean_mm", "jitter_mm_f2")}
     dims = model.get("dimensions")
     true_h = subject_height(scene_dir)
     height_err = None
@@ -220,6 +261,15 @@ def tables(results: dict) -> str:
                 f"{_cell(r.get('raw_jitter_mm_f2'), '{:.1f}')} | {_cell(r.get('truth_jitter_mm_f2'), '{:.1f}')} | "
                 f"{r['fps']:.1f} |"
             )
+    lines += ["", "| scene | mode | re-inits | " + " | ".join(f"{v} MPJPE, jitter" for v in VARIANTS) + " |"]
+    lines.append("|---|---|---|" + "---|" * len(VARIANTS))
+    for scene, modes in results.items():
+        for mode, r in modes.items():
+            cells = [
+                f"{_cell(r['variants'][v]['mpjpe_mean_mm'])}, {_cell(r['variants'][v]['jitter_mm_f2'], '{:.1f}')}"
+                for v in VARIANTS
+            ]
+            lines.append(f"| {scene} | {mode} | {r['reinitialised_frames']} | " + " | ".join(cells) + " |")
     columns = [(s, m) for s, modes in results.items() for m in modes]
     lines += ["", "| joint (mm) | " + " | ".join(f"{s} {m}" for s, m in columns) + " |"]
     lines.append("|---|" + "---|" * len(columns))

@@ -237,3 +237,16 @@ def test_jitter_is_zero_on_uniform_motion_and_measures_noise():
     noisy[20] = np.nan  # frames 19-21 lose their triples
     assert np.isfinite(jitter(noisy))
     assert np.isnan(jitter(np.full((10, 17, 3), np.nan)))
+
+
+def test_only_reinitialisations_that_jump_split_the_trajectory():
+    from ambicap.filters.smoothing import jump_breaks
+
+    joints = np.zeros((6, 17, 3))
+    joints[3:] += 0.5  # the body jumps 0.5 m at frame 3
+    joints[4:] += 0.05  # and moves 5 cm at frame 4
+    joints[5] = np.nan
+    reinit = np.array([True, False, True, True, True, True])
+    assert list(jump_breaks(joints, reinit)) == [True, False, False, True, False, True]
+    assert list(jump_breaks(joints, reinit, 0.0)) == [True, False, False, True, True, True]
+    assert not jump_breaks(joints, reinit, np.inf)[1:5].any()

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ambicap.filters.smoothing import ButterworthSmoother, smooth_states
+from ambicap.filters.smoothing import JUMP_M, ButterworthSmoother, jump_breaks, smooth_states
 from ambicap.io import BvhWriter, JointsWriter, StatesWriter, TrcWriter
 
 if TYPE_CHECKING:
@@ -89,17 +89,19 @@ class SmoothingCollector:
     """Keeps the rows of the run; at the end of a complete run, smooths the states and rewrites the outputs.
 
     smoother : the :class:`~ambicap.filters.smoothing.ButterworthSmoother` (order, cutoff).
-    break_on_reinit : a frame where the filter re-initialised starts a new smoothing run.
+    jump_m : a re-initialisation whose keypoints moved more than this on average (m) starts a new
+        smoothing run (0: every re-initialisation, ``inf``: none; :func:`~ambicap.filters.smoothing.jump_breaks`).
 
     Place it after the joints, states, TRC and BVH collectors (they close first).
     """
 
-    def __init__(self, smoother: ButterworthSmoother | None = None, break_on_reinit: bool = True):
+    def __init__(self, smoother: ButterworthSmoother | None = None, jump_m: float = JUMP_M):
         self.smoother = smoother or ButterworthSmoother()
-        self.break_on_reinit = break_on_reinit
+        self.jump_m = float(jump_m)
         self._ctx: RunContext | None = None
         self._rows: list[tuple[int, float, np.ndarray | None, float | None, int | None]] = []
-        self._breaks: list[bool] = []
+        self._reinit: list[bool] = []
+        self._joints: list[np.ndarray] = []
         #: after a smoothed close: per input frame the smoothed (17, 3) joints (None without estimate), and times
         self.joints: list[np.ndarray | None] | None = None
         self.times: list[float] = []
@@ -113,7 +115,8 @@ class SmoothingCollector:
         conf = frame.step.confidence if frame.estimated else None
         state = None if state is None else np.array(state, float)
         self._rows.append((frame.index, frame.t, state, conf, frame.cameras_ok))
-        self._breaks.append(bool(frame.estimated and frame.step.reinitialised))
+        self._reinit.append(bool(frame.estimated and frame.step.reinitialised))
+        self._joints.append(np.full((17, 3), np.nan) if frame.joints is None else np.asarray(frame.joints, float))
 
     def close(self, summary: RunSummary) -> None:
         if self._ctx is None or summary.status != "complete" or not self._rows:
@@ -125,7 +128,7 @@ class SmoothingCollector:
             ctx.fps,
             self.smoother,
             circular=model.is_circular,
-            breaks=self._breaks if self.break_on_reinit else None,
+            breaks=jump_breaks(np.array(self._joints), np.array(self._reinit), self.jump_m),
             clip=model.clip,
         )
         rows = [(f, t, s, c, n) for (f, t, _, c, n), s in zip(self._rows, smoothed)]

@@ -334,12 +334,19 @@ class ConstantVelocity(RandomWalk):
 DYNAMICS_KINDS = ("random_walk", "constant_velocity")
 
 
-def make_dynamics(kind: str, model, scale: float = 1.0) -> RandomWalk:
-    """``"random_walk"`` (:class:`RandomWalk`) or ``"constant_velocity"`` (:class:`ConstantVelocity`) for a model."""
+#: damping of the constant-velocity drift that :func:`make_dynamics` uses by default
+CV_DAMPING = 0.5
+
+
+def make_dynamics(kind: str, model, scale: float = 1.0, damping: float | None = None) -> RandomWalk:
+    """``"random_walk"`` (:class:`RandomWalk`) or ``"constant_velocity"`` (:class:`ConstantVelocity`) for a model.
+
+    ``damping`` of the drift: :data:`CV_DAMPING` if None.
+    """
     if kind == "random_walk":
         return RandomWalk.for_model(model, scale=scale)
     if kind == "constant_velocity":
-        return ConstantVelocity.for_model(model, scale=scale)
+        return ConstantVelocity.for_model(model, scale=scale, damping=CV_DAMPING if damping is None else damping)
     raise ValueError(f"dynamics must be one of {', '.join(DYNAMICS_KINDS)}, not {kind!r}")
 
 

@@ -31,9 +31,15 @@ What is smoothed
   (``numpy.unwrap``), smoothed, and wrapped back to :math:`(-\pi, \pi]`, so a
   turn through :math:`\pm\pi` is not a jump of :math:`2\pi`.
 * Each *run* of consecutive estimated frames is smoothed on its own: frames
-  without an estimate stay empty (gaps are not bridged) and a frame where the
-  filter re-initialised starts a new run (the state jumps there on purpose;
-  a low-pass across it would smear the wrong pose into the right one).
+  without an estimate stay empty (gaps are not bridged), and a frame where
+  the filter re-initialised *and the body jumped* (mean keypoint
+  displacement from the frame before above :data:`JUMP_M`, 0.2 m: 6 m/s at
+  30 fps, beyond any whole-body motion) starts a new run: the state jumps
+  there on purpose, and a low-pass across it would smear the wrong pose into
+  the right one. Not every re-initialisation: the tracker re-initialises
+  in 30 to 70 % of the frames (the cues outbid the track by a nat, most
+  often a few centimetres away), and splitting at each left most frames
+  raw (figures in ``docs/experiments.md``, "Smoothing and dynamics").
 * The padding of ``sosfiltfilt`` (odd extension, ``3 (2 S + 1)`` samples for
   S sections: 15 for order 4) is shortened to ``len(run) - 1`` on shorter
   runs; runs of fewer than :data:`MIN_RUN` frames stay raw (the edge
@@ -51,10 +57,32 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ButterworthSmoother", "MIN_RUN", "check_cutoff", "runs_of", "smooth_states"]
+__all__ = ["ButterworthSmoother", "JUMP_M", "MIN_RUN", "check_cutoff", "jump_breaks", "runs_of", "smooth_states"]
 
 #: shortest run (frames) that is smoothed; shorter runs stay raw
 MIN_RUN = 4
+
+#: a re-initialisation splits the trajectory when the keypoints move this much on average from the frame before, m
+JUMP_M = 0.2
+
+
+def jump_breaks(joints: np.ndarray, reinitialised: np.ndarray, threshold_m: float = JUMP_M) -> np.ndarray:
+    """Frames ``(T,)`` bool that start a new run: re-initialisations where the body jumped.
+
+    joints : (T, K, 3) keypoints, m, NaN where not estimated.
+    reinitialised : (T,) bool, the filter re-initialised there.
+    threshold_m : mean keypoint displacement from the previous frame above which a re-initialisation is a
+        jump (0 splits at every re-initialisation, ``inf`` at none). Frames after a gap start a run anyway.
+    """
+    j = np.asarray(joints, float)
+    move = np.full(len(j), np.inf)  # the first frame, and frames after a gap, count as jumps
+    if len(j) > 1:
+        step = np.linalg.norm(j[1:] - j[:-1], axis=-1)  # (T - 1, K)
+        known = np.isfinite(step)
+        n = known.sum(axis=1)
+        mean = np.where(n > 0, np.where(known, step, 0.0).sum(axis=1) / np.maximum(n, 1), np.inf)
+        move[1:] = mean
+    return np.asarray(reinitialised, bool) & (move > threshold_m)
 
 
 def check_cutoff(cutoff_hz: float, fps: float) -> str | None:
