@@ -37,8 +37,8 @@ What is smoothed
   30 fps, beyond any whole-body motion) starts a new run: the state jumps
   there on purpose, and a low-pass across it would smear the wrong pose into
   the right one. Not every re-initialisation: the tracker re-initialises
-  in 30 to 70 % of the frames (the cues outbid the track by a nat, most
-  often a few centimetres away), and splitting at each left most frames
+  in 20 to 75 % of the frames (the cues outbid the track by a nat, mostly
+  within 0.2 m of the frame before), and splitting at each left most frames
   raw (figures in ``docs/experiments.md``, "Smoothing and dynamics").
 * The padding of ``sosfiltfilt`` (odd extension, ``3 (2 S + 1)`` samples for
   S sections: 15 for order 4) is shortened to ``len(run) - 1`` on shorter
