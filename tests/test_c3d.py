@@ -8,7 +8,7 @@ import pytest
 from ambicap.app import track
 from ambicap.body import KEYPOINTS, BodyModel
 from ambicap.io import open_inputs
-from ambicap.io.c3d_writer import C3dCollector, C3dWriter
+from ambicap.io.c3d_writer import C3dWriter
 from ambicap.io.scene import read_joints_csv
 from ambicap.synth.scene import SceneConfig, generate_scene
 from ambicap.tracker import TrackerConfig
@@ -24,7 +24,7 @@ def tracked(tmp_path_factory):
     cfg = SceneConfig(n_cameras=2, size=(320, 240), seed=3, noise_sigma=1.0)
     scene = generate_scene(states, MODEL, 25.0, root / "scene", cfg, progress=False)
     inp = open_inputs(scene=scene, frames="1:6")
-    track(inp, root / "run", TrackerConfig(particles=50), no_video=True, progress=False, collect=[C3dCollector()])
+    track(inp, root / "run", TrackerConfig(particles=50), no_video=True, progress=False)  # C3D on by default
     inp.close()
     return root / "run"
 
