@@ -221,7 +221,7 @@ def _invert(r: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _spanning_tree(names: list[str], shared: dict[tuple[int, int], list[int]], ref: int) -> list[tuple[int, int]]:
     """Edges (known camera, new camera) of a maximum spanning tree from ``ref`` (Prim's algorithm)."""
     known = {ref}
-    edges = []
+    edges: list[tuple[int, int]] = []
     while True:
         best = None
         for (a, b), keys in shared.items():
@@ -334,10 +334,10 @@ def calibrate_rig(
         obs, cam_r, cam_t, pose_r, pose_t, intr, k3, ref, refine_intrinsics=refine_intrinsics
     )
     err = np.linalg.norm(project_observations(obs, cam_r, cam_t, pose_r, pose_t, intr, k3) - obs.pixels, axis=1)
-    for i, n in enumerate(names):
+    for i, cam_name in enumerate(names):
         m = obs.cam == i
-        report.rig_rms[n] = float(np.sqrt(np.mean(err[m] ** 2))) if m.any() else float("nan")
-        report.rig_views[n] = len(np.unique(obs.placement[m]))
+        report.rig_rms[cam_name] = float(np.sqrt(np.mean(err[m] ** 2))) if m.any() else float("nan")
+        report.rig_views[cam_name] = len(np.unique(obs.placement[m]))
     # World frame: the floor placement, or the reference camera.
     if _FLOOR_KEY in keys_all:
         j = keys_all.index(_FLOOR_KEY)
@@ -347,12 +347,12 @@ def calibrate_rig(
         log.warning("no floor board: the world frame is camera %s's frame (Z forward, not up)", names[ref])
         R_f, t_f = np.eye(3), np.zeros(3)
     cams = []
-    for i, (n, c) in enumerate(cameras.items()):
+    for i, (cam_name, cam) in enumerate(cameras.items()):
         R_c = cv2.Rodrigues(cam_r[i])[0]
-        K = c.K.copy()
+        K = cam.K.copy()
         K[0, 0], K[1, 1], K[0, 2], K[1, 2] = intr[i, :4]
         dist = np.array([*intr[i, 4:8], k3[i]])
-        cams.append(Camera(n, K, dist, R_c @ R_f, R_c @ t_f + cam_t[i], c.size))
+        cams.append(Camera(cam_name, K, dist, R_c @ R_f, R_c @ t_f + cam_t[i], cam.size))
     return validate_rig(CameraRig(cams), "calibration"), report
 
 

@@ -156,7 +156,7 @@ def shared_placements(
     target: Sequence[float] = (0.0, 0.0, 1.0),
     spread: float = 0.4,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Board poses near ``target`` facing the bisector of each pair of cameras (index pairs; a pair (i, i): one camera)."""
+    """Board poses near ``target`` facing the bisector of each pair of camera indices (``(i, i)``: camera i alone)."""
     w, h = board.extent
     out = []
     for a, b in pairs:
