@@ -54,8 +54,8 @@ __all__ = [
     "ROOM_BOARD",
 ]
 
-#: A board large enough to be seen across a room by 640-800 px cameras (0.8 x 0.64 m).
-ROOM_BOARD = "charuco:5x4:0.16:0.12:DICT_4X4_50"
+#: A board large enough to be seen across a room by 640-800 px cameras (1.0 x 0.8 m, about A0).
+ROOM_BOARD = "charuco:5x4:0.2:0.15:DICT_4X4_50"
 
 _FLOOR_R = np.diag([1.0, -1.0, -1.0])  # board -> world rotation of a board lying printed side up
 
@@ -103,10 +103,14 @@ class BoardRenderer:
         # Printed side faces board -z: the camera centre must have board z < 0.
         if (R_cb.T @ -t_cb)[2] >= 0:
             return out.astype(np.uint8)
+        box = self._bbox(cam, R_wb, t_wb)
+        if box is None:
+            return out.astype(np.uint8)
+        u0, u1, v0, v1 = box
         H_inv = np.linalg.inv(np.column_stack([R_cb[:, 0], R_cb[:, 1], t_cb]))
         normal = R_cb[:, 2]
-        rays = self._rays[cam.name]
-        acc = np.zeros_like(out)
+        rays = self._rays[cam.name][:, v0:v1, u0:u1]
+        acc = np.zeros(rays.shape[1:3], np.float32)
         for xy in rays:
             x, y = xy[..., 0], xy[..., 1]
             b = [H_inv[i, 0] * x + H_inv[i, 1] * y + H_inv[i, 2] for i in range(3)]
@@ -121,7 +125,34 @@ class BoardRenderer:
                 self.texture, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=self.background
             )
             acc += img
-        return np.clip(acc / len(rays) + 0.5, 0, 255).astype(np.uint8)
+        out[v0:v1, u0:u1] = acc / len(rays)
+        return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+
+    def _bbox(self, cam: Camera, R_wb: np.ndarray, t_wb: np.ndarray) -> tuple[int, int, int, int] | None:
+        """Pixel box ``(u0, u1, v0, v1)`` holding the board and its margin (only it is rendered), or None."""
+        w, h = self.board.extent
+        m = self.margin * self.metres_per_px
+        s = np.linspace(0.0, 1.0, 24)
+        edge_x, edge_y = -m + s * (w + 2 * m), -m + s * (h + 2 * m)
+        outline = np.concatenate(
+            [
+                np.stack([edge_x, np.full_like(s, -m)], 1),
+                np.stack([edge_x, np.full_like(s, h + m)], 1),
+                np.stack([np.full_like(s, -m), edge_y], 1),
+                np.stack([np.full_like(s, w + m), edge_y], 1),
+            ]
+        )
+        pts = np.column_stack([outline, np.zeros(len(outline))]) @ R_wb.T + t_wb
+        uv, z = cam.project(pts, return_depth=True)
+        if np.any(z <= 0.05) or not np.all(np.isfinite(uv)):
+            return 0, cam.width, 0, cam.height  # the board reaches behind the camera: render everything
+        # Pad by a few pixels: the outline is sampled, and distortion bends edges between samples.
+        u0, v0 = np.floor(uv.min(axis=0)).astype(int) - 3
+        u1, v1 = np.ceil(uv.max(axis=0)).astype(int) + 4
+        u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(u1, cam.width), min(v1, cam.height)
+        if u0 >= u1 or v0 >= v1:
+            return None
+        return int(u0), int(u1), int(v0), int(v1)
 
 
 def intrinsic_placements(
