@@ -603,6 +603,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--units", choices=("m", "cm", "mm"), default="m", help="length unit of the file's translations (default m)"
     )
     p.set_defaults(func=_cmd_calib)
+
+    from ambicap.cli_calibrate import add_calibrate_parser
+
+    add_calibrate_parser(sub, _count)
     return parser
 
 

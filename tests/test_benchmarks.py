@@ -14,6 +14,7 @@ from benchmarks import (
     bench_projection,
     bench_synth,
     bench_tracker,
+    calib_boards,
     compare_filters,
     eval_accuracy,
     eval_tracking,
@@ -93,3 +94,8 @@ def test_refine_ablation(results):
     out = refine_ablation.main(["--smoke"])
     assert (results / "refine_ablation.json").exists()
     assert out["walk"]["recentred"]["refine_ms"] > 0
+
+
+def test_calib_boards(results):
+    calib_boards.main(["--smoke"])
+    assert (results / "calib_boards.json").exists()
