@@ -6,7 +6,8 @@ scaled to match), white balance (:mod:`ambicap.cues.preprocess`); background
 subtraction with shadow/highlight suppression fused with the skin look-up
 (:mod:`ambicap.cues.background`, :mod:`ambicap.cues.skin`); clean-up; skin
 blobs. Across cameras: epipolar matching and triangulation of blobs
-(:mod:`ambicap.cues.blobs`), the head from the apex of the silhouettes, which
+(:mod:`ambicap.cues.blobs`), dropping those off the silhouette of a camera
+that should see them (:mod:`ambicap.cues.plausibility`), the head from the apex of the silhouettes, which
 needs no skin (:mod:`ambicap.cues.apex`: a camera behind the person sees hair,
 not a face), then labelled head/hand hypotheses with simple tracking
 (:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the
@@ -32,7 +33,9 @@ from ambicap.timing import StageTimer
 from .apex import ApexParams, silhouette_apex, triangulate_apex
 from .background import BackgroundModel, BackgroundParams, clean_mask
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs, reference_depths, reference_point
+from .facing import FacingParams, SideVote, face_scores, facing_from_faces
 from .labelling import BlobTracker, Hypothesis, LabelParams, label_blobs
+from .plausibility import on_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
 from .skin import SkinModel
 
@@ -72,6 +75,10 @@ class CueConfig:
     match : :class:`MatchParams`; label : :class:`LabelParams`.
     apex : :class:`ApexParams` of the silhouette-apex head cue (``enabled=False`` turns it off).
     fps : frame rate used for the tracking time step when ``process`` gets no time.
+    silhouette_check_m : a 3D skin blob must project within this distance (m) of the silhouette
+        in every camera it falls in (:mod:`ambicap.cues.plausibility`); None turns the check off.
+    facing : :class:`ambicap.cues.facing.FacingParams` of the face cue and the left/right vote
+        of the hand tracks; None turns both off.
     feedback : what :meth:`CueExtractor.feedback` does with the filter's estimate: "all"
         overwrites every part's track (the earlier behaviour), "lost" only seeds the parts that
         have no live track (default), "none" ignores it. See :meth:`CueExtractor.feedback`.
@@ -99,6 +106,8 @@ class CueConfig:
     apex: ApexParams = field(default_factory=ApexParams)
     fps: float = 30.0
     feedback: str = "lost"
+    silhouette_check_m: float | None = 0.06
+    facing: FacingParams | None = field(default_factory=FacingParams)
 
     def __post_init__(self) -> None:
         if self.white_balance not in _WB_MODES:
@@ -129,6 +138,9 @@ class FrameCues:
     valid : per camera, whether it delivered a frame.
     images : per camera working-size white-balanced BGR uint8 image (or None), for display.
     apex_2d : per camera :class:`ambicap.cues.apex.Apex2D` (top of the silhouette) or None.
+    facing : (3,) horizontal unit vector (world) of the subject's front from the face cue
+        (:mod:`ambicap.cues.facing`), or None when it cannot be told; ``facing_confidence`` its
+        weight (0 = unknown; about 0.3 and more for a face seen by one camera and hair by another).
     """
 
     silhouettes: list
@@ -140,6 +152,8 @@ class FrameCues:
     valid: list
     images: list
     apex_2d: list = field(default_factory=list)
+    facing: np.ndarray | None = None
+    facing_confidence: float = 0.0
 
     @property
     def best(self) -> Hypothesis | None:
@@ -186,6 +200,9 @@ class CueExtractor:
         sm = cfg.skin_model
         self.skin_model = sm.copy() if isinstance(sm, SkinModel) else SkinModel.load(sm)
         self.tracker = BlobTracker(cfg.label.max_misses)
+        self.side_vote = SideVote(cfg.facing)
+        self._facing: np.ndarray | None = None
+        self._facing_conf = 0.0
         n = len(rig)
         self._footage: list = [None] * n
         self._cams = list(rig.cameras)
@@ -330,6 +347,7 @@ class CueExtractor:
     def reset_tracking(self) -> None:
         """Forget the head/hand tracks (e.g. after a cut)."""
         self.tracker.reset()
+        self.side_vote.reset()
         self._last_t = None
 
     def feedback(self, head=None, l_hand=None, r_hand=None) -> None:
@@ -378,10 +396,14 @@ class CueExtractor:
                 blobs = [[] if v is None else v.blobs for v in views]
                 n_valid = sum(v is not None for v in views)
                 b3 = match_blobs(self.rig, blobs, self._match, self._F) if n_valid >= 2 else []
+                if self.config.silhouette_check_m is not None and b3:
+                    fgs = [None if v is None else v.foreground for v in views]
+                    keep = on_silhouettes(self.rig, b3, fgs, self.config.silhouette_check_m)
+                    b3 = [b for b, k in zip(b3, keep) if k]
             with timer("apex"):
                 b3 = b3 + self._apex_head(views)
             with timer("labelling"):
-                hyps = self._label(b3, t)
+                hyps = self._label(b3, t, views)
             with timer("update"):
                 self._update_models(views, hyps, b3)
         skins = [None if v is None else v.skin for v in views]
@@ -397,6 +419,8 @@ class CueExtractor:
             [v is not None for v in views],
             disp,
             [None if v is None else v.apex for v in views],
+            self._facing,
+            self._facing_conf,
         )
 
     def _camera_cues(self, c: int, frame, timer: StageTimer) -> _CameraCues | None:
@@ -458,8 +482,13 @@ class CueExtractor:
                 return [hb]
         return []
 
-    def _label(self, b3: list[Blob3D], t: float | None) -> list[Hypothesis]:
-        """Labelled head/hand hypotheses of the frame at time ``t`` (s), and the blob tracks moved on."""
+    def _label(self, b3: list[Blob3D], t: float | None, views: list) -> list[Hypothesis]:
+        """Labelled head/hand hypotheses of the frame at time ``t`` (s), and the blob tracks moved on.
+
+        The facing from the face cue votes on the left/right labels of the hand tracks
+        (:class:`ambicap.cues.facing.SideVote`); when the vote turns, the two hand tracks and every
+        hypothesis of the frame exchange their hands.
+        """
         cfg = self.config
         if t is None:
             t = self._frame_index / cfg.fps
@@ -467,6 +496,17 @@ class CueExtractor:
         self._last_t = float(t)
         self._frame_index += 1
         hyps = label_blobs(b3, self.tracker, dt, cfg.label)
+        self._facing, self._facing_conf = None, 0.0
+        if self.tracker.pos["l_hand"] is None and self.tracker.pos["r_hand"] is None:
+            self.side_vote.reset()
+        if cfg.facing is not None and hyps and hyps[0].head is not None:
+            skins = [None if v is None else v.skin for v in views]
+            scores = face_scores(self.rig, hyps[0].head, skins, cfg.facing.head_m)
+            self._facing, self._facing_conf = facing_from_faces(self.rig, hyps[0].head, scores, cfg.facing.hair_max)
+            if self.side_vote.update(hyps[0], self._facing, self._facing_conf):
+                self.tracker.swap_hands()
+                for h in hyps:
+                    h.l_hand, h.r_hand, h.l_blob, h.r_blob = h.r_hand, h.l_hand, h.r_blob, h.l_blob
         self.tracker.update(hyps[0] if hyps else None, dt)
         return hyps
 

@@ -167,6 +167,11 @@ class BlobTracker:
         self.pos[part] = x
         self.misses[part] = 0
 
+    def swap_hands(self) -> None:
+        """Exchange the left and right hand tracks (a left/right decision revised for the whole track)."""
+        for d in (self.pos, self.vel, self.misses):
+            d["l_hand"], d["r_hand"] = d["r_hand"], d["l_hand"]
+
     def feedback(self, head=None, l_hand=None, r_hand=None) -> None:
         """Overwrite the current track positions with an estimate from the filter (None keeps a part)."""
         for part, x in zip(PARTS, (head, l_hand, r_hand)):

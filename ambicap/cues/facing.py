@@ -1,0 +1,139 @@
+"""Facing of the subject from the face, and one left/right decision per pair of hand tracks.
+
+Maths
+-----
+*Face cue.* A camera in front of the subject sees a face (skin) inside the
+head; a camera behind sees hair; one at the side sees some of each. For the
+head centre ``X_h`` (world, m) and each camera ``c`` that sees it, the face
+score ``s_c`` is the mean skin probability (the skin map already restricted
+to the silhouette) in the disc of radius ``head_m`` around ``pi_c(X_h)``. With
+``u_c`` the horizontal unit vector from the head to the camera centre, the
+facing is
+
+    f = sum_c (s_c - mean_c s_c) u_c,
+
+a horizontal vector whose direction is the subject's front and whose norm is
+the confidence (0 when every camera sees as much skin, or a single camera).
+A face is told only against hair: unless some camera's score is below
+``hair_max`` (it sees mostly no skin in the head), the facing is unknown. A
+bald head or hair the skin model takes for skin (our ``dance`` subject: 0.6 to
+0.85 from every side) would otherwise point the facing at whichever camera
+sees the most skin, which is no better than a coin.
+
+*Left and right.* Facing ``f`` and world up ``z`` give the subject's left,
+``lat = z x f / |f|`` (facing +x with Z up, the left is +y). The left hand is on
+the ``+lat`` side of the right hand, so a frame gives the evidence
+
+    e = |f| clip((x_l - x_r) . lat / d0, -1, 1)
+
+(``d0`` = 0.2 m; with one hand, half of it from that hand against the head).
+Hands cross the body's midline often, so no frame decides: the evidence of
+all frames of the current hand tracks is summed with a forgetting factor
+``decay`` and the labels of the two tracks are exchanged once the sum falls
+below ``-swap_at`` (the sum is then negated: the decision is revised only on
+as much evidence the other way). The decision belongs to the tracks: it is
+forgotten when both hand tracks are lost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ambicap.cameras import CameraRig
+
+__all__ = ["FacingParams", "SideVote", "face_scores", "facing_from_faces"]
+
+_UP = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass
+class FacingParams:
+    """Settings of the facing cue and the left/right vote (see the module docstring)."""
+
+    head_m: float = 0.09
+    d0: float = 0.2
+    decay: float = 0.97
+    swap_at: float = 1.0
+    min_confidence: float = 0.05
+    hair_max: float = 0.35
+
+
+def face_scores(rig: CameraRig, head: np.ndarray, skins: list, head_m: float = 0.09) -> list[float | None]:
+    """Per camera the mean skin probability (0..1) in the head's disc, or None where it is not seen.
+
+    head : (3,) world head centre, m; skins : per camera (H, W) uint8 skin map (0..255) or None.
+    """
+    out: list[float | None] = []
+    for cam, sk in zip(rig, skins):
+        if sk is None:
+            out.append(None)
+            continue
+        uv, z = cam.project(np.asarray(head, float)[None], return_depth=True)
+        u, v, z = float(uv[0, 0]), float(uv[0, 1]), float(z[0])
+        h, w = sk.shape[:2]
+        if not (z > 0.05 and np.isfinite(u) and np.isfinite(v) and 0 <= u < w and 0 <= v < h):
+            out.append(None)
+            continue
+        r = max(2, int(round(head_m * float(cam.K[0, 0]) / z)))
+        x0, x1, y0, y1 = max(0, int(u) - r), min(w, int(u) + r + 1), max(0, int(v) - r), min(h, int(v) + r + 1)
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        disc = (xx - u) ** 2 + (yy - v) ** 2 <= r * r
+        out.append(float(sk[y0:y1, x0:x1][disc].mean()) / 255.0 if disc.any() else None)
+    return out
+
+
+def facing_from_faces(
+    rig: CameraRig, head: np.ndarray, scores: list, hair_max: float = 0.35
+) -> tuple[np.ndarray | None, float]:
+    """(horizontal unit facing vector or None, confidence) from the per-camera face scores."""
+    seen = [(c, s) for c, s in enumerate(scores) if s is not None]
+    if len(seen) < 2 or min(s for _, s in seen) > hair_max:
+        return None, 0.0
+    mean = float(np.mean([s for _, s in seen]))
+    f = np.zeros(3)
+    for c, s in seen:
+        u = rig[c].center - np.asarray(head, float)
+        u[2] = 0.0
+        n = np.linalg.norm(u)
+        if n > 1e-6:
+            f += (s - mean) * u / n
+    conf = float(np.linalg.norm(f))
+    return (f / conf, conf) if conf > 1e-9 else (None, 0.0)
+
+
+class SideVote:
+    """The left/right decision of the current pair of hand tracks, from facing evidence over time."""
+
+    def __init__(self, params: FacingParams | None = None):
+        self.params = params or FacingParams()
+        self.total = 0.0
+
+    def reset(self) -> None:
+        """Forget the evidence (new tracks)."""
+        self.total = 0.0
+
+    def evidence(self, hyp, facing: np.ndarray | None, confidence: float) -> float:
+        """This frame's evidence that ``hyp``'s labels are right (> 0) or exchanged (< 0)."""
+        p = self.params
+        if hyp is None or facing is None or confidence < p.min_confidence:
+            return 0.0
+        lat = np.cross(_UP, facing)
+        if hyp.l_hand is not None and hyp.r_hand is not None:
+            return confidence * float(np.clip(np.dot(hyp.l_hand - hyp.r_hand, lat) / p.d0, -1, 1))
+        if hyp.head is None:
+            return 0.0
+        if hyp.l_hand is not None:
+            return 0.5 * confidence * float(np.clip(np.dot(hyp.l_hand - hyp.head, lat) / p.d0, -1, 1))
+        if hyp.r_hand is not None:
+            return 0.5 * confidence * float(np.clip(np.dot(hyp.head - hyp.r_hand, lat) / p.d0, -1, 1))
+        return 0.0
+
+    def update(self, hyp, facing: np.ndarray | None, confidence: float) -> bool:
+        """Add a frame's evidence; True when the hand labels must be exchanged from now on."""
+        self.total = self.params.decay * self.total + self.evidence(hyp, facing, confidence)
+        if self.total < -self.params.swap_at:
+            self.total = -self.total
+            return True
+        return False
