@@ -40,6 +40,13 @@ blob is flagged large (then it is kept as a torso, never as head or hand).
 the part's centre; the point is moved away from the cameras along the mean
 viewing direction by ``surface_offset * r`` (``r`` the 3D radius).
 
+*Fragments*: components (each of at least the minimum area, so that skin
+speckles on a reddish shirt do not count) whose bounding boxes are within
+``close_px`` (half a hand) of each other are joined, so that a bare forearm
+and its hand broken apart at the wrist or by shading are one blob, whose
+distal end is the hand; otherwise both fragments become 3D candidates a
+forearm apart.
+
 *Elongated blobs* (a bare forearm with its hand, a face with the neck: ratio
 of principal axes above 2) are reduced to the hand-sized end farthest from
 the silhouette centre before matching.
@@ -176,6 +183,7 @@ def find_blobs(
     max_blobs: int = 12,
     roi=None,
     body_center=None,
+    close_px: float = 0.0,
 ) -> list[Blob2D]:
     """Skin blobs of one camera.
 
@@ -192,6 +200,9 @@ def find_blobs(
         hand) is then reduced to its hand-sized end farthest from it.
     roi : optional (x0, y0, x1, y1) box outside which there is no skin (the silhouette's box);
         only that part of the image is analysed.
+    close_px : skin components (each at least ``min_area``) whose bounding boxes are within this
+        many pixels of each other are one blob (0: none), so that a limb broken at the wrist or
+        by shading is one blob with one tip.
 
     Returns
     -------
@@ -203,7 +214,15 @@ def find_blobs(
         x0, y0, x1, y1 = roi
         bc = None if body_center is None else np.asarray(body_center, float) - (x0, y0)
         blobs = find_blobs(
-            skin[y0:y1, x0:x1], threshold, min_area, large_area, open_px, hand_px, max_blobs, body_center=bc
+            skin[y0:y1, x0:x1],
+            threshold,
+            min_area,
+            large_area,
+            open_px,
+            hand_px,
+            max_blobs,
+            body_center=bc,
+            close_px=close_px,
         )
         for b in blobs:
             b.center = b.center + np.array([x0, y0], float)
@@ -228,19 +247,51 @@ def find_blobs(
             out.extend(_split_large(comp, skin, x, y, open_px, hand_px, min_area, idx))
         else:
             plain.append(k)
-    plain.sort(key=lambda k: -st[k, cv2.CC_STAT_AREA])
-    for k in plain[:max_blobs]:
-        x, y, w, h = (int(v) for v in st[k, :4])
-        area = float(st[k, cv2.CC_STAT_AREA])
-        m = lab[y : y + h, x : x + w] == k
+    groups = _join_fragments(plain, st, close_px)
+    groups.sort(key=lambda g: -sum(int(st[k, cv2.CC_STAT_AREA]) for k in g))
+    for g in groups[:max_blobs]:
+        x, y = min(int(st[k, 0]) for k in g), min(int(st[k, 1]) for k in g)
+        w = max(int(st[k, 0] + st[k, 2]) for k in g) - x
+        h = max(int(st[k, 1] + st[k, 3]) for k in g) - y
+        sub = lab[y : y + h, x : x + w]
+        m = sub == g[0] if len(g) == 1 else np.isin(sub, g)
+        area = float(m.sum())
         sc = float(skin[y : y + h, x : x + w][m].mean()) / 255.0
         b = None
         if body_center is not None and max(w, h) > 2.5 * hand_px:
             b = _distal_tip(m, skin, x, y, hand_px, body_center, min_area)
         if b is None:
-            b = Blob2D(cen[k].astype(float), area, float(np.sqrt(area / np.pi)), (x, y, w, h), sc)
+            if len(g) == 1:
+                b = Blob2D(cen[g[0]].astype(float), area, float(np.sqrt(area / np.pi)), (x, y, w, h), sc)
+            else:
+                b = _blob_from_mask(m, skin, x, y, "blob", -1)
         out.append(b)
     return out
+
+
+def _join_fragments(labels: list, st: np.ndarray, gap_px: float) -> list[list[int]]:
+    """Groups of component labels whose bounding boxes are within ``gap_px`` of each other (union-find)."""
+    parent = {k: k for k in labels}
+
+    def root(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    if gap_px > 0:
+        for i, a in enumerate(labels):
+            ax0, ay0, aw, ah = (int(v) for v in st[a, :4])
+            for b in labels[i + 1 :]:
+                bx0, by0, bw, bh = (int(v) for v in st[b, :4])
+                gx = max(ax0, bx0) - min(ax0 + aw, bx0 + bw)
+                gy = max(ay0, by0) - min(ay0 + ah, by0 + bh)
+                if max(gx, gy) <= gap_px:
+                    parent[root(b)] = root(a)
+    groups: dict = {}
+    for k in labels:
+        groups.setdefault(root(k), []).append(k)
+    return list(groups.values())
 
 
 def _distal_tip(m: np.ndarray, skin: np.ndarray, x0: int, y0: int, hand_px: float, body_center, min_area: int):

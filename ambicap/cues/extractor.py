@@ -70,6 +70,7 @@ class CueConfig:
     large_radius_m : blobs bigger than a disc of this radius are split (bare torso), m.
     open_m : opening disc diameter that cuts limbs and head off a large blob, m.
     hand_m : radius of a limb-tip part, m.
+    skin_close_m : closing disc diameter that rejoins a limb's skin broken at the wrist, m (0: none).
     person_margin_m : the background is not updated within this distance of the silhouette, m.
     room_lo, room_hi : room volume (m); None derives it from the camera centres.
     match : :class:`MatchParams`; label : :class:`LabelParams`.
@@ -98,6 +99,7 @@ class CueConfig:
     large_radius_m: float = 0.15
     open_m: float = 0.15
     hand_m: float = 0.07
+    skin_close_m: float = 0.035
     person_margin_m: float = 0.15
     room_lo: tuple | None = None
     room_hi: tuple | None = None
@@ -467,6 +469,7 @@ class CueExtractor:
             large_area=np.pi * (cfg.large_radius_m * m2px) ** 2,
             open_px=cfg.open_m * m2px,
             hand_px=cfg.hand_m * m2px,
+            close_px=cfg.skin_close_m * m2px,
             roi=roi,
             body_center=self._body_center(fg, roi),
         )

@@ -24,7 +24,7 @@ sees the most skin, which is no better than a coin.
 ``lat = z x f / |f|`` (facing +x with Z up, the left is +y). The left hand is on
 the ``+lat`` side of the right hand, so a frame gives the evidence
 
-    e = |f| clip((x_l - x_r) . lat / d0, -1, 1)
+    e = w clip((x_l - x_r) . lat / d0, -1, 1),   w = min(1, |f| / full_confidence)
 
 (``d0`` = 0.2 m; with one hand, half of it from that hand against the head).
 Hands cross the body's midline often, so no frame decides: the evidence of
@@ -55,8 +55,9 @@ class FacingParams:
     head_m: float = 0.09
     d0: float = 0.2
     decay: float = 0.97
-    swap_at: float = 1.0
-    min_confidence: float = 0.05
+    swap_at: float = 2.0
+    min_confidence: float = 0.03
+    full_confidence: float = 0.1
     hair_max: float = 0.35
 
 
@@ -120,14 +121,15 @@ class SideVote:
         if hyp is None or facing is None or confidence < p.min_confidence:
             return 0.0
         lat = np.cross(_UP, facing)
+        w = min(1.0, confidence / p.full_confidence)
         if hyp.l_hand is not None and hyp.r_hand is not None:
-            return confidence * float(np.clip(np.dot(hyp.l_hand - hyp.r_hand, lat) / p.d0, -1, 1))
+            return w * float(np.clip(np.dot(hyp.l_hand - hyp.r_hand, lat) / p.d0, -1, 1))
         if hyp.head is None:
             return 0.0
         if hyp.l_hand is not None:
-            return 0.5 * confidence * float(np.clip(np.dot(hyp.l_hand - hyp.head, lat) / p.d0, -1, 1))
+            return 0.5 * w * float(np.clip(np.dot(hyp.l_hand - hyp.head, lat) / p.d0, -1, 1))
         if hyp.r_hand is not None:
-            return 0.5 * confidence * float(np.clip(np.dot(hyp.head - hyp.r_hand, lat) / p.d0, -1, 1))
+            return 0.5 * w * float(np.clip(np.dot(hyp.head - hyp.r_hand, lat) / p.d0, -1, 1))
         return 0.0
 
     def update(self, hyp, facing: np.ndarray | None, confidence: float) -> bool:
