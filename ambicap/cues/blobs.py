@@ -184,6 +184,7 @@ def find_blobs(
     roi=None,
     body_center=None,
     close_px: float = 0.0,
+    fg: np.ndarray | None = None,
 ) -> list[Blob2D]:
     """Skin blobs of one camera.
 
@@ -203,6 +204,8 @@ def find_blobs(
     close_px : skin components (each at least ``min_area``) whose bounding boxes are within this
         many pixels of each other are one blob (0: none), so that a limb broken at the wrist or
         by shading is one blob with one tip.
+    fg : optional (H, W) uint8 silhouette mask (same frame as ``skin``); an elongated blob is then
+        reduced to the end that sticks out of the silhouette (see :func:`_distal_tip`).
 
     Returns
     -------
@@ -259,7 +262,7 @@ def find_blobs(
         sc = float(skin[y : y + h, x : x + w][m].mean()) / 255.0
         b = None
         if body_center is not None and max(w, h) > 2.5 * hand_px:
-            b = _distal_tip(m, skin, x, y, hand_px, body_center, min_area)
+            b = _distal_tip(m, skin, x, y, hand_px, body_center, min_area, fg)
         if b is None:
             if len(g) == 1:
                 b = Blob2D(cen[g[0]].astype(float), area, float(np.sqrt(area / np.pi)), (x, y, w, h), sc)
@@ -267,6 +270,22 @@ def find_blobs(
                 b = _blob_from_mask(m, skin, x, y, "blob", -1)
         out.append(b)
     return out
+
+
+_FREE_END_MARGIN = 0.1
+
+
+def _fg_fill(fg: np.ndarray, p: np.ndarray, r: float) -> float:
+    """Fraction of foreground in the disc of radius ``r`` around the pixel ``p`` (inside the image)."""
+    h, w = fg.shape[:2]
+    ri = max(1, int(round(r)))
+    u, v = int(round(p[0])), int(round(p[1]))
+    x0, x1, y0, y1 = max(0, u - ri), min(w, u + ri + 1), max(0, v - ri), min(h, v + ri + 1)
+    if x1 <= x0 or y1 <= y0:
+        return 0.0
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    disc = (xx - u) ** 2 + (yy - v) ** 2 <= ri * ri
+    return float(np.count_nonzero(fg[y0:y1, x0:x1][disc])) / max(1, int(disc.sum()))
 
 
 def _join_fragments(labels: list, st: np.ndarray, gap_px: float) -> list[list[int]]:
@@ -294,9 +313,14 @@ def _join_fragments(labels: list, st: np.ndarray, gap_px: float) -> list[list[in
     return list(groups.values())
 
 
-def _distal_tip(m: np.ndarray, skin: np.ndarray, x0: int, y0: int, hand_px: float, body_center, min_area: int):
-    """Hand-sized end of an elongated blob (bare forearm + hand, face + neck) farthest from the body centre.
+def _distal_tip(m: np.ndarray, skin: np.ndarray, x0: int, y0: int, hand_px: float, body_center, min_area: int, fg=None):
+    """Hand-sized end of an elongated blob (bare forearm + hand, face + neck): the limb's free end.
 
+    The free end is the one that sticks out of the silhouette: with ``fg`` given, the end whose disc
+    of radius ``1.5 hand_px`` holds clearly less foreground (by ``_FREE_END_MARGIN``) than the
+    other's (the elbow end continues into the upper arm or lies over the torso, the hand end is a
+    tip of the silhouette: Fontmarty et al.'s hands as the body's extremities). When both ends
+    are as much inside (a forearm across the chest) it is the end farther from the body centre.
     Returns None when the blob is not elongated (principal axes ratio below 2).
     """
     ys, xs = np.nonzero(m)
@@ -311,6 +335,10 @@ def _distal_tip(m: np.ndarray, skin: np.ndarray, x0: int, y0: int, hand_px: floa
     ends = [int(np.argmin(proj)), int(np.argmax(proj))]
     bc = np.asarray(body_center, float)
     j = max(ends, key=lambda e: np.sum((xy[e] - bc) ** 2))
+    if fg is not None:
+        fill = [_fg_fill(fg, xy[e], 1.5 * hand_px) for e in ends]
+        if abs(fill[0] - fill[1]) > _FREE_END_MARGIN:
+            j = ends[int(np.argmin(fill))]
     near = np.sum((xy - xy[j]) ** 2, axis=1) <= (2.0 * hand_px) ** 2
     if near.sum() < min_area:
         return None

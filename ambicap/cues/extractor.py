@@ -470,6 +470,7 @@ class CueExtractor:
             open_px=cfg.open_m * m2px,
             hand_px=cfg.hand_m * m2px,
             close_px=cfg.skin_close_m * m2px,
+            fg=fg,
             roi=roi,
             body_center=self._body_center(fg, roi),
         )

@@ -23,6 +23,11 @@ evaluated for all ``(N + 1)^3`` assignments at once with numpy:
   size term, so that a triangulated skin head of plausible size is preferred
   when there is one; a hand within ``apex_hand_m`` of an apex head pays
   ``w_apex_hand`` (the apex may be that raised hand);
+* a hypothesis without a head pays ``w_no_head`` (the head is the part most
+  often seen: with one compact blob and no silhouette apex, the blob is the
+  head rather than a lone hand; on the independent renderer's pointing scene
+  the head was found in 0 % of frames without this term, 90 % with it,
+  ``docs/experiments.md``);
 * sharing: two parts assigned to 3D blobs that share a 2D blob in some view
   (possible when a hand occludes the face) pay ``w_share``;
 * continuity (Bar-Shalom & Fortmann, *Tracking and Data Association*, 1988,
@@ -113,6 +118,7 @@ class LabelParams:
     w_apex: float = 2.0
     apex_hand_m: float = 0.15
     w_apex_hand: float = 5.0
+    w_no_head: float = 1.0
 
 
 class BlobTracker:
@@ -230,6 +236,7 @@ def label_blobs(
     score += z0(head_term)[H] + z0(hand_term)[L] + z0(hand_term)[Rr]
     low = np.where(P[:, 2] < p.min_head_z, -p.w_low_head * (p.min_head_z - P[:, 2]) / 0.3, 0.0)
     score += z0(low)[H]
+    score[H == 0] -= p.w_no_head
     if torso:
         tz = float(np.mean([t[2] for t in torso]))
         score += z0(np.where(P[:, 2] < tz, -p.w_torso, 0.0))[H]
