@@ -175,8 +175,9 @@ class BlobTracker:
 
     def swap_hands(self) -> None:
         """Exchange the left and right hand tracks (a left/right decision revised for the whole track)."""
-        for d in (self.pos, self.vel, self.misses):
-            d["l_hand"], d["r_hand"] = d["r_hand"], d["l_hand"]
+        self.pos["l_hand"], self.pos["r_hand"] = self.pos["r_hand"], self.pos["l_hand"]
+        self.vel["l_hand"], self.vel["r_hand"] = self.vel["r_hand"], self.vel["l_hand"]
+        self.misses["l_hand"], self.misses["r_hand"] = self.misses["r_hand"], self.misses["l_hand"]
 
     def feedback(self, head=None, l_hand=None, r_hand=None) -> None:
         """Overwrite the current track positions with an estimate from the filter (None keeps a part)."""
