@@ -106,3 +106,44 @@ def test_fragments_of_a_limb_are_one_blob_with_the_hand_at_its_free_end():
     # With the body centre on the wrong side, the end that sticks out of the silhouette still wins.
     flipped = find_blobs(skin, close_px=4.0, fg=fg, **{**common, "body_center": (190.0, 100.0)})
     assert flipped[0].center[0] > 135
+
+
+def test_motion_facing_from_walking_head_not_from_sway():
+    from ambicap.cues.facing import MotionFacing, combine_facings
+
+    mf = MotionFacing(FacingParams())
+    out = (None, 0.0)
+    for i in range(20):  # walking along -y at 1.2 m/s, head bobbing
+        t = i / 30
+        out = mf.update(t, np.array([0.0, -1.2 * t, 1.6 + 0.02 * np.sin(8 * t)]))
+    f, conf = out
+    assert f is not None and f @ np.array([0.0, -1.0, 0.0]) > 0.99 and conf > 0.05
+    mf.reset()
+    for i in range(20):  # standing, swaying 3 cm
+        out = mf.update(i / 30, np.array([0.03 * np.sin(i / 3), 0.0, 1.6]))
+    assert out == (None, 0.0)
+    g, c = combine_facings((np.array([1.0, 0.0, 0.0]), 0.3), (np.array([0.0, 1.0, 0.0]), 0.1), (None, 0.0))
+    assert g[0] > 0.9 and c > 0.3
+
+
+def test_apex_is_not_a_raised_forearm():
+    from ambicap.cues.apex import ApexParams, silhouette_apex
+
+    cam = Camera.look_at("c", (3.0, 0.0, 1.0), (0.0, 0.0, 1.0), size=SIZE)
+
+    def person(forearm: bool):
+        m = np.zeros(SIZE[::-1], np.uint8)
+        uv = lambda X: tuple(int(round(v)) for v in cam.project(np.asarray(X, float)[None])[0])  # noqa: E731
+        ppm = cam.K[0, 0] / 3.0
+        cv2.rectangle(m, uv((0, -0.2, 1.45)), uv((0, 0.2, 0.0)), 255, -1)  # torso and legs
+        cv2.circle(m, uv((0, 0, 1.62)), int(0.1 * ppm), 255, -1)  # head, 0.2 m wide
+        if forearm:  # an arm raised 0.4 m above the head, 0.06 m wide
+            cv2.rectangle(m, uv((0, 0.25, 2.1)), uv((0, 0.31, 1.4)), 255, -1)
+        return m
+
+    p = ApexParams()
+    head = silhouette_apex(person(False), cam, 3.0, params=p)
+    assert head is not None and abs(head.point[0] - cam.project(np.array([[0, 0, 1.72]]))[0, 0]) < 4
+    assert silhouette_apex(person(True), cam, 3.0, params=p) is None
+    # The width test is what rejects it.
+    assert silhouette_apex(person(True), cam, 3.0, params=ApexParams(min_width_m=0.0)) is not None

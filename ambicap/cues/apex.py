@@ -89,7 +89,7 @@ class ApexParams:
     piece_frac, side_m, above_m : no apex when a separate piece of at least ``piece_frac`` of the main
         component's area, within ``side_m`` of the apex across world-up, reaches ``above_m`` above it.
     min_width_m : no apex when the silhouette, 0.6 ``head_drop`` below its top (within a head width of
-        the highest pixel), is narrower than this (a raised forearm, 0.06-0.08 m, not a head, ~0.16 m); 0: off.
+        the highest pixel), is narrower than this (a raised forearm, about 0.06 m, not a head, about 0.16 m); 0: off.
     """
 
     enabled: bool = True
@@ -109,7 +109,7 @@ class ApexParams:
     piece_frac: float = 0.05
     side_m: float = 0.5
     above_m: float = 0.1
-    min_width_m: float = 0.08
+    min_width_m: float = 0.07
 
 
 @dataclass
@@ -220,7 +220,7 @@ def silhouette_apex(fg: np.ndarray, cam, ref_depth: float, roi=None, params: Ape
     if p.min_width_m > 0:
         lvl = a_max - 0.6 * p.head_drop * ppm
         row = (np.abs(a - lvl) <= max(s, 0.02 * ppm)) & (np.abs(t - t[j]) <= 0.5 * p.head_width_m * ppm)
-        width = float(t[row].max() - t[row].min()) + s if row.any() else 0.0
+        width = float(t[row].max() - t[row].min()) if row.any() else 0.0
         if width < p.min_width_m * ppm:
             return None
     point = c + a_max * up + t_mean * perp

@@ -33,7 +33,7 @@ from ambicap.timing import StageTimer
 from .apex import ApexParams, silhouette_apex, triangulate_apex
 from .background import BackgroundModel, BackgroundParams, clean_mask
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs, reference_depths, reference_point
-from .facing import FacingParams, SideVote, face_scores, facing_from_faces
+from .facing import FacingParams, MotionFacing, SideVote, combine_facings, face_scores, facing_from_faces
 from .labelling import BlobTracker, Hypothesis, LabelParams, label_blobs
 from .plausibility import on_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
@@ -203,6 +203,7 @@ class CueExtractor:
         self.skin_model = sm.copy() if isinstance(sm, SkinModel) else SkinModel.load(sm)
         self.tracker = BlobTracker(cfg.label.max_misses)
         self.side_vote = SideVote(cfg.facing)
+        self.motion_facing = MotionFacing(cfg.facing)
         self._facing: np.ndarray | None = None
         self._facing_conf = 0.0
         n = len(rig)
@@ -350,6 +351,7 @@ class CueExtractor:
         """Forget the head/hand tracks (e.g. after a cut)."""
         self.tracker.reset()
         self.side_vote.reset()
+        self.motion_facing.reset()
         self._last_t = None
 
     def feedback(self, head=None, l_hand=None, r_hand=None) -> None:
@@ -503,11 +505,17 @@ class CueExtractor:
         self._facing, self._facing_conf = None, 0.0
         if self.tracker.pos["l_hand"] is None and self.tracker.pos["r_hand"] is None:
             self.side_vote.reset()
-        if cfg.facing is not None and hyps and hyps[0].head is not None:
-            skins = [None if v is None else v.skin for v in views]
-            scores = face_scores(self.rig, hyps[0].head, skins, cfg.facing.head_m)
-            self._facing, self._facing_conf = facing_from_faces(self.rig, hyps[0].head, scores, cfg.facing.hair_max)
-            if self.side_vote.update(hyps[0], self._facing, self._facing_conf):
+        if cfg.facing is not None:
+            head = hyps[0].head if hyps else None
+            motion = self.motion_facing.update(float(t), head)
+            face: tuple = (None, 0.0)
+            if head is not None:
+                skins = [None if v is None else v.skin for v in views]
+                fgs = [None if v is None else v.foreground for v in views]
+                scores = face_scores(self.rig, head, skins, cfg.facing.head_m, fgs)
+                face = facing_from_faces(self.rig, head, scores, cfg.facing.hair_max, cfg.facing.face_min)
+            self._facing, self._facing_conf = combine_facings(face, motion)
+            if hyps and self.side_vote.update(hyps[0], self._facing, self._facing_conf):
                 self.tracker.swap_hands()
                 for h in hyps:
                     h.l_hand, h.r_hand, h.l_blob, h.r_blob = h.r_hand, h.l_hand, h.r_blob, h.l_blob

@@ -5,8 +5,10 @@ Maths
 *Face cue.* A camera in front of the subject sees a face (skin) inside the
 head; a camera behind sees hair; one at the side sees some of each. For the
 head centre ``X_h`` (world, m) and each camera ``c`` that sees it, the face
-score ``s_c`` is the mean skin probability (the skin map already restricted
-to the silhouette) in the disc of radius ``head_m`` around ``pi_c(X_h)``. With
+score ``s_c`` is the mean skin probability over the silhouette pixels of the
+disc of radius ``head_m`` around ``pi_c(X_h)`` (no score where the silhouette
+covers under 30 % of the disc: a head lost against a door of its colour
+shows no skin, and that is not hair). With
 ``u_c`` the horizontal unit vector from the head to the camera centre, the
 facing is
 
@@ -15,10 +17,19 @@ facing is
 a horizontal vector whose direction is the subject's front and whose norm is
 the confidence (0 when every camera sees as much skin, or a single camera).
 A face is told only against hair: unless some camera's score is below
-``hair_max`` (it sees mostly no skin in the head), the facing is unknown. A
+``hair_max`` (it sees mostly no skin in the head) and another's above
+``face_min`` (it sees a face), the facing is unknown (two cameras seeing the
+back and the side of a head differ by a little skin, whose sign says little). A
 bald head or hair the skin model takes for skin (our ``dance`` subject: 0.6 to
 0.85 from every side) would otherwise point the facing at whichever camera
 sees the most skin, which is no better than a coin.
+
+*Direction of motion.* People walk, run and jump forwards far more than
+sideways or backwards. The horizontal displacement of the head over the last
+``motion_window`` s, ``v``, gives a second facing ``v / |v|`` when the speed
+is above ``min_speed`` (0.5 m/s: faster than the sway of someone standing),
+with a confidence that grows to ``motion_weight`` at ``min_speed + 0.5``
+m/s. The two facings are added, each times its confidence.
 
 *Left and right.* Facing ``f`` and world up ``z`` give the subject's left,
 ``lat = z x f / |f|`` (facing +x with Z up, the left is +y). The left hand is on
@@ -43,7 +54,7 @@ import numpy as np
 
 from ambicap.cameras import CameraRig
 
-__all__ = ["FacingParams", "SideVote", "face_scores", "facing_from_faces"]
+__all__ = ["FacingParams", "MotionFacing", "SideVote", "combine_facings", "face_scores", "facing_from_faces"]
 
 _UP = np.array([0.0, 0.0, 1.0])
 
@@ -59,15 +70,29 @@ class FacingParams:
     min_confidence: float = 0.03
     full_confidence: float = 0.1
     hair_max: float = 0.35
+    face_min: float = 0.2
+    motion_window: float = 0.5
+    min_speed: float = 0.5
+    motion_weight: float = 0.1
 
 
-def face_scores(rig: CameraRig, head: np.ndarray, skins: list, head_m: float = 0.09) -> list[float | None]:
-    """Per camera the mean skin probability (0..1) in the head's disc, or None where it is not seen.
+def face_scores(
+    rig: CameraRig,
+    head: np.ndarray,
+    skins: list,
+    head_m: float = 0.09,
+    foregrounds: list | None = None,
+    min_cover: float = 0.3,
+) -> list[float | None]:
+    """Per camera the mean skin probability (0..1) over the head's disc, or None where it is not seen.
 
     head : (3,) world head centre, m; skins : per camera (H, W) uint8 skin map (0..255) or None.
+    foregrounds : optional per camera (H, W) uint8 silhouette; the score is then the mean over the
+        disc's silhouette pixels, and None when they cover less than ``min_cover`` of the disc (a
+        head lost against a background of its colour shows no skin, which is not hair).
     """
     out: list[float | None] = []
-    for cam, sk in zip(rig, skins):
+    for c, (cam, sk) in enumerate(zip(rig, skins)):
         if sk is None:
             out.append(None)
             continue
@@ -81,16 +106,23 @@ def face_scores(rig: CameraRig, head: np.ndarray, skins: list, head_m: float = 0
         x0, x1, y0, y1 = max(0, int(u) - r), min(w, int(u) + r + 1), max(0, int(v) - r), min(h, int(v) + r + 1)
         yy, xx = np.mgrid[y0:y1, x0:x1]
         disc = (xx - u) ** 2 + (yy - v) ** 2 <= r * r
+        fg = None if foregrounds is None else foregrounds[c]
+        if fg is not None:
+            n_disc = int(disc.sum())
+            disc &= fg[y0:y1, x0:x1] > 0
+            if n_disc == 0 or disc.sum() < min_cover * n_disc:
+                out.append(None)
+                continue
         out.append(float(sk[y0:y1, x0:x1][disc].mean()) / 255.0 if disc.any() else None)
     return out
 
 
 def facing_from_faces(
-    rig: CameraRig, head: np.ndarray, scores: list, hair_max: float = 0.35
+    rig: CameraRig, head: np.ndarray, scores: list, hair_max: float = 0.35, face_min: float = 0.2
 ) -> tuple[np.ndarray | None, float]:
     """(horizontal unit facing vector or None, confidence) from the per-camera face scores."""
     seen = [(c, s) for c, s in enumerate(scores) if s is not None]
-    if len(seen) < 2 or min(s for _, s in seen) > hair_max:
+    if len(seen) < 2 or min(s for _, s in seen) > hair_max or max(s for _, s in seen) < face_min:
         return None, 0.0
     mean = float(np.mean([s for _, s in seen]))
     f = np.zeros(3)
@@ -102,6 +134,44 @@ def facing_from_faces(
             f += (s - mean) * u / n
     conf = float(np.linalg.norm(f))
     return (f / conf, conf) if conf > 1e-9 else (None, 0.0)
+
+
+class MotionFacing:
+    """Facing from the head's horizontal motion over the last ``motion_window`` seconds."""
+
+    def __init__(self, params: FacingParams | None = None):
+        self.params = params or FacingParams()
+        self.history: list[tuple[float, np.ndarray]] = []
+
+    def reset(self) -> None:
+        """Forget the head's past positions."""
+        self.history = []
+
+    def update(self, t: float, head: np.ndarray | None) -> tuple[np.ndarray | None, float]:
+        """Add the head at time ``t`` (s; None: not seen); (facing unit vector or None, confidence)."""
+        p = self.params
+        if head is not None:
+            self.history.append((float(t), np.asarray(head, float)))
+        self.history = [(ti, x) for ti, x in self.history if t - ti <= p.motion_window + 1e-9]
+        if len(self.history) < 2 or self.history[-1][0] - self.history[0][0] < 0.5 * p.motion_window:
+            return None, 0.0
+        (t0, x0), (t1, x1) = self.history[0], self.history[-1]
+        v = (x1 - x0) / (t1 - t0)
+        v[2] = 0.0
+        speed = float(np.linalg.norm(v))
+        if speed < p.min_speed:
+            return None, 0.0
+        return v / speed, p.motion_weight * min(1.0, (speed - p.min_speed) / 0.5)
+
+
+def combine_facings(*facings: tuple[np.ndarray | None, float]) -> tuple[np.ndarray | None, float]:
+    """Sum of (unit facing, confidence) pairs weighted by their confidences: (unit facing or None, confidence)."""
+    f = np.zeros(3)
+    for d, c in facings:
+        if d is not None and c > 0:
+            f += c * d
+    n = float(np.linalg.norm(f))
+    return (f / n, n) if n > 1e-9 else (None, 0.0)
 
 
 class SideVote:
