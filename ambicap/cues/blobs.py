@@ -100,6 +100,8 @@ class Blob3D:
     error : RMS reprojection error over its views, working-size pixels.
     views : {camera index: 2D blob index}.
     kind : "blob", "part" or "large" (a torso: never a head/hand candidate).
+    off_silhouette : number of cameras whose silhouette it misses (set by
+        :func:`ambicap.cues.plausibility.off_silhouettes`; the labelling pays for each).
     """
 
     position: np.ndarray
@@ -107,6 +109,7 @@ class Blob3D:
     error: float
     views: dict = field(default_factory=dict)
     kind: str = "blob"
+    off_silhouette: int = 0
 
 
 def reference_point(rig: CameraRig) -> np.ndarray | None:

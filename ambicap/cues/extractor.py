@@ -6,8 +6,8 @@ scaled to match), white balance (:mod:`ambicap.cues.preprocess`); background
 subtraction with shadow/highlight suppression fused with the skin look-up
 (:mod:`ambicap.cues.background`, :mod:`ambicap.cues.skin`); clean-up; skin
 blobs. Across cameras: epipolar matching and triangulation of blobs
-(:mod:`ambicap.cues.blobs`), dropping those off the silhouette of a camera
-that should see them (:mod:`ambicap.cues.plausibility`), the head from the apex of the silhouettes, which
+(:mod:`ambicap.cues.blobs`), optionally counting the cameras that should see
+them on their silhouette and do not (:mod:`ambicap.cues.plausibility`), the head from the apex of the silhouettes, which
 needs no skin (:mod:`ambicap.cues.apex`: a camera behind the person sees hair,
 not a face), then labelled head/hand hypotheses with simple tracking
 (:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the
@@ -35,7 +35,7 @@ from .background import BackgroundModel, BackgroundParams, clean_mask
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs, reference_depths, reference_point
 from .facing import FacingParams, MotionFacing, SideVote, combine_facings, face_scores, facing_from_faces
 from .labelling import BlobTracker, Hypothesis, LabelParams, label_blobs
-from .plausibility import on_silhouettes
+from .plausibility import off_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
 from .skin import SkinModel
 
@@ -76,8 +76,11 @@ class CueConfig:
     match : :class:`MatchParams`; label : :class:`LabelParams`.
     apex : :class:`ApexParams` of the silhouette-apex head cue (``enabled=False`` turns it off).
     fps : frame rate used for the tracking time step when ``process`` gets no time.
-    silhouette_check_m : a 3D skin blob must project within this distance (m) of the silhouette
-        in every camera it falls in (:mod:`ambicap.cues.plausibility`); None turns the check off.
+    silhouette_check_m : a 3D skin blob should project within this distance (m) of the silhouette
+        in every camera it falls in; each camera it misses costs ``label.w_off_silhouette``
+        (:mod:`ambicap.cues.plausibility`); None (default) turns the check off: on our and the
+        independent renderer's scenes it changed the cue figures little and cost end-to-end
+        accuracy (``docs/experiments.md``, "Cues that hold up"); 0.06 is the value measured.
     facing : :class:`ambicap.cues.facing.FacingParams` of the face cue and the left/right vote
         of the hand tracks; None turns both off.
     feedback : what :meth:`CueExtractor.feedback` does with the filter's estimate: "all"
@@ -108,7 +111,7 @@ class CueConfig:
     apex: ApexParams = field(default_factory=ApexParams)
     fps: float = 30.0
     feedback: str = "lost"
-    silhouette_check_m: float | None = 0.06
+    silhouette_check_m: float | None = None
     facing: FacingParams | None = field(default_factory=FacingParams)
 
     def __post_init__(self) -> None:
@@ -402,8 +405,8 @@ class CueExtractor:
                 b3 = match_blobs(self.rig, blobs, self._match, self._F) if n_valid >= 2 else []
                 if self.config.silhouette_check_m is not None and b3:
                     fgs = [None if v is None else v.foreground for v in views]
-                    keep = on_silhouettes(self.rig, b3, fgs, self.config.silhouette_check_m)
-                    b3 = [b for b, k in zip(b3, keep) if k]
+                    for b, n_off in zip(b3, off_silhouettes(self.rig, b3, fgs, self.config.silhouette_check_m)):
+                        b.off_silhouette = n_off
             with timer("apex"):
                 b3 = b3 + self._apex_head(views)
             with timer("labelling"):

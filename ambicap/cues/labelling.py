@@ -7,7 +7,9 @@ Given ``N`` candidate 3D blobs, every assignment ``(h, l, r)`` with
 evaluated for all ``(N + 1)^3`` assignments at once with numpy:
 
 * detection: ``+w_det`` per assigned part (more explained blobs is better),
-  minus ``w_err * e / e0`` for a reprojection error ``e``;
+  minus ``w_err * e / e0`` for a reprojection error ``e``, minus
+  ``w_off_silhouette`` per camera whose silhouette the blob misses
+  (:mod:`ambicap.cues.plausibility`);
 * size: ``-(log(r / r_part))^2 / (2 s^2)`` for the blob's 3D radius ``r``
   against the expected part radius (head ~0.1 m, hand ~0.05 m);
 * geometry: a hand farther from the head than the arm reach ``L`` (shoulder
@@ -119,6 +121,7 @@ class LabelParams:
     apex_hand_m: float = 0.15
     w_apex_hand: float = 5.0
     w_no_head: float = 1.0
+    w_off_silhouette: float = 2.0
 
 
 class BlobTracker:
@@ -228,7 +231,7 @@ def label_blobs(
     score = np.zeros(len(H))
 
     # Per-candidate terms, with a leading 0 entry for "none".
-    det = p.w_det - p.w_err * E / p.err0
+    det = p.w_det - p.w_err * E / p.err0 - p.w_off_silhouette * np.array([blobs[k].off_silhouette for k in idx])
     head_size = -(np.log(R / p.head_radius) ** 2) / (2 * p.size_sigma**2)
     hand_size = -(np.log(R / p.hand_radius) ** 2) / (2 * p.size_sigma**2)
     head_term = np.where(is_apex, p.w_apex - 0.5 * p.w_err * E / p.err0, det + head_size)

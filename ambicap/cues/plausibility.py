@@ -1,4 +1,4 @@
-"""Body plausibility of 3D head/hand candidates: on the silhouette in every camera that sees it.
+"""Body plausibility of 3D head/hand candidates: on the silhouette of every camera that should see it.
 
 Maths
 -----
@@ -11,9 +11,20 @@ torso is still inside the torso's silhouette). Fontmarty et al. (ICIP 2008,
 weakest form of that constraint, and it is cheap: for a candidate ``X`` and
 each camera ``c`` with a foreground mask, the pixel ``u_c = pi_c(X)`` must have
 a foreground pixel within ``tol_m * f_c / z_c`` pixels (``z_c`` the depth of
-``X`` in camera ``c``; at least ``min_px``), else the candidate is dropped. A
-candidate that projects outside an image (or behind a camera) is not judged
-by that camera. Only the compact candidates (``kind`` "blob" or "part") are
+``X`` in camera ``c``; at least ``min_px``), else the camera counts against
+the candidate. A candidate that projects outside an image (or behind a
+camera) is not judged by that camera.
+
+The count is a penalty of the labelling (``LabelParams.w_off_silhouette`` per
+camera), not a rejection: on hard footage a camera's silhouette loses parts
+of the person (a head against a door of its colour), and rejecting the
+candidates it misses dropped true heads and hands; end to end (60 frames,
+seed 0) rejection cost 50 mm of MPJPE on the independent pointing scene and
+45 mm on our dance scene. The penalty cost about as much (dance: 180-223 mm
+against 134-163 mm without, seeds 0-2), although the true head and hands were
+never off our silhouettes there: it changed which blobs start the hand
+tracks, hence their left/right labels. The check is therefore off by default
+(``CueConfig.silhouette_check_m = None``); see ``docs/experiments.md``. Only the compact candidates (``kind`` "blob" or "part") are
 checked; torso blobs and the silhouette apex (checked by
 :func:`ambicap.cues.apex.triangulate_apex`) pass.
 
@@ -30,13 +41,20 @@ from ambicap.cameras import CameraRig
 
 from .blobs import Blob3D
 
-__all__ = ["on_silhouettes"]
+__all__ = ["off_silhouettes", "on_silhouettes"]
 
 
 def on_silhouettes(
     rig: CameraRig, blobs: list[Blob3D], foregrounds: list, tol_m: float = 0.06, min_px: int = 2
 ) -> list[bool]:
-    """Per 3D blob, whether it lies on the silhouette of every camera it projects into.
+    """Per 3D blob, whether it lies on the silhouette of every camera it projects into."""
+    return [n == 0 for n in off_silhouettes(rig, blobs, foregrounds, tol_m, min_px)]
+
+
+def off_silhouettes(
+    rig: CameraRig, blobs: list[Blob3D], foregrounds: list, tol_m: float = 0.06, min_px: int = 2
+) -> list[int]:
+    """Per 3D blob, the number of cameras it projects into whose silhouette it misses.
 
     Parameters
     ----------
@@ -48,12 +66,12 @@ def on_silhouettes(
 
     Returns
     -------
-    list of bool, one per blob (True for blobs of kind "large" and "apex").
+    list of int, one per blob (0 for blobs of kind "large" and "apex").
     """
-    keep = [True] * len(blobs)
+    off = [0] * len(blobs)
     idx = [k for k, b in enumerate(blobs) if b.kind in ("blob", "part")]
     if not idx:
-        return keep
+        return off
     X = np.array([blobs[k].position for k in idx], float)  # (N, 3)
     for c, cam in enumerate(rig):
         fg = foregrounds[c]
@@ -63,12 +81,12 @@ def on_silhouettes(
         h, w = fg.shape[:2]
         fx = float(cam.K[0, 0])
         for n, k in enumerate(idx):
-            if not keep[k] or not z[n] > 0.05 or not np.all(np.isfinite(uv[n])):
+            if not z[n] > 0.05 or not np.all(np.isfinite(uv[n])):
                 continue
             u, v = int(round(uv[n, 0])), int(round(uv[n, 1]))
             if not (0 <= u < w and 0 <= v < h):
                 continue
             r = max(min_px, int(round(tol_m * fx / z[n])))
             if not fg[max(0, v - r) : v + r + 1, max(0, u - r) : u + r + 1].any():
-                keep[k] = False
-    return keep
+                off[k] += 1
+    return off
