@@ -6,8 +6,8 @@ scaled to match), white balance (:mod:`ambicap.cues.preprocess`); background
 subtraction with shadow/highlight suppression fused with the skin look-up
 (:mod:`ambicap.cues.background`, :mod:`ambicap.cues.skin`); clean-up; skin
 blobs. Across cameras: epipolar matching and triangulation of blobs
-(:mod:`ambicap.cues.blobs`), optionally counting the cameras that should see
-them on their silhouette and do not (:mod:`ambicap.cues.plausibility`), the head from the apex of the silhouettes, which
+(:mod:`ambicap.cues.blobs`), counting the cameras that should see them on
+their silhouette and do not (:mod:`ambicap.cues.plausibility`), the head from the apex of the silhouettes, which
 needs no skin (:mod:`ambicap.cues.apex`: a camera behind the person sees hair,
 not a face), then labelled head/hand hypotheses with simple tracking
 (:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the
@@ -78,9 +78,7 @@ class CueConfig:
     fps : frame rate used for the tracking time step when ``process`` gets no time.
     silhouette_check_m : a 3D skin blob should project within this distance (m) of the silhouette
         in every camera it falls in; each camera it misses costs ``label.w_off_silhouette``
-        (:mod:`ambicap.cues.plausibility`); None (default) turns the check off: on our and the
-        independent renderer's scenes it changed the cue figures little and cost end-to-end
-        accuracy (``docs/experiments.md``, "Cues that hold up"); 0.06 is the value measured.
+        (:mod:`ambicap.cues.plausibility`); None turns the check off.
     facing : :class:`ambicap.cues.facing.FacingParams` of the face cue and the left/right vote
         of the hand tracks; None turns both off.
     feedback : what :meth:`CueExtractor.feedback` does with the filter's estimate: "all"
@@ -111,7 +109,7 @@ class CueConfig:
     apex: ApexParams = field(default_factory=ApexParams)
     fps: float = 30.0
     feedback: str = "lost"
-    silhouette_check_m: float | None = None
+    silhouette_check_m: float | None = 0.06
     facing: FacingParams | None = field(default_factory=FacingParams)
 
     def __post_init__(self) -> None:

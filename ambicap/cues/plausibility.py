@@ -20,12 +20,15 @@ camera), not a rejection: on hard footage a camera's silhouette loses parts
 of the person (a head against a door of its colour), and rejecting the
 candidates it misses dropped true heads and hands; end to end (60 frames,
 seed 0) rejection cost 50 mm of MPJPE on the independent pointing scene and
-45 mm on our dance scene. The penalty cost about as much (dance: 180-223 mm
-against 134-163 mm without, seeds 0-2), although the true head and hands were
-never off our silhouettes there: it changed which blobs start the hand
-tracks, hence their left/right labels. The check is therefore off by default
-(``CueConfig.silhouette_check_m = None``); see ``docs/experiments.md``. Only the compact candidates (``kind`` "blob" or "part") are
-checked; torso blobs and the silhouette apex (checked by
+45 mm on our dance scene. The penalty still costs on dance (MPJPE 180-223 mm
+against 134-163 mm without, seeds 0-2), although the true head and hands are
+never off our silhouettes there (60 frames, every camera): it changes which
+blobs start the hand tracks and so their left/right labels, a coin toss
+until a facing cue decides (:mod:`ambicap.cues.facing`). It is kept on: with
+the four cameras of the real sequence it is what keeps the head on the
+person (``tests/test_cues.py``, real frames); see ``docs/experiments.md``.
+
+Only the compact candidates (``kind`` "blob" or "part") are checked; torso blobs and the silhouette apex (checked by
 :func:`ambicap.cues.apex.triangulate_apex`) pass.
 
 The tolerance (default 0.06 m, about a hand's half-length) absorbs the
