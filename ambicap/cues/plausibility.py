@@ -16,19 +16,19 @@ the candidate. A candidate that projects outside an image (or behind a
 camera) is not judged by that camera.
 
 The count is a penalty of the labelling (``LabelParams.w_off_silhouette`` per
-camera), not a rejection: on hard footage a camera's silhouette loses parts
-of the person (a head against a door of its colour), and rejecting the
-candidates it misses dropped true heads and hands; end to end (60 frames,
-seed 0) rejection cost 50 mm of MPJPE on the independent pointing scene and
-45 mm on our dance scene. The penalty still costs on dance (MPJPE 180-223 mm
-against 134-163 mm without, seeds 0-2), although the true head and hands are
-never off our silhouettes there (60 frames, every camera): it changes which
-blobs start the hand tracks and so their left/right labels, a coin toss
-until a facing cue decides (:mod:`ambicap.cues.facing`). It is kept on: with
-the four cameras of the real sequence it is what keeps the head on the
-person (``tests/test_cues.py``, real frames); see ``docs/experiments.md``.
+camera), not a rejection: a camera's silhouette can lose a part of the
+person on hard footage (a head against a door of its colour). On our and the
+independent renderer's scenes the true head and hands were never off our
+silhouettes (60 frames, every camera of ``dance`` and ``pointing3``), so the
+check only removes wrong candidates there; yet end to end (60 frames) it
+costs on ``dance`` (MPJPE 180-223 mm against 134-163 mm without, seeds 0-2):
+it changes which blobs start the hand tracks and so their left/right labels,
+a coin toss until a facing cue decides (:mod:`ambicap.cues.facing`). It is
+kept on: with the four cameras of the real sequence it is what keeps the head
+on the person (``tests/test_cues.py``, real frames); see ``docs/experiments.md``.
 
-Only the compact candidates (``kind`` "blob" or "part") are checked; torso blobs and the silhouette apex (checked by
+Only the compact candidates (``kind`` "blob" or "part") are checked; torso
+blobs and the silhouette apex (checked by
 :func:`ambicap.cues.apex.triangulate_apex`) pass.
 
 The tolerance (default 0.06 m, about a hand's half-length) absorbs the
