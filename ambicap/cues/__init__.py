@@ -4,7 +4,9 @@ Implements the measurement front end of Fontmarty, Lerasle & Danes (ICIP
 2008): the segmented silhouette image ``I_s`` per camera (section 3.2) and
 the 3D positions of head and hands from triangulated skin blobs (section 3.1),
 with the head also taken from the top of the silhouettes when no face is seen,
-after Bayer demosaicing, downsampling and white balance (section 4.1). See
+after Bayer demosaicing, downsampling and white balance (section 4.1); the
+subject's facing from the face and the direction of motion decides the
+left/right labels of the hand tracks (:mod:`ambicap.cues.facing`). See
 :mod:`ambicap.cues.extractor` for the pipeline.
 """
 
@@ -12,6 +14,7 @@ from .apex import Apex2D, ApexParams, silhouette_apex, triangulate_apex
 from .background import BackgroundModel, BackgroundParams, clean_mask, masked_median
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs
 from .extractor import CueConfig, CueExtractor, FrameCues
+from .facing import FacingParams
 from .hypothesis import HeadHandsHypothesis
 from .labelling import BlobTracker, Hypothesis, LabelParams, arm_reach, label_blobs
 from .preprocess import camera_for_footage, demosaic, grey_world_gains, working_size
@@ -29,6 +32,7 @@ __all__ = [
     "BlobTracker",
     "CueConfig",
     "CueExtractor",
+    "FacingParams",
     "FrameCues",
     "HeadHandsHypothesis",
     "Hypothesis",
