@@ -40,6 +40,13 @@ blob is flagged large (then it is kept as a torso, never as head or hand).
 the part's centre; the point is moved away from the cameras along the mean
 viewing direction by ``surface_offset * r`` (``r`` the 3D radius).
 
+*Fragments*: components (each of at least the minimum area, so that skin
+speckles on a reddish shirt do not count) whose bounding boxes are within
+``close_px`` (half a hand) of each other are joined, so that a bare forearm
+and its hand broken apart at the wrist or by shading are one blob, whose
+distal end is the hand; otherwise both fragments become 3D candidates a
+forearm apart.
+
 *Elongated blobs* (a bare forearm with its hand, a face with the neck: ratio
 of principal axes above 2) are reduced to the hand-sized end farthest from
 the silhouette centre before matching.
@@ -93,6 +100,8 @@ class Blob3D:
     error : RMS reprojection error over its views, working-size pixels.
     views : {camera index: 2D blob index}.
     kind : "blob", "part" or "large" (a torso: never a head/hand candidate).
+    off_silhouette : number of cameras whose silhouette it misses (set by
+        :func:`ambicap.cues.plausibility.off_silhouettes`; the labelling pays for each).
     """
 
     position: np.ndarray
@@ -100,6 +109,7 @@ class Blob3D:
     error: float
     views: dict = field(default_factory=dict)
     kind: str = "blob"
+    off_silhouette: int = 0
 
 
 def reference_point(rig: CameraRig) -> np.ndarray | None:
@@ -176,6 +186,8 @@ def find_blobs(
     max_blobs: int = 12,
     roi=None,
     body_center=None,
+    close_px: float = 0.0,
+    fg: np.ndarray | None = None,
 ) -> list[Blob2D]:
     """Skin blobs of one camera.
 
@@ -192,6 +204,11 @@ def find_blobs(
         hand) is then reduced to its hand-sized end farthest from it.
     roi : optional (x0, y0, x1, y1) box outside which there is no skin (the silhouette's box);
         only that part of the image is analysed.
+    close_px : skin components (each at least ``min_area``) whose bounding boxes are within this
+        many pixels of each other are one blob (0: none), so that a limb broken at the wrist or
+        by shading is one blob with one tip.
+    fg : optional (H, W) uint8 silhouette mask (same frame as ``skin``); an elongated blob is then
+        reduced to the end that sticks out of the silhouette (see :func:`_distal_tip`).
 
     Returns
     -------
@@ -203,7 +220,15 @@ def find_blobs(
         x0, y0, x1, y1 = roi
         bc = None if body_center is None else np.asarray(body_center, float) - (x0, y0)
         blobs = find_blobs(
-            skin[y0:y1, x0:x1], threshold, min_area, large_area, open_px, hand_px, max_blobs, body_center=bc
+            skin[y0:y1, x0:x1],
+            threshold,
+            min_area,
+            large_area,
+            open_px,
+            hand_px,
+            max_blobs,
+            body_center=bc,
+            close_px=close_px,
         )
         for b in blobs:
             b.center = b.center + np.array([x0, y0], float)
@@ -228,24 +253,77 @@ def find_blobs(
             out.extend(_split_large(comp, skin, x, y, open_px, hand_px, min_area, idx))
         else:
             plain.append(k)
-    plain.sort(key=lambda k: -st[k, cv2.CC_STAT_AREA])
-    for k in plain[:max_blobs]:
-        x, y, w, h = (int(v) for v in st[k, :4])
-        area = float(st[k, cv2.CC_STAT_AREA])
-        m = lab[y : y + h, x : x + w] == k
+    groups = _join_fragments(plain, st, close_px)
+    groups.sort(key=lambda g: -sum(int(st[k, cv2.CC_STAT_AREA]) for k in g))
+    for g in groups[:max_blobs]:
+        x, y = min(int(st[k, 0]) for k in g), min(int(st[k, 1]) for k in g)
+        w = max(int(st[k, 0] + st[k, 2]) for k in g) - x
+        h = max(int(st[k, 1] + st[k, 3]) for k in g) - y
+        sub = lab[y : y + h, x : x + w]
+        m = sub == g[0] if len(g) == 1 else np.isin(sub, g)
+        area = float(m.sum())
         sc = float(skin[y : y + h, x : x + w][m].mean()) / 255.0
         b = None
         if body_center is not None and max(w, h) > 2.5 * hand_px:
-            b = _distal_tip(m, skin, x, y, hand_px, body_center, min_area)
+            b = _distal_tip(m, skin, x, y, hand_px, body_center, min_area, fg)
         if b is None:
-            b = Blob2D(cen[k].astype(float), area, float(np.sqrt(area / np.pi)), (x, y, w, h), sc)
+            if len(g) == 1:
+                b = Blob2D(cen[g[0]].astype(float), area, float(np.sqrt(area / np.pi)), (x, y, w, h), sc)
+            else:
+                b = _blob_from_mask(m, skin, x, y, "blob", -1)
         out.append(b)
     return out
 
 
-def _distal_tip(m: np.ndarray, skin: np.ndarray, x0: int, y0: int, hand_px: float, body_center, min_area: int):
-    """Hand-sized end of an elongated blob (bare forearm + hand, face + neck) farthest from the body centre.
+_FREE_END_MARGIN = 0.1
 
+
+def _fg_fill(fg: np.ndarray, p: np.ndarray, r: float) -> float:
+    """Fraction of foreground in the disc of radius ``r`` around the pixel ``p`` (inside the image)."""
+    h, w = fg.shape[:2]
+    ri = max(1, int(round(r)))
+    u, v = int(round(p[0])), int(round(p[1]))
+    x0, x1, y0, y1 = max(0, u - ri), min(w, u + ri + 1), max(0, v - ri), min(h, v + ri + 1)
+    if x1 <= x0 or y1 <= y0:
+        return 0.0
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    disc = (xx - u) ** 2 + (yy - v) ** 2 <= ri * ri
+    return float(np.count_nonzero(fg[y0:y1, x0:x1][disc])) / max(1, int(disc.sum()))
+
+
+def _join_fragments(labels: list, st: np.ndarray, gap_px: float) -> list[list[int]]:
+    """Groups of component labels whose bounding boxes are within ``gap_px`` of each other (union-find)."""
+    parent = {k: k for k in labels}
+
+    def root(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    if gap_px > 0:
+        for i, a in enumerate(labels):
+            ax0, ay0, aw, ah = (int(v) for v in st[a, :4])
+            for b in labels[i + 1 :]:
+                bx0, by0, bw, bh = (int(v) for v in st[b, :4])
+                gx = max(ax0, bx0) - min(ax0 + aw, bx0 + bw)
+                gy = max(ay0, by0) - min(ay0 + ah, by0 + bh)
+                if max(gx, gy) <= gap_px:
+                    parent[root(b)] = root(a)
+    groups: dict = {}
+    for k in labels:
+        groups.setdefault(root(k), []).append(k)
+    return list(groups.values())
+
+
+def _distal_tip(m: np.ndarray, skin: np.ndarray, x0: int, y0: int, hand_px: float, body_center, min_area: int, fg=None):
+    """Hand-sized end of an elongated blob (bare forearm + hand, face + neck): the limb's free end.
+
+    The free end is the one that sticks out of the silhouette: with ``fg`` given, the end whose disc
+    of radius ``1.5 hand_px`` holds clearly less foreground (by ``_FREE_END_MARGIN``) than the
+    other's (the elbow end continues into the upper arm or lies over the torso, the hand end is a
+    tip of the silhouette: Fontmarty et al.'s hands as the body's extremities). When both ends
+    are as much inside (a forearm across the chest) it is the end farther from the body centre.
     Returns None when the blob is not elongated (principal axes ratio below 2).
     """
     ys, xs = np.nonzero(m)
@@ -260,6 +338,10 @@ def _distal_tip(m: np.ndarray, skin: np.ndarray, x0: int, y0: int, hand_px: floa
     ends = [int(np.argmin(proj)), int(np.argmax(proj))]
     bc = np.asarray(body_center, float)
     j = max(ends, key=lambda e: np.sum((xy[e] - bc) ** 2))
+    if fg is not None:
+        fill = [_fg_fill(fg, xy[e], 1.5 * hand_px) for e in ends]
+        if abs(fill[0] - fill[1]) > _FREE_END_MARGIN:
+            j = ends[int(np.argmin(fill))]
     near = np.sum((xy - xy[j]) ** 2, axis=1) <= (2.0 * hand_px) ** 2
     if near.sum() < min_area:
         return None

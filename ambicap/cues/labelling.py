@@ -7,7 +7,9 @@ Given ``N`` candidate 3D blobs, every assignment ``(h, l, r)`` with
 evaluated for all ``(N + 1)^3`` assignments at once with numpy:
 
 * detection: ``+w_det`` per assigned part (more explained blobs is better),
-  minus ``w_err * e / e0`` for a reprojection error ``e``;
+  minus ``w_err * e / e0`` for a reprojection error ``e``, minus
+  ``w_off_silhouette`` per camera whose silhouette the blob misses
+  (:mod:`ambicap.cues.plausibility`);
 * size: ``-(log(r / r_part))^2 / (2 s^2)`` for the blob's 3D radius ``r``
   against the expected part radius (head ~0.1 m, hand ~0.05 m);
 * geometry: a hand farther from the head than the arm reach ``L`` (shoulder
@@ -23,6 +25,11 @@ evaluated for all ``(N + 1)^3`` assignments at once with numpy:
   size term, so that a triangulated skin head of plausible size is preferred
   when there is one; a hand within ``apex_hand_m`` of an apex head pays
   ``w_apex_hand`` (the apex may be that raised hand);
+* a hypothesis without a head pays ``w_no_head`` (the head is the part most
+  often seen: with one compact blob and no silhouette apex, the blob is the
+  head rather than a lone hand; on the independent renderer's pointing scene
+  the head was found in 0 % of frames without this term, 90 % with it,
+  ``docs/experiments.md``);
 * sharing: two parts assigned to 3D blobs that share a 2D blob in some view
   (possible when a hand occludes the face) pay ``w_share``;
 * continuity (Bar-Shalom & Fortmann, *Tracking and Data Association*, 1988,
@@ -113,6 +120,8 @@ class LabelParams:
     w_apex: float = 2.0
     apex_hand_m: float = 0.15
     w_apex_hand: float = 5.0
+    w_no_head: float = 1.0
+    w_off_silhouette: float = 2.0
 
 
 class BlobTracker:
@@ -167,6 +176,12 @@ class BlobTracker:
         self.pos[part] = x
         self.misses[part] = 0
 
+    def swap_hands(self) -> None:
+        """Exchange the left and right hand tracks (a left/right decision revised for the whole track)."""
+        self.pos["l_hand"], self.pos["r_hand"] = self.pos["r_hand"], self.pos["l_hand"]
+        self.vel["l_hand"], self.vel["r_hand"] = self.vel["r_hand"], self.vel["l_hand"]
+        self.misses["l_hand"], self.misses["r_hand"] = self.misses["r_hand"], self.misses["l_hand"]
+
     def feedback(self, head=None, l_hand=None, r_hand=None) -> None:
         """Overwrite the current track positions with an estimate from the filter (None keeps a part)."""
         for part, x in zip(PARTS, (head, l_hand, r_hand)):
@@ -216,7 +231,7 @@ def label_blobs(
     score = np.zeros(len(H))
 
     # Per-candidate terms, with a leading 0 entry for "none".
-    det = p.w_det - p.w_err * E / p.err0
+    det = p.w_det - p.w_err * E / p.err0 - p.w_off_silhouette * np.array([blobs[k].off_silhouette for k in idx])
     head_size = -(np.log(R / p.head_radius) ** 2) / (2 * p.size_sigma**2)
     hand_size = -(np.log(R / p.hand_radius) ** 2) / (2 * p.size_sigma**2)
     head_term = np.where(is_apex, p.w_apex - 0.5 * p.w_err * E / p.err0, det + head_size)
@@ -225,6 +240,7 @@ def label_blobs(
     score += z0(head_term)[H] + z0(hand_term)[L] + z0(hand_term)[Rr]
     low = np.where(P[:, 2] < p.min_head_z, -p.w_low_head * (p.min_head_z - P[:, 2]) / 0.3, 0.0)
     score += z0(low)[H]
+    score[H == 0] -= p.w_no_head
     if torso:
         tz = float(np.mean([t[2] for t in torso]))
         score += z0(np.where(P[:, 2] < tz, -p.w_torso, 0.0))[H]
