@@ -330,7 +330,8 @@ class Pipeline:
             cues = self.cues(images, t, index)
         if self._live_size is not None:
             self._live_step(cues)
-        step = self._tracker.step(cues.silhouettes, cues.hypotheses)
+        facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
+        step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing)
         step.cues = cues
         step.timings = {**timer.ms, **step.timings}
         if step.joints is not None:

@@ -19,6 +19,7 @@ Cost and accuracy of the terms (``benchmarks/bench_likelihood.py``) are in
 
 from .base import Cloud, Likelihood, LikelihoodTerm, Observation, as_cloud, sample_foreground
 from .collision import CollisionTerm, capsules, default_collision_pairs, segment_distance
+from .facing import FacingTerm
 from .inside import DEFAULT_SHAPE, SHAPES, projected_mask, projected_shapes
 from .parts import PartsTerm
 from .silhouette import DualSilhouetteTerm, SilhouetteTerm, dual_distance, silhouette_distance
@@ -34,13 +35,16 @@ def default_likelihood(
     sigma_c: float = 0.02,
     parts: bool = False,
     sigma_p: float = 0.05,
+    facing: bool = False,
 ) -> Likelihood:
-    """The paper's likelihood: silhouette + dual silhouette distances (+ collision, 3D head/hands if asked)."""
+    """The paper's likelihood: silhouette + dual silhouette distances (+ collision, 3D head/hands, facing if asked)."""
     terms = [SilhouetteTerm(model, n_points, sigma_s1), DualSilhouetteTerm(model, sigma_s2, shape)]
     if collision:
         terms.append(CollisionTerm(model, sigma_c))
     if parts:
         terms.append(PartsTerm(model, sigma_p))
+    if facing:
+        terms.append(FacingTerm(model))
     return Likelihood(model, terms)
 
 
@@ -49,6 +53,7 @@ __all__ = [
     "CollisionTerm",
     "DEFAULT_SHAPE",
     "DualSilhouetteTerm",
+    "FacingTerm",
     "Likelihood",
     "LikelihoodTerm",
     "Observation",

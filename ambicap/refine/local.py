@@ -67,6 +67,7 @@ from ambicap.likelihood import Observation
 from ._kernels import coverage_kernel
 
 _PARTS = ("head", "l_hand", "r_hand")
+_WINDOW_MARGIN = 40  # px around the silhouette's bounding box in which distances are exact
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,8 @@ class RefineConfig:
 class _Camera:
     index: int
     focal: float
-    distance: np.ndarray  # (H, W) float32, px to the nearest foreground pixel
+    distance: np.ndarray  # (h, w) float32, px to the nearest foreground pixel, over the window below
+    origin: np.ndarray  # (2,) pixel (u, v) of the window's first column and row
     samples: np.ndarray  # (Ns, 2) foreground samples, px
 
 
@@ -147,11 +149,18 @@ class LocalRefiner:
             fg = sil > 0.5
             if not fg.any():
                 continue  # a camera that saw nothing says nothing about the pose
-            distance = cv2.distanceTransform((~fg).astype(np.uint8), cv2.DIST_L2, 3)
+            # The distance transform over the silhouette's bounding box and a margin only (a quarter of
+            # the cost of the whole image); beyond the window the distance to it is added (_bilinear).
+            rows, cols = np.flatnonzero(fg.any(axis=1)), np.flatnonzero(fg.any(axis=0))
+            m = _WINDOW_MARGIN
+            v0, v1 = max(0, rows[0] - m), min(fg.shape[0], rows[-1] + m + 1)
+            u0, u1 = max(0, cols[0] - m), min(fg.shape[1], cols[-1] + m + 1)
+            window = np.ascontiguousarray(~fg[v0:v1, u0:u1]).astype(np.uint8)
+            distance = cv2.distanceTransform(window, cv2.DIST_L2, 3)
             samples = observation.foreground[c]
             if len(samples) > self.config.n_coverage:
                 samples = samples[:: int(np.ceil(len(samples) / max(1, self.config.n_coverage)))]
-            out.append(_Camera(c, float(cam.K[0, 0]), distance, samples))
+            out.append(_Camera(c, float(cam.K[0, 0]), distance, np.array([u0, v0], float), samples))
         return out
 
     def _targets(self, state: np.ndarray, hypotheses: Sequence) -> dict[str, np.ndarray]:
@@ -196,7 +205,7 @@ class LocalRefiner:
         for cam in cameras:
             cm = observation.rig[cam.index]
             uv, z = cm.project(world, return_depth=True)
-            d = _bilinear(cam.distance, uv)
+            d = _bilinear(cam.distance, uv - cam.origin)
             r = _robust(d * np.abs(z) / (cam.focal * cfg.sigma_silhouette))
             out.append(r / np.sqrt(world.shape[1]))
             if len(cam.samples):

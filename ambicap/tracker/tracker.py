@@ -166,6 +166,8 @@ class TrackerConfig:
     sigma_s2: float = 0.4
     collision: bool = False
     parts: bool = True
+    #: Weight particles by the facing the cues tell (:class:`~ambicap.likelihood.FacingTerm`).
+    facing: bool = True
     sigma_p: float = 0.05
     dynamics_scale: float | None = None
     #: ``"random_walk"`` (Table 2) or ``"constant_velocity"`` (:class:`~ambicap.filters.ConstantVelocity`)
@@ -208,8 +210,9 @@ class TrackerConfig:
                 raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
             if not _json_value(value):
                 raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
-        if not isinstance(self.refine, bool):
-            raise ConfigError("refine", f"must be True or False, not {self.refine!r}")
+        for name in ("refine", "facing"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(name, f"must be True or False, not {getattr(self, name)!r}")
         self.refine_options = dict(self.refine_options)
         try:
             RefineConfig(**self.refine_options)
@@ -324,6 +327,7 @@ class Tracker:
             collision=cfg.collision,
             parts=cfg.parts,
             sigma_p=cfg.sigma_p,
+            facing=cfg.facing,
         )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
         self.dynamics = make_dynamics(cfg.dynamics, self.model, scale=scale)
@@ -381,13 +385,15 @@ class Tracker:
         cand = np.concatenate(out)
         return cand[: cfg.max_candidates]
 
-    def observation(self, silhouettes, hypotheses: Sequence[HeadHandsHypothesis] = ()) -> Observation:
+    def observation(
+        self, silhouettes, hypotheses: Sequence[HeadHandsHypothesis] = (), facing: tuple | None = None
+    ) -> Observation:
         sil = []
         for cam, s in zip(self.rig, silhouettes):
             if s is None:
                 s = np.zeros((cam.height, cam.width), np.float32)
             sil.append(s)
-        cues = {"parts": list(hypotheses)[: self.config.max_hypotheses]}
+        cues = {"parts": list(hypotheses)[: self.config.max_hypotheses], "facing": facing}
         return Observation.from_silhouettes(self.rig, sil, self.config.n_foreground, seed=self._frame, cues=cues)
 
     def confidence(self, state: np.ndarray, obs: Observation) -> float:
@@ -401,7 +407,9 @@ class Tracker:
         return float(np.clip((1 - d_s[seen].mean()) * (1 - d_d[seen].mean()), 0.0, 1.0))
 
     # ------------------------------------------------------------------ step
-    def step(self, silhouettes, hypotheses: Sequence[HeadHandsHypothesis] = ()) -> TrackStep:
+    def step(
+        self, silhouettes, hypotheses: Sequence[HeadHandsHypothesis] = (), facing: tuple | None = None
+    ) -> TrackStep:
         """Track one frame.
 
         Parameters
@@ -410,12 +418,14 @@ class Tracker:
             or None for a camera that delivered nothing.
         hypotheses : labelled head/hands hypotheses, best first
             (:class:`~ambicap.cues.HeadHandsHypothesis`: ``head``, ``l_hand``, ``r_hand``, each (3,) or None).
+        facing : ``(direction (3,), confidence)`` of the subject's front from the cues
+            (:attr:`ambicap.cues.FrameCues.facing`), or None.
         """
         cfg = self.config
         timer = StageTimer()
         with timer("ik_ms"):
             self._frame += 1
-            obs = self.observation(silhouettes, hypotheses)
+            obs = self.observation(silhouettes, hypotheses, facing)
             seen = any(len(f) > 0 for f in obs.foreground)
             cand = self.candidates(hypotheses)
         if not seen and len(cand) == 0:
