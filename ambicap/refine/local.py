@@ -67,7 +67,6 @@ from ambicap.likelihood import Observation
 from ._kernels import coverage_kernel
 
 _PARTS = ("head", "l_hand", "r_hand")
-_WINDOW_MARGIN = 40  # px around the silhouette's bounding box in which distances are exact
 
 
 @dataclass(frozen=True)
@@ -106,8 +105,8 @@ class RefineConfig:
 class _Camera:
     index: int
     focal: float
-    distance: np.ndarray  # (h, w) float32, px to the nearest foreground pixel, over the window below
-    origin: np.ndarray  # (2,) pixel (u, v) of the window's first column and row
+    distance: np.ndarray  # (H, W) float32, px to the nearest foreground pixel
+    origin: np.ndarray  # (2,) pixel (u, v) of the distance image's first column and row
     samples: np.ndarray  # (Ns, 2) foreground samples, px
 
 
@@ -149,18 +148,13 @@ class LocalRefiner:
             fg = sil > 0.5
             if not fg.any():
                 continue  # a camera that saw nothing says nothing about the pose
-            # The distance transform over the silhouette's bounding box and a margin only (a quarter of
-            # the cost of the whole image); beyond the window the distance to it is added (_bilinear).
-            rows, cols = np.flatnonzero(fg.any(axis=1)), np.flatnonzero(fg.any(axis=0))
-            m = _WINDOW_MARGIN
-            v0, v1 = max(0, rows[0] - m), min(fg.shape[0], rows[-1] + m + 1)
-            u0, u1 = max(0, cols[0] - m), min(fg.shape[1], cols[-1] + m + 1)
-            window = np.ascontiguousarray(~fg[v0:v1, u0:u1]).astype(np.uint8)
-            distance = cv2.distanceTransform(window, cv2.DIST_L2, 3)
+            # Over the whole image: a window around the silhouette (a quarter of the cost) changed the
+            # distances beyond it a little, and the tracks by up to 20 mm (docs/experiments.md).
+            distance = cv2.distanceTransform((~fg).astype(np.uint8), cv2.DIST_L2, 3)
             samples = observation.foreground[c]
             if len(samples) > self.config.n_coverage:
                 samples = samples[:: int(np.ceil(len(samples) / max(1, self.config.n_coverage)))]
-            out.append(_Camera(c, float(cam.K[0, 0]), distance, np.array([u0, v0], float), samples))
+            out.append(_Camera(c, float(cam.K[0, 0]), distance, np.zeros(2), samples))
         return out
 
     def _targets(self, state: np.ndarray, hypotheses: Sequence) -> dict[str, np.ndarray]:
