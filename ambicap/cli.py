@@ -13,22 +13,23 @@ from __future__ import annotations
 
 import argparse
 import logging
-import math
 import os
 import sys
 from pathlib import Path
 
 from ambicap import __version__
+from ambicap.cli_common import (
+    EXIT_INTERNAL,
+    EXIT_NOT_COMPLETE,
+    EXIT_USAGE,
+    UsageError,
+    _check_out_dir,
+    _count,
+    _real,
+    _tracker_config,
+)
 
 log = logging.getLogger("ambicap")
-
-EXIT_USAGE = 2  # an error of the user's input
-EXIT_INTERNAL = 1  # a bug: an exception no input should cause
-EXIT_NOT_COMPLETE = 3  # ``ambicap status`` of a run that did not complete
-
-
-class UsageError(ValueError):
-    """A problem with the command line itself."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,39 +37,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
-def _count(low: int):
-    """argparse type: an integer of at least ``low``."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer, not {text!r}") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(
-                f"must be {'non-negative' if low == 0 else f'at least {low}'}, not {value}"
-            )
-        return value
-
-    return parse
-
-
-def _real(low: float, *, above: bool = False):
-    """argparse type: a finite number of at least ``low`` (``above``: greater than ``low``)."""
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be a number, not {text!r}") from None
-        if not math.isfinite(value) or value < low or (above and value == low):
-            bound = "positive" if above and low == 0 else ("non-negative" if low == 0 else f"at least {low:g}")
-            raise argparse.ArgumentTypeError(f"must be a finite {bound} number, not {text!r}")
-        return value
-
-    return parse
 
 
 # ---------------------------------------------------------------- calibration
@@ -253,14 +221,6 @@ def _open_track_inputs(args):
     )
 
 
-def _tracker_config(args):
-    from ambicap import TrackerConfig
-
-    return TrackerConfig(
-        model=args.model, filter=args.filter, particles=args.particles, seed=args.seed, subject_height=args.height
-    )
-
-
 def _cmd_track(args: argparse.Namespace) -> int:
     from ambicap.app import check_particle_memory, track
     from ambicap.io.sources import parse_frames
@@ -315,11 +275,6 @@ def _extra_collectors(args) -> list:
 
         collect.append(RerunCollector())  # says how to install rerun-sdk, before any work, when it is missing
     return collect
-
-
-def _check_out_dir(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"--out: {out} exists and is not a folder")
 
 
 def _report_groundtruth(scene_dir: Path, out: Path) -> dict | None:

@@ -22,7 +22,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_batch(args: argparse.Namespace) -> int:
     from ambicap.app.batch import batch
-    from ambicap.cli import EXIT_NOT_COMPLETE, _check_out_dir, _tracker_config
+    from ambicap.cli_common import EXIT_NOT_COMPLETE, _check_out_dir, _tracker_config
     from ambicap.io.sources import parse_frames
 
     _check_out_dir(Path(args.out))
