@@ -258,6 +258,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
             smooth=args.smooth,
             smooth_cutoff=args.smooth_cutoff,
             c3d=not args.no_c3d,
+            marker_names=args.marker_names,
         )
     finally:
         inp.close()
@@ -331,7 +332,12 @@ def _cmd_cues(args: argparse.Namespace) -> int:
 
 
 def _add_input_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scene", nargs="?", help="scene folder (calibration.toml, videos/, background/)")
+    p.add_argument(
+        "scene",
+        nargs="?",
+        help="scene folder (calibration.toml, videos/, background/) or Pose2Sim trial folder "
+        "(calibration/Calib*.toml in it or, with a Config.toml, in a parent; videos/)",
+    )
     p.add_argument("--calib", help="calibration file (Pose2Sim/anipose TOML, Qualisys .qca.txt, EasyMocap)")
     p.add_argument("--videos", nargs="+", metavar="V", help="video files, image folders or camera indices")
     p.add_argument("--cameras", help="comma list of calibration cameras to use (default: all that match)")
@@ -369,6 +375,13 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--realtime", action="store_true", help="drop frames to keep up with the input rate")
     p.add_argument("--no-video", action="store_true", help="skip the overlay videos")
     p.add_argument("--no-c3d", action="store_true", help="skip ambicap.c3d (markers in mm, Z up)")
+    p.add_argument(
+        "--marker-names",
+        choices=("ambicap", "pose2sim"),
+        default="ambicap",
+        help="names of the TRC and C3D markers: ambicap's 17 keypoints (default), or Pose2Sim's "
+        "(Hip, Neck, Head, RShoulder, ..., LAnkle: the 15 keypoints that have one; no hand centres)",
+    )
     p.add_argument("--rrd", action="store_true", help="also write ambicap.rrd for the Rerun viewer (extra 'viewer')")
     p.add_argument(
         "--oracle",

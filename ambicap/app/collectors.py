@@ -32,6 +32,7 @@ import numpy as np
 from ambicap import __version__
 from ambicap.cameras import CameraRig
 from ambicap.io import BvhWriter, JointsWriter, RunLog, StatesWriter, TrcWriter
+from ambicap.io.pose2sim import marker_set
 from ambicap.timing import StageTimer
 from ambicap.tracker import TrackStep
 from ambicap.viz import OverlayWriter, plot_trajectories
@@ -158,16 +159,22 @@ class StatesCollector:
 
 
 class TrcCollector:
-    """``<name>.trc``: OpenSim/Pose2Sim markers (:class:`~ambicap.io.outputs.TrcWriter`)."""
+    """``<name>.trc``: OpenSim/Pose2Sim markers (:class:`~ambicap.io.outputs.TrcWriter`).
 
-    def __init__(self) -> None:
+    ``marker_names``: "ambicap" (the 17 keypoints) or "pose2sim" (the 15 with a Pose2Sim name,
+    :func:`ambicap.io.pose2sim.marker_set`).
+    """
+
+    def __init__(self, marker_names: str = "ambicap") -> None:
         self._w: Any = None
+        self._index, self._names = marker_set(marker_names)
 
     def open(self, context: RunContext) -> None:
-        self._w = TrcWriter(context.out_dir / f"{context.name}.trc", context.fps)
+        self._w = TrcWriter(context.out_dir / f"{context.name}.trc", context.fps, marker_names=self._names)
 
     def write(self, frame: FrameRecord) -> None:
-        self._w.write(frame.index, frame.t, frame.joints)
+        joints = None if frame.joints is None else np.asarray(frame.joints)[list(self._index)]
+        self._w.write(frame.index, frame.t, joints)
 
     def close(self, summary: RunSummary) -> None:
         if self._w is not None:

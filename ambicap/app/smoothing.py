@@ -33,6 +33,7 @@ import numpy as np
 from ambicap.filters.smoothing import JUMP_M, ButterworthSmoother, jump_breaks, smooth_states
 from ambicap.io import BvhWriter, JointsWriter, StatesWriter, TrcWriter
 from ambicap.io.c3d_writer import C3dWriter
+from ambicap.io.pose2sim import marker_set
 
 if TYPE_CHECKING:
     from .collectors import FrameRecord, RunContext
@@ -51,10 +52,12 @@ def rewrite_outputs(
     model,
     fps: float,
     rows: list[tuple[int, float, np.ndarray | None, float | None, int | None]],
+    marker_names: str = "ambicap",
 ) -> list[np.ndarray | None]:
     """Write joints.csv, states.csv, ``name``.trc and ``name``.bvh of ``rows`` and replace the files in ``out_dir``.
 
-    ``name``.c3d is rewritten too when the run wrote one.
+    ``name``.c3d is rewritten too when the run wrote one. ``marker_names``: the naming of the TRC and
+    C3D markers, as the run wrote them (:func:`ambicap.io.pose2sim.marker_set`).
 
     rows : per input frame ``(frame, time_s, state (D,) or None, confidence or None, cameras_ok or None)``;
         the joints are ``model.joints(state)``.
@@ -66,6 +69,8 @@ def rewrite_outputs(
     tmp.mkdir()
     files = ["joints.csv", "states.csv", f"{name}.trc", f"{name}.bvh"]
     c3d = (out_dir / f"{name}.c3d").exists()
+    index, markers = marker_set(marker_names)
+    index = list(index)
     try:
         states = [r[2] for r in rows]
         est = [i for i, s in enumerate(states) if s is not None]
@@ -75,17 +80,17 @@ def rewrite_outputs(
             for k, i in enumerate(est):
                 joints[i] = all_joints[k]
         jw, sw = JointsWriter(tmp / files[0]), StatesWriter(tmp / files[1], model.dof_names)
-        tw, bw = TrcWriter(tmp / files[2], fps), BvhWriter(tmp / files[3], model, fps)
+        tw, bw = TrcWriter(tmp / files[2], fps, marker_names=markers), BvhWriter(tmp / files[3], model, fps)
         with jw, sw, tw, bw:
             for (frame, t, state, conf, cams), j in zip(rows, joints):
                 jw.write(frame, t, j, conf, cams)
                 sw.write(frame, t, state)
-                tw.write(frame, t, j)
+                tw.write(frame, t, None if j is None else j[index])
                 bw.write(state)
         if c3d:
-            with C3dWriter(tmp / f"{name}.c3d", fps, interval_s=None) as cw:
+            with C3dWriter(tmp / f"{name}.c3d", fps, marker_names=markers, interval_s=None) as cw:
                 for (frame, t, _, _, _), j in zip(rows, joints):
-                    cw.write(frame, t, j)
+                    cw.write(frame, t, None if j is None else j[index])
             files.append(f"{name}.c3d")
         for f in files:
             os.replace(tmp / f, out_dir / f)
@@ -100,13 +105,18 @@ class SmoothingCollector:
     smoother : the :class:`~ambicap.filters.smoothing.ButterworthSmoother` (order, cutoff).
     jump_m : a re-initialisation whose keypoints moved more than this on average (m) starts a new
         smoothing run (0: every re-initialisation, ``inf``: none; :func:`~ambicap.filters.smoothing.jump_breaks`).
+    marker_names : the naming of the TRC and C3D markers the run writes (:func:`ambicap.io.pose2sim.marker_set`).
 
     Place it after the joints, states, TRC and BVH collectors (they close first).
     """
 
-    def __init__(self, smoother: ButterworthSmoother | None = None, jump_m: float = JUMP_M):
+    def __init__(
+        self, smoother: ButterworthSmoother | None = None, jump_m: float = JUMP_M, marker_names: str = "ambicap"
+    ):
         self.smoother = smoother or ButterworthSmoother()
         self.jump_m = float(jump_m)
+        self.marker_names = marker_names
+        marker_set(marker_names)  # an unknown naming fails here, not after the run
         self._ctx: RunContext | None = None
         self._rows: list[tuple[int, float, np.ndarray | None, float | None, int | None]] = []
         self._reinit: list[bool] = []
@@ -141,6 +151,6 @@ class SmoothingCollector:
             clip=model.clip,
         )
         rows = [(f, t, s, c, n) for (f, t, _, c, n), s in zip(self._rows, smoothed)]
-        self.joints = rewrite_outputs(ctx.out_dir, ctx.name, model, ctx.fps, rows)
+        self.joints = rewrite_outputs(ctx.out_dir, ctx.name, model, ctx.fps, rows, self.marker_names)
         self.times = [r[1] for r in rows]
         summary.smoothing = self.smoother.describe(applied=True)

@@ -149,6 +149,7 @@ def track(
     smooth: bool | None = None,
     smooth_cutoff: float = DEFAULT_CUTOFF_HZ,
     c3d: bool = True,
+    marker_names: str = "ambicap",
 ) -> RunSummary:
     """Track every frame of ``inp`` and write the results to ``out_dir``.
 
@@ -173,6 +174,8 @@ def track(
         (:class:`~ambicap.cues.oracle.OracleCues`), or None.
     oracle_noise : standard deviation of the noise added to the oracle's positions, m.
     c3d : also write ``<name>.c3d`` (:class:`~ambicap.io.c3d_writer.C3dCollector`).
+    marker_names : names of the TRC and C3D markers: "ambicap" (the 17 keypoints) or "pose2sim"
+        (the 15 with a Pose2Sim name, :func:`ambicap.io.pose2sim.marker_set`).
     smooth : at the end of a complete run, smooth the states with a zero-phase Butterworth low-pass
         and rewrite joints, states, TRC and BVH from them (:mod:`ambicap.app.smoothing`); None (default):
         on for files, off for live cameras (``inp.live``).
@@ -217,6 +220,7 @@ def track(
             oracle_noise=oracle_noise,
             smoother=smoother if smooth else None,
             c3d=c3d,
+            marker_names=marker_names,
         )
 
 
@@ -239,6 +243,7 @@ def _track(
     oracle_noise: float,
     smoother: ButterworthSmoother | None,
     c3d: bool,
+    marker_names: str = "ambicap",
 ) -> RunSummary:
     """:func:`track` once its arguments are checked, with Ctrl-C and SIGTERM handled by ``signals``."""
     samples = None
@@ -254,9 +259,9 @@ def _track(
     )
 
     summary = RunSummary(out)
-    collectors: list[Collector] = [JointsCollector(), StatesCollector(), TrcCollector(), BvhCollector()]
+    collectors: list[Collector] = [JointsCollector(), StatesCollector(), TrcCollector(marker_names), BvhCollector()]
     if c3d:
-        collectors.append(C3dCollector())
+        collectors.append(C3dCollector(marker_names=marker_names))
     smoothing = None
     if smoother is None:
         summary.smoothing = {"method": "none", "applied": False}
@@ -264,7 +269,7 @@ def _track(
         reason = check_cutoff(smoother.cutoff_hz, inp.fps)
         if reason is None:
             # after the four writers: it rewrites their files once they are closed
-            smoothing = SmoothingCollector(smoother)
+            smoothing = SmoothingCollector(smoother, marker_names=marker_names)
             collectors.append(smoothing)
         else:
             text = f"{reason}: the outputs are not smoothed (lower --smooth-cutoff)"

@@ -19,7 +19,10 @@ name as :mod:`ambicap.io.naming` does (``videos/cam01.mp4`` is calibration
 camera ``cam_01``), in calibration order; the frame rate is the first video's
 (30 Hz for image folders, with a warning) and the length the shortest
 video's. The same is done for ``fps`` or ``cameras`` missing from a
-``scene.json``.
+``scene.json``. A folder without ``calibration.toml`` may be a Pose2Sim
+trial (``calibration/Calib*.toml`` in it, or in a parent when it holds a
+``Config.toml``; ``videos/``): it is read the same way with that
+calibration (:mod:`ambicap.io.pose2sim`).
 
 ``scene.json`` as written by :class:`SceneWriter` holds ``fps``, ``n_frames`` (frames planned),
 ``frames_written``, ``complete`` (false until the writer closed cleanly),
@@ -245,13 +248,15 @@ class SceneWriter:
 class Scene:
     """A scene folder opened for reading (see the module docstring for its layout).
 
-    Attributes: ``path``, ``meta`` (scene.json), ``rig``, ``camera_names``,
-    ``fps``, ``n_frames`` (frames available), ``dropped``, ``bayer``.
+    Attributes: ``path``, ``meta`` (scene.json), ``rig``, ``calibration_path`` (the file the
+    rig was read from: ``calibration.toml``, or a Pose2Sim trial's ``calibration/Calib*.toml``),
+    ``camera_names``, ``fps``, ``n_frames`` (frames available), ``dropped``, ``bayer``.
     """
 
     path: Path
     meta: dict
     rig: object
+    calibration_path: Path | None = None
 
     @property
     def camera_names(self) -> list[str]:
@@ -408,14 +413,36 @@ def load_scene(path) -> Scene:
     meta = _read_meta(mp) if mp.is_file() else {}
     cp = path / "calibration.toml"
     if not cp.is_file():
-        raise SceneError(f"missing file: {cp}")
+        cp = _trial_calibration(path, cp)
     rig = load_calibration(cp)
     if "cameras" not in meta or "fps" not in meta:
-        meta = {**_derive_meta(path, rig, meta), **meta}
+        meta = {**_derive_meta(path, rig, meta, cp), **meta}
     missing = [n for n in meta["cameras"] if n not in rig]
     if missing:
         raise SceneError(f"{mp}: field 'cameras': no calibration for camera(s) {missing} in {cp}")
-    return Scene(path, meta, rig.select(meta["cameras"]) if hasattr(rig, "select") else rig)
+    return Scene(path, meta, rig.select(meta["cameras"]) if hasattr(rig, "select") else rig, cp)
+
+
+def _trial_calibration(path: Path, scene_calib: Path) -> Path:
+    """The calibration of a Pose2Sim trial folder (:mod:`ambicap.io.pose2sim`); SceneError when there is none."""
+    from .pose2sim import find_trial_calibration, session_trials, trial_summary
+
+    found = find_trial_calibration(path)
+    if found is None:
+        raise SceneError(
+            f"missing file: {scene_calib} (nor is {path} a Pose2Sim trial: no calibration/Calib*.toml in it"
+            + (" or its parents)" if (path / "Config.toml").is_file() else ")")
+        )
+    if not (path / "videos").is_dir() and not (path / "images").is_dir():
+        trials = session_trials(path)
+        if trials:
+            raise SceneError(
+                f"{path} is a Pose2Sim session of {len(trials)} trial(s) ({trial_summary(trials)}): "
+                "give one trial folder, or all of them to ambicap batch"
+            )
+        raise SceneError(f"missing folder: {path / 'videos'} (the videos of the Pose2Sim trial {path})")
+    log.info("%s: Pose2Sim trial, calibration %s", path, found)
+    return found
 
 
 def _read_meta(mp: Path) -> dict:
@@ -505,7 +532,7 @@ def _check_distinct_files(where, key: str, files: Mapping[str, str]) -> None:
         seen[name] = cam
 
 
-def _derive_meta(path: Path, rig, meta: dict) -> dict:
+def _derive_meta(path: Path, rig, meta: dict, calib_path: Path) -> dict:
     """Cameras, frame rate and length of a scene folder from its files (no ``scene.json``, or one without them)."""
     videos_dir, images_dir = path / "videos", path / "images"
     fmt = meta.get("format") or ("video" if videos_dir.is_dir() or not images_dir.is_dir() else "images")
@@ -521,7 +548,7 @@ def _derive_meta(path: Path, rig, meta: dict) -> dict:
     wanted = list(meta["cameras"]) if "cameras" in meta else list(rig.names)
     pairs = _matching_files(wanted, files)
     if not pairs:
-        raise SceneError(f"{where}: no file matches a camera of {path / 'calibration.toml'} (cameras {wanted})")
+        raise SceneError(f"{where}: no file matches a camera of {calib_path} (cameras {wanted})")
     by_camera = {cam: files[j] for cam, j in pairs}
     cameras = [c for c in wanted if c in by_camera]
     derived: dict = {"cameras": cameras, "format": fmt, "bayer": None, "dropped": {}, "complete": True}
