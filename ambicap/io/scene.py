@@ -441,7 +441,7 @@ def _trial_calibration(path: Path, scene_calib: Path) -> Path:
                 "give one trial folder, or all of them to ambicap batch"
             )
         raise SceneError(f"missing folder: {path / 'videos'} (the videos of the Pose2Sim trial {path})")
-    log.info("%s: Pose2Sim trial, calibration %s", path, found)
+    log.debug("%s: Pose2Sim trial, calibration %s", path, found)
     return found
 
 
