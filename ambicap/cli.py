@@ -210,7 +210,7 @@ def _open_track_inputs(args):
         raise UsageError("give either SCENE_DIR or --calib with --videos, not both")
     if not args.scene and not (args.calib and args.videos):
         raise UsageError("give a scene folder, or --calib FILE --videos V1 V2 [...]")
-    return open_for_tracking(
+    inp, reopen = open_for_tracking(
         scene=args.scene,
         calib=args.calib,
         videos=args.videos,
@@ -219,6 +219,30 @@ def _open_track_inputs(args):
         frames=args.frames,
         bayer=args.bayer,
     )
+    sync, offsets_text = getattr(args, "sync", None), getattr(args, "offsets", None)
+    if not sync and not offsets_text:
+        return inp, reopen
+    from ambicap.io.sync import estimate_offsets, parse_offsets
+
+    try:
+        if offsets_text:
+            offsets = parse_offsets(offsets_text, inp.camera_names)
+        else:
+            found = estimate_offsets(reopen, inp.camera_names, inp.fps, inp.common_length)
+            print(found.line())
+            offsets, inp.sync = found.offsets, found.describe()
+        inp.set_offsets(offsets)
+    except BaseException:
+        inp.close()
+        raise
+    print("frame offsets: " + ", ".join(f"{c}={d:+d}" for c, d in offsets.items()))
+
+    def reopen_shifted(selection):
+        again = reopen(selection)
+        again.set_offsets(offsets)
+        return again
+
+    return inp, reopen_shifted
 
 
 def _cmd_track(args: argparse.Namespace) -> int:
@@ -228,6 +252,12 @@ def _cmd_track(args: argparse.Namespace) -> int:
     # option errors before any file is opened
     config = _tracker_config(args)
     parse_frames(args.frames)
+    if args.sync and args.offsets:
+        raise UsageError("give either --sync auto or --offsets, not both")
+    if args.offsets:
+        from ambicap.io.sync import parse_offsets
+
+        parse_offsets(args.offsets)
     if args.background_frames < 1:
         raise UsageError(f"--background-frames must be at least 1, not {args.background_frames}")
     if not args.smooth_cutoff > 0 or args.smooth_cutoff == float("inf"):
@@ -365,6 +395,18 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
         default=25,
         metavar="N",
         help="without --background: learn the background from N frames spread over the clip (default 25)",
+    )
+    p.add_argument(
+        "--sync",
+        choices=("auto",),
+        help="cameras not started together: estimate a frame offset per camera from the motion they see "
+        "(cross-correlation over the first 10 s, offsets up to 2 s), print and use them",
+    )
+    p.add_argument(
+        "--offsets",
+        metavar="CAM=N,...",
+        help="frame offsets per camera, e.g. cam01=0,cam02=3: camera cam02's frame k+3 goes with frame k "
+        "(cameras left out: 0)",
     )
     p.add_argument("--realtime", action="store_true", help="drop frames to keep up with the input rate")
     p.add_argument("--no-video", action="store_true", help="skip the overlay videos")
@@ -562,6 +604,8 @@ _FIELD_OPTIONS = {
     "background": "--background",
     "holdout": "--holdout",
     "oracle": "--oracle",
+    "offsets": "--offsets",
+    "sync": "--sync",
     "inputs": "SCENE_OR_TRIAL",
     # TrackerConfig fields (ConfigError.field)
     "particles": "--particles",

@@ -37,6 +37,11 @@ folders have no rate of their own: ``fps=`` sets it (default: the videos'
 rate, else 30 Hz with a warning). Live cameras' time stamps are wall-clock
 seconds since the first frame.
 
+Cameras not started together: :meth:`MultiCameraInput.set_offsets` delivers
+camera c's frame ``k + offset_c`` with frame ``k`` (integer frames; the common
+length shrinks, frames with no counterpart at the ends are dropped);
+:mod:`ambicap.io.sync` estimates the offsets from the motion each camera sees.
+
 Bad frames
 ----------
 A frame that cannot be decoded, is all zero, or is not of the shape of the
@@ -178,20 +183,9 @@ class MultiCameraInput:
         self.mapping_how = mapping_how
         self._scene = scene
         self._calib_sizes = calib_sizes or {n: tuple(c.size) for n, c in zip(self.camera_names, rig)}
-        lengths = [s.n_frames for s in sources.values() if s.n_frames is not None]
-        self.common_length = None if live or not lengths else min(lengths)
-        self.start = frame_range.start
-        self.step = frame_range.step
-        stop = frame_range.stop
-        if self.common_length is not None:
-            if self.start >= self.common_length:
-                raise InputError(
-                    f"frame range starts at {self.start} but the inputs have {self.common_length} frames",
-                    field="frames",
-                )
-            stop = self.common_length if stop is None else min(stop, self.common_length)
-        self.stop = stop
-        self.n_frames = None if stop is None else len(range(self.start, stop, self.step))
+        self._frame_range = frame_range
+        self.sync: dict | None = None  # how the offsets were found (run.json), set by the caller
+        self.set_offsets({})
         self.stats = {n: _CamState() for n in self.camera_names}
         self._closed = False
         self._t0: float | None = None
@@ -199,6 +193,30 @@ class MultiCameraInput:
         # (decoding then overlaps the processing; same frames, same order).
         self.prefetch = True
         self._reader_thread = None
+
+    def set_offsets(self, offsets: Mapping[str, int]) -> None:
+        """Deliver camera c's frame ``k + offsets[c]`` with frame ``k`` (cameras not started together).
+
+        ``k`` counts the frames of a camera with offset 0; frames with no counterpart
+        in every camera (at the ends) are dropped: ``k`` runs over
+        ``[max(0, -min offset), min_c(n_c - offset_c))``, the frame range applied within.
+        """
+        self.offsets = {n: int(offsets.get(n, 0)) for n in self.camera_names}
+        lengths = [s.n_frames - self.offsets[n] for n, s in self._sources.items() if s.n_frames is not None]
+        self.common_length = None if self.live or not lengths else min(lengths)
+        first = max(0, -min(self.offsets.values()))
+        fr = self._frame_range
+        self.start, self.step, stop = max(fr.start, first), fr.step, fr.stop
+        if self.common_length is not None:
+            if self.start >= self.common_length:
+                shifted = f" with the offsets {self.offsets}" if any(self.offsets.values()) else ""
+                raise InputError(
+                    f"frame range starts at {self.start} but the inputs have {self.common_length} frames{shifted}",
+                    field="offsets" if shifted else "frames",
+                )
+            stop = self.common_length if stop is None else min(stop, self.common_length)
+        self.stop = stop
+        self.n_frames = None if stop is None else len(range(self.start, stop, self.step))
 
     # -------------------------------------------------------------- describe
     @property
@@ -227,6 +245,8 @@ class MultiCameraInput:
                 "common_length": self.common_length,
             },
             "bayer": self.bayer,
+            "offsets": dict(self.offsets),
+            "sync": self.sync,
         }
 
     def summary(self) -> dict:
@@ -265,7 +285,7 @@ class MultiCameraInput:
             log.warning("camera %s: %d frames so far %s (last at frame %d)", cam, count, what, index)
 
     def _read_one(self, cam: str, index: int):
-        img, status = self._sources[cam].read(index)
+        img, status = self._sources[cam].read(index + self.offsets[cam])
         if status == "ok" and img is not None and not img.any():
             status = "black"
         return img, status
