@@ -10,7 +10,7 @@ import pytest
 from ambicap.body import BodyModel
 from ambicap.cli import main
 from ambicap.io import InputError, open_inputs
-from ambicap.io.sync import motion_signal, offsets_by_correlation, parse_offsets
+from ambicap.io.sync import clean_signal, motion_signal, offsets_by_correlation, parse_offsets
 from ambicap.synth.scene import SceneConfig, generate_scene
 
 MODEL = BodyModel()
@@ -22,10 +22,10 @@ def irregular_states(n, seed=0):
     """Arms and legs moving by smoothed random amounts, so the motion is not periodic."""
     rng = np.random.default_rng(seed)
     x = np.tile(MODEL.default_state(), (n, 1))
-    x[:, 0] = np.cumsum(rng.uniform(0.0, 0.03, n))
+    x[:, 0] = np.cumsum(rng.uniform(0.0, 0.05, n))
     kernel = np.ones(4) / 4
     for dof in ("l_shoulder_flex", "r_shoulder_flex", "l_hip_flex", "r_elbow"):
-        x[:, MODEL.dof_index[dof]] = np.convolve(rng.normal(0, 0.5, n), kernel, mode="same")
+        x[:, MODEL.dof_index[dof]] = np.convolve(rng.normal(0, 1.0, n), kernel, mode="same")
     return x
 
 
@@ -77,7 +77,9 @@ def test_sync_auto_finds_the_shift(scene, tmp_path, shift, capsys):
     assert f"cam02={shift:+d}" in printed, printed
     inputs = json.loads((out / "run.json").read_text())["inputs"]
     assert inputs["offsets"] == {"cam01": 0, "cam02": shift}
-    assert inputs["sync"]["method"] == "motion-energy cross-correlation" and inputs["sync"]["peaks"]["cam02"] > 0.5
+    assert inputs["sync"]["method"] == "motion-energy cross-correlation" and inputs["sync"]["peaks"]["cam02"] > 0.5, (
+        inputs["sync"]
+    )
 
 
 def test_offsets_line_up_the_frames(scene, tmp_path):
@@ -156,3 +158,20 @@ def test_parse_offsets_without_cameras():
     assert parse_offsets("cam01=0, cam02=-4") == {"cam01": 0, "cam02": -4}
     with pytest.raises(InputError):
         parse_offsets("cam01=1.5")
+
+
+def test_clean_signal_removes_key_frame_spikes():
+    rng = np.random.default_rng(1)
+    motion = np.convolve(rng.normal(size=90), np.ones(3) / 3, mode="same")
+    spiky = motion.copy()
+    spiky[::12] += 20.0  # a codec's key frame every 12 frames
+    offsets, _ = offsets_by_correlation({"a": clean_signal(spiky[:80], 25), "b": clean_signal(spiky[5:85], 25)}, 30)
+    assert offsets["b"] == -5
+
+
+@pytest.mark.bench
+def test_eval_sync_smoke(capsys):
+    from benchmarks import eval_sync
+
+    assert eval_sync.main(["--smoke"]) == 0
+    assert "shifted" in capsys.readouterr().out

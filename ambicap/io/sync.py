@@ -8,7 +8,9 @@ Each camera's video is reduced to a 1-D *motion energy* signal
 
 of its frames ``g_c`` converted to grey and downscaled to about
 ``width`` = 160 pixels wide (area averaging, which also suppresses sensor
-noise). A person who moves is seen moving by every camera at the same
+noise), then cleaned (:func:`clean_signal`: a 3-frame running median removes
+the spikes of a codec's key frames, subtracting a 1 s running mean removes
+slow trends). A person who moves is seen moving by every camera at the same
 instants, so the signals of two cameras are alike up to a shift; the shift
 is the frame offset. ``e_c`` is standardised (zero mean, unit deviation over
 its valid samples; a missing frame gives no sample) and the offset of camera
@@ -46,11 +48,12 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.ndimage import median_filter, uniform_filter1d
 
 from .errors import InputError
 from .naming import normalise_name
 
-__all__ = ["SyncResult", "estimate_offsets", "motion_signal", "offsets_by_correlation", "parse_offsets"]
+__all__ = ["SyncResult", "clean_signal", "estimate_offsets", "motion_signal", "offsets_by_correlation", "parse_offsets"]
 
 log = logging.getLogger("ambicap")
 
@@ -109,6 +112,26 @@ def motion_signal(frames: Iterable[np.ndarray | None], width: int = 160) -> np.n
         )
         previous = grey
     return np.asarray(out, float)
+
+
+def clean_signal(e: np.ndarray, window: int) -> np.ndarray:
+    """Motion energy ready for correlation: single-frame spikes removed, slow trends removed.
+
+    A running median of 3 frames removes the spike that a video codec's key frame
+    puts into every difference (a period of its group of pictures, e.g. 12 frames,
+    that would otherwise correlate at multiples of it); subtracting a running mean
+    of ``window`` frames (about 1 s) removes slow changes (lighting drift, a
+    subject walking nearer) that give broad, misleading correlation. NaN stays NaN.
+    """
+    e = np.asarray(e, float)
+    valid = np.isfinite(e)
+    if valid.sum() < 3:
+        return e.copy()
+    t = np.arange(len(e))
+    filled = np.interp(t, t[valid], e[valid])
+    filled = median_filter(filled, size=3, mode="mirror")  # mirror: a spike at an end is removed too
+    filled = filled - uniform_filter1d(filled, size=max(3, int(window)), mode="mirror")
+    return np.where(valid, filled, np.nan)
 
 
 def _standardise(e: np.ndarray) -> np.ndarray:
@@ -187,7 +210,7 @@ def estimate_offsets(
                 frames[c].append(images.get(c))
     finally:
         inp.close()
-    signals = {c: motion_signal(frames[c]) for c in camera_names}
+    signals = {c: clean_signal(motion_signal(frames[c]), round(fps)) for c in camera_names}
     max_offset = max(1, round(max_offset_s * fps))
     offsets, peaks = offsets_by_correlation(signals, max_offset)
     result = SyncResult(offsets, peaks, camera_names[0], n, min(max_offset, n // 3))
