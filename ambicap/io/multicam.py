@@ -558,7 +558,7 @@ def open_inputs(
             except SceneError as e:
                 raise InputError(str(e), field="scene") from None
             scene_path = str(sc.path)
-            calib_path = sc.path / "calibration.toml"
+            calib_path = sc.calibration_path or sc.path / "calibration.toml"
             full_rig = sc.rig
             bayer = sc.bayer
             fps = sc.fps if fps is None else fps
