@@ -181,15 +181,24 @@ class RandomWalk:
 
     @classmethod
     def for_model(
-        cls, model, scale: float = 1.0, translation: float = TRANSLATION_VARIANCE, rotation: float = ROTATION_VARIANCE
-    ) -> RandomWalk:
-        """Table 2 dynamics for a :class:`~ambicap.body.BodyModel` (variances times ``scale``)."""
+        cls,
+        model,
+        scale: float = 1.0,
+        translation: float = TRANSLATION_VARIANCE,
+        rotation: float = ROTATION_VARIANCE,
+        **fields,
+    ):
+        """Table 2 dynamics for a :class:`~ambicap.body.BodyModel` (variances times ``scale``).
+
+        ``fields`` are further fields of a subclass (e.g. ``damping`` of :class:`ConstantVelocity`).
+        """
         return cls(
             table2_variances(model, translation, rotation),
             model.is_circular.copy(),
             model.lower.copy(),
             model.upper.copy(),
             scale,
+            **fields,
         )
 
     @property
@@ -286,25 +295,6 @@ class ConstantVelocity(RandomWalk):
         if not 0.0 <= float(self.damping) <= 1.0:
             raise ValueError(f"damping must be in [0, 1], not {self.damping!r}")
         self.reset()
-
-    @classmethod
-    def for_model(
-        cls,
-        model,
-        scale: float = 1.0,
-        translation: float = TRANSLATION_VARIANCE,
-        rotation: float = ROTATION_VARIANCE,
-        damping: float = 0.5,
-    ) -> ConstantVelocity:
-        """Table 2 variances times ``scale``, drift damped by ``damping``."""
-        return cls(
-            table2_variances(model, translation, rotation),
-            model.is_circular.copy(),
-            model.lower.copy(),
-            model.upper.copy(),
-            scale,
-            damping,
-        )
 
     def reset(self) -> None:
         self.velocity = np.zeros(self.dim)

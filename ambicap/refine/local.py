@@ -106,7 +106,6 @@ class _Camera:
     index: int
     focal: float
     distance: np.ndarray  # (H, W) float32, px to the nearest foreground pixel
-    origin: np.ndarray  # (2,) pixel (u, v) of the distance image's first column and row
     samples: np.ndarray  # (Ns, 2) foreground samples, px
 
 
@@ -154,7 +153,7 @@ class LocalRefiner:
             samples = observation.foreground[c]
             if len(samples) > self.config.n_coverage:
                 samples = samples[:: int(np.ceil(len(samples) / max(1, self.config.n_coverage)))]
-            out.append(_Camera(c, float(cam.K[0, 0]), distance, np.zeros(2), samples))
+            out.append(_Camera(c, float(cam.K[0, 0]), distance, samples))
         return out
 
     def _targets(self, state: np.ndarray, hypotheses: Sequence) -> dict[str, np.ndarray]:
@@ -186,7 +185,7 @@ class LocalRefiner:
     def residuals(
         self, states: np.ndarray, cameras: list[_Camera], observation: Observation, targets: dict, reference: np.ndarray
     ) -> np.ndarray:
-        """Residuals ``(K, R)`` of a cloud ``(K, D)`` (module docstring)."""
+        """Residuals ``(K, R)`` of a cloud ``(K, D)`` (module docstring); ``reference`` is (D,) or (K, D)."""
         cfg = self.config
         model = self.model
         states = np.atleast_2d(states)
@@ -199,7 +198,7 @@ class LocalRefiner:
         for cam in cameras:
             cm = observation.rig[cam.index]
             uv, z = cm.project(world, return_depth=True)
-            d = _bilinear(cam.distance, uv - cam.origin)
+            d = _bilinear(cam.distance, uv)
             r = _robust(d * np.abs(z) / (cam.focal * cfg.sigma_silhouette))
             out.append(r / np.sqrt(world.shape[1]))
             if len(cam.samples):
@@ -302,7 +301,8 @@ class LocalRefiner:
         The prior term is measured from each start itself, so that the starts compete on the images alone.
         """
         starts = self._leg_starts(x)
-        costs = [float(np.sum(self.residuals(s[None], cameras, observation, targets, s)[0] ** 2)) for s in starts]
+        # One cloud; each start is its own reference, so the prior term is zero for all of them.
+        costs = np.sum(self.residuals(starts, cameras, observation, targets, starts) ** 2, axis=1)
         best = int(np.argmin(costs))
         if best != 0 and costs[best] < (1.0 - self.config.restart_margin) * costs[0]:
             return starts[best]
