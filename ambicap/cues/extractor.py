@@ -144,6 +144,8 @@ class FrameCues:
     facing : (3,) horizontal unit vector (world) of the subject's front from the face cue
         (:mod:`ambicap.cues.facing`), or None when it cannot be told; ``facing_confidence`` its
         weight (0 = unknown; about 0.3 and more for a face seen by one camera and hair by another).
+    keypoints2d : per camera :class:`~ambicap.cues.keypoints2d.Keypoints2D` of a learned detector
+        (working-size pixels) or None; empty when no detector runs (the paper's cues alone).
     """
 
     silhouettes: list
@@ -157,6 +159,7 @@ class FrameCues:
     apex_2d: list = field(default_factory=list)
     facing: np.ndarray | None = None
     facing_confidence: float = 0.0
+    keypoints2d: list = field(default_factory=list)
 
     @property
     def best(self) -> Hypothesis | None:
