@@ -75,6 +75,9 @@ class BackgroundParams:
     sigma_min : floor of the noise level, DN.
     rate : running-average rate ``rho`` of the update.
     min_area_frac : smallest kept component, as a fraction of the image area.
+    shadow_texture : a shadow candidate where the background's texture is lost is foreground
+        (:func:`shadow_texture_check`); ``texture_noise`` (in ``sigma_min``) is the noise level
+        it assumes, ``ncc_min`` the correlation below which the texture counts as lost.
     """
 
     def __init__(
@@ -87,6 +90,9 @@ class BackgroundParams:
         sigma_min=4.0,
         rate=0.03,
         min_area_frac=0.0008,
+        shadow_texture=True,
+        texture_noise=0.5,
+        ncc_min=0.3,
     ):
         self.tau_cd = float(tau_cd)
         self.tau_d = float(tau_d)
@@ -96,6 +102,9 @@ class BackgroundParams:
         self.sigma_min = float(sigma_min)
         self.rate = float(rate)
         self.min_area_frac = float(min_area_frac)
+        self.shadow_texture = bool(shadow_texture)
+        self.texture_noise = float(texture_noise)
+        self.ncc_min = float(ncc_min)
 
 
 # Single-threaded on purpose: numba's worker threads spin after a parallel
@@ -127,6 +136,7 @@ def _classify(frame, wb, bg, gain, inv_sigma, lut, tau_cd, tau_d, alpha_lo, alph
             dd = (d0 * d0 + d1 * d1 + d2 * d2) * s2
             ee = e0 * e0 + e1 * e1 + e2 * e2
             f = False
+            shadow = False
             if dd > tcd2:
                 if ee < emin2:
                     f = dd > td2
@@ -140,7 +150,9 @@ def _classify(frame, wb, bg, gain, inv_sigma, lut, tau_cd, tau_d, alpha_lo, alph
                         f = True
                     elif (a < alpha_lo or a > alpha_hi) and dd > td2:
                         f = True
-            fg[v, u] = 255 if f else 0
+                    elif a < 1.0 and dd > td2:
+                        shadow = True
+            fg[v, u] = 255 if f else (1 if shadow else 0)
             q = ((np.int32(i0) >> 3) << 10) | ((np.int32(i1) >> 3) << 5) | (np.int32(i2) >> 3)
             skin[v, u] = lut[q] if f else 0
 
@@ -164,6 +176,42 @@ def _update(frame, wb, bg, var, inv_sigma, keep, rate, var_min, row0, row_step):
             nv = nv if nv > var_min else var_min
             var[v, u] = nv
             inv_sigma[v, u] = 1.0 / np.sqrt(nv)
+
+
+def shadow_texture_check(frame, wb, bg, gain, fg, noise: float, ncc_min: float, win: int = 7) -> None:
+    """Turn the shadow candidates (``fg == 1``) whose background texture is lost into foreground (255), in place.
+
+    A cast shadow scales the surface, ``I = alpha E``, so within a small window the frame's grey
+    values stay correlated with the background's: normalised cross-correlation
+    ``ncc = cov(I, E) / sqrt(var(I) var(E))`` near 1. A dark object of the background's hue
+    (dark trousers on a brown floor, dark hair on grey) replaces the texture: ncc near 0. Only
+    where the background has texture (``var(E) > (2 noise)^2`` over the window) can the two be
+    told apart; elsewhere the candidate stays background (the shadow rule of the module docstring).
+    The remaining candidates are set to 0.
+    """
+    cand = fg == 1
+    if not cand.any():
+        return
+    ys, xs = np.nonzero(cand)
+    h, w = fg.shape
+    r = win // 2 + 1
+    y0, y1 = max(0, ys.min() - r), min(h, ys.max() + r + 1)
+    x0, x1 = max(0, xs.min() - r), min(w, xs.max() + r + 1)
+    g = np.asarray(wb, np.float32) * np.float32(1.0 / 3.0)
+    im = frame[y0:y1, x0:x1].astype(np.float32) @ g
+    e = bg[y0:y1, x0:x1] @ (g * np.asarray(gain, np.float32))
+    k = (win, win)
+    mi, me = cv2.blur(im, k), cv2.blur(e, k)
+    vi = cv2.blur(im * im, k) - mi * mi
+    ve = cv2.blur(e * e, k) - me * me
+    cov = cv2.blur(im * e, k) - mi * me
+    textured = ve > 4.0 * noise * noise
+    ncc = cov / np.sqrt(np.maximum(vi * ve, 1e-6))
+    lost = textured & (ncc < ncc_min)
+    sub = fg[y0:y1, x0:x1]
+    c = sub == 1
+    sub[c & lost] = 255
+    sub[c & ~lost] = 0
 
 
 def masked_median(stack: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
@@ -327,6 +375,18 @@ class BackgroundModel:
         if k == 1 or k in (3, 5, 9) or (k == n) or (k % every == 0 and k < n):
             self.initialise(self._boot)
 
+    def overwrite(self, mask: np.ndarray, values: np.ndarray, sigma: float) -> None:
+        """Set the model to ``values`` (H, W, 3) where ``mask`` (H, W bool), with noise level at least ``sigma`` DN.
+
+        For pixels whose background was guessed rather than seen (:mod:`ambicap.cues.segmentation`).
+        """
+        m = np.asarray(mask, bool)
+        if not m.any():
+            return
+        self.bg[m] = np.asarray(values, np.float32)[m]
+        self.var[m] = np.maximum(self.var[m], np.float32(sigma) ** 2)
+        self.inv_sigma = (1.0 / np.sqrt(self.var)).astype(np.float32)
+
     # ------------------------------------------------------------ per frame
     def _drift_gains(self, frame: np.ndarray, wb: np.ndarray) -> np.ndarray:
         step = 12
@@ -378,6 +438,10 @@ class BackgroundModel:
             fg,
             skin,
         )
+        if p.shadow_texture:
+            shadow_texture_check(frame, wb, self.bg, self.gain, fg, p.sigma_min * p.texture_noise, p.ncc_min)
+        else:
+            fg[fg == 1] = 0
         return fg, skin
 
     def update(self, frame: np.ndarray, wb: np.ndarray, person: np.ndarray, rate: float | None = None) -> None:

@@ -37,6 +37,7 @@ from .facing import FacingParams, MotionFacing, SideVote, combine_facings, face_
 from .labelling import BlobTracker, Hypothesis, LabelParams, label_blobs
 from .plausibility import off_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
+from .segmentation import burned_in_mask, fill_holes, repair_burn_in, sweep_region
 from .skin import SkinModel
 
 __all__ = ["CueConfig", "CueExtractor", "FrameCues"]
@@ -111,6 +112,8 @@ class CueConfig:
     feedback: str = "lost"
     silhouette_check_m: float | None = 0.06
     facing: FacingParams | None = field(default_factory=FacingParams)
+    repair_burn_in: bool = True
+    fill_holes_m2: float = 0.01
 
     def __post_init__(self) -> None:
         if self.white_balance not in _WB_MODES:
@@ -332,12 +335,29 @@ class CueExtractor:
             if refine and len(stack) >= 3:
                 k = max(3, int(round(2 * cfg.person_margin_m * self._m2px[c])) | 1)
                 ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-                excl = []
+                excl, fgs = [], []
                 for s in small:
                     fg, _ = bgm.subtract(s, wb, self.skin_model.lut)
                     fg = clean_mask(fg, self._min_area(c))
+                    fgs.append(fg)
                     excl.append(cv2.dilate(fg, ker) > 0)
                 bgm.initialise(stack, exclude=np.stack(excl))
+                if cfg.repair_burn_in:
+                    self._repair_burn_in(c, fgs)
+
+    def _fill_holes(self, c: int, fg: np.ndarray) -> np.ndarray:
+        """Camera ``c``'s silhouette with its enclosed holes under ``CueConfig.fill_holes_m2`` filled."""
+        a = self.config.fill_holes_m2
+        return fg if a <= 0 else fill_holes(fg, int(a * self._m2px[c] ** 2))
+
+    def _repair_burn_in(self, c: int, foregrounds: list) -> None:
+        """Inpaint the person burned into camera ``c``'s learned background (:mod:`ambicap.cues.segmentation`)."""
+        bgm, m2px = self._bg[c], self._m2px[c]
+        region = sweep_region(foregrounds, int(round(0.3 * m2px)))
+        burned = burned_in_mask(bgm.bg, self.skin_model.lut, region, int(round(0.2 * m2px)))
+        if burned.any():
+            bgm.overwrite(burned, repair_burn_in(bgm.bg, burned), 2.0 * bgm.params.sigma_min)
+            log.info("camera %s: %d background pixels showed the person; inpainted", self.rig[c].name, burned.sum())
 
     @staticmethod
     def _body_center(fg: np.ndarray, roi) -> np.ndarray:
@@ -452,6 +472,7 @@ class CueExtractor:
             fg, skin = bgm.subtract(small, wb, self.skin_model.lut)
         with timer("cleanup"):
             fg, roi = clean_mask(fg, self._min_area(c), return_bbox=True)
+            fg = self._fill_holes(c, fg)
             cv2.bitwise_and(skin, fg, dst=skin)
             sil = fg.astype(np.float32)
             sil *= np.float32(1.0 / 255.0)

@@ -1,0 +1,122 @@
+"""Making silhouettes whole: the person burned into a background learned from the clip, and holes.
+
+Burned-in person
+----------------
+A background learned from frames of the clip itself (no empty frame) is a
+per-pixel temporal median (:func:`ambicap.cues.background.masked_median`).
+Where the person covers a pixel in more than half of the frames (a subject
+balancing on the spot: torso, shorts, the standing leg) the median *is* the
+person, and the masked second pass makes it worse, not better: the frames in
+which that pixel shows the wall are the ones the first model calls
+foreground, so they are the ones excluded. The silhouette then loses the
+torso in every frame, and the places the person left become "ghosts".
+
+The burned-in part is found in the learned background image ``E`` itself:
+
+    B = (P_skin(E) > 0.5  or  |E| dark)  and  inside R,
+
+where ``R`` is the region the person sweeps during the learning frames (the
+union of the first model's foreground, closed and with its holes filled) and
+``P_skin`` the skin model's probability (:mod:`ambicap.cues.skin`). Skin is
+not a colour of the room near the person in most scenes, so skin in the
+background near where the person moves is the person; dark pixels count only
+where they are enclosed by that skin (a closing of the skin part), which takes
+in dark shorts or hair without taking a dark floor. ``B`` is grown by a few
+pixels and filled by inpainting from its border (Telea, "An image inpainting
+technique based on the fast marching method", J. Graphics Tools 9(1), 2004,
+``cv2.inpaint``): the wall behind a torso is best guessed from the wall
+around it. Its noise level is raised (``B`` is a guess, not a measurement),
+and the running update of :class:`ambicap.cues.background.BackgroundModel`
+replaces the guess wherever the person later uncovers it.
+
+Holes
+-----
+:func:`fill_holes` fills the background components enclosed by the
+silhouette that are smaller than ``max_area`` pixels: a shirt the colour of
+the wall behind it leaves holes, while a real gap between an arm and the
+torso is usually larger. The area is set in metres at the subject distance
+by the caller.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+__all__ = ["burned_in_mask", "fill_holes", "repair_burn_in", "sweep_region"]
+
+
+def _skin_of(image: np.ndarray, lut: np.ndarray) -> np.ndarray:
+    im = np.clip(image, 0, 255).astype(np.int32)
+    q = ((im[..., 0] >> 3) << 10) | ((im[..., 1] >> 3) << 5) | (im[..., 2] >> 3)
+    return lut[q]
+
+
+def fill_holes(mask: np.ndarray, max_area: int) -> np.ndarray:
+    """``mask`` (0/255 uint8) with its enclosed background components under ``max_area`` pixels set to 255."""
+    if max_area <= 0 or not mask.any():
+        return mask
+    inv = cv2.bitwise_not(mask)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
+    if n <= 2:
+        return mask
+    h, w = mask.shape
+    x0, y0 = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
+    x1, y1 = x0 + stats[:, cv2.CC_STAT_WIDTH], y0 + stats[:, cv2.CC_STAT_HEIGHT]
+    # enclosed: does not touch the image border; small enough to be a hole, not a gap
+    hole = (x0 > 0) & (y0 > 0) & (x1 < w) & (y1 < h) & (stats[:, cv2.CC_STAT_AREA] <= max_area)
+    hole[0] = False
+    if not hole.any():
+        return mask
+    out = mask.copy()
+    out[hole[lab]] = 255
+    return out
+
+
+def sweep_region(foregrounds, close_px: int) -> np.ndarray:
+    """Where the person went during the learning frames: union of the (H, W) masks, closed, holes filled (bool)."""
+    u = np.zeros(np.asarray(foregrounds[0]).shape, np.uint8)
+    for f in foregrounds:
+        u |= (np.asarray(f) > 0).astype(np.uint8)
+    u *= 255
+    k = max(3, int(close_px) | 1)
+    u = cv2.morphologyEx(u, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    return fill_holes(u, u.size) > 0
+
+
+def burned_in_mask(
+    bg: np.ndarray, lut: np.ndarray, region: np.ndarray, close_px: int, dark: float = 60.0, grow_px: int = 3
+) -> np.ndarray:
+    """Pixels of the learned background ``bg`` (H, W, 3) that show the person (bool); see the module docstring.
+
+    ``region``: the sweep region (bool); ``close_px``: closing diameter that joins the skin parts
+    and takes in what they enclose; ``dark``: |E| below which a pixel enclosed by skin counts.
+    """
+    skin = (_skin_of(bg, lut) > 127) & region
+    if not skin.any():
+        return np.zeros(region.shape, bool)
+    s8 = skin.astype(np.uint8) * 255
+    # only skin parts of some size: isolated skin-coloured speckles of the room are not a body
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(s8, connectivity=8)
+    big = stats[:, cv2.CC_STAT_AREA] >= max(20, (close_px * close_px) // 8)
+    big[0] = False
+    s8 = (big[lab] * 255).astype(np.uint8)
+    k = max(3, int(close_px) | 1)
+    closed = cv2.morphologyEx(s8, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))) > 0
+    bright = np.sqrt((np.asarray(bg, np.float32) ** 2).sum(axis=-1))
+    burned = (s8 > 0) | (closed & (bright < dark * np.sqrt(3.0)) & region)
+    if grow_px > 0:
+        g = 2 * int(grow_px) + 1
+        burned = cv2.dilate(burned.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (g, g))) > 0
+    return burned
+
+
+def repair_burn_in(bg: np.ndarray, burned: np.ndarray, radius: int = 5) -> np.ndarray:
+    """``bg`` (H, W, 3 float) with the ``burned`` pixels inpainted from their border (float32)."""
+    if not burned.any():
+        return np.asarray(bg, np.float32)
+    img = np.clip(bg, 0, 255).astype(np.uint8)
+    out = cv2.inpaint(img, burned.astype(np.uint8) * 255, int(radius), cv2.INPAINT_TELEA).astype(np.float32)
+    keep = ~burned
+    out[keep] = np.asarray(bg, np.float32)[keep]
+    return out

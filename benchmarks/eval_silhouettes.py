@@ -1,0 +1,363 @@
+"""Silhouettes against ground truth on every synthetic scene, and on the real sequence (issue 10).
+
+Synthetic scenes (both renderers): per camera and frame where the true mask
+has more than 50 pixels, IoU of a method's silhouette with
+``groundtruth/silhouettes/<camera>/NNNNNN.png`` (resized to the working size,
+nearest neighbour); per scene the mean and the 10th percentile. Scenes: the
+two of the independent renderer (``jumpturn2``, ``pointing3``) when present,
+the four of :mod:`benchmarks.eval_accuracy` (``walk``, ``drink``, ``reach``,
+``dance``) and four rendered here: ``clean`` and ``distractors`` (those of
+:mod:`benchmarks.bench_cues`: Bayer raw frames, noise 4 DN, lighting drift,
+skin-coloured distractors, an occluder, dropped frames), ``sleeves`` (short
+sleeves, skin-coloured distractors) and ``distant`` (cameras 6 m from the
+subject instead of 3.5 m).
+
+Methods, all at the working size (:func:`ambicap.cues.preprocess.working_size`)
+and with the same clean-up (:func:`ambicap.cues.background.clean_mask`):
+
+* ``ours``: the cue front end's silhouettes (:class:`ambicap.cues.CueExtractor`);
+* ``mog2``, ``knn``: OpenCV's ``BackgroundSubtractorMOG2`` / ``KNN``
+  (Zivkovic 2004, Zivkovic & van der Heijden 2006; shadow detection on,
+  shadows counted as background), taught the same frames as our model
+  (``--learn``: the clip's spread frames; else each scene's empty frames,
+  repeated), then run with their default learning rate.
+
+``--learn``: every method learns its background from 25 frames spread over
+the clip (as ``ambicap track`` does without empty frames) instead of the
+empty frames.
+
+Real sequence (``--real``; ``ambicap/data/real/pose2sim_balancing``, no
+empty frame: backgrounds from 25 frames spread over the clip): overlays of
+frames 10, 50 and 90 of cam01..cam04 per method
+(``<results>/<name>_real_<method>.png``, or ``--png-dir``), and with
+``--holdout`` the held-out camera IoU of ``ambicap evaluate`` (cam_03 held
+out, cam01 + cam02 tracked, seed 0).
+
+Run: .venv/bin/python -m benchmarks.eval_silhouettes [--frames 60] [--scenes walk,...] [--methods ours,mog2,knn]
+     [--learn] [--real] [--holdout] [--png-dir docs/images] [--name eval_silhouettes] [--smoke]
+Writes <results>/<name>.json and prints a Markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ambicap.cues import CueConfig, CueExtractor
+from ambicap.cues.background import clean_mask
+from ambicap.cues.preprocess import resize_to, to_bgr, working_size
+
+from ._common import mocap_scene, results_dir, set_smoke, write_json
+from .eval_accuracy import INDEPENDENT_SCENES, OWN_SCENES, scene_dirs
+
+FRAMES = 60
+LEARN_FRAMES = 25
+METHODS = ("ours", "mog2", "knn")
+#: scenes rendered here (SceneConfig overrides); "clean"/"distractors" as in benchmarks.bench_cues
+EXTRA_SCENES: dict[str, dict] = {
+    "clean": dict(n_cameras=2, noise_sigma=1.0, seed=1),
+    "distractors": dict(
+        n_cameras=2,
+        noise_sigma=4.0,
+        skin_distractors=True,
+        occluder="box",
+        bayer="BG",
+        lighting_drift=0.1,
+        color_drift=0.05,
+        drop_probability=0.05,
+        seed=2,
+    ),
+    "sleeves": dict(n_cameras=3, short_sleeves=True, skin_distractors=True, noise_sigma=3.0, seed=4),
+    "distant": dict(n_cameras=2, camera_radius=6.0, fov_deg=50.0, noise_sigma=2.0, seed=5),
+}
+ALL_SCENES = (*INDEPENDENT_SCENES, *OWN_SCENES, *EXTRA_SCENES)
+REAL_FRAMES = (10, 50, 90)
+
+
+def _scene_paths(names, frames: int, cache: Path) -> dict[str, Path]:
+    from ambicap.mocap import default_motion_path
+
+    out = scene_dirs([n for n in names if n not in EXTRA_SCENES], frames, cache)
+    for n in names:
+        if n in EXTRA_SCENES:
+            out[n] = mocap_scene(default_motion_path(), "full", frames, cache / n, fps=30.0, **EXTRA_SCENES[n])
+    return {n: out[n] for n in names if n in out}
+
+
+class OpenCVSubtractor:
+    """One camera's OpenCV background subtractor (``kind`` "mog2" or "knn") with our clean-up.
+
+    ``teach(frames)`` feeds frames as pure background (learning rate 1 for the
+    first, then a running average over them, repeated to at least 20 updates so
+    the mixture settles); ``__call__`` segments a frame at the default learning rate.
+    """
+
+    def __init__(self, kind: str, min_area: int):
+        if kind == "mog2":
+            self.sub = cv2.createBackgroundSubtractorMOG2(history=500, varThreshold=16, detectShadows=True)
+        elif kind == "knn":
+            self.sub = cv2.createBackgroundSubtractorKNN(history=500, dist2Threshold=400.0, detectShadows=True)
+        else:
+            raise ValueError(f"unknown OpenCV subtractor {kind!r}")
+        self.min_area = min_area
+
+    def teach(self, frames) -> None:
+        frames = list(frames)
+        reps = max(1, -(-20 // len(frames)))
+        k = 0
+        for _ in range(reps):
+            for f in frames:
+                self.sub.apply(f, learningRate=1.0 if k == 0 else 1.0 / (k + 1))
+                k += 1
+
+    def __call__(self, frame: np.ndarray) -> np.ndarray:
+        fg = self.sub.apply(frame)
+        fg = np.where(fg == 255, 255, 0).astype(np.uint8)  # 127 = shadow: background
+        return clean_mask(fg, self.min_area)
+
+
+def _small(frame: np.ndarray | None, bayer: str | None, box=(640, 480)) -> np.ndarray | None:
+    if frame is None:
+        return None
+    bgr = to_bgr(np.asarray(frame), bayer if np.asarray(frame).ndim == 2 else None)
+    return resize_to(bgr, working_size((bgr.shape[1], bgr.shape[0]), box))
+
+
+def _spread(n_total: int, n: int = LEARN_FRAMES) -> list[int]:
+    return list(range(0, n_total, max(1, n_total // n)))[:n]
+
+
+def run_methods(rig, names, bayer, fps, frame_iter, backgrounds, learn_frames, methods, config=None):
+    """Silhouettes of each method for each frame of ``frame_iter`` ((index, {camera: raw frame})).
+
+    ``backgrounds``: {camera: empty frame} or None; ``learn_frames``: per camera raw frames of the clip
+    to learn from (used when ``backgrounds`` is None). Yields (index, {method: [mask per camera or None]},
+    {method: ms}).
+    """
+    cfg = config or CueConfig(bayer=bayer, fps=fps)
+    ours = None
+    if "ours" in methods:
+        ours = CueExtractor(rig, cfg, backgrounds=backgrounds)
+        if backgrounds is None:
+            ours.learn_background([learn_frames[n] for n in names])
+    cv_subs: dict = {}
+    for m in methods:
+        if m == "ours":
+            continue
+        subs = []
+        for n in names:
+            teach = [backgrounds[n]] if backgrounds is not None else learn_frames[n]
+            small = [s for s in (_small(f, bayer) for f in teach) if s is not None]
+            w, h = small[0].shape[1], small[0].shape[0]
+            s = OpenCVSubtractor(m, max(8, int(cfg.background.min_area_frac * w * h)))
+            s.teach(small)
+            subs.append(s)
+        cv_subs[m] = subs
+    for i, fr in frame_iter:
+        out, ms = {}, {}
+        if ours is not None:
+            t0 = time.perf_counter()
+            cues = ours.process([fr[n] for n in names], t=i / fps)
+            ms["ours"] = 1e3 * (time.perf_counter() - t0)
+            out["ours"] = [None if s is None else s > 0.5 for s in cues.silhouettes]
+        for m, subs in cv_subs.items():
+            t0 = time.perf_counter()
+            masks = []
+            for c, n in enumerate(names):
+                small = _small(fr[n], bayer)
+                masks.append(None if small is None else subs[c](small) > 0)
+            ms[m] = 1e3 * (time.perf_counter() - t0)
+            out[m] = masks
+        yield i, out, ms
+
+
+def _config(bayer, fps, bg_set: dict | None) -> CueConfig:
+    from ambicap.cues.background import BackgroundParams
+
+    return CueConfig(bayer=bayer, fps=fps, background=BackgroundParams(**(bg_set or {})))
+
+
+def evaluate_scene(path: Path, frames: int, methods, learn: bool = False, bg_set: dict | None = None) -> dict:
+    """Per method: IoU mean, median, 10th percentile over camera-frames, and ms per frame."""
+    from ambicap.io.scene import load_scene
+
+    sc = load_scene(path)
+    names = sc.camera_names
+    learn_frames = None
+    if learn:
+        idx = set(_spread(min(sc.n_frames, frames)))
+        learn_frames = {n: [] for n in names}
+        for i, fr in sc.frames(stop=frames):
+            if i in idx:
+                for n in names:
+                    if fr[n] is not None:
+                        learn_frames[n].append(fr[n])
+    bgs = None if learn else sc.backgrounds()
+    ious: dict = {m: [] for m in methods}
+    times: dict = {m: [] for m in methods}
+    cfg = _config(sc.bayer, sc.fps, bg_set)
+    it = sc.frames(stop=frames)
+    for i, out, ms in run_methods(sc.rig, names, sc.bayer, sc.fps, it, bgs, learn_frames, methods, cfg):
+        for m, masks in out.items():
+            times[m].append(ms[m])
+            for c, n in enumerate(names):
+                gt, s = sc.silhouette(n, i), masks[c]
+                if gt is None or s is None or i in sc.dropped.get(n, []):
+                    continue
+                g = cv2.resize(gt.astype(np.uint8), s.shape[::-1], interpolation=cv2.INTER_NEAREST) > 0
+                if g.sum() > 50:
+                    ious[m].append((g & s).sum() / max(1, (g | s).sum()))
+    res = {}
+    for m in methods:
+        v = np.asarray(ious[m], float)
+        res[m] = {
+            "iou_mean": float(v.mean()) if len(v) else None,
+            "iou_median": float(np.median(v)) if len(v) else None,
+            "iou_p10": float(np.percentile(v, 10)) if len(v) else None,
+            "n": len(v),
+            "ms_per_frame": float(np.median(times[m])) if times[m] else None,
+        }
+    return res
+
+
+# ------------------------------------------------------------------ real sequence
+def _real_inputs():
+    from ambicap.io.multicam import open_inputs, real_sequence_path
+
+    p = real_sequence_path()
+    videos = [p / "videos" / f"cam0{i}.mp4" for i in range(1, 5)]
+    return open_inputs(calib=p / "calibration" / "Calib.toml", videos=videos)
+
+
+def real_overlays(methods, out_dir: Path, name: str, frames=REAL_FRAMES) -> dict[str, Path]:
+    """Overlay PNGs (rows: frames, columns: cam01..cam04; the silhouette in red) per method."""
+    from ambicap.cameras import CameraRig
+
+    inp = _real_inputs()
+    names = list(inp.camera_names)
+    raw = {n: [] for n in names}
+    for _, _, images in inp:
+        for n in names:
+            raw[n].append(images[n])
+    inp.close()
+    total = len(raw[names[0]])
+    learn = {n: [raw[n][i] for i in _spread(total)] for n in names}
+    rig = CameraRig([inp.rig[n] for n in names])
+    cfg = CueConfig(fps=inp.fps)
+    wanted = set(frames)
+    shown: dict = {m: {} for m in methods}
+    images: dict = {}
+    it = ((i, {n: raw[n][i] for n in names}) for i in range(total))
+    for i, out, _ in run_methods(rig, names, None, inp.fps, it, None, learn, methods, cfg):
+        if i in wanted:
+            images[i] = [_small(raw[n][i], None) for n in names]
+            for m in methods:
+                shown[m][i] = out[m]
+    paths = {}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    for m in methods:
+        rows = []
+        for i in frames:
+            tiles = []
+            for c in range(len(names)):
+                im = images[i][c].copy()
+                s = shown[m][i][c]
+                if s is not None:
+                    im[s] = (0.45 * im[s] + np.array([0, 0, 140])).astype(np.uint8)
+                    cnt, _ = cv2.findContours(s.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+                    cv2.drawContours(im, cnt, -1, (0, 255, 255), 1)
+                im = cv2.resize(im, (270, 480), interpolation=cv2.INTER_AREA)
+                cv2.putText(im, f"{names[c]} f{i}", (5, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1)
+                tiles.append(im)
+            rows.append(np.hstack(tiles))
+        p = out_dir / f"{name}_real_{m}.png"
+        cv2.imwrite(str(p), np.vstack(rows))
+        paths[m] = p
+    return paths
+
+
+def real_holdout(out: Path) -> float | None:
+    """``ambicap evaluate`` on the real sequence, cam_03 held out, cam01 + cam02 tracked: its held-out IoU."""
+    import contextlib
+    import io
+
+    from ambicap.cli import main as cli_main
+    from ambicap.io.multicam import real_sequence_path
+
+    p = real_sequence_path()
+    args = ["evaluate", "--calib", str(p / "calibration" / "Calib.toml"), "--videos"]
+    args += [str(p / "videos" / f"cam0{i}.mp4") for i in (1, 2, 3)]
+    args += ["--holdout", "cam_03", "--no-video", "--out", str(out)]
+    with contextlib.redirect_stdout(io.StringIO()):
+        cli_main(args)
+    run = json.loads((out / "run.json").read_text())
+    return run.get("holdout_iou") or (run.get("summary") or {}).get("holdout_iou")
+
+
+def table(results: dict, methods) -> str:
+    """Markdown table: per scene, per method IoU mean / p10."""
+    head = "| scene | " + " | ".join(f"{m} mean | {m} p10" for m in methods) + " |"
+    lines = [head, "|---|" + "---|---|" * len(methods)]
+    for s, r in results.items():
+        cells = []
+        for m in methods:
+            v = r.get(m, {})
+            cells += [
+                "-" if v.get("iou_mean") is None else f"{v['iou_mean']:.3f}",
+                "-" if v.get("iou_p10") is None else f"{v['iou_p10']:.3f}",
+            ]
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=FRAMES, help=f"frames per scene (default {FRAMES})")
+    ap.add_argument("--scenes", default=",".join(ALL_SCENES), help="comma list of scenes ('' for none)")
+    ap.add_argument("--methods", default=",".join(METHODS), help=f"comma list of {', '.join(METHODS)}")
+    ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes")
+    ap.add_argument("--learn", action="store_true", help="learn backgrounds from the clip, not the empty frames")
+    ap.add_argument("--real", action="store_true", help="overlays of the real sequence")
+    ap.add_argument("--holdout", action="store_true", help="held-out IoU of the real sequence (ambicap evaluate)")
+    ap.add_argument("--png-dir", type=Path, default=None, help="where the real overlays go (default <results>)")
+    ap.add_argument("--bg", action="append", default=[], metavar="KEY=VALUE", help="BackgroundParams override")
+    ap.add_argument("--name", default="eval_silhouettes")
+    ap.add_argument("--smoke", action="store_true", help="4 frames of the walk")
+    args = ap.parse_args(argv)
+    names = [s for s in args.scenes.split(",") if s]
+    methods = [m for m in args.methods.split(",") if m]
+    bad = [s for s in names if s not in ALL_SCENES] + [m for m in methods if m not in METHODS]
+    if bad:
+        ap.error(f"unknown scene or method: {', '.join(bad)}")
+    frames = args.frames
+    if args.smoke:
+        set_smoke(True)
+        frames, names = 4, ["walk"]
+    logging.basicConfig(level=logging.WARNING)
+    bg_set = {k: json.loads(v) for k, v in (kv.split("=", 1) for kv in args.bg)}
+    results: dict = {}
+    for name, path in _scene_paths(names, frames, args.scene_dir or results_dir() / "scenes_accuracy").items():
+        results[name] = evaluate_scene(path, frames, methods, learn=args.learn, bg_set=bg_set)
+        print(name, results[name], flush=True)
+    if results:
+        print(table(results, methods))
+    real: dict = {}
+    if args.real:
+        pngs = real_overlays(methods, args.png_dir or results_dir(), args.name)
+        real["overlays"] = {m: str(p) for m, p in pngs.items()}
+        print("overlays:", real["overlays"])
+    if args.holdout:
+        real["holdout_iou"] = real_holdout(results_dir() / f"{args.name}_holdout")
+        print(f"real sequence, held-out IoU (cam_03): {real['holdout_iou']}")
+    write_json(args.name, {"frames": frames, "learn": args.learn, "scenes": results, "real": real})
+    return results
+
+
+if __name__ == "__main__":
+    main()
