@@ -17,6 +17,7 @@ from benchmarks import (
     calib_boards,
     compare_filters,
     eval_accuracy,
+    eval_silhouettes,
     eval_tracking,
     refine_ablation,
 )
@@ -88,6 +89,12 @@ def test_eval_tracking(results, scenes):
 def test_eval_accuracy(results, scenes):
     eval_accuracy.main(["--smoke", "--scene-dir", str(scenes)])
     assert (results / "eval_accuracy.json").exists()
+
+
+def test_eval_silhouettes(results, scenes):
+    out = eval_silhouettes.main(["--smoke", "--learn", "--scene-dir", str(scenes)])
+    assert (results / "eval_silhouettes.json").exists()
+    assert set(out["walk"]) == {"ours", "mog2", "knn"}
 
 
 def test_refine_ablation(results):
