@@ -37,7 +37,7 @@ from .facing import FacingParams, MotionFacing, SideVote, combine_facings, face_
 from .labelling import BlobTracker, Hypothesis, LabelParams, label_blobs
 from .plausibility import off_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
-from .segmentation import burned_in_mask, fill_holes, repair_burn_in, sweep_region
+from .segmentation import burned_in_mask, fill_holes, protected_region, repair_burn_in, sweep_region
 from .skin import SkinModel
 
 __all__ = ["CueConfig", "CueExtractor", "FrameCues"]
@@ -114,6 +114,7 @@ class CueConfig:
     facing: FacingParams | None = field(default_factory=FacingParams)
     repair_burn_in: bool = True
     fill_holes_m2: float = 0.01
+    absorb_far_m: float | None = None
 
     def __post_init__(self) -> None:
         if self.white_balance not in _WB_MODES:
@@ -218,6 +219,7 @@ class CueExtractor:
         self._cams = list(rig.cameras)
         self._bg: list[BackgroundModel | None] = [None] * n
         self._wb: list[np.ndarray | None] = [None] * n
+        self._prev_image: list[np.ndarray | None] = [None] * n
         self._last_t: float | None = None
         self._frame_index = 0
         self._warned_boot = False
@@ -344,6 +346,16 @@ class CueExtractor:
                 bgm.initialise(stack, exclude=np.stack(excl))
                 if cfg.repair_burn_in:
                     self._repair_burn_in(c, fgs)
+
+    def _protected(self, c: int, v: _CameraCues) -> np.ndarray:
+        """Pixels camera ``c``'s background must not learn from this frame (:func:`protected_region`)."""
+        cfg = self.config
+        m2px = self._m2px[c]
+        margin = int(round(2 * cfg.person_margin_m * m2px))
+        prev, self._prev_image[c] = self._prev_image[c], v.image
+        if cfg.absorb_far_m is None or prev is None or prev.shape != v.image.shape:
+            prev = None
+        return protected_region(v.foreground, v.image, prev, margin, (cfg.absorb_far_m or 0.0) * m2px)
 
     def _fill_holes(self, c: int, fg: np.ndarray) -> np.ndarray:
         """Camera ``c``'s silhouette with its enclosed holes under ``CueConfig.fill_holes_m2`` filled."""
@@ -553,8 +565,7 @@ class CueExtractor:
         for c, v in enumerate(views):
             if v is None:
                 continue
-            k = max(3, int(round(2 * cfg.person_margin_m * self._m2px[c])) | 1)
-            person = cv2.dilate(v.foreground, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
+            person = self._protected(c, v)
             self._bg[c].update(v.image, v.wb, person)
         if cfg.adapt_skin and hyps:
             blobs = [[] if v is None else v.blobs for v in views]

@@ -120,3 +120,39 @@ def repair_burn_in(bg: np.ndarray, burned: np.ndarray, radius: int = 5) -> np.nd
     keep = ~burned
     out[keep] = np.asarray(bg, np.float32)[keep]
     return out
+
+
+def protected_region(
+    fg: np.ndarray, frame: np.ndarray, prev: np.ndarray | None, margin_px: int, far_px: float, still_dn: float = 12.0
+) -> np.ndarray:
+    """Where the background must not learn this frame (uint8, non-zero = protected).
+
+    The foreground near the subject (the largest component, its bounding box grown by
+    ``far_px``) is protected, dilated by ``margin_px``. Foreground farther away is protected
+    only where it moves (grey change over ``still_dn`` against the previous frame ``prev``):
+    a still one there is a ghost of the learning frames or someone standing in the back, which
+    the running average then absorbs; one who moves must not pull the model.
+    """
+    k = max(3, int(margin_px) | 1)
+    ker = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    if prev is None or not fg.any():
+        return cv2.dilate(fg, ker)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
+    if n <= 2:
+        return cv2.dilate(fg, ker)
+    big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    x, y, w, h = (int(v) for v in stats[big, :4])
+    f = int(far_px)
+    x0, y0, x1, y1 = x - f, y - f, x + w + f, y + h + f
+    sx, sy = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
+    ex, ey = sx + stats[:, cv2.CC_STAT_WIDTH], sy + stats[:, cv2.CC_STAT_HEIGHT]
+    far = (ex < x0) | (sx > x1) | (ey < y0) | (sy > y1)
+    far[0] = False
+    if not far.any():
+        return cv2.dilate(fg, ker)
+    near = fg.copy()
+    far_px_mask = far[lab]
+    near[far_px_mask] = 0
+    moving = cv2.absdiff(frame, prev).max(axis=-1) > still_dn
+    near[far_px_mask & moving] = 255
+    return cv2.dilate(near, ker)
