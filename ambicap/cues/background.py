@@ -178,7 +178,7 @@ def _update(frame, wb, bg, var, inv_sigma, keep, rate, var_min, row0, row_step):
             inv_sigma[v, u] = 1.0 / np.sqrt(nv)
 
 
-def shadow_texture_check(frame, wb, bg, gain, fg, noise: float, ncc_min: float, win: int = 7) -> None:
+def shadow_texture_check(frame, bg, fg, noise: float, ncc_min: float, win: int = 4) -> None:
     """Turn the shadow candidates (``fg == 1``) whose background texture is lost into foreground (255), in place.
 
     A cast shadow scales the surface, ``I = alpha E``, so within a small window the frame's grey
@@ -187,31 +187,36 @@ def shadow_texture_check(frame, wb, bg, gain, fg, noise: float, ncc_min: float, 
     (dark trousers on a brown floor, dark hair on grey) replaces the texture: ncc near 0. Only
     where the background has texture (``var(E) > (2 noise)^2`` over the window) can the two be
     told apart; elsewhere the candidate stays background (the shadow rule of the module docstring).
-    The remaining candidates are set to 0.
+    The remaining candidates are set to 0. The windows (``win`` pixels) are taken at half
+    resolution over the candidates' bounding box: 8x8 full-size pixels for a quarter of the work.
+    NCC ignores gains, so the white balance and the drift gains play no part.
     """
-    cand = fg == 1
-    if not cand.any():
+    cand = (fg == 1).view(np.uint8)
+    x, y, w, h = cv2.boundingRect(cand)
+    if w == 0 or h == 0:
         return
-    ys, xs = np.nonzero(cand)
-    h, w = fg.shape
-    r = win // 2 + 1
-    y0, y1 = max(0, ys.min() - r), min(h, ys.max() + r + 1)
-    x0, x1 = max(0, xs.min() - r), min(w, xs.max() + r + 1)
-    g = np.asarray(wb, np.float32) * np.float32(1.0 / 3.0)
-    im = frame[y0:y1, x0:x1].astype(np.float32) @ g
-    e = bg[y0:y1, x0:x1] @ (g * np.asarray(gain, np.float32))
+    H, W = fg.shape
+    x0, y0 = max(0, (x - 8) & ~1), max(0, (y - 8) & ~1)
+    x1, y1 = min(W, x + w + 8), min(H, y + h + 8)
+    x1, y1 = x0 + ((x1 - x0) // 2) * 2, y0 + ((y1 - y0) // 2) * 2
+    hw, hh = (x1 - x0) // 2, (y1 - y0) // 2
+    if hw < win or hh < win:
+        fg[fg == 1] = 0
+        return
+    im = cv2.cvtColor(np.ascontiguousarray(frame[y0:y1, x0:x1]), cv2.COLOR_BGR2GRAY)
+    im = cv2.resize(im, (hw, hh), interpolation=cv2.INTER_AREA).astype(np.float32)
+    e = cv2.cvtColor(np.ascontiguousarray(bg[y0:y1, x0:x1], np.float32), cv2.COLOR_BGR2GRAY)
+    e = cv2.resize(e, (hw, hh), interpolation=cv2.INTER_AREA)
     k = (win, win)
     mi, me = cv2.blur(im, k), cv2.blur(e, k)
     vi = cv2.blur(im * im, k) - mi * mi
     ve = cv2.blur(e * e, k) - me * me
     cov = cv2.blur(im * e, k) - mi * me
-    textured = ve > 4.0 * noise * noise
-    ncc = cov / np.sqrt(np.maximum(vi * ve, 1e-6))
-    lost = textured & (ncc < ncc_min)
+    lost = (ve > 4.0 * noise * noise) & (cov < ncc_min * np.sqrt(np.maximum(vi * ve, 1e-6)))
+    lost = cv2.resize(lost.view(np.uint8), (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST)
     sub = fg[y0:y1, x0:x1]
-    c = sub == 1
-    sub[c & lost] = 255
-    sub[c & ~lost] = 0
+    sub[(sub == 1) & (lost > 0)] = 255
+    fg[fg == 1] = 0
 
 
 def masked_median(stack: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
@@ -439,7 +444,7 @@ class BackgroundModel:
             skin,
         )
         if p.shadow_texture:
-            shadow_texture_check(frame, wb, self.bg, self.gain, fg, p.sigma_min * p.texture_noise, p.ncc_min)
+            shadow_texture_check(frame, self.bg, fg, p.sigma_min * p.texture_noise, p.ncc_min)
         else:
             fg[fg == 1] = 0
         return fg, skin

@@ -357,10 +357,10 @@ class CueExtractor:
             prev = None
         return protected_region(v.foreground, v.image, prev, margin, (cfg.absorb_far_m or 0.0) * m2px)
 
-    def _fill_holes(self, c: int, fg: np.ndarray) -> np.ndarray:
+    def _fill_holes(self, c: int, fg: np.ndarray, roi) -> np.ndarray:
         """Camera ``c``'s silhouette with its enclosed holes under ``CueConfig.fill_holes_m2`` filled."""
         a = self.config.fill_holes_m2
-        return fg if a <= 0 else fill_holes(fg, int(a * self._m2px[c] ** 2))
+        return fg if a <= 0 or roi is None else fill_holes(fg, int(a * self._m2px[c] ** 2), roi)
 
     def _repair_burn_in(self, c: int, foregrounds: list) -> None:
         """Inpaint the person burned into camera ``c``'s learned background (:mod:`ambicap.cues.segmentation`)."""
@@ -484,7 +484,7 @@ class CueExtractor:
             fg, skin = bgm.subtract(small, wb, self.skin_model.lut)
         with timer("cleanup"):
             fg, roi = clean_mask(fg, self._min_area(c), return_bbox=True)
-            fg = self._fill_holes(c, fg)
+            fg = self._fill_holes(c, fg, roi)
             cv2.bitwise_and(skin, fg, dst=skin)
             sil = fg.astype(np.float32)
             sil *= np.float32(1.0 / 255.0)

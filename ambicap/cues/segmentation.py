@@ -52,24 +52,37 @@ def _skin_of(image: np.ndarray, lut: np.ndarray) -> np.ndarray:
     return lut[q]
 
 
-def fill_holes(mask: np.ndarray, max_area: int) -> np.ndarray:
-    """``mask`` (0/255 uint8) with its enclosed background components under ``max_area`` pixels set to 255."""
-    if max_area <= 0 or not mask.any():
+def fill_holes(mask: np.ndarray, max_area: int, roi=None) -> np.ndarray:
+    """``mask`` (0/255 uint8) with its enclosed background components under ``max_area`` pixels set to 255.
+
+    ``roi``: (x0, y0, x1, y1) holding all of the mask's foreground (holes lie inside it), or None.
+    """
+    if max_area <= 0:
         return mask
-    inv = cv2.bitwise_not(mask)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
+    if roi is None:
+        if not mask.any():
+            return mask
+        x0, y0, x1, y1 = 0, 0, mask.shape[1], mask.shape[0]
+    else:
+        x0, y0, x1, y1 = (int(v) for v in roi)
+    # a frame of background around the box: what touches it is outside, not a hole
+    sub = cv2.copyMakeBorder(mask[y0:y1, x0:x1], 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
+    inv = cv2.bitwise_not(sub)
+    try:
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4, ltype=cv2.CV_16U)
+    except cv2.error:
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
     if n <= 2:
         return mask
-    h, w = mask.shape
-    x0, y0 = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
-    x1, y1 = x0 + stats[:, cv2.CC_STAT_WIDTH], y0 + stats[:, cv2.CC_STAT_HEIGHT]
-    # enclosed: does not touch the image border; small enough to be a hole, not a gap
-    hole = (x0 > 0) & (y0 > 0) & (x1 < w) & (y1 < h) & (stats[:, cv2.CC_STAT_AREA] <= max_area)
+    outside = int(lab[0, 0])
+    hole = stats[:, cv2.CC_STAT_AREA] <= max_area
     hole[0] = False
+    hole[outside] = False
     if not hole.any():
         return mask
     out = mask.copy()
-    out[hole[lab]] = 255
+    fill = hole[lab[1:-1, 1:-1]]
+    out[y0:y1, x0:x1][fill] = 255
     return out
 
 
