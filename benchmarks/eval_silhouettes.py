@@ -282,7 +282,7 @@ def real_overlays(methods, out_dir: Path, name: str, frames=REAL_FRAMES) -> dict
     return paths
 
 
-def real_holdout(out: Path) -> float | None:
+def real_holdout(out: Path, seed: int = 0) -> float | None:
     """``ambicap evaluate`` on the real sequence, cam_03 held out, cam01 + cam02 tracked: its held-out IoU."""
     import contextlib
     import io
@@ -293,7 +293,7 @@ def real_holdout(out: Path) -> float | None:
     p = real_sequence_path()
     args = ["evaluate", "--calib", str(p / "calibration" / "Calib.toml"), "--videos"]
     args += [str(p / "videos" / f"cam0{i}.mp4") for i in (1, 2, 3)]
-    args += ["--holdout", "cam_03", "--no-video", "--out", str(out)]
+    args += ["--holdout", "cam_03", "--no-video", "--out", str(out), "--seed", str(seed)]
     with contextlib.redirect_stdout(io.StringIO()):
         cli_main(args)
     run = json.loads((out / "run.json").read_text())
@@ -325,6 +325,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--learn", action="store_true", help="learn backgrounds from the clip, not the empty frames")
     ap.add_argument("--real", action="store_true", help="overlays of the real sequence")
     ap.add_argument("--holdout", action="store_true", help="held-out IoU of the real sequence (ambicap evaluate)")
+    ap.add_argument("--seeds", default="0", help="comma list of tracker seeds for --holdout (default 0)")
     ap.add_argument("--png-dir", type=Path, default=None, help="where the real overlays go (default <results>)")
     ap.add_argument("--bg", action="append", default=[], metavar="KEY=VALUE", help="BackgroundParams override")
     ap.add_argument("--name", default="eval_silhouettes")
@@ -353,8 +354,9 @@ def main(argv=None) -> dict:
         real["overlays"] = {m: str(p) for m, p in pngs.items()}
         print("overlays:", real["overlays"])
     if args.holdout:
-        real["holdout_iou"] = real_holdout(results_dir() / f"{args.name}_holdout")
-        print(f"real sequence, held-out IoU (cam_03): {real['holdout_iou']}")
+        seeds = [int(x) for x in args.seeds.split(",") if x]
+        real["holdout_iou"] = {s: real_holdout(results_dir() / f"{args.name}_holdout{s}", s) for s in seeds}
+        print(f"real sequence, held-out IoU (cam_03) per seed: {real['holdout_iou']}")
     write_json(args.name, {"frames": frames, "learn": args.learn, "scenes": results, "real": real})
     return results
 

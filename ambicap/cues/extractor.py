@@ -37,7 +37,14 @@ from .facing import FacingParams, MotionFacing, SideVote, combine_facings, face_
 from .labelling import BlobTracker, Hypothesis, LabelParams, label_blobs
 from .plausibility import off_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
-from .segmentation import burned_in_mask, fill_holes, protected_region, repair_burn_in, sweep_region
+from .segmentation import (
+    burned_in_mask,
+    fill_holes,
+    person_colour_ratio,
+    protected_region,
+    repair_burn_in,
+    sweep_region,
+)
 from .skin import SkinModel
 
 __all__ = ["CueConfig", "CueExtractor", "FrameCues"]
@@ -113,6 +120,7 @@ class CueConfig:
     silhouette_check_m: float | None = 0.06
     facing: FacingParams | None = field(default_factory=FacingParams)
     repair_burn_in: bool = True
+    person_colour_ratio: float | None = None
     fill_holes_m2: float = 0.01
     absorb_far_m: float | None = None
 
@@ -345,7 +353,7 @@ class CueExtractor:
                     excl.append(cv2.dilate(fg, ker) > 0)
                 bgm.initialise(stack, exclude=np.stack(excl))
                 if cfg.repair_burn_in:
-                    self._repair_burn_in(c, fgs)
+                    self._repair_burn_in(c, fgs, stack)
 
     def _protected(self, c: int, v: _CameraCues) -> np.ndarray:
         """Pixels camera ``c``'s background must not learn from this frame (:func:`protected_region`)."""
@@ -362,11 +370,25 @@ class CueExtractor:
         a = self.config.fill_holes_m2
         return fg if a <= 0 or roi is None else fill_holes(fg, int(a * self._m2px[c] ** 2), roi)
 
-    def _repair_burn_in(self, c: int, foregrounds: list) -> None:
+    def _repair_burn_in(self, c: int, foregrounds: list, frames: list) -> None:
         """Inpaint the person burned into camera ``c``'s learned background (:mod:`ambicap.cues.segmentation`)."""
         bgm, m2px = self._bg[c], self._m2px[c]
         region = sweep_region(foregrounds, int(round(0.3 * m2px)))
-        burned = burned_in_mask(bgm.bg, self.skin_model.lut, region, int(round(0.2 * m2px)))
+        ratio = None
+        if self.config.person_colour_ratio is not None:
+            # the person's colours from what the first model saw move, the room's from outside the sweep
+            person = np.concatenate([f[::2, ::2][m[::2, ::2] > 0] for f, m in zip(frames, foregrounds)])
+            room = bgm.bg[::2, ::2][~region[::2, ::2]]
+            if len(person) >= 200 and len(room) >= 200:
+                ratio = person_colour_ratio(person, room)
+        burned = burned_in_mask(
+            bgm.bg,
+            self.skin_model.lut,
+            region,
+            int(round(0.2 * m2px)),
+            ratio=ratio,
+            ratio_min=self.config.person_colour_ratio or 0.0,
+        )
         if burned.any():
             bgm.overwrite(burned, repair_burn_in(bgm.bg, burned), 2.0 * bgm.params.sigma_min)
             log.info("camera %s: %d background pixels showed the person; inpainted", self.rig[c].name, burned.sum())

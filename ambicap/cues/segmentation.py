@@ -43,7 +43,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["burned_in_mask", "fill_holes", "repair_burn_in", "sweep_region"]
+__all__ = ["burned_in_mask", "fill_holes", "person_colour_ratio", "protected_region", "repair_burn_in", "sweep_region"]
 
 
 def _skin_of(image: np.ndarray, lut: np.ndarray) -> np.ndarray:
@@ -97,15 +97,43 @@ def sweep_region(foregrounds, close_px: int) -> np.ndarray:
     return fill_holes(u, u.size) > 0
 
 
+def _q16(px: np.ndarray) -> np.ndarray:
+    p = np.clip(px, 0, 255).astype(np.int32)
+    return ((p[..., 0] >> 4) << 8) | ((p[..., 1] >> 4) << 4) | (p[..., 2] >> 4)
+
+
+def person_colour_ratio(person_px: np.ndarray, room_px: np.ndarray) -> np.ndarray:
+    """Likelihood ratio P(colour | person) / P(colour | room) over 16^3 BGR bins, (4096,) float32.
+
+    ``person_px``, ``room_px``: (N, 3) BGR samples; half a count per bin as prior, so colours
+    seen in neither have ratio near the ratio of the totals' priors.
+    """
+    hp = np.bincount(_q16(person_px).ravel(), minlength=4096).astype(np.float64) + 0.5
+    hr = np.bincount(_q16(room_px).ravel(), minlength=4096).astype(np.float64) + 0.5
+    return ((hp / hp.sum()) / (hr / hr.sum())).astype(np.float32)
+
+
 def burned_in_mask(
-    bg: np.ndarray, lut: np.ndarray, region: np.ndarray, close_px: int, dark: float = 60.0, grow_px: int = 3
+    bg: np.ndarray,
+    lut: np.ndarray,
+    region: np.ndarray,
+    close_px: int,
+    dark: float = 60.0,
+    grow_px: int = 3,
+    ratio: np.ndarray | None = None,
+    ratio_min: float = 4.0,
 ) -> np.ndarray:
     """Pixels of the learned background ``bg`` (H, W, 3) that show the person (bool); see the module docstring.
 
     ``region``: the sweep region (bool); ``close_px``: closing diameter that joins the skin parts
-    and takes in what they enclose; ``dark``: |E| below which a pixel enclosed by skin counts.
+    and takes in what they enclose; ``dark``: |E| below which a pixel enclosed by skin counts;
+    ``ratio``: optional :func:`person_colour_ratio` table: colours ``ratio_min`` times likelier on
+    the person than in the room count as the person too (clothes, not only skin).
     """
-    skin = (_skin_of(bg, lut) > 127) & region
+    skin = _skin_of(bg, lut) > 127
+    if ratio is not None:
+        skin |= ratio[_q16(bg)] > ratio_min
+    skin &= region
     if not skin.any():
         return np.zeros(region.shape, bool)
     s8 = skin.astype(np.uint8) * 255
