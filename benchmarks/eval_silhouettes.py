@@ -272,7 +272,7 @@ def real_overlays(methods, out_dir: Path, name: str, frames=REAL_FRAMES) -> dict
                     im[s] = (0.45 * im[s] + np.array([0, 0, 140])).astype(np.uint8)
                     cnt, _ = cv2.findContours(s.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
                     cv2.drawContours(im, cnt, -1, (0, 255, 255), 1)
-                im = cv2.resize(im, (216, 384), interpolation=cv2.INTER_AREA)
+                im = cv2.resize(im, (180, 320), interpolation=cv2.INTER_AREA)
                 cv2.putText(im, f"{names[c]} f{i}", (5, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1)
                 tiles.append(im)
             rows.append(np.hstack(tiles))

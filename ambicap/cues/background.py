@@ -178,7 +178,7 @@ def _update(frame, wb, bg, var, inv_sigma, keep, rate, var_min, row0, row_step):
             inv_sigma[v, u] = 1.0 / np.sqrt(nv)
 
 
-def shadow_texture_check(frame, bg, fg, noise: float, ncc_min: float, win: int = 4) -> None:
+def shadow_texture_check(frame, bg, fg, noise: float, ncc_min: float, win: int = 4, keep: bool = False) -> None:
     """Turn the shadow candidates (``fg == 1``) whose background texture is lost into foreground (255), in place.
 
     A cast shadow scales the surface, ``I = alpha E``, so within a small window the frame's grey
@@ -187,7 +187,7 @@ def shadow_texture_check(frame, bg, fg, noise: float, ncc_min: float, win: int =
     (dark trousers on a brown floor, dark hair on grey) replaces the texture: ncc near 0. Only
     where the background has texture (``var(E) > (2 noise)^2`` over the window) can the two be
     told apart; elsewhere the candidate stays background (the shadow rule of the module docstring).
-    The remaining candidates are set to 0. The windows (``win`` pixels) are taken at half
+    The remaining candidates are set to 0 (left at 1 with ``keep``). The windows (``win`` pixels) are taken at half
     resolution over the candidates' bounding box: 8x8 full-size pixels for a quarter of the work.
     NCC ignores gains, so the white balance and the drift gains play no part.
     """
@@ -201,7 +201,8 @@ def shadow_texture_check(frame, bg, fg, noise: float, ncc_min: float, win: int =
     x1, y1 = x0 + ((x1 - x0) // 2) * 2, y0 + ((y1 - y0) // 2) * 2
     hw, hh = (x1 - x0) // 2, (y1 - y0) // 2
     if hw < win or hh < win:
-        fg[fg == 1] = 0
+        if not keep:
+            fg[fg == 1] = 0
         return
     im = cv2.cvtColor(np.ascontiguousarray(frame[y0:y1, x0:x1]), cv2.COLOR_BGR2GRAY)
     im = cv2.resize(im, (hw, hh), interpolation=cv2.INTER_AREA).astype(np.float32)
@@ -216,7 +217,8 @@ def shadow_texture_check(frame, bg, fg, noise: float, ncc_min: float, win: int =
     lost = cv2.resize(lost.view(np.uint8), (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST)
     sub = fg[y0:y1, x0:x1]
     sub[(sub == 1) & (lost > 0)] = 255
-    fg[fg == 1] = 0
+    if not keep:
+        fg[fg == 1] = 0
 
 
 def masked_median(stack: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
@@ -405,7 +407,7 @@ class BackgroundModel:
         g = np.median(f[ok] / e[ok], axis=0)
         return np.clip(g, 0.5, 2.0).astype(np.float32)
 
-    def subtract(self, frame: np.ndarray, wb: np.ndarray, lut: np.ndarray):
+    def subtract(self, frame: np.ndarray, wb: np.ndarray, lut: np.ndarray, keep_shadows: bool = False):
         """Raw foreground mask and skin values of one frame.
 
         Parameters
@@ -444,8 +446,9 @@ class BackgroundModel:
             skin,
         )
         if p.shadow_texture:
-            shadow_texture_check(frame, self.bg, fg, p.sigma_min * p.texture_noise, p.ncc_min)
-        else:
+            noise = p.sigma_min * p.texture_noise
+            shadow_texture_check(frame, self.bg, fg, noise, p.ncc_min, keep=keep_shadows)
+        elif not keep_shadows:
             fg[fg == 1] = 0
         return fg, skin
 

@@ -122,6 +122,7 @@ class CueConfig:
     repair_burn_in: bool = True
     person_colour_ratio: float | None = None
     fill_holes_m2: float = 0.01
+    shadow_top: float | None = 0.5
     absorb_far_m: float | None = None
 
     def __post_init__(self) -> None:
@@ -365,6 +366,17 @@ class CueExtractor:
             prev = None
         return protected_region(v.foreground, v.image, prev, margin, (cfg.absorb_far_m or 0.0) * m2px)
 
+    def _shadows_above_feet(self, fg: np.ndarray, shadows: np.ndarray, roi) -> None:
+        """Shadow-like pixels in the top ``CueConfig.shadow_top`` of the silhouette's box are the person.
+
+        A person's cast shadow falls on the floor around the feet, at the bottom of the box; a
+        "shadow" on the head or torso is a dark part of the person of the background's hue.
+        """
+        x0, y0, x1, y1 = roi
+        yc = y0 + int(round(self.config.shadow_top * (y1 - y0)))
+        sub = fg[y0:yc, x0:x1]
+        sub[shadows[y0:yc, x0:x1]] = 255
+
     def _fill_holes(self, c: int, fg: np.ndarray, roi) -> np.ndarray:
         """Camera ``c``'s silhouette with its enclosed holes under ``CueConfig.fill_holes_m2`` filled."""
         a = self.config.fill_holes_m2
@@ -503,9 +515,16 @@ class CueExtractor:
                         "the first frames give incomplete silhouettes"
                     )
                 bgm.bootstrap_from_stream(self._apply_wb(small, wb), cfg.bootstrap_frames, every=3)
-            fg, skin = bgm.subtract(small, wb, self.skin_model.lut)
+            keep = cfg.shadow_top is not None
+            fg, skin = bgm.subtract(small, wb, self.skin_model.lut, keep_shadows=keep)
         with timer("cleanup"):
+            shadows = None
+            if keep:
+                shadows = fg == 1
+                fg[shadows] = 0
             fg, roi = clean_mask(fg, self._min_area(c), return_bbox=True)
+            if shadows is not None and roi is not None:
+                self._shadows_above_feet(fg, shadows, roi)
             fg = self._fill_holes(c, fg, roi)
             cv2.bitwise_and(skin, fg, dst=skin)
             sil = fg.astype(np.float32)
