@@ -18,6 +18,18 @@ highlight (``1 < alpha <= alpha_hi``) with a background-like chromaticity is
 background. Over dark backgrounds (``|E| < e_min``) chromaticity is
 meaningless and only ``|I - E| / sigma > tau_d`` counts.
 
+*Texture* (:func:`shadow_texture_check`): a shadow candidate (``alpha < 1``,
+background chromaticity, ``|I - E| / sigma > tau_d``) is foreground when the
+background has texture there and the frame no longer follows it (normalised
+cross-correlation of the grey values over 8x8 pixels below ``ncc_min``): a cast
+shadow darkens a surface and keeps its texture, dark trousers on a brown floor
+replace it (the idea of texture-based shadow tests, e.g. Sanin, Sanderson &
+Lovell, "Shadow detection: a survey and comparative evaluation of recent
+methods", Pattern Recognition 45(4), 2012). The candidates left are
+background, except in the top half of the silhouette's box
+(:class:`ambicap.cues.CueExtractor`, ``CueConfig.shadow_top``): a cast shadow
+lies around the feet.
+
 *Slow lighting drift* is absorbed in two ways: per frame, global per-channel
 gains ``g_c = median(I_c / E_c)`` over a sparse grid of pixels that were
 background in the previous frame rescale ``E``; and ``E`` and ``sigma^2``

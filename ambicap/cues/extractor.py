@@ -37,14 +37,7 @@ from .facing import FacingParams, MotionFacing, SideVote, combine_facings, face_
 from .labelling import BlobTracker, Hypothesis, LabelParams, label_blobs
 from .plausibility import off_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
-from .segmentation import (
-    burned_in_mask,
-    fill_holes,
-    person_colour_ratio,
-    protected_region,
-    repair_burn_in,
-    sweep_region,
-)
+from .segmentation import fill_holes, protected_region, repair_learned_background, shadows_above_feet
 from .skin import SkinModel
 
 __all__ = ["CueConfig", "CueExtractor", "FrameCues"]
@@ -92,6 +85,19 @@ class CueConfig:
     feedback : what :meth:`CueExtractor.feedback` does with the filter's estimate: "all"
         overwrites every part's track (the earlier behaviour), "lost" only seeds the parts that
         have no live track (default), "none" ignores it. See :meth:`CueExtractor.feedback`.
+    repair_burn_in : in a background learned from the clip, inpaint the person burned in where
+        they stood through most of the learning frames (:mod:`ambicap.cues.segmentation`).
+    person_colour_ratio : in that repair, background colours this many times likelier on the
+        person (the first model's foreground) than in the room count as the person as skin does;
+        None (default): skin only (4 took in the second person of the real sequence and lowered
+        its held-out IoU: 0.327 against 0.348, seeds 0-2, ``docs/experiments.md``).
+    fill_holes_m2 : holes enclosed by the silhouette smaller than this area (m^2 at the subject
+        distance) are filled; 0: none.
+    shadow_top : shadow-like pixels in this top fraction of the silhouette's bounding box are
+        foreground (a cast shadow lies around the feet); None (default): background everywhere
+        (0.5 raised the IoU a little but cost MPJPE end to end on walk, pointing3 and dance).
+    absorb_far_m : still foreground farther than this (m) from the subject's component is learned
+        into the background (ghosts, someone standing still); None (default): never.
     """
 
     working_box: tuple = (640, 480)
@@ -122,7 +128,7 @@ class CueConfig:
     repair_burn_in: bool = True
     person_colour_ratio: float | None = None
     fill_holes_m2: float = 0.01
-    shadow_top: float | None = 0.5
+    shadow_top: float | None = None
     absorb_far_m: float | None = None
 
     def __post_init__(self) -> None:
@@ -366,17 +372,6 @@ class CueExtractor:
             prev = None
         return protected_region(v.foreground, v.image, prev, margin, (cfg.absorb_far_m or 0.0) * m2px)
 
-    def _shadows_above_feet(self, fg: np.ndarray, shadows: np.ndarray, roi) -> None:
-        """Shadow-like pixels in the top ``CueConfig.shadow_top`` of the silhouette's box are the person.
-
-        A person's cast shadow falls on the floor around the feet, at the bottom of the box; a
-        "shadow" on the head or torso is a dark part of the person of the background's hue.
-        """
-        x0, y0, x1, y1 = roi
-        yc = y0 + int(round(self.config.shadow_top * (y1 - y0)))
-        sub = fg[y0:yc, x0:x1]
-        sub[shadows[y0:yc, x0:x1]] = 255
-
     def _fill_holes(self, c: int, fg: np.ndarray, roi) -> np.ndarray:
         """Camera ``c``'s silhouette with its enclosed holes under ``CueConfig.fill_holes_m2`` filled."""
         a = self.config.fill_holes_m2
@@ -384,26 +379,11 @@ class CueExtractor:
 
     def _repair_burn_in(self, c: int, foregrounds: list, frames: list) -> None:
         """Inpaint the person burned into camera ``c``'s learned background (:mod:`ambicap.cues.segmentation`)."""
-        bgm, m2px = self._bg[c], self._m2px[c]
-        region = sweep_region(foregrounds, int(round(0.3 * m2px)))
-        ratio = None
-        if self.config.person_colour_ratio is not None:
-            # the person's colours from what the first model saw move, the room's from outside the sweep
-            person = np.concatenate([f[::2, ::2][m[::2, ::2] > 0] for f, m in zip(frames, foregrounds)])
-            room = bgm.bg[::2, ::2][~region[::2, ::2]]
-            if len(person) >= 200 and len(room) >= 200:
-                ratio = person_colour_ratio(person, room)
-        burned = burned_in_mask(
-            bgm.bg,
-            self.skin_model.lut,
-            region,
-            int(round(0.2 * m2px)),
-            ratio=ratio,
-            ratio_min=self.config.person_colour_ratio or 0.0,
+        n = repair_learned_background(
+            self._bg[c], foregrounds, frames, self.skin_model.lut, self._m2px[c], self.config.person_colour_ratio
         )
-        if burned.any():
-            bgm.overwrite(burned, repair_burn_in(bgm.bg, burned), 2.0 * bgm.params.sigma_min)
-            log.info("camera %s: %d background pixels showed the person; inpainted", self.rig[c].name, burned.sum())
+        if n:
+            log.info("camera %s: %d background pixels showed the person; inpainted", self.rig[c].name, n)
 
     @staticmethod
     def _body_center(fg: np.ndarray, roi) -> np.ndarray:
@@ -524,7 +504,7 @@ class CueExtractor:
                 fg[shadows] = 0
             fg, roi = clean_mask(fg, self._min_area(c), return_bbox=True)
             if shadows is not None and roi is not None:
-                self._shadows_above_feet(fg, shadows, roi)
+                shadows_above_feet(fg, shadows, roi, cfg.shadow_top)
             fg = self._fill_holes(c, fg, roi)
             cv2.bitwise_and(skin, fg, dst=skin)
             sil = fg.astype(np.float32)

@@ -29,6 +29,14 @@ around it. Its noise level is raised (``B`` is a guess, not a measurement),
 and the running update of :class:`ambicap.cues.background.BackgroundModel`
 replaces the guess wherever the person later uncovers it.
 
+Background update
+-----------------
+:func:`protected_region` says where the running update must not learn: the
+foreground near the subject, dilated; optionally (``CueConfig.absorb_far_m``)
+foreground far from the subject's component that does not move is learned,
+so a ghost or someone standing still in the back is absorbed while someone
+who moves is not (off by default: no gain measured on the real sequence).
+
 Holes
 -----
 :func:`fill_holes` fills the background components enclosed by the
@@ -43,7 +51,16 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["burned_in_mask", "fill_holes", "person_colour_ratio", "protected_region", "repair_burn_in", "sweep_region"]
+__all__ = [
+    "burned_in_mask",
+    "fill_holes",
+    "person_colour_ratio",
+    "protected_region",
+    "repair_burn_in",
+    "repair_learned_background",
+    "shadows_above_feet",
+    "sweep_region",
+]
 
 
 def _skin_of(image: np.ndarray, lut: np.ndarray) -> np.ndarray:
@@ -197,3 +214,37 @@ def protected_region(
     moving = cv2.absdiff(frame, prev).max(axis=-1) > still_dn
     near[far_px_mask & moving] = 255
     return cv2.dilate(near, ker)
+
+
+def repair_learned_background(bgm, foregrounds, frames, lut, m2px: float, ratio_min: float | None = None) -> int:
+    """Find and inpaint the person burned into a learned :class:`~ambicap.cues.background.BackgroundModel`.
+
+    ``foregrounds``: the first model's cleaned foreground (0/255) of each learning frame;
+    ``frames``: those frames (white-balanced BGR); ``m2px``: pixels per metre at the subject;
+    ``ratio_min``: see :func:`burned_in_mask` (None: skin only). Sweep closing 0.3 m, body
+    closing 0.2 m. Returns the number of pixels inpainted.
+    """
+    region = sweep_region(foregrounds, int(round(0.3 * m2px)))
+    ratio = None
+    if ratio_min is not None:
+        # the person's colours from what the first model saw move, the room's from outside the sweep
+        person = np.concatenate([f[::2, ::2][m[::2, ::2] > 0] for f, m in zip(frames, foregrounds)])
+        room = bgm.bg[::2, ::2][~region[::2, ::2]]
+        if len(person) >= 200 and len(room) >= 200:
+            ratio = person_colour_ratio(person, room)
+    burned = burned_in_mask(bgm.bg, lut, region, int(round(0.2 * m2px)), ratio=ratio, ratio_min=ratio_min or 0.0)
+    if burned.any():
+        bgm.overwrite(burned, repair_burn_in(bgm.bg, burned), 2.0 * bgm.params.sigma_min)
+    return int(burned.sum())
+
+
+def shadows_above_feet(fg: np.ndarray, shadows: np.ndarray, roi, top: float) -> None:
+    """Set the shadow-like pixels (bool ``shadows``) in the top ``top`` of the box ``roi`` to 255 in ``fg``, in place.
+
+    A person's cast shadow falls on the floor around the feet, at the bottom of the box; a
+    "shadow" on the head or torso is a dark part of the person of the background's hue.
+    """
+    x0, y0, x1, y1 = roi
+    yc = y0 + int(round(top * (y1 - y0)))
+    sub = fg[y0:yc, x0:x1]
+    sub[shadows[y0:yc, x0:x1]] = 255
