@@ -3,7 +3,7 @@
 import numpy as np
 
 from ambicap.cues import CueConfig, CueExtractor, SkinModel
-from ambicap.cues.background import BackgroundModel
+from ambicap.cues.background import BackgroundModel, BackgroundParams
 from ambicap.cues.segmentation import burned_in_mask, fill_holes, repair_burn_in, sweep_region
 
 LUT = SkinModel.load(None).lut
@@ -77,7 +77,7 @@ def test_shadow_keeps_texture_dark_object_loses_it():
     frame[10:50, 5:35] *= 0.65  # cast shadow: the floor darkened, texture kept
     frame[10:50, 45:75] = 0.65 * base  # dark trousers of the floor's hue: texture gone
     frame = np.clip(frame + rng.normal(0, 1.0, frame.shape), 0, 255).astype(np.uint8)
-    m = BackgroundModel((w, h))
+    m = BackgroundModel((w, h), BackgroundParams(shadow_texture=True))
     m.initialise([bg.astype(np.uint8)])
     fg, _ = m.subtract(frame, np.ones(3, np.float32), LUT)
     assert set(np.unique(fg)) <= {0, 255}

@@ -89,7 +89,10 @@ class BackgroundParams:
     min_area_frac : smallest kept component, as a fraction of the image area.
     shadow_texture : a shadow candidate where the background's texture is lost is foreground
         (:func:`shadow_texture_check`); ``texture_noise`` (in ``sigma_min``) is the noise level
-        it assumes, ``ncc_min`` the correlation below which the texture counts as lost.
+        it assumes, ``ncc_min`` the correlation below which the texture counts as lost. Off by
+        default: it raised the IoU of the dark-trousered scene 0.58 -> 0.64 but cost MPJPE on
+        the dance scene over three seeds and the real sequence's held-out IoU (0.348 against
+        0.373), ``docs/experiments.md``.
     """
 
     def __init__(
@@ -102,7 +105,7 @@ class BackgroundParams:
         sigma_min=4.0,
         rate=0.03,
         min_area_frac=0.0008,
-        shadow_texture=True,
+        shadow_texture=False,
         texture_noise=0.5,
         ncc_min=0.3,
     ):
