@@ -109,13 +109,15 @@ _L = {n: i for i, n in enumerate(LANDMARKS)}
 
 #: The fitted coefficients of the module docstring (dimensionless), see :func:`fit_offsets`.
 OFFSETS: dict[str, float] = {
-    "hip_in": 0.0,  # alpha: hip joint centre inwards from the landmark, in hip-landmark widths
-    "hip_up": 0.0,  # beta: upwards along the torso axis, in torso lengths (shoulders - hips)
-    "neck_up": 0.0,  # nu
-    "shoulder_up": 0.0,  # sigma
-    "head_nose": 0.0,  # eta_1
-    "head_up": 0.0,  # eta_2
-    "hand": 0.5,  # kappa: between the wrist and the knuckles
+    # Pooled fit over both renderers (benchmarks.fit_landmarks, 60 frames of 6 scenes), rounded;
+    # the fits on each renderer alone are in docs/experiments.md (their spread is the uncertainty).
+    "hip_in": 0.045,  # alpha: hip joint centre inwards from the landmark, in hip-landmark widths (0.03-0.055)
+    "hip_up": 0.09,  # beta: upwards along the torso axis, in torso lengths (shoulders - hips) (0.08-0.11)
+    "neck_up": 0.0,  # nu (fits -0.003 to +0.02: the shoulder midpoint is the neck's height)
+    "shoulder_up": -0.04,  # sigma (-0.06 to 0.0)
+    "head_nose": -0.44,  # eta_1: head centre behind the ears, away from the nose (-0.54 to -0.13)
+    "head_up": 0.0,  # eta_2 (-0.05 to +0.11)
+    "hand": 0.66,  # kappa: from the wrist towards the knuckles (0.59-0.80)
 }
 
 _SIDE = {"l": "left", "r": "right"}
