@@ -89,7 +89,10 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--scenes", default=",".join((*INDEPENDENT_SCENES, *OWN_SCENES)))
-    ap.add_argument("--smoke", action="store_true", help="2 frames of one scene")
+    ap.add_argument(
+        "--scene-dir", default=None, help="folder of our rendered scenes (default <results>/scenes_accuracy)"
+    )
+    ap.add_argument("--smoke", action="store_true", help="3 frames of one scene")
     args = ap.parse_args(argv)
     if args.smoke:
         set_smoke()
@@ -97,7 +100,8 @@ def main(argv=None) -> dict:
     from ambicap.cues.landmarks import OFFSETS, fit_offsets, landmarks_to_keypoints, mapping_matrix
 
     out_dir = results_dir() / "fit_landmarks"
-    dirs = scene_dirs([s for s in args.scenes.split(",") if s], max(args.frames, 2), results_dir() / "scenes_accuracy")
+    scene_root = Path(args.scene_dir) if args.scene_dir else results_dir() / "scenes_accuracy"
+    dirs = scene_dirs([s for s in args.scenes.split(",") if s], max(args.frames, 2), scene_root)
     data = {}
     for name, d in dirs.items():
         det = detect_scene(d, args.frames, out_dir / f"{name}.npz")

@@ -3,8 +3,11 @@
 The figures are not checked; the JSON goes to a temporary folder. Deselect with ``-m "not bench"``.
 """
 
+import os
+
 import pytest
 
+from ambicap.cues.mediapipe_pose import mediapipe_available
 from ambicap.mocap import default_motion_path
 from benchmarks import (
     bench_cues,
@@ -18,7 +21,9 @@ from benchmarks import (
     compare_filters,
     eval_accuracy,
     eval_tracking,
+    fit_landmarks,
     refine_ablation,
+    triangulate_baseline,
 )
 from benchmarks._common import mocap_scene, set_smoke
 
@@ -99,3 +104,25 @@ def test_refine_ablation(results):
 def test_calib_boards(results):
     calib_boards.main(["--smoke"])
     assert (results / "calib_boards.json").exists()
+
+
+needs_mediapipe = pytest.mark.skipif(
+    not mediapipe_available() and not os.environ.get("AMBICAP_REQUIRE_LEARNED"),
+    reason="MediaPipe is not installed (make install-learned); AMBICAP_REQUIRE_LEARNED=1 fails instead",
+)
+
+
+@needs_mediapipe
+def test_fit_landmarks(results, scenes):
+    out = fit_landmarks.main(["--smoke", "--scene-dir", str(scenes)])
+    assert (results / "fit_landmarks.json").exists()
+    assert set(out["fitted"]) == set(out["shipped"])
+
+
+@needs_mediapipe
+def test_triangulate_baseline(results):
+    out = triangulate_baseline.main(["--smoke"])
+    assert (results / "triangulate_baseline.json").exists()
+    assert (results / "triangulate_baseline" / "detections.npz").exists()
+    m = out["methods"]["baseline 2cam"]
+    assert m["estimated"] == 3 and m["held_out"] and 0.0 < m["iou"] < 1.0

@@ -129,9 +129,8 @@ def test_missing_mediapipe_names_the_install_command(monkeypatch):
     assert not mediapipe_available()
 
 
+@needs_mediapipe
 def test_mediapipe_import_leaves_one_headless_opencv():
-    if not mediapipe_available():
-        pytest.skip("MediaPipe is not installed")
     import_mediapipe()
     from importlib import metadata
 
