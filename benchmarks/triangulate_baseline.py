@@ -426,6 +426,50 @@ def track_runs(modes: list[str], frames: int, out: Path) -> list[str]:
     return done
 
 
+def write_overlay(path: Path, methods: dict[str, np.ndarray], frames: list[int], work_camera, silhouettes) -> None:
+    """A PNG grid: one row per frame, one column per method, in the held-out camera (working size).
+
+    Each tile: the image dimmed, the reference silhouette's outline (green), the body drawn on the
+    method's joints (red, see :func:`skeleton_mask`) and its skeleton (white), the frame's IoU.
+    """
+    import cv2
+
+    from ambicap.body import BONE_INDEX
+
+    cap = cv2.VideoCapture(str(REAL / "videos" / f"cam0{CAMERAS.index(HOLDOUT) + 1}.mp4"))
+    w, h = work_camera.width, work_camera.height
+    rows = []
+    dims = {name: skeleton_dimensions(J) for name, J in methods.items()}
+    for t in frames:
+        cap.set(cv2.CAP_PROP_POS_FRAMES, t)
+        ok, img = cap.read()
+        if not ok:
+            continue
+        base = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA) // 2
+        sil = silhouettes[t].astype(np.uint8)
+        contours, _ = cv2.findContours(sil, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        tiles = []
+        for name, J in methods.items():
+            tile = base.copy()
+            m = skeleton_mask(J[t], work_camera, dims[name])
+            tile[m] = (0.5 * tile[m] + [0, 0, 127]).astype(np.uint8)
+            cv2.drawContours(tile, contours, -1, (0, 255, 0), 1)
+            uv = np.asarray(work_camera.project(J[t]), float)
+            for a, b in BONE_INDEX:
+                if np.isfinite(uv[[a, b]]).all():
+                    pa, pb = tuple(int(v) for v in uv[a]), tuple(int(v) for v in uv[b])
+                    cv2.line(tile, pa, pb, (255, 255, 255), 2, cv2.LINE_AA)
+            iou = mask_iou(m, silhouettes[t])
+            label = f"{name}  frame {t}  IoU {iou:.2f}" if iou is not None else f"{name}  frame {t}"
+            cv2.putText(tile, label, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+            tiles.append(tile)
+        rows.append(np.hstack(tiles))
+    cap.release()
+    if rows:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cv2.imwrite(str(path), np.vstack(rows))
+
+
 # ------------------------------------------------------------------ main
 def _row(name: str, m: dict) -> str:
     def f(k, fmt):
@@ -445,11 +489,14 @@ def main(argv=None) -> dict:
     ap.add_argument("--time-frames", type=int, default=12, help="frames of the detector timing (0: skip)")
     ap.add_argument("--ambicap-run", action="append", default=[], metavar="LABEL:DIR", help="score a track output")
     ap.add_argument("--track", default="", help="comma list of --cues modes to run ambicap with first (learned,both)")
+    ap.add_argument("--overlay", default="", metavar="NAME,NAME", help="methods to draw side by side (table names)")
+    ap.add_argument("--overlay-frames", default="10,50,90", help="frames of the overlay PNG")
     ap.add_argument("--smoke", action="store_true", help="3 frames, no timing")
     args = ap.parse_args(argv)
     if args.smoke:
         set_smoke()
         args.frames, args.time_frames = 3, 0
+        args.overlay_frames = "1"
     out = results_dir() / "triangulate_baseline"
     data = collect(args.frames, out)
     fps, rig = data["fps"], data["rig"]
@@ -463,6 +510,7 @@ def main(argv=None) -> dict:
     }
     det_ms = np.nanmedian(data["ms"][:, 2:], axis=1) if data["ms"].shape[1] > 2 else np.nanmedian(data["ms"], axis=1)
     results: dict = {"frames": args.frames, "fps": fps, "holdout": HOLDOUT, "methods": {}}
+    tracks: dict[str, np.ndarray] = {}
     for variant in ("baseline", "baseline+filter"):
         est = {}
         for key, cams in SETS.items():
@@ -470,6 +518,7 @@ def main(argv=None) -> dict:
             if variant == "baseline+filter":
                 X = smooth_joints(X, fps)
             est[key] = X
+            tracks[f"{variant} {key}"] = X
             m = joint_metrics(X, fps, reference)
             m["ms_per_frame"] = float(sum(det_ms[CAMERAS.index(c)] for c in cams) + tri_ms)
             m["held_out"] = HOLDOUT not in cams
@@ -494,6 +543,7 @@ def main(argv=None) -> dict:
             m["model_iou_holdout_csv"] = float(run["holdout_iou"])
         name = f"ambicap {label or path.name} {key}"
         results["methods"][name] = m
+        tracks[name] = J
         groups.setdefault(label or path.name, {})[key] = J
     for label, by_key in groups.items():
         if "4cam" in by_key:
@@ -503,6 +553,16 @@ def main(argv=None) -> dict:
                     a = agreement_mm(by_key[key][:n], by_key["4cam"][:n])
                     results["methods"][f"ambicap {label} {key}"]["agreement_mm"] = a
 
+    if args.overlay:
+        names = [n.strip() for n in args.overlay.split(",") if n.strip()]
+        missing = [n for n in names if n not in tracks]
+        if missing:
+            raise SystemExit(f"--overlay: no method named {missing}; the methods are {sorted(tracks)}")
+        frames = [int(f) for f in args.overlay_frames.split(",") if f.strip()]
+        png = out / "overlay.png"
+        write_overlay(png, {n: tracks[n] for n in names}, frames, data["work_camera"], data["silhouettes"])
+        results["overlay"] = str(png)
+        print(f"overlay: {png}")
     if args.time_frames:
         results["detector_timing"] = time_detector(args.time_frames)
     results["detector_ms_per_image_working"] = {c: float(v) for c, v in zip(CAMERAS, det_ms)}
