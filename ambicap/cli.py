@@ -262,6 +262,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
         raise UsageError(f"--background-frames must be at least 1, not {args.background_frames}")
     if not args.smooth_cutoff > 0 or args.smooth_cutoff == float("inf"):
         raise UsageError(f"--smooth-cutoff must be a positive number of Hz, not {args.smooth_cutoff:g}")
+    _check_cues(args.cues)
     holdout = getattr(args, "holdout", None)
     out = Path(args.out) if args.out else (Path(args.scene) / "track" if args.scene else Path("ambicap-track"))
     _check_out_dir(out)
@@ -289,6 +290,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
             smooth_cutoff=args.smooth_cutoff,
             c3d=not args.no_c3d,
             marker_names=args.marker_names,
+            cues=args.cues,
         )
     finally:
         inp.close()
@@ -296,6 +298,18 @@ def _cmd_track(args: argparse.Namespace) -> int:
     if args.scene:
         _report_groundtruth(Path(args.scene), out)
     return 0
+
+
+def _check_cues(mode: str) -> None:
+    """The learned cue modes need MediaPipe: a one-line usage error naming the install command otherwise."""
+    if mode == "paper":
+        return
+    from ambicap.cues.learned import require_learned
+
+    try:
+        require_learned()
+    except ImportError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _extra_collectors(args) -> list:
@@ -413,6 +427,13 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
         metavar="CAM=N,...",
         help="frame offsets per camera, e.g. cam01=0,cam02=3: camera cam02's frame k+3 goes with frame k "
         "(cameras left out: 0)",
+    )
+    p.add_argument(
+        "--cues",
+        choices=("paper", "learned", "both"),
+        default="paper",
+        help="image cues: paper (default: silhouettes and skin blobs, no trained network), learned (MediaPipe "
+        "Pose 2D keypoints and person mask; needs `make install-learned`), or both",
     )
     p.add_argument("--realtime", action="store_true", help="drop frames to keep up with the input rate")
     p.add_argument("--no-video", action="store_true", help="skip the overlay videos")

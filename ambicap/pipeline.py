@@ -86,6 +86,8 @@ class Pipeline:
         e.g. :class:`~ambicap.cues.oracle.OracleCues`; bound here to the working rig.
     dimensions : body dimensions of the model (default: the template, scaled to
         ``tracker.subject_height`` when given); :meth:`from_inputs` estimates them.
+    detector : the 2D keypoint detector of ``cues.cues`` "learned" / "both" (see
+        :class:`~ambicap.cues.CueExtractor`; None: MediaPipe Pose). Its keypoints go to the tracker.
     """
 
     def __init__(
@@ -97,8 +99,9 @@ class Pipeline:
         footage_sizes: Sequence[tuple[int, int] | None] | None = None,
         cue_source: Any = None,
         dimensions: BodyDimensions | None = None,
+        detector: Any = None,
     ):
-        self._extractor = CueExtractor(rig, cues or CueConfig(fps=fps), footage_sizes=footage_sizes)
+        self._extractor = CueExtractor(rig, cues or CueConfig(fps=fps), footage_sizes=footage_sizes, detector=detector)
         self._tracker = Tracker(self._extractor.rig, fps, tracker, dimensions=dimensions)
         self._source = None if cue_source is None else cue_source.for_rig(self._extractor.rig)
         self._feedback_index = [KEYPOINT_INDEX[k] for k in FEEDBACK_KEYPOINTS]
@@ -127,6 +130,7 @@ class Pipeline:
         cue_source: Any = None,
         size_frames: int = 25,
         live_size_frames: int | None = None,
+        detector: Any = None,
     ) -> Pipeline:
         """A pipeline for the cameras of an opened input, its background initialised, its model sized.
 
@@ -145,6 +149,7 @@ class Pipeline:
             (see the module docstring; 0: keep the template), unless ``tracker.subject_height`` is given.
         live_size_frames : without such frames (a live input, no ``reopen``), the first frames tracked
             that the estimate is made from (default: one second).
+        detector : the keypoint detector of the learned cue modes (None: MediaPipe Pose).
         """
         names = list(cameras if cameras is not None else inp.camera_names)
         cue_config = cues or CueConfig(bayer=inp.bayer, fps=inp.fps)
@@ -152,13 +157,13 @@ class Pipeline:
         sizes = footage_sizes_of(inp, names)
         estimate = size_frames > 0 and (tracker is None or tracker.subject_height is None)
         if cue_source is not None:
-            pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source)
+            pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source, detector=detector)
             if estimate:
                 pipe.estimate_size_from_source(spread_indices(inp, size_frames))
             return pipe
         if background_samples is None and any(n not in inp.backgrounds for n in names):
             background_samples = background_samples_of(inp, reopen, background_frames)
-        pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes)
+        pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, detector=detector)
         initialise_background(pipe._extractor, inp, names, background_samples)
         if estimate:
             frames = synchronised_frames(background_samples, names)
@@ -331,7 +336,7 @@ class Pipeline:
         if self._live_size is not None:
             self._live_step(cues)
         facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
-        step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing)
+        step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, getattr(cues, "keypoints2d", None))
         step.cues = cues
         step.timings = {**timer.ms, **step.timings}
         if step.joints is not None:

@@ -306,6 +306,7 @@ class RunLogCollector:
             cameras=context.pipeline.cameras,
             holdout=context.holdout,
             parameters=context.pipeline.config.as_dict(),
+            cues=context.pipeline.cue_config.cues,
             no_video=context.no_video,
             realtime=context.realtime,
             model=self._model(),

@@ -45,6 +45,8 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
+from ambicap.cues import CueConfig
+from ambicap.cues.learned import require_learned
 from ambicap.filters.smoothing import ButterworthSmoother, check_cutoff
 from ambicap.io import InputError, MultiCameraInput
 from ambicap.io.c3d_writer import C3dCollector
@@ -150,6 +152,8 @@ def track(
     smooth_cutoff: float = DEFAULT_CUTOFF_HZ,
     c3d: bool = True,
     marker_names: str = "ambicap",
+    cues: str = "paper",
+    detector=None,
 ) -> RunSummary:
     """Track every frame of ``inp`` and write the results to ``out_dir``.
 
@@ -181,6 +185,10 @@ def track(
         on for files, off for live cameras (``inp.live``).
     smooth_cutoff : the low-pass cutoff, Hz (default 6, as Pose2Sim); at or above the Nyquist frequency of
         the input rate the outputs stay raw, with a warning.
+    cues : the cue mode, "paper" (default), "learned" or "both" (:mod:`ambicap.cues.learned`;
+        recorded in ``run.json``); "learned" and "both" need MediaPipe (``make install-learned``)
+        unless ``detector`` is given.
+    detector : the 2D keypoint detector of those modes (None: MediaPipe Pose).
 
     Returns
     -------
@@ -188,6 +196,9 @@ def track(
     """
     cfg = config or TrackerConfig()
     _check_background_frames(background_frames)
+    cue_config = CueConfig(bayer=inp.bayer, fps=inp.fps, cues=cues)  # ValueError naming a wrong mode
+    if cues != "paper" and detector is None:
+        require_learned()  # ImportError naming the install command, before any work
     smoother = ButterworthSmoother(cutoff_hz=smooth_cutoff)  # ValueError naming the cutoff if it is not positive
     if smooth is None:
         smooth = not inp.live
@@ -221,6 +232,8 @@ def track(
             smoother=smoother if smooth else None,
             c3d=c3d,
             marker_names=marker_names,
+            cue_config=cue_config,
+            detector=detector,
         )
 
 
@@ -244,6 +257,8 @@ def _track(
     smoother: ButterworthSmoother | None,
     c3d: bool,
     marker_names: str = "ambicap",
+    cue_config: CueConfig | None = None,
+    detector=None,
 ) -> RunSummary:
     """:func:`track` once its arguments are checked, with Ctrl-C and SIGTERM handled by ``signals``."""
     samples = None
@@ -255,7 +270,14 @@ def _track(
     elif any(n not in inp.backgrounds for n in inp.camera_names):
         samples = background_samples_of(inp, reopen, background_frames)
     pipeline = Pipeline.from_inputs(
-        inp, cfg, cameras=names, background_samples=samples, cue_source=source, reopen=reopen
+        inp,
+        cfg,
+        cue_config,
+        cameras=names,
+        background_samples=samples,
+        cue_source=source,
+        reopen=reopen,
+        detector=detector,
     )
 
     summary = RunSummary(out)

@@ -35,6 +35,7 @@ from .background import BackgroundModel, BackgroundParams, clean_mask
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs, reference_depths, reference_point
 from .facing import FacingParams, MotionFacing, SideVote, combine_facings, face_scores, facing_from_faces
 from .labelling import BlobTracker, Hypothesis, LabelParams, label_blobs
+from .learned import DetectorSet, check_cue_mode, default_silhouette, fuse_silhouette
 from .plausibility import off_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
 from .skin import SkinModel
@@ -45,7 +46,18 @@ log = logging.getLogger(__name__)
 
 _WB_MODES = ("none", "greyworld", "greyworld-dynamic", "fixed")
 #: keys of ``FrameCues.timings`` (ms), in this order; "apex" adds the 2D and 3D apex stages
-_STAGES = ("preprocess", "background_skin", "cleanup", "blobs_2d", "blobs_3d", "apex", "labelling", "update", "total")
+_STAGES = (
+    "preprocess",
+    "background_skin",
+    "cleanup",
+    "blobs_2d",
+    "blobs_3d",
+    "apex",
+    "labelling",
+    "update",
+    "keypoints",
+    "total",
+)
 
 
 @dataclass
@@ -84,6 +96,10 @@ class CueConfig:
     feedback : what :meth:`CueExtractor.feedback` does with the filter's estimate: "all"
         overwrites every part's track (the earlier behaviour), "lost" only seeds the parts that
         have no live track (default), "none" ignores it. See :meth:`CueExtractor.feedback`.
+    cues : "paper" (default: the paper's cues alone), "learned" (a 2D pose detector's keypoints and
+        person mask; no skin hypotheses) or "both" (:mod:`ambicap.cues.learned`).
+    learned_silhouette : with a detector, "mask", "fused" or "background" (None: "mask" for
+        "learned", "fused" for "both"); ``mask_threshold`` thresholds the person mask.
     """
 
     working_box: tuple = (640, 480)
@@ -111,8 +127,14 @@ class CueConfig:
     feedback: str = "lost"
     silhouette_check_m: float | None = 0.06
     facing: FacingParams | None = field(default_factory=FacingParams)
+    cues: str = "paper"
+    learned_silhouette: str | None = None
+    mask_threshold: float = 0.5
 
     def __post_init__(self) -> None:
+        check_cue_mode(self.cues, self.learned_silhouette)
+        if not 0.0 < self.mask_threshold < 1.0:
+            raise ValueError(f"mask_threshold must be in (0, 1), got {self.mask_threshold}")
         if self.white_balance not in _WB_MODES:
             raise ValueError(f"white_balance must be one of {_WB_MODES}, got {self.white_balance!r}")
         if not 0.0 < self.skin_threshold < 1.0:
@@ -191,13 +213,18 @@ class CueExtractor:
         supported frame format and size; cameras without one learn from the sequence.
     footage_sizes : optional per camera (w, h) of the delivered frames, when known in advance
         (otherwise taken from the first frame of each camera).
+    detector : with ``config.cues`` "learned" or "both", the 2D keypoint detector
+        (:class:`~ambicap.cues.keypoints2d.KeypointDetector`, one for all cameras or a list per camera);
+        None builds MediaPipe Pose (ImportError naming ``make install-learned`` when it is missing).
 
     Attributes
     ----------
     rig : the working-size rig: its cameras match the silhouette images.
     """
 
-    def __init__(self, rig: CameraRig, config: CueConfig | None = None, backgrounds=None, footage_sizes=None):
+    def __init__(
+        self, rig: CameraRig, config: CueConfig | None = None, backgrounds=None, footage_sizes=None, detector=None
+    ):
         if not isinstance(rig, CameraRig):
             raise TypeError(f"CueExtractor needs a CameraRig, got {type(rig).__name__}")
         self.config = config or CueConfig()
@@ -211,6 +238,7 @@ class CueExtractor:
         self._facing: np.ndarray | None = None
         self._facing_conf = 0.0
         n = len(rig)
+        self._detectors = None if cfg.cues == "paper" else DetectorSet(n, detector)
         self._footage: list = [None] * n
         self._cams = list(rig.cameras)
         self._bg: list[BackgroundModel | None] = [None] * n
@@ -417,8 +445,14 @@ class CueExtractor:
         skins = [None if v is None else v.skin for v in views]
         skin_f = [None if s is None else s.astype(np.float32) * np.float32(1.0 / 255.0) for s in skins]
         disp = [None if v is None else self._apply_wb(v.image, v.wb) for v in views]
+        sils = [None if v is None else v.silhouette for v in views]
+        keypoints: list = []
+        if self._detectors is not None:
+            with timer("keypoints"):
+                keypoints, sils, hyps = self._learned(disp, sils, hyps)
+            timer.add("total", timer.ms["keypoints"])
         return FrameCues(
-            [None if v is None else v.silhouette for v in views],
+            sils,
             skin_f,
             blobs,
             b3,
@@ -429,7 +463,17 @@ class CueExtractor:
             [None if v is None else v.apex for v in views],
             self._facing,
             self._facing_conf,
+            keypoints,
         )
+
+    def _learned(self, images: list, silhouettes: list, hyps: list) -> tuple[list, list, list]:
+        """The learned cue (:mod:`ambicap.cues.learned`): keypoints, silhouettes with the person mask, hypotheses."""
+        cfg = self.config
+        assert self._detectors is not None
+        keypoints = self._detectors.detect(images)
+        source = default_silhouette(cfg.cues, cfg.learned_silhouette)
+        sils = [fuse_silhouette(s, k, source, cfg.mask_threshold) for s, k in zip(silhouettes, keypoints)]
+        return keypoints, sils, ([] if cfg.cues == "learned" else hyps)
 
     def _camera_cues(self, c: int, frame, timer: StageTimer) -> _CameraCues | None:
         """Silhouette, skin, blobs and apex of one camera's frame (None if it delivered nothing)."""

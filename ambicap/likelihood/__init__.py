@@ -7,7 +7,9 @@
   model's image (:mod:`.inside`: analytic projected cones, compiled);
 * :class:`CollisionTerm`: capsule self-penetration penalty (the "collision
   computation" the paper mentions without detail); off in
-  :func:`default_likelihood` unless asked for, as in the paper's Table 2 setup.
+  :func:`default_likelihood` unless asked for, as in the paper's Table 2 setup;
+* :class:`KeypointTerm`: a learned detector's 2D keypoints, robust
+  reprojection of the model's joints (optional cue, not in the paper).
 
 A new cue (skin colour, motion) subclasses :class:`LikelihoodTerm`, reads its
 per-frame data from ``Observation.cues[name]`` and joins with
@@ -21,6 +23,7 @@ from .base import Cloud, Likelihood, LikelihoodTerm, Observation, as_cloud, samp
 from .collision import CollisionTerm, capsules, default_collision_pairs, segment_distance
 from .facing import FacingTerm
 from .inside import DEFAULT_SHAPE, SHAPES, projected_mask, projected_shapes
+from .keypoints import KeypointTerm
 from .parts import PartsTerm
 from .silhouette import DualSilhouetteTerm, SilhouetteTerm, dual_distance, silhouette_distance
 
@@ -36,8 +39,15 @@ def default_likelihood(
     parts: bool = False,
     sigma_p: float = 0.05,
     facing: bool = False,
+    keypoints: bool = False,
+    keypoint_weight: float = 1.0,
+    keypoint_scale: float = 0.05,
 ) -> Likelihood:
-    """The paper's likelihood: silhouette + dual silhouette distances (+ collision, 3D head/hands, facing if asked)."""
+    """The paper's likelihood: silhouette + dual silhouette distances (+ collision, 3D head/hands, facing if asked).
+
+    ``keypoints`` adds the learned 2D keypoints' robust reprojection term (:class:`KeypointTerm`,
+    ``keypoint_weight`` its weight, ``keypoint_scale`` its scale as a fraction of the person's image size).
+    """
     terms = [SilhouetteTerm(model, n_points, sigma_s1), DualSilhouetteTerm(model, sigma_s2, shape)]
     if collision:
         terms.append(CollisionTerm(model, sigma_c))
@@ -45,6 +55,8 @@ def default_likelihood(
         terms.append(PartsTerm(model, sigma_p))
     if facing:
         terms.append(FacingTerm(model))
+    if keypoints:
+        terms.append(KeypointTerm(model, keypoint_weight, keypoint_scale))
     return Likelihood(model, terms)
 
 
@@ -54,6 +66,7 @@ __all__ = [
     "DEFAULT_SHAPE",
     "DualSilhouetteTerm",
     "FacingTerm",
+    "KeypointTerm",
     "Likelihood",
     "LikelihoodTerm",
     "Observation",

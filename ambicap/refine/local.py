@@ -28,6 +28,16 @@ a mean over its points):
   :math:`h_k` of the hypothesis that best agrees with :math:`\hat x` (each
   part gated at ``gate`` metres, left/right taken in the order that fits
   :math:`\hat x` better);
+* **learned 2D keypoints** (optional, issue 11: ``observation.cues["keypoints2d"]``):
+  for camera c and keypoint j of confidence :math:`w_{cj}`, the pixel residual
+  :math:`d = (\pi_c(J_j(x)) - u_{cj}) / s_c` (scale :math:`s_c` a fraction
+  ``keypoint_scale`` of the person's size in the image, as in
+  :class:`~ambicap.likelihood.KeypointTerm`) enters as the 2-vector
+  :math:`d \sqrt{\lambda_k w_{cj} \log(1 + |d|^2) / |d|^2}`, whose square is
+  the Cauchy loss :math:`\lambda_k w_{cj} \log(1 + |d|^2)` of the
+  likelihood term: one wrong keypoint or camera has a bounded pull. Each
+  camera's detection is taken as given or with left and right exchanged,
+  whichever fits the start better by the likelihood's swap penalty;
 * **the floor** (Z = 0 of the world): :math:`\min(0, z - r) / \sigma_f` for
   each ankle (the proximal end of the foot, of radius r), so that no foot
   goes below it;
@@ -63,6 +73,7 @@ import numpy as np
 from ambicap.body import KEYPOINT_INDEX, BodyModel
 from ambicap.body.surface import sample_surface
 from ambicap.likelihood import Observation
+from ambicap.likelihood.keypoints import LR_SWAP, cauchy_cost, keypoint_arrays
 
 from ._kernels import coverage_kernel
 
@@ -90,6 +101,13 @@ class RefineConfig:
     #: A start replaces the estimate only when it costs less by this fraction.
     restart_margin: float = 0.05
     seed: int = 0
+    #: Weight of the learned 2D keypoints' Cauchy loss (0: left out); ``keypoint_scale`` its scale
+    #: (fraction of the person's image size), ``keypoint_swap`` the cost (in loss units) of taking a
+    #: camera's detection with left and right exchanged.
+    keypoint_weight: float = 1.0
+    keypoint_scale: float = 0.05
+    keypoint_min_confidence: float = 0.3
+    keypoint_swap: float = 3.0
 
     def __post_init__(self):
         for name in ("sigma_silhouette", "sigma_coverage", "sigma_parts", "sigma_floor", "sigma_translation"):
@@ -97,6 +115,10 @@ class RefineConfig:
                 raise ValueError(f"RefineConfig.{name} must be positive, got {getattr(self, name)!r}")
         if not self.sigma_angle > 0 or not self.step > 0 or not self.gate > 0:
             raise ValueError("RefineConfig.sigma_angle, step and gate must be positive")
+        if not self.keypoint_weight >= 0 or not self.keypoint_scale > 0 or not self.keypoint_swap >= 0:
+            raise ValueError(
+                "RefineConfig: keypoint_weight >= 0, keypoint_scale > 0 and keypoint_swap >= 0 are required"
+            )
         if self.n_points < 8 or self.n_coverage < 0 or self.max_nfev < 1:
             raise ValueError("RefineConfig: n_points >= 8, n_coverage >= 0 and max_nfev >= 1 are required")
 
@@ -107,6 +129,15 @@ class _Camera:
     focal: float
     distance: np.ndarray  # (H, W) float32, px to the nearest foreground pixel
     samples: np.ndarray  # (Ns, 2) foreground samples, px
+
+
+@dataclass
+class _Keypoints:
+    index: int
+    keep: np.ndarray  # (K,) keypoint indices used
+    xy: np.ndarray  # (K, 2) px
+    w: np.ndarray  # (K,) lambda * confidence
+    s: float  # Cauchy scale, px
 
 
 class LocalRefiner:
@@ -137,6 +168,7 @@ class LocalRefiner:
             left = [model.dof_index[f"l_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
             right = [model.dof_index[f"r_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
             self._legs = (np.array(left), np.array(right))
+        self._present = np.isfinite(model.joints(model.default_state())[0]).all(1)
         self._lower = np.where(model.is_circular, -np.inf, model.lower)
         self._upper = np.where(model.is_circular, np.inf, model.upper)
 
@@ -154,6 +186,30 @@ class LocalRefiner:
             if len(samples) > self.config.n_coverage:
                 samples = samples[:: int(np.ceil(len(samples) / max(1, self.config.n_coverage)))]
             out.append(_Camera(c, float(cam.K[0, 0]), distance, samples))
+        return out
+
+    def _keypoints(self, state: np.ndarray, observation: Observation) -> list[_Keypoints]:
+        """Per camera with a detection, its keypoints as given or left/right exchanged, whichever fits ``state``."""
+        cfg = self.config
+        dets = observation.cues.get("keypoints2d") or []
+        if cfg.keypoint_weight <= 0 or not dets:
+            return []
+        joints = self.model.joints(state)[0]
+        out = []
+        for c, det in enumerate(dets):
+            if det is None:
+                continue
+            cam = observation.rig[c]
+            xy, w, s = keypoint_arrays(det, cfg.keypoint_min_confidence, cfg.keypoint_scale)
+            uv, depth = cam.project(joints[None], return_depth=True)
+            options = []
+            for perm, penalty in ((np.arange(len(w)), 0.0), (LR_SWAP, cfg.keypoint_swap)):
+                wp = w[perm] * self._present
+                options.append((float(cauchy_cost(uv, depth, xy[perm], wp, s)[0]) + penalty, perm, wp))
+            _, perm, wp = min(options, key=lambda o: o[0])
+            keep = np.flatnonzero(wp > 0)
+            if len(keep):
+                out.append(_Keypoints(c, keep, xy[perm][keep], cfg.keypoint_weight * wp[keep], s))
         return out
 
     def _targets(self, state: np.ndarray, hypotheses: Sequence) -> dict[str, np.ndarray]:
@@ -183,7 +239,13 @@ class LocalRefiner:
 
     # --------------------------------------------------------------- residuals
     def residuals(
-        self, states: np.ndarray, cameras: list[_Camera], observation: Observation, targets: dict, reference: np.ndarray
+        self,
+        states: np.ndarray,
+        cameras: list[_Camera],
+        observation: Observation,
+        targets: dict,
+        reference: np.ndarray,
+        keypoints: Sequence[_Keypoints] = (),
     ) -> np.ndarray:
         """Residuals ``(K, R)`` of a cloud ``(K, D)`` (module docstring); ``reference`` is (D,) or (K, D)."""
         cfg = self.config
@@ -203,6 +265,11 @@ class LocalRefiner:
             out.append(r / np.sqrt(world.shape[1]))
             if len(cam.samples):
                 out.append(self._coverage(cm, cam, org, ends, np.median(np.abs(z), axis=1)))
+        for kp in keypoints:
+            uv, z = observation.rig[kp.index].project(pose.joints[:, kp.keep], return_depth=True)
+            d = np.where((z > 0)[..., None], (uv - kp.xy) / kp.s, 1e3)  # (K, n, 2)
+            e2 = np.maximum(np.sum(d * d, axis=-1), 1e-12)
+            out.append(d * np.sqrt(kp.w * np.log1p(e2) / e2)[..., None])
         for p, pos in targets.items():
             out.append(_robust((pose.joints[:, KEYPOINT_INDEX[p]] - pos) / cfg.sigma_parts))
         if cfg.floor and self._feet:
@@ -239,12 +306,13 @@ class LocalRefiner:
         cfg = self.config
         x0 = np.asarray(state, float).reshape(-1)
         cameras = self._cameras(observation)
-        if not cameras:
+        keypoints = self._keypoints(x0, observation)
+        if not cameras and not keypoints:
             return x0.copy()
         targets = self._targets(x0, hypotheses)
         x = np.clip(x0, self._lower, self._upper)
         if cfg.leg_restarts and self._legs is not None:
-            x = self._best_start(x, cameras, observation, targets, x0)
+            x = self._best_start(x, cameras, observation, targets, x0, keypoints)
         # The prior holds the start (the estimate, or the restart that beat it).
         reference = x.copy()
 
@@ -254,7 +322,7 @@ class LocalRefiner:
             # Step inwards at an upper bound so that every perturbed state is feasible.
             h = np.where(x + h > self._upper, -h, h)
             cloud = np.vstack([x[None, :], x[None, :] + np.diag(h)])
-            rs = self.residuals(cloud, cameras, observation, targets, reference)
+            rs = self.residuals(cloud, cameras, observation, targets, reference, keypoints)
             return rs[0], ((rs[1:] - rs[:1]) / h[:, None]).T
 
         # Levenberg-Marquardt with Marquardt's diagonal scaling; each trial point is evaluated with
@@ -295,14 +363,14 @@ class LocalRefiner:
         straight[left[-1]] = straight[right[-1]] = 0.1
         return np.clip(np.stack([x, swapped, straight]), self._lower, self._upper)
 
-    def _best_start(self, x, cameras, observation, targets, reference) -> np.ndarray:
+    def _best_start(self, x, cameras, observation, targets, reference, keypoints=()) -> np.ndarray:
         """The start of least cost among :meth:`_leg_starts` (the estimate unless another is clearly cheaper).
 
         The prior term is measured from each start itself, so that the starts compete on the images alone.
         """
         starts = self._leg_starts(x)
         # One cloud; each start is its own reference, so the prior term is zero for all of them.
-        costs = np.sum(self.residuals(starts, cameras, observation, targets, starts) ** 2, axis=1)
+        costs = np.sum(self.residuals(starts, cameras, observation, targets, starts, keypoints) ** 2, axis=1)
         best = int(np.argmin(costs))
         if best != 0 and costs[best] < (1.0 - self.config.restart_margin) * costs[0]:
             return starts[best]

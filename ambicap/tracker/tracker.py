@@ -35,6 +35,10 @@ Choices the paper leaves open
 * The 3D head/hands detections also enter the likelihood (``parts``,
   :class:`~ambicap.likelihood.PartsTerm`), not only the proposal: without
   them an arm seen against the torso has no say in the weights.
+* Learned 2D keypoints (optional, issue 11): when a detector's keypoints are
+  given, their robust triangulation is the first head/hands hypothesis and the
+  detections (left/right swaps repaired) enter the likelihood
+  (:class:`~ambicap.likelihood.KeypointTerm`) and the refinement.
 * Confidence: ``(1 - D_s1) (1 - D_s2)`` of the estimate averaged over the
   cameras, i.e. the fraction of model points inside the silhouettes times the
   fraction of the silhouettes explained by the model; a frame below
@@ -56,6 +60,7 @@ import numpy as np
 
 from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, BodyModel
 from ambicap.cameras import CameraRig
+from ambicap.cues.keypoints3d import Keypoints3D, triangulate_keypoints
 from ambicap.filters import DYNAMICS_KINDS, FrameEvidence, filter_names, filter_spec, make_dynamics, make_filter
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates
@@ -103,6 +108,8 @@ _REAL_RANGES = {
     "sigma_s1": (0.0, np.inf, True),
     "sigma_s2": (0.0, np.inf, True),
     "sigma_p": (0.0, np.inf, True),
+    "keypoint_weight": (0.0, np.inf, True),
+    "keypoint_scale": (0.0, np.inf, True),
     "dynamics_scale": (0.0, np.inf, True),
     "lam": (0.0, np.inf, False),
     "alpha": (0.0, 1.0, False),
@@ -169,6 +176,14 @@ class TrackerConfig:
     #: Weight particles by the facing the cues tell (:class:`~ambicap.likelihood.FacingTerm`).
     facing: bool = True
     sigma_p: float = 0.05
+    #: Learned 2D keypoints (``step(..., keypoints2d=...)``): their robust reprojection term
+    #: (:class:`~ambicap.likelihood.KeypointTerm`) in the likelihood and the refinement, and their
+    #: triangulation as the first head/hands hypothesis. Without detections this changes nothing.
+    keypoints: bool = True
+    #: Weight of the keypoint term, nats per unit of confidence-weighted Cauchy loss.
+    keypoint_weight: float = 1.0
+    #: Cauchy scale of the keypoint residuals, as a fraction of the person's size in each image.
+    keypoint_scale: float = 0.05
     dynamics_scale: float | None = None
     #: ``"random_walk"`` (Table 2) or ``"constant_velocity"`` (:class:`~ambicap.filters.ConstantVelocity`)
     dynamics: str = "random_walk"
@@ -210,7 +225,7 @@ class TrackerConfig:
                 raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
             if not _json_value(value):
                 raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
-        for name in ("refine", "facing"):
+        for name in ("refine", "facing", "keypoints"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(name, f"must be True or False, not {getattr(self, name)!r}")
         self.refine_options = dict(self.refine_options)
@@ -276,6 +291,7 @@ class TrackStep:
     n_candidates : IK configurations offered to the filter.
     timings : stage -> ms.
     cues : the frame's :class:`~ambicap.cues.FrameCues` when a :class:`~ambicap.Pipeline` made the step.
+    keypoints3d : the triangulated learned keypoints of the frame, or None without detections.
     """
 
     state: np.ndarray | None
@@ -286,6 +302,7 @@ class TrackStep:
     n_candidates: int = 0
     timings: dict = field(default_factory=dict)
     cues: FrameCues | None = None
+    keypoints3d: Keypoints3D | None = None
 
 
 def capture_centre(rig: CameraRig) -> np.ndarray:
@@ -318,7 +335,10 @@ class Tracker:
                 DEFAULT_DIMENSIONS if cfg.subject_height is None else DEFAULT_DIMENSIONS.scaled(cfg.subject_height)
             )
         self.model = BodyModel(dimensions, cfg.model)
-        self.refiner = LocalRefiner(self.model, RefineConfig(**cfg.refine_options)) if cfg.refine else None
+        # The refinement fits the keypoints with the likelihood's scale, unless its options say otherwise.
+        refine_kw = {"keypoint_scale": cfg.keypoint_scale, **({} if cfg.keypoints else {"keypoint_weight": 0.0})}
+        refine_kw.update(cfg.refine_options)
+        self.refiner = LocalRefiner(self.model, RefineConfig(**refine_kw)) if cfg.refine else None
         self.likelihood = default_likelihood(
             self.model,
             cfg.n_points,
@@ -328,6 +348,9 @@ class Tracker:
             parts=cfg.parts,
             sigma_p=cfg.sigma_p,
             facing=cfg.facing,
+            keypoints=cfg.keypoints,
+            keypoint_weight=cfg.keypoint_weight,
+            keypoint_scale=cfg.keypoint_scale,
         )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
         self.dynamics = make_dynamics(cfg.dynamics, self.model, scale=scale)
@@ -385,8 +408,18 @@ class Tracker:
         cand = np.concatenate(out)
         return cand[: cfg.max_candidates]
 
+    def triangulate(self, keypoints2d: Sequence | None) -> Keypoints3D | None:
+        """Robust triangulation of a frame's detections (None without any, or with the keypoint cue off)."""
+        if not self.config.keypoints or not keypoints2d or all(d is None for d in keypoints2d):
+            return None
+        return triangulate_keypoints(self.rig, keypoints2d)
+
     def observation(
-        self, silhouettes, hypotheses: Sequence[HeadHandsHypothesis] = (), facing: tuple | None = None
+        self,
+        silhouettes,
+        hypotheses: Sequence[HeadHandsHypothesis] = (),
+        facing: tuple | None = None,
+        keypoints2d: Sequence | None = None,
     ) -> Observation:
         sil = []
         for cam, s in zip(self.rig, silhouettes):
@@ -394,6 +427,8 @@ class Tracker:
                 s = np.zeros((cam.height, cam.width), np.float32)
             sil.append(s)
         cues = {"parts": list(hypotheses)[: self.config.max_hypotheses], "facing": facing}
+        if keypoints2d and self.config.keypoints:
+            cues["keypoints2d"] = list(keypoints2d)
         return Observation.from_silhouettes(self.rig, sil, self.config.n_foreground, seed=self._frame, cues=cues)
 
     def confidence(self, state: np.ndarray, obs: Observation) -> float:
@@ -408,7 +443,11 @@ class Tracker:
 
     # ------------------------------------------------------------------ step
     def step(
-        self, silhouettes, hypotheses: Sequence[HeadHandsHypothesis] = (), facing: tuple | None = None
+        self,
+        silhouettes,
+        hypotheses: Sequence[HeadHandsHypothesis] = (),
+        facing: tuple | None = None,
+        keypoints2d: Sequence | None = None,
     ) -> TrackStep:
         """Track one frame.
 
@@ -420,20 +459,30 @@ class Tracker:
             (:class:`~ambicap.cues.HeadHandsHypothesis`: ``head``, ``l_hand``, ``r_hand``, each (3,) or None).
         facing : ``(direction (3,), confidence)`` of the subject's front from the cues
             (:attr:`ambicap.cues.FrameCues.facing`), or None.
+        keypoints2d : per camera a learned detector's :class:`~ambicap.cues.keypoints2d.Keypoints2D`
+            (pixels of this tracker's rig) or None; empty or None: no learned cue. Their robust
+            triangulation (:func:`~ambicap.cues.keypoints3d.triangulate_keypoints`, left/right swaps
+            repaired) gives the first hypothesis, before ``hypotheses``, and the repaired detections
+            enter the likelihood and the refinement.
         """
         cfg = self.config
         timer = StageTimer()
         with timer("ik_ms"):
             self._frame += 1
-            obs = self.observation(silhouettes, hypotheses, facing)
-            seen = any(len(f) > 0 for f in obs.foreground)
+            kp3d = self.triangulate(keypoints2d)
+            if kp3d is not None:
+                keypoints2d = kp3d.repaired()
+                hyp = kp3d.hypothesis()
+                hypotheses = ([hyp] if hyp is not None else []) + list(hypotheses)
+            obs = self.observation(silhouettes, hypotheses, facing, keypoints2d)
+            seen = any(len(f) > 0 for f in obs.foreground) or kp3d is not None
             cand = self.candidates(hypotheses)
         if not seen and len(cand) == 0:
             self._missing += 1
             if self._missing == cfg.lost_after:
                 self.reset()
             timer.add("filter_ms", 0.0)
-            return TrackStep(None, None, 0.0, True, timings=timer.ms)
+            return TrackStep(None, None, 0.0, True, timings=timer.ms, keypoints3d=kp3d)
         self._missing = 0
         with timer("filter_ms"):
             est = self.filter.step(FrameEvidence(lambda x: self.likelihood(x, obs), cand))
@@ -447,4 +496,13 @@ class Tracker:
             self.previous = state
             conf = self.confidence(state, obs)
             joints = self.model.joints(state)[0]
-        return TrackStep(state, joints, conf, conf < cfg.unreliable_below, bool(est.reinitialised), len(cand), timer.ms)
+        return TrackStep(
+            state,
+            joints,
+            conf,
+            conf < cfg.unreliable_below,
+            bool(est.reinitialised),
+            len(cand),
+            timer.ms,
+            keypoints3d=kp3d,
+        )

@@ -1,0 +1,238 @@
+r"""Robust multi-view triangulation of learned 2D keypoints (optional cue, issue 11).
+
+Each camera c gives, per keypoint j, a pixel :math:`u_{cj}` and a confidence
+:math:`w_{cj}` (:class:`~ambicap.cues.keypoints2d.Keypoints2D`). Plain DLT of
+all views (what Pose2Sim-style pipelines do) is pulled by any wrong view; here
+
+1. **views**: a view takes part when :math:`w_{cj} \ge w_{min}`;
+2. **gate**: each camera's inlier gate is a fraction ``gate`` of the person's
+   size in that image (the extent of its confident keypoints), at least
+   ``min_gate_px``: the error a detector makes scales with the person's image,
+   not with a fixed number of pixels;
+3. **RANSAC over view pairs** (exhaustive: C(C-1)/2 pairs for C cameras): every
+   pair of valid views is triangulated (:meth:`~ambicap.cameras.CameraRig.triangulate`),
+   projected into all cameras and scored by MSAC,
+   :math:`\sum_c \min(e_c^2, 1)` with :math:`e_c = \lVert \pi_c(X) - u_{cj} \rVert / g_c`
+   (a view behind the camera or non-finite costs 1); the best pair's inliers
+   (:math:`e_c < 1`) are re-triangulated together, and their inliers of that
+   point are the views used. A point with fewer than two inlier views is
+   dropped (NaN): with only two cameras, a point whose reprojection error
+   exceeds the gate is rejected rather than guessed;
+4. **left/right swap repair**: a detector often swaps the subject's left and
+   right in one camera (a back view). For each camera in turn the total MSAC
+   cost of the frame is computed with that camera's labels exchanged; the
+   camera whose exchange lowers the cost most, by more than ``swap_margin``
+   (an absolute number of outlier views, plus a fraction of the cost), is
+   un-swapped, and the search repeats on the others. With two cameras both
+   exchanges give the same geometry (only the labels differ): the camera whose
+   lateral keypoints are the less confident is the one exchanged.
+
+The result, :class:`Keypoints3D`, gives the IK proposals a labelled
+head/hands hypothesis (:meth:`Keypoints3D.hypothesis`, the
+:class:`~ambicap.cues.HeadHandsHypothesis` protocol) and the likelihood the
+repaired detections (:meth:`Keypoints3D.repaired`).
+
+References: M. A. Fischler and R. C. Bolles, *Random sample consensus*, CACM
+24 (1981); P. H. S. Torr and A. Zisserman, *MLESAC*, CVIU 78 (2000) (the MSAC
+cost); R. Hartley and A. Zisserman, *Multiple View Geometry*, 2nd ed., 12.2 (DLT).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+
+from ambicap.body import KEYPOINT_INDEX
+from ambicap.cameras import CameraRig
+from ambicap.likelihood.keypoints import LR_SWAP
+
+from .keypoints2d import N_KEYPOINTS, Keypoints2D
+
+__all__ = [
+    "KeypointHypothesis",
+    "Keypoints3D",
+    "LR_SWAP",
+    "person_size_px",
+    "swap_detection",
+    "triangulate_keypoints",
+]
+
+
+_LATERAL = LR_SWAP != np.arange(N_KEYPOINTS)
+
+
+def swap_detection(det: Keypoints2D) -> Keypoints2D:
+    """``det`` with its left and right keypoints exchanged (the mask is kept)."""
+    return Keypoints2D(det.xy[LR_SWAP], det.confidence[LR_SWAP], det.mask)
+
+
+def person_size_px(det: Keypoints2D, min_confidence: float = 0.3, floor: float = 10.0) -> float:
+    """Size (px) of the person in one image: the larger side of its confident keypoints' bounding box."""
+    ok = det.confidence >= min_confidence
+    if ok.sum() < 2:
+        return floor
+    xy = det.xy[ok]
+    return float(max(floor, np.ptp(xy[:, 0]), np.ptp(xy[:, 1])))
+
+
+@dataclass
+class KeypointHypothesis:
+    """Head and hands (world, m; None when not triangulated) from the keypoints, and a score."""
+
+    head: np.ndarray | None
+    l_hand: np.ndarray | None
+    r_hand: np.ndarray | None
+    score: float
+    source: str = "keypoints"
+
+
+@dataclass
+class Keypoints3D:
+    """The triangulated keypoints of one frame.
+
+    xyz : (17, 3) world positions (m), NaN for a keypoint with fewer than two inlier views.
+    confidence : (17,) mean detector confidence of the inlier views (0 where NaN).
+    views : (C, 17) bool, the inlier views of each keypoint.
+    reprojection_px : (17,) RMS reprojection error (px) over the inlier views (NaN where NaN).
+    swapped : (C,) bool, cameras whose left/right labels were exchanged.
+    detections : per camera the detections as given (None: no detection).
+    """
+
+    xyz: np.ndarray
+    confidence: np.ndarray
+    views: np.ndarray
+    reprojection_px: np.ndarray
+    swapped: np.ndarray
+    detections: list
+
+    def point(self, name: str) -> np.ndarray | None:
+        """One keypoint's position (3,), or None when it was not triangulated."""
+        p = self.xyz[KEYPOINT_INDEX[name]]
+        return p.copy() if np.isfinite(p).all() else None
+
+    def hypothesis(self) -> KeypointHypothesis | None:
+        """Labelled head/hands hypothesis for the IK proposals, or None when none of the three was found."""
+        head, lh, rh = (self.point(n) for n in ("head", "l_hand", "r_hand"))
+        if head is None and lh is None and rh is None:
+            return None
+        score = float(sum(self.confidence[KEYPOINT_INDEX[n]] for n in ("head", "l_hand", "r_hand")))
+        return KeypointHypothesis(head, lh, rh, score)
+
+    def repaired(self) -> list[Keypoints2D | None]:
+        """The detections with the swapped cameras' left/right labels exchanged back."""
+        return [None if d is None else (swap_detection(d) if s else d) for d, s in zip(self.detections, self.swapped)]
+
+
+def _stack(detections: Sequence[Keypoints2D | None], min_confidence: float):
+    xy = np.full((len(detections), N_KEYPOINTS, 2), np.nan)
+    conf = np.zeros((len(detections), N_KEYPOINTS))
+    for c, d in enumerate(detections):
+        if d is not None:
+            xy[c] = d.xy
+            conf[c] = d.confidence
+    ok = (conf >= min_confidence) & np.isfinite(xy).all(-1)
+    return xy, conf, ok
+
+
+def _errors(rig: CameraRig, points: np.ndarray, xy: np.ndarray, gate_px: np.ndarray) -> np.ndarray:
+    """Normalised reprojection errors ``(C, ...)`` of points ``(..., 3)``; inf behind a camera or non-finite."""
+    out = []
+    for c, cam in enumerate(rig):
+        uv, depth = cam.project(points, return_depth=True)
+        e = np.linalg.norm(uv - xy[c], axis=-1) / gate_px[c]
+        out.append(np.where((depth > 0) & np.isfinite(e), e, np.inf))
+    return np.stack(out)
+
+
+def _robust_dlt(rig: CameraRig, xy: np.ndarray, ok: np.ndarray, gate_px: np.ndarray):
+    """RANSAC over view pairs per keypoint: (xyz (17, 3), inliers (C, 17), total MSAC cost)."""
+    C = len(rig)
+    pairs = list(combinations(range(C), 2))
+    P = len(pairs)
+    valid = np.zeros((C, P, N_KEYPOINTS), bool)
+    for p, (i, j) in enumerate(pairs):
+        both = ok[i] & ok[j]
+        valid[i, p] = both
+        valid[j, p] = both
+    pix = np.broadcast_to(xy[:, None], (C, P, N_KEYPOINTS, 2))
+    X, _ = rig.triangulate(pix, valid)  # (P, 17, 3)
+    e = _errors(rig, X, xy[:, None], gate_px)  # (C, P, 17)
+    cost = np.where(ok[:, None], np.minimum(e**2, 1.0), 0.0).sum(0)  # (P, 17)
+    cost = np.where(valid.any(0), cost, np.inf)
+    best = np.argmin(cost, axis=0)  # (17,)
+    inl = ok & (e[:, best, np.arange(N_KEYPOINTS)] < 1.0)  # (C, 17)
+    # Refit on the inliers of the best pair, then keep the inliers of the refit point.
+    X2, _ = rig.triangulate(xy, inl)
+    e2 = _errors(rig, X2, xy, gate_px)
+    inl2 = ok & (e2 < 1.0)
+    X3, _ = rig.triangulate(xy, inl2)
+    good = inl2.sum(0) >= 2
+    X3[~good] = np.nan
+    inl2[:, ~good] = False
+    e3 = _errors(rig, X3, xy, gate_px)
+    # MSAC cost of the frame: a valid view that is not an inlier (or a point dropped) costs 1.
+    total = float(np.where(ok, np.minimum(np.where(good[None], e3, np.inf) ** 2, 1.0), 0.0).sum())
+    return X3, inl2, total
+
+
+def triangulate_keypoints(
+    rig: CameraRig,
+    detections: Sequence[Keypoints2D | None],
+    min_confidence: float = 0.3,
+    gate: float = 0.08,
+    min_gate_px: float = 4.0,
+    repair_swaps: bool = True,
+    swap_margin: float = 2.0,
+) -> Keypoints3D:
+    """Robust triangulation of one frame's detections (module docstring).
+
+    Parameters
+    ----------
+    rig : the cameras of the detections (the working-size rig: detections are in its pixels).
+    detections : per camera (rig order) a :class:`Keypoints2D` or None.
+    min_confidence : views below this confidence are not used.
+    gate : inlier gate, fraction of the person's size in each image.
+    min_gate_px : smallest gate, px.
+    repair_swaps : search for cameras whose left/right labels are exchanged.
+    swap_margin : an exchange must lower the MSAC cost by this many outlier views (plus 10 % of the cost).
+    """
+    detections = list(detections)
+    if len(detections) != len(rig):
+        raise ValueError(f"{len(rig)} cameras but {len(detections)} detections")
+    gate_px = np.array(
+        [min_gate_px if d is None else max(min_gate_px, gate * person_size_px(d, min_confidence)) for d in detections]
+    )
+    xy, conf, ok = _stack(detections, min_confidence)
+    swapped = np.zeros(len(rig), bool)
+    X, inl, cost = _robust_dlt(rig, xy, ok, gate_px)
+    if repair_swaps and len(rig) >= 2:
+        lateral_conf = np.array([conf[c, _LATERAL].mean() for c in range(len(rig))])
+        for _ in range(len(rig) - 1):
+            trials = []
+            for c in np.flatnonzero(~swapped & ok.any(1)):
+                xy_t, ok_t = xy.copy(), ok.copy()
+                xy_t[c], ok_t[c] = xy[c, LR_SWAP], ok[c, LR_SWAP]
+                trials.append((c, xy_t, ok_t, *_robust_dlt(rig, xy_t, ok_t, gate_px)))
+            if not trials:
+                break
+            # Ties (two cameras: same geometry either way) go to the camera of less confident lateral keypoints.
+            c, xy_t, ok_t, X_t, inl_t, cost_t = min(trials, key=lambda t: (round(t[-1], 6), lateral_conf[t[0]]))
+            if cost_t < cost - swap_margin - 0.1 * cost:
+                swapped[c] = True
+                xy, ok, X, inl, cost = xy_t, ok_t, X_t, inl_t, cost_t
+                conf[c] = conf[c, LR_SWAP]
+            else:
+                break
+    with np.errstate(invalid="ignore"):
+        n = inl.sum(0)
+        mean_conf = np.where(n > 0, (conf * inl).sum(0) / np.maximum(n, 1), 0.0)
+        err_px = np.full(N_KEYPOINTS, np.nan)
+        sq = np.zeros(N_KEYPOINTS)
+        for c, cam in enumerate(rig):
+            uv = cam.project(X)
+            sq += np.where(inl[c], np.sum((uv - xy[c]) ** 2, -1), 0.0)
+        err_px = np.where(n >= 2, np.sqrt(sq / np.maximum(n, 1)), err_px)
+    return Keypoints3D(X, mean_conf, inl, err_px, swapped, detections)

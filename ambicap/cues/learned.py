@@ -1,0 +1,140 @@
+"""The cue modes of the front end and what the learned one adds to a frame (issue 11).
+
+``CueConfig.cues``:
+
+* ``"paper"`` (default): the paper's cues alone (background-subtraction
+  silhouettes, skin blobs triangulated to head/hands; no trained network);
+* ``"learned"``: a 2D pose detector (:class:`~ambicap.cues.keypoints2d.KeypointDetector`,
+  by default MediaPipe Pose, :mod:`ambicap.cues.mediapipe_pose`, the optional
+  ``learned`` extra) runs on each camera's working-size image; its keypoints
+  fill :attr:`~ambicap.cues.FrameCues.keypoints2d` and the tracker's head/hands
+  hypotheses come from their triangulation only (the skin hypotheses are
+  dropped); the silhouette is the detector's person mask, thresholded
+  (``learned_silhouette="mask"``), or that mask fused with the
+  background-subtraction silhouette (``"fused"``), or the latter alone
+  (``"background"``);
+* ``"both"``: the paper's cues and the learned ones (skin hypotheses kept
+  after the keypoint hypothesis, silhouettes fused by default).
+
+Fusion (``"fused"``): :math:`I_s = (I_{bg} + [m > t]) / 2`, i.e. 1 where the
+background subtraction and the mask agree on the person, 1/2 where only one
+says so, 0 elsewhere: the silhouette term charges a model point on a contested
+pixel half, and the dual term draws its foreground samples (``I_s > 0.5``)
+only where both agree.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+
+import numpy as np
+
+from .keypoints2d import KeypointDetector, Keypoints2D
+
+__all__ = [
+    "CUE_MODES",
+    "LEARNED_SILHOUETTES",
+    "DetectorSet",
+    "check_cue_mode",
+    "default_silhouette",
+    "fuse_silhouette",
+    "learned_available",
+    "require_learned",
+]
+
+CUE_MODES = ("paper", "learned", "both")
+LEARNED_SILHOUETTES = ("mask", "fused", "background")
+#: what ``learned_silhouette=None`` means in each mode
+_DEFAULT_SILHOUETTE = {"paper": "background", "learned": "mask", "both": "fused"}
+
+
+def check_cue_mode(cues: str, learned_silhouette: str | None) -> None:
+    """ValueError (one line) for an unknown cue mode or silhouette source."""
+    if cues not in CUE_MODES:
+        raise ValueError(f"cues must be one of {', '.join(CUE_MODES)}, not {cues!r}")
+    if learned_silhouette is not None and learned_silhouette not in LEARNED_SILHOUETTES:
+        raise ValueError(
+            f"learned_silhouette must be one of {', '.join(LEARNED_SILHOUETTES)} or None, not {learned_silhouette!r}"
+        )
+
+
+def default_silhouette(cues: str, learned_silhouette: str | None) -> str:
+    """The silhouette source of a mode (``learned_silhouette`` when given)."""
+    return learned_silhouette or _DEFAULT_SILHOUETTE[cues]
+
+
+def learned_available() -> bool:
+    """True when the default detector (MediaPipe, the ``learned`` extra) can be built."""
+    try:
+        require_learned()
+    except ImportError:
+        return False
+    return True
+
+
+def require_learned() -> None:
+    """ImportError naming ``make install-learned`` when MediaPipe (the ``learned`` extra) is missing."""
+    try:
+        from .mediapipe_pose import import_mediapipe  # noqa: PLC0415 - optional extra
+    except ImportError as exc:  # the detector module itself is absent
+        raise ImportError("--cues learned/both needs MediaPipe, which is not installed: make install-learned") from exc
+    try:
+        import_mediapipe()
+    except ImportError as exc:
+        raise ImportError(f"--cues learned/both needs MediaPipe, which is not installed: {exc}") from None
+
+
+class DetectorSet:
+    """One :class:`KeypointDetector` per camera (a video-mode detector tracks one camera's frames).
+
+    ``detector``: None (MediaPipe Pose, one per camera, built here), a detector
+    (used for every camera), or a sequence of them in camera order. A deep copy
+    of the set (the front end's copy that sizes the body) detects nothing, so a
+    detector's tracking state is neither copied nor disturbed.
+    """
+
+    def __init__(self, n_cameras: int, detector: KeypointDetector | Sequence[KeypointDetector] | None = None):
+        if detector is None:
+            require_learned()
+            from .mediapipe_pose import MediaPipePoseDetector  # noqa: PLC0415 - optional extra
+
+            self.detectors: list = [MediaPipePoseDetector() for _ in range(n_cameras)]
+        elif isinstance(detector, Sequence):
+            if len(detector) != n_cameras:
+                raise ValueError(f"{len(detector)} detectors for {n_cameras} cameras")
+            self.detectors = list(detector)
+        else:
+            self.detectors = [detector] * n_cameras
+        for d in self.detectors:
+            if not isinstance(d, KeypointDetector):
+                raise TypeError(f"a keypoint detector needs a detect(image) method, got {type(d).__name__}")
+
+    def __deepcopy__(self, memo) -> DetectorSet:
+        out = copy.copy(self)
+        out.detectors = []
+        return out
+
+    def detect(self, images: Sequence[np.ndarray | None]) -> list[Keypoints2D | None]:
+        """Per camera the detection in its image (None: no image, nobody found, or a copied set)."""
+        if not self.detectors:
+            return [None] * len(images)
+        return [None if img is None else d.detect(img) for d, img in zip(self.detectors, images)]
+
+
+def fuse_silhouette(
+    background: np.ndarray | None, det: Keypoints2D | None, source: str, threshold: float = 0.5
+) -> np.ndarray | None:
+    """One camera's silhouette ``I_s`` (float32 in [0, 1]) from the background one and the detector's mask.
+
+    Without a mask (no detection, or a detector that gives none) the background silhouette is kept.
+    """
+    if source == "background" or background is None or det is None or det.mask is None:
+        return background
+    mask = np.asarray(det.mask, np.float32)
+    if mask.shape != background.shape:
+        raise ValueError(f"person mask is {mask.shape}, silhouette is {background.shape}")
+    person = (mask > threshold).astype(np.float32)
+    if source == "mask":
+        return person
+    return np.float32(0.5) * (background + person)
