@@ -30,7 +30,9 @@ The model is the template scaled to the subject's stature
 (:meth:`~ambicap.body.BodyDimensions.scaled`), the stature coming from, in
 this order: ``TrackerConfig.subject_height`` (``--height``); an estimate
 (:mod:`ambicap.body.size`: the top of the head in the silhouettes over many
-frames) before tracking, from the cues of ``size_frames`` frames spread over a
+frames; with a learned detector, the lengths of the long bones between its
+triangulated keypoints, :class:`~ambicap.cues.keypoints3d.KeypointSize`, which
+do not change when the subject bends) before tracking, from the cues of ``size_frames`` frames spread over a
 file input (the background samples when they were read, else a second,
 skipping read with ``reopen``; for a cue source, its frames at spread
 indices); for a live input (or one without ``reopen``), an estimate from the
@@ -58,6 +60,7 @@ from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, Bod
 from ambicap.body.size import SizeEstimator
 from ambicap.cameras import CameraRig
 from ambicap.cues import CueConfig, CueExtractor, FrameCues
+from ambicap.cues.keypoints3d import KeypointSize, triangulate_keypoints
 from ambicap.timing import StageTimer
 from ambicap.tracker import Tracker, TrackerConfig, TrackStep
 
@@ -114,6 +117,7 @@ class Pipeline:
             self.size_info = {"source": "template", "height_m": self._tracker.model.dimensions.height}
         # Live estimate (see the module docstring): None when off or done.
         self._live_size: SizeEstimator | None = None
+        self._live_kp = KeypointSize()
         self._live_frames = 0
 
     @classmethod
@@ -233,7 +237,22 @@ class Pipeline:
         self._tracker = Tracker(t.rig, t.fps, t.config, dimensions=dimensions)
         self.size_info = dict(info) if info is not None else {"source": "given", "height_m": dimensions.height}
 
-    def _apply_estimate(self, estimator: SizeEstimator, frames: str) -> None:
+    def _keypoint_estimate(self, kp_size: KeypointSize | None) -> tuple[float, int] | None:
+        """Stature from the learned keypoints' bone lengths, when a detector ran and saw enough frames."""
+        if kp_size is None:
+            return None
+        template = BodyModel(DEFAULT_DIMENSIONS, self.model.kind)
+        est = kp_size.estimate(template.joints(template.default_state())[0], DEFAULT_DIMENSIONS.height)
+        return est if est is not None and 0.5 < est[0] < 2.6 else None
+
+    def _apply_estimate(self, estimator: SizeEstimator, frames: str, kp_size: KeypointSize | None = None) -> None:
+        kp = self._keypoint_estimate(kp_size)
+        if kp is not None:
+            # Bone lengths of the learned keypoints: they do not depend on the pose (bending, jumping).
+            log.info("body size: %.3f m from %s (keypoint bone lengths, %d frames)", kp[0], frames, kp[1])
+            info = {"source": "estimated", "frames": frames, "height_m": kp[0], "method": "keypoint bones"}
+            self.set_dimensions(DEFAULT_DIMENSIONS.scaled(kp[0]), {**info, "n_frames": kp[1]})
+            return
         est = estimator.estimate()
         if est is None:
             log.warning(
@@ -257,12 +276,20 @@ class Pipeline:
         """
         extractor = copy.deepcopy(self._extractor)
         estimator = SizeEstimator()
+        kp_size = KeypointSize()
         n = 0
         for images in frames:
             cues = extractor.process([images.get(c) for c in self.cameras])
             estimator.add_cues(cues, extractor.rig)
+            self._add_keypoints(kp_size, cues, extractor.rig)
             n += 1
-        self._apply_estimate(estimator, f"{n} frames spread over the clip")
+        self._apply_estimate(estimator, f"{n} frames spread over the clip", kp_size)
+
+    @staticmethod
+    def _add_keypoints(kp_size: KeypointSize, cues: FrameCues, rig: CameraRig) -> None:
+        dets = getattr(cues, "keypoints2d", None)
+        if dets and any(d is not None for d in dets):
+            kp_size.add(triangulate_keypoints(rig, dets))
 
     def estimate_size_from_source(self, indices: Sequence[int]) -> None:
         """Size the model from the cue source's frames ``indices`` (a copy of it: its noise draws are kept)."""
@@ -282,15 +309,17 @@ class Pipeline:
         if self.size_info.get("source") in ("subject_height", "given"):
             return
         self._live_size = SizeEstimator()
+        self._live_kp = KeypointSize()
         self._live_frames = int(n_frames)
 
     def _live_step(self, cues: FrameCues) -> None:
         assert self._live_size is not None
         self._live_size.add_cues(cues, self.working_rig)
+        self._add_keypoints(self._live_kp, cues, self.working_rig)
         self._live_frames -= 1
         if self._live_frames <= 0:
             estimator, self._live_size = self._live_size, None
-            self._apply_estimate(estimator, "the first frames")
+            self._apply_estimate(estimator, "the first frames", self._live_kp)
 
     # ------------------------------------------------------------ background
     def set_background(self, camera: str | int, image: np.ndarray) -> None:

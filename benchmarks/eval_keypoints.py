@@ -1,8 +1,9 @@
 """Learned 2D keypoints in the model-based tracker (issue 11): MPJPE per cue mode, per scene.
 
 Per scene (ours, rendered by :mod:`benchmarks.eval_accuracy`'s recipes and cached, and the two of
-the independent renderer), the first ``--frames`` frames are tracked by an :class:`ambicap.Pipeline`
-loop with the image cues of the paper and 2D detections of one of two kinds:
+the independent renderer), the first ``--frames`` frames are tracked as ``ambicap track --cues MODE``
+runs them (:func:`ambicap.app.track_files`: body size estimated from frames spread over the clip,
+outputs smoothed), with 2D detections of one of two kinds:
 
 * ``--detector synthetic`` (default): the ground-truth keypoints projected into each working-size
   camera (:func:`ambicap.cues.keypoints2d.project_keypoints`) with ``--noise-px`` Gaussian noise,
@@ -17,9 +18,11 @@ Modes: ``paper`` (the paper's cues, no detections), ``learned`` (the detections;
 hypotheses from their triangulation only), ``both`` (both hypotheses), and two model-free
 baselines on the same detections: ``dlt`` (plain DLT of every view with a confidence, what a
 Pose2Sim-style triangulation gives) and ``robust`` (:func:`ambicap.cues.keypoints3d.triangulate_keypoints`:
-RANSAC over views, swap repair). Figures: MPJPE (mm, raw per-frame estimates, not smoothed; mean and
+RANSAC over views, swap repair). Figures: MPJPE (mm, of the raw per-frame estimates; mean and
 median over frames with an estimate; a keypoint a baseline could not triangulate is left out of its
-mean, and ``missing`` counts them), and ms per frame (cues + tracker).
+mean, and ``missing`` counts them), that of the smoothed outputs, the tracked body's height, and ms
+per frame (the whole run for the tracked modes; triangulation alone, without the detector's
+time for synthetic detections, for the baselines).
 
 Run: .venv/bin/python -m benchmarks.eval_keypoints [--scenes walk,drink,reach,dance,jumpturn2,pointing3]
      [--frames 60] [--modes paper,learned,both,dlt,robust] [--detector synthetic|mediapipe]
@@ -32,21 +35,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ambicap import Pipeline, TrackerConfig, open_inputs
-from ambicap.cues import CueConfig
+from ambicap import TrackerConfig, open_inputs
+from ambicap.app import track_files
+from ambicap.cameras import CameraRig
 from ambicap.cues.keypoints2d import Keypoints2D, project_keypoints
 from ambicap.cues.keypoints3d import swap_detection, triangulate_keypoints
 from ambicap.eval import keypoint_errors
 from ambicap.io.scene import read_joints_csv
 
 from ._common import results_dir, set_smoke, write_json
-from .eval_accuracy import INDEPENDENT_SCENES, OWN_SCENES, scene_dirs
+from .eval_accuracy import INDEPENDENT_SCENES, OWN_SCENES, RawJoints, scene_dirs
 
 MODES = ("paper", "learned", "both", "dlt", "robust")
 TRACKED = ("paper", "learned", "both")
@@ -83,51 +88,106 @@ def _mpjpe(est: np.ndarray, truth: np.ndarray) -> dict:
     }
 
 
+class SyntheticDetectors:
+    """Per camera a :class:`~ambicap.cues.keypoints2d.KeypointDetector` giving :func:`synthetic_detections`.
+
+    A detector sees only an image: the frame it belongs to is found by the image's bytes, hashed
+    for every frame of the scene beforehand (the scenes' frames are at the working size and white
+    balance is off, so the cue front end passes the decoded frame itself). A frame's detections are
+    drawn once, seeded by the frame number, so every mode and the size estimate see the same ones.
+    """
+
+    def __init__(self, scene_dir: Path, gt: np.ndarray, index: dict, args):
+        inp = open_inputs(scene=scene_dir)
+        self.rig = inp.rig
+        self.names = list(inp.camera_names)
+        self._frame: dict = {}
+        try:
+            for i, _, images in inp:
+                for c, n in enumerate(self.names):
+                    if images.get(n) is not None:
+                        self._frame[hash(np.ascontiguousarray(images[n]).tobytes())] = (int(i), c)
+        finally:
+            inp.close()
+        for n in self.names:
+            if tuple(self.rig[n].size) != (640, 480):
+                raise ValueError("synthetic detections need 640x480 scenes (the working size)")
+        self.gt, self.index, self.args = gt, index, args
+        self._cache: dict = {}
+
+    def detections(self, i: int) -> list:
+        if i not in self._cache:
+            a = self.args
+            rng = np.random.default_rng([a.seed, i])
+            rig = type(self.rig)([self.rig[n] for n in self.names])
+            joints = self.gt[self.index[i]]
+            self._cache[i] = synthetic_detections(rig, joints, rng, a.noise_px, a.swap_rate, a.wild_rate)
+        return self._cache[i]
+
+    def for_camera(self, c: int):
+        outer = self
+
+        class _One:
+            def detect(self, image):
+                hit = outer._frame.get(hash(np.ascontiguousarray(image).tobytes()))
+                return None if hit is None or hit[1] != c else outer.detections(hit[0])[c]
+
+        return _One()
+
+    def all(self) -> list:
+        return [self.for_camera(c) for c in range(len(self.names))]
+
+
 def run_scene(scene_dir: Path, mode: str, frames: int, args, overrides: dict) -> dict:
-    """Track (or triangulate) ``frames`` frames of one scene in one mode; MPJPE against its ground truth."""
+    """Track (``ambicap track`` with ``--cues``) or triangulate ``frames`` frames of one scene in one mode."""
     gf, _, gt = read_joints_csv(scene_dir / "groundtruth" / "joints.csv")
     index = {int(f): i for i, f in enumerate(gf)}
-    inp = open_inputs(scene=scene_dir, frames=slice(0, frames))
-    cfg = TrackerConfig(seed=args.seed, **overrides)
-    learned = mode != "paper"
-    mp = args.detector == "mediapipe" and learned
-    cues = CueConfig(bayer=inp.bayer, fps=inp.fps, cues=(mode if mode in TRACKED else "learned") if mp else "paper")
-    pipe = Pipeline.from_inputs(inp, cfg, cues, size_frames=0 if mode in ("dlt", "robust") else 25)
-    est, truth = [], []
+    synth = SyntheticDetectors(scene_dir, gt, index, args) if args.detector == "synthetic" else None
     t0 = time.perf_counter()
-    try:
-        for i, t, images in inp:
-            c = pipe.cues(images, t)
-            if not learned:
-                dets = None
-            elif mp:
-                dets = c.keypoints2d
-            else:
-                rng = np.random.default_rng([args.seed, i])
-                dets = synthetic_detections(
-                    pipe.working_rig, gt[index[i]], rng, args.noise_px, args.swap_rate, args.wild_rate
-                )
-            truth.append(gt[index[i]])
-            if mode == "dlt":
-                xy = np.stack([np.full((17, 2), np.nan) if d is None else d.xy for d in dets])
-                ok = np.stack([np.zeros(17, bool) if d is None else d.confidence > 0.3 for d in dets])
-                est.append(pipe.working_rig.triangulate(xy, ok)[0])
-                continue
-            if mode == "robust":
-                est.append(triangulate_keypoints(pipe.working_rig, dets).xyz)
-                continue
-            hyps = [] if mode == "learned" else c.hypotheses
-            facing = (c.facing, c.facing_confidence) if c.facing is not None else None
-            st = pipe.tracker.step(c.silhouettes, hyps, facing, dets)
-            if st.joints is not None:
-                pipe.feedback(st.joints)
-                est.append(st.joints)
-            else:
-                est.append(np.full((17, 3), np.nan))
-    finally:
-        inp.close()
-    ms = 1e3 * (time.perf_counter() - t0) / max(1, len(est))
-    return {**_mpjpe(np.array(est), np.array(truth)), "ms_per_frame": ms, "frames": len(est)}
+    if mode in ("dlt", "robust"):
+        est, truth = [], []
+        inp = open_inputs(scene=scene_dir, frames=slice(0, frames))
+        rig = CameraRig([inp.rig[n] for n in inp.camera_names])
+        det = None
+        if synth is None:
+            from ambicap.cues.learned import DetectorSet
+
+            det = DetectorSet(len(rig))
+        try:
+            for i, _, images in inp:
+                dets = synth.detections(i) if synth is not None else det.detect([images[n] for n in inp.camera_names])
+                truth.append(gt[index[i]])
+                if mode == "dlt":
+                    xy = np.stack([np.full((17, 2), np.nan) if d is None else d.xy for d in dets])
+                    ok = np.stack([np.zeros(17, bool) if d is None else d.confidence > 0.3 for d in dets])
+                    est.append(rig.triangulate(xy, ok)[0])
+                else:
+                    est.append(triangulate_keypoints(rig, dets).xyz)
+        finally:
+            inp.close()
+        ms = 1e3 * (time.perf_counter() - t0) / max(1, len(est))
+        return {**_mpjpe(np.array(est), np.array(truth)), "ms_per_frame": ms, "frames": len(est)}
+    cfg = TrackerConfig(seed=args.seed, **overrides)
+    raw = RawJoints()
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = track_files(
+            tmp,
+            cfg,
+            inputs=dict(scene=scene_dir, frames=slice(0, frames)),
+            no_video=True,
+            progress=False,
+            collect=[raw],
+            cues=mode,
+            detector=None if synth is None or mode == "paper" else synth.all(),
+        )
+        ef, _, smoothed = read_joints_csv(Path(tmp) / "joints.csv")
+        run = json.loads((Path(tmp) / "run.json").read_text())
+    truth = gt[[index[int(f)] for f in raw.frames]]
+    out = _mpjpe(np.array(raw.joints), truth)
+    out["smoothed_mpjpe_mean_mm"] = _mpjpe(smoothed, gt[[index[int(f)] for f in ef]])["mpjpe_mean_mm"]
+    size = run["model"].get("size") or {}
+    out.update(ms_per_frame=1e3 / summary.fps, frames=len(raw.frames), height_m=size.get("height_m"), size=size)
+    return out
 
 
 def _cell(v, fmt="{:.0f}") -> str:

@@ -25,7 +25,15 @@ all views (what Pose2Sim-style pipelines do) is pulled by any wrong view; here
    (an absolute number of outlier views, plus a fraction of the cost), is
    un-swapped, and the search repeats on the others. With two cameras both
    exchanges give the same geometry (only the labels differ): the camera whose
-   lateral keypoints are the less confident is the one exchanged.
+   lateral keypoints are the less confident is the one exchanged;
+5. **labels from the previous estimate**: exchanging the labels of *every*
+   camera leaves the geometry as it is and mirrors the result, so geometry
+   cannot say which side the cameras that disagree are on (two cameras, one
+   swapped; or two swapped of three). When the cameras disagree (step 4
+   exchanged some) and a ``reference`` pose is given (the tracker's previous
+   estimate), the labelling whose lateral keypoints lie nearer to it is kept.
+   When all cameras agree, their labels are kept whatever the reference says,
+   so a mirrored estimate cannot lock itself in.
 
 The result, :class:`Keypoints3D`, gives the IK proposals a labelled
 head/hands hypothesis (:meth:`Keypoints3D.hypothesis`, the
@@ -53,6 +61,8 @@ from .keypoints2d import N_KEYPOINTS, Keypoints2D
 
 __all__ = [
     "KeypointHypothesis",
+    "KeypointSize",
+    "SIZE_BONES",
     "Keypoints3D",
     "LR_SWAP",
     "person_size_px",
@@ -186,6 +196,7 @@ def triangulate_keypoints(
     min_gate_px: float = 4.0,
     repair_swaps: bool = True,
     swap_margin: float = 2.0,
+    reference: np.ndarray | None = None,
 ) -> Keypoints3D:
     """Robust triangulation of one frame's detections (module docstring).
 
@@ -198,6 +209,7 @@ def triangulate_keypoints(
     min_gate_px : smallest gate, px.
     repair_swaps : search for cameras whose left/right labels are exchanged.
     swap_margin : an exchange must lower the MSAC cost by this many outlier views (plus 10 % of the cost).
+    reference : (17, 3) previous estimate (world, m) deciding the labels when the cameras disagree, or None.
     """
     detections = list(detections)
     if len(detections) != len(rig):
@@ -226,6 +238,17 @@ def triangulate_keypoints(
                 conf[c] = conf[c, LR_SWAP]
             else:
                 break
+        if reference is not None and swapped.any():
+            ref = np.asarray(reference, float)
+            lat = _LATERAL & np.isfinite(X).all(1) & np.isfinite(ref).all(1)
+            if lat.any():
+                keep = np.linalg.norm(X[lat] - ref[lat], axis=1).mean()
+                mirror = np.linalg.norm(X[LR_SWAP][lat] - ref[lat], axis=1).mean()
+                if mirror < keep:
+                    has = ok.any(1)
+                    swapped = np.where(has, ~swapped, swapped)
+                    X, inl, conf = X[LR_SWAP], inl[:, LR_SWAP], np.where(has[:, None], conf[:, LR_SWAP], conf)
+                    xy = np.where(has[:, None, None], xy[:, LR_SWAP], xy)
     with np.errstate(invalid="ignore"):
         n = inl.sum(0)
         mean_conf = np.where(n > 0, (conf * inl).sum(0) / np.maximum(n, 1), 0.0)
@@ -236,3 +259,59 @@ def triangulate_keypoints(
             sq += np.where(inl[c], np.sum((uv - xy[c]) ** 2, -1), 0.0)
         err_px = np.where(n >= 2, np.sqrt(sq / np.maximum(n, 1)), err_px)
     return Keypoints3D(X, mean_conf, inl, err_px, swapped, detections)
+
+
+#: Long bones whose ends a pose detector marks the same way as the model's joints.
+SIZE_BONES: tuple[tuple[str, str], ...] = (
+    ("l_shoulder", "l_elbow"),
+    ("l_elbow", "l_wrist"),
+    ("r_shoulder", "r_elbow"),
+    ("r_elbow", "r_wrist"),
+    ("l_hip", "l_knee"),
+    ("l_knee", "l_ankle"),
+    ("r_hip", "r_knee"),
+    ("r_knee", "r_ankle"),
+)
+
+
+class KeypointSize:
+    """Stature from the triangulated keypoints: long-bone lengths against the model template's.
+
+    Each frame's :class:`Keypoints3D` adds the lengths of :data:`SIZE_BONES` whose two ends were
+    triangulated from at least ``min_views`` views; :meth:`estimate` takes per bone the median over the
+    frames and returns ``template_height * sum(medians) / sum(template lengths)`` (the bones seen in
+    at least ``min_frames`` frames), i.e. the template scaled uniformly so that its limbs match.
+    Bone lengths do not depend on the pose, unlike the height of the head in the silhouettes.
+    """
+
+    def __init__(self, min_frames: int = 3, min_views: int = 2):
+        self.min_frames = int(min_frames)
+        self.min_views = int(min_views)
+        self._index = np.array([(KEYPOINT_INDEX[a], KEYPOINT_INDEX[b]) for a, b in SIZE_BONES])
+        self.lengths: list[np.ndarray] = []
+
+    def add(self, kp: Keypoints3D | None) -> None:
+        if kp is None:
+            return
+        seen = kp.views.sum(0) >= self.min_views
+        a, b = self._index[:, 0], self._index[:, 1]
+        length = np.linalg.norm(kp.xyz[a] - kp.xyz[b], axis=1)
+        self.lengths.append(np.where(seen[a] & seen[b], length, np.nan))
+
+    def estimate(self, template_joints: np.ndarray, template_height: float) -> tuple[float, int] | None:
+        """``(height m, frames)``, or None with too few frames; ``template_joints`` (17, 3) of the standing template."""
+        if not self.lengths:
+            return None
+        table = np.array(self.lengths)
+        n = np.isfinite(table).sum(0)
+        use = n >= self.min_frames
+        if not use.any():
+            return None
+        median = np.nanmedian(table[:, use], axis=0)
+        tj = np.asarray(template_joints, float)
+        ref = np.linalg.norm(tj[self._index[use, 0]] - tj[self._index[use, 1]], axis=1)
+        ok = np.isfinite(ref)
+        if not ok.any():
+            return None
+        height = template_height * float(median[ok].sum() / ref[ok].sum())
+        return height, int(n[use].max())

@@ -90,8 +90,9 @@ class DetectorSet:
 
     ``detector``: None (MediaPipe Pose, one per camera, built here), a detector
     (used for every camera), or a sequence of them in camera order. A deep copy
-    of the set (the front end's copy that sizes the body) detects nothing, so a
-    detector's tracking state is neither copied nor disturbed.
+    of the set (the front end's copy that sizes the body) shares the detectors:
+    a detector's graph cannot be copied, and a video-mode one re-detects when
+    the frames it is given jump.
     """
 
     def __init__(self, n_cameras: int, detector: KeypointDetector | Sequence[KeypointDetector] | None = None):
@@ -111,14 +112,10 @@ class DetectorSet:
                 raise TypeError(f"a keypoint detector needs a detect(image) method, got {type(d).__name__}")
 
     def __deepcopy__(self, memo) -> DetectorSet:
-        out = copy.copy(self)
-        out.detectors = []
-        return out
+        return copy.copy(self)
 
     def detect(self, images: Sequence[np.ndarray | None]) -> list[Keypoints2D | None]:
-        """Per camera the detection in its image (None: no image, nobody found, or a copied set)."""
-        if not self.detectors:
-            return [None] * len(images)
+        """Per camera the detection in its image (None: no image or nobody found)."""
         return [None if img is None else d.detect(img) for d, img in zip(self.detectors, images)]
 
 

@@ -412,7 +412,8 @@ class Tracker:
         """Robust triangulation of a frame's detections (None without any, or with the keypoint cue off)."""
         if not self.config.keypoints or not keypoints2d or all(d is None for d in keypoints2d):
             return None
-        return triangulate_keypoints(self.rig, keypoints2d)
+        reference = None if self.previous is None else self.model.joints(self.previous)[0]
+        return triangulate_keypoints(self.rig, keypoints2d, reference=reference)
 
     def observation(
         self,
