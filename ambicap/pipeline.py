@@ -30,7 +30,9 @@ The model is the template scaled to the subject's stature
 (:meth:`~ambicap.body.BodyDimensions.scaled`), the stature coming from, in
 this order: ``TrackerConfig.subject_height`` (``--height``); an estimate
 (:mod:`ambicap.body.size`: the top of the head in the silhouettes over many
-frames) before tracking, from the cues of ``size_frames`` frames spread over a
+frames; with a learned detector, the lengths of the long bones between its
+triangulated keypoints, :class:`~ambicap.cues.keypoints3d.KeypointSize`, which
+do not change when the subject bends) before tracking, from the cues of ``size_frames`` frames spread over a
 file input (the background samples when they were read, else a second,
 skipping read with ``reopen``; for a cue source, its frames at spread
 indices); for a live input (or one without ``reopen``), an estimate from the
@@ -58,6 +60,7 @@ from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, Bod
 from ambicap.body.size import SizeEstimator
 from ambicap.cameras import CameraRig
 from ambicap.cues import CueConfig, CueExtractor, FrameCues
+from ambicap.cues.keypoints3d import KeypointSize, triangulate_keypoints
 from ambicap.timing import StageTimer
 from ambicap.tracker import Tracker, TrackerConfig, TrackStep
 
@@ -86,6 +89,8 @@ class Pipeline:
         e.g. :class:`~ambicap.cues.oracle.OracleCues`; bound here to the working rig.
     dimensions : body dimensions of the model (default: the template, scaled to
         ``tracker.subject_height`` when given); :meth:`from_inputs` estimates them.
+    detector : the 2D keypoint detector of ``cues.cues`` "learned" / "both" (see
+        :class:`~ambicap.cues.CueExtractor`; None: MediaPipe Pose). Its keypoints go to the tracker.
     """
 
     def __init__(
@@ -97,8 +102,9 @@ class Pipeline:
         footage_sizes: Sequence[tuple[int, int] | None] | None = None,
         cue_source: Any = None,
         dimensions: BodyDimensions | None = None,
+        detector: Any = None,
     ):
-        self._extractor = CueExtractor(rig, cues or CueConfig(fps=fps), footage_sizes=footage_sizes)
+        self._extractor = CueExtractor(rig, cues or CueConfig(fps=fps), footage_sizes=footage_sizes, detector=detector)
         self._tracker = Tracker(self._extractor.rig, fps, tracker, dimensions=dimensions)
         self._source = None if cue_source is None else cue_source.for_rig(self._extractor.rig)
         self._feedback_index = [KEYPOINT_INDEX[k] for k in FEEDBACK_KEYPOINTS]
@@ -111,6 +117,7 @@ class Pipeline:
             self.size_info = {"source": "template", "height_m": self._tracker.model.dimensions.height}
         # Live estimate (see the module docstring): None when off or done.
         self._live_size: SizeEstimator | None = None
+        self._live_kp = KeypointSize()
         self._live_frames = 0
 
     @classmethod
@@ -127,6 +134,7 @@ class Pipeline:
         cue_source: Any = None,
         size_frames: int = 25,
         live_size_frames: int | None = None,
+        detector: Any = None,
     ) -> Pipeline:
         """A pipeline for the cameras of an opened input, its background initialised, its model sized.
 
@@ -145,6 +153,7 @@ class Pipeline:
             (see the module docstring; 0: keep the template), unless ``tracker.subject_height`` is given.
         live_size_frames : without such frames (a live input, no ``reopen``), the first frames tracked
             that the estimate is made from (default: one second).
+        detector : the keypoint detector of the learned cue modes (None: MediaPipe Pose).
         """
         names = list(cameras if cameras is not None else inp.camera_names)
         cue_config = cues or CueConfig(bayer=inp.bayer, fps=inp.fps)
@@ -152,13 +161,13 @@ class Pipeline:
         sizes = footage_sizes_of(inp, names)
         estimate = size_frames > 0 and (tracker is None or tracker.subject_height is None)
         if cue_source is not None:
-            pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source)
+            pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source, detector=detector)
             if estimate:
                 pipe.estimate_size_from_source(spread_indices(inp, size_frames))
             return pipe
         if background_samples is None and any(n not in inp.backgrounds for n in names):
             background_samples = background_samples_of(inp, reopen, background_frames)
-        pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes)
+        pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, detector=detector)
         initialise_background(pipe._extractor, inp, names, background_samples)
         if estimate:
             frames = synchronised_frames(background_samples, names)
@@ -228,7 +237,22 @@ class Pipeline:
         self._tracker = Tracker(t.rig, t.fps, t.config, dimensions=dimensions)
         self.size_info = dict(info) if info is not None else {"source": "given", "height_m": dimensions.height}
 
-    def _apply_estimate(self, estimator: SizeEstimator, frames: str) -> None:
+    def _keypoint_estimate(self, kp_size: KeypointSize | None) -> tuple[float, int] | None:
+        """Stature from the learned keypoints' bone lengths, when a detector ran and saw enough frames."""
+        if kp_size is None:
+            return None
+        template = BodyModel(DEFAULT_DIMENSIONS, self.model.kind)
+        est = kp_size.estimate(template.joints(template.default_state())[0], DEFAULT_DIMENSIONS.height)
+        return est if est is not None and 0.5 < est[0] < 2.6 else None
+
+    def _apply_estimate(self, estimator: SizeEstimator, frames: str, kp_size: KeypointSize | None = None) -> None:
+        kp = self._keypoint_estimate(kp_size)
+        if kp is not None:
+            # Bone lengths of the learned keypoints: they do not depend on the pose (bending, jumping).
+            log.info("body size: %.3f m from %s (keypoint bone lengths, %d frames)", kp[0], frames, kp[1])
+            info = {"source": "estimated", "frames": frames, "height_m": kp[0], "method": "keypoint bones"}
+            self.set_dimensions(DEFAULT_DIMENSIONS.scaled(kp[0]), {**info, "n_frames": kp[1]})
+            return
         est = estimator.estimate()
         if est is None:
             log.warning(
@@ -252,12 +276,20 @@ class Pipeline:
         """
         extractor = copy.deepcopy(self._extractor)
         estimator = SizeEstimator()
+        kp_size = KeypointSize()
         n = 0
         for images in frames:
             cues = extractor.process([images.get(c) for c in self.cameras])
             estimator.add_cues(cues, extractor.rig)
+            self._add_keypoints(kp_size, cues, extractor.rig)
             n += 1
-        self._apply_estimate(estimator, f"{n} frames spread over the clip")
+        self._apply_estimate(estimator, f"{n} frames spread over the clip", kp_size)
+
+    @staticmethod
+    def _add_keypoints(kp_size: KeypointSize, cues: FrameCues, rig: CameraRig) -> None:
+        dets = getattr(cues, "keypoints2d", None)
+        if dets and any(d is not None for d in dets):
+            kp_size.add(triangulate_keypoints(rig, dets))
 
     def estimate_size_from_source(self, indices: Sequence[int]) -> None:
         """Size the model from the cue source's frames ``indices`` (a copy of it: its noise draws are kept)."""
@@ -277,15 +309,17 @@ class Pipeline:
         if self.size_info.get("source") in ("subject_height", "given"):
             return
         self._live_size = SizeEstimator()
+        self._live_kp = KeypointSize()
         self._live_frames = int(n_frames)
 
     def _live_step(self, cues: FrameCues) -> None:
         assert self._live_size is not None
         self._live_size.add_cues(cues, self.working_rig)
+        self._add_keypoints(self._live_kp, cues, self.working_rig)
         self._live_frames -= 1
         if self._live_frames <= 0:
             estimator, self._live_size = self._live_size, None
-            self._apply_estimate(estimator, "the first frames")
+            self._apply_estimate(estimator, "the first frames", self._live_kp)
 
     # ------------------------------------------------------------ background
     def set_background(self, camera: str | int, image: np.ndarray) -> None:
@@ -331,7 +365,7 @@ class Pipeline:
         if self._live_size is not None:
             self._live_step(cues)
         facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
-        step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing)
+        step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, getattr(cues, "keypoints2d", None))
         step.cues = cues
         step.timings = {**timer.ms, **step.timings}
         if step.joints is not None:
