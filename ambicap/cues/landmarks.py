@@ -38,13 +38,25 @@ The coefficients :data:`OFFSETS` are least-squares fits
 projected into the same images, pooled over the two scenes of the independent
 renderer (``jumpturn2``, ``pointing3``) and four of ambicap's own
 (``walk, drink, reach, dance``): ``python -m benchmarks.fit_landmarks``. The
-residual differences per keypoint after the fit (3D, after triangulating the
-mapped keypoints, on those scenes) are in docs/experiments.md, "Learned 2D
-keypoints: the MediaPipe detector and its mapping": elbows, wrists, knees,
-ankles sit on the joint centres to within a few centimetres; ``head`` is
-within about 5 cm (the face points say little about where the back of the
-head is); ``neck`` and ``pelvis`` keep a few centimetres of definition
-difference between renderers (their ground truths disagree on those).
+fits on each renderer alone differ by the ranges noted at :data:`OFFSETS`.
+
+Residual differences (median 3D error per keypoint after DLT triangulation
+of the mapped keypoints across each scene's cameras, 60 frames; full table in
+docs/experiments.md, "Learned 2D keypoints: the MediaPipe detector, its
+mapping and the triangulation baseline"):
+
+* hips and pelvis: 20-37 mm on the independent renderer with the offsets
+  (44-73 mm with MediaPipe's hip landmarks as they are), 23-91 mm on ours;
+* head: 41-60 mm on every scene (the face points say little about where the
+  centre of the head is; the offsets change it by a few mm only);
+* neck: 18-55 mm (MediaPipe has no neck: the shoulder midpoint; the two
+  renderers' ground truths differ by a few centimetres there as well);
+* hand centres: 26-60 mm on the independent renderer and ``walk`` (53-104 mm
+  at the wrist-knuckle midpoint, kappa = 0.5);
+* elbows, wrists, knees, ankles (MediaPipe's own): 19-54 mm where the
+  detector is right (jumpturn2, pointing3's legs, walk's legs); 100-400 mm on
+  the scenes where it confuses the arms of our cone mannequins (drink, reach,
+  dance) -- detection errors, not mapping offsets.
 
 Confidence of a keypoint: the :math:`|w|`-weighted mean of its landmarks'
 visibilities (MediaPipe's legacy graph leaves ``presence`` unset).
