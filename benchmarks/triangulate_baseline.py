@@ -27,11 +27,16 @@ ambicap's ``joints.csv`` is scored by the same code):
   elliptic cones, template radii scaled to the skeleton's size, placed along
   the bones, no fit; the feet are not drawn as the 17 keypoints do not say
   where the toes point);
+* ``iou_person_mask``: the same against cam_03's own MediaPipe person mask (> 0.5), a
+  second reference: the background-subtraction silhouette of this sequence
+  is fragmented (bare torso against pale walls) and keeps ghosts of the
+  subject where the learned background saw them;
 * ``kp_px``: the median distance (full-resolution px) between cam_03's own
   MediaPipe keypoints (confidence >= 0.5) and the reprojection of the 3D joints:
   needs no silhouette;
 * ``jitter``: mean frame-to-frame acceleration :math:`|J_{t+1} - 2J_t + J_{t-1}| f^2` over all
-  keypoints, m/s^2 (:func:`ambicap.eval.jitter`);
+  keypoints, m/s^2 (:func:`ambicap.eval.jitter`), and ``jitter_median_ms2`` the median over frames
+  of the per-frame mean (a re-initialisation's single jump does not dominate it);
 * ``bone_std_mm``: mean over the 16 bones of the standard deviation over time of the bone length, mm;
 * ``agreement_mm``: mean per-joint distance between the 2-camera and 4-camera estimates;
 * ``ms_per_frame``: detection of the set's cameras (one after the other) plus triangulation.
@@ -192,6 +197,17 @@ def jitter_ms2(joints: np.ndarray, fps: float) -> float:
     return jitter(np.asarray(joints, float), KEYPOINTS) * fps**2
 
 
+def jitter_median_ms2(joints: np.ndarray, fps: float) -> float:
+    """Median over frames of the mean acceleration of the keypoints, m/s^2: a few jumps do not dominate it."""
+    J = np.asarray(joints, float)
+    if len(J) < 3:
+        return float("nan")
+    acc = np.linalg.norm(J[2:] - 2.0 * J[1:-1] + J[:-2], axis=-1) * fps**2
+    per_frame = acc.mean(1)
+    ok = np.isfinite(per_frame)
+    return float(np.median(per_frame[ok])) if ok.any() else float("nan")
+
+
 def agreement_mm(a: np.ndarray, b: np.ndarray) -> float:
     """Mean per-joint distance between two estimates of the same frames, mm (pairs with a NaN left out)."""
     d = np.linalg.norm(np.asarray(a, float) - np.asarray(b, float), axis=-1)
@@ -210,13 +226,15 @@ def joint_metrics(joints: np.ndarray, fps: float, reference: dict | None = None)
     """The figures of one estimate ``(T, 17, 3)`` (m): jitter, bone std and, with ``reference``, IoU and kp_px.
 
     reference : {"camera": full-size camera, "keypoints" (T, 17, 2), "confidence" (T, 17),
-    "work_camera": working-size camera, "silhouettes" (T, h, w) bool or None per frame}.
+    "work_camera": working-size camera, "silhouettes" (T, h, w) bool or None per frame, optionally
+    "person_masks" (T, h, w) bool: a second reference, giving ``iou_person_mask``}.
     """
     J = np.asarray(joints, float)
     out = {
         "frames": len(J),
         "estimated": int(np.isfinite(J).all((1, 2)).sum()),
         "jitter_ms2": jitter_ms2(J, fps),
+        "jitter_median_ms2": jitter_median_ms2(J, fps),
         "bone_std_mm": bone_std_mm(J),
     }
     if reference is not None:
@@ -225,14 +243,20 @@ def joint_metrics(joints: np.ndarray, fps: float, reference: dict | None = None)
             J[:n], reference["camera"], reference["keypoints"][:n], reference["confidence"][:n]
         )
         dims = skeleton_dimensions(J)
-        ious = []
+        ious, ious_mask = [], []
+        masks = reference.get("person_masks")
         for t in range(n):
             sil = reference["silhouettes"][t]
             if sil is None or not np.isfinite(J[t]).any():
                 continue
-            ious.append(mask_iou(skeleton_mask(J[t], reference["work_camera"], dims), sil))
+            drawn = skeleton_mask(J[t], reference["work_camera"], dims)
+            ious.append(mask_iou(drawn, sil))
+            if masks is not None and masks[t].any():
+                ious_mask.append(mask_iou(drawn, masks[t]))
         out["iou"] = float(np.median(ious)) if ious else float("nan")
         out["iou_frames"] = len(ious)
+        if masks is not None:
+            out["iou_person_mask"] = float(np.median(ious_mask)) if ious_mask else float("nan")
     return out
 
 
@@ -248,17 +272,32 @@ def smooth_joints(joints: np.ndarray, fps: float, cutoff_hz: float = 6.0) -> np.
     return J
 
 
-def collect(frames: int, cache: Path, max_side: int = 640) -> dict:
-    """Per camera MediaPipe keypoints (C, T, 17, 2), confidences, per-image ms, and cam_03's reference silhouettes.
+def _save_masks(path: Path, masks: list[np.ndarray]) -> None:
+    S = np.stack(masks)
+    np.savez_compressed(path, bits=np.packbits(S.reshape(len(S), -1), axis=1), shape=np.array(S.shape[1:]))
 
-    Cached in ``cache`` (``detections.npz``, ``silhouettes_cam_03.npz``).
+
+def _load_masks(path: Path) -> list[np.ndarray]:
+    z = np.load(path)
+    h, w = (int(v) for v in z["shape"])
+    return list(np.unpackbits(z["bits"], axis=1)[:, : h * w].reshape(-1, h, w).astype(bool))
+
+
+def collect(frames: int, cache: Path, max_side: int = 640) -> dict:
+    """Per camera MediaPipe keypoints (C, T, 17, 2), confidences, per-image ms; cam_03's reference silhouettes
+    and its MediaPipe person masks (> 0.5, working size).
+
+    Cached in ``cache`` (``detections.npz``, ``silhouettes_cam_03.npz``, ``person_masks_cam_03.npz``).
     """
+    import cv2
+
     from ambicap.app.track import open_for_tracking
     from ambicap.cues.mediapipe_pose import MediaPipePoseDetector
     from ambicap.pipeline import background_samples_of, extractor_for_inputs
 
     det_file, sil_file = cache / "detections.npz", cache / f"silhouettes_{HOLDOUT}.npz"
-    have = det_file.exists() and sil_file.exists()
+    mask_file = cache / f"person_masks_{HOLDOUT}.npz"
+    have = det_file.exists() and sil_file.exists() and mask_file.exists()
     if have:
         z = np.load(det_file)
         have = z["xy"].shape[1] >= frames and int(z["max_side"]) == max_side
@@ -269,15 +308,13 @@ def collect(frames: int, cache: Path, max_side: int = 640) -> dict:
         rig = inp.rig
         fps = float(inp.fps)
         if have:
-            s = np.load(sil_file)
-            shape = tuple(s["shape"])
-            sils = np.unpackbits(s["bits"], axis=1)[:, : shape[0] * shape[1]].reshape(-1, *shape).astype(bool)
             ex = extractor_for_inputs(inp, [HOLDOUT])  # for its working camera only
             return {
                 "xy": z["xy"][:, :frames],
                 "conf": z["conf"][:, :frames],
                 "ms": z["ms"][:, :frames],
-                "silhouettes": list(sils[:frames]),
+                "silhouettes": _load_masks(sil_file)[:frames],
+                "person_masks": _load_masks(mask_file)[:frames],
                 "rig": rig,
                 "work_camera": ex.rig[0],
                 "fps": fps,
@@ -292,6 +329,9 @@ def collect(frames: int, cache: Path, max_side: int = 640) -> dict:
         conf = np.zeros((C, frames, 17))
         ms = np.full((C, frames), np.nan)
         sils: list[np.ndarray] = []
+        masks: list[np.ndarray] = []
+        wc = ex.rig[0]
+        h = names.index(HOLDOUT)
         for t, (_, ts, images) in enumerate(inp):
             if t >= frames:
                 break
@@ -301,6 +341,13 @@ def collect(frames: int, cache: Path, max_side: int = 640) -> dict:
                 ms[c, t] = 1000 * (time.perf_counter() - t0)
                 if k is not None:
                     xy[c, t], conf[c, t] = k.xy, k.confidence
+                if c == h:
+                    m = None if k is None else k.mask
+                    masks.append(
+                        np.zeros((wc.height, wc.width), bool)
+                        if m is None
+                        else cv2.resize(m, (wc.width, wc.height), interpolation=cv2.INTER_AREA) > 0.5
+                    )
             cues = ex.process([images[HOLDOUT]], t=ts)
             sil = cues.silhouettes[0]
             sils.append(np.zeros((ex.rig[0].height, ex.rig[0].width), bool) if sil is None else sil > 0.5)
@@ -310,13 +357,14 @@ def collect(frames: int, cache: Path, max_side: int = 640) -> dict:
         inp.close()
     cache.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(det_file, xy=xy, conf=conf, ms=ms, cameras=np.array(names), max_side=max_side)
-    S = np.stack(sils)
-    np.savez_compressed(sil_file, bits=np.packbits(S.reshape(len(S), -1), axis=1), shape=np.array(S.shape[1:]))
+    _save_masks(sil_file, sils)
+    _save_masks(mask_file, masks)
     return {
         "xy": xy,
         "conf": conf,
         "ms": ms,
         "silhouettes": sils,
+        "person_masks": masks,
         "rig": rig,
         "work_camera": ex.rig[0],
         "fps": fps,
@@ -476,11 +524,19 @@ def _row(name: str, m: dict) -> str:
         v = m.get(k)
         return fmt.format(v) if isinstance(v, int | float) and np.isfinite(v) else "-"
 
-    return (
-        f"| {name} | {f('iou', '{:.3f}')} | {f('kp_px', '{:.1f}')} | {f('agreement_mm', '{:.0f}')} | "
-        f"{f('jitter_ms2', '{:.1f}')} | {f('bone_std_mm', '{:.1f}')} | {f('ms_per_frame', '{:.0f}')} | "
-        f"{m.get('estimated', '-')}/{m.get('frames', '-')} | {f('model_iou_holdout_csv', '{:.3f}')} |"
-    )
+    cells = [
+        f("iou", "{:.3f}"),
+        f("iou_person_mask", "{:.3f}"),
+        f("kp_px", "{:.1f}"),
+        f("agreement_mm", "{:.0f}"),
+        f("jitter_ms2", "{:.1f}"),
+        f("jitter_median_ms2", "{:.1f}"),
+        f("bone_std_mm", "{:.1f}"),
+        f("ms_per_frame", "{:.0f}"),
+        f"{m.get('estimated', '-')}/{m.get('frames', '-')}",
+        f("model_iou_holdout_csv", "{:.3f}"),
+    ]
+    return f"| {name} | " + " | ".join(cells) + " |"
 
 
 def main(argv=None) -> dict:
@@ -507,6 +563,7 @@ def main(argv=None) -> dict:
         "confidence": data["conf"][h],
         "work_camera": data["work_camera"],
         "silhouettes": data["silhouettes"],
+        "person_masks": data["person_masks"],
     }
     det_ms = np.nanmedian(data["ms"][:, 2:], axis=1) if data["ms"].shape[1] > 2 else np.nanmedian(data["ms"], axis=1)
     results: dict = {"frames": args.frames, "fps": fps, "holdout": HOLDOUT, "methods": {}}
@@ -571,10 +628,10 @@ def main(argv=None) -> dict:
         f"(held out of the 2cam and 3cam sets, used by the 4cam set)"
     )
     print(
-        "| method | IoU | kp px | 2cam/3cam vs 4cam mm | jitter m/s^2 | bone std mm | ms/frame | estimated "
-        "| model IoU (holdout.csv) |"
+        "| method | IoU | IoU vs MediaPipe mask | kp px | 2cam/3cam vs 4cam mm | jitter m/s^2 | jitter median m/s^2 "
+        "| bone std mm | ms/frame | estimated | model IoU (holdout.csv) |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, m in results["methods"].items():
         print(_row(name, m))
     if "detector_timing" in results:

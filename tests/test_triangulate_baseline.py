@@ -10,6 +10,7 @@ from ambicap.cameras import Camera
 from benchmarks.triangulate_baseline import (
     agreement_mm,
     bone_std_mm,
+    jitter_median_ms2,
     jitter_ms2,
     joint_metrics,
     reprojection_px,
@@ -43,11 +44,15 @@ def front_camera(width=480, height=640) -> Camera:
 def test_constant_velocity_has_no_jitter_and_rigid_bones_no_std():
     J = standing(20, velocity=(0.5, -0.2, 0.1))
     assert jitter_ms2(J, FPS) == pytest.approx(0.0, abs=1e-9)
+    assert jitter_median_ms2(J, FPS) == pytest.approx(0.0, abs=1e-9)
     assert bone_std_mm(J) == pytest.approx(0.0, abs=1e-9)
     # A constant acceleration a gives jitter |a|.
     t = np.arange(20)[:, None, None] / FPS
     acc = np.array([0.0, 0.0, -9.81])
     assert jitter_ms2(standing(20) + 0.5 * acc * t**2, FPS) == pytest.approx(9.81, rel=1e-6)
+    # One jump: the mean sees it, the median over frames does not.
+    J[10] += 0.2
+    assert jitter_ms2(J, FPS) > 10.0 and jitter_median_ms2(J, FPS) == pytest.approx(0.0, abs=1e-9)
 
 
 def test_bone_std_of_a_stretching_limb():
