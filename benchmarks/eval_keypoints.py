@@ -28,6 +28,8 @@ Run: .venv/bin/python -m benchmarks.eval_keypoints [--scenes walk,drink,reach,da
      [--frames 60] [--modes paper,learned,both,dlt,robust] [--detector synthetic|mediapipe]
      [--noise-px 3] [--swap-rate 0.2] [--wild-rate 0.03] [--seed 0] [--scene-dir DIR]
      [--set KEY=JSON] [--name eval_keypoints] [--smoke]
+     --real paper,learned,learned_fused,both,both_mask [--frames 100]: the real sequence instead,
+     cam01 + cam02 tracked, cam_03 held out (its held-out IoU, ``ambicap evaluate``), MediaPipe detections
 Writes <results>/<name>.json and prints a table.
 """
 
@@ -190,6 +192,51 @@ def run_scene(scene_dir: Path, mode: str, frames: int, args, overrides: dict) ->
     return out
 
 
+REAL_MODES = {
+    "paper": {"cues": "paper"},
+    "learned": {"cues": "learned"},
+    "learned_fused": {"cues": "learned", "learned_silhouette": "fused"},
+    "both": {"cues": "both"},
+    "both_mask": {"cues": "both", "learned_silhouette": "mask"},
+}
+
+
+def run_real(modes, frames: int, seed: int, overrides: dict) -> dict:
+    """The real sequence, cam01 + cam02 tracked, cam_03 held out: held-out IoU and ms per frame per mode."""
+    from ambicap.cues import CueConfig
+    from ambicap.io import real_sequence_path
+
+    root = real_sequence_path()
+    inputs = dict(
+        calib=str(root / "calibration" / "Calib.toml"),
+        videos=[str(root / "videos" / f"cam0{i}.mp4") for i in (1, 2, 3)],
+        frames=slice(0, frames),
+    )
+    out = {}
+    for mode in modes:
+        cfg = TrackerConfig(seed=seed, **overrides)
+        with tempfile.TemporaryDirectory() as tmp:
+            summary = track_files(
+                tmp,
+                cfg,
+                inputs=inputs,
+                no_video=True,
+                progress=False,
+                holdout="cam_03",
+                cues=CueConfig(**REAL_MODES[mode]),
+            )
+            run = json.loads((Path(tmp) / "run.json").read_text())
+        out[mode] = {
+            "holdout_iou": summary.holdout_iou,
+            "ms_per_frame": 1e3 / summary.fps,
+            "stage_ms": summary.stage_ms,
+            "height_m": (run["model"].get("size") or {}).get("height_m"),
+        }
+        r = out[mode]
+        print(f"real {mode:14s} held-out IoU {r['holdout_iou']:.3f}, {r['ms_per_frame']:.0f} ms/frame", flush=True)
+    return out
+
+
 def _cell(v, fmt="{:.0f}") -> str:
     return "-" if v is None else fmt.format(v)
 
@@ -221,11 +268,23 @@ def main(argv=None) -> dict:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON", help="TrackerConfig override")
     ap.add_argument("--name", default="eval_keypoints")
     ap.add_argument("--smoke", action="store_true", help="3 frames of the walk")
+    ap.add_argument(
+        "--real",
+        metavar="MODES",
+        help=f"instead: the real sequence (cam01+cam02, cam_03 held out), comma list of {', '.join(REAL_MODES)}",
+    )
     args = ap.parse_args(argv)
     overrides = {}
     for kv in args.set:
         key, _, value = kv.partition("=")
         overrides[key] = json.loads(value)
+    if args.real:
+        real_modes = [m for m in args.real.split(",") if m]
+        if any(m not in REAL_MODES for m in real_modes):
+            ap.error(f"--real: choose from {', '.join(REAL_MODES)}")
+        real = run_real(real_modes, args.frames, args.seed, overrides)
+        write_json(args.name, {"settings": {"frames": args.frames, "overrides": overrides}, "real": real})
+        return real
     modes = [m for m in args.modes.split(",") if m]
     if any(m not in MODES for m in modes):
         ap.error(f"--modes: choose from {', '.join(MODES)}")

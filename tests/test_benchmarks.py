@@ -17,6 +17,7 @@ from benchmarks import (
     calib_boards,
     compare_filters,
     eval_accuracy,
+    eval_keypoints,
     eval_tracking,
     refine_ablation,
 )
@@ -88,6 +89,12 @@ def test_eval_tracking(results, scenes):
 def test_eval_accuracy(results, scenes):
     eval_accuracy.main(["--smoke", "--scene-dir", str(scenes)])
     assert (results / "eval_accuracy.json").exists()
+
+
+def test_eval_keypoints(results, scenes):
+    out = eval_keypoints.main(["--smoke", "--scene-dir", str(scenes)])
+    assert (results / "eval_keypoints.json").exists()
+    assert set(out["walk"]) == {"paper", "learned", "both", "dlt", "robust"}
 
 
 def test_refine_ablation(results):

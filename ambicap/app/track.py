@@ -35,6 +35,7 @@ means over the processed frames.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import logging
 import time
 from collections.abc import Sequence
@@ -46,7 +47,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ambicap.cues import CueConfig
-from ambicap.cues.learned import require_learned
+from ambicap.cues import learned as learned_cues
 from ambicap.filters.smoothing import ButterworthSmoother, check_cutoff
 from ambicap.io import InputError, MultiCameraInput
 from ambicap.io.c3d_writer import C3dCollector
@@ -152,7 +153,7 @@ def track(
     smooth_cutoff: float = DEFAULT_CUTOFF_HZ,
     c3d: bool = True,
     marker_names: str = "ambicap",
-    cues: str = "paper",
+    cues: str | CueConfig = "paper",
     detector=None,
 ) -> RunSummary:
     """Track every frame of ``inp`` and write the results to ``out_dir``.
@@ -187,7 +188,8 @@ def track(
         the input rate the outputs stay raw, with a warning.
     cues : the cue mode, "paper" (default), "learned" or "both" (:mod:`ambicap.cues.learned`;
         recorded in ``run.json``); "learned" and "both" need MediaPipe (``make install-learned``)
-        unless ``detector`` is given.
+        unless ``detector`` is given. A :class:`~ambicap.cues.CueConfig` sets every cue option
+        (its ``fps`` and, when None, ``bayer`` are taken from the input).
     detector : the 2D keypoint detector of those modes (None: MediaPipe Pose).
 
     Returns
@@ -196,9 +198,12 @@ def track(
     """
     cfg = config or TrackerConfig()
     _check_background_frames(background_frames)
-    cue_config = CueConfig(bayer=inp.bayer, fps=inp.fps, cues=cues)  # ValueError naming a wrong mode
-    if cues != "paper" and detector is None:
-        require_learned()  # ImportError naming the install command, before any work
+    if isinstance(cues, CueConfig):
+        cue_config = dataclasses.replace(cues, bayer=cues.bayer or inp.bayer, fps=inp.fps)
+    else:
+        cue_config = CueConfig(bayer=inp.bayer, fps=inp.fps, cues=cues)  # ValueError naming a wrong mode
+    if cue_config.cues != "paper" and detector is None:
+        learned_cues.require_learned()  # ImportError naming the install command, before any work
     smoother = ButterworthSmoother(cutoff_hz=smooth_cutoff)  # ValueError naming the cutoff if it is not positive
     if smooth is None:
         smooth = not inp.live

@@ -103,8 +103,10 @@ class RefineConfig:
     seed: int = 0
     #: Weight of the learned 2D keypoints' Cauchy loss (0: left out); ``keypoint_scale`` its scale
     #: (fraction of the person's image size), ``keypoint_swap`` the cost (in loss units) of taking a
-    #: camera's detection with left and right exchanged.
-    keypoint_weight: float = 1.0
+    #: camera's detection with left and right exchanged. 5 rather than the likelihood's 1: with 1 the
+    #: silhouettes and the prior held the fit back (synthetic detections, 40 frames: reach 57 -> 27 mm,
+    #: walk 29 -> 23, jumpturn2 41 -> 41; docs/experiments.md).
+    keypoint_weight: float = 5.0
     keypoint_scale: float = 0.05
     keypoint_min_confidence: float = 0.3
     keypoint_swap: float = 3.0
