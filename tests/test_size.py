@@ -123,15 +123,10 @@ def short_scene(tmp_path_factory):
     return generate_scene(x, model, 25.0, tmp_path_factory.mktemp("size") / "s", cfg, progress=False)
 
 
-def rendered_top(dims) -> float:
-    """Top of the rendered head: our renderer domes the head's end disc by ``cap_depth * 0.9 r`` above the
-    model's nominal stature (``SceneConfig.cap_depth`` 0.6), a little more seen from above (flat top)."""
-    return dims.height + 0.6 * 0.9 * dims.head_radius
-
-
 def near_rendered_top(h: float) -> bool:
-    top = rendered_top(subject_dimensions("short"))
-    return top - 0.02 <= h <= top + 0.04
+    """The renderer's head apex is the subject's stature (``BodyDimensions.height``); seen from 17 degrees above
+    the head, the estimate reads a few mm over it (module docstring of ambicap.body.size)."""
+    return abs(h - subject_dimensions("short").height) <= 0.03
 
 
 def test_pipeline_sizes_its_model_from_the_clip(short_scene):

@@ -199,3 +199,56 @@ def test_skin_distractors_present(rig):
     labels = {b.label for b in room.boxes} | {s.label for s in room.spheres}
     assert {"skin_poster", "skin_box", "skin_ball"} <= labels
     assert SceneConfig().as_dict()["size"] == [640, 480]
+
+
+def _hit_points(renderer, state, cam):
+    """World points (M, 3) of the person's pixels in camera ``cam``, and their segment indices."""
+    (x0, y0, _, _), _, depth, seg = renderer.person_layer(state, cam)
+    ys, xs = np.nonzero(seg >= 0)
+    o, d = renderer.cameras[cam].rays(np.stack([xs + x0, ys + y0], 1).astype(float))
+    return o + d * depth[ys, xs][:, None], seg[ys, xs]
+
+
+@pytest.mark.parametrize("cap_depth", [0.0, 0.6, 1.0])
+def test_drawn_head_apex_is_the_stature(model, rig, cap_depth):
+    """The highest drawn point of a standing subject is its stature, whatever the end caps' depth."""
+    x = model.default_state()
+    renderer = Renderer(rig, model, Appearance(), build_room(rig.centers, clutter=False), cap_depth=cap_depth)
+    top = max(_hit_points(renderer, x, c)[0][:, 2].max() for c in range(len(rig)))
+    assert top == pytest.approx(model.dimensions.height, abs=0.006)
+
+
+def test_end_caps_are_as_deep_as_asked(model, rig):
+    """A hand's drawn tip lies ``cap_depth * r1`` beyond its end disc (not out to the bounding sphere)."""
+    x = model.default_state()  # arms down: the hand tips are the lowest points of the arms
+    k = model.segment_names.index("l_hand")
+    r1 = model.segment_table()["r1"][k]
+    rot, org = model.segment_frames(x[None])
+    for depth in (0.0, 0.6):
+        renderer = Renderer(rig, model, Appearance(), build_room(rig.centers, clutter=False), cap_depth=depth)
+        tips = []
+        for c in range(len(rig)):
+            p, s = _hit_points(renderer, x, c)
+            local = (p[s == k] - org[0, k]) @ rot[0, k]
+            tips.append(local[:, 2].max())
+        assert max(tips) == pytest.approx(model.segment_table()["length"][k] + depth * r1, abs=0.004)
+
+
+def test_feet_stay_on_the_floor_for_another_subject(model):
+    """A child in an adult's bent-knee poses: the lower ankle at its standing height, never below it."""
+    from ambicap.synth.scene import floor_lift, support_heights
+
+    x = np.tile(model.default_state(), (20, 1))
+    bend = np.linspace(0.0, 1.2, 20)
+    for side in "lr":
+        x[:, model.dof_index[f"{side}_hip_flex"]] = bend
+        x[:, model.dof_index[f"{side}_knee"]] = 2 * bend
+    x[:, 2] = model.dimensions.hip_height - support_heights(model, x)  # the adult squats on the floor
+    x[10:12, 2] += 0.15  # and jumps
+    assert np.allclose(support_heights(model, x[:10]), 0.0, atol=1e-9)
+    child = model.with_dimensions(subject_dimensions("child"))
+    y = x.copy()
+    y[:, 2] += floor_lift(model, x, child)
+    s = support_heights(child, y)
+    assert np.allclose(np.delete(s, [10, 11]), 0.0, atol=1e-6)
+    assert np.allclose(s[10:12], 0.15, atol=1e-6)  # the jump keeps its height

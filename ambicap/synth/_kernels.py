@@ -68,7 +68,10 @@ def _cap_hit(ox, oy, oz, dx, dy, dz, zc, r, c, side, a):
         if x * x + y * y <= r * r:
             return t
         return -1.0
-    s = r / c  # z scale that makes the half-ellipsoid a sphere of radius r
+    # z scale that makes the half-ellipsoid (x'^2 + y^2 + ((z - zc) / c)^2 = r^2) a sphere of radius r.
+    # (It was r / c, which made the caps c metres deep: only the segments' bounding spheres cut them,
+    # drawing the head 2-3 cm and the hands and feet about 1 cm longer than their caps.)
+    s = 1.0 / c
     qz = (oz - zc) * s
     ez = dz * s
     A = dx * dx + dy * dy + ez * ez

@@ -23,6 +23,13 @@ blur averages the composited colour of sub-frame states; the silhouette,
 labels and depth are those of the frame's own state. A soft contact shadow
 (a Gaussian of 0.16 m on the floor pixels around the pelvis, fainter as the
 pelvis rises) darkens the room under the subject.
+
+End caps: each cone's end discs are drawn as half-ellipsoids of depth
+``cap_depth`` times the end radius (rounder limb ends than the tracker's flat
+discs). The head's cone is shortened by its top cap's depth so that the apex
+of the drawn head is the model's stature (``BodyDimensions.height``: the top
+of the head 1.2 head radii above its centre); otherwise the renderer draws a
+subject 4-6 cm taller than its metadata says.
 """
 
 from __future__ import annotations
@@ -177,6 +184,13 @@ class Renderer:
         self._r0 = np.ascontiguousarray(tab["r0"], float)
         self._r1 = np.ascontiguousarray(tab["r1"], float)
         self._aspect = np.ascontiguousarray(tab["aspect"], float)
+        if "head" in model.segment_names:
+            # The domed end cap reaches ``cap_depth * r1`` beyond the cone's end disc; the model's head
+            # cone ends at the nominal top of the head (1.2 head radii above its centre, the stature of
+            # :class:`~ambicap.body.BodyDimensions`), so it is shortened by that depth: the drawn head's
+            # apex is the stature the scene's metadata states (0.54 head radii, 4-5 cm, above it otherwise).
+            k = model.segment_names.index("head")
+            self._length[k] -= self.cap_depth * self._r1[k]
         self._dirs = [pixel_rays(c) for c in self.cameras]
         self._bg = [render_background(room, c, d, self.light, self.ambient) for c, d in zip(self.cameras, self._dirs)]
         self._is_floor = [(b["obj"] == -1) & (b["face"] == 5) for b in self._bg]

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..body import DEFAULT_DIMENSIONS, BodyDimensions
+from ..body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions
 from ..io.scene import SceneWriter
 from .appearance import Appearance
 from .cameras import room_cameras
@@ -32,7 +32,15 @@ from .render import Renderer
 from .room import build_room
 from .sensor import bayer_mosaic, lighting_gains
 
-__all__ = ["SceneConfig", "SUBJECT_PRESETS", "subject_dimensions", "generate_scene", "interpolate_states"]
+__all__ = [
+    "SceneConfig",
+    "SUBJECT_PRESETS",
+    "subject_dimensions",
+    "generate_scene",
+    "interpolate_states",
+    "floor_lift",
+    "support_heights",
+]
 
 _RADII = (
     "pelvis_radius",
@@ -100,6 +108,8 @@ class SceneConfig:
     ({camera: [frames]}) and/or ``drop_probability`` for the cameras in
     ``drop_cameras`` (default: the last one), ``drop_mode`` for videos.
     Output: ``output`` "video" or "images", ``write_silhouettes``.
+    Floor: ``feet_on_floor`` moves the body up or down in each frame so that
+    its feet touch the floor as the motion's own body does (:func:`floor_lift`).
     """
 
     n_cameras: int = 2
@@ -130,6 +140,7 @@ class SceneConfig:
     drop_cameras: tuple | None = None
     drop_mode: str = "black"
     cap_depth: float = 0.6
+    feet_on_floor: bool = True
     output: str = "video"
     write_silhouettes: bool = True
     seed: int = 0
@@ -144,6 +155,39 @@ class SceneConfig:
                 v = list(v)
             d[f.name] = v
         return d
+
+
+def support_heights(model, states: np.ndarray) -> np.ndarray:
+    """Height (m) of the lower ankle above its standing height in each state, ``(T,)``.
+
+    The ankles, not the lowest point of the feet: the model's foot is rigid on
+    the shin, so a shin leaning back in a stride dips its toe 4-6 cm below the
+    sole of a flat foot, where a real foot would flex.
+    """
+    joints = model.joints(np.atleast_2d(np.asarray(states, float)))
+    ankles = [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]]
+    return joints[:, ankles, 2].min(axis=1) - model.dimensions.ankle_height
+
+
+def floor_lift(model, states: np.ndarray, drawn=None, contact_quantile: float = 0.5) -> np.ndarray:
+    """Per-frame vertical shift (m, ``(T,)``) that puts the feet of ``drawn`` on the floor as ``model``'s are.
+
+    A mocap fit keeps the clip's root height, and another subject (``drawn``,
+    other dimensions) in the same joint angles has its feet elsewhere: a
+    shorter subject bending as an adult does sank its ankles up to 20 cm
+    into the floor, and the fitted model's feet themselves sit a few
+    centimetres in or above it. With ``s_t`` the support height of ``model``
+    in frame t (:func:`support_heights`) and ``s'_t`` that of ``drawn`` (same
+    states), the target is ``g_t = max(0, s_t - q(s))``, ``q`` the
+    ``contact_quantile`` over the frames (the motion's contact level), so a
+    foot in support stands on the floor, a jump keeps its height and no ankle
+    goes below its standing height; the shift is ``g_t - s'_t``.
+    """
+    drawn = model if drawn is None else drawn
+    states = np.atleast_2d(np.asarray(states, float))
+    own = support_heights(model, states)
+    target = np.maximum(0.0, own - np.quantile(own, contact_quantile))
+    return target - support_heights(drawn, states)
 
 
 def interpolate_states(states: np.ndarray, t: np.ndarray, circular: np.ndarray) -> np.ndarray:
@@ -174,8 +218,9 @@ def generate_scene(
     ----------
     states : (T, D) model states (m, rad), one per frame.
     model : BodyModel the states belong to. If ``config.subject`` is set, the
-        subject is drawn with those dimensions instead and the root height is
-        shifted by the change of hip height, so the feet stay on the floor.
+        subject is drawn with those dimensions instead; with ``config.feet_on_floor``
+        the root height is shifted in each frame so that the feet stay on the
+        floor (:func:`floor_lift`).
     fps : frame rate (Hz); None uses ``config.fps`` (or 30).
     out_dir : scene folder to write.
     config : SceneConfig (default ``SceneConfig()``).
@@ -195,14 +240,20 @@ def generate_scene(
         raise ValueError(f"states have {states.shape[1]} columns, the model has {model.n_dof} DOF")
     T = len(states)
     rng = np.random.default_rng(cfg.seed)
-    if cfg.subject is not None:
-        dims = subject_dimensions(cfg.subject)
-        states = states.copy()
-        states[:, 2] += dims.hip_height - model.dimensions.hip_height
-        model = model.with_dimensions(dims)
+    drawn = model if cfg.subject is None else model.with_dimensions(subject_dimensions(cfg.subject))
+    lift = np.zeros(T)
+    if cfg.feet_on_floor and drawn.kind == "full":
+        lift = floor_lift(model, states, drawn)
+    states = states.copy()
+    states[:, 2] += lift
+    model = drawn
     if joints_gt is None:
         joints_gt = model.joints(states)
-    joints_gt = np.asarray(joints_gt, float)
+    else:
+        # The given truth belongs to the clip's own body: it moves with it (a vertical shift per frame).
+        joints_gt = np.array(joints_gt, float)
+        if joints_gt.shape == (T, 17, 3):
+            joints_gt[:, :, 2] += lift[:, None]
     if joints_gt.shape != (T, 17, 3):
         raise ValueError(f"joints_gt must have shape ({T}, 17, 3), got {joints_gt.shape}")
 
