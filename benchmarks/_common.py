@@ -66,10 +66,13 @@ def mocap_scene(clip, kind: str, frames: int, out: Path, start_s: float = 0.0, f
     """
     from ambicap.io.scene import load_scene
     from ambicap.synth.recipes import scene_from_mocap
-    from ambicap.synth.scene import SceneConfig
+    from ambicap.synth.scene import RENDERER_VERSION, SceneConfig
 
     out = Path(out)
-    if (out / "scene.json").exists() and load_scene(out).n_frames >= frames:
-        return out
+    if (out / "scene.json").exists():
+        cached = load_scene(out)
+        # A scene rendered by an older renderer is rendered again.
+        if cached.n_frames >= frames and cached.meta.get("renderer_version") == RENDERER_VERSION:
+            return out
     cfg = SceneConfig(**{"n_cameras": 2, "output": "video", "seed": 1, **config})
     return scene_from_mocap(clip, out, cfg, kind=kind, frames=frames, fps=fps, start_s=start_s)

@@ -33,6 +33,7 @@ from .room import build_room
 from .sensor import bayer_mosaic, lighting_gains
 
 __all__ = [
+    "RENDERER_VERSION",
     "SceneConfig",
     "SUBJECT_PRESETS",
     "subject_dimensions",
@@ -61,6 +62,11 @@ def _thicker(d: BodyDimensions, factor: float) -> BodyDimensions:
         ch[n] = tuple(x * factor for x in v) if isinstance(v, tuple) else v * factor
     return d.replace(**ch)
 
+
+#: Bumped when a change of the renderer or of the scene recipe changes what a scene folder holds, so that
+#: caches of rendered scenes (benchmarks) know to render again. 2: end caps of their nominal depth, the
+#: head's apex at the stature, feet kept on the floor (:func:`floor_lift`).
+RENDERER_VERSION = 2
 
 #: Named subjects: height (m) and girth factor relative to the template.
 SUBJECT_PRESETS: dict[str, tuple[float, float]] = {
@@ -296,6 +302,7 @@ def generate_scene(
             drops[n].update(np.flatnonzero(rng.random(T) < cfg.drop_probability).tolist())
 
     meta = {
+        "renderer_version": RENDERER_VERSION,
         "model_kind": model.kind,
         "dof_names": list(model.dof_names),
         "subject_dimensions": model.dimensions.as_dict(),
