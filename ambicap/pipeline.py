@@ -127,6 +127,7 @@ class Pipeline:
         cue_source: Any = None,
         size_frames: int = 25,
         live_size_frames: int | None = None,
+        posture_frames: int | None = None,
     ) -> Pipeline:
         """A pipeline for the cameras of an opened input, its background initialised, its model sized.
 
@@ -145,7 +146,12 @@ class Pipeline:
             (see the module docstring; 0: keep the template), unless ``tracker.subject_height`` is given.
         live_size_frames : without such frames (a live input, no ``reopen``), the first frames tracked
             that the estimate is made from (default: one second).
+        posture_frames : after the estimate, track the clip's first ``posture_frames`` frames with
+            the sized model and correct the stature for the subject's posture
+            (:meth:`SizeEstimator.posture_corrected`; 0: no correction; None: :data:`POSTURE_FRAMES`).
         """
+        if posture_frames is None:
+            posture_frames = POSTURE_FRAMES
         names = list(cameras if cameras is not None else inp.camera_names)
         cue_config = cues or CueConfig(bayer=inp.bayer, fps=inp.fps)
         rig = CameraRig([inp.rig[n] for n in names])
@@ -155,6 +161,9 @@ class Pipeline:
             pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source)
             if estimate:
                 pipe.estimate_size_from_source(spread_indices(inp, size_frames))
+                if posture_frames > 0 and pipe.size_info.get("source") == "estimated":
+                    source = copy.deepcopy(pipe._source)
+                    pipe.correct_size_for_posture(source.process(None, index=i) for i in range(posture_frames))
             return pipe
         if background_samples is None and any(n not in inp.backgrounds for n in names):
             background_samples = background_samples_of(inp, reopen, background_frames)
@@ -166,6 +175,15 @@ class Pipeline:
                 frames = synchronised_frames(background_samples_of(inp, reopen, size_frames), names)
             if frames is not None:
                 pipe.estimate_size_from_frames(frames)
+                if posture_frames > 0 and reopen is not None and pipe.size_info.get("source") == "estimated":
+                    extractor = copy.deepcopy(pipe._extractor)
+                    first = reopen(slice(0, posture_frames))
+                    try:
+                        pipe.correct_size_for_posture(
+                            extractor.process([images.get(c) for c in pipe.cameras], t=t) for _, t, images in first
+                        )
+                    finally:
+                        first.close()
             else:
                 pipe.start_live_size(live_size_frames or max(1, round(inp.fps)))
         return pipe
@@ -267,6 +285,36 @@ class Pipeline:
             estimator.add_cues(source.process(None, index=int(i)), self.working_rig)
         self._apply_estimate(estimator, f"{len(indices)} frames spread over the clip")
 
+    def correct_size_for_posture(self, cue_frames: Iterable[FrameCues], skip: int = 3) -> None:
+        """Track ``cue_frames`` (the clip's first frames) with a copy of the sized tracker and rescale the model
+        to the posture-corrected stature (:meth:`SizeEstimator.posture_corrected`); the first ``skip`` frames,
+        while the filter converges, are left out."""
+        from ambicap.body.size import frame_top_height, posture_ratio
+
+        if self.model.kind != "full":
+            return
+        tracker = copy.deepcopy(self._tracker)
+        rig = self.working_rig
+        tops, ratios = [], []
+        for i, cues in enumerate(cue_frames):
+            facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
+            step = tracker.step(cues.silhouettes, cues.hypotheses, facing)
+            best = cues.best
+            if i < skip or step.state is None or best is None or best.head is None:
+                continue
+            top = frame_top_height(cues.silhouettes, rig, np.asarray(best.head, float))
+            if top is not None:
+                tops.append(top)
+                ratios.append(float(posture_ratio(tracker.model, step.state)[0]))
+        height = SizeEstimator.posture_corrected(tops, ratios)
+        before = self.model.dimensions.height
+        if height is None or not 0.9 < height < 2.3:
+            log.info("body size: no posture correction (%d frames with a top)", len(tops))
+            return
+        log.info("body size: %.3f m corrected for posture (%.3f m before, %d frames)", height, before, len(tops))
+        info = {**self.size_info, "height_m": height, "height_before_posture_m": before, "posture_frames": len(tops)}
+        self.set_dimensions(DEFAULT_DIMENSIONS.scaled(height), info)
+
     @property
     def size_pending(self) -> bool:
         """True while the live body-size estimate may still resize the model."""
@@ -352,6 +400,10 @@ class Pipeline:
 
 
 # ------------------------------------------------------------------ helpers on inputs
+#: Default of ``Pipeline.from_inputs(posture_frames=)``: frames tracked to correct the stature for posture.
+POSTURE_FRAMES = 0
+
+
 def footage_sizes_of(inp: MultiCameraInput, cameras: Sequence[str]) -> list[tuple[int, int]]:
     """Per camera (w, h) of the frames ``inp`` delivers: padded frames have the calibration's size."""
     return [inp.rig[n].size if inp.pad_to_calibration else inp.image_sizes[n] for n in cameras]

@@ -46,6 +46,18 @@ renderer's ground truth, the centre of a head sphere, gives 0.93 on its two
 scenes, anthropometric tables about 0.93, e.g. Winter 2009, fig. 4.1). The
 silhouette top is preferred because it needs no such ratio.
 
+*Posture.* A person in motion is rarely at full stature: in our fitted walks
+the head centre stays 2-3 % below its standing height (knees and hips a little
+bent in every phase), 5 % in a dance, so the top of the head over the frames
+reads 2-7 cm under the stature. Given the poses ``x_t`` of a short tracked run
+with a model of stature ``H``, the posture ratio
+``rho_t = (z_top(x_t) - s(x_t)) / H`` (:func:`posture_ratio`: the model's top
+of the head above its lower ankle's standing height, over ``H``) depends on
+the joint angles only, and the stature is the median over the frames of
+``top_t / rho_t`` (:meth:`SizeEstimator.posture_corrected`). A jump
+(``s > 0``) gives a ``top_t`` above ``rho_t H``; the median keeps the frames in
+support.
+
 The proportions (leg length, the thigh:shin split, arm length) are not
 estimated: the model is the template scaled uniformly (:meth:`BodyDimensions.scaled`).
 
@@ -61,8 +73,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .dimensions import DEFAULT_DIMENSIONS, BodyDimensions
+from .keypoints import KEYPOINT_INDEX
 
-__all__ = ["SizeParams", "SizeEstimator", "head_top_height", "frame_top_height", "HEAD_CENTRE_RATIO"]
+__all__ = [
+    "SizeParams",
+    "SizeEstimator",
+    "head_top_height",
+    "frame_top_height",
+    "posture_ratio",
+    "HEAD_CENTRE_RATIO",
+]
 
 #: The template's head-centre height over its stature (sole to top of head).
 HEAD_CENTRE_RATIO = (DEFAULT_DIMENSIONS.height - 1.2 * DEFAULT_DIMENSIONS.head_radius) / DEFAULT_DIMENSIONS.height
@@ -164,6 +184,22 @@ def frame_top_height(
     return float(np.median(tops)) if tops else None
 
 
+def posture_ratio(model, states: np.ndarray) -> np.ndarray:
+    """Top of the model's head above its lower ankle's standing height, over its stature, ``(N,)`` (1 standing).
+
+    model : a full :class:`~ambicap.body.BodyModel`; states : (N, D) or (D,).
+    """
+    d = model.dimensions
+    states = np.atleast_2d(np.asarray(states, float))
+    pose = model.forward(states)
+    k = model.segment_names.index("head")
+    rot, org = model.segment_frames(pose)
+    top = org[:, k, 2] + rot[:, k, 2, 2] * model.segment_table()["length"][k]  # the head's end disc centre
+    ankles = pose.joints[:, [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]], 2]
+    support = ankles.min(axis=1) - d.ankle_height
+    return (top - support) / d.height
+
+
 @dataclass
 class SizeEstimate:
     """The stature estimate and what it came from.
@@ -226,6 +262,18 @@ class SizeEstimator:
             return None
         q1, q3 = np.quantile(values, [0.25, 0.75])
         return SizeEstimate(h, source, len(values), float(q3 - q1))
+
+    @staticmethod
+    def posture_corrected(tops: Sequence[float], ratios: Sequence[float], min_frames: int = 5) -> float | None:
+        """The stature from per-frame tops of the head (m) and the tracked poses' posture ratios, or None.
+
+        ``tops[t] / ratios[t]``, median over the frames with both (module docstring, *Posture*).
+        """
+        t, r = np.asarray(tops, float), np.asarray(ratios, float)
+        ok = np.isfinite(t) & np.isfinite(r) & (r > 0.5)
+        if ok.sum() < min_frames:
+            return None
+        return float(np.median(t[ok] / r[ok]))
 
     def dimensions(self, template: BodyDimensions = DEFAULT_DIMENSIONS) -> BodyDimensions | None:
         """``template`` scaled to the estimated stature, or None without an estimate."""

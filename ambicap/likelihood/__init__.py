@@ -20,6 +20,7 @@ Cost and accuracy of the terms (``benchmarks/bench_likelihood.py``) are in
 from .base import Cloud, Likelihood, LikelihoodTerm, Observation, as_cloud, sample_foreground
 from .collision import CollisionTerm, capsules, default_collision_pairs, segment_distance
 from .facing import FacingTerm
+from .floor import FloorTerm
 from .inside import DEFAULT_SHAPE, SHAPES, projected_mask, projected_shapes
 from .parts import PartsTerm
 from .silhouette import DualSilhouetteTerm, SilhouetteTerm, dual_distance, silhouette_distance
@@ -36,8 +37,10 @@ def default_likelihood(
     parts: bool = False,
     sigma_p: float = 0.05,
     facing: bool = False,
+    floor: bool = False,
 ) -> Likelihood:
-    """The paper's likelihood: silhouette + dual silhouette distances (+ collision, 3D head/hands, facing if asked)."""
+    """The paper's likelihood: silhouette + dual silhouette distances (+ collision, 3D head/hands, facing, floor
+    if asked)."""
     terms = [SilhouetteTerm(model, n_points, sigma_s1), DualSilhouetteTerm(model, sigma_s2, shape)]
     if collision:
         terms.append(CollisionTerm(model, sigma_c))
@@ -45,6 +48,8 @@ def default_likelihood(
         terms.append(PartsTerm(model, sigma_p))
     if facing:
         terms.append(FacingTerm(model))
+    if floor and model.kind == "full":
+        terms.append(FloorTerm(model))
     return Likelihood(model, terms)
 
 
@@ -54,6 +59,7 @@ __all__ = [
     "DEFAULT_SHAPE",
     "DualSilhouetteTerm",
     "FacingTerm",
+    "FloorTerm",
     "Likelihood",
     "LikelihoodTerm",
     "Observation",

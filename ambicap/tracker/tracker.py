@@ -168,6 +168,8 @@ class TrackerConfig:
     parts: bool = True
     #: Weight particles by the facing the cues tell (:class:`~ambicap.likelihood.FacingTerm`).
     facing: bool = True
+    #: No ankle below the floor (Z = 0), a supporting foot on it (:class:`~ambicap.likelihood.FloorTerm`).
+    floor: bool = False
     sigma_p: float = 0.05
     dynamics_scale: float | None = None
     #: ``"random_walk"`` (Table 2) or ``"constant_velocity"`` (:class:`~ambicap.filters.ConstantVelocity`)
@@ -210,7 +212,7 @@ class TrackerConfig:
                 raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
             if not _json_value(value):
                 raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
-        for name in ("refine", "facing"):
+        for name in ("refine", "facing", "floor"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(name, f"must be True or False, not {getattr(self, name)!r}")
         self.refine_options = dict(self.refine_options)
@@ -328,6 +330,7 @@ class Tracker:
             parts=cfg.parts,
             sigma_p=cfg.sigma_p,
             facing=cfg.facing,
+            floor=cfg.floor,
         )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
         self.dynamics = make_dynamics(cfg.dynamics, self.model, scale=scale)
