@@ -248,10 +248,8 @@ def test_posture_correction_restores_the_stature(crouched_scene):
     _, _, states, _ = scene.states()
     joints = scene.joints()
     joints = joints[2] if isinstance(joints, tuple) else joints
-    tops = [
-        frame_top_height([scene.silhouette(c, i).astype(np.float32) for c in scene.camera_names], scene.rig, joints[i, 2])
-        for i in range(len(states))
-    ]
+    sils = [[scene.silhouette(c, i).astype(np.float32) for c in scene.camera_names] for i in range(len(states))]
+    tops = [frame_top_height(sils[i], scene.rig, joints[i, 2]) for i in range(len(states))]
     assert np.nanquantile(np.array(tops, float), 0.8) < 1.70 - 0.05  # the crouching head is well under the stature
     other = BodyModel(DEFAULT_DIMENSIONS.scaled(1.5))  # the ratio depends on the joint angles only
     assert posture_ratio(other, other.default_state())[0] == pytest.approx(1.0)
