@@ -247,6 +247,13 @@ class Pipeline:
         self.size_info = dict(info) if info is not None else {"source": "given", "height_m": dimensions.height}
 
     def _apply_estimate(self, estimator: SizeEstimator, frames: str) -> None:
+        floor = estimator.floor_estimate()
+        if floor is not None and abs(floor) > estimator.params.floor_warn_m:
+            log.warning(
+                "the floor: the silhouettes' lowest points are at Z = %.2f m, far from the calibration's Z = 0 "
+                "(is Z up, with the origin on the floor?); the floor term (TrackerConfig.floor) assumes Z = 0",
+                floor,
+            )
         est = estimator.estimate()
         if est is None:
             log.warning(
@@ -259,7 +266,7 @@ class Pipeline:
             self.size_info = {"source": "template", "height_m": self.model.dimensions.height, "frames": frames}
             return
         log.info("body size: %.3f m from %s (%s, %d frames)", est.height, frames, est.source, est.n_frames)
-        info = {"source": "estimated", "frames": frames, **est.as_dict()}
+        info = {"source": "estimated", "frames": frames, **est.as_dict(), "floor_estimate_m": floor}
         self.set_dimensions(DEFAULT_DIMENSIONS.scaled(est.height), info)
 
     def estimate_size_from_frames(self, frames: Iterable[Mapping[str, np.ndarray | None]]) -> None:
@@ -308,6 +315,8 @@ class Pipeline:
                 ratios.append(float(posture_ratio(tracker.model, step.state)[0]))
         height = SizeEstimator.posture_corrected(tops, ratios)
         before = self.model.dimensions.height
+        if height is not None:
+            height = max(height, before)  # it undoes a posture: the subject is at least as tall as its tops
         if height is None or not 0.9 < height < 2.3:
             log.info("body size: no posture correction (%d frames with a top)", len(tops))
             return

@@ -265,3 +265,35 @@ def test_posture_correction_restores_the_stature(crouched_scene):
         inp.close()
     assert pipe.size_info["posture_frames"] == 7  # 10 tracked, the first 3 left out
     assert pipe.model.dimensions.height >= pipe.size_info["height_before_posture_m"]
+
+
+def test_floor_from_the_silhouettes_lowest_points():
+    from ambicap.body.size import foot_bottom_height
+
+    thin = [(-0.02, 0.02, -0.02, 0.02, 0.0, 1.45), HEAD]  # a pole under the head: its foot reads the floor
+    for az in (0.0, 60.0, 150.0):
+        cam = camera(az)
+        assert foot_bottom_height(box_silhouette(cam, thin), cam, HEAD_CENTRE) == pytest.approx(0.0, abs=0.035)
+        # a deeper body: its nearest sole is in front of the plane and reads low, by depth x tan(depression)
+        z = foot_bottom_height(box_silhouette(cam, [BODY, HEAD]), cam, HEAD_CENTRE)
+        assert -0.25 < z < -0.03
+    rig = [camera(0.0, "a"), camera(90.0, "b")]
+    sunk = SizeEstimator()
+    for _ in range(5):
+        shifted = [(x0, x1, y0, y1, z0 - 1.0, z1 - 1.0) for x0, x1, y0, y1, z0, z1 in thin]
+        sunk.add([box_silhouette(c, shifted) for c in rig], rig, HEAD_CENTRE - (0, 0, 1.0))
+    assert sunk.floor_estimate() == pytest.approx(-1.0, abs=0.03)
+    assert SizeEstimator().floor_estimate() is None
+
+
+def test_pipeline_warns_of_a_floor_far_from_z0(short_scene, caplog):
+    inp, reopen = open_for_tracking(scene=short_scene)
+    try:
+        pipe = Pipeline.from_inputs(inp, TrackerConfig(), reopen=reopen, size_frames=8)
+    finally:
+        inp.close()
+    assert abs(pipe.size_info["floor_estimate_m"]) < 0.25  # the scene's floor is Z = 0 (the nearer toe reads low)
+    est = SizeEstimator(tops=[1.5] * 5, head_heights=[1.4] * 5, bottoms=[-1.0] * 5)
+    with caplog.at_level("WARNING", logger="ambicap"):
+        pipe._apply_estimate(est, "test frames")
+    assert "Z = -1.00 m" in caplog.text

@@ -54,9 +54,24 @@ with a model of stature ``H``, the posture ratio
 ``rho_t = (z_top(x_t) - s(x_t)) / H`` (:func:`posture_ratio`: the model's top
 of the head above its lower ankle's standing height, over ``H``) depends on
 the joint angles only, and the stature is the median over the frames of
-``top_t / rho_t`` (:meth:`SizeEstimator.posture_corrected`). A jump
-(``s > 0``) gives a ``top_t`` above ``rho_t H``; the median keeps the frames in
-support.
+``top_t / min(1, rho_t)`` over the frames with ``rho_t >= 0.85``
+(:meth:`SizeEstimator.posture_corrected`; bent further, the silhouette's top is
+not the apex of the head). A jump (``s > 0``) gives a ``top_t`` above
+``rho_t H``; the median keeps the frames in support. The poses are the
+tracker's, from a fresh start on the clip's first frames: where it tracks a
+posture wrongly the correction is wrong with it.
+
+*Floor.* The tracker takes the world's ``Z = 0`` as the floor. The same
+frames check it: the silhouette's lowest pixel within 0.7 m of the head's
+vertical line (the sole of the foot nearest the camera), back-projected onto
+the vertical plane through the head as above, gives a height per view,
+median over the views and over the frames (:meth:`SizeEstimator.floor_estimate`).
+The lowest visible point is the front of the nearer foot, in front of that
+plane, so the value reads low: -3 to -14 cm on the synthetic scenes of both
+renderers with ground-truth silhouettes (0.1-0.2 m in front of the plane, seen
+35 degrees from above). It is precise enough to tell a calibration whose floor
+is elsewhere (another origin, Y up: a metre off), not to place a floor to a
+centimetre; beyond ``floor_warn_m`` the pipeline warns.
 
 The proportions (leg length, the thigh:shin split, arm length) are not
 estimated: the model is the template scaled uniformly (:meth:`BodyDimensions.scaled`).
@@ -80,6 +95,7 @@ __all__ = [
     "SizeEstimator",
     "head_top_height",
     "frame_top_height",
+    "foot_bottom_height",
     "posture_ratio",
     "HEAD_CENTRE_RATIO",
 ]
@@ -99,6 +115,7 @@ class SizeParams:
     quantile : quantile of the per-frame tops taken as the stature.
     min_frames : fewer frames with a measurement give no estimate.
     height_range : accepted stature, m.
+    floor_warn_m : a floor estimate farther than this from Z = 0 is warned about, m.
     """
 
     half_width_m: float = 0.08
@@ -109,6 +126,7 @@ class SizeParams:
     quantile: float = 0.8
     min_frames: int = 5
     height_range: tuple[float, float] = (0.9, 2.3)
+    floor_warn_m: float = 0.3
 
 
 def head_top_height(silhouette: np.ndarray, camera, head: np.ndarray, params: SizeParams | None = None) -> float | None:
@@ -167,6 +185,49 @@ def head_top_height(silhouette: np.ndarray, camera, head: np.ndarray, params: Si
         return None
     point = o + d * (float(normal @ (head - o)) / denom)
     return float(point[2])
+
+
+def foot_bottom_height(
+    silhouette: np.ndarray, camera, head: np.ndarray, half_width_m: float = 0.7, max_below_m: float = 2.4
+) -> float | None:
+    """Height (m) of the silhouette's lowest point below the head in one view, or None (module docstring, *Floor*).
+
+    The lowest foreground pixel within ``half_width_m`` of the head's vertical line (the feet, not a
+    second person beside), back-projected onto the vertical plane through the head that faces the
+    camera; None when it touches the image border (cut off) or the head is not on the silhouette.
+    """
+    head = np.asarray(head, float)
+    uv, depth = camera.project(np.array([head, head - (0.0, 0.0, 0.5)]), return_depth=True)
+    if np.any(depth <= 0.1) or not np.all(np.isfinite(uv)):
+        return None
+    v = uv[1] - uv[0]  # down
+    n = float(np.linalg.norm(v))
+    if n < 1e-6:
+        return None
+    down = v / n
+    px_per_m = n / 0.5
+    ys, xs = np.nonzero(silhouette > 0.5 * (255 if silhouette.dtype == np.uint8 else 1))
+    if len(xs) == 0:
+        return None
+    rel = np.stack([xs, ys], axis=1) - uv[0]
+    s = rel @ down
+    t = rel @ np.array([-down[1], down[0]])
+    near = (np.abs(t) < half_width_m * px_per_m) & (s < max_below_m * px_per_m)
+    if not (near & (np.abs(s) < 2.0) & (np.abs(t) < 2.0)).any():
+        return None  # the head centre is not on the silhouette
+    i = np.flatnonzero(near)[np.argmax(s[near])]
+    x, y = xs[i], ys[i]
+    if not (1 <= x < camera.width - 1 and 1 <= y < camera.height - 1):
+        return None
+    bottom = uv[0] + (s[i] + 0.5) * down + t[i] * np.array([-down[1], down[0]])
+    o, d = camera.rays(bottom[None])
+    o, d = o[0], d[0]
+    normal = head - o
+    normal[2] = 0.0
+    denom = float(d @ normal)
+    if abs(denom) < 1e-9:
+        return None
+    return float((o + d * (float(normal @ (head - o)) / denom))[2])
 
 
 def frame_top_height(
@@ -230,6 +291,7 @@ class SizeEstimator:
     params: SizeParams = field(default_factory=SizeParams)
     tops: list = field(default_factory=list)
     head_heights: list = field(default_factory=list)
+    bottoms: list = field(default_factory=list)
 
     def add(self, silhouettes: Sequence[np.ndarray | None], rig, head: np.ndarray | None) -> None:
         """One frame: per camera (H, W) silhouette (None: no frame), the cameras, the (3,) head centre or None."""
@@ -242,6 +304,16 @@ class SizeEstimator:
         top = frame_top_height(silhouettes, rig, head, self.params)
         if top is not None:
             self.tops.append(top)
+        bottoms = [foot_bottom_height(sil, cam, head) for cam, sil in zip(rig, silhouettes) if sil is not None]
+        bottoms = [b for b in bottoms if b is not None]
+        if bottoms:
+            self.bottoms.append(float(np.median(bottoms)))
+
+    def floor_estimate(self) -> float | None:
+        """Median height (m) of the silhouettes' lowest points over the frames (module docstring, *Floor*), or None."""
+        if len(self.bottoms) < self.params.min_frames:
+            return None
+        return float(np.median(self.bottoms))
 
     def add_cues(self, cues, rig) -> None:
         """One frame's :class:`~ambicap.cues.FrameCues` (its silhouettes and best hypothesis's head)."""
@@ -264,16 +336,21 @@ class SizeEstimator:
         return SizeEstimate(h, source, len(values), float(q3 - q1))
 
     @staticmethod
-    def posture_corrected(tops: Sequence[float], ratios: Sequence[float], min_frames: int = 5) -> float | None:
+    def posture_corrected(
+        tops: Sequence[float], ratios: Sequence[float], min_frames: int = 5, min_ratio: float = 0.85
+    ) -> float | None:
         """The stature from per-frame tops of the head (m) and the tracked poses' posture ratios, or None.
 
-        ``tops[t] / ratios[t]``, median over the frames with both (module docstring, *Posture*).
+        ``tops[t] / ratios[t]``, median over the frames with both (module docstring, *Posture*). Only
+        frames of a nearly upright pose count (``min_ratio`` <= ratio; bent over, the silhouette's top is
+        the back of the head, not its apex), and a ratio above 1 (the tracked feet below the floor) is
+        taken as 1: the correction only undoes a posture, it never shrinks the subject.
         """
         t, r = np.asarray(tops, float), np.asarray(ratios, float)
-        ok = np.isfinite(t) & np.isfinite(r) & (r > 0.5)
+        ok = np.isfinite(t) & np.isfinite(r) & (r >= min_ratio)
         if ok.sum() < min_frames:
             return None
-        return float(np.median(t[ok] / r[ok]))
+        return float(np.median(t[ok] / np.minimum(r[ok], 1.0)))
 
     def dimensions(self, template: BodyDimensions = DEFAULT_DIMENSIONS) -> BodyDimensions | None:
         """``template`` scaled to the estimated stature, or None without an estimate."""
