@@ -304,8 +304,8 @@ class SizeEstimator:
         top = frame_top_height(silhouettes, rig, head, self.params)
         if top is not None:
             self.tops.append(top)
-        bottoms = [foot_bottom_height(sil, cam, head) for cam, sil in zip(rig, silhouettes) if sil is not None]
-        bottoms = [b for b in bottoms if b is not None]
+        found = [foot_bottom_height(sil, cam, head) for cam, sil in zip(rig, silhouettes) if sil is not None]
+        bottoms = [b for b in found if b is not None]
         if bottoms:
             self.bottoms.append(float(np.median(bottoms)))
 
