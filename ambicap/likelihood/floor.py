@@ -49,6 +49,7 @@ class FloorTerm(LikelihoodTerm):
     support_sigma : :math:`\\sigma_s` of the support prior (``inf``: no support prior).
     support_free : :math:`t_s`, how high the lower ankle rises free.
     floor_z : height of the floor in the world, m.
+    other_sigma : the same prior on the higher ankle, with this sigma (``inf``: none).
     """
 
     name = "floor"
@@ -61,6 +62,7 @@ class FloorTerm(LikelihoodTerm):
         support_sigma: float = 0.1,
         support_free: float = 0.03,
         floor_z: float = 0.0,
+        other_sigma: float = np.inf,
     ):
         super().__init__(model)
         if not sigma > 0 or not support_sigma > 0:
@@ -70,6 +72,7 @@ class FloorTerm(LikelihoodTerm):
         self.support_sigma = float(support_sigma)
         self.support_free = float(support_free)
         self.floor_z = float(floor_z)
+        self.other_sigma = float(other_sigma)
         self.ankle_height = float(model.dimensions.ankle_height)
 
     def ankle_heights(self, cloud: Cloud) -> np.ndarray:
@@ -85,4 +88,7 @@ class FloorTerm(LikelihoodTerm):
         if np.isfinite(self.support_sigma):
             lift = np.maximum(0.0, above.min(1) - self.support_free)
             out -= lift**2 / (2.0 * self.support_sigma**2)
+        if np.isfinite(self.other_sigma):
+            raised = np.maximum(0.0, above.max(1) - self.support_free)
+            out -= raised**2 / (2.0 * self.other_sigma**2)
         return out

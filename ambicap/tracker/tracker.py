@@ -59,6 +59,7 @@ from ambicap.cameras import CameraRig
 from ambicap.filters import DYNAMICS_KINDS, FrameEvidence, filter_names, filter_spec, make_dynamics, make_filter
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates
+from ambicap.ik.floor import floor_candidates
 from ambicap.likelihood import Cloud, Observation, default_likelihood
 from ambicap.refine import LocalRefiner, RefineConfig
 from ambicap.timing import StageTimer
@@ -382,6 +383,11 @@ class Tracker:
                 rng=self._frame,
                 mirror=cfg.mirror,
             )
+            if cfg.floor:  # a low head: stooping and crouching bodies on the floor first (ambicap.ik.floor)
+                low = floor_candidates(
+                    self.model, head, hyp.l_hand, hyp.r_hand, k, self.previous, cfg.n_swivel, self._frame
+                )
+                k = np.concatenate([low, k])
             out.append(k)
         if not out:
             return np.zeros((0, self.model.n_dof))
