@@ -42,7 +42,13 @@ the template unless their writer reads :attr:`Pipeline.model` again; the
 rows are the DOF vectors of whichever model was tracking. :attr:`Pipeline.size_info`
 says where the dimensions came from (``source``: ``subject_height``,
 ``estimated``, ``template``, ``given``) and, for an estimate, its height, the
-frames it used and their spread.
+frames it used and their spread, and ``floor_estimate_m``: the height of the
+silhouettes' lowest points (:meth:`SizeEstimator.floor_estimate`), with a
+warning when it is far from the calibration's ``Z = 0``. With
+``posture_frames`` (off by default: it depends on the tracked legs, see
+docs/experiments.md) the sized tracker then runs on the clip's first frames and
+the stature is corrected for the subject's posture
+(:meth:`Pipeline.correct_size_for_posture`).
 """
 
 from __future__ import annotations
