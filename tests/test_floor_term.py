@@ -68,3 +68,12 @@ def test_floor_candidates_stoop_and_crouch_on_the_floor():
     assert len(floor_candidates(MODEL, MODEL.joints(MODEL.default_state())[0, 2], None, None, standing)) == 0
     upper = BodyModel(kind="upper")
     assert floor_candidates(upper, head, lh, rh, ik_candidates(upper, head, lh, rh)).shape == (0, upper.n_dof)
+
+
+def test_refinement_floor_residuals_hold_the_ankles():
+    from ambicap.refine.local import floor_residuals
+
+    h = MODEL.dimensions.ankle_height
+    r = floor_residuals(MODEL.joints(_standing([0.0, -0.005, -0.05])), h, sigma=0.01)
+    assert np.all(r[:2] == 0.0)  # standing, and within the 1 cm margin
+    np.testing.assert_allclose(r[2], [-4.0, -4.0])  # 4 cm past the margin, in sigmas

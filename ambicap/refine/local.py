@@ -28,9 +28,9 @@ a mean over its points):
   :math:`h_k` of the hypothesis that best agrees with :math:`\hat x` (each
   part gated at ``gate`` metres, left/right taken in the order that fits
   :math:`\hat x` better);
-* **the floor** (Z = 0 of the world): :math:`\min(0, z - r) / \sigma_f` for
-  each ankle (the proximal end of the foot, of radius r), so that no foot
-  goes below it;
+* **the floor** (Z = 0 of the world): :math:`\min(0, z_a - h_a + m) / \sigma_f`
+  for each ankle (:math:`h_a` its standing height, margin :math:`m` = 1 cm;
+  :func:`floor_residuals`), so that no foot goes below it;
 * **a prior at the start**: :math:`(x - x_0) / \sigma_x`, which keeps
   directions the images do not constrain where the filter put them; the
   start :math:`x_0` is the estimate :math:`\hat x`, or, for the full model,
@@ -130,7 +130,6 @@ class LocalRefiner:
         self._r0 = table["r0"] * (1.0 + table["aspect"]) / 2.0
         self._r1 = table["r1"] * (1.0 + table["aspect"]) / 2.0
         self._feet = [i for i, n in enumerate(model.segment_names) if n.endswith("_foot")]
-        self._foot_r0 = table["r0"][self._feet]
         self._sigma_x = np.where(model.is_translation, cfg.sigma_translation, cfg.sigma_angle)
         self._legs = None
         if model.kind == "full":
@@ -206,10 +205,7 @@ class LocalRefiner:
         for p, pos in targets.items():
             out.append(_robust((pose.joints[:, KEYPOINT_INDEX[p]] - pos) / cfg.sigma_parts))
         if cfg.floor and self._feet:
-            # The ankle (proximal end of the foot), not the toe: the model's foot is rigid on the
-            # shin, so a toe held above the floor would bend a walking leg instead.
-            z0 = org[:, self._feet, 2] - self._foot_r0
-            out.append(np.minimum(z0, 0.0) / cfg.sigma_floor)
+            out.append(floor_residuals(pose.joints, model.dimensions.ankle_height, cfg.sigma_floor))
         dx = states - reference
         dx[:, self.model.is_circular] = (dx[:, self.model.is_circular] + np.pi) % (2 * np.pi) - np.pi
         out.append(dx / self._sigma_x)
@@ -307,6 +303,16 @@ class LocalRefiner:
         if best != 0 and costs[best] < (1.0 - self.config.restart_margin) * costs[0]:
             return starts[best]
         return x
+
+
+def floor_residuals(joints: np.ndarray, ankle_height: float, sigma: float, margin: float = 0.01) -> np.ndarray:
+    """``min(0, z_a - h_a + margin) / sigma`` for both ankles, ``(K, 2)``: no ankle below its standing height.
+
+    The ankles, not the toes: the model's foot is rigid on the shin, so a toe held above the floor
+    would bend a walking leg instead (as :class:`~ambicap.likelihood.FloorTerm`; the floor is Z = 0).
+    """
+    z = joints[:, [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]], 2] - ankle_height + margin
+    return np.minimum(z, 0.0) / sigma
 
 
 def _robust(r: np.ndarray) -> np.ndarray:
