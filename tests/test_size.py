@@ -297,3 +297,11 @@ def test_pipeline_warns_of_a_floor_far_from_z0(short_scene, caplog):
     with caplog.at_level("WARNING", logger="ambicap"):
         pipe._apply_estimate(est, "test frames")
     assert "Z = -1.00 m" in caplog.text
+
+
+def test_a_raised_forearm_taken_for_the_head_gives_no_top():
+    cam = camera(30.0)
+    forearm = (0.30, 0.35, -0.025, 0.025, 1.2, 1.75)  # 5 cm wide, raised in front of the body
+    sil = box_silhouette(cam, [BODY, HEAD, forearm])
+    assert head_top_height(sil, cam, np.array([0.325, 0.0, 1.62])) is None
+    assert head_top_height(sil, cam, HEAD_CENTRE) == pytest.approx(1.70, abs=0.03)  # the true head still counts

@@ -20,7 +20,11 @@ Foreground pixels ``x`` get coordinates ``s = (x - h) . u`` (along up) and
 more than ``gap_px`` pixels: the last occupied bin, plus half a pixel, is the
 silhouette's upper edge ``s_top`` above the head (a hand raised above the
 head and touching it would be counted; a raised hand that is apart is not).
-The view is rejected when the head centre does not lie on the silhouette,
+The view is rejected when the silhouette is narrower than ``min_head_width_m``
+(9 cm) across the head centre (a head is 12-20 cm wide in any view, a child's
+included; a raised forearm or hand taken for the head 4-5 cm: on the ``reach``
+scene the cues' head was the raised hand in 10 of the 25 frames, and the
+estimate read +25 cm), when the head centre does not lie on the silhouette,
 when the column is still foreground ``max_above_m`` above the head, or when
 the top touches the image border (cut off). The pixel ``h + s_top u`` is
 back-projected, ``X = C + lambda d``, onto the vertical plane through ``H``
@@ -116,6 +120,7 @@ class SizeParams:
     min_frames : fewer frames with a measurement give no estimate.
     height_range : accepted stature, m.
     floor_warn_m : a floor estimate farther than this from Z = 0 is warned about, m.
+    min_head_width_m : a view whose silhouette is narrower than this across the head centre gives no top, m.
     """
 
     half_width_m: float = 0.08
@@ -127,6 +132,20 @@ class SizeParams:
     min_frames: int = 5
     height_range: tuple[float, float] = (0.9, 2.3)
     floor_warn_m: float = 0.3
+    min_head_width_m: float = 0.09
+
+
+def _width_at(t: np.ndarray, gap_px: int) -> float:
+    """Width (px) of the run of occupied pixel bins ``t`` (across coordinates of one row) through 0."""
+    occupied = set(np.round(t).astype(int).tolist())
+    if not occupied & {-1, 0, 1}:
+        return 0.0
+    lo = hi = 0
+    while any(lo - k in occupied for k in range(1, gap_px + 1)):
+        lo -= 1
+    while any(hi + k in occupied for k in range(1, gap_px + 1)):
+        hi += 1
+    return float(hi - lo + 1)
 
 
 def head_top_height(silhouette: np.ndarray, camera, head: np.ndarray, params: SizeParams | None = None) -> float | None:
@@ -155,6 +174,8 @@ def head_top_height(silhouette: np.ndarray, camera, head: np.ndarray, params: Si
     s = rel @ up
     t = rel @ across
     limit = p.max_above_m * px_per_m
+    if _width_at(t[np.abs(s) < 1.0], p.gap_px) < p.min_head_width_m * px_per_m:
+        return None  # a forearm or a hand taken for the head: narrower than any head
     column = (np.abs(t) < p.half_width_m * px_per_m) & (s > -2.0) & (s < limit + 2.0)
     occupied = np.zeros(int(np.ceil(limit)) + 4, bool)
     occupied[np.floor(s[column] + 2.0).astype(int)] = True  # bin b holds s in [b - 2, b - 1)
