@@ -17,8 +17,13 @@ spread over the clip (read again from the files), ``oracle`` takes the
 ground-truth silhouettes and head centres with 2 cm of noise
 (:class:`ambicap.cues.oracle.OracleCues`) at the same frames.
 
+``--posture-frames N`` then tracks the clip's first N frames with the sized
+model and corrects the stature for the subject's posture
+(:meth:`ambicap.pipeline.Pipeline.correct_size_for_posture`).
+
 Run: .venv/bin/python -m benchmarks.eval_size [--frames 60] [--size-frames 25] [--subjects child,tall]
-     [--modes cues,oracle] [--no-independent] [--scene-dir DIR] [--smoke] (one subject, 6 frames)
+     [--modes cues,oracle] [--no-independent] [--scene-dir DIR] [--posture-frames N]
+     [--smoke] (one subject, 6 frames)
 Writes <results>/eval_size.json and prints a table.
 """
 
@@ -46,7 +51,7 @@ ORACLE_NOISE_M = 0.02
 SCENE_FPS = 30.0
 
 
-def estimate(scene_dir: Path, mode: str, size_frames: int, seed: int = 0) -> dict:
+def estimate(scene_dir: Path, mode: str, size_frames: int, seed: int = 0, posture_frames: int = 0) -> dict:
     """The pipeline's size estimate of a scene folder in one mode: ``Pipeline.size_info`` and the seconds it took."""
     from ambicap import TrackerConfig
     from ambicap.app.track import open_for_tracking
@@ -61,7 +66,12 @@ def estimate(scene_dir: Path, mode: str, size_frames: int, seed: int = 0) -> dic
             source = OracleCues(scene_dir / "groundtruth", noise_m=ORACLE_NOISE_M, seed=seed)
         t0 = time.perf_counter()
         pipe = Pipeline.from_inputs(
-            inp, TrackerConfig(seed=seed), reopen=reopen, cue_source=source, size_frames=size_frames
+            inp,
+            TrackerConfig(seed=seed),
+            reopen=reopen,
+            cue_source=source,
+            size_frames=size_frames,
+            posture_frames=posture_frames,
         )
         seconds = time.perf_counter() - t0
     finally:
@@ -91,6 +101,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--subjects", default=",".join(SUBJECTS), help="comma list of subject presets")
     ap.add_argument("--modes", default=",".join(MODES), help="comma list of cues, oracle")
     ap.add_argument("--no-independent", action="store_true", help="skip the independent renderer's scenes")
+    ap.add_argument(
+        "--posture-frames", type=int, default=0, help="correct for posture over the first N frames tracked (default 0)"
+    )
     ap.add_argument("--scene-dir", type=Path, default=None, help="cache of the rendered clips")
     ap.add_argument("--smoke", action="store_true", help="one subject, 6 frames: checks that it runs")
     args = ap.parse_args(argv)
@@ -121,7 +134,7 @@ def main(argv=None) -> dict:
         truth = true_height(path)
         results[name] = {"true_height_m": truth}
         for mode in modes:
-            r = estimate(path, mode, size_frames)
+            r = estimate(path, mode, size_frames, posture_frames=args.posture_frames)
             h = r.get("height_m") if r.get("source") == "estimated" else None
             r["error_mm"] = None if h is None or truth is None else 1e3 * (h - truth)
             r["head_ratio"] = None if h is None else gt_head_height(path) / h
@@ -142,6 +155,7 @@ def main(argv=None) -> dict:
         {
             "frames": frames,
             "size_frames": size_frames,
+            "posture_frames": args.posture_frames,
             "oracle_noise_m": ORACLE_NOISE_M,
             "template_ratio": HEAD_CENTRE_RATIO,
             "scenes": results,
