@@ -64,6 +64,7 @@ from ambicap.cues.keypoints3d import Keypoints3D, triangulate_keypoints
 from ambicap.filters import DYNAMICS_KINDS, FrameEvidence, filter_names, filter_spec, make_dynamics, make_filter
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates
+from ambicap.ik.floor import floor_candidates
 from ambicap.likelihood import Cloud, Observation, default_likelihood
 from ambicap.refine import LocalRefiner, RefineConfig
 from ambicap.timing import StageTimer
@@ -175,6 +176,8 @@ class TrackerConfig:
     parts: bool = True
     #: Weight particles by the facing the cues tell (:class:`~ambicap.likelihood.FacingTerm`).
     facing: bool = True
+    #: No ankle below the floor (Z = 0), a supporting foot on it (:class:`~ambicap.likelihood.FloorTerm`).
+    floor: bool = False
     sigma_p: float = 0.05
     #: Learned 2D keypoints (``step(..., keypoints2d=...)``): their robust reprojection term
     #: (:class:`~ambicap.likelihood.KeypointTerm`) in the likelihood and the refinement, and their
@@ -225,7 +228,7 @@ class TrackerConfig:
                 raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
             if not _json_value(value):
                 raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
-        for name in ("refine", "facing", "keypoints"):
+        for name in ("refine", "facing", "keypoints", "floor"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(name, f"must be True or False, not {getattr(self, name)!r}")
         self.refine_options = dict(self.refine_options)
@@ -351,6 +354,7 @@ class Tracker:
             keypoints=cfg.keypoints,
             keypoint_weight=cfg.keypoint_weight,
             keypoint_scale=cfg.keypoint_scale,
+            floor=cfg.floor,
         )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
         self.dynamics = make_dynamics(cfg.dynamics, self.model, scale=scale)
@@ -402,6 +406,11 @@ class Tracker:
                 rng=self._frame,
                 mirror=cfg.mirror,
             )
+            if cfg.floor:  # a low head: stooping and crouching bodies on the floor first (ambicap.ik.floor)
+                low = floor_candidates(
+                    self.model, head, hyp.l_hand, hyp.r_hand, k, self.previous, cfg.n_swivel, self._frame
+                )
+                k = np.concatenate([low, k])
             out.append(k)
         if not out:
             return np.zeros((0, self.model.n_dof))
