@@ -9,6 +9,8 @@ from ambicap.body import KEYPOINT_INDEX, BodyModel
 from ambicap.eval import Part3D, mpjpe
 from ambicap.likelihood import Observation
 from ambicap.refine import LocalRefiner, RefineConfig
+from ambicap.refine._kernels import DistanceImage, camera_residuals
+from ambicap.refine.local import _robust
 from ambicap.tracker import Tracker, TrackerConfig
 from ambicap.tracker.tracker import ConfigError
 from tests.test_likelihood import RIG, exact_silhouette, true_state
@@ -104,3 +106,88 @@ def test_legs_exchanged_are_put_back(frame):
     without = LocalRefiner(MODEL, RefineConfig(max_nfev=6, leg_restarts=False)).refine(start, obs, [hyp])
     assert leg_error(with_restarts) < 0.03 < leg_error(start)
     assert leg_error(with_restarts) < leg_error(without)
+
+
+def _numpy_camera_residuals(refiner, states, cam, observation, camera_index, distance):
+    """The image residuals of one camera in plain numpy (the arithmetic the compiled kernel replaces)."""
+    cfg = refiner.config
+    pose = MODEL.forward(states)
+    world = MODEL.to_world(pose, refiner._local, refiner._segment)
+    rot, org = MODEL.segment_frames(pose)
+    ends = org + rot[..., :, 2] * refiner._length[None, :, None]
+    uv, z = cam.project(world, return_depth=True)
+    h, w = distance.shape
+    u_raw = np.nan_to_num(uv[..., 0], nan=0.0, posinf=1e6, neginf=-1e6)
+    v_raw = np.nan_to_num(uv[..., 1], nan=0.0, posinf=1e6, neginf=-1e6)
+    u, v = np.clip(u_raw, 0.0, w - 1.001), np.clip(v_raw, 0.0, h - 1.001)
+    u0, v0 = u.astype(np.int64), v.astype(np.int64)
+    fu, fv = u - u0, v - v0
+    top = distance[v0, u0] * (1 - fu) + distance[v0, u0 + 1] * fu
+    bottom = distance[v0 + 1, u0] * (1 - fu) + distance[v0 + 1, u0 + 1] * fu
+    d = top * (1 - fv) + bottom * fv + np.hypot(u_raw - u, v_raw - v)
+    focal = cam.K[0, 0]
+    r_sil = _robust(d * np.abs(z) / (focal * cfg.sigma_silhouette)) / np.sqrt(world.shape[1])
+    a, za = cam.project(org, return_depth=True)
+    b, zb = cam.project(ends, return_depth=True)
+    ra = refiner._r0 * focal / np.maximum(za, 1e-3)
+    rb = refiner._r1 * focal / np.maximum(zb, 1e-3)
+    s = observation.foreground[camera_index]
+    ab = b - a  # (K, S, 2)
+    ll = np.sum(ab * ab, axis=-1)
+    t = np.einsum("kjsc,ksc->kjs", s[None, :, None, :] - a[:, None], ab) / np.where(ll > 1e-9, ll, 1.0)[:, None]
+    t = np.where(ll[:, None] > 1e-9, np.clip(t, 0.0, 1.0), 0.0)
+    p = s[None, :, None, :] - (a[:, None] + t[..., None] * ab[:, None])
+    dist = np.linalg.norm(p, axis=-1) - (ra[:, None] + t * (rb - ra)[:, None])
+    dc = np.maximum(dist.min(axis=2), 0.0)
+    zbar = np.median(np.abs(z), axis=1)
+    r_cov = _robust(dc * zbar[:, None] / (focal * cfg.sigma_coverage)) / np.sqrt(len(s))
+    return r_sil, r_cov
+
+
+def test_compiled_image_residuals_match_numpy(frame):
+    """The kernel's residuals equal the numpy arithmetic, also for states reading beyond the first window."""
+    import cv2
+
+    x, sil, obs, _ = frame
+    ref = LocalRefiner(MODEL, RefineConfig(n_coverage=300))
+    cameras = ref._cameras(obs)
+    rng = np.random.default_rng(4)
+    near = MODEL.clip(x[None] + rng.normal(0.0, 0.05, (6, len(x))))
+    far = x.copy()
+    far[0] += 1.5  # 1.5 m to the side: model points far beyond the silhouette's window
+    for states in (near, far[None]):
+        for cam in cameras:
+            full = cv2.distanceTransform((~(obs.silhouettes[cam.index] > 0.5)).astype(np.uint8), cv2.DIST_L2, 3)
+            want_sil, want_cov = _numpy_camera_residuals(ref, states, RIG[cam.index], obs, cam.index, full)
+            pose = MODEL.forward(states)
+            rot, org = MODEL.segment_frames(pose)
+            got_sil, got_cov = camera_residuals(
+                cam.distance,
+                obs.camera_vector(cam.index),
+                MODEL.to_world(pose, ref._local, ref._segment),
+                org,
+                org + rot[..., :, 2] * ref._length[None, :, None],
+                ref._r0,
+                ref._r1,
+                cam.samples,
+                ref.config.sigma_silhouette,
+                ref.config.sigma_coverage,
+            )
+            np.testing.assert_allclose(got_sil, want_sil, rtol=1e-6, atol=1e-6)
+            np.testing.assert_allclose(got_cov, want_cov, rtol=1e-6, atol=1e-6)
+    assert any(cam.distance.full for cam in cameras)  # the far state widened a window to the whole image
+
+
+def test_distance_window_equals_the_whole_image(frame):
+    import cv2
+
+    _, sil, _, _ = frame
+    for s in sil:
+        fg = s > 0.5
+        full = cv2.distanceTransform((~fg).astype(np.uint8), cv2.DIST_L2, 3)
+        d = DistanceImage(fg, margin=10)
+        assert not d.full and d.image.size < 0.5 * full.size
+        u0, v0 = d.origin
+        h, w = d.image.shape
+        np.testing.assert_allclose(d.image, full[v0 : v0 + h, u0 : u0 + w], atol=1e-4)
+        np.testing.assert_array_equal(d.whole(), full)

@@ -57,14 +57,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from ambicap.body import KEYPOINT_INDEX, BodyModel
 from ambicap.body.surface import sample_surface
 from ambicap.likelihood import Observation
 
-from ._kernels import coverage_kernel
+from ._kernels import DistanceImage, camera_residuals
 
 _PARTS = ("head", "l_hand", "r_hand")
 
@@ -105,7 +104,7 @@ class RefineConfig:
 class _Camera:
     index: int
     focal: float
-    distance: np.ndarray  # (H, W) float32, px to the nearest foreground pixel
+    distance: DistanceImage  # px to the nearest foreground pixel
     samples: np.ndarray  # (Ns, 2) foreground samples, px
 
 
@@ -147,9 +146,9 @@ class LocalRefiner:
             fg = sil > 0.5
             if not fg.any():
                 continue  # a camera that saw nothing says nothing about the pose
-            # Over the whole image: a window around the silhouette (a quarter of the cost) changed the
-            # distances beyond it a little, and the tracks by up to 20 mm (docs/experiments.md).
-            distance = cv2.distanceTransform((~fg).astype(np.uint8), cv2.DIST_L2, 3)
+            # Over a window around the silhouette, widened to the whole image as soon as a point reads
+            # beyond it: the distances are those of the whole image (ambicap.refine._kernels).
+            distance = DistanceImage(fg)
             samples = observation.foreground[c]
             if len(samples) > self.config.n_coverage:
                 samples = samples[:: int(np.ceil(len(samples) / max(1, self.config.n_coverage)))]
@@ -196,13 +195,22 @@ class LocalRefiner:
         ends = org + rot[..., :, 2] * self._length[None, :, None]  # (K, S, 3)
         out = []
         for cam in cameras:
-            cm = observation.rig[cam.index]
-            uv, z = cm.project(world, return_depth=True)
-            d = _bilinear(cam.distance, uv)
-            r = _robust(d * np.abs(z) / (cam.focal * cfg.sigma_silhouette))
-            out.append(r / np.sqrt(world.shape[1]))
+            cp = observation.camera_vector(cam.index)
+            r_sil, r_cov = camera_residuals(
+                cam.distance,
+                cp,
+                world,
+                org,
+                ends,
+                self._r0,
+                self._r1,
+                cam.samples,
+                cfg.sigma_silhouette,
+                cfg.sigma_coverage,
+            )
+            out.append(r_sil)
             if len(cam.samples):
-                out.append(self._coverage(cm, cam, org, ends, np.median(np.abs(z), axis=1)))
+                out.append(r_cov)
         for p, pos in targets.items():
             out.append(_robust((pose.joints[:, KEYPOINT_INDEX[p]] - pos) / cfg.sigma_parts))
         if cfg.floor and self._feet:
@@ -214,24 +222,6 @@ class LocalRefiner:
         dx[:, self.model.is_circular] = (dx[:, self.model.is_circular] + np.pi) % (2 * np.pi) - np.pi
         out.append(dx / self._sigma_x)
         return np.concatenate([r.reshape(k, -1) for r in out], axis=1)
-
-    def _coverage(self, cm, cam: _Camera, a3: np.ndarray, b3: np.ndarray, depth: np.ndarray) -> np.ndarray:
-        """Distance (in sigma units) from each foreground sample to the nearest projected capsule, ``(K, Ns)``."""
-        a, za = cm.project(a3, return_depth=True)  # (K, S, 2), (K, S)
-        b, zb = cm.project(b3, return_depth=True)
-        ra = self._r0 * cam.focal / np.maximum(za, 1e-3)
-        rb = self._r1 * cam.focal / np.maximum(zb, 1e-3)
-        d = np.empty((a.shape[0], len(cam.samples)))
-        coverage_kernel(
-            np.ascontiguousarray(cam.samples, dtype=np.float64),
-            np.ascontiguousarray(a, dtype=np.float64),
-            np.ascontiguousarray(b, dtype=np.float64),
-            np.ascontiguousarray(ra, dtype=np.float64),
-            np.ascontiguousarray(rb, dtype=np.float64),
-            d,
-        )
-        r = _robust(d * depth[:, None] / (cam.focal * self.config.sigma_coverage))
-        return r / np.sqrt(len(cam.samples))
 
     # ------------------------------------------------------------------ solver
     def refine(self, state: np.ndarray, observation: Observation, hypotheses: Sequence = ()) -> np.ndarray:
@@ -312,21 +302,3 @@ class LocalRefiner:
 def _robust(r: np.ndarray) -> np.ndarray:
     """Signed square root of the soft-L1 loss, so that sum(_robust(r)**2) = sum(2 (sqrt(1 + r^2) - 1))."""
     return np.sign(r) * np.sqrt(2.0 * (np.sqrt(1.0 + r * r) - 1.0))
-
-
-def _bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """``image`` (H, W) sampled bilinearly at ``uv`` (..., 2), plus the distance (px) of ``uv`` outside the image."""
-    h, w = image.shape
-    u_raw = np.nan_to_num(uv[..., 0], nan=0.0, posinf=1e6, neginf=-1e6)
-    v_raw = np.nan_to_num(uv[..., 1], nan=0.0, posinf=1e6, neginf=-1e6)
-    u = np.clip(u_raw, 0.0, w - 1.001)
-    v = np.clip(v_raw, 0.0, h - 1.001)
-    # Beyond the border the distance keeps growing with the distance to the image.
-    outside = np.hypot(u_raw - u, v_raw - v)
-    u0 = u.astype(np.int64)
-    v0 = v.astype(np.int64)
-    fu = u - u0
-    fv = v - v0
-    top = image[v0, u0] * (1 - fu) + image[v0, u0 + 1] * fu
-    bottom = image[v0 + 1, u0] * (1 - fu) + image[v0 + 1, u0 + 1] * fu
-    return top * (1 - fv) + bottom * fv + outside
