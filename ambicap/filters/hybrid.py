@@ -154,8 +154,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import linalg
 
+from . import layer2 as _layer2
 from . import qmc
 from .annealed import survival_exponent
 from .base import Estimate, FrameEvidence, ParticleFilter, weighted_cov, weighted_mean
@@ -261,6 +261,8 @@ class HybridFilter(ParticleFilter):
         n_layer2: int | None = None,
         ratio_exponent: float = 1.0,
         parent_min_ess: float | None = None,
+        n_components: int = 3,
+        layer2_ik: bool = False,
     ):
         if not (0 <= alpha and 0 <= beta and alpha + beta <= 1):
             raise ValueError("need 0 <= alpha, 0 <= beta, alpha + beta <= 1")
@@ -277,8 +279,16 @@ class HybridFilter(ParticleFilter):
             layer2_weights = "move" if layer2_proposal == "local" else "exact"
         if layer2_weights not in ("exact", "likelihood", "tempered", "move"):
             raise ValueError("layer2_weights must be 'exact', 'likelihood', 'tempered' or 'move'")
-        if layer2_proposal not in ("global", "local"):
-            raise ValueError("layer2_proposal must be 'global' or 'local'")
+        if layer2_proposal not in ("global", "local", "mixture"):
+            raise ValueError("layer2_proposal must be 'global', 'local' or 'mixture'")
+        if layer2_proposal == "mixture" and layer2_weights not in ("exact", "likelihood", "tempered"):
+            raise ValueError("layer2_proposal='mixture' takes the weights 'exact', 'likelihood' or 'tempered'")
+        if layer2_ik and layer2_proposal == "local":
+            raise ValueError("layer2_ik needs layer2_proposal='global' or 'mixture' (a proposal with a marginal)")
+        if int(n_components) < 1:
+            raise ValueError("n_components must be at least 1")
+        self.n_components = int(n_components)
+        self.layer2_ik = bool(layer2_ik)
         if layer2_weights == "move" and layer2_proposal != "local":
             raise ValueError("layer2_weights='move' needs layer2_proposal='local' (each draw has a parent)")
         self.layer2_weights = layer2_weights
@@ -294,6 +304,7 @@ class HybridFilter(ParticleFilter):
         super().__init__(model, dynamics, n_particles, seed, prior_mean, prior_var, resampling, initial_state)
         self.ik_var = self.dynamics.cov_diag.copy() if ik_var is None else np.asarray(ik_var, float)
         self.floor = qmc.variance_floor(model.is_translation) if floor is None else np.asarray(floor, float)
+        self._arm_ik = _layer2.ArmIK(model, self.ik_var) if self.layer2_ik else None
 
     def _on_reset(self) -> None:
         self.reference: float | None = None
@@ -512,10 +523,24 @@ class HybridFilter(ParticleFilter):
             return self.dynamics.logpdf_mixture(x, prev.x, prev.lw)
 
         log_prop = None
-        if self.layer2_proposal == "global":
-            x2 = self.dynamics.clip(qmc.sample_gaussian(mu, L, M, self.rng, self.qmc_method))
+        if self.layer2_proposal in ("global", "mixture"):
+            if self.layer2_proposal == "global":
+                comps = [_layer2.Component(1.0, mu, L / np.sqrt(self.lam))]
+            else:
+                comps = _layer2.fit_mixture(x1, lw1, self.n_components, self.fit_min_ess, self.floor, self.circular)
+            x2 = self.dynamics.clip(_layer2.draw_mixture(comps, M, self.lam, self.rng, self.qmc_method))
+            targets = None if self._arm_ik is None else self._arm_ik.targets(cand, mu)
+            if targets is None:
+                log_prop = _layer2.mixture_logpdf(x2, comps, self.lam, self.circular)
+            else:
+                # IK inside layer 2 (layer2.ArmIK): the arms follow each draw's torso to the detected hands.
+                assert self._arm_ik is not None
+                x2, arms = self._arm_ik.apply(x2, targets, self.rng)
+                x2 = self.dynamics.clip(x2)  # the rest is already inside the limits: its IK arms stand
+                log_prop = _layer2.mixture_logpdf(
+                    x2, comps, self.lam, self.circular, self._arm_ik.rest_dims
+                ) + self._arm_ik.log_conditional(x2, arms)
             ll2 = self._loglik(evidence, x2)
-            log_prop = qmc.gaussian_logpdf(x2, mu, L, self.circular)
         else:
             # Mean-shifted QMC: parents resampled from the tempered layer-1
             # weights, each moved by a QMC draw of N(0, lambda Sigma).
@@ -554,7 +579,7 @@ class HybridFilter(ParticleFilter):
     def _log_local_mixture(self, x2, x1, Wp, L) -> np.ndarray:
         """log sum_j Wp_j N(x2; x1_j, L L^T) for each row of ``x2`` (negligible parents skipped)."""
         keep = np.flatnonzero(Wp > 1e-12 * np.max(Wp))
-        Linv = linalg.solve_triangular(L, np.eye(L.shape[0]), lower=True, check_finite=False)
+        Linv = qmc.lower_inverse(L)
         out = np.full((x2.shape[0], keep.size), -np.inf)
         const = -np.sum(np.log(np.diag(L))) - 0.5 * x2.shape[1] * np.log(2 * np.pi)
         for s in range(0, keep.size, 64):

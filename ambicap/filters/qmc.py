@@ -50,8 +50,8 @@ from __future__ import annotations
 import functools
 import warnings
 
+import numba as nb
 import numpy as np
-from scipy import linalg
 from scipy.special import ndtri
 from scipy.stats import qmc as _scipy_qmc
 
@@ -65,6 +65,7 @@ __all__ = [
     "uniforms",
     "sample_gaussian",
     "gaussian_logpdf",
+    "lower_inverse",
     "wrap_angle",
 ]
 
@@ -173,7 +174,31 @@ def gaussian_logpdf(x: np.ndarray, mu: np.ndarray, L: np.ndarray, circular: np.n
     if circular is not None and np.any(circular):
         d[:, circular] = wrap_angle(d[:, circular])
     # z = L^{-1} d through the inverse of the small (D, D) factor: one GEMM for the cloud
-    Linv = linalg.solve_triangular(L, np.eye(L.shape[0]), lower=True, check_finite=False)
+    Linv = lower_inverse(L)
     z = d @ Linv.T
     D = x.shape[1]
     return -0.5 * np.sum(z * z, axis=1) - np.sum(np.log(np.diag(L))) - 0.5 * D * np.log(2 * np.pi)
+
+
+def lower_inverse(L: np.ndarray) -> np.ndarray:
+    """Inverse ``(D, D)`` of a lower-triangular matrix, by forward substitution (compiled).
+
+    ``scipy.linalg.solve_triangular(L, I)`` gives the same to rounding, but its
+    multi-threaded LAPACK took 19 ms a call for D = 22 in a tracker on the shared
+    2-core machine (0.2 ms alone); this loop takes microseconds.
+    """
+    return _lower_inverse(np.ascontiguousarray(L, dtype=np.float64))
+
+
+@nb.njit(cache=True)
+def _lower_inverse(L):  # pragma: no cover - compiled
+    d = L.shape[0]
+    out = np.zeros((d, d))
+    for j in range(d):
+        out[j, j] = 1.0 / L[j, j]
+        for i in range(j + 1, d):
+            acc = 0.0
+            for k in range(j, i):
+                acc += L[i, k] * out[k, j]
+            out[i, j] = -acc / L[i, i]
+    return out
