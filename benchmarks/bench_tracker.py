@@ -1,8 +1,9 @@
 """Speed of the whole tracker on a 2-camera 640x480 synthetic scene.
 
-Decode, cues, IK, likelihood and filter, and output (CSV, TRC, BVH; no overlay
-video), with the hybrid filter, 22 DOF, 400 particles, as ``ambicap track
---no-video`` runs them. Prints frames per second and the per-stage split, and
+Decode, cues, IK, likelihood and filter, refinement, and output (CSV, TRC,
+BVH; no overlay video), with the tracker's defaults (ICONDENSATION, 22 DOF,
+400 particles, local refinement; ``--filter`` picks another filter) as
+``ambicap track --no-video`` runs them. Prints frames per second and the per-stage split, and
 writes benchmarks/results/bench_tracker.json.
 
 The machine is shared: ``--repeat 3`` tracks the same scene three times in one
@@ -10,7 +11,7 @@ process and reports the median of the runs (fps and each stage). ``--scene DIR``
 keeps the rendered scene in ``DIR`` (rendered there when missing) so that
 repeated invocations skip the rendering.
 
-Run: .venv/bin/python -m benchmarks.bench_tracker [--frames 100] [--filter hybrid] [--repeat 3] [--scene DIR]
+Run: .venv/bin/python -m benchmarks.bench_tracker [--frames 100] [--filter icond] [--repeat 3] [--scene DIR]
      [--smoke] (4 frames: checks that it runs)
 """
 
@@ -44,7 +45,7 @@ def run_once(scene: Path, out: Path, cfg: TrackerConfig):
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=100)
-    ap.add_argument("--filter", default="hybrid", choices=("hybrid", "apf", "sir", "icond"))
+    ap.add_argument("--filter", default=TrackerConfig().filter, choices=("hybrid", "apf", "sir", "icond"))
     ap.add_argument("--particles", type=int, default=400)
     ap.add_argument("--repeat", type=int, default=1, help="track the scene this many times, report medians")
     ap.add_argument("--scene", type=Path, default=None, help="keep the rendered scene here (reused when present)")

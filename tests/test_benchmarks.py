@@ -18,6 +18,7 @@ from benchmarks import (
     compare_filters,
     eval_accuracy,
     eval_tracking,
+    filters_equal_time,
     refine_ablation,
 )
 from benchmarks._common import mocap_scene, set_smoke
@@ -88,6 +89,11 @@ def test_eval_tracking(results, scenes):
 def test_eval_accuracy(results, scenes):
     eval_accuracy.main(["--smoke", "--scene-dir", str(scenes)])
     assert (results / "eval_accuracy.json").exists()
+
+
+def test_filters_equal_time(results, scenes):
+    filters_equal_time.main(["--smoke", "--scene-dir", str(scenes), "--rows", "icond,hyb-ik"])
+    assert (results / "filters_equal_time.json").exists()
 
 
 def test_refine_ablation(results):
