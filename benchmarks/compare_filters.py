@@ -56,8 +56,6 @@ VARIANTS = {
     ),
     # The previous default: Table 1 weights, layers pooled, tempered covariance fit.
     "hyb-exact": ("hybrid", 400, {"layer2_proposal": "global", "layer2_weights": "exact"}),
-    "hyb-lik": ("hybrid", 400, {"layer2_proposal": "global", "layer2_weights": "likelihood"}),
-    "hyb-temp.3": ("hybrid", 400, {"layer2_proposal": "global", "layer2_weights": "tempered", "ratio_exponent": 0.3}),
     "hyb-loc-mix": ("hybrid", 400, {"layer2_weights": "exact", "lam": 1.0}),
     # The default layer 2 (local QMC move, SMC-sampler weights) at lambda = 1.
     "hyb-move": ("hybrid", 400, {"lam": 1.0}),

@@ -438,8 +438,6 @@ def test_tracker_config_carries_filter_options():
     [
         (dict(layer2_proposal="global", layer2_weights="exact", pool_layers=False, fit_min_ess=0.0), 200),  # Table 1
         (dict(layer2_proposal="global", layer2_weights="exact"), 400),
-        (dict(layer2_proposal="global", layer2_weights="likelihood"), 400),
-        (dict(layer2_proposal="global", layer2_weights="tempered", ratio_exponent=0.3), 400),
         (dict(layer2_proposal="local", layer2_weights="exact", lam=1.0), 400),
         (dict(lam=1.0), 400),  # default: local move, SMC-sampler weights
         (dict(lam=1.0, n_layer2=100), 300),
@@ -468,8 +466,10 @@ def test_hybrid_layer2_option_checks():
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_weights="nope")
     with pytest.raises(ValueError, match="layer2_ik"):
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_ik=True)  # the local move has no marginal density
-    with pytest.raises(ValueError, match="mixture"):
+    with pytest.raises(ValueError, match="move"):
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="mixture", layer2_weights="move")
+    with pytest.raises(ValueError, match="layer2_weights"):
+        HybridFilter(UPPER, dynamics(UPPER), 50, layer2_weights="tempered")  # removed: measured worse
     assert HybridFilter(UPPER, dynamics(UPPER), 50).layer2_weights == "move"
     assert HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="global").layer2_weights == "exact"
 

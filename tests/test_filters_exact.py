@@ -44,9 +44,7 @@ closure and IK-like candidates as :class:`FrameEvidence`):
   alone, plain weighted covariance).
 
 What is not claimed exact, hence not tested here: the annealed filter (an
-annealing optimiser, not a posterior approximation); the hybrid filter's
-``layer2_weights="likelihood"`` and ``"tempered"`` variants (documented
-approximations); and frames where the re-initialisation rules fire
+annealing optimiser, not a posterior approximation); and frames where the re-initialisation rules fire
 (``reinit_drop``, ``switch_margin``): there the IK/prior mixture is taken as
 the prior of the frame by design. The first frame is given no candidates, so
 its re-initialisation draws from the prior alone and is the exact Bayes

@@ -56,9 +56,11 @@ likelihood. It is the best layer 2 found with
 ``benchmarks/compare_filters.py``, but it does not beat the importance
 layer alone at equal budget (figures in ``docs/experiments.md``).
 The local proposal with ``layer2_weights="exact"`` (the matching mixture
-density, :math:`\pi(x) / \sum_j \tilde W_j \mathcal N(x; x_1^{(j)}, \lambda\Sigma)`),
-``"likelihood"`` (annealing-style, ratio dropped) and ``"tempered"`` (ratio
-raised to ``ratio_exponent``) remain available.
+density, :math:`\pi(x) / \sum_j \tilde W_j \mathcal N(x; x_1^{(j)}, \lambda\Sigma)`)
+remains available; the likelihood-only and tempered-ratio weightings were
+measured worse at equal budget and removed (``docs/experiments.md``). The
+paper's future work, a Gaussian mixture for layer 2 (``layer2_proposal="mixture"``)
+and IK inside layer 2 (``layer2_ik``), is in :mod:`.layer2`.
 
 Choices where the paper is silent or loose
 ------------------------------------------
@@ -218,10 +220,13 @@ class HybridFilter(ParticleFilter):
     pool_layers : output both layers' particles as one weighted cloud of 2N
         (False: layer 2 alone, as Table 1).
     layer2_proposal : ``"local"`` (default: QMC moves of resampled layer-1
-        particles) or ``"global"`` (Table 1: :math:`\mathcal N(\mu, \lambda\Sigma)`).
-    layer2_weights : ``"move"`` (default with ``"local"``), ``"exact"`` (default
-        with ``"global"``: target over proposal density), ``"likelihood"`` or
-        ``"tempered"`` (density ratio to the power ``ratio_exponent``).
+        particles), ``"global"`` (Table 1: :math:`\mathcal N(\mu, \lambda\Sigma)`)
+        or ``"mixture"`` (a Gaussian mixture fitted to layer 1, :mod:`.layer2`).
+    layer2_weights : ``"move"`` (default with ``"local"``) or ``"exact"`` (default
+        otherwise: target over proposal density).
+    n_components : components of the ``"mixture"`` proposal (at most).
+    layer2_ik : arms of the layer-2 draws put on the detected hands by IK
+        (:class:`.layer2.ArmIK`; ``"global"`` or ``"mixture"`` proposal).
     n_layer2 : layer-2 draws M (default N).
     parent_min_ess : ESS of the tempered parent weights (default ``fit_min_ess``).
     switch_margin : re-initialise when the best IK draw beats the best
@@ -259,7 +264,6 @@ class HybridFilter(ParticleFilter):
         layer2_weights: str | None = None,
         layer2_proposal: str = "local",
         n_layer2: int | None = None,
-        ratio_exponent: float = 1.0,
         parent_min_ess: float | None = None,
         n_components: int = 3,
         layer2_ik: bool = False,
@@ -277,12 +281,10 @@ class HybridFilter(ParticleFilter):
         self.pool_layers = bool(pool_layers)
         if layer2_weights is None:
             layer2_weights = "move" if layer2_proposal == "local" else "exact"
-        if layer2_weights not in ("exact", "likelihood", "tempered", "move"):
-            raise ValueError("layer2_weights must be 'exact', 'likelihood', 'tempered' or 'move'")
+        if layer2_weights not in ("exact", "move"):
+            raise ValueError("layer2_weights must be 'exact' or 'move'")
         if layer2_proposal not in ("global", "local", "mixture"):
             raise ValueError("layer2_proposal must be 'global', 'local' or 'mixture'")
-        if layer2_proposal == "mixture" and layer2_weights not in ("exact", "likelihood", "tempered"):
-            raise ValueError("layer2_proposal='mixture' takes the weights 'exact', 'likelihood' or 'tempered'")
         if layer2_ik and layer2_proposal == "local":
             raise ValueError("layer2_ik needs layer2_proposal='global' or 'mixture' (a proposal with a marginal)")
         if int(n_components) < 1:
@@ -293,7 +295,6 @@ class HybridFilter(ParticleFilter):
             raise ValueError("layer2_weights='move' needs layer2_proposal='local' (each draw has a parent)")
         self.layer2_weights = layer2_weights
         self.layer2_proposal = layer2_proposal
-        self.ratio_exponent = float(ratio_exponent)
         self.parent_min_ess = parent_min_ess
         self.n_layer2 = None if n_layer2 is None else int(n_layer2)
         self.reference_rate = float(reference_rate)
@@ -557,9 +558,7 @@ class HybridFilter(ParticleFilter):
             ll2 = self._loglik(evidence, x2)
             if self.layer2_weights != "move":
                 log_prop = self._log_local_mixture(x2, x1, Wp, L)
-        if self.layer2_weights == "likelihood":
-            lw2 = ll2.copy()
-        elif self.layer2_weights == "move":
+        if self.layer2_weights == "move":
             # SMC-sampler move (Del Moral, Doucet and Jasra 2006) with the
             # symmetric kernel as its own backward kernel: incremental weight
             # pi(x') / pi(parent), pi = p(z|x) p_hat(x); the parent carries its
@@ -567,8 +566,7 @@ class HybridFilter(ParticleFilter):
             lp1 = log_prior(x1[A])
             lw2 = lw1[A] - np.log(Wp[A]) - np.log(M) + ll2 + log_prior(x2) - ll1[A] - lp1
         else:
-            g = 1.0 if self.layer2_weights == "exact" else self.ratio_exponent
-            lw2 = ll2 + g * (log_prior(x2) - log_prop)
+            lw2 = ll2 + log_prior(x2) - log_prop
         bad = ~np.isfinite(lw2) & np.isfinite(ll2)
         if self.layer2_weights == "move" and np.any(bad):
             lw2[bad] = -np.inf
