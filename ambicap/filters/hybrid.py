@@ -375,7 +375,10 @@ class HybridFilter(ParticleFilter):
         cand = evidence.candidate_array(self.model.n_dof)
         prev = self._previous_cloud()
         l1 = self._layer1(evidence, cand, prev)
-        mu, sigma, tau = self._gaussian_fit(l1.x, l1.lw)
+        M = self.n_particles if self.n_layer2 is None else self.n_layer2
+        with_layer2 = self.layer2 and M > 0
+        # The Gaussian fit feeds layer 2 only (ICONDENSATION skips it: its tempering bisection is not free).
+        mu, sigma, tau = self._gaussian_fit(l1.x, l1.lw) if with_layer2 else (None, None, None)
         info = {
             "proportions": l1.proportions,
             "n_candidates": cand.shape[0],
@@ -390,8 +393,7 @@ class HybridFilter(ParticleFilter):
             "fit_temperature": tau,
         }
         self._update_reference(l1, prev.has_past)
-        M = self.n_particles if self.n_layer2 is None else self.n_layer2
-        if not self.layer2 or M <= 0:
+        if not with_layer2:
             return self._estimate(l1.x, l1.lw, l1.ll, reinitialised=l1.reinit, **info)
         x2, lw2, ll2 = self._layer2(evidence, cand, prev, l1, mu, sigma, M)
         info["layer2_draws"] = M
