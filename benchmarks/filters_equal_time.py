@@ -12,7 +12,7 @@ Each run is ``ambicap track`` (:func:`ambicap.app.track_files`, ``no_video``)
 on the first ``--frames`` frames of a scene, in ``oracle`` mode (the ground-truth
 silhouettes and head/hand centres with 2 cm of noise, the estimator alone) or
 ``cues`` mode (the image cues), body size estimated from the cues as by
-default, seeds 0 .. ``--seeds - 1``. Figures per row, scene and mode: the MPJPE
+default, ``--seeds`` seeds from ``--first-seed`` (0). Figures per row, scene and mode: the MPJPE
 (mm) of the per-frame estimates before the end-of-run smoothing, mean over
 frames, then mean and spread over the seeds; and the tracker's milliseconds
 per frame, as this thread's CPU time (the machine is shared: wall time
@@ -23,14 +23,16 @@ rows innermost, so that a change of machine load falls on every row alike.
 Rows (``ROWS``; ``--rows`` picks some): ``icond`` (the default), ``hybrid``
 (the two-layer filter with its default layer 2, the covariance-scaled QMC
 move), ``hyb-table1`` (Table 1 as printed: N(mu, lambda Sigma) redraw, exact
-weights, layer 2 alone), ``apf`` (annealed, 3 layers), the paper's future
-work (``hyb-ik``: IK inside layer 2; ``hyb-gmm``: a Gaussian mixture
-instead of one Gaussian in layer 2), and the same filters at the budget of
-the default in likelihood evaluations (``*-800``). ``--refine on,off`` runs
+weights, layer 2 alone), ``apf`` (annealed, 3 layers), ``hyb-global``
+(Table 1's proposal and weights, layers pooled), the paper's future work
+(``hyb-ik``: IK inside layer 2, :mod:`ambicap.filters.layer2`; the
+Gaussian-mixture rows of ``docs/experiments.md`` went with that option), and
+the same filters at the budget of the default in likelihood evaluations
+(``*-800``). ``--refine on,off`` runs
 each row with and without the local refinement.
 
 Run: .venv/bin/python -m benchmarks.filters_equal_time [--rows icond,hybrid,...] [--scenes walk,...]
-     [--modes oracle] [--seeds 3] [--frames 60] [--refine on,off] [--scene-dir DIR] [--name NAME]
+     [--modes oracle] [--seeds 3] [--first-seed 0] [--frames 60] [--refine on,off] [--scene-dir DIR] [--name NAME]
      [--smoke] (4 frames of the walk, one seed, two rows: checks that it runs)
 Writes <results>/<name>.json and prints a table.
 """
@@ -72,17 +74,11 @@ ROWS: dict[str, dict] = {
     "apf": {"filter": "apf", "particles": 130, "apf_layers": 3},
     # layer 2 drawn from N(mu, lambda Sigma) (Table 1's proposal and weights) with the layers pooled
     "hyb-global": {"filter": "hybrid", "particles": 200, "filter_options": {"layer2_proposal": "global"}},
-    # the paper's future work: IK inside layer 2; a Gaussian mixture instead of one Gaussian (ambicap.filters.layer2)
+    # the paper's future work: IK inside layer 2 (ambicap.filters.layer2); 150 particles for equal time
     "hyb-ik": {
         "filter": "hybrid",
-        "particles": 200,
+        "particles": 150,
         "filter_options": {"layer2_proposal": "global", "layer2_ik": True},
-    },
-    "hyb-gmm": {"filter": "hybrid", "particles": 200, "filter_options": {"layer2_proposal": "mixture"}},
-    "hyb-gmm-ik": {
-        "filter": "hybrid",
-        "particles": 200,
-        "filter_options": {"layer2_proposal": "mixture", "layer2_ik": True},
     },
     # the same filters at the default's likelihood budget (twice its time for the hybrid filter)
     "hybrid-800": {"filter": "hybrid", "particles": 400},
@@ -203,6 +199,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--scenes", default=",".join([*INDEPENDENT_SCENES, *OWN_SCENES]), help="comma list of scenes")
     ap.add_argument("--modes", default="oracle", help="comma list of oracle, cues")
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--first-seed", type=int, default=0, help="seeds first-seed .. first-seed + seeds - 1")
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--refine", default="on,off", help="comma list of on, off")
     ap.add_argument(
@@ -239,7 +236,7 @@ def main(argv=None) -> dict:
     runs: dict = {v: {} for v in variants}
     for f in variants.values():  # warm-up: numba's cache and the imports, outside the measured runs
         run_one(next(iter(dirs.values())), modes[0], min(frames, 3), 0, f)
-    for seed in range(seeds):
+    for seed in range(args.first_seed, args.first_seed + seeds):
         for scene, path in dirs.items():
             for mode in modes:
                 for v, f in variants.items():

@@ -442,9 +442,8 @@ def test_tracker_config_carries_filter_options():
         (dict(lam=1.0), 400),  # default: local move, SMC-sampler weights
         (dict(lam=1.0, n_layer2=100), 300),
         # the paper's future work (ambicap.filters.layer2)
-        (dict(layer2_proposal="mixture"), 400),
         (dict(layer2_proposal="global", layer2_ik=True), 400),
-        (dict(layer2_proposal="mixture", layer2_ik=True, n_components=2), 400),
+        (dict(layer2_proposal="global", layer2_ik=True, pool_layers=False, fit_min_ess=0.0), 200),
     ],
 )
 def test_hybrid_layer2_options(kw, n_out):
@@ -466,8 +465,8 @@ def test_hybrid_layer2_option_checks():
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_weights="nope")
     with pytest.raises(ValueError, match="layer2_ik"):
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_ik=True)  # the local move has no marginal density
-    with pytest.raises(ValueError, match="move"):
-        HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="mixture", layer2_weights="move")
+    with pytest.raises(ValueError, match="layer2_proposal"):
+        HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="mixture")  # removed: no better at equal time
     with pytest.raises(ValueError, match="layer2_weights"):
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_weights="tempered")  # removed: measured worse
     assert HybridFilter(UPPER, dynamics(UPPER), 50).layer2_weights == "move"
@@ -475,33 +474,18 @@ def test_hybrid_layer2_option_checks():
 
 
 # ------------------------------------------------ layer 2: mixture and IK (the paper's future work)
-def test_mixture_finds_two_weighted_clusters_and_its_density():
+def test_marginal_logpdf_is_the_density_of_the_sub_covariance():
     from ambicap.filters import layer2
 
     rng = np.random.default_rng(0)
-    D = 4
-    a = rng.normal(0.0, 0.1, (300, D))
-    b = rng.normal(3.0, 0.2, (100, D))
-    x = np.vstack([a, b])
-    lw = np.log(np.r_[np.full(300, 1.0), np.full(100, 3.0)])  # half of the weight in each cluster
-    comps = layer2.fit_mixture(x, lw, 3, 0.0, np.full(D, 1e-6), np.zeros(D, bool))
-    # every component sits on one cluster (k = 3 splits one of them), each cluster with half the weight
-    near_b = [float(c.mean.mean()) > 1.5 for c in comps]
-    assert all(abs(float(c.mean.mean()) - (3.0 if nb else 0.0)) < 0.15 for c, nb in zip(comps, near_b))
-    assert abs(sum(c.weight for c, nb in zip(comps, near_b) if nb) - 0.5) < 0.01
-    assert any(near_b) and not all(near_b)
-    # one component: the Gaussian's own density; a marginal: the density of the sub-covariance
-    c = comps[0]
-    y = rng.normal(0.0, 0.3, (5, D))
-    one = layer2.mixture_logpdf(y, [layer2.Component(1.0, c.mean, c.chol)], 2.0, np.zeros(D, bool))
-    cov = 2.0 * c.chol @ c.chol.T
-    np.testing.assert_allclose(one, multivariate_normal(c.mean, cov).logpdf(y), rtol=1e-9)
-    dims = np.array([0, 2])
-    marg = layer2.mixture_logpdf(y, [layer2.Component(1.0, c.mean, c.chol)], 2.0, np.zeros(D, bool), dims)
-    np.testing.assert_allclose(marg, multivariate_normal(c.mean[dims], cov[np.ix_(dims, dims)]).logpdf(y[:, dims]))
-    draws = layer2.draw_mixture(comps, 200, 1.0, rng, "sobol")
-    assert draws.shape == (200, D)
-    assert abs(np.mean(draws[:, 0] > 1.5) - sum(c.weight for c in comps if c.mean[0] > 1.5)) < 0.02
+    D = 5
+    A = rng.normal(size=(D, D))
+    L = np.linalg.cholesky(A @ A.T + np.eye(D))
+    mu = rng.normal(size=D)
+    x = rng.normal(size=(6, D))
+    dims = np.array([0, 2, 3])
+    want = multivariate_normal(mu[dims], (L @ L.T)[np.ix_(dims, dims)]).logpdf(x[:, dims])
+    np.testing.assert_allclose(layer2.marginal_logpdf(x, mu, L, np.zeros(D, bool), dims), want, rtol=1e-10)
 
 
 def test_arm_ik_puts_the_hands_of_every_draw_on_the_targets():

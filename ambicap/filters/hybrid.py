@@ -59,8 +59,9 @@ The local proposal with ``layer2_weights="exact"`` (the matching mixture
 density, :math:`\pi(x) / \sum_j \tilde W_j \mathcal N(x; x_1^{(j)}, \lambda\Sigma)`)
 remains available; the likelihood-only and tempered-ratio weightings were
 measured worse at equal budget and removed (``docs/experiments.md``). The
-paper's future work, a Gaussian mixture for layer 2 (``layer2_proposal="mixture"``)
-and IK inside layer 2 (``layer2_ik``), is in :mod:`.layer2`.
+paper's future work, IK inside layer 2 (``layer2_ik``), is in :mod:`.layer2`;
+its other one, a Gaussian mixture instead of one Gaussian, was measured no
+better at equal time and removed (``docs/experiments.md``).
 
 Choices where the paper is silent or loose
 ------------------------------------------
@@ -220,13 +221,11 @@ class HybridFilter(ParticleFilter):
     pool_layers : output both layers' particles as one weighted cloud of 2N
         (False: layer 2 alone, as Table 1).
     layer2_proposal : ``"local"`` (default: QMC moves of resampled layer-1
-        particles), ``"global"`` (Table 1: :math:`\mathcal N(\mu, \lambda\Sigma)`)
-        or ``"mixture"`` (a Gaussian mixture fitted to layer 1, :mod:`.layer2`).
+        particles) or ``"global"`` (Table 1: :math:`\mathcal N(\mu, \lambda\Sigma)`).
     layer2_weights : ``"move"`` (default with ``"local"``) or ``"exact"`` (default
         otherwise: target over proposal density).
-    n_components : components of the ``"mixture"`` proposal (at most).
     layer2_ik : arms of the layer-2 draws put on the detected hands by IK
-        (:class:`.layer2.ArmIK`; ``"global"`` or ``"mixture"`` proposal).
+        (:class:`.layer2.ArmIK`; with the ``"global"`` proposal).
     n_layer2 : layer-2 draws M (default N).
     parent_min_ess : ESS of the tempered parent weights (default ``fit_min_ess``).
     switch_margin : re-initialise when the best IK draw beats the best
@@ -265,7 +264,6 @@ class HybridFilter(ParticleFilter):
         layer2_proposal: str = "local",
         n_layer2: int | None = None,
         parent_min_ess: float | None = None,
-        n_components: int = 3,
         layer2_ik: bool = False,
     ):
         if not (0 <= alpha and 0 <= beta and alpha + beta <= 1):
@@ -283,13 +281,10 @@ class HybridFilter(ParticleFilter):
             layer2_weights = "move" if layer2_proposal == "local" else "exact"
         if layer2_weights not in ("exact", "move"):
             raise ValueError("layer2_weights must be 'exact' or 'move'")
-        if layer2_proposal not in ("global", "local", "mixture"):
-            raise ValueError("layer2_proposal must be 'global', 'local' or 'mixture'")
+        if layer2_proposal not in ("global", "local"):
+            raise ValueError("layer2_proposal must be 'global' or 'local'")
         if layer2_ik and layer2_proposal == "local":
-            raise ValueError("layer2_ik needs layer2_proposal='global' or 'mixture' (a proposal with a marginal)")
-        if int(n_components) < 1:
-            raise ValueError("n_components must be at least 1")
-        self.n_components = int(n_components)
+            raise ValueError("layer2_ik needs layer2_proposal='global' (a proposal with a marginal density)")
         self.layer2_ik = bool(layer2_ik)
         if layer2_weights == "move" and layer2_proposal != "local":
             raise ValueError("layer2_weights='move' needs layer2_proposal='local' (each draw has a parent)")
@@ -526,23 +521,20 @@ class HybridFilter(ParticleFilter):
             return self.dynamics.logpdf_mixture(x, prev.x, prev.lw)
 
         log_prop = None
-        if self.layer2_proposal in ("global", "mixture"):
-            if self.layer2_proposal == "global":
-                comps = [_layer2.Component(1.0, mu, L / np.sqrt(self.lam))]
-            else:
-                comps = _layer2.fit_mixture(x1, lw1, self.n_components, self.fit_min_ess, self.floor, self.circular)
-            x2 = self.dynamics.clip(_layer2.draw_mixture(comps, M, self.lam, self.rng, self.qmc_method))
+        if self.layer2_proposal == "global":
+            x2 = self.dynamics.clip(qmc.sample_gaussian(mu, L, M, self.rng, self.qmc_method))
             targets = None if self._arm_ik is None else self._arm_ik.targets(cand, mu)
             if targets is None:
-                log_prop = _layer2.mixture_logpdf(x2, comps, self.lam, self.circular)
+                log_prop = qmc.gaussian_logpdf(x2, mu, L, self.circular)
             else:
                 # IK inside layer 2 (layer2.ArmIK): the arms follow each draw's torso to the detected hands.
                 assert self._arm_ik is not None
                 x2, arms = self._arm_ik.apply(x2, targets, self.rng)
                 x2 = self.dynamics.clip(x2)  # the rest is already inside the limits: its IK arms stand
-                log_prop = _layer2.mixture_logpdf(
-                    x2, comps, self.lam, self.circular, self._arm_ik.rest_dims
-                ) + self._arm_ik.log_conditional(x2, arms)
+                rest = self._arm_ik.rest_dims
+                log_prop = _layer2.marginal_logpdf(x2, mu, L, self.circular, rest) + self._arm_ik.log_conditional(
+                    x2, arms
+                )
             ll2 = self._loglik(evidence, x2)
         else:
             # Mean-shifted QMC: parents resampled from the tempered layer-1
