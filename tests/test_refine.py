@@ -191,3 +191,23 @@ def test_distance_window_equals_the_whole_image(frame):
         h, w = d.image.shape
         np.testing.assert_allclose(d.image, full[v0 : v0 + h, u0 : u0 + w], atol=1e-4)
         np.testing.assert_array_equal(d.whole(), full)
+
+
+def test_ftol_stops_once_a_step_gains_little(frame):
+    x, _, obs, hyp = frame
+    start = _perturbed(x, 7)
+    calls = {}
+    for ftol in (0.0, 0.2):
+        ref = LocalRefiner(MODEL, RefineConfig(max_nfev=6, ftol=ftol))
+        original = ref.residuals
+
+        def counted(*a, _orig=original, _ftol=ftol, **k):
+            calls[_ftol] = calls.get(_ftol, 0) + 1
+            return _orig(*a, **k)
+
+        ref.residuals = counted
+        refined = ref.refine(start, obs, [hyp])
+        assert mpjpe(MODEL.joints(refined)[0], MODEL.joints(x)[0]) < mpjpe(MODEL.joints(start)[0], MODEL.joints(x)[0])
+    assert calls[0.2] < calls[0.0]
+    with pytest.raises(ValueError, match="ftol"):
+        RefineConfig(ftol=1.0)

@@ -82,6 +82,8 @@ class RefineConfig:
     sigma_angle: float = 0.35
     gate: float = 0.35
     max_nfev: int = 4  # Levenberg-Marquardt trial steps
+    #: Stop once an accepted step lowers the cost by less than this fraction (0: run all trial steps).
+    ftol: float = 0.0
     step: float = 1e-3
     floor: bool = False
     #: Also start from the legs exchanged and from straight legs, keeping the cheapest start.
@@ -96,8 +98,10 @@ class RefineConfig:
                 raise ValueError(f"RefineConfig.{name} must be positive, got {getattr(self, name)!r}")
         if not self.sigma_angle > 0 or not self.step > 0 or not self.gate > 0:
             raise ValueError("RefineConfig.sigma_angle, step and gate must be positive")
-        if self.n_points < 8 or self.n_coverage < 0 or self.max_nfev < 1:
-            raise ValueError("RefineConfig: n_points >= 8, n_coverage >= 0 and max_nfev >= 1 are required")
+        if self.n_points < 8 or self.n_coverage < 0 or self.max_nfev < 1 or not 0.0 <= self.ftol < 1.0:
+            raise ValueError(
+                "RefineConfig: n_points >= 8, n_coverage >= 0, max_nfev >= 1 and 0 <= ftol < 1 are required"
+            )
 
 
 @dataclass
@@ -261,7 +265,10 @@ class LocalRefiner:
             r_new, jac_new = batch(x_new)
             cost_new = float(r_new @ r_new)
             if cost_new < cost:
+                converged = cost_new > (1.0 - cfg.ftol) * cost
                 x, r, jac, cost = x_new, r_new, jac_new, cost_new
+                if converged:
+                    break
                 damping = max(damping / 3.0, 1e-6)
                 if np.all(np.abs(dx) < 1e-4):
                     break
