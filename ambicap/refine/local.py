@@ -82,8 +82,9 @@ class RefineConfig:
     sigma_angle: float = 0.35
     gate: float = 0.35
     max_nfev: int = 4  # Levenberg-Marquardt trial steps
-    #: Stop once an accepted step lowers the cost by less than this fraction (0: run all trial steps).
-    ftol: float = 0.0
+    #: Stop once an accepted step lowers the cost by less than this fraction (0: run all trial steps; 0.01
+    #: kept the oracle MPJPE of six scenes x two seeds at 73.1 mm and saved a trial step, docs/experiments.md).
+    ftol: float = 0.01
     step: float = 1e-3
     floor: bool = False
     #: Also start from the legs exchanged and from straight legs, keeping the cheapest start.
