@@ -36,7 +36,7 @@ import cv2
 import numba as nb
 import numpy as np
 
-__all__ = ["DistanceImage", "camera_residuals", "coverage_kernel"]
+__all__ = ["DistanceImage", "camera_residuals"]
 
 
 class DistanceImage:
@@ -273,31 +273,3 @@ def _nearest_capsule(su, sv, au, av, bu, bv, ra, rb, best):  # pragma: no cover 
                 px = su[j] - ax
                 py = sv[j] - ay
                 best[j] = min(best[j], np.sqrt(px * px + py * py) - r_a)
-
-
-@nb.njit(cache=True, fastmath=True)
-def coverage_kernel(samples, a, b, ra, rb, out):  # pragma: no cover - compiled
-    """samples (Ns, 2); a, b (K, S, 2); ra, rb (K, S); out (K, Ns) distances, px (clamped at 0 inside)."""
-    n_states, n_seg = a.shape[0], a.shape[1]
-    n_samples = samples.shape[0]
-    for k in range(n_states):
-        for j in range(n_samples):
-            sx = samples[j, 0]
-            sy = samples[j, 1]
-            best = np.inf
-            for s in range(n_seg):
-                ax = a[k, s, 0]
-                ay = a[k, s, 1]
-                dx = b[k, s, 0] - ax
-                dy = b[k, s, 1] - ay
-                ll = dx * dx + dy * dy
-                t = 0.0
-                if ll > 1e-9:
-                    t = ((sx - ax) * dx + (sy - ay) * dy) / ll
-                    t = min(1.0, max(0.0, t))
-                px = sx - (ax + t * dx)
-                py = sy - (ay + t * dy)
-                d = np.sqrt(px * px + py * py) - (ra[k, s] + t * (rb[k, s] - ra[k, s]))
-                if d < best:
-                    best = d
-            out[k, j] = best if best > 0.0 else 0.0
