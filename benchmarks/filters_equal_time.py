@@ -80,8 +80,6 @@ ROWS: dict[str, dict] = {
         "particles": 150,
         "filter_options": {"layer2_proposal": "global", "layer2_ik": True},
     },
-    # a partitioned layer 2: each QMC move changes the torso or one limb only (ambicap.filters.layer2)
-    "hyb-part": {"filter": "hybrid", "particles": 200, "filter_options": {"layer2_partitioned": True}},
     # the same filters at the default's likelihood budget (twice its time for the hybrid filter)
     "hybrid-800": {"filter": "hybrid", "particles": 400},
     "apf-800": {"filter": "apf", "particles": 160, "apf_layers": 5},

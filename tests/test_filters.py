@@ -444,7 +444,6 @@ def test_tracker_config_carries_filter_options():
         # the paper's future work (ambicap.filters.layer2)
         (dict(layer2_proposal="global", layer2_ik=True), 400),
         (dict(layer2_proposal="global", layer2_ik=True, pool_layers=False, fit_min_ess=0.0), 200),
-        (dict(layer2_partitioned=True), 400),  # each local move changes one body part
     ],
 )
 def test_hybrid_layer2_options(kw, n_out):
@@ -468,8 +467,6 @@ def test_hybrid_layer2_option_checks():
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_ik=True)  # the local move has no marginal density
     with pytest.raises(ValueError, match="layer2_proposal"):
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="mixture")  # removed: no better at equal time
-    with pytest.raises(ValueError, match="layer2_partitioned"):
-        HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="global", layer2_partitioned=True)
     with pytest.raises(ValueError, match="layer2_weights"):
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_weights="tempered")  # removed: measured worse
     assert HybridFilter(UPPER, dynamics(UPPER), 50).layer2_weights == "move"
@@ -510,15 +507,3 @@ def test_arm_ik_puts_the_hands_of_every_draw_on_the_targets():
         assert err.max() < 0.01, err
     np.testing.assert_array_equal(moved[:, ik.rest_dims], FULL.clip(draws)[:, ik.rest_dims])
     assert np.all(np.isfinite(ik.log_conditional(moved, arms)))
-
-
-def test_partition_mask_moves_one_body_part_per_draw():
-    from ambicap.filters import layer2
-
-    parts = layer2.partitions(FULL)
-    assert [len(p) for p in parts] == [6, 4, 4, 4, 4]
-    assert sorted(np.concatenate(parts).tolist()) == list(range(FULL.n_dof))
-    mask = layer2.partition_mask(FULL, 12)
-    assert np.all(mask.sum(axis=1) == [len(parts[j % 5]) for j in range(12)])
-    np.testing.assert_array_equal(mask[1], np.isin(np.arange(FULL.n_dof), parts[1]))
-    assert len(layer2.partitions(UPPER)) == 3

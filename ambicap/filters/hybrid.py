@@ -62,7 +62,8 @@ remains available; the likelihood-only and tempered-ratio weightings were
 measured worse at equal budget and removed (``docs/experiments.md``). The
 paper's future work, IK inside layer 2 (``layer2_ik``), is in :mod:`.layer2`;
 its other one, a Gaussian mixture instead of one Gaussian, was measured no
-better at equal time and removed (``docs/experiments.md``).
+better at equal time and removed, as was a partitioned move (each draw
+moving the torso or one limb only), ``docs/experiments.md``.
 
 Choices where the paper is silent or loose
 ------------------------------------------
@@ -227,8 +228,6 @@ class HybridFilter(ParticleFilter):
         otherwise: target over proposal density).
     layer2_ik : arms of the layer-2 draws put on the detected hands by IK
         (:class:`.layer2.ArmIK`; with the ``"global"`` proposal).
-    layer2_partitioned : each local move changes one body part only, torso or a limb
-        (:func:`.layer2.partition_mask`).
     n_layer2 : layer-2 draws M (default N).
     parent_min_ess : ESS of the tempered parent weights (default ``fit_min_ess``).
     switch_margin : re-initialise when the best IK draw beats the best
@@ -268,7 +267,6 @@ class HybridFilter(ParticleFilter):
         n_layer2: int | None = None,
         parent_min_ess: float | None = None,
         layer2_ik: bool = False,
-        layer2_partitioned: bool = False,
     ):
         if not (0 <= alpha and 0 <= beta and alpha + beta <= 1):
             raise ValueError("need 0 <= alpha, 0 <= beta, alpha + beta <= 1")
@@ -290,9 +288,6 @@ class HybridFilter(ParticleFilter):
         if layer2_ik and layer2_proposal == "local":
             raise ValueError("layer2_ik needs layer2_proposal='global' (a proposal with a marginal density)")
         self.layer2_ik = bool(layer2_ik)
-        if layer2_partitioned and (layer2_proposal != "local" or layer2_weights != "move"):
-            raise ValueError("layer2_partitioned needs the local move (layer2_proposal='local', weights 'move')")
-        self.layer2_partitioned = bool(layer2_partitioned)
         if layer2_weights == "move" and layer2_proposal != "local":
             raise ValueError("layer2_weights='move' needs layer2_proposal='local' (each draw has a parent)")
         self.layer2_weights = layer2_weights
@@ -555,8 +550,6 @@ class HybridFilter(ParticleFilter):
             A = resample(Wp, M, self.rng, "systematic")
             A = A[self.rng.permutation(M)]  # decouple parents from the Sobol point order
             step = qmc.sample_gaussian(np.zeros(D), L, M, self.rng, self.qmc_method)
-            if self.layer2_partitioned:
-                step *= _layer2.partition_mask(self.model, M)  # one body part moved per draw
             x2 = self.dynamics.clip(x1[A] + step)
             ll2 = self._loglik(evidence, x2)
             if self.layer2_weights != "move":

@@ -30,36 +30,7 @@ import numpy as np
 from ..body import KEYPOINT_INDEX
 from . import qmc
 
-__all__ = ["ArmIK", "marginal_logpdf", "partitions", "partition_mask"]
-
-
-def partitions(model) -> list[np.ndarray]:
-    """DOF indices of the torso (root position and orientation) and of each limb, in that order."""
-    names = model.dof_names
-    groups = [
-        ("root_",),
-        ("l_shoulder", "l_elbow"),
-        ("r_shoulder", "r_elbow"),
-        ("l_hip", "l_knee"),
-        ("r_hip", "r_knee"),
-    ]
-    out = [np.array([i for i, n in enumerate(names) if n.startswith(g)], dtype=int) for g in groups]
-    return [p for p in out if len(p)]
-
-
-def partition_mask(model, m: int) -> np.ndarray:
-    """``(m, D)`` mask that keeps, for draw j, the DOFs of partition ``j mod P`` only (:func:`partitions`).
-
-    A partitioned layer-2 move (``layer2_partitioned``): each draw moves one body part, torso or a limb,
-    by the marginal of :math:`\\mathcal N(0, \\lambda\\Sigma_k)` on that part's DOFs, so that a good arm move
-    is not spoiled by a bad leg move in the same draw (the idea of partitioned sampling, MacCormick and
-    Isard, ECCV 2000). Each draw's kernel is still symmetric, so the SMC-sampler weights of the move hold.
-    """
-    parts = partitions(model)
-    mask = np.zeros((m, model.n_dof), dtype=bool)
-    for j in range(m):
-        mask[j, parts[j % len(parts)]] = True
-    return mask
+__all__ = ["ArmIK", "marginal_logpdf"]
 
 
 def marginal_logpdf(x: np.ndarray, mu: np.ndarray, L: np.ndarray, circular: np.ndarray, dims) -> np.ndarray:
