@@ -22,6 +22,7 @@ from benchmarks import (
     eval_accuracy,
     eval_keypoints,
     eval_tracking,
+    filters_equal_time,
     fit_landmarks,
     refine_ablation,
     triangulate_baseline,
@@ -100,6 +101,11 @@ def test_eval_keypoints(results, scenes):
     out = eval_keypoints.main(["--smoke", "--scene-dir", str(scenes)])
     assert (results / "eval_keypoints.json").exists()
     assert set(out["walk"]) == {"paper", "learned", "both", "dlt", "robust"}
+
+
+def test_filters_equal_time(results, scenes):
+    filters_equal_time.main(["--smoke", "--scene-dir", str(scenes), "--rows", "icond,hyb-ik"])
+    assert (results / "filters_equal_time.json").exists()
 
 
 def test_refine_ablation(results):

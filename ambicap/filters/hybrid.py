@@ -54,11 +54,16 @@ posterior. Only a *ratio* of the predictive at two nearby points enters, not
 the predictive against a broad Gaussian, so the weights stay ruled by the
 likelihood. It is the best layer 2 found with
 ``benchmarks/compare_filters.py``, but it does not beat the importance
-layer alone at equal budget (figures in ``docs/experiments.md``).
+layer alone at equal budget, nor at equal time
+(``benchmarks/filters_equal_time.py``; figures in ``docs/experiments.md``).
 The local proposal with ``layer2_weights="exact"`` (the matching mixture
-density, :math:`\pi(x) / \sum_j \tilde W_j \mathcal N(x; x_1^{(j)}, \lambda\Sigma)`),
-``"likelihood"`` (annealing-style, ratio dropped) and ``"tempered"`` (ratio
-raised to ``ratio_exponent``) remain available.
+density, :math:`\pi(x) / \sum_j \tilde W_j \mathcal N(x; x_1^{(j)}, \lambda\Sigma)`)
+remains available; the likelihood-only and tempered-ratio weightings were
+measured worse at equal budget and removed (``docs/experiments.md``). The
+paper's future work, IK inside layer 2 (``layer2_ik``), is in :mod:`.layer2`;
+its other one, a Gaussian mixture instead of one Gaussian, was measured no
+better at equal time and removed, as was a partitioned move (each draw
+moving the torso or one limb only), ``docs/experiments.md``.
 
 Choices where the paper is silent or loose
 ------------------------------------------
@@ -154,8 +159,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import linalg
 
+from . import layer2 as _layer2
 from . import qmc
 from .annealed import survival_exponent
 from .base import Estimate, FrameEvidence, ParticleFilter, weighted_cov, weighted_mean
@@ -219,9 +224,10 @@ class HybridFilter(ParticleFilter):
         (False: layer 2 alone, as Table 1).
     layer2_proposal : ``"local"`` (default: QMC moves of resampled layer-1
         particles) or ``"global"`` (Table 1: :math:`\mathcal N(\mu, \lambda\Sigma)`).
-    layer2_weights : ``"move"`` (default with ``"local"``), ``"exact"`` (default
-        with ``"global"``: target over proposal density), ``"likelihood"`` or
-        ``"tempered"`` (density ratio to the power ``ratio_exponent``).
+    layer2_weights : ``"move"`` (default with ``"local"``) or ``"exact"`` (default
+        otherwise: target over proposal density).
+    layer2_ik : arms of the layer-2 draws put on the detected hands by IK
+        (:class:`.layer2.ArmIK`; with the ``"global"`` proposal).
     n_layer2 : layer-2 draws M (default N).
     parent_min_ess : ESS of the tempered parent weights (default ``fit_min_ess``).
     switch_margin : re-initialise when the best IK draw beats the best
@@ -259,8 +265,8 @@ class HybridFilter(ParticleFilter):
         layer2_weights: str | None = None,
         layer2_proposal: str = "local",
         n_layer2: int | None = None,
-        ratio_exponent: float = 1.0,
         parent_min_ess: float | None = None,
+        layer2_ik: bool = False,
     ):
         if not (0 <= alpha and 0 <= beta and alpha + beta <= 1):
             raise ValueError("need 0 <= alpha, 0 <= beta, alpha + beta <= 1")
@@ -275,15 +281,17 @@ class HybridFilter(ParticleFilter):
         self.pool_layers = bool(pool_layers)
         if layer2_weights is None:
             layer2_weights = "move" if layer2_proposal == "local" else "exact"
-        if layer2_weights not in ("exact", "likelihood", "tempered", "move"):
-            raise ValueError("layer2_weights must be 'exact', 'likelihood', 'tempered' or 'move'")
+        if layer2_weights not in ("exact", "move"):
+            raise ValueError("layer2_weights must be 'exact' or 'move'")
         if layer2_proposal not in ("global", "local"):
             raise ValueError("layer2_proposal must be 'global' or 'local'")
+        if layer2_ik and layer2_proposal == "local":
+            raise ValueError("layer2_ik needs layer2_proposal='global' (a proposal with a marginal density)")
+        self.layer2_ik = bool(layer2_ik)
         if layer2_weights == "move" and layer2_proposal != "local":
             raise ValueError("layer2_weights='move' needs layer2_proposal='local' (each draw has a parent)")
         self.layer2_weights = layer2_weights
         self.layer2_proposal = layer2_proposal
-        self.ratio_exponent = float(ratio_exponent)
         self.parent_min_ess = parent_min_ess
         self.n_layer2 = None if n_layer2 is None else int(n_layer2)
         self.reference_rate = float(reference_rate)
@@ -294,6 +302,7 @@ class HybridFilter(ParticleFilter):
         super().__init__(model, dynamics, n_particles, seed, prior_mean, prior_var, resampling, initial_state)
         self.ik_var = self.dynamics.cov_diag.copy() if ik_var is None else np.asarray(ik_var, float)
         self.floor = qmc.variance_floor(model.is_translation) if floor is None else np.asarray(floor, float)
+        self._arm_ik = _layer2.ArmIK(model, self.ik_var) if self.layer2_ik else None
 
     def _on_reset(self) -> None:
         self.reference: float | None = None
@@ -363,7 +372,10 @@ class HybridFilter(ParticleFilter):
         cand = evidence.candidate_array(self.model.n_dof)
         prev = self._previous_cloud()
         l1 = self._layer1(evidence, cand, prev)
-        mu, sigma, tau = self._gaussian_fit(l1.x, l1.lw)
+        M = self.n_particles if self.n_layer2 is None else self.n_layer2
+        with_layer2 = self.layer2 and M > 0
+        # The Gaussian fit feeds layer 2 only (ICONDENSATION skips it: its tempering bisection is not free).
+        mu, sigma, tau = self._gaussian_fit(l1.x, l1.lw) if with_layer2 else (None, None, None)
         info = {
             "proportions": l1.proportions,
             "n_candidates": cand.shape[0],
@@ -378,8 +390,7 @@ class HybridFilter(ParticleFilter):
             "fit_temperature": tau,
         }
         self._update_reference(l1, prev.has_past)
-        M = self.n_particles if self.n_layer2 is None else self.n_layer2
-        if not self.layer2 or M <= 0:
+        if not with_layer2:
             return self._estimate(l1.x, l1.lw, l1.ll, reinitialised=l1.reinit, **info)
         x2, lw2, ll2 = self._layer2(evidence, cand, prev, l1, mu, sigma, M)
         info["layer2_draws"] = M
@@ -514,8 +525,19 @@ class HybridFilter(ParticleFilter):
         log_prop = None
         if self.layer2_proposal == "global":
             x2 = self.dynamics.clip(qmc.sample_gaussian(mu, L, M, self.rng, self.qmc_method))
+            targets = None if self._arm_ik is None else self._arm_ik.targets(cand, mu)
+            if targets is None:
+                log_prop = qmc.gaussian_logpdf(x2, mu, L, self.circular)
+            else:
+                # IK inside layer 2 (layer2.ArmIK): the arms follow each draw's torso to the detected hands.
+                assert self._arm_ik is not None
+                x2, arms = self._arm_ik.apply(x2, targets, self.rng)
+                x2 = self.dynamics.clip(x2)  # the rest is already inside the limits: its IK arms stand
+                rest = self._arm_ik.rest_dims
+                log_prop = _layer2.marginal_logpdf(x2, mu, L, self.circular, rest) + self._arm_ik.log_conditional(
+                    x2, arms
+                )
             ll2 = self._loglik(evidence, x2)
-            log_prop = qmc.gaussian_logpdf(x2, mu, L, self.circular)
         else:
             # Mean-shifted QMC: parents resampled from the tempered layer-1
             # weights, each moved by a QMC draw of N(0, lambda Sigma).
@@ -532,9 +554,7 @@ class HybridFilter(ParticleFilter):
             ll2 = self._loglik(evidence, x2)
             if self.layer2_weights != "move":
                 log_prop = self._log_local_mixture(x2, x1, Wp, L)
-        if self.layer2_weights == "likelihood":
-            lw2 = ll2.copy()
-        elif self.layer2_weights == "move":
+        if self.layer2_weights == "move":
             # SMC-sampler move (Del Moral, Doucet and Jasra 2006) with the
             # symmetric kernel as its own backward kernel: incremental weight
             # pi(x') / pi(parent), pi = p(z|x) p_hat(x); the parent carries its
@@ -542,8 +562,7 @@ class HybridFilter(ParticleFilter):
             lp1 = log_prior(x1[A])
             lw2 = lw1[A] - np.log(Wp[A]) - np.log(M) + ll2 + log_prior(x2) - ll1[A] - lp1
         else:
-            g = 1.0 if self.layer2_weights == "exact" else self.ratio_exponent
-            lw2 = ll2 + g * (log_prior(x2) - log_prop)
+            lw2 = ll2 + log_prior(x2) - log_prop
         bad = ~np.isfinite(lw2) & np.isfinite(ll2)
         if self.layer2_weights == "move" and np.any(bad):
             lw2[bad] = -np.inf
@@ -554,7 +573,7 @@ class HybridFilter(ParticleFilter):
     def _log_local_mixture(self, x2, x1, Wp, L) -> np.ndarray:
         """log sum_j Wp_j N(x2; x1_j, L L^T) for each row of ``x2`` (negligible parents skipped)."""
         keep = np.flatnonzero(Wp > 1e-12 * np.max(Wp))
-        Linv = linalg.solve_triangular(L, np.eye(L.shape[0]), lower=True, check_finite=False)
+        Linv = qmc.lower_inverse(L)
         out = np.full((x2.shape[0], keep.size), -np.inf)
         const = -np.sum(np.log(np.diag(L))) - 0.5 * x2.shape[1] * np.log(2 * np.pi)
         for s in range(0, keep.size, 64):
