@@ -237,21 +237,19 @@ class Pipeline:
         self._tracker = Tracker(t.rig, t.fps, t.config, dimensions=dimensions)
         self.size_info = dict(info) if info is not None else {"source": "given", "height_m": dimensions.height}
 
-    def _keypoint_estimate(self, kp_size: KeypointSize | None) -> tuple[float, int] | None:
-        """Stature from the learned keypoints' bone lengths, when a detector ran and saw enough frames."""
-        if kp_size is None:
-            return None
-        template = BodyModel(DEFAULT_DIMENSIONS, self.model.kind)
-        est = kp_size.estimate(template.joints(template.default_state())[0], DEFAULT_DIMENSIONS.height)
-        return est if est is not None and 0.5 < est[0] < 2.6 else None
-
     def _apply_estimate(self, estimator: SizeEstimator, frames: str, kp_size: KeypointSize | None = None) -> None:
-        kp = self._keypoint_estimate(kp_size)
+        template = BodyModel(DEFAULT_DIMENSIONS, self.model.kind)
+        kp = (
+            None
+            if kp_size is None
+            else kp_size.dimensions(DEFAULT_DIMENSIONS, template.joints(template.default_state())[0])
+        )
         if kp is not None:
             # Bone lengths of the learned keypoints: they do not depend on the pose (bending, jumping).
-            log.info("body size: %.3f m from %s (keypoint bone lengths, %d frames)", kp[0], frames, kp[1])
-            info = {"source": "estimated", "frames": frames, "height_m": kp[0], "method": "keypoint bones"}
-            self.set_dimensions(DEFAULT_DIMENSIONS.scaled(kp[0]), {**info, "n_frames": kp[1]})
+            dims, height, n = kp
+            log.info("body size: %.3f m from %s (keypoint bone lengths, %d frames)", height, frames, n)
+            info = {"source": "estimated", "frames": frames, "height_m": dims.height, "method": "keypoint bones"}
+            self.set_dimensions(dims, {**info, "n_frames": n})
             return
         est = estimator.estimate()
         if est is None:

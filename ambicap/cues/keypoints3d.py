@@ -274,6 +274,24 @@ SIZE_BONES: tuple[tuple[str, str], ...] = (
 )
 
 
+#: BodyDimensions lengths measured between keypoints (left and right pooled).
+DIMENSION_BONES: dict[str, tuple[tuple[str, str], ...]] = {
+    "upper_arm": (("l_shoulder", "l_elbow"), ("r_shoulder", "r_elbow")),
+    "forearm": (("l_elbow", "l_wrist"), ("r_elbow", "r_wrist")),
+    "thigh": (("l_hip", "l_knee"), ("r_hip", "r_knee")),
+    "shin": (("l_knee", "l_ankle"), ("r_knee", "r_ankle")),
+    "torso": (("pelvis", "neck"),),
+    "neck_to_head": (("neck", "head"),),
+    "shoulder_width": (("l_shoulder", "r_shoulder"),),
+    "hip_width": (("l_hip", "r_hip"),),
+}
+_PAIRS = [pair for pairs in DIMENSION_BONES.values() for pair in pairs]
+_PAIR_INDEX = np.array([(KEYPOINT_INDEX[a], KEYPOINT_INDEX[b]) for a, b in _PAIRS])
+_DIMENSION_COLUMNS: dict[str, list[int]] = {}
+for _name, _pairs in DIMENSION_BONES.items():
+    _DIMENSION_COLUMNS[_name] = [_PAIRS.index(p) for p in _pairs]
+
+
 class KeypointSize:
     """Stature from the triangulated keypoints: long-bone lengths against the model template's.
 
@@ -289,6 +307,7 @@ class KeypointSize:
         self.min_views = int(min_views)
         self._index = np.array([(KEYPOINT_INDEX[a], KEYPOINT_INDEX[b]) for a, b in SIZE_BONES])
         self.lengths: list[np.ndarray] = []
+        self.pairs: list[np.ndarray] = []
 
     def add(self, kp: Keypoints3D | None) -> None:
         if kp is None:
@@ -297,6 +316,9 @@ class KeypointSize:
         a, b = self._index[:, 0], self._index[:, 1]
         length = np.linalg.norm(kp.xyz[a] - kp.xyz[b], axis=1)
         self.lengths.append(np.where(seen[a] & seen[b], length, np.nan))
+        pa, pb = _PAIR_INDEX[:, 0], _PAIR_INDEX[:, 1]
+        pl = np.linalg.norm(kp.xyz[pa] - kp.xyz[pb], axis=1)
+        self.pairs.append(np.where(seen[pa] & seen[pb], pl, np.nan))
 
     def estimate(self, template_joints: np.ndarray, template_height: float) -> tuple[float, int] | None:
         """``(height m, frames)``, or None with too few frames; ``template_joints`` (17, 3) of the standing template."""
@@ -315,3 +337,26 @@ class KeypointSize:
             return None
         height = template_height * float(median[ok].sum() / ref[ok].sum())
         return height, int(n[use].max())
+
+    def dimensions(self, template, template_joints: np.ndarray, clamp: float = 0.2):
+        """Body dimensions: the template scaled to :meth:`estimate`'s height, then each length of
+        :data:`DIMENSION_BONES` set to the median over the frames of its bones (left and right pooled),
+        kept within ``clamp`` (a fraction) of the scaled template's, against a detector's bias.
+
+        Returns ``(BodyDimensions, height m, frames)`` or None (too few frames).
+        """
+        est = self.estimate(template_joints, template.height)
+        if est is None or not 0.5 < est[0] < 2.6:
+            return None
+        scaled = template.scaled(est[0])
+        if not self.pairs:
+            return scaled, est[0], est[1]
+        table = np.array(self.pairs)
+        changes = {}
+        for name, cols in _DIMENSION_COLUMNS.items():
+            values = table[:, cols].ravel()
+            values = values[np.isfinite(values)]
+            if len(values) >= self.min_frames:
+                base = getattr(scaled, name)
+                changes[name] = float(np.clip(np.median(values), (1 - clamp) * base, (1 + clamp) * base))
+        return scaled.replace(**changes), est[0], est[1]
