@@ -321,3 +321,19 @@ def test_learned_cues_end_to_end_on_the_real_sequence(tmp_path):
     assert code == 0
     run = json.loads((out / "run.json").read_text())
     assert run["cues"] == "learned" and run["estimated"] == 5
+
+
+def test_body_dimensions_from_triangulated_bones():
+    from ambicap.body import DEFAULT_DIMENSIONS
+    from ambicap.cues.keypoints3d import KeypointSize
+
+    subject = DEFAULT_DIMENSIONS.scaled(1.45).replace(forearm=0.25, thigh=0.36)
+    body = BodyModel(subject)
+    size = KeypointSize()
+    for k, x in enumerate(_motion(5)):
+        size.add(triangulate_keypoints(RIG3, project_keypoints(RIG3, body.joints(x)[0], 1.0, k)))
+    template = BodyModel(DEFAULT_DIMENSIONS)
+    dims, height, n = size.dimensions(DEFAULT_DIMENSIONS, template.joints(template.default_state())[0])
+    assert n == 5 and abs(dims.height - subject.height) < 0.05
+    assert abs(dims.forearm - 0.25) < 0.015 and abs(dims.thigh - 0.36) < 0.015
+    assert abs(dims.upper_arm - subject.upper_arm) < 0.015
