@@ -223,6 +223,8 @@ def triangulate_keypoints(
     if repair_swaps and len(rig) >= 2:
         lateral_conf = np.array([conf[c, _LATERAL].mean() for c in range(len(rig))])
         for _ in range(len(rig) - 1):
+            if 0.9 * cost <= swap_margin:
+                break  # no exchange can lower the cost enough (the common case: nothing is swapped)
             trials = []
             for c in np.flatnonzero(~swapped & ok.any(1)):
                 xy_t, ok_t = xy.copy(), ok.copy()
