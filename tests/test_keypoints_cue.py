@@ -104,6 +104,22 @@ def test_two_views_reject_a_point_that_does_not_reproject():
     assert np.isfinite(tri.xyz[KEYPOINT_INDEX["head"]]).all()
 
 
+def test_two_cameras_take_the_labels_of_the_previous_estimate_when_they_disagree():
+    rig = CameraRig(list(RIG3)[:2])
+    x = true_state()
+    truth = MODEL.joints(x)[0]
+    dets = _detections(x, rig)
+    one = [dets[0], swap_detection(dets[1])]
+    tri = triangulate_keypoints(rig, one, reference=truth + 0.02)
+    assert tri.swapped.tolist() == [False, True]
+    assert np.nanmax(np.linalg.norm(tri.xyz - truth, axis=1)) < 0.05
+    # Both cameras contradict the reference: the reference is the mirrored one, the cameras keep their labels.
+    both = [swap_detection(d) for d in dets]
+    tri = triangulate_keypoints(rig, both, reference=truth)
+    assert not tri.swapped.any()
+    assert np.linalg.norm(tri.point("l_hand") - truth[KEYPOINT_INDEX["r_hand"]]) < 0.05
+
+
 # ------------------------------------------------------------------ likelihood
 def test_keypoint_term_prefers_the_true_state(scene):
     x, sil = scene

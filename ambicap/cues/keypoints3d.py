@@ -26,7 +26,14 @@ all views (what Pose2Sim-style pipelines do) is pulled by any wrong view; here
    un-swapped, and the search repeats on the others. With two cameras both
    exchanges give the same geometry (only the labels differ): the camera whose
    lateral keypoints are the less confident is the one exchanged;
-5. **labels from the previous estimate**: exchanging the labels of *every*
+5. **labels from the previous estimate**: two cameras often cannot see a
+   swap at all (left and right keypoints at the same height satisfy each
+   other's epipolar lines, and a ghost skeleton triangulates); so first, with a
+   ``reference`` pose (the tracker's previous estimate), a camera whose lateral
+   keypoints fit the reference's projection clearly better exchanged is
+   un-swapped, provided another camera's fit the reference as labelled (when
+   all cameras contradict the reference, the reference is the mirrored one).
+   Then, exchanging the labels of *every*
    camera leaves the geometry as it is and mirrors the result, so geometry
    cannot say which side the cameras that disagree are on (two cameras, one
    swapped; or two swapped of three). When the cameras disagree (step 4
@@ -188,6 +195,31 @@ def _robust_dlt(rig: CameraRig, xy: np.ndarray, ok: np.ndarray, gate_px: np.ndar
     return X3, inl2, total
 
 
+def _disagreeing_cameras(rig: CameraRig, xy, ok, gate_px, reference: np.ndarray) -> list[int]:
+    """Cameras whose left/right labels contradict the reference pose while other cameras' agree with it.
+
+    Per camera, the lateral keypoints against the reference's projection, as labelled and exchanged
+    (MSAC cost, errors capped at 2 gates); a camera *prefers the exchange* when it costs less than half
+    and at least 2 views less. When every camera with a decision prefers it, the reference is the one
+    that is mirrored and nothing is exchanged; otherwise those cameras are.
+    """
+    prefer, decided = [], 0
+    for c, cam in enumerate(rig):
+        use = ok[c] & _LATERAL & np.isfinite(reference).all(1)
+        if use.sum() < 4:
+            continue
+        uv = cam.project(reference)
+        asis = np.minimum(np.sum((uv[use] - xy[c, use]) ** 2, -1) / gate_px[c] ** 2, 4.0).sum()
+        sw_xy = xy[c, LR_SWAP]
+        sw_use = ok[c, LR_SWAP] & _LATERAL & np.isfinite(reference).all(1)
+        swapped = np.minimum(np.sum((uv[sw_use] - sw_xy[sw_use]) ** 2, -1) / gate_px[c] ** 2, 4.0).sum()
+        if abs(asis - swapped) >= 2.0 and min(asis, swapped) < 0.5 * max(asis, swapped):
+            decided += 1
+            if swapped < asis:
+                prefer.append(c)
+    return prefer if len(prefer) < decided else []
+
+
 def triangulate_keypoints(
     rig: CameraRig,
     detections: Sequence[Keypoints2D | None],
@@ -219,6 +251,10 @@ def triangulate_keypoints(
     )
     xy, conf, ok = _stack(detections, min_confidence)
     swapped = np.zeros(len(rig), bool)
+    if repair_swaps and reference is not None:
+        for c in _disagreeing_cameras(rig, xy, ok, gate_px, np.asarray(reference, float)):
+            swapped[c] = True
+            xy[c], ok[c], conf[c] = xy[c, LR_SWAP], ok[c, LR_SWAP], conf[c, LR_SWAP]
     X, inl, cost = _robust_dlt(rig, xy, ok, gate_px)
     if repair_swaps and len(rig) >= 2:
         lateral_conf = np.array([conf[c, _LATERAL].mean() for c in range(len(rig))])
