@@ -12,6 +12,8 @@ needs no skin (:mod:`ambicap.cues.apex`: a camera behind the person sees hair,
 not a face), then labelled head/hand hypotheses with simple tracking
 (:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the
 likelihoods of section 3.2, the hypotheses the importance function of 3.1.
+With ``CueConfig.cues`` "learned" or "both" a 2D pose detector also runs on
+each working-size image (:mod:`ambicap.cues.learned`: keypoints, person mask).
 
 Sizes given in metres (blob radii, the torso-splitting disc) are turned into
 pixels with each camera's focal length and its distance to the point nearest
