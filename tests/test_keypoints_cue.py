@@ -104,6 +104,22 @@ def test_two_views_reject_a_point_that_does_not_reproject():
     assert np.isfinite(tri.xyz[KEYPOINT_INDEX["head"]]).all()
 
 
+def test_two_cameras_take_the_labels_of_the_previous_estimate_when_they_disagree():
+    rig = CameraRig(list(RIG3)[:2])
+    x = true_state()
+    truth = MODEL.joints(x)[0]
+    dets = _detections(x, rig)
+    one = [dets[0], swap_detection(dets[1])]
+    tri = triangulate_keypoints(rig, one, reference=truth + 0.02)
+    assert tri.swapped.tolist() == [False, True]
+    assert np.nanmax(np.linalg.norm(tri.xyz - truth, axis=1)) < 0.05
+    # Both cameras contradict the reference: the reference is the mirrored one, the cameras keep their labels.
+    both = [swap_detection(d) for d in dets]
+    tri = triangulate_keypoints(rig, both, reference=truth)
+    assert not tri.swapped.any()
+    assert np.linalg.norm(tri.point("l_hand") - truth[KEYPOINT_INDEX["r_hand"]]) < 0.05
+
+
 # ------------------------------------------------------------------ likelihood
 def test_keypoint_term_prefers_the_true_state(scene):
     x, sil = scene
@@ -321,3 +337,19 @@ def test_learned_cues_end_to_end_on_the_real_sequence(tmp_path):
     assert code == 0
     run = json.loads((out / "run.json").read_text())
     assert run["cues"] == "learned" and run["estimated"] == 5
+
+
+def test_body_dimensions_from_triangulated_bones():
+    from ambicap.body import DEFAULT_DIMENSIONS
+    from ambicap.cues.keypoints3d import KeypointSize
+
+    subject = DEFAULT_DIMENSIONS.scaled(1.45).replace(forearm=0.25, thigh=0.36)
+    body = BodyModel(subject)
+    size = KeypointSize()
+    for k, x in enumerate(_motion(5)):
+        size.add(triangulate_keypoints(RIG3, project_keypoints(RIG3, body.joints(x)[0], 1.0, k)))
+    template = BodyModel(DEFAULT_DIMENSIONS)
+    dims, height, n = size.dimensions(DEFAULT_DIMENSIONS, template.joints(template.default_state())[0])
+    assert n == 5 and abs(dims.height - subject.height) < 0.05
+    assert abs(dims.forearm - 0.25) < 0.015 and abs(dims.thigh - 0.36) < 0.015
+    assert abs(dims.upper_arm - subject.upper_arm) < 0.015

@@ -26,7 +26,14 @@ all views (what Pose2Sim-style pipelines do) is pulled by any wrong view; here
    un-swapped, and the search repeats on the others. With two cameras both
    exchanges give the same geometry (only the labels differ): the camera whose
    lateral keypoints are the less confident is the one exchanged;
-5. **labels from the previous estimate**: exchanging the labels of *every*
+5. **labels from the previous estimate**: two cameras often cannot see a
+   swap at all (left and right keypoints at the same height satisfy each
+   other's epipolar lines, and a ghost skeleton triangulates); so first, with a
+   ``reference`` pose (the tracker's previous estimate), a camera whose lateral
+   keypoints fit the reference's projection clearly better exchanged is
+   un-swapped, provided another camera's fit the reference as labelled (when
+   all cameras contradict the reference, the reference is the mirrored one).
+   Then, exchanging the labels of *every*
    camera leaves the geometry as it is and mirrors the result, so geometry
    cannot say which side the cameras that disagree are on (two cameras, one
    swapped; or two swapped of three). When the cameras disagree (step 4
@@ -188,6 +195,31 @@ def _robust_dlt(rig: CameraRig, xy: np.ndarray, ok: np.ndarray, gate_px: np.ndar
     return X3, inl2, total
 
 
+def _disagreeing_cameras(rig: CameraRig, xy, ok, gate_px, reference: np.ndarray) -> list[int]:
+    """Cameras whose left/right labels contradict the reference pose while other cameras' agree with it.
+
+    Per camera, the lateral keypoints against the reference's projection, as labelled and exchanged
+    (MSAC cost, errors capped at 2 gates); a camera *prefers the exchange* when it costs less than half
+    and at least 2 views less. When every camera with a decision prefers it, the reference is the one
+    that is mirrored and nothing is exchanged; otherwise those cameras are.
+    """
+    prefer, decided = [], 0
+    for c, cam in enumerate(rig):
+        use = ok[c] & _LATERAL & np.isfinite(reference).all(1)
+        if use.sum() < 4:
+            continue
+        uv = cam.project(reference)
+        asis = np.minimum(np.sum((uv[use] - xy[c, use]) ** 2, -1) / gate_px[c] ** 2, 4.0).sum()
+        sw_xy = xy[c, LR_SWAP]
+        sw_use = ok[c, LR_SWAP] & _LATERAL & np.isfinite(reference).all(1)
+        swapped = np.minimum(np.sum((uv[sw_use] - sw_xy[sw_use]) ** 2, -1) / gate_px[c] ** 2, 4.0).sum()
+        if abs(asis - swapped) >= 2.0 and min(asis, swapped) < 0.5 * max(asis, swapped):
+            decided += 1
+            if swapped < asis:
+                prefer.append(c)
+    return prefer if len(prefer) < decided else []
+
+
 def triangulate_keypoints(
     rig: CameraRig,
     detections: Sequence[Keypoints2D | None],
@@ -219,10 +251,16 @@ def triangulate_keypoints(
     )
     xy, conf, ok = _stack(detections, min_confidence)
     swapped = np.zeros(len(rig), bool)
+    if repair_swaps and reference is not None:
+        for c in _disagreeing_cameras(rig, xy, ok, gate_px, np.asarray(reference, float)):
+            swapped[c] = True
+            xy[c], ok[c], conf[c] = xy[c, LR_SWAP], ok[c, LR_SWAP], conf[c, LR_SWAP]
     X, inl, cost = _robust_dlt(rig, xy, ok, gate_px)
     if repair_swaps and len(rig) >= 2:
         lateral_conf = np.array([conf[c, _LATERAL].mean() for c in range(len(rig))])
         for _ in range(len(rig) - 1):
+            if 0.9 * cost <= swap_margin:
+                break  # no exchange can lower the cost enough (the common case: nothing is swapped)
             trials = []
             for c in np.flatnonzero(~swapped & ok.any(1)):
                 xy_t, ok_t = xy.copy(), ok.copy()
@@ -274,6 +312,24 @@ SIZE_BONES: tuple[tuple[str, str], ...] = (
 )
 
 
+#: BodyDimensions lengths measured between keypoints (left and right pooled).
+DIMENSION_BONES: dict[str, tuple[tuple[str, str], ...]] = {
+    "upper_arm": (("l_shoulder", "l_elbow"), ("r_shoulder", "r_elbow")),
+    "forearm": (("l_elbow", "l_wrist"), ("r_elbow", "r_wrist")),
+    "thigh": (("l_hip", "l_knee"), ("r_hip", "r_knee")),
+    "shin": (("l_knee", "l_ankle"), ("r_knee", "r_ankle")),
+    "torso": (("pelvis", "neck"),),
+    "neck_to_head": (("neck", "head"),),
+    "shoulder_width": (("l_shoulder", "r_shoulder"),),
+    "hip_width": (("l_hip", "r_hip"),),
+}
+_PAIRS = [pair for pairs in DIMENSION_BONES.values() for pair in pairs]
+_PAIR_INDEX = np.array([(KEYPOINT_INDEX[a], KEYPOINT_INDEX[b]) for a, b in _PAIRS])
+_DIMENSION_COLUMNS: dict[str, list[int]] = {}
+for _name, _pairs in DIMENSION_BONES.items():
+    _DIMENSION_COLUMNS[_name] = [_PAIRS.index(p) for p in _pairs]
+
+
 class KeypointSize:
     """Stature from the triangulated keypoints: long-bone lengths against the model template's.
 
@@ -289,6 +345,7 @@ class KeypointSize:
         self.min_views = int(min_views)
         self._index = np.array([(KEYPOINT_INDEX[a], KEYPOINT_INDEX[b]) for a, b in SIZE_BONES])
         self.lengths: list[np.ndarray] = []
+        self.pairs: list[np.ndarray] = []
 
     def add(self, kp: Keypoints3D | None) -> None:
         if kp is None:
@@ -297,6 +354,9 @@ class KeypointSize:
         a, b = self._index[:, 0], self._index[:, 1]
         length = np.linalg.norm(kp.xyz[a] - kp.xyz[b], axis=1)
         self.lengths.append(np.where(seen[a] & seen[b], length, np.nan))
+        pa, pb = _PAIR_INDEX[:, 0], _PAIR_INDEX[:, 1]
+        pl = np.linalg.norm(kp.xyz[pa] - kp.xyz[pb], axis=1)
+        self.pairs.append(np.where(seen[pa] & seen[pb], pl, np.nan))
 
     def estimate(self, template_joints: np.ndarray, template_height: float) -> tuple[float, int] | None:
         """``(height m, frames)``, or None with too few frames; ``template_joints`` (17, 3) of the standing template."""
@@ -315,3 +375,26 @@ class KeypointSize:
             return None
         height = template_height * float(median[ok].sum() / ref[ok].sum())
         return height, int(n[use].max())
+
+    def dimensions(self, template, template_joints: np.ndarray, clamp: float = 0.2):
+        """Body dimensions: the template scaled to :meth:`estimate`'s height, then each length of
+        :data:`DIMENSION_BONES` set to the median over the frames of its bones (left and right pooled),
+        kept within ``clamp`` (a fraction) of the scaled template's, against a detector's bias.
+
+        Returns ``(BodyDimensions, height m, frames)`` or None (too few frames).
+        """
+        est = self.estimate(template_joints, template.height)
+        if est is None or not 0.5 < est[0] < 2.6:
+            return None
+        scaled = template.scaled(est[0])
+        if not self.pairs:
+            return scaled, est[0], est[1]
+        table = np.array(self.pairs)
+        changes = {}
+        for name, cols in _DIMENSION_COLUMNS.items():
+            values = table[:, cols].ravel()
+            values = values[np.isfinite(values)]
+            if len(values) >= self.min_frames:
+                base = getattr(scaled, name)
+                changes[name] = float(np.clip(np.median(values), (1 - clamp) * base, (1 + clamp) * base))
+        return scaled.replace(**changes), est[0], est[1]
