@@ -150,21 +150,28 @@ def test_head_and_hands_3d_accuracy(hard):
     assert np.median(ehand) < 0.08
 
 
-def test_apex_head_without_skin_head(clean):
-    """Clean scene: one camera sees the back of the head (hair), so only the silhouette apex gives the head."""
+def test_apex_head_from_silhouette_tops(clean):
+    """Clean scene: the silhouette apex gives a head in every frame, close to the true head centre.
+
+    Before the renderer's head fix (issue 9) one camera saw only hair, so the apex was the
+    best head; now both cameras see some skin (face, neck) and the best head may be a skin
+    blob, which must stay as close.
+    """
     _, _, J = clean.joints()
     _, res = _run(clean)
-    err, src = [], []
+    apex_err, best_err = [], []
     for i, cues in res:
+        apex = [b for b in cues.blobs_3d if b.kind == "apex"]
+        if apex:
+            apex_err.append(np.linalg.norm(apex[0].position - J[i, KEYPOINT_INDEX["head"]]))
         b = cues.best
-        if b is None or b.head is None:
-            continue
-        src.append(b.head_source)
-        if b.head_source == "apex":
-            err.append(np.linalg.norm(b.head - J[i, KEYPOINT_INDEX["head"]]))
-    # measured on 24 frames: apex head in 24/24 (no skin head), error median 34 mm, max 44 mm
-    assert src.count("apex") >= 0.7 * len(res), src
-    assert np.max(err) < 0.15 and np.median(err) < 0.08, err
+        if b is not None and b.head is not None:
+            best_err.append(np.linalg.norm(b.head - J[i, KEYPOINT_INDEX["head"]]))
+    # measured on 24 frames: apex in 24/24, median 46 mm, max 86 mm; best head median 62 mm, max 80 mm
+    assert len(apex_err) >= 0.9 * len(res)
+    assert np.max(apex_err) < 0.15 and np.median(apex_err) < 0.08, apex_err
+    assert len(best_err) >= 0.9 * len(res)
+    assert np.median(best_err) < 0.09, best_err
 
 
 def test_hypotheses_are_well_formed(hard):
