@@ -30,7 +30,9 @@ The model is the template scaled to the subject's stature
 (:meth:`~ambicap.body.BodyDimensions.scaled`), the stature coming from, in
 this order: ``TrackerConfig.subject_height`` (``--height``); an estimate
 (:mod:`ambicap.body.size`: the top of the head in the silhouettes over many
-frames) before tracking, from the cues of ``size_frames`` frames spread over a
+frames; with a learned detector, the lengths of the long bones between its
+triangulated keypoints, :class:`~ambicap.cues.keypoints3d.KeypointSize`, which
+do not change when the subject bends) before tracking, from the cues of ``size_frames`` frames spread over a
 file input (the background samples when they were read, else a second,
 skipping read with ``reopen``; for a cue source, its frames at spread
 indices); for a live input (or one without ``reopen``), an estimate from the
@@ -42,7 +44,13 @@ the template unless their writer reads :attr:`Pipeline.model` again; the
 rows are the DOF vectors of whichever model was tracking. :attr:`Pipeline.size_info`
 says where the dimensions came from (``source``: ``subject_height``,
 ``estimated``, ``template``, ``given``) and, for an estimate, its height, the
-frames it used and their spread.
+frames it used and their spread, and ``floor_estimate_m``: the height of the
+silhouettes' lowest points (:meth:`SizeEstimator.floor_estimate`), with a
+warning when it is far from the calibration's ``Z = 0``. With
+``posture_frames`` (off by default: it depends on the tracked legs, see
+docs/experiments.md) the sized tracker then runs on the clip's first frames and
+the stature is corrected for the subject's posture
+(:meth:`Pipeline.correct_size_for_posture`).
 """
 
 from __future__ import annotations
@@ -58,6 +66,7 @@ from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, Bod
 from ambicap.body.size import SizeEstimator
 from ambicap.cameras import CameraRig
 from ambicap.cues import CueConfig, CueExtractor, FrameCues
+from ambicap.cues.keypoints3d import KeypointSize, triangulate_keypoints
 from ambicap.timing import StageTimer
 from ambicap.tracker import Tracker, TrackerConfig, TrackStep
 
@@ -86,6 +95,8 @@ class Pipeline:
         e.g. :class:`~ambicap.cues.oracle.OracleCues`; bound here to the working rig.
     dimensions : body dimensions of the model (default: the template, scaled to
         ``tracker.subject_height`` when given); :meth:`from_inputs` estimates them.
+    detector : the 2D keypoint detector of ``cues.cues`` "learned" / "both" (see
+        :class:`~ambicap.cues.CueExtractor`; None: MediaPipe Pose). Its keypoints go to the tracker.
     """
 
     def __init__(
@@ -97,8 +108,9 @@ class Pipeline:
         footage_sizes: Sequence[tuple[int, int] | None] | None = None,
         cue_source: Any = None,
         dimensions: BodyDimensions | None = None,
+        detector: Any = None,
     ):
-        self._extractor = CueExtractor(rig, cues or CueConfig(fps=fps), footage_sizes=footage_sizes)
+        self._extractor = CueExtractor(rig, cues or CueConfig(fps=fps), footage_sizes=footage_sizes, detector=detector)
         self._tracker = Tracker(self._extractor.rig, fps, tracker, dimensions=dimensions)
         self._source = None if cue_source is None else cue_source.for_rig(self._extractor.rig)
         self._feedback_index = [KEYPOINT_INDEX[k] for k in FEEDBACK_KEYPOINTS]
@@ -111,6 +123,7 @@ class Pipeline:
             self.size_info = {"source": "template", "height_m": self._tracker.model.dimensions.height}
         # Live estimate (see the module docstring): None when off or done.
         self._live_size: SizeEstimator | None = None
+        self._live_kp = KeypointSize()
         self._live_frames = 0
 
     @classmethod
@@ -127,6 +140,8 @@ class Pipeline:
         cue_source: Any = None,
         size_frames: int = 25,
         live_size_frames: int | None = None,
+        detector: Any = None,
+        posture_frames: int | None = None,
     ) -> Pipeline:
         """A pipeline for the cameras of an opened input, its background initialised, its model sized.
 
@@ -145,20 +160,29 @@ class Pipeline:
             (see the module docstring; 0: keep the template), unless ``tracker.subject_height`` is given.
         live_size_frames : without such frames (a live input, no ``reopen``), the first frames tracked
             that the estimate is made from (default: one second).
+        detector : the keypoint detector of the learned cue modes (None: MediaPipe Pose).
+        posture_frames : after the estimate, track the clip's first ``posture_frames`` frames with
+            the sized model and correct the stature for the subject's posture
+            (:meth:`SizeEstimator.posture_corrected`; 0: no correction; None: :data:`POSTURE_FRAMES`).
         """
+        if posture_frames is None:
+            posture_frames = POSTURE_FRAMES
         names = list(cameras if cameras is not None else inp.camera_names)
         cue_config = cues or CueConfig(bayer=inp.bayer, fps=inp.fps)
         rig = CameraRig([inp.rig[n] for n in names])
         sizes = footage_sizes_of(inp, names)
         estimate = size_frames > 0 and (tracker is None or tracker.subject_height is None)
         if cue_source is not None:
-            pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source)
+            pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source, detector=detector)
             if estimate:
                 pipe.estimate_size_from_source(spread_indices(inp, size_frames))
+                if posture_frames > 0 and pipe.size_info.get("source") == "estimated":
+                    source = copy.deepcopy(pipe._source)
+                    pipe.correct_size_for_posture(source.process(None, index=i) for i in range(posture_frames))
             return pipe
         if background_samples is None and any(n not in inp.backgrounds for n in names):
             background_samples = background_samples_of(inp, reopen, background_frames)
-        pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes)
+        pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, detector=detector)
         initialise_background(pipe._extractor, inp, names, background_samples)
         if estimate:
             frames = synchronised_frames(background_samples, names)
@@ -166,6 +190,15 @@ class Pipeline:
                 frames = synchronised_frames(background_samples_of(inp, reopen, size_frames), names)
             if frames is not None:
                 pipe.estimate_size_from_frames(frames)
+                if posture_frames > 0 and reopen is not None and pipe.size_info.get("source") == "estimated":
+                    extractor = copy.deepcopy(pipe._extractor)
+                    first = reopen(slice(0, posture_frames))
+                    try:
+                        pipe.correct_size_for_posture(
+                            extractor.process([images.get(c) for c in pipe.cameras], t=t) for _, t, images in first
+                        )
+                    finally:
+                        first.close()
             else:
                 pipe.start_live_size(live_size_frames or max(1, round(inp.fps)))
         return pipe
@@ -228,7 +261,33 @@ class Pipeline:
         self._tracker = Tracker(t.rig, t.fps, t.config, dimensions=dimensions)
         self.size_info = dict(info) if info is not None else {"source": "given", "height_m": dimensions.height}
 
-    def _apply_estimate(self, estimator: SizeEstimator, frames: str) -> None:
+    def _apply_estimate(self, estimator: SizeEstimator, frames: str, kp_size: KeypointSize | None = None) -> None:
+        floor = estimator.floor_estimate()
+        if floor is not None and abs(floor) > estimator.params.floor_warn_m:
+            log.warning(
+                "the floor: the silhouettes' lowest points are at Z = %.2f m, far from the calibration's Z = 0 "
+                "(is Z up, with the origin on the floor?); the floor term (TrackerConfig.floor) assumes Z = 0",
+                floor,
+            )
+        template = BodyModel(DEFAULT_DIMENSIONS, self.model.kind)
+        kp = (
+            None
+            if kp_size is None
+            else kp_size.dimensions(DEFAULT_DIMENSIONS, template.joints(template.default_state())[0])
+        )
+        if kp is not None:
+            # Bone lengths of the learned keypoints: they do not depend on the pose (bending, jumping).
+            dims, height, n = kp
+            log.info("body size: %.3f m from %s (keypoint bone lengths, %d frames)", height, frames, n)
+            info = {
+                "source": "estimated",
+                "frames": frames,
+                "height_m": dims.height,
+                "method": "keypoint bones",
+                "floor_estimate_m": floor,
+            }
+            self.set_dimensions(dims, {**info, "n_frames": n})
+            return
         est = estimator.estimate()
         if est is None:
             log.warning(
@@ -241,7 +300,7 @@ class Pipeline:
             self.size_info = {"source": "template", "height_m": self.model.dimensions.height, "frames": frames}
             return
         log.info("body size: %.3f m from %s (%s, %d frames)", est.height, frames, est.source, est.n_frames)
-        info = {"source": "estimated", "frames": frames, **est.as_dict()}
+        info = {"source": "estimated", "frames": frames, **est.as_dict(), "floor_estimate_m": floor}
         self.set_dimensions(DEFAULT_DIMENSIONS.scaled(est.height), info)
 
     def estimate_size_from_frames(self, frames: Iterable[Mapping[str, np.ndarray | None]]) -> None:
@@ -252,12 +311,20 @@ class Pipeline:
         """
         extractor = copy.deepcopy(self._extractor)
         estimator = SizeEstimator()
+        kp_size = KeypointSize()
         n = 0
         for images in frames:
             cues = extractor.process([images.get(c) for c in self.cameras])
             estimator.add_cues(cues, extractor.rig)
+            self._add_keypoints(kp_size, cues, extractor.rig)
             n += 1
-        self._apply_estimate(estimator, f"{n} frames spread over the clip")
+        self._apply_estimate(estimator, f"{n} frames spread over the clip", kp_size)
+
+    @staticmethod
+    def _add_keypoints(kp_size: KeypointSize, cues: FrameCues, rig: CameraRig) -> None:
+        dets = getattr(cues, "keypoints2d", None)
+        if dets and any(d is not None for d in dets):
+            kp_size.add(triangulate_keypoints(rig, dets))
 
     def estimate_size_from_source(self, indices: Sequence[int]) -> None:
         """Size the model from the cue source's frames ``indices`` (a copy of it: its noise draws are kept)."""
@@ -266,6 +333,38 @@ class Pipeline:
         for i in indices:
             estimator.add_cues(source.process(None, index=int(i)), self.working_rig)
         self._apply_estimate(estimator, f"{len(indices)} frames spread over the clip")
+
+    def correct_size_for_posture(self, cue_frames: Iterable[FrameCues], skip: int = 3) -> None:
+        """Track ``cue_frames`` (the clip's first frames) with a copy of the sized tracker and rescale the model
+        to the posture-corrected stature (:meth:`SizeEstimator.posture_corrected`); the first ``skip`` frames,
+        while the filter converges, are left out."""
+        from ambicap.body.size import frame_top_height, posture_ratio
+
+        if self.model.kind != "full":
+            return
+        tracker = copy.deepcopy(self._tracker)
+        rig = self.working_rig
+        tops, ratios = [], []
+        for i, cues in enumerate(cue_frames):
+            facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
+            step = tracker.step(cues.silhouettes, cues.hypotheses, facing)
+            best = cues.best
+            if i < skip or step.state is None or best is None or best.head is None:
+                continue
+            top = frame_top_height(cues.silhouettes, rig, np.asarray(best.head, float))
+            if top is not None:
+                tops.append(top)
+                ratios.append(float(posture_ratio(tracker.model, step.state)[0]))
+        height = SizeEstimator.posture_corrected(tops, ratios)
+        before = self.model.dimensions.height
+        if height is not None:
+            height = max(height, before)  # it undoes a posture: the subject is at least as tall as its tops
+        if height is None or not 0.9 < height < 2.3:
+            log.info("body size: no posture correction (%d frames with a top)", len(tops))
+            return
+        log.info("body size: %.3f m corrected for posture (%.3f m before, %d frames)", height, before, len(tops))
+        info = {**self.size_info, "height_m": height, "height_before_posture_m": before, "posture_frames": len(tops)}
+        self.set_dimensions(DEFAULT_DIMENSIONS.scaled(height), info)
 
     @property
     def size_pending(self) -> bool:
@@ -277,15 +376,17 @@ class Pipeline:
         if self.size_info.get("source") in ("subject_height", "given"):
             return
         self._live_size = SizeEstimator()
+        self._live_kp = KeypointSize()
         self._live_frames = int(n_frames)
 
     def _live_step(self, cues: FrameCues) -> None:
         assert self._live_size is not None
         self._live_size.add_cues(cues, self.working_rig)
+        self._add_keypoints(self._live_kp, cues, self.working_rig)
         self._live_frames -= 1
         if self._live_frames <= 0:
             estimator, self._live_size = self._live_size, None
-            self._apply_estimate(estimator, "the first frames")
+            self._apply_estimate(estimator, "the first frames", self._live_kp)
 
     # ------------------------------------------------------------ background
     def set_background(self, camera: str | int, image: np.ndarray) -> None:
@@ -331,7 +432,7 @@ class Pipeline:
         if self._live_size is not None:
             self._live_step(cues)
         facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
-        step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing)
+        step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, getattr(cues, "keypoints2d", None))
         step.cues = cues
         step.timings = {**timer.ms, **step.timings}
         if step.joints is not None:
@@ -352,6 +453,10 @@ class Pipeline:
 
 
 # ------------------------------------------------------------------ helpers on inputs
+#: Default of ``Pipeline.from_inputs(posture_frames=)``: frames tracked to correct the stature for posture.
+POSTURE_FRAMES = 0
+
+
 def footage_sizes_of(inp: MultiCameraInput, cameras: Sequence[str]) -> list[tuple[int, int]]:
     """Per camera (w, h) of the frames ``inp`` delivers: padded frames have the calibration's size."""
     return [inp.rig[n].size if inp.pad_to_calibration else inp.image_sizes[n] for n in cameras]

@@ -123,15 +123,10 @@ def short_scene(tmp_path_factory):
     return generate_scene(x, model, 25.0, tmp_path_factory.mktemp("size") / "s", cfg, progress=False)
 
 
-def rendered_top(dims) -> float:
-    """Top of the rendered head: our renderer domes the head's end disc by ``cap_depth * 0.9 r`` above the
-    model's nominal stature (``SceneConfig.cap_depth`` 0.6), a little more seen from above (flat top)."""
-    return dims.height + 0.6 * 0.9 * dims.head_radius
-
-
 def near_rendered_top(h: float) -> bool:
-    top = rendered_top(subject_dimensions("short"))
-    return top - 0.02 <= h <= top + 0.04
+    """The renderer's head apex is the subject's stature (``BodyDimensions.height``); seen from 17 degrees above
+    the head, the estimate reads a few mm over it (module docstring of ambicap.body.size)."""
+    return abs(h - subject_dimensions("short").height) <= 0.03
 
 
 def test_pipeline_sizes_its_model_from_the_clip(short_scene):
@@ -227,3 +222,86 @@ def test_bvh_restarts_with_the_resized_model(tmp_path):
     ref = BvhWriter(tmp_path / "ref.bvh", pipeline.model, 25.0)
     ref.close()
     assert text.split("MOTION")[0] == (tmp_path / "ref.bvh").read_text().split("MOTION")[0]
+
+
+@pytest.fixture(scope="module")
+def crouched_scene(tmp_path_factory):
+    """A 1.70 m subject on bent knees (head about 8 cm below its stature), 10 frames, 2 cameras at 320x240."""
+    model = BodyModel(DEFAULT_DIMENSIONS.scaled(1.70))
+    x = np.tile(model.default_state(), (10, 1))
+    for side in "lr":
+        x[:, model.dof_index[f"{side}_hip_flex"]] = 0.45
+        x[:, model.dof_index[f"{side}_knee"]] = 0.9
+    x[:, model.dof_index["root_pitch"]] = 0.25  # the trunk leans forwards over the knees
+    cfg = SceneConfig(n_cameras=3, size=(320, 240), seed=4, noise_sigma=1.0)
+    return generate_scene(x, model, 25.0, tmp_path_factory.mktemp("crouch") / "s", cfg, progress=False)
+
+
+def test_posture_correction_restores_the_stature(crouched_scene):
+    """With the crouching poses (the truth's, here), tops over posture ratios give the stature back; the
+    pipeline's tracked pass records what it did."""
+    from ambicap.body.size import posture_ratio
+    from ambicap.cues.oracle import OracleCues
+    from ambicap.io.scene import load_scene
+
+    scene = load_scene(crouched_scene)
+    _, _, states, _ = scene.states()
+    joints = scene.joints()
+    joints = joints[2] if isinstance(joints, tuple) else joints
+    sils = [[scene.silhouette(c, i).astype(np.float32) for c in scene.camera_names] for i in range(len(states))]
+    tops = [frame_top_height(sils[i], scene.rig, joints[i, 2]) for i in range(len(states))]
+    assert np.nanquantile(np.array(tops, float), 0.8) < 1.70 - 0.05  # the crouching head is well under the stature
+    other = BodyModel(DEFAULT_DIMENSIONS.scaled(1.5))  # the ratio depends on the joint angles only
+    assert posture_ratio(other, other.default_state())[0] == pytest.approx(1.0)
+    height = SizeEstimator.posture_corrected(tops, posture_ratio(other, states))
+    assert height == pytest.approx(1.70, abs=0.02)
+    assert SizeEstimator.posture_corrected(tops[:3], posture_ratio(other, states[:3])) is None
+
+    inp, _ = open_for_tracking(scene=crouched_scene)
+    try:
+        source = OracleCues(crouched_scene / "groundtruth", noise_m=0.01, seed=0)
+        pipe = Pipeline.from_inputs(inp, TrackerConfig(), cue_source=source, size_frames=10, posture_frames=10)
+    finally:
+        inp.close()
+    assert pipe.size_info["posture_frames"] == 7  # 10 tracked, the first 3 left out
+    assert pipe.model.dimensions.height >= pipe.size_info["height_before_posture_m"]
+
+
+def test_floor_from_the_silhouettes_lowest_points():
+    from ambicap.body.size import foot_bottom_height
+
+    thin = [(-0.02, 0.02, -0.02, 0.02, 0.0, 1.45), HEAD]  # a pole under the head: its foot reads the floor
+    for az in (0.0, 60.0, 150.0):
+        cam = camera(az)
+        assert foot_bottom_height(box_silhouette(cam, thin), cam, HEAD_CENTRE) == pytest.approx(0.0, abs=0.035)
+        # a deeper body: its nearest sole is in front of the plane and reads low, by depth x tan(depression)
+        z = foot_bottom_height(box_silhouette(cam, [BODY, HEAD]), cam, HEAD_CENTRE)
+        assert -0.25 < z < -0.03
+    rig = [camera(0.0, "a"), camera(90.0, "b")]
+    sunk = SizeEstimator()
+    for _ in range(5):
+        shifted = [(x0, x1, y0, y1, z0 - 1.0, z1 - 1.0) for x0, x1, y0, y1, z0, z1 in thin]
+        sunk.add([box_silhouette(c, shifted) for c in rig], rig, HEAD_CENTRE - (0, 0, 1.0))
+    assert sunk.floor_estimate() == pytest.approx(-1.0, abs=0.03)
+    assert SizeEstimator().floor_estimate() is None
+
+
+def test_pipeline_warns_of_a_floor_far_from_z0(short_scene, caplog):
+    inp, reopen = open_for_tracking(scene=short_scene)
+    try:
+        pipe = Pipeline.from_inputs(inp, TrackerConfig(), reopen=reopen, size_frames=8)
+    finally:
+        inp.close()
+    assert abs(pipe.size_info["floor_estimate_m"]) < 0.25  # the scene's floor is Z = 0 (the nearer toe reads low)
+    est = SizeEstimator(tops=[1.5] * 5, head_heights=[1.4] * 5, bottoms=[-1.0] * 5)
+    with caplog.at_level("WARNING", logger="ambicap"):
+        pipe._apply_estimate(est, "test frames")
+    assert "Z = -1.00 m" in caplog.text
+
+
+def test_a_raised_forearm_taken_for_the_head_gives_no_top():
+    cam = camera(30.0)
+    forearm = (0.30, 0.35, -0.025, 0.025, 1.2, 1.75)  # 5 cm wide, raised in front of the body
+    sil = box_silhouette(cam, [BODY, HEAD, forearm])
+    assert head_top_height(sil, cam, np.array([0.325, 0.0, 1.62])) is None
+    assert head_top_height(sil, cam, HEAD_CENTRE) == pytest.approx(1.70, abs=0.03)  # the true head still counts

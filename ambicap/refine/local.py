@@ -28,9 +28,19 @@ a mean over its points):
   :math:`h_k` of the hypothesis that best agrees with :math:`\hat x` (each
   part gated at ``gate`` metres, left/right taken in the order that fits
   :math:`\hat x` better);
-* **the floor** (Z = 0 of the world): :math:`\min(0, z - r) / \sigma_f` for
-  each ankle (the proximal end of the foot, of radius r), so that no foot
-  goes below it;
+* **learned 2D keypoints** (optional, issue 11: ``observation.cues["keypoints2d"]``):
+  for camera c and keypoint j of confidence :math:`w_{cj}`, the pixel residual
+  :math:`d = (\pi_c(J_j(x)) - u_{cj}) / s_c` (scale :math:`s_c` a fraction
+  ``keypoint_scale`` of the person's size in the image, as in
+  :class:`~ambicap.likelihood.KeypointTerm`) enters as the 2-vector
+  :math:`d \sqrt{\lambda_k w_{cj} \log(1 + |d|^2) / |d|^2}`, whose square is
+  the Cauchy loss :math:`\lambda_k w_{cj} \log(1 + |d|^2)` of the
+  likelihood term: one wrong keypoint or camera has a bounded pull. Each
+  camera's detection is taken as given or with left and right exchanged,
+  whichever fits the start better by the likelihood's swap penalty;
+* **the floor** (Z = 0 of the world): :math:`\min(0, z_a - h_a + m) / \sigma_f`
+  for each ankle (:math:`h_a` its standing height, margin :math:`m` = 1 cm;
+  :func:`floor_residuals`), so that no foot goes below it;
 * **a prior at the start**: :math:`(x - x_0) / \sigma_x`, which keeps
   directions the images do not constrain where the filter put them; the
   start :math:`x_0` is the estimate :math:`\hat x`, or, for the full model,
@@ -57,14 +67,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from ambicap.body import KEYPOINT_INDEX, BodyModel
 from ambicap.body.surface import sample_surface
 from ambicap.likelihood import Observation
+from ambicap.likelihood.keypoints import LR_SWAP, cauchy_cost, keypoint_arrays
 
-from ._kernels import coverage_kernel
+from ._kernels import DistanceImage, camera_residuals
 
 _PARTS = ("head", "l_hand", "r_hand")
 
@@ -83,6 +93,9 @@ class RefineConfig:
     sigma_angle: float = 0.35
     gate: float = 0.35
     max_nfev: int = 4  # Levenberg-Marquardt trial steps
+    #: Stop once an accepted step lowers the cost by less than this fraction (0: run all trial steps; 0.01
+    #: kept the oracle MPJPE of six scenes x two seeds at 73.1 mm and saved a trial step, docs/experiments.md).
+    ftol: float = 0.01
     step: float = 1e-3
     floor: bool = False
     #: Also start from the legs exchanged and from straight legs, keeping the cheapest start.
@@ -90,6 +103,15 @@ class RefineConfig:
     #: A start replaces the estimate only when it costs less by this fraction.
     restart_margin: float = 0.05
     seed: int = 0
+    #: Weight of the learned 2D keypoints' Cauchy loss (0: left out); ``keypoint_scale`` its scale
+    #: (fraction of the person's image size), ``keypoint_swap`` the cost (in loss units) of taking a
+    #: camera's detection with left and right exchanged. 5 rather than the likelihood's 1: with 1 the
+    #: silhouettes and the prior held the fit back (synthetic detections, 40 frames: reach 57 -> 27 mm,
+    #: walk 29 -> 23, jumpturn2 41 -> 41; docs/experiments.md).
+    keypoint_weight: float = 5.0
+    keypoint_scale: float = 0.05
+    keypoint_min_confidence: float = 0.3
+    keypoint_swap: float = 3.0
 
     def __post_init__(self):
         for name in ("sigma_silhouette", "sigma_coverage", "sigma_parts", "sigma_floor", "sigma_translation"):
@@ -97,16 +119,31 @@ class RefineConfig:
                 raise ValueError(f"RefineConfig.{name} must be positive, got {getattr(self, name)!r}")
         if not self.sigma_angle > 0 or not self.step > 0 or not self.gate > 0:
             raise ValueError("RefineConfig.sigma_angle, step and gate must be positive")
-        if self.n_points < 8 or self.n_coverage < 0 or self.max_nfev < 1:
-            raise ValueError("RefineConfig: n_points >= 8, n_coverage >= 0 and max_nfev >= 1 are required")
+        if not self.keypoint_weight >= 0 or not self.keypoint_scale > 0 or not self.keypoint_swap >= 0:
+            raise ValueError(
+                "RefineConfig: keypoint_weight >= 0, keypoint_scale > 0 and keypoint_swap >= 0 are required"
+            )
+        if self.n_points < 8 or self.n_coverage < 0 or self.max_nfev < 1 or not 0.0 <= self.ftol < 1.0:
+            raise ValueError(
+                "RefineConfig: n_points >= 8, n_coverage >= 0, max_nfev >= 1 and 0 <= ftol < 1 are required"
+            )
 
 
 @dataclass
 class _Camera:
     index: int
     focal: float
-    distance: np.ndarray  # (H, W) float32, px to the nearest foreground pixel
+    distance: DistanceImage  # px to the nearest foreground pixel
     samples: np.ndarray  # (Ns, 2) foreground samples, px
+
+
+@dataclass
+class _Keypoints:
+    index: int
+    keep: np.ndarray  # (K,) keypoint indices used
+    xy: np.ndarray  # (K, 2) px
+    w: np.ndarray  # (K,) lambda * confidence
+    s: float  # Cauchy scale, px
 
 
 class LocalRefiner:
@@ -130,13 +167,13 @@ class LocalRefiner:
         self._r0 = table["r0"] * (1.0 + table["aspect"]) / 2.0
         self._r1 = table["r1"] * (1.0 + table["aspect"]) / 2.0
         self._feet = [i for i, n in enumerate(model.segment_names) if n.endswith("_foot")]
-        self._foot_r0 = table["r0"][self._feet]
         self._sigma_x = np.where(model.is_translation, cfg.sigma_translation, cfg.sigma_angle)
         self._legs = None
         if model.kind == "full":
             left = [model.dof_index[f"l_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
             right = [model.dof_index[f"r_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
             self._legs = (np.array(left), np.array(right))
+        self._present = np.isfinite(model.joints(model.default_state())[0]).all(1)
         self._lower = np.where(model.is_circular, -np.inf, model.lower)
         self._upper = np.where(model.is_circular, np.inf, model.upper)
 
@@ -147,13 +184,37 @@ class LocalRefiner:
             fg = sil > 0.5
             if not fg.any():
                 continue  # a camera that saw nothing says nothing about the pose
-            # Over the whole image: a window around the silhouette (a quarter of the cost) changed the
-            # distances beyond it a little, and the tracks by up to 20 mm (docs/experiments.md).
-            distance = cv2.distanceTransform((~fg).astype(np.uint8), cv2.DIST_L2, 3)
+            # Over a window around the silhouette, widened to the whole image as soon as a point reads
+            # beyond it: the distances are those of the whole image (ambicap.refine._kernels).
+            distance = DistanceImage(fg)
             samples = observation.foreground[c]
             if len(samples) > self.config.n_coverage:
                 samples = samples[:: int(np.ceil(len(samples) / max(1, self.config.n_coverage)))]
             out.append(_Camera(c, float(cam.K[0, 0]), distance, samples))
+        return out
+
+    def _keypoints(self, state: np.ndarray, observation: Observation) -> list[_Keypoints]:
+        """Per camera with a detection, its keypoints as given or left/right exchanged, whichever fits ``state``."""
+        cfg = self.config
+        dets = observation.cues.get("keypoints2d") or []
+        if cfg.keypoint_weight <= 0 or not dets:
+            return []
+        joints = self.model.joints(state)[0]
+        out = []
+        for c, det in enumerate(dets):
+            if det is None:
+                continue
+            cam = observation.rig[c]
+            xy, w, s = keypoint_arrays(det, cfg.keypoint_min_confidence, cfg.keypoint_scale)
+            uv, depth = cam.project(joints[None], return_depth=True)
+            options = []
+            for perm, penalty in ((np.arange(len(w)), 0.0), (LR_SWAP, cfg.keypoint_swap)):
+                wp = w[perm] * self._present
+                options.append((float(cauchy_cost(uv, depth, xy[perm], wp, s)[0]) + penalty, perm, wp))
+            _, perm, wp = min(options, key=lambda o: o[0])
+            keep = np.flatnonzero(wp > 0)
+            if len(keep):
+                out.append(_Keypoints(c, keep, xy[perm][keep], cfg.keypoint_weight * wp[keep], s))
         return out
 
     def _targets(self, state: np.ndarray, hypotheses: Sequence) -> dict[str, np.ndarray]:
@@ -183,7 +244,13 @@ class LocalRefiner:
 
     # --------------------------------------------------------------- residuals
     def residuals(
-        self, states: np.ndarray, cameras: list[_Camera], observation: Observation, targets: dict, reference: np.ndarray
+        self,
+        states: np.ndarray,
+        cameras: list[_Camera],
+        observation: Observation,
+        targets: dict,
+        reference: np.ndarray,
+        keypoints: Sequence[_Keypoints] = (),
     ) -> np.ndarray:
         """Residuals ``(K, R)`` of a cloud ``(K, D)`` (module docstring); ``reference`` is (D,) or (K, D)."""
         cfg = self.config
@@ -196,42 +263,35 @@ class LocalRefiner:
         ends = org + rot[..., :, 2] * self._length[None, :, None]  # (K, S, 3)
         out = []
         for cam in cameras:
-            cm = observation.rig[cam.index]
-            uv, z = cm.project(world, return_depth=True)
-            d = _bilinear(cam.distance, uv)
-            r = _robust(d * np.abs(z) / (cam.focal * cfg.sigma_silhouette))
-            out.append(r / np.sqrt(world.shape[1]))
+            cp = observation.camera_vector(cam.index)
+            r_sil, r_cov = camera_residuals(
+                cam.distance,
+                cp,
+                world,
+                org,
+                ends,
+                self._r0,
+                self._r1,
+                cam.samples,
+                cfg.sigma_silhouette,
+                cfg.sigma_coverage,
+            )
+            out.append(r_sil)
             if len(cam.samples):
-                out.append(self._coverage(cm, cam, org, ends, np.median(np.abs(z), axis=1)))
+                out.append(r_cov)
+        for kp in keypoints:
+            uv, z = observation.rig[kp.index].project(pose.joints[:, kp.keep], return_depth=True)
+            d = np.where((z > 0)[..., None], (uv - kp.xy) / kp.s, 1e3)  # (K, n, 2)
+            e2 = np.maximum(np.sum(d * d, axis=-1), 1e-12)
+            out.append(d * np.sqrt(kp.w * np.log1p(e2) / e2)[..., None])
         for p, pos in targets.items():
             out.append(_robust((pose.joints[:, KEYPOINT_INDEX[p]] - pos) / cfg.sigma_parts))
         if cfg.floor and self._feet:
-            # The ankle (proximal end of the foot), not the toe: the model's foot is rigid on the
-            # shin, so a toe held above the floor would bend a walking leg instead.
-            z0 = org[:, self._feet, 2] - self._foot_r0
-            out.append(np.minimum(z0, 0.0) / cfg.sigma_floor)
+            out.append(floor_residuals(pose.joints, model.dimensions.ankle_height, cfg.sigma_floor))
         dx = states - reference
         dx[:, self.model.is_circular] = (dx[:, self.model.is_circular] + np.pi) % (2 * np.pi) - np.pi
         out.append(dx / self._sigma_x)
         return np.concatenate([r.reshape(k, -1) for r in out], axis=1)
-
-    def _coverage(self, cm, cam: _Camera, a3: np.ndarray, b3: np.ndarray, depth: np.ndarray) -> np.ndarray:
-        """Distance (in sigma units) from each foreground sample to the nearest projected capsule, ``(K, Ns)``."""
-        a, za = cm.project(a3, return_depth=True)  # (K, S, 2), (K, S)
-        b, zb = cm.project(b3, return_depth=True)
-        ra = self._r0 * cam.focal / np.maximum(za, 1e-3)
-        rb = self._r1 * cam.focal / np.maximum(zb, 1e-3)
-        d = np.empty((a.shape[0], len(cam.samples)))
-        coverage_kernel(
-            np.ascontiguousarray(cam.samples, dtype=np.float64),
-            np.ascontiguousarray(a, dtype=np.float64),
-            np.ascontiguousarray(b, dtype=np.float64),
-            np.ascontiguousarray(ra, dtype=np.float64),
-            np.ascontiguousarray(rb, dtype=np.float64),
-            d,
-        )
-        r = _robust(d * depth[:, None] / (cam.focal * self.config.sigma_coverage))
-        return r / np.sqrt(len(cam.samples))
 
     # ------------------------------------------------------------------ solver
     def refine(self, state: np.ndarray, observation: Observation, hypotheses: Sequence = ()) -> np.ndarray:
@@ -239,12 +299,13 @@ class LocalRefiner:
         cfg = self.config
         x0 = np.asarray(state, float).reshape(-1)
         cameras = self._cameras(observation)
-        if not cameras:
+        keypoints = self._keypoints(x0, observation)
+        if not cameras and not keypoints:
             return x0.copy()
         targets = self._targets(x0, hypotheses)
         x = np.clip(x0, self._lower, self._upper)
         if cfg.leg_restarts and self._legs is not None:
-            x = self._best_start(x, cameras, observation, targets, x0)
+            x = self._best_start(x, cameras, observation, targets, x0, keypoints)
         # The prior holds the start (the estimate, or the restart that beat it).
         reference = x.copy()
 
@@ -254,7 +315,7 @@ class LocalRefiner:
             # Step inwards at an upper bound so that every perturbed state is feasible.
             h = np.where(x + h > self._upper, -h, h)
             cloud = np.vstack([x[None, :], x[None, :] + np.diag(h)])
-            rs = self.residuals(cloud, cameras, observation, targets, reference)
+            rs = self.residuals(cloud, cameras, observation, targets, reference, keypoints)
             return rs[0], ((rs[1:] - rs[:1]) / h[:, None]).T
 
         # Levenberg-Marquardt with Marquardt's diagonal scaling; each trial point is evaluated with
@@ -271,7 +332,10 @@ class LocalRefiner:
             r_new, jac_new = batch(x_new)
             cost_new = float(r_new @ r_new)
             if cost_new < cost:
+                converged = cost_new > (1.0 - cfg.ftol) * cost
                 x, r, jac, cost = x_new, r_new, jac_new, cost_new
+                if converged:
+                    break
                 damping = max(damping / 3.0, 1e-6)
                 if np.all(np.abs(dx) < 1e-4):
                     break
@@ -295,38 +359,30 @@ class LocalRefiner:
         straight[left[-1]] = straight[right[-1]] = 0.1
         return np.clip(np.stack([x, swapped, straight]), self._lower, self._upper)
 
-    def _best_start(self, x, cameras, observation, targets, reference) -> np.ndarray:
+    def _best_start(self, x, cameras, observation, targets, reference, keypoints=()) -> np.ndarray:
         """The start of least cost among :meth:`_leg_starts` (the estimate unless another is clearly cheaper).
 
         The prior term is measured from each start itself, so that the starts compete on the images alone.
         """
         starts = self._leg_starts(x)
         # One cloud; each start is its own reference, so the prior term is zero for all of them.
-        costs = np.sum(self.residuals(starts, cameras, observation, targets, starts) ** 2, axis=1)
+        costs = np.sum(self.residuals(starts, cameras, observation, targets, starts, keypoints) ** 2, axis=1)
         best = int(np.argmin(costs))
         if best != 0 and costs[best] < (1.0 - self.config.restart_margin) * costs[0]:
             return starts[best]
         return x
 
 
+def floor_residuals(joints: np.ndarray, ankle_height: float, sigma: float, margin: float = 0.01) -> np.ndarray:
+    """``min(0, z_a - h_a + margin) / sigma`` for both ankles, ``(K, 2)``: no ankle below its standing height.
+
+    The ankles, not the toes: the model's foot is rigid on the shin, so a toe held above the floor
+    would bend a walking leg instead (as :class:`~ambicap.likelihood.FloorTerm`; the floor is Z = 0).
+    """
+    z = joints[:, [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]], 2] - ankle_height + margin
+    return np.minimum(z, 0.0) / sigma
+
+
 def _robust(r: np.ndarray) -> np.ndarray:
     """Signed square root of the soft-L1 loss, so that sum(_robust(r)**2) = sum(2 (sqrt(1 + r^2) - 1))."""
     return np.sign(r) * np.sqrt(2.0 * (np.sqrt(1.0 + r * r) - 1.0))
-
-
-def _bilinear(image: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """``image`` (H, W) sampled bilinearly at ``uv`` (..., 2), plus the distance (px) of ``uv`` outside the image."""
-    h, w = image.shape
-    u_raw = np.nan_to_num(uv[..., 0], nan=0.0, posinf=1e6, neginf=-1e6)
-    v_raw = np.nan_to_num(uv[..., 1], nan=0.0, posinf=1e6, neginf=-1e6)
-    u = np.clip(u_raw, 0.0, w - 1.001)
-    v = np.clip(v_raw, 0.0, h - 1.001)
-    # Beyond the border the distance keeps growing with the distance to the image.
-    outside = np.hypot(u_raw - u, v_raw - v)
-    u0 = u.astype(np.int64)
-    v0 = v.astype(np.int64)
-    fu = u - u0
-    fv = v - v0
-    top = image[v0, u0] * (1 - fu) + image[v0, u0 + 1] * fu
-    bottom = image[v0 + 1, u0] * (1 - fu) + image[v0 + 1, u0 + 1] * fu
-    return top * (1 - fv) + bottom * fv + outside
