@@ -113,8 +113,11 @@ def _parse_distractors(text: str | None) -> set[str]:
     return items
 
 
-def make_scene(args: argparse.Namespace, out: Path) -> Path:
-    """The scene options -> :func:`ambicap.synth.recipes.scene_from_mocap` (shared by synth and demo)."""
+def make_scene(args: argparse.Namespace, out: Path, appearance=None) -> Path:
+    """The scene options -> :func:`ambicap.synth.recipes.scene_from_mocap` (shared by synth and demo).
+
+    ``appearance``: the subject's :class:`~ambicap.synth.appearance.Appearance` (None: random from ``--seed``).
+    """
     size = _parse_size(args.size)
     distractors = _parse_distractors(args.distractors)
     subject = None if args.subject == "mocap" else _parse_subject(args.subject)
@@ -129,6 +132,7 @@ def make_scene(args: argparse.Namespace, out: Path) -> Path:
         n_cameras=args.cameras,
         size=size,
         subject=subject,
+        appearance=appearance,
         noise_sigma=args.noise,
         blur=0.5 if args.blur else 0.0,
         bayer=args.bayer,
@@ -168,7 +172,7 @@ def _parse_subject(text: str):
     return height
 
 
-def _add_scene_options(p: argparse.ArgumentParser, frames: int) -> None:
+def _add_scene_options(p: argparse.ArgumentParser, frames: int, fps: float = 25.0) -> None:
     g = p.add_argument_group("scene")
     g.add_argument("--motion", metavar="BVH", help="mocap clip driving the subject (default: the shipped walk)")
     g.add_argument("--cameras", type=_count(2), default=2, help="number of cameras, 2 or more (default 2)")
@@ -176,7 +180,7 @@ def _add_scene_options(p: argparse.ArgumentParser, frames: int) -> None:
     g.add_argument(
         "--start", type=_real(0.0), default=0.0, help="start time in the clip after its T-pose, s (default 0)"
     )
-    g.add_argument("--fps", type=_real(0.0, above=True), default=25.0, help="video frame rate (default 25)")
+    g.add_argument("--fps", type=_real(0.0, above=True), default=fps, help=f"video frame rate (default {fps:g})")
     g.add_argument("--size", default="640x480", help="image size WxH (default 640x480)")
     g.add_argument("--model", choices=("full", "upper"), default="full", help="body model fitted to the clip")
     g.add_argument(
@@ -477,12 +481,18 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from ambicap.app import track_files
     from ambicap.io import real_sequence_path
     from ambicap.io.scene import read_joints_csv
+    from ambicap.synth.appearance import Appearance
     from ambicap.viz.scene_sheet import scene_contact_sheet
 
     out = Path(args.out)
     args.motion = None
     print("1/3  rendering a synthetic two-camera scene from the shipped walk clip")
-    scene_dir = make_scene(args, out / "scene")
+    # The outfit is the renderer's default one, not a random draw from --seed: seed 0 drew khaki
+    # trousers of the floor's hue, which the shadow suppression takes for the subject's shadow (the
+    # legs vanish from one camera; MPJPE 235 mm against 112 mm with another outfit, same cameras and
+    # room; docs/experiments.md "Demo scene"). That case is a known limit of the cues, measured
+    # there, not what a first run should show.
+    scene_dir = make_scene(args, out / "scene", appearance=Appearance())
     sheet = scene_contact_sheet(scene_dir, out / "contact_sheet.png", n_times=4)
 
     print("2/3  tracking it (no initialisation given)")
@@ -527,7 +537,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("demo", help="render a synthetic two-camera scene from the shipped clip and a contact sheet")
     p.add_argument("--out", default="ambicap-demo", help="output folder (default ./ambicap-demo)")
-    _add_scene_options(p, frames=100)
+    # 30 fps: the benchmarks' rate, and the shipped walk (3.4 s) then covers the 100 frames without
+    # being played back and forth (at 25 fps it gives 86 and the last 14 frames walk backwards).
+    _add_scene_options(p, frames=100, fps=30.0)
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("synth", help="render a synthetic multi-camera scene with ground truth")
