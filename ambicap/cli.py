@@ -489,9 +489,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print("1/3  rendering a synthetic two-camera scene from the shipped walk clip")
     # The outfit is the renderer's default one, not a random draw from --seed: seed 0 drew khaki
     # trousers of the floor's hue, which the shadow suppression takes for the subject's shadow (the
-    # legs vanish from one camera; MPJPE 235 mm against 112 mm with another outfit, same cameras and
-    # room; docs/experiments.md "Demo scene"). That case is a known limit of the cues, measured
-    # there, not what a first run should show.
+    # legs vanish from one camera; MPJPE 235 mm, 133 mm with only the trousers changed;
+    # docs/experiments.md "Demo scene"). That case is a known limit of the cues, measured there,
+    # not what a first run should show.
     scene_dir = make_scene(args, out / "scene", appearance=Appearance())
     sheet = scene_contact_sheet(scene_dir, out / "contact_sheet.png", n_times=4)
 

@@ -104,6 +104,14 @@ def test_demo_writes_contact_sheet(tmp_path):
     sheet = cv2.imread(str(tmp_path / "demo" / "contact_sheet.png"))
     assert sheet is not None and sheet.shape[0] > 200
     assert "contact sheet" in r.stdout
+    # The demo's scene: 30 fps and the renderer's default outfit, whatever the seed (see _cmd_demo).
+    import json
+
+    from ambicap.synth.appearance import Appearance
+
+    meta = json.loads((tmp_path / "demo" / "scene" / "scene.json").read_text())
+    assert meta["fps"] == 30.0
+    assert meta["appearance"]["trousers"] == list(Appearance().trousers)
 
 
 def test_library_errors_are_mapped_to_the_option(tmp_path, capsys):
