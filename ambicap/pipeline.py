@@ -264,7 +264,9 @@ class Pipeline:
     def _apply_estimate(self, estimator: SizeEstimator, frames: str, kp_size: KeypointSize | None = None) -> None:
         floor = estimator.floor_estimate()
         if floor is not None and abs(floor) > estimator.params.floor_warn_m:
-            log.warning(
+            # Only a warning when the floor term is used: the estimate reads centimetres to decimetres
+            # off on fragmented silhouettes (the real sequence: -0.72 m from cam01+cam02).
+            (log.warning if self.config.floor else log.info)(
                 "the floor: the silhouettes' lowest points are at Z = %.2f m, far from the calibration's Z = 0 "
                 "(is Z up, with the origin on the floor?); the floor term (TrackerConfig.floor) assumes Z = 0",
                 floor,
