@@ -296,6 +296,14 @@ def test_pipeline_warns_of_a_floor_far_from_z0(short_scene, caplog):
     est = SizeEstimator(tops=[1.5] * 5, head_heights=[1.4] * 5, bottoms=[-1.0] * 5)
     with caplog.at_level("WARNING", logger="ambicap"):
         pipe._apply_estimate(est, "test frames")
+    assert "Z = -1.00 m" not in caplog.text  # the floor term is off: no warning, only an info line
+    inp, reopen = open_for_tracking(scene=short_scene)
+    try:
+        pipe = Pipeline.from_inputs(inp, TrackerConfig(floor=True), reopen=reopen, size_frames=8)
+    finally:
+        inp.close()
+    with caplog.at_level("WARNING", logger="ambicap"):
+        pipe._apply_estimate(est, "test frames")
     assert "Z = -1.00 m" in caplog.text
 
 
