@@ -173,11 +173,22 @@ def _classify(frame, wb, bg, gain, inv_sigma, lut, tau_cd, tau_d, alpha_lo, alph
 
 
 @njit(cache=True, fastmath=True)
-def _update(frame, wb, bg, var, inv_sigma, keep, rate, var_min, row0, row_step):
+def _update(frame, wb, bg, var, inv_sigma, keep, rate, var_min, row0, row_step, scale, rescale):
+    # One pass over the model: the drift rescale ``bg *= scale`` (every pixel, when ``rescale``)
+    # and the running average (rows ``row0::row_step`` away from the person). Fusing the two reads
+    # the 3.7 MB float32 model once instead of twice (the numpy rescale alone was ~40 % of "update").
     H, W = frame.shape[0], frame.shape[1]
-    for v in range(row0, H, row_step):
+    s0, s1, s2 = scale[0], scale[1], scale[2]
+    for v in range(H):
+        learn = v >= row0 and (v - row0) % row_step == 0
+        if not learn and not rescale:
+            continue
         for u in range(W):
-            if keep[v, u] != 0:
+            if rescale:
+                bg[v, u, 0] *= s0
+                bg[v, u, 1] *= s1
+                bg[v, u, 2] *= s2
+            if not learn or keep[v, u] != 0:
                 continue
             acc = 0.0
             for c in range(3):
@@ -481,8 +492,8 @@ class BackgroundModel:
             return
         r = self.params.rate if rate is None else float(rate)
         # Fold the global drift into the model first, so it is not learned pixel by pixel.
-        if np.any(np.abs(self.gain - 1.0) > 0.01):
-            self.bg *= (1.0 - r) + r * self.gain
+        rescale = bool(np.any(np.abs(self.gain - 1.0) > 0.01))
+        scale = ((1.0 - r) + r * self.gain).astype(np.float32)
         # Half the rows per frame, alternating: the model changes slowly anyway, and it halves the cost.
         self._frames_seen += 1
         _update(
@@ -496,5 +507,7 @@ class BackgroundModel:
             np.float32(self.params.sigma_min**2),
             self._frames_seen % 2,
             2,
+            scale,
+            rescale,
         )
         self._prev_person = person
