@@ -173,35 +173,32 @@ def _classify(frame, wb, bg, gain, inv_sigma, lut, tau_cd, tau_d, alpha_lo, alph
 
 
 @njit(cache=True, fastmath=True)
-def _update(frame, wb, bg, var, inv_sigma, keep, rate, var_min, row0, row_step, scale, rescale):
-    # One pass over the model: the drift rescale ``bg *= scale`` (every pixel, when ``rescale``)
-    # and the running average (rows ``row0::row_step`` away from the person). Fusing the two reads
-    # the 3.7 MB float32 model once instead of twice (the numpy rescale alone was ~40 % of "update").
+def _update(frame, wb, bg, var, inv_sigma, keep, rate, var_min, row0, row_step, mult):
+    # The model is ``bg * mult`` (``mult``: the per-channel drift gains not yet folded in, see
+    # BackgroundModel.bg), so the running average works on the true colour ``bg * mult`` and
+    # stores back ``bg += rate d / mult``. All float32 (the model's own precision): float64
+    # intermediates made this kernel twice as slow for differences of 1e-5 DN.
     H, W = frame.shape[0], frame.shape[1]
-    s0, s1, s2 = scale[0], scale[1], scale[2]
-    for v in range(H):
-        learn = v >= row0 and (v - row0) % row_step == 0
-        if not learn and not rescale:
-            continue
+    one = np.float32(1.0)
+    third = np.float32(1.0 / 3.0)
+    cap = np.float32(255.0)
+    m0, m1, m2 = mult[0], mult[1], mult[2]
+    r0, r1, r2 = rate / m0, rate / m1, rate / m2
+    w0, w1, w2 = wb[0], wb[1], wb[2]
+    keep_rate = one - rate
+    for v in range(row0, H, row_step):
         for u in range(W):
-            if rescale:
-                bg[v, u, 0] *= s0
-                bg[v, u, 1] *= s1
-                bg[v, u, 2] *= s2
-            if not learn or keep[v, u] != 0:
+            if keep[v, u] != 0:
                 continue
-            acc = 0.0
-            for c in range(3):
-                x = frame[v, u, c] * wb[c]
-                if x > 255.0:
-                    x = 255.0
-                d = x - bg[v, u, c]
-                bg[v, u, c] += rate * d
-                acc += d * d
-            nv = (1.0 - rate) * var[v, u] + rate * acc / 3.0
-            nv = nv if nv > var_min else var_min
+            d0 = min(np.float32(frame[v, u, 0]) * w0, cap) - bg[v, u, 0] * m0
+            d1 = min(np.float32(frame[v, u, 1]) * w1, cap) - bg[v, u, 1] * m1
+            d2 = min(np.float32(frame[v, u, 2]) * w2, cap) - bg[v, u, 2] * m2
+            bg[v, u, 0] += r0 * d0
+            bg[v, u, 1] += r1 * d1
+            bg[v, u, 2] += r2 * d2
+            nv = max(keep_rate * var[v, u] + rate * (d0 * d0 + d1 * d1 + d2 * d2) * third, var_min)
             var[v, u] = nv
-            inv_sigma[v, u] = 1.0 / np.sqrt(nv)
+            inv_sigma[v, u] = one / np.sqrt(nv)
 
 
 def shadow_texture_check(frame, bg, fg, noise: float, ncc_min: float, win: int = 4, keep: bool = False) -> None:
@@ -303,7 +300,7 @@ def clean_mask(mask: np.ndarray, min_area: int, open_k: int = 3, close_k: int = 
             small[0] = True
             if small[1:].any():
                 keep = (~small).astype(np.uint8) * 255
-                mask = keep[lab]
+                mask = np.take(keep, lab)  # a third faster than keep[lab]
             st = stats[~small]
             if len(st):
                 bbox = (
@@ -336,7 +333,9 @@ class BackgroundModel:
         self.size = (int(size[0]), int(size[1]))
         self.params = params or BackgroundParams()
         w, h = self.size
-        self.bg = np.zeros((h, w, 3), np.float32)
+        self._bg = np.zeros((h, w, 3), np.float32)
+        # Drift gains not yet multiplied into ``_bg`` (see :attr:`bg`).
+        self._mult = np.ones(3, np.float32)
         self.var = np.full((h, w), self.params.sigma_min**2, np.float32)
         self.inv_sigma = 1.0 / np.sqrt(self.var)
         self.ready = False
@@ -344,6 +343,25 @@ class BackgroundModel:
         self._prev_person: np.ndarray | None = None
         self._boot: list[np.ndarray] = []
         self.gain = np.ones(3, np.float32)
+
+    @property
+    def bg(self) -> np.ndarray:
+        """(H, W, 3) float32 background colour (white-balanced BGR).
+
+        The per-frame drift rescale ``E <- E ((1 - rho) + rho g)`` is kept as a per-channel
+        multiplier and folded into the array only when it is read from outside the per-frame path
+        (or drifts far from 1): rescaling the whole 640x480 model every frame was the largest part
+        of the update stage.
+        """
+        if np.any(self._mult != 1.0):
+            self._bg *= self._mult
+            self._mult = np.ones(3, np.float32)
+        return self._bg
+
+    @bg.setter
+    def bg(self, value: np.ndarray) -> None:
+        self._bg = np.ascontiguousarray(value, np.float32)
+        self._mult = np.ones(3, np.float32)
 
     # ------------------------------------------------------------ init
     def initialise(self, frames, exclude=None, sigma: float | None = None) -> None:
@@ -424,7 +442,7 @@ class BackgroundModel:
     def _drift_gains(self, frame: np.ndarray, wb: np.ndarray) -> np.ndarray:
         step = 12
         f = frame[::step, ::step].reshape(-1, 3).astype(np.float32) * wb
-        e = self.bg[::step, ::step].reshape(-1, 3)
+        e = self._bg[::step, ::step].reshape(-1, 3) * self._mult
         ok = (e.min(axis=1) > 30) & (f.max(axis=1) < 250)
         if self._prev_person is not None:
             ok &= self._prev_person[::step, ::step].ravel() == 0
@@ -459,8 +477,8 @@ class BackgroundModel:
         _classify(
             frame,
             wb.astype(np.float32),
-            self.bg,
-            self.gain,
+            self._bg,
+            (self.gain * self._mult).astype(np.float32),
             self.inv_sigma,
             lut,
             p.tau_cd,
@@ -492,14 +510,16 @@ class BackgroundModel:
             return
         r = self.params.rate if rate is None else float(rate)
         # Fold the global drift into the model first, so it is not learned pixel by pixel.
-        rescale = bool(np.any(np.abs(self.gain - 1.0) > 0.01))
-        scale = ((1.0 - r) + r * self.gain).astype(np.float32)
+        if np.any(np.abs(self.gain - 1.0) > 0.01):
+            self._mult = (self._mult * ((1.0 - r) + r * self.gain)).astype(np.float32)
+            if np.any(np.abs(self._mult - 1.0) > 0.1):
+                _ = self.bg  # fold in now and then, so storage and multiplier stay well scaled
         # Half the rows per frame, alternating: the model changes slowly anyway, and it halves the cost.
         self._frames_seen += 1
         _update(
             frame,
             wb.astype(np.float32),
-            self.bg,
+            self._bg,
             self.var,
             self.inv_sigma,
             person,
@@ -507,7 +527,6 @@ class BackgroundModel:
             np.float32(self.params.sigma_min**2),
             self._frames_seen % 2,
             2,
-            scale,
-            rescale,
+            self._mult,
         )
         self._prev_person = person
