@@ -126,33 +126,35 @@ class BackgroundParams:
 # region and fight OpenCV's own pool on small machines (3x slower on 2 cores).
 @njit(cache=True, fastmath=True)
 def _classify(frame, wb, bg, gain, inv_sigma, lut, tau_cd, tau_d, alpha_lo, alpha_hi, e_min, fg, skin):
+    # float32 throughout (thresholds cast once): float64 intermediates cost a third of the time.
     H, W = frame.shape[0], frame.shape[1]
-    tcd2 = tau_cd * tau_cd
-    td2 = tau_d * tau_d
-    emin2 = e_min * e_min
+    f32 = np.float32
+    tcd2 = f32(tau_cd * tau_cd)
+    td2 = f32(tau_d * tau_d)
+    emin2 = f32(e_min * e_min)
+    a_lo = f32(alpha_lo)
+    a_hi = f32(alpha_hi)
+    one = f32(1.0)
+    cap = f32(255.0)
+    w0, w1, w2 = wb[0], wb[1], wb[2]
+    g0, g1, g2 = gain[0], gain[1], gain[2]
     for v in range(H):
         for u in range(W):
-            i0 = frame[v, u, 0] * wb[0]
-            i1 = frame[v, u, 1] * wb[1]
-            i2 = frame[v, u, 2] * wb[2]
-            if i0 > 255.0:
-                i0 = 255.0
-            if i1 > 255.0:
-                i1 = 255.0
-            if i2 > 255.0:
-                i2 = 255.0
-            e0 = bg[v, u, 0] * gain[0]
-            e1 = bg[v, u, 1] * gain[1]
-            e2 = bg[v, u, 2] * gain[2]
+            i0 = min(f32(frame[v, u, 0]) * w0, cap)
+            i1 = min(f32(frame[v, u, 1]) * w1, cap)
+            i2 = min(f32(frame[v, u, 2]) * w2, cap)
+            e0 = bg[v, u, 0] * g0
+            e1 = bg[v, u, 1] * g1
+            e2 = bg[v, u, 2] * g2
             s2 = inv_sigma[v, u] * inv_sigma[v, u]
             d0 = i0 - e0
             d1 = i1 - e1
             d2 = i2 - e2
             dd = (d0 * d0 + d1 * d1 + d2 * d2) * s2
-            ee = e0 * e0 + e1 * e1 + e2 * e2
             f = False
             shadow = False
             if dd > tcd2:
+                ee = e0 * e0 + e1 * e1 + e2 * e2
                 if ee < emin2:
                     f = dd > td2
                 else:
@@ -163,13 +165,17 @@ def _classify(frame, wb, bg, gain, inv_sigma, lut, tau_cd, tau_d, alpha_lo, alph
                     cd = (c0 * c0 + c1 * c1 + c2 * c2) * s2
                     if cd > tcd2:
                         f = True
-                    elif (a < alpha_lo or a > alpha_hi) and dd > td2:
+                    elif (a < a_lo or a > a_hi) and dd > td2:
                         f = True
-                    elif a < 1.0 and dd > td2:
+                    elif a < one and dd > td2:
                         shadow = True
-            fg[v, u] = 255 if f else (1 if shadow else 0)
-            q = ((np.int32(i0) >> 3) << 10) | ((np.int32(i1) >> 3) << 5) | (np.int32(i2) >> 3)
-            skin[v, u] = lut[q] if f else 0
+            if f:
+                fg[v, u] = 255
+                q = ((np.int32(i0) >> 3) << 10) | ((np.int32(i1) >> 3) << 5) | (np.int32(i2) >> 3)
+                skin[v, u] = lut[q]
+            else:
+                fg[v, u] = 1 if shadow else 0
+                skin[v, u] = 0
 
 
 @njit(cache=True, fastmath=True)
