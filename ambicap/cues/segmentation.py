@@ -180,6 +180,19 @@ def repair_burn_in(bg: np.ndarray, burned: np.ndarray, radius: int = 5) -> np.nd
     return out
 
 
+def _dilate_near(mask: np.ndarray, ker: np.ndarray) -> np.ndarray:
+    """``cv2.dilate(mask, ker)`` computed only over the mask's bounding box grown by the kernel (same result)."""
+    x, y, w, h = cv2.boundingRect(mask)
+    out = np.zeros_like(mask)
+    if w == 0 or h == 0:
+        return out
+    ry, rx = ker.shape[0] // 2, ker.shape[1] // 2
+    H, W = mask.shape
+    x0, y0, x1, y1 = max(0, x - rx), max(0, y - ry), min(W, x + w + rx), min(H, y + h + ry)
+    out[y0:y1, x0:x1] = cv2.dilate(mask[y0:y1, x0:x1], ker)
+    return out
+
+
 def protected_region(
     fg: np.ndarray, frame: np.ndarray, prev: np.ndarray | None, margin_px: int, far_px: float, still_dn: float = 12.0
 ) -> np.ndarray:
@@ -194,10 +207,10 @@ def protected_region(
     k = max(3, int(margin_px) | 1)
     ker = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     if prev is None or not fg.any():
-        return cv2.dilate(fg, ker)
+        return _dilate_near(fg, ker)
     n, lab, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
     if n <= 2:
-        return cv2.dilate(fg, ker)
+        return _dilate_near(fg, ker)
     big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     x, y, w, h = (int(v) for v in stats[big, :4])
     f = int(far_px)
@@ -207,13 +220,13 @@ def protected_region(
     far = (ex < x0) | (sx > x1) | (ey < y0) | (sy > y1)
     far[0] = False
     if not far.any():
-        return cv2.dilate(fg, ker)
+        return _dilate_near(fg, ker)
     near = fg.copy()
     far_px_mask = far[lab]
     near[far_px_mask] = 0
     moving = cv2.absdiff(frame, prev).max(axis=-1) > still_dn
     near[far_px_mask & moving] = 255
-    return cv2.dilate(near, ker)
+    return _dilate_near(near, ker)
 
 
 def repair_learned_background(bgm, foregrounds, frames, lut, m2px: float, ratio_min: float | None = None) -> int:
