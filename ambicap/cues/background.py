@@ -32,7 +32,8 @@ lies around the feet.
 
 *Slow lighting drift* is absorbed in two ways: per frame, global per-channel
 gains ``g_c = median(I_c / E_c)`` over a sparse grid of pixels that were
-background in the previous frame rescale ``E``; and ``E`` and ``sigma^2``
+background in the previous frame rescale ``E`` (kept as a per-channel multiplier
+of the stored model, folded in only when the model is read: :attr:`BackgroundModel.bg`); and ``E`` and ``sigma^2``
 follow the frame with a running average (rate ``rho``) where the pixel is
 far from the person (outside the dilated silhouette), so the person never
 burns into the model:
