@@ -11,7 +11,15 @@ import pytest
 
 from ambicap.body import KEYPOINT_INDEX
 from ambicap.cameras import Camera, load_calibration
-from ambicap.cues import CueConfig, CueExtractor, SkinModel, camera_for_footage, masked_median, working_size
+from ambicap.cues import (
+    CueConfig,
+    CueExtractor,
+    SkinModel,
+    camera_for_footage,
+    clean_mask,
+    masked_median,
+    working_size,
+)
 from ambicap.cues.preprocess import demosaic, rig_for_footage
 
 REAL = Path(__file__).resolve().parent / "data" / "real"
@@ -87,6 +95,33 @@ def test_masked_median_ignores_excluded_samples():
     excl[:5, 2:5, 3:6] = True
     assert np.all(np.median(stack, axis=0)[2:5, 3:6] == 255)
     assert np.array_equal(masked_median(stack, excl).astype(np.uint8), bg)
+
+
+def _clean_mask_full_frame(mask, min_area, open_k=3, close_k=5):
+    """Reference clean-up over the whole frame (the definition ``clean_mask`` computes on a crop)."""
+    m = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, (open_k, open_k)))
+    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_k, close_k)))
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    keep = stats[:, cv2.CC_STAT_AREA] >= min_area
+    keep[0] = False
+    out = np.where(keep[lab], 255, 0).astype(np.uint8)
+    if not keep.any():
+        return out, None
+    st = stats[keep]
+    return out, (st[:, 0].min(), st[:, 1].min(), (st[:, 0] + st[:, 2]).max(), (st[:, 1] + st[:, 3]).max())
+
+
+def test_clean_mask_on_its_crop_equals_the_whole_frame_definition():
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        h, w = (int(v) for v in rng.integers(20, 160, 2))
+        m = ((rng.random((h, w)) < rng.choice([0.0, 0.02, 0.3])) * 255).astype(np.uint8)
+        x, y = int(rng.integers(0, w)), int(rng.integers(0, h))
+        m[y : y + int(rng.integers(0, 50)), x : x + int(rng.integers(0, 50))] = 255  # a body, maybe at an edge
+        got, bbox = clean_mask(m, 20, return_bbox=True)
+        ref, rbox = _clean_mask_full_frame(m, 20)
+        assert np.array_equal(got, ref)
+        assert bbox == (None if rbox is None else tuple(int(v) for v in rbox))
 
 
 def test_demosaic_round_trip():

@@ -286,40 +286,56 @@ def masked_median(stack: np.ndarray, exclude: np.ndarray | None = None) -> np.nd
 def clean_mask(mask: np.ndarray, min_area: int, open_k: int = 3, close_k: int = 5, return_bbox: bool = False):
     """Opening, closing and small-component removal of a 0/255 uint8 mask.
 
+    The closing and the component labelling run on the opened mask's bounding box grown by
+    ``close_k`` (the same result: the dilation is zero beyond ``close_k / 2`` of the foreground,
+    so the erosion is too, and every component lies inside); the opening, which removes the
+    speckle spread over the whole frame, runs on the whole frame.
+
     Returns
     -------
     mask : (H, W) uint8 0/255.
     bbox : (x0, y0, x1, y1) of what is left (x1, y1 exclusive), or None when empty; only with ``return_bbox``.
     """
-    bbox = None
     if open_k > 1:
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, (open_k, open_k)))
+    x, y, w, h = cv2.boundingRect(mask)
+    if w == 0 or h == 0:
+        mask = np.zeros_like(mask)
+        return (mask, None) if return_bbox else mask
+    H, W = mask.shape
+    pad = max(close_k, 1)
+    x0, y0, x1, y1 = max(0, x - pad), max(0, y - pad), min(W, x + w + pad), min(H, y + h + pad)
+    sub = np.ascontiguousarray(mask[y0:y1, x0:x1])
     if close_k > 1:
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_k, close_k)))
+        sub = cv2.morphologyEx(sub, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_k, close_k)))
+    bbox = None
     if min_area > 1:
         try:
             # 16-bit labels are three times faster; a mask with more than 65535 pieces is noise anyway.
-            n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_16U)
+            n, lab, stats, _ = cv2.connectedComponentsWithStats(sub, connectivity=8, ltype=cv2.CV_16U)
         except cv2.error:
-            n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+            n, lab, stats, _ = cv2.connectedComponentsWithStats(sub, connectivity=8)
         if n > 1:
             small = stats[:, cv2.CC_STAT_AREA] < min_area
             small[0] = True
             if small[1:].any():
                 keep = (~small).astype(np.uint8) * 255
-                mask = np.take(keep, lab)  # a third faster than keep[lab]
+                sub = np.take(keep, lab)  # a third faster than keep[lab]
             st = stats[~small]
             if len(st):
                 bbox = (
-                    int(st[:, 0].min()),
-                    int(st[:, 1].min()),
-                    int((st[:, 0] + st[:, 2]).max()),
-                    int((st[:, 1] + st[:, 3]).max()),
+                    x0 + int(st[:, 0].min()),
+                    y0 + int(st[:, 1].min()),
+                    x0 + int((st[:, 0] + st[:, 2]).max()),
+                    y0 + int((st[:, 1] + st[:, 3]).max()),
                 )
-    elif return_bbox and mask.any():
-        ys, xs = np.nonzero(mask)
-        bbox = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
-    return (mask, bbox) if return_bbox else mask
+    elif return_bbox:
+        bx, by, bw, bh = cv2.boundingRect(sub)
+        if bw > 0:
+            bbox = (x0 + bx, y0 + by, x0 + bx + bw, y0 + by + bh)
+    out = np.zeros_like(mask)
+    out[y0:y1, x0:x1] = sub
+    return (out, bbox) if return_bbox else out
 
 
 class BackgroundModel:
