@@ -32,7 +32,8 @@ lies around the feet.
 
 *Slow lighting drift* is absorbed in two ways: per frame, global per-channel
 gains ``g_c = median(I_c / E_c)`` over a sparse grid of pixels that were
-background in the previous frame rescale ``E``; and ``E`` and ``sigma^2``
+background in the previous frame rescale ``E`` (kept as a per-channel multiplier
+of the stored model, folded in only when the model is read: :attr:`BackgroundModel.bg`); and ``E`` and ``sigma^2``
 follow the frame with a running average (rate ``rho``) where the pixel is
 far from the person (outside the dilated silhouette), so the person never
 burns into the model:
@@ -126,33 +127,35 @@ class BackgroundParams:
 # region and fight OpenCV's own pool on small machines (3x slower on 2 cores).
 @njit(cache=True, fastmath=True)
 def _classify(frame, wb, bg, gain, inv_sigma, lut, tau_cd, tau_d, alpha_lo, alpha_hi, e_min, fg, skin):
+    # float32 throughout (thresholds cast once): float64 intermediates cost a third of the time.
     H, W = frame.shape[0], frame.shape[1]
-    tcd2 = tau_cd * tau_cd
-    td2 = tau_d * tau_d
-    emin2 = e_min * e_min
+    f32 = np.float32
+    tcd2 = f32(tau_cd * tau_cd)
+    td2 = f32(tau_d * tau_d)
+    emin2 = f32(e_min * e_min)
+    a_lo = f32(alpha_lo)
+    a_hi = f32(alpha_hi)
+    one = f32(1.0)
+    cap = f32(255.0)
+    w0, w1, w2 = wb[0], wb[1], wb[2]
+    g0, g1, g2 = gain[0], gain[1], gain[2]
     for v in range(H):
         for u in range(W):
-            i0 = frame[v, u, 0] * wb[0]
-            i1 = frame[v, u, 1] * wb[1]
-            i2 = frame[v, u, 2] * wb[2]
-            if i0 > 255.0:
-                i0 = 255.0
-            if i1 > 255.0:
-                i1 = 255.0
-            if i2 > 255.0:
-                i2 = 255.0
-            e0 = bg[v, u, 0] * gain[0]
-            e1 = bg[v, u, 1] * gain[1]
-            e2 = bg[v, u, 2] * gain[2]
+            i0 = min(f32(frame[v, u, 0]) * w0, cap)
+            i1 = min(f32(frame[v, u, 1]) * w1, cap)
+            i2 = min(f32(frame[v, u, 2]) * w2, cap)
+            e0 = bg[v, u, 0] * g0
+            e1 = bg[v, u, 1] * g1
+            e2 = bg[v, u, 2] * g2
             s2 = inv_sigma[v, u] * inv_sigma[v, u]
             d0 = i0 - e0
             d1 = i1 - e1
             d2 = i2 - e2
             dd = (d0 * d0 + d1 * d1 + d2 * d2) * s2
-            ee = e0 * e0 + e1 * e1 + e2 * e2
             f = False
             shadow = False
             if dd > tcd2:
+                ee = e0 * e0 + e1 * e1 + e2 * e2
                 if ee < emin2:
                     f = dd > td2
                 else:
@@ -163,34 +166,46 @@ def _classify(frame, wb, bg, gain, inv_sigma, lut, tau_cd, tau_d, alpha_lo, alph
                     cd = (c0 * c0 + c1 * c1 + c2 * c2) * s2
                     if cd > tcd2:
                         f = True
-                    elif (a < alpha_lo or a > alpha_hi) and dd > td2:
+                    elif (a < a_lo or a > a_hi) and dd > td2:
                         f = True
-                    elif a < 1.0 and dd > td2:
+                    elif a < one and dd > td2:
                         shadow = True
-            fg[v, u] = 255 if f else (1 if shadow else 0)
-            q = ((np.int32(i0) >> 3) << 10) | ((np.int32(i1) >> 3) << 5) | (np.int32(i2) >> 3)
-            skin[v, u] = lut[q] if f else 0
+            if f:
+                fg[v, u] = 255
+                q = ((np.int32(i0) >> 3) << 10) | ((np.int32(i1) >> 3) << 5) | (np.int32(i2) >> 3)
+                skin[v, u] = lut[q]
+            else:
+                fg[v, u] = 1 if shadow else 0
+                skin[v, u] = 0
 
 
 @njit(cache=True, fastmath=True)
-def _update(frame, wb, bg, var, inv_sigma, keep, rate, var_min, row0, row_step):
+def _update(frame, wb, bg, var, inv_sigma, keep, rate, var_min, row0, row_step, mult):
+    # The model is ``bg * mult`` (``mult``: the per-channel drift gains not yet folded in, see
+    # BackgroundModel.bg), so the running average works on the true colour ``bg * mult`` and
+    # stores back ``bg += rate d / mult``. All float32 (the model's own precision): float64
+    # intermediates made this kernel twice as slow for differences of 1e-5 DN.
     H, W = frame.shape[0], frame.shape[1]
+    one = np.float32(1.0)
+    third = np.float32(1.0 / 3.0)
+    cap = np.float32(255.0)
+    m0, m1, m2 = mult[0], mult[1], mult[2]
+    r0, r1, r2 = rate / m0, rate / m1, rate / m2
+    w0, w1, w2 = wb[0], wb[1], wb[2]
+    keep_rate = one - rate
     for v in range(row0, H, row_step):
         for u in range(W):
             if keep[v, u] != 0:
                 continue
-            acc = 0.0
-            for c in range(3):
-                x = frame[v, u, c] * wb[c]
-                if x > 255.0:
-                    x = 255.0
-                d = x - bg[v, u, c]
-                bg[v, u, c] += rate * d
-                acc += d * d
-            nv = (1.0 - rate) * var[v, u] + rate * acc / 3.0
-            nv = nv if nv > var_min else var_min
+            d0 = min(np.float32(frame[v, u, 0]) * w0, cap) - bg[v, u, 0] * m0
+            d1 = min(np.float32(frame[v, u, 1]) * w1, cap) - bg[v, u, 1] * m1
+            d2 = min(np.float32(frame[v, u, 2]) * w2, cap) - bg[v, u, 2] * m2
+            bg[v, u, 0] += r0 * d0
+            bg[v, u, 1] += r1 * d1
+            bg[v, u, 2] += r2 * d2
+            nv = max(keep_rate * var[v, u] + rate * (d0 * d0 + d1 * d1 + d2 * d2) * third, var_min)
             var[v, u] = nv
-            inv_sigma[v, u] = 1.0 / np.sqrt(nv)
+            inv_sigma[v, u] = one / np.sqrt(nv)
 
 
 def shadow_texture_check(frame, bg, fg, noise: float, ncc_min: float, win: int = 4, keep: bool = False) -> None:
@@ -271,40 +286,56 @@ def masked_median(stack: np.ndarray, exclude: np.ndarray | None = None) -> np.nd
 def clean_mask(mask: np.ndarray, min_area: int, open_k: int = 3, close_k: int = 5, return_bbox: bool = False):
     """Opening, closing and small-component removal of a 0/255 uint8 mask.
 
+    The closing and the component labelling run on the opened mask's bounding box grown by
+    ``close_k`` (the same result: the dilation is zero beyond ``close_k / 2`` of the foreground,
+    so the erosion is too, and every component lies inside); the opening, which removes the
+    speckle spread over the whole frame, runs on the whole frame.
+
     Returns
     -------
     mask : (H, W) uint8 0/255.
     bbox : (x0, y0, x1, y1) of what is left (x1, y1 exclusive), or None when empty; only with ``return_bbox``.
     """
-    bbox = None
     if open_k > 1:
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_RECT, (open_k, open_k)))
+    x, y, w, h = cv2.boundingRect(mask)
+    if w == 0 or h == 0:
+        mask = np.zeros_like(mask)
+        return (mask, None) if return_bbox else mask
+    H, W = mask.shape
+    pad = max(close_k, 1)
+    x0, y0, x1, y1 = max(0, x - pad), max(0, y - pad), min(W, x + w + pad), min(H, y + h + pad)
+    sub = np.ascontiguousarray(mask[y0:y1, x0:x1])
     if close_k > 1:
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_k, close_k)))
+        sub = cv2.morphologyEx(sub, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_k, close_k)))
+    bbox = None
     if min_area > 1:
         try:
             # 16-bit labels are three times faster; a mask with more than 65535 pieces is noise anyway.
-            n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_16U)
+            n, lab, stats, _ = cv2.connectedComponentsWithStats(sub, connectivity=8, ltype=cv2.CV_16U)
         except cv2.error:
-            n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+            n, lab, stats, _ = cv2.connectedComponentsWithStats(sub, connectivity=8)
         if n > 1:
             small = stats[:, cv2.CC_STAT_AREA] < min_area
             small[0] = True
             if small[1:].any():
                 keep = (~small).astype(np.uint8) * 255
-                mask = keep[lab]
+                sub = np.take(keep, lab)  # a third faster than keep[lab]
             st = stats[~small]
             if len(st):
                 bbox = (
-                    int(st[:, 0].min()),
-                    int(st[:, 1].min()),
-                    int((st[:, 0] + st[:, 2]).max()),
-                    int((st[:, 1] + st[:, 3]).max()),
+                    x0 + int(st[:, 0].min()),
+                    y0 + int(st[:, 1].min()),
+                    x0 + int((st[:, 0] + st[:, 2]).max()),
+                    y0 + int((st[:, 1] + st[:, 3]).max()),
                 )
-    elif return_bbox and mask.any():
-        ys, xs = np.nonzero(mask)
-        bbox = (int(xs.min()), int(ys.min()), int(xs.max()) + 1, int(ys.max()) + 1)
-    return (mask, bbox) if return_bbox else mask
+    elif return_bbox:
+        bx, by, bw, bh = cv2.boundingRect(sub)
+        if bw > 0:
+            bbox = (x0 + bx, y0 + by, x0 + bx + bw, y0 + by + bh)
+    out = np.zeros_like(mask)
+    out[y0:y1, x0:x1] = sub
+    return (out, bbox) if return_bbox else out
 
 
 class BackgroundModel:
@@ -325,7 +356,9 @@ class BackgroundModel:
         self.size = (int(size[0]), int(size[1]))
         self.params = params or BackgroundParams()
         w, h = self.size
-        self.bg = np.zeros((h, w, 3), np.float32)
+        self._bg = np.zeros((h, w, 3), np.float32)
+        # Drift gains not yet multiplied into ``_bg`` (see :attr:`bg`).
+        self._mult = np.ones(3, np.float32)
         self.var = np.full((h, w), self.params.sigma_min**2, np.float32)
         self.inv_sigma = 1.0 / np.sqrt(self.var)
         self.ready = False
@@ -333,6 +366,25 @@ class BackgroundModel:
         self._prev_person: np.ndarray | None = None
         self._boot: list[np.ndarray] = []
         self.gain = np.ones(3, np.float32)
+
+    @property
+    def bg(self) -> np.ndarray:
+        """(H, W, 3) float32 background colour (white-balanced BGR).
+
+        The per-frame drift rescale ``E <- E ((1 - rho) + rho g)`` is kept as a per-channel
+        multiplier and folded into the array only when it is read from outside the per-frame path
+        (or drifts far from 1): rescaling the whole 640x480 model every frame was the largest part
+        of the update stage.
+        """
+        if np.any(self._mult != 1.0):
+            self._bg *= self._mult
+            self._mult = np.ones(3, np.float32)
+        return self._bg
+
+    @bg.setter
+    def bg(self, value: np.ndarray) -> None:
+        self._bg = np.ascontiguousarray(value, np.float32)
+        self._mult = np.ones(3, np.float32)
 
     # ------------------------------------------------------------ init
     def initialise(self, frames, exclude=None, sigma: float | None = None) -> None:
@@ -413,7 +465,7 @@ class BackgroundModel:
     def _drift_gains(self, frame: np.ndarray, wb: np.ndarray) -> np.ndarray:
         step = 12
         f = frame[::step, ::step].reshape(-1, 3).astype(np.float32) * wb
-        e = self.bg[::step, ::step].reshape(-1, 3)
+        e = self._bg[::step, ::step].reshape(-1, 3) * self._mult
         ok = (e.min(axis=1) > 30) & (f.max(axis=1) < 250)
         if self._prev_person is not None:
             ok &= self._prev_person[::step, ::step].ravel() == 0
@@ -448,8 +500,8 @@ class BackgroundModel:
         _classify(
             frame,
             wb.astype(np.float32),
-            self.bg,
-            self.gain,
+            self._bg,
+            (self.gain * self._mult).astype(np.float32),
             self.inv_sigma,
             lut,
             p.tau_cd,
@@ -482,13 +534,15 @@ class BackgroundModel:
         r = self.params.rate if rate is None else float(rate)
         # Fold the global drift into the model first, so it is not learned pixel by pixel.
         if np.any(np.abs(self.gain - 1.0) > 0.01):
-            self.bg *= (1.0 - r) + r * self.gain
+            self._mult = (self._mult * ((1.0 - r) + r * self.gain)).astype(np.float32)
+            if np.any(np.abs(self._mult - 1.0) > 0.1):
+                _ = self.bg  # fold in now and then, so storage and multiplier stay well scaled
         # Half the rows per frame, alternating: the model changes slowly anyway, and it halves the cost.
         self._frames_seen += 1
         _update(
             frame,
             wb.astype(np.float32),
-            self.bg,
+            self._bg,
             self.var,
             self.inv_sigma,
             person,
@@ -496,5 +550,6 @@ class BackgroundModel:
             np.float32(self.params.sigma_min**2),
             self._frames_seen % 2,
             2,
+            self._mult,
         )
         self._prev_person = person
