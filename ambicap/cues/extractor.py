@@ -221,6 +221,7 @@ class _CameraCues:
     foreground: np.ndarray
     wb: np.ndarray
     apex: object
+    display: np.ndarray | None = None  # the white-balanced image, when the detector needed it
 
 
 class CueExtractor:
@@ -474,30 +475,31 @@ class CueExtractor:
         timer = StageTimer()
         for stage in _STAGES:
             timer.add(stage, 0.0)
+        # The learned detector starts on each camera's image as soon as it is prepared and runs in
+        # worker threads (DetectorSet.submit) while this thread does the paper's stages.
+        pending: list = [None] * C
+        start = None if self._detectors is None else self._start_detection(pending)
+        # "learned" drops the skin hypotheses: their stages (blobs, apex, labelling, the face cue on them)
+        # are skipped; only the background silhouette and its model's update remain of the paper's cues.
+        paper = self.config.cues != "learned"
         with timer("total"):
-            views = [self._camera_cues(c, frame, timer) for c, frame in enumerate(frames)]
-            with timer("blobs_3d"):
-                blobs = [[] if v is None else v.blobs for v in views]
-                n_valid = sum(v is not None for v in views)
-                b3 = match_blobs(self.rig, blobs, self._match, self._F) if n_valid >= 2 else []
-                if self.config.silhouette_check_m is not None and b3:
-                    fgs = [None if v is None else v.foreground for v in views]
-                    for b, n_off in zip(b3, off_silhouettes(self.rig, b3, fgs, self.config.silhouette_check_m)):
-                        b.off_silhouette = n_off
-            with timer("apex"):
-                b3 = b3 + self._apex_head(views)
-            with timer("labelling"):
-                hyps = self._label(b3, t, views)
+            views = [self._camera_cues(c, frame, timer, start, paper) for c, frame in enumerate(frames)]
+            blobs, b3, hyps = self._paper_stages(views, t, timer) if paper else ([[] for _ in views], [], [])
+            if not paper:
+                self._facing, self._facing_conf = None, 0.0
             with timer("update"):
                 self._update_models(views, hyps, b3)
         skins = [None if v is None else v.skin for v in views]
         skin_f = [None if s is None else s.astype(np.float32) * np.float32(1.0 / 255.0) for s in skins]
-        disp = [None if v is None else self._apply_wb(v.image, v.wb) for v in views]
+        disp = [
+            None if v is None else (v.display if v.display is not None else self._apply_wb(v.image, v.wb))
+            for v in views
+        ]
         sils = [None if v is None else v.silhouette for v in views]
         keypoints: list = []
         if self._detectors is not None:
-            with timer("keypoints"):
-                keypoints, sils, hyps = self._learned(disp, sils, hyps)
+            with timer("keypoints"):  # the wait for the detections still running after the paper's stages
+                keypoints, sils, hyps = self._learned(pending, sils, hyps)
             timer.add("total", timer.ms["keypoints"])
         return FrameCues(
             sils,
@@ -514,23 +516,56 @@ class CueExtractor:
             keypoints,
         )
 
-    def _learned(self, images: list, silhouettes: list, hyps: list) -> tuple[list, list, list]:
+    def _paper_stages(self, views: list, t: float | None, timer: StageTimer) -> tuple[list, list, list]:
+        """Blobs matched in 3D, the apex head and the labelled hypotheses of a frame (the paper's skin cue)."""
+        with timer("blobs_3d"):
+            blobs = [[] if v is None else v.blobs for v in views]
+            n_valid = sum(v is not None for v in views)
+            b3 = match_blobs(self.rig, blobs, self._match, self._F) if n_valid >= 2 else []
+            if self.config.silhouette_check_m is not None and b3:
+                fgs = [None if v is None else v.foreground for v in views]
+                for b, n_off in zip(b3, off_silhouettes(self.rig, b3, fgs, self.config.silhouette_check_m)):
+                    b.off_silhouette = n_off
+        with timer("apex"):
+            b3 = b3 + self._apex_head(views)
+        with timer("labelling"):
+            hyps = self._label(b3, t, views)
+        return blobs, b3, hyps
+
+    def _start_detection(self, pending: list):
+        """Callback of :meth:`_camera_cues`: start camera ``c``'s detection in its display image."""
+        detectors = self._detectors
+        assert detectors is not None
+
+        def start(c: int, display: np.ndarray) -> None:
+            pending[c] = detectors.submit(c, display)
+
+        return start
+
+    def _learned(self, pending: list, silhouettes: list, hyps: list) -> tuple[list, list, list]:
         """The learned cue (:mod:`ambicap.cues.learned`): keypoints, silhouettes with the person mask, hypotheses."""
         cfg = self.config
-        assert self._detectors is not None
-        keypoints = self._detectors.detect(images)
+        keypoints = [None if f is None else f.result() for f in pending]
         source = default_silhouette(cfg.cues, cfg.learned_silhouette)
         sils = [fuse_silhouette(s, k, source, cfg.mask_threshold) for s, k in zip(silhouettes, keypoints)]
         return keypoints, sils, ([] if cfg.cues == "learned" else hyps)
 
-    def _camera_cues(self, c: int, frame, timer: StageTimer) -> _CameraCues | None:
-        """Silhouette, skin, blobs and apex of one camera's frame (None if it delivered nothing)."""
+    def _camera_cues(self, c: int, frame, timer: StageTimer, start=None, paper: bool = True) -> _CameraCues | None:
+        """Silhouette, skin, blobs and apex of one camera's frame (None if it delivered nothing).
+
+        ``start(c, display)``, when given, is called with the white-balanced working-size image as soon
+        as it exists (the learned detector's input).
+        """
         cfg = self.config
         if frame is None or (hasattr(frame, "size") and frame.size == 0):
             return None
         with timer("preprocess"):
             small = self._prepare(c, frame)
             wb = self._gains(c, small)
+            display = None
+            if start is not None:
+                display = self._apply_wb(small, wb)
+                start(c, display)
         bgm = self._bg[c]
         with timer("background_skin"):
             if not bgm.ready or bgm.bootstrapping:
@@ -556,12 +591,12 @@ class CueExtractor:
             sil = fg.astype(np.float32)
             sil *= np.float32(1.0 / 255.0)
         with timer("blobs_2d"):
-            bl = [] if roi is None else self._skin_blobs(c, skin, fg, roi)
+            bl = [] if roi is None or not paper else self._skin_blobs(c, skin, fg, roi)
         with timer("apex"):
             ap = None
-            if cfg.apex.enabled and roi is not None:
+            if paper and cfg.apex.enabled and roi is not None:
                 ap = silhouette_apex(fg, self._cams[c], float(self._ref_depth[c]), roi, cfg.apex)
-        return _CameraCues(sil, skin, bl, small, fg, wb, ap)
+        return _CameraCues(sil, skin, bl, small, fg, wb, ap, display)
 
     def _skin_blobs(self, c: int, skin: np.ndarray, fg: np.ndarray, roi) -> list[Blob2D]:
         """Skin blobs of one camera inside the silhouette's bounding box, sizes from metres to pixels."""

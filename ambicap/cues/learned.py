@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
@@ -93,6 +94,12 @@ class DetectorSet:
     of the set (the front end's copy that sizes the body) shares the detectors:
     a detector's graph cannot be copied, and a video-mode one re-detects when
     the frames it is given jump.
+
+    With a distinct detector per camera, the cameras' detections run in worker
+    threads (one per camera): MediaPipe's graph runs in C++ and releases the
+    GIL, so the cameras overlap each other and, through :meth:`submit`, the
+    front end's own stages. One detector shared by all cameras runs in the
+    caller's thread, in camera order (it may keep state between calls).
     """
 
     def __init__(self, n_cameras: int, detector: KeypointDetector | Sequence[KeypointDetector] | None = None):
@@ -110,13 +117,31 @@ class DetectorSet:
         for d in self.detectors:
             if not isinstance(d, KeypointDetector):
                 raise TypeError(f"a keypoint detector needs a detect(image) method, got {type(d).__name__}")
+        distinct = len({id(d) for d in self.detectors}) == len(self.detectors)
+        self._pool = ThreadPoolExecutor(len(self.detectors)) if distinct and len(self.detectors) > 1 else None
 
     def __deepcopy__(self, memo) -> DetectorSet:
         return copy.copy(self)
 
+    def submit(self, camera: int, image: np.ndarray | None) -> Future:
+        """Start camera ``camera``'s detection in ``image``; ``.result()`` is what :meth:`detect` gives for it.
+
+        A camera's detections must be collected in the order they were submitted
+        (a video-mode detector tracks its camera's frames in turn).
+        """
+        d = self.detectors[camera]
+        if image is None or self._pool is None:
+            done: Future = Future()
+            done.set_result(None if image is None else d.detect(image))
+            return done
+        return self._pool.submit(d.detect, image)
+
     def detect(self, images: Sequence[np.ndarray | None]) -> list[Keypoints2D | None]:
         """Per camera the detection in its image (None: no image or nobody found)."""
-        return [None if img is None else d.detect(img) for d, img in zip(self.detectors, images)]
+        if len(images) != len(self.detectors):
+            raise ValueError(f"{len(images)} images for {len(self.detectors)} cameras")
+        futures = [self.submit(c, img) for c, img in enumerate(images)]
+        return [f.result() for f in futures]
 
 
 def fuse_silhouette(
