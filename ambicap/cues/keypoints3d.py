@@ -166,21 +166,35 @@ def _errors(rig: CameraRig, points: np.ndarray, xy: np.ndarray, gate_px: np.ndar
 
 def _robust_dlt(rig: CameraRig, xy: np.ndarray, ok: np.ndarray, gate_px: np.ndarray):
     """RANSAC over view pairs per keypoint: (xyz (17, 3), inliers (C, 17), total MSAC cost)."""
-    C = len(rig)
+    X, inl, costs = _robust_dlt_batch(rig, xy[:, None], ok[:, None], gate_px)
+    return X[0], inl[:, 0], costs[0]
+
+
+def _robust_dlt_batch(rig: CameraRig, xy: np.ndarray, ok: np.ndarray, gate_px: np.ndarray):
+    """:func:`_robust_dlt` of T labellings at once: xy (C, T, 17, 2), ok (C, T, 17).
+
+    Every keypoint of every labelling is triangulated on its own, so the T labellings are
+    one batch of T * 17 points (one set of DLTs and projections instead of T). Returns
+    (xyz (T, 17, 3), inliers (C, T, 17), MSAC costs (T,)).
+    """
+    C, T = xy.shape[:2]
+    xy = xy.reshape(C, T * N_KEYPOINTS, 2)
+    ok = ok.reshape(C, T * N_KEYPOINTS)
+    K = T * N_KEYPOINTS
     pairs = list(combinations(range(C), 2))
     P = len(pairs)
-    valid = np.zeros((C, P, N_KEYPOINTS), bool)
+    valid = np.zeros((C, P, K), bool)
     for p, (i, j) in enumerate(pairs):
         both = ok[i] & ok[j]
         valid[i, p] = both
         valid[j, p] = both
-    pix = np.broadcast_to(xy[:, None], (C, P, N_KEYPOINTS, 2))
-    X, _ = rig.triangulate(pix, valid)  # (P, 17, 3)
-    e = _errors(rig, X, xy[:, None], gate_px)  # (C, P, 17)
-    cost = np.where(ok[:, None], np.minimum(e**2, 1.0), 0.0).sum(0)  # (P, 17)
+    pix = np.broadcast_to(xy[:, None], (C, P, K, 2))
+    X, _ = rig.triangulate(pix, valid)  # (P, K, 3)
+    e = _errors(rig, X, xy[:, None], gate_px)  # (C, P, K)
+    cost = np.where(ok[:, None], np.minimum(e**2, 1.0), 0.0).sum(0)  # (P, K)
     cost = np.where(valid.any(0), cost, np.inf)
-    best = np.argmin(cost, axis=0)  # (17,)
-    inl = ok & (e[:, best, np.arange(N_KEYPOINTS)] < 1.0)  # (C, 17)
+    best = np.argmin(cost, axis=0)  # (K,)
+    inl = ok & (e[:, best, np.arange(K)] < 1.0)  # (C, K)
     # Refit on the inliers of the best pair, then keep the inliers of the refit point.
     X2, _ = rig.triangulate(xy, inl)
     e2 = _errors(rig, X2, xy, gate_px)
@@ -190,9 +204,10 @@ def _robust_dlt(rig: CameraRig, xy: np.ndarray, ok: np.ndarray, gate_px: np.ndar
     X3[~good] = np.nan
     inl2[:, ~good] = False
     e3 = _errors(rig, X3, xy, gate_px)
-    # MSAC cost of the frame: a valid view that is not an inlier (or a point dropped) costs 1.
-    total = float(np.where(ok, np.minimum(np.where(good[None], e3, np.inf) ** 2, 1.0), 0.0).sum())
-    return X3, inl2, total
+    # MSAC cost of a labelling: a valid view that is not an inlier (or a point dropped) costs 1.
+    per_view = np.where(ok, np.minimum(np.where(good[None], e3, np.inf) ** 2, 1.0), 0.0).reshape(C, T, N_KEYPOINTS)
+    costs = np.array([float(per_view[:, t].sum()) for t in range(T)])
+    return X3.reshape(T, N_KEYPOINTS, 3), inl2.reshape(C, T, N_KEYPOINTS), costs
 
 
 def _disagreeing_cameras(rig: CameraRig, xy, ok, gate_px, reference: np.ndarray) -> list[int]:
@@ -261,13 +276,16 @@ def triangulate_keypoints(
         for _ in range(len(rig) - 1):
             if 0.9 * cost <= swap_margin:
                 break  # no exchange can lower the cost enough (the common case: nothing is swapped)
-            trials = []
-            for c in np.flatnonzero(~swapped & ok.any(1)):
-                xy_t, ok_t = xy.copy(), ok.copy()
-                xy_t[c], ok_t[c] = xy[c, LR_SWAP], ok[c, LR_SWAP]
-                trials.append((c, xy_t, ok_t, *_robust_dlt(rig, xy_t, ok_t, gate_px)))
-            if not trials:
+            cams = np.flatnonzero(~swapped & ok.any(1))
+            if len(cams) == 0:
                 break
+            # One batch for the trials: trial k exchanges camera cams[k]'s labels.
+            xy_b = np.repeat(xy[:, None], len(cams), axis=1)
+            ok_b = np.repeat(ok[:, None], len(cams), axis=1)
+            for k, c in enumerate(cams):
+                xy_b[c, k], ok_b[c, k] = xy[c, LR_SWAP], ok[c, LR_SWAP]
+            X_b, inl_b, cost_b = _robust_dlt_batch(rig, xy_b, ok_b, gate_px)
+            trials = [(c, xy_b[:, k], ok_b[:, k], X_b[k], inl_b[:, k], float(cost_b[k])) for k, c in enumerate(cams)]
             # Ties (two cameras: same geometry either way) go to the camera of less confident lateral keypoints.
             c, xy_t, ok_t, X_t, inl_t, cost_t = min(trials, key=lambda t: (round(t[-1], 6), lateral_conf[t[0]]))
             if cost_t < cost - swap_margin - 0.1 * cost:
