@@ -25,6 +25,7 @@ from benchmarks import (
     eval_tracking,
     filters_equal_time,
     fit_landmarks,
+    learned_speed,
     refine_ablation,
     triangulate_baseline,
 )
@@ -146,3 +147,11 @@ def test_triangulate_baseline(results):
     assert (results / "triangulate_baseline" / "detections.npz").exists()
     m = out["methods"]["baseline 2cam"]
     assert m["estimated"] == 3 and m["held_out"] and 0.0 < m["iou"] < 1.0
+
+
+@needs_mediapipe
+def test_learned_speed(results):
+    out = learned_speed.main(["--smoke"])
+    assert (results / "learned_speed.json").exists()
+    m = out["modes"]["learned"]
+    assert m["frames_timed"] == 3 and m["wall_ms"] > 0.0 and m["cue.keypoints"] >= 0.0

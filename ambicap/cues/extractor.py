@@ -116,6 +116,7 @@ class CueConfig:
         person mask; no skin hypotheses) or "both" (:mod:`ambicap.cues.learned`).
     learned_silhouette : with a detector, "mask", "fused" or "background" (None: "mask" for
         "learned", "fused" for "both"); ``mask_threshold`` thresholds the person mask.
+    detector_threads : worker threads of the detectors (None: one per camera; 0: in the calling thread).
     """
 
     working_box: tuple = (640, 480)
@@ -150,6 +151,7 @@ class CueConfig:
     absorb_far_m: float | None = None
     cues: str = "paper"
     learned_silhouette: str | None = None
+    detector_threads: int | None = None
     mask_threshold: float = 0.5
 
     def __post_init__(self) -> None:
@@ -260,7 +262,7 @@ class CueExtractor:
         self._facing: np.ndarray | None = None
         self._facing_conf = 0.0
         n = len(rig)
-        self._detectors = None if cfg.cues == "paper" else DetectorSet(n, detector)
+        self._detectors = None if cfg.cues == "paper" else DetectorSet(n, detector, cfg.detector_threads)
         self._footage: list = [None] * n
         self._cams = list(rig.cameras)
         self._bg: list[BackgroundModel | None] = [None] * n

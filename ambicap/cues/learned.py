@@ -100,9 +100,16 @@ class DetectorSet:
     GIL, so the cameras overlap each other and, through :meth:`submit`, the
     front end's own stages. One detector shared by all cameras runs in the
     caller's thread, in camera order (it may keep state between calls).
+    ``threads``: worker threads (None: one per camera; 0: none, every detection
+    in the caller's thread at :meth:`submit`).
     """
 
-    def __init__(self, n_cameras: int, detector: KeypointDetector | Sequence[KeypointDetector] | None = None):
+    def __init__(
+        self,
+        n_cameras: int,
+        detector: KeypointDetector | Sequence[KeypointDetector] | None = None,
+        threads: int | None = None,
+    ):
         if detector is None:
             require_learned()
             from .mediapipe_pose import MediaPipePoseDetector  # noqa: PLC0415 - optional extra
@@ -118,7 +125,8 @@ class DetectorSet:
             if not isinstance(d, KeypointDetector):
                 raise TypeError(f"a keypoint detector needs a detect(image) method, got {type(d).__name__}")
         distinct = len({id(d) for d in self.detectors}) == len(self.detectors)
-        self._pool = ThreadPoolExecutor(len(self.detectors)) if distinct and len(self.detectors) > 1 else None
+        n = len(self.detectors) if threads is None else int(threads)
+        self._pool = ThreadPoolExecutor(n) if distinct and n > 0 else None
 
     def __deepcopy__(self, memo) -> DetectorSet:
         return copy.copy(self)
