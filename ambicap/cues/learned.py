@@ -8,8 +8,9 @@
   by default MediaPipe Pose, :mod:`ambicap.cues.mediapipe_pose`, the optional
   ``learned`` extra) runs on each camera's working-size image; its keypoints
   fill :attr:`~ambicap.cues.FrameCues.keypoints2d` and the tracker's head/hands
-  hypotheses come from their triangulation only (the skin hypotheses are
-  dropped); the silhouette is the detector's person mask, thresholded
+  hypotheses come from their triangulation only (the skin hypotheses, and so
+  the front end's skin blobs, apex, labelling and facing cue, are skipped;
+  ``FrameCues.facing`` is None); the silhouette is the detector's person mask, thresholded
   (``learned_silhouette="mask"``), or that mask fused with the
   background-subtraction silhouette (``"fused"``), or the latter alone
   (``"background"``);
