@@ -49,13 +49,12 @@ import numpy as np
 
 from ambicap import TrackerConfig
 from ambicap.app import track_files
-from ambicap.body import KEYPOINTS
 from ambicap.eval import keypoint_errors
 from ambicap.io.scene import read_joints_csv
 from ambicap.tracker import tracker as tracker_module
 
 from ._common import results_dir, set_smoke, write_json
-from .eval_accuracy import INDEPENDENT_SCENES, ORACLE_NOISE_M, OWN_SCENES, scene_dirs
+from .eval_accuracy import INDEPENDENT_SCENES, ORACLE_NOISE_M, OWN_SCENES, RawJoints, scene_dirs
 
 #: row name -> TrackerConfig fields (particle counts chosen for equal time with ``icond``, see the module doc)
 ROWS: dict[str, dict] = {
@@ -84,24 +83,6 @@ ROWS: dict[str, dict] = {
     "hybrid-800": {"filter": "hybrid", "particles": 400},
     "apf-800": {"filter": "apf", "particles": 160, "apf_layers": 5},
 }
-
-
-class _Raw:
-    """Collector of each frame's raw joints ``(17, 3)`` (NaN without an estimate)."""
-
-    def __init__(self) -> None:
-        self.frames: list[int] = []
-        self.joints: list[np.ndarray] = []
-
-    def open(self, context) -> None:
-        pass
-
-    def write(self, frame) -> None:
-        self.frames.append(frame.index)
-        self.joints.append(np.full((len(KEYPOINTS), 3), np.nan) if frame.joints is None else np.array(frame.joints))
-
-    def close(self, summary) -> None:
-        pass
 
 
 class _StepClock:
@@ -134,7 +115,7 @@ def run_one(scene_dir: Path, mode: str, frames: int, seed: int, fields: dict) ->
     """One tracking run: raw MPJPE (mm), tracker CPU and wall ms per frame, re-initialised frames."""
     cfg = TrackerConfig(seed=seed, **fields)
     options = {"oracle": scene_dir / "groundtruth", "oracle_noise": ORACLE_NOISE_M} if mode == "oracle" else {}
-    raw = _Raw()
+    raw = RawJoints()
     with tempfile.TemporaryDirectory() as tmp, _StepClock() as clock:
         summary = track_files(
             tmp,

@@ -30,6 +30,12 @@ KEYPOINTS: tuple[str, ...] = (
 
 KEYPOINT_INDEX: dict[str, int] = {name: i for i, name in enumerate(KEYPOINTS)}
 
+#: Index permutation of :data:`KEYPOINTS` exchanging the subject's left and right (``l_*`` <-> ``r_*``).
+LR_SWAP: tuple[int, ...] = tuple(
+    KEYPOINT_INDEX[("r_" if k[0] == "l" else "l_") + k[2:]] if k.startswith(("l_", "r_")) else i
+    for i, k in enumerate(KEYPOINTS)
+)
+
 #: Keypoints that exist in the upper-body (14-DOF) model; the leg keypoints
 #: below the hips are NaN there.
 UPPER_BODY_KEYPOINTS: tuple[str, ...] = tuple(

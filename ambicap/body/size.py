@@ -197,15 +197,7 @@ def head_top_height(silhouette: np.ndarray, camera, head: np.ndarray, params: Si
     top_px = uv[0] + s_top * up
     if not (1 <= top_px[0] < camera.width - 1 and 1 <= top_px[1] < camera.height - 1):
         return None
-    o, d = camera.rays(top_px[None])
-    o, d = o[0], d[0]
-    normal = head - o
-    normal[2] = 0.0
-    denom = float(d @ normal)
-    if abs(denom) < 1e-9:
-        return None
-    point = o + d * (float(normal @ (head - o)) / denom)
-    return float(point[2])
+    return height_on_head_plane(camera, top_px, head)
 
 
 def foot_bottom_height(
@@ -241,7 +233,12 @@ def foot_bottom_height(
     if not (1 <= x < camera.width - 1 and 1 <= y < camera.height - 1):
         return None
     bottom = uv[0] + (s[i] + 0.5) * down + t[i] * np.array([-down[1], down[0]])
-    o, d = camera.rays(bottom[None])
+    return height_on_head_plane(camera, bottom, head)
+
+
+def height_on_head_plane(camera, pixel: np.ndarray, head: np.ndarray) -> float | None:
+    """Height (m) where the ray of ``pixel`` meets the vertical plane through ``head`` facing the camera, or None."""
+    o, d = camera.rays(np.asarray(pixel, float)[None])
     o, d = o[0], d[0]
     normal = head - o
     normal[2] = 0.0

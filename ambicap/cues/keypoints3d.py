@@ -61,8 +61,8 @@ from itertools import combinations
 import numpy as np
 
 from ambicap.body import KEYPOINT_INDEX
+from ambicap.body.keypoints import LR_SWAP as _LR_SWAP
 from ambicap.cameras import CameraRig
-from ambicap.likelihood.keypoints import LR_SWAP
 
 from .keypoints2d import N_KEYPOINTS, Keypoints2D
 
@@ -78,6 +78,7 @@ __all__ = [
 ]
 
 
+LR_SWAP = np.array(_LR_SWAP)
 _LATERAL = LR_SWAP != np.arange(N_KEYPOINTS)
 
 

@@ -54,7 +54,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..body import KEYPOINT_INDEX, KEYPOINTS, BodyModel
+from ..body import BodyModel
+from ..body.keypoints import LR_SWAP as _LR_SWAP
 from .base import Cloud, LikelihoodTerm, Observation
 
 __all__ = ["KeypointTerm", "keypoint_arrays", "LR_SWAP"]
@@ -62,16 +63,8 @@ __all__ = ["KeypointTerm", "keypoint_arrays", "LR_SWAP"]
 _BEHIND = 1e3  # residual (in scales) of a joint behind the camera
 
 
-def _lr_permutation() -> np.ndarray:
-    perm = np.arange(len(KEYPOINTS))
-    for i, name in enumerate(KEYPOINTS):
-        if name.startswith(("l_", "r_")):
-            perm[i] = KEYPOINT_INDEX[("r_" if name[0] == "l" else "l_") + name[2:]]
-    return perm
-
-
-#: Index permutation exchanging the subject's left and right keypoints.
-LR_SWAP = _lr_permutation()
+#: Index permutation exchanging the subject's left and right keypoints (:data:`ambicap.body.keypoints.LR_SWAP`).
+LR_SWAP = np.array(_LR_SWAP)
 
 
 def keypoint_arrays(det, min_confidence: float, scale: float, floor_px: float = 10.0):
