@@ -33,6 +33,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 import numpy as np
 
 from .keypoints2d import KeypointDetector, Keypoints2D
+from .mediapipe_pose import import_mediapipe, mediapipe_available
 
 __all__ = [
     "CUE_MODES",
@@ -67,20 +68,12 @@ def default_silhouette(cues: str, learned_silhouette: str | None) -> str:
 
 
 def learned_available() -> bool:
-    """True when the default detector (MediaPipe, the ``learned`` extra) can be built."""
-    try:
-        require_learned()
-    except ImportError:
-        return False
-    return True
+    """True when MediaPipe is installed (:func:`~ambicap.cues.mediapipe_pose.mediapipe_available`)."""
+    return mediapipe_available()
 
 
 def require_learned() -> None:
-    """ImportError naming ``make install-learned`` when MediaPipe (the ``learned`` extra) is missing."""
-    try:
-        from .mediapipe_pose import import_mediapipe  # noqa: PLC0415 - optional extra
-    except ImportError as exc:  # the detector module itself is absent
-        raise ImportError("--cues learned/both needs MediaPipe, which is not installed: make install-learned") from exc
+    """Raise an ImportError naming the install command when MediaPipe is not installed."""
     try:
         import_mediapipe()
     except ImportError as exc:
