@@ -13,7 +13,8 @@ left/right labels of the hand tracks (:mod:`ambicap.cues.facing`). See
 from .apex import Apex2D, ApexParams, silhouette_apex, triangulate_apex
 from .background import BackgroundModel, BackgroundParams, clean_mask, masked_median
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs
-from .extractor import CueConfig, CueExtractor, FrameCues
+from .config import CueConfig, FrameCues
+from .extractor import CueExtractor
 from .facing import FacingParams
 from .hypothesis import HeadHandsHypothesis
 from .labelling import BlobTracker, Hypothesis, LabelParams, arm_reach, label_blobs
