@@ -3,6 +3,7 @@
 The figures are not checked; the JSON goes to a temporary folder. Deselect with ``-m "not bench"``.
 """
 
+import json
 import os
 
 import pytest
@@ -15,6 +16,7 @@ from benchmarks import (
     bench_likelihood,
     bench_mocap_fit,
     bench_projection,
+    bench_startup,
     bench_synth,
     bench_tracker,
     calib_boards,
@@ -82,6 +84,12 @@ def test_bench_cues(results, tmp_path):
 def test_bench_tracker(results, scenes):
     bench_tracker.main(["--smoke", "--scene", str(scenes / "walk")])
     assert (results / "bench_tracker.json").exists()
+
+
+def test_bench_startup(results, scenes):
+    bench_startup.main(["--smoke", "--scene", str(scenes / "walk")])
+    figures = json.loads((results / "bench_startup.json").read_text())["figures"]
+    assert figures["given"]["median_s"]["total"] > 0
 
 
 def test_compare_filters(results, scenes):

@@ -1,0 +1,113 @@
+"""Time from start to the first tracked frame (issue 9: "today 2-3.6 s ... aim under 1 s").
+
+A fresh Python process (cold imports, warm numba cache: numba's on-disk
+cache is filled by the first run on a machine, so the first invocation is
+run and discarded unless ``--cold``) opens the benchmark scene of
+:mod:`benchmarks.bench_tracker` (2 x 640x480), builds the
+:class:`~ambicap.Pipeline` as ``ambicap track`` does and tracks one frame. It
+prints the wall time of each phase:
+
+* ``import``: ``import ambicap`` and the tracking path's modules;
+* ``open``: opening the inputs (video decoders, calibration);
+* ``background``: reading the background samples (the scene's empty frames
+  when it has them, else frames spread over the clip) and learning the model;
+* ``pipeline``: the rest of :meth:`Pipeline.from_inputs` (size estimate, the
+  tracker, its likelihood and filter);
+* ``first_frame``: decoding and tracking the first frame (first calls of
+  numba kernels included);
+* ``second_frame``: the next frame, for comparison with the steady state.
+
+Two inputs: the scene with its empty background frames (``--background
+given``, like a live rig whose operator grabbed an empty frame) and without
+(``learned``: the background is learned from frames spread over the clip).
+Writes ``benchmarks/results/bench_startup.json``.
+
+Run: .venv/bin/python -m benchmarks.bench_startup [--repeat 3] [--smoke]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+from ._common import results_dir, write_json
+
+PHASES = ("import", "open", "background", "pipeline", "first_frame", "second_frame", "total")
+
+#: Run in the child process; prints one JSON line of phase -> seconds.
+_CHILD = r"""
+import json, sys, time
+t0 = time.perf_counter()
+import ambicap
+from ambicap import TrackerConfig
+from ambicap.app.track import open_for_tracking
+from ambicap.pipeline import Pipeline, background_samples_of
+t_import = time.perf_counter()
+scene, learned = sys.argv[1], sys.argv[2] == "learned"
+inp, reopen = open_for_tracking(scene=scene)
+if learned:
+    inp.backgrounds.clear()
+t_open = time.perf_counter()
+samples = background_samples_of(inp, reopen, 25) if learned else None
+cfg = TrackerConfig()
+names = list(inp.camera_names)
+t_bg = time.perf_counter()
+pipeline = Pipeline.from_inputs(inp, cfg, cameras=names, background_samples=samples, reopen=reopen)
+t_pipe = time.perf_counter()
+it = iter(inp)
+marks = []
+for k in range(2):
+    index, t, frames = next(it)
+    pipeline.step(frames, t)
+    marks.append(time.perf_counter())
+inp.close()
+print(json.dumps({"import": t_import - t0, "open": t_open - t_import, "background": t_bg - t_open,
+                  "pipeline": t_pipe - t_bg, "first_frame": marks[0] - t_pipe,
+                  "second_frame": marks[1] - marks[0], "total": marks[0] - t0}))
+"""
+
+
+def run_child(scene: Path, mode: str) -> dict:
+    """Phase -> seconds of one fresh process."""
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parents[1])
+    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(scene), mode], capture_output=True, text=True, env=env, check=False
+    )
+    if out.returncode != 0:
+        raise SystemExit(f"start-up child failed:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3, help="fresh processes per input, report medians")
+    ap.add_argument("--cold", action="store_true", help="keep the first run (numba cache maybe empty)")
+    ap.add_argument("--scene", type=Path, default=None, help="scene folder (default: bench_tracker's, cached)")
+    ap.add_argument("--smoke", action="store_true", help="one run of each, a short scene")
+    args = ap.parse_args(argv)
+    from .bench_tracker import make_scene
+
+    repeat = 1 if args.smoke else max(1, args.repeat)
+    scene = args.scene or results_dir() / ("startup_scene_smoke" if args.smoke else "bench_tracker_scene")
+    scene = make_scene(4 if args.smoke else 100, scene)
+    figures: dict = {"scene": str(scene), "repeat": repeat}
+    for mode in ("given", "learned"):
+        if not args.cold and not args.smoke:
+            run_child(scene, mode)  # fills numba's cache and the OS file cache
+        runs = [run_child(scene, mode) for _ in range(repeat)]
+        med = {p: statistics.median(r[p] for r in runs) for p in PHASES}
+        figures[mode] = {"median_s": med, "runs": runs}
+        print(f"background {mode}: " + "  ".join(f"{p} {1e3 * med[p]:.0f} ms" for p in PHASES))
+    path = write_json("bench_startup", figures)
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
