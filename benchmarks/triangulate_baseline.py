@@ -387,7 +387,8 @@ def time_detector(n_frames: int) -> dict:
     or in 4 threads: every variant has its own trackers, all run on the same frames, interleaved."""
     import cv2
 
-    from ambicap.cues.mediapipe_pose import MediaPipePoseDetector, MultiCameraDetector
+    from ambicap.cues.learned import DetectorSet
+    from ambicap.cues.mediapipe_pose import MediaPipePoseDetector
 
     caps = [cv2.VideoCapture(str(REAL / "videos" / f"cam0{i}.mp4")) for i in range(1, 5)]
     frames = [[cap.read()[1] for cap in caps] for _ in range(n_frames)]
@@ -395,7 +396,7 @@ def time_detector(n_frames: int) -> dict:
         cap.release()
     full = [MediaPipePoseDetector(max_side=None) for _ in caps]
     work = [MediaPipePoseDetector(max_side=640) for _ in caps]
-    seq, par = MultiCameraDetector(4, threads=1), MultiCameraDetector(4, threads=4)
+    seq, par = DetectorSet(4, threads=0), DetectorSet(4, threads=4)
     t_full, t_work, t_seq, t_par = [], [], [], []
     for imgs in frames:
         for c, img in enumerate(imgs):

@@ -86,11 +86,11 @@ def test_working_size_gives_the_same_keypoints_as_full_size():
 
 @needs_mediapipe
 def test_video_mode_and_several_cameras():
-    from ambicap.cues.mediapipe_pose import MultiCameraDetector
+    from ambicap.cues.learned import DetectorSet
 
     cams = ("cam01", "cam03")
     caps = [cv2.VideoCapture(str(REAL / f"{c}.mp4")) for c in cams]
-    with MultiCameraDetector(len(cams), threads=2) as det:
+    with DetectorSet(len(cams), threads=2) as det:
         for _ in range(3):
             images = [cap.read()[1] for cap in caps]
             out = det.detect(images)

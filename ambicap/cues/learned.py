@@ -145,6 +145,20 @@ class DetectorSet:
         futures = [self.submit(c, img) for c, img in enumerate(images)]
         return [f.result() for f in futures]
 
+    def close(self) -> None:
+        """Stop the worker threads and release every detector that has a ``close``."""
+        if self._pool is not None:
+            self._pool.shutdown()
+        for d in {id(d): d for d in self.detectors}.values():
+            if hasattr(d, "close"):
+                d.close()
+
+    def __enter__(self) -> DetectorSet:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
 
 def fuse_silhouette(
     background: np.ndarray | None, det: Keypoints2D | None, source: str, threshold: float = 0.5

@@ -30,8 +30,6 @@ a protobuf pin that clash with ambicap's stack).
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 
 import cv2
 import numpy as np
@@ -41,7 +39,6 @@ from .landmarks import N_LANDMARKS, landmarks_to_keypoints
 
 __all__ = [
     "MediaPipePoseDetector",
-    "MultiCameraDetector",
     "INSTALL_HINT",
     "import_mediapipe",
     "mediapipe_available",
@@ -172,49 +169,6 @@ class MediaPipePoseDetector:
         self._pose.close()
 
     def __enter__(self) -> MediaPipePoseDetector:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
-class MultiCameraDetector:
-    """One :class:`MediaPipePoseDetector` per camera, run on all cameras of a frame.
-
-    Parameters
-    ----------
-    n_cameras : number of cameras (one tracking graph each).
-    threads : worker threads (None: one per camera up to 4; 1: sequential, no pool).
-        MediaPipe's graph runs in C++ and releases the GIL, so cameras can overlap.
-    **kwargs : passed to every :class:`MediaPipePoseDetector`.
-    """
-
-    def __init__(self, n_cameras: int, threads: int | None = None, **kwargs):
-        if n_cameras < 1:
-            raise ValueError(f"MultiCameraDetector needs at least one camera, got {n_cameras}")
-        self.detectors = [MediaPipePoseDetector(**kwargs) for _ in range(n_cameras)]
-        self.threads = min(n_cameras, 4) if threads is None else max(1, int(threads))
-        self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
-
-    def detect(self, images: Sequence[np.ndarray | None]) -> list[Keypoints2D | None]:
-        """Per camera the detection in its image (None for a missing image or nobody found)."""
-        if len(images) != len(self.detectors):
-            raise ValueError(f"{len(images)} images for {len(self.detectors)} cameras")
-
-        def one(i: int) -> Keypoints2D | None:
-            return None if images[i] is None else self.detectors[i].detect(images[i])
-
-        if self._pool is None:
-            return [one(i) for i in range(len(images))]
-        return list(self._pool.map(one, range(len(images))))
-
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown()
-        for d in self.detectors:
-            d.close()
-
-    def __enter__(self) -> MultiCameraDetector:
         return self
 
     def __exit__(self, *exc) -> None:
