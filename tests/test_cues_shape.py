@@ -106,6 +106,9 @@ def test_fragments_of_a_limb_are_one_blob_with_the_hand_at_its_free_end():
     # With the body centre on the wrong side, the end that sticks out of the silhouette still wins.
     flipped = find_blobs(skin, close_px=4.0, fg=fg, **{**common, "body_center": (190.0, 100.0)})
     assert flipped[0].center[0] > 135
+    # The extractor's path: analysed inside the silhouette's box (the mask must be cropped with the skin).
+    boxed = find_blobs(skin, close_px=4.0, fg=fg, roi=(30, 50, 170, 150), **{**common, "body_center": (190.0, 100.0)})
+    assert len(boxed) == 1 and boxed[0].center[0] > 135
 
 
 def test_motion_facing_from_walking_head_not_from_sway():

@@ -229,6 +229,7 @@ def find_blobs(
             max_blobs,
             body_center=bc,
             close_px=close_px,
+            fg=None if fg is None else fg[y0:y1, x0:x1],
         )
         for b in blobs:
             b.center = b.center + np.array([x0, y0], float)
