@@ -16,6 +16,7 @@ import numpy as np
 from .apex import ApexParams
 from .background import BackgroundParams
 from .blobs import MatchParams
+from .extremities import ExtremityParams
 from .facing import FacingParams
 from .labelling import Hypothesis, LabelParams
 from .learned import check_cue_mode
@@ -53,6 +54,8 @@ class CueConfig:
     room_lo, room_hi : room volume (m); None derives it from the camera centres.
     match : :class:`MatchParams`; label : :class:`LabelParams`.
     apex : :class:`ApexParams` of the silhouette-apex head cue (``enabled=False`` turns it off).
+    extremities : :class:`ambicap.cues.extremities.ExtremityParams` of the silhouette-extremity hand
+        candidates (where no skin blob is); ``enabled=False`` turns them off.
     fps : frame rate used for the tracking time step when ``process`` gets no time.
     silhouette_check_m : a 3D skin blob should project within this distance (m) of the silhouette
         in every camera it falls in; each camera it misses costs ``label.w_off_silhouette``
@@ -103,6 +106,7 @@ class CueConfig:
     match: MatchParams = field(default_factory=MatchParams)
     label: LabelParams = field(default_factory=LabelParams)
     apex: ApexParams = field(default_factory=ApexParams)
+    extremities: ExtremityParams = field(default_factory=ExtremityParams)
     fps: float = 30.0
     feedback: str = "lost"
     silhouette_check_m: float | None = 0.06
