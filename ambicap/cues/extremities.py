@@ -69,7 +69,8 @@ class ExtremityParams:
 
     Attributes
     ----------
-    enabled : compute the cue at all.
+    enabled : compute the cue at all (default off: it finds hands on every scene but moved the
+        independent renderer's ``pointing3`` end to end from 266/255 to 439/401 mm, seeds 0/1).
     step : pixel stride of the analysis (speed).
     min_geo_m : an extremity lies at least this geodesic distance from the torso centre, m.
     nms_m : arc length and Euclidean radius of the non-maximum suppression, m.
@@ -81,7 +82,7 @@ class ExtremityParams:
     skin_m : a candidate within this distance of a skin blob's centre is that blob's hand, m.
     """
 
-    enabled: bool = True
+    enabled: bool = False  # off: see docs/experiments.md ("Hands from the silhouette's extremities")
     step: int = 3
     min_geo_m: float = 0.35
     nms_m: float = 0.2
