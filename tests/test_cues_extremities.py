@@ -85,3 +85,53 @@ def test_a_skin_blob_at_the_extremity_replaces_the_shape_candidate():
     # A torso-sized skin blob ("large") covers nothing.
     large = [Blob2D(np.array([225.0, 125.0]), 9000.0, 53.0, (180, 80, 100, 100), kind="large")]
     assert len(drop_covered(out, large, 0.1 * PPM)) == len(out)
+
+
+def _two_cameras():
+    from ambicap.cameras import Camera, CameraRig
+
+    return CameraRig(
+        [
+            Camera.look_at("front", (3.0, 0.0, 1.2), (0.0, 0.0, 1.0), size=(640, 480)),
+            Camera.look_at("side", (0.0, 3.0, 1.2), (0.0, 0.0, 1.0), size=(640, 480)),
+        ]
+    )
+
+
+def test_shape_views_triangulate_to_the_point_without_a_surface_offset():
+    from ambicap.cues.blobs import match_blobs
+
+    rig = _two_cameras()
+    X = np.array([0.3, -0.2, 1.1])
+    uv = rig.project(X)[0]
+    shape = [[Blob2D(uv[c].copy(), 200.0, 8.0, (0, 0, 1, 1), 0.0, "shape")] for c in range(2)]
+    (b,) = match_blobs(rig, shape)
+    assert b.kind == "shape" and np.linalg.norm(b.position - X) < 1e-3
+    skin = [[Blob2D(uv[c].copy(), 200.0, 8.0, (0, 0, 1, 1), 0.9, "blob")] for c in range(2)]
+    (s,) = match_blobs(rig, skin)
+    assert s.kind == "blob" and np.linalg.norm(s.position - X) > 0.005  # pushed back towards the part's centre
+    mixed = [skin[0], shape[1]]
+    assert match_blobs(rig, mixed)[0].kind == "shape"  # a shape view: no skin there
+
+
+def test_shape_candidates_enter_the_labelling_only_for_missing_hands_and_never_as_the_head():
+    from ambicap.cues import CueConfig, CueExtractor
+    from ambicap.cues.blobs import Blob3D
+
+    def b3(kind, x, r, k):  # distinct 2D views: no sharing penalty
+        return Blob3D(np.array(x, float), r, 0.5, {0: k, 1: k}, kind)
+
+    head = b3("blob", (0.0, 0.0, 1.6), 0.1, 0)
+    l_skin = b3("blob", (0.1, 0.3, 1.0), 0.05, 1)
+    r_skin = b3("blob", (0.1, -0.3, 1.0), 0.05, 2)
+    r_shape = b3("shape", (0.0, -0.45, 1.2), 0.05, 3)
+    ex = CueExtractor(_two_cameras(), CueConfig())
+    # Two skin hands: the shape candidate is not used.
+    hyp = ex._label_skin_then_shape([head, l_skin, r_skin, r_shape], 1 / 30)[0]
+    assert 3 not in (hyp.head_blob, hyp.l_blob, hyp.r_blob) and hyp.n_parts == 3
+    # One skin hand: the shape candidate is the other hand.
+    hyp = ex._label_skin_then_shape([head, l_skin, r_shape], 1 / 30)[0]
+    assert hyp.n_parts == 3 and 2 in (hyp.l_blob, hyp.r_blob) and hyp.head_blob == 0
+    # No skin head: a shape candidate is never taken for one.
+    hyps = ex._label_skin_then_shape([l_skin, r_shape, b3("shape", (0.0, 0.0, 1.65), 0.05, 4)], 1 / 30)
+    assert hyps and all(h.head_blob < 1 for h in hyps)
