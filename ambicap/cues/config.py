@@ -144,12 +144,15 @@ class FrameCues:
     silhouettes : per camera (H, W) float32 in {0, 1} (the segmented image ``I_s``), None for a
         camera that delivered no frame.
     skin : per camera (H, W) float32 skin probability restricted to the silhouette, or None.
-    blobs_2d : per camera list of :class:`Blob2D` (working-size pixels).
+    blobs_2d : per camera list of :class:`Blob2D` (working-size pixels); the "shape" ones (silhouette
+        extremities, with ``CueConfig.extremities`` on) last.
     blobs_3d : list of :class:`Blob3D` (world, m); the skin blobs, then at most one of kind
-        "apex" (the head centre from the top of the silhouettes, ``views`` = {camera: -1}).
+        "apex" (the head centre from the top of the silhouettes, ``views`` = {camera: -1}), then
+        those of kind "shape" (with ``CueConfig.extremities`` on: a silhouette extremity in some view).
     hypotheses : list of :class:`Hypothesis`, best first (empty when nothing was found).
     timings : stage -> milliseconds: ``preprocess``, ``background_skin``, ``cleanup``, ``blobs_2d``,
-        ``blobs_3d``, ``apex``, ``labelling``, ``update`` and ``total`` (the CLI and benchmarks print them).
+        ``blobs_3d``, ``apex``, ``extremities`` (0 when that cue is off), ``labelling``, ``update``,
+        ``keypoints`` and ``total`` (the CLI and benchmarks print them).
     valid : per camera, whether it delivered a frame.
     images : per camera working-size white-balanced BGR uint8 image (or None), for display.
     apex_2d : per camera :class:`ambicap.cues.apex.Apex2D` (top of the silhouette) or None.
