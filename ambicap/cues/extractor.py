@@ -9,8 +9,10 @@ blobs. Across cameras: epipolar matching and triangulation of blobs
 (:mod:`ambicap.cues.blobs`), counting the cameras that should see them on
 their silhouette and do not (:mod:`ambicap.cues.plausibility`), the head from the apex of the silhouettes, which
 needs no skin (:mod:`ambicap.cues.apex`: a camera behind the person sees hair,
-not a face), then labelled head/hand hypotheses with simple tracking
-(:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the
+not a face), optionally hand candidates at the silhouette's extremities where
+no skin blob is (:mod:`ambicap.cues.extremities`, ``CueConfig.extremities``; they
+enter the labelling only when the skin blobs give fewer than two hands), then
+labelled head/hand hypotheses with simple tracking (:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the
 likelihoods of section 3.2, the hypotheses the importance function of 3.1.
 With ``CueConfig.cues`` "learned" or "both" a 2D pose detector also runs on
 each working-size image (:mod:`ambicap.cues.learned`: keypoints, person mask).
