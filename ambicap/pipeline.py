@@ -302,6 +302,9 @@ class Pipeline:
             self.size_info = {"source": "template", "height_m": self.model.dimensions.height, "frames": frames}
             return
         log.info("body size: %.3f m from %s (%s, %d frames)", est.height, frames, est.source, est.n_frames)
+        doubt = size_doubt(est)
+        if doubt:
+            log.warning("body size: %.2f m from %s, %s: check it, or give --height", est.height, frames, doubt)
         info = {"source": "estimated", "frames": frames, **est.as_dict(), "floor_estimate_m": floor}
         self.set_dimensions(DEFAULT_DIMENSIONS.scaled(est.height), info)
 
@@ -455,6 +458,23 @@ class Pipeline:
 
 
 # ------------------------------------------------------------------ helpers on inputs
+#: Statures (m) outside which an estimate is warned about (it is used: :class:`~ambicap.body.size.SizeParams`
+#: ``height_range`` rejects only the impossible).
+PLAUSIBLE_HEIGHT = (1.0, 2.1)
+
+
+def size_doubt(est) -> str:
+    """Why a :class:`~ambicap.body.size.SizeEstimate` is doubtful ('' when it is not): an unusual stature,
+    few frames with a silhouette top, or none (the head centre's height and the template's ratio)."""
+    if not PLAUSIBLE_HEIGHT[0] <= est.height <= PLAUSIBLE_HEIGHT[1]:
+        return f"outside {PLAUSIBLE_HEIGHT[0]:.1f}-{PLAUSIBLE_HEIGHT[1]:.1f} m"
+    if est.source != "silhouette top":
+        return "no silhouette showed the top of the head (from the head centre's height)"
+    if est.n_frames < 8:
+        return f"only {est.n_frames} frames showed the top of the head"
+    return ""
+
+
 #: Default of ``Pipeline.from_inputs(posture_frames=)``: frames tracked to correct the stature for posture.
 POSTURE_FRAMES = 0
 

@@ -45,6 +45,7 @@ from ._common import SHARED_MOCAP, mocap_scene, results_dir, set_smoke, write_js
 
 INDEPENDENT = SHARED_MOCAP.parent / "synthetic_independent"
 INDEPENDENT_SCENES = ("jumpturn2", "pointing3")
+ACCURACY_SCENES = ("walk", "drink", "reach", "dance")
 SUBJECTS = ("child", "short", "stocky", "default", "slim", "tall")
 MODES = ("cues", "oracle")
 ORACLE_NOISE_M = 0.02
@@ -87,6 +88,22 @@ def true_height(scene_dir: Path) -> float | None:
     return None if h is None else float(h)
 
 
+def leg_reference_height(scene_dir: Path) -> float:
+    """A reference stature where none is given (the independent renderer): the ground truth's leg length
+    (median hip-knee plus knee-ankle over the frames, both sides) over the template's leg fraction of the
+    stature (0.505; our subjects are at it exactly, anthropometric tables give 0.48-0.53), m."""
+    from ambicap.body import DEFAULT_DIMENSIONS as D
+    from ambicap.body import KEYPOINT_INDEX as K
+
+    _, _, j = read_joints_csv(scene_dir / "groundtruth" / "joints.csv")
+    legs = [
+        np.nanmedian(np.linalg.norm(j[:, K[f"{s}_{a}"]] - j[:, K[f"{s}_{b}"]], axis=1))
+        for s in "lr"
+        for a, b in (("hip", "knee"), ("knee", "ankle"))
+    ]
+    return float(sum(legs) / 2 / ((D.thigh + D.shin) / D.height))
+
+
 def gt_head_height(scene_dir: Path, quantile: float = 0.8) -> float:
     """The ground-truth head centre's height, ``quantile`` over the frames, m."""
     _, _, joints = read_joints_csv(scene_dir / "groundtruth" / "joints.csv")
@@ -102,6 +119,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--modes", default=",".join(MODES), help="comma list of cues, oracle")
     ap.add_argument("--no-independent", action="store_true", help="skip the independent renderer's scenes")
     ap.add_argument(
+        "--scenes",
+        default=",".join(ACCURACY_SCENES),
+        help="comma list of eval_accuracy's own scenes (other motions and subjects; '' for none; default all)",
+    )
+    ap.add_argument(
         "--posture-frames", type=int, default=0, help="correct for posture over the first N frames tracked (default 0)"
     )
     ap.add_argument("--scene-dir", type=Path, default=None, help="cache of the rendered clips")
@@ -114,10 +136,13 @@ def main(argv=None) -> dict:
     modes = [m for m in args.modes.split(",") if m]
     if any(m not in MODES for m in modes):
         ap.error(f"--modes: choose from {', '.join(MODES)}")
+    scenes = [s for s in args.scenes.split(",") if s]
+    if any(s not in ACCURACY_SCENES for s in scenes):
+        ap.error(f"--scenes: choose from {', '.join(ACCURACY_SCENES)}")
     frames, size_frames, independent = args.frames, args.size_frames, not args.no_independent
     if args.smoke:
         set_smoke(True)
-        frames, size_frames, subjects, independent = 6, 6, subjects[:1], False
+        frames, size_frames, subjects, independent, scenes = 6, 6, subjects[:1], False, []
     cache = args.scene_dir or results_dir() / "scenes_size"
     dirs = {
         s: mocap_scene(
@@ -125,6 +150,11 @@ def main(argv=None) -> dict:
         )
         for s in subjects
     }
+    if scenes:
+        from .eval_accuracy import scene_dirs
+
+        # eval_accuracy's cache and length (60 frames), so that both benchmarks read the same clips
+        dirs.update(scene_dirs(scenes, max(frames, 60), results_dir() / "scenes_accuracy"))
     if independent:
         dirs.update({s: INDEPENDENT / s for s in INDEPENDENT_SCENES if (INDEPENDENT / s / "calibration.toml").exists()})
     results: dict = {}
@@ -132,17 +162,21 @@ def main(argv=None) -> dict:
     print("|---|---|---|---|---|---|---|---|---|")
     for name, path in dirs.items():
         truth = true_height(path)
-        results[name] = {"true_height_m": truth}
+        reference = leg_reference_height(path) if truth is None else None
+        results[name] = {"true_height_m": truth, "leg_reference_height_m": reference}
         for mode in modes:
             r = estimate(path, mode, size_frames, posture_frames=args.posture_frames)
             h = r.get("height_m") if r.get("source") == "estimated" else None
             r["error_mm"] = None if h is None or truth is None else 1e3 * (h - truth)
+            r["reference_error_mm"] = None if h is None or reference is None else 1e3 * (h - reference)
             r["head_ratio"] = None if h is None else gt_head_height(path) / h
             results[name][mode] = r
             err = "-" if r["error_mm"] is None else f"{r['error_mm']:+.0f}"
+            if r["reference_error_mm"] is not None:
+                err = f"({r['reference_error_mm']:+.0f} legs)"
             ratio = "-" if r["head_ratio"] is None else f"{r['head_ratio']:.3f}"
             print(
-                f"| {name} | {'-' if truth is None else f'{truth:.3f}'} | {mode} | "
+                f"| {name} | {f'({reference:.3f} legs)' if truth is None else f'{truth:.3f}'} | {mode} | "
                 f"{'-' if h is None else f'{h:.3f}'} | {err} | {r.get('source')}: {r.get('method', '-')} | "
                 f"{r.get('n_frames', '-')} | {1e3 * r.get('spread_m', float('nan')):.0f} | {ratio} |",
                 flush=True,

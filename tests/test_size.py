@@ -7,7 +7,14 @@ import pytest
 from ambicap import TrackerConfig
 from ambicap.app.track import open_for_tracking
 from ambicap.body import DEFAULT_DIMENSIONS, BodyModel
-from ambicap.body.size import HEAD_CENTRE_RATIO, SizeEstimator, SizeParams, frame_top_height, head_top_height
+from ambicap.body.size import (
+    HEAD_CENTRE_RATIO,
+    SizeEstimator,
+    SizeParams,
+    frame_top_height,
+    head_top_height,
+    upright_cluster,
+)
 from ambicap.cameras import Camera, CameraRig
 from ambicap.pipeline import Pipeline
 from ambicap.synth.scene import SceneConfig, generate_scene, subject_dimensions
@@ -95,7 +102,10 @@ def test_estimator_quantile_fallback_and_minimum():
     est.add(sils, rig, None)  # no head: ignored
     e = est.estimate()
     assert e is not None and e.source == "silhouette top" and e.n_frames == 6
-    assert e.height == pytest.approx(1.70, abs=0.03)
+    top = frame_top_height(sils, rig, HEAD_CENTRE)
+    assert top == pytest.approx(1.70, abs=0.03)
+    # the upright frames' top over the posture of a person in motion: a standing subject reads 1.5 % over
+    assert e.height == pytest.approx(top / SizeParams().posture_prior, abs=1e-9)
     assert est.dimensions().height == pytest.approx(e.height)
     # without any silhouette top the head centre's height gives it
     heads = SizeEstimator()
@@ -103,13 +113,34 @@ def test_estimator_quantile_fallback_and_minimum():
         heads.add([None, None], rig, np.array([0.0, 0.0, 1.60]))
     e = heads.estimate()
     assert e is not None and e.source == "head centre"
-    assert e.height == pytest.approx(1.60 / HEAD_CENTRE_RATIO)
+    assert e.height == pytest.approx(1.60 / HEAD_CENTRE_RATIO / SizeParams().posture_prior)
     assert HEAD_CENTRE_RATIO == pytest.approx(0.935, abs=0.001)
     # an implausible height gives no estimate
     tiny = SizeEstimator()
     for _ in range(5):
         tiny.add([None, None], rig, np.array([0.0, 0.0, 0.3]))
     assert tiny.estimate() is None
+
+
+def test_jumps_and_a_raised_hand_above_the_upright_tops_are_left_out():
+    rng = np.random.default_rng(0)
+    walking = 1.70 - 0.03 * rng.random(40)  # the head's top bobbing over a gait cycle
+    bent = 1.30 + 0.2 * rng.random(10)
+    jumps = np.array([1.86, 1.88, 1.90])  # a few frames in the air
+    params = SizeParams()
+    est = SizeEstimator(tops=list(np.concatenate([walking, bent, jumps])))
+    e = est.estimate()
+    assert e is not None and e.n_frames == 53
+    expected = np.quantile(walking, params.quantile) / params.posture_prior
+    assert e.height == pytest.approx(expected, abs=0.005)
+    # without the cluster rule the jumps would set the stature 6 cm too tall
+    loose = SizeEstimator(SizeParams(cluster_m=1.0), tops=est.tops).estimate()
+    assert loose.height > expected + 0.05
+    # a dance's spread of upright tops (10 cm) is kept as it is: no value is cut below its top
+    spread = np.linspace(1.60, 1.70, 30)
+    assert len(upright_cluster(spread, params.cluster_m, params.cluster_fraction)) == 30
+    # a cluster needs 3 values at least: two tops above the rest are cut, whatever their share
+    assert upright_cluster(np.array([1.5, 1.5, 1.5, 1.9, 1.9]), 0.06, 0.15).max() == 1.5
 
 
 @pytest.fixture(scope="module")
@@ -313,3 +344,14 @@ def test_a_raised_forearm_taken_for_the_head_gives_no_top():
     sil = box_silhouette(cam, [BODY, HEAD, forearm])
     assert head_top_height(sil, cam, np.array([0.325, 0.0, 1.62])) is None
     assert head_top_height(sil, cam, HEAD_CENTRE) == pytest.approx(1.70, abs=0.03)  # the true head still counts
+
+
+def test_doubtful_estimates_are_told():
+    from ambicap.body.size import SizeEstimate
+    from ambicap.pipeline import size_doubt
+
+    assert size_doubt(SizeEstimate(1.72, "silhouette top", 25, 0.01)) == ""
+    assert "outside" in size_doubt(SizeEstimate(2.25, "silhouette top", 25, 0.01))
+    assert "outside" in size_doubt(SizeEstimate(0.95, "silhouette top", 25, 0.01))
+    assert "only 5 frames" in size_doubt(SizeEstimate(1.72, "silhouette top", 5, 0.01))
+    assert "head centre" in size_doubt(SizeEstimate(1.72, "head centre", 25, 0.01))

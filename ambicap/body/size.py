@@ -37,20 +37,39 @@ head's horizon, the ray grazing a head of radius ``r`` meets that plane
 and ``max_top_m`` above the head centre (a head hypothesis that is in fact a
 hand gives a "top" at the shoulder or nowhere near the head).
 
-*Many frames.* A person is mostly upright but bends, crouches and sits, and
-cue noise spreads the per-frame values both ways: the stature is a high
-quantile (``quantile``, default 0.8) of the per-frame tops, not their maximum
-(a jump or a raised arm above the head) nor their median (any bending).
+*Many frames.* A person is mostly upright but bends, crouches and sits,
+jumps now and then, and cue noise spreads the per-frame values both ways.
+Three steps make the stature of the per-frame tops ``z_t``:
+
+1. *The upright cluster.* Sorted, the tops above the highest value ``v``
+   that has at least ``max(3, f n)`` tops within ``w`` below it are left out
+   (``cluster_fraction`` f = 0.15, ``cluster_m`` w = 6 cm): a few frames in
+   the air, or a hand on the head, lie 10-25 cm above the upright frames and
+   apart from them; a dance's upright tops spread over 5-10 cm stay whole.
+   (The silhouettes' lowest points do not tell a jump: they move 10-20 cm
+   as the feet turn in front of or behind the head's plane, see *Floor*.)
+2. *The top in motion.* A high quantile of the rest (``quantile`` 0.95):
+   not the median (any bending), not the maximum (cue noise).
+3. *Posture.* Divided by ``posture_prior`` ``rho`` = 0.985. A moving person
+   is rarely at full stature, and the top 5 % of frames are not either: the
+   ground truth of our six mocap scenes (four clips, subjects 1.25-1.92 m)
+   has the head centre's 0.95 quantile at 0.978-0.984 of its standing
+   height in the walk (every subject), 0.983 in the dance and in the child's
+   reach, 0.993 in the drink (standing), against 0.972-0.978 at the 0.8
+   quantile (the rule before: walking subjects read 2-5 cm short, the dance
+   7 cm). 0.985 is the middle of 0.978-0.993; a subject standing still the
+   whole time reads 1.5 % (2.6 cm at 1.74 m) tall, a walk about 0.5 % short.
 
 *Without a silhouette top* (every view rejected) a frame still gives the
-head centre's height ``H_z``; the stature is then ``H_z / r_h`` with ``r_h``
+head centre's height ``H_z``; the same three steps then run on ``H_z / r_h`` with ``r_h``
 the template's head-centre-to-stature ratio, ``(height - 1.2 head_radius) /
 height = 0.935`` (:class:`~ambicap.body.BodyDimensions`; the independent
 renderer's ground truth, the centre of a head sphere, gives 0.93 on its two
 scenes, anthropometric tables about 0.93, e.g. Winter 2009, fig. 4.1). The
 silhouette top is preferred because it needs no such ratio.
 
-*Posture.* A person in motion is rarely at full stature: in our fitted walks
+*Posture from the tracked poses* (an option, off: :data:`ambicap.pipeline.POSTURE_FRAMES`;
+it divides the raw tops, without the prior above). A person in motion is rarely at full stature: in our fitted walks
 the head centre stays 2-3 % below its standing height (knees and hips a little
 bent in every phase), 5 % in a dance, so the top of the head over the frames
 reads 2-7 cm under the stature. Given the poses ``x_t`` of a short tracked run
@@ -101,6 +120,7 @@ __all__ = [
     "frame_top_height",
     "foot_bottom_height",
     "posture_ratio",
+    "upright_cluster",
     "HEAD_CENTRE_RATIO",
 ]
 
@@ -116,7 +136,10 @@ class SizeParams:
     max_above_m : a column still foreground this far above the head centre gives no top (a raised arm), m.
     min_top_m, max_top_m : accepted top of the head above the head centre, m.
     gap_px : background pixels along the column that end the head.
-    quantile : quantile of the per-frame tops taken as the stature.
+    quantile : quantile of the per-frame tops (frames in support) taken as the subject's top in motion.
+    posture_prior : that top over the stature for a person in motion (module docstring, *Many frames*).
+    cluster_m, cluster_fraction : the tops above the highest value that has ``cluster_fraction`` of the
+        tops (at least 3) within ``cluster_m`` below it are left out (jumps, a hand on the head), m.
     min_frames : fewer frames with a measurement give no estimate.
     height_range : accepted stature, m.
     floor_warn_m : a floor estimate farther than this from Z = 0 is warned about, m.
@@ -128,7 +151,10 @@ class SizeParams:
     min_top_m: float = 0.06
     max_top_m: float = 0.30
     gap_px: int = 2
-    quantile: float = 0.8
+    quantile: float = 0.95
+    posture_prior: float = 0.985
+    cluster_m: float = 0.06
+    cluster_fraction: float = 0.15
     min_frames: int = 5
     height_range: tuple[float, float] = (0.9, 2.3)
     floor_warn_m: float = 0.3
@@ -236,6 +262,17 @@ def foot_bottom_height(
     return height_on_head_plane(camera, bottom, head)
 
 
+def upright_cluster(values: np.ndarray, width_m: float, fraction: float) -> np.ndarray:
+    """``values`` up to the highest one with at least ``max(3, fraction * n)`` values within ``width_m``
+    below it (itself included): the upright frames' cluster without the few frames above it (module
+    docstring, *Many frames*); all of them when no value has that many."""
+    v = np.sort(np.asarray(values, float))
+    need = max(3, int(np.ceil(fraction * len(v))))
+    count = np.arange(1, len(v) + 1) - np.searchsorted(v, v - width_m, side="left")
+    dense = np.flatnonzero(count >= need)
+    return v if len(dense) == 0 else v[: dense[-1] + 1]
+
+
 def height_on_head_plane(camera, pixel: np.ndarray, head: np.ndarray) -> float | None:
     """Height (m) where the ray of ``pixel`` meets the vertical plane through ``head`` facing the camera, or None."""
     o, d = camera.rays(np.asarray(pixel, float)[None])
@@ -320,12 +357,12 @@ class SizeEstimator:
             return
         self.head_heights.append(float(head[2]))
         top = frame_top_height(silhouettes, rig, head, self.params)
-        if top is not None:
-            self.tops.append(top)
         found = [foot_bottom_height(sil, cam, head) for cam, sil in zip(rig, silhouettes) if sil is not None]
         bottoms = [b for b in found if b is not None]
         if bottoms:
             self.bottoms.append(float(np.median(bottoms)))
+        if top is not None:
+            self.tops.append(top)
 
     def floor_estimate(self) -> float | None:
         """Median height (m) of the silhouettes' lowest points over the frames (module docstring, *Floor*), or None."""
@@ -347,7 +384,7 @@ class SizeEstimator:
             values, source = np.asarray(self.head_heights) / HEAD_CENTRE_RATIO, "head centre"
         else:
             return None
-        h = float(np.quantile(values, p.quantile))
+        h = float(np.quantile(upright_cluster(values, p.cluster_m, p.cluster_fraction), p.quantile)) / p.posture_prior
         if not p.height_range[0] <= h <= p.height_range[1]:
             return None
         q1, q3 = np.quantile(values, [0.25, 0.75])
