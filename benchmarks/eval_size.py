@@ -77,7 +77,40 @@ def estimate(scene_dir: Path, mode: str, size_frames: int, seed: int = 0, postur
         seconds = time.perf_counter() - t0
     finally:
         inp.close()
-    return {**pipe.size_info, "seconds": seconds}
+    return {**pipe.size_info, "seconds": seconds, "dimensions": pipe.model.dimensions.as_dict()}
+
+
+#: Segments compared with the ground truth: name -> keypoint pairs (both sides pooled).
+SEGMENTS = {
+    "thigh": (("l_hip", "l_knee"), ("r_hip", "r_knee")),
+    "shin": (("l_knee", "l_ankle"), ("r_knee", "r_ankle")),
+    "upper_arm": (("l_shoulder", "l_elbow"), ("r_shoulder", "r_elbow")),
+    "forearm": (("l_elbow", "l_wrist"), ("r_elbow", "r_wrist")),
+    "shoulders": (("l_shoulder", "r_shoulder"),),
+    "hips": (("l_hip", "r_hip"),),
+}
+
+
+def segment_lengths(joints: np.ndarray) -> dict[str, float]:
+    """Median over the frames of each of :data:`SEGMENTS` (mean of its pairs), m; ``joints`` (F, 17, 3)."""
+    from ambicap.body import KEYPOINT_INDEX as K
+
+    joints = np.asarray(joints, float).reshape(-1, len(K), 3)
+    return {
+        name: float(
+            np.mean([np.nanmedian(np.linalg.norm(joints[:, K[a]] - joints[:, K[b]], axis=1)) for a, b in pairs])
+        )
+        for name, pairs in SEGMENTS.items()
+    }
+
+
+def model_segment_errors(dimensions: dict, truth: dict[str, float]) -> dict[str, float]:
+    """The model's segment lengths (standing template pose) minus the ground truth's, mm."""
+    from ambicap.body import BodyDimensions, BodyModel
+
+    model = BodyModel(BodyDimensions.from_dict(dimensions), "full")
+    own = segment_lengths(model.joints(model.default_state()))
+    return {k: 1e3 * (own[k] - truth[k]) for k in SEGMENTS}
 
 
 def true_height(scene_dir: Path) -> float | None:
@@ -164,12 +197,15 @@ def main(argv=None) -> dict:
         truth = true_height(path)
         reference = leg_reference_height(path) if truth is None else None
         results[name] = {"true_height_m": truth, "leg_reference_height_m": reference}
+        truth_segments = segment_lengths(read_joints_csv(path / "groundtruth" / "joints.csv")[2])
+        results[name]["true_segments_m"] = truth_segments
         for mode in modes:
             r = estimate(path, mode, size_frames, posture_frames=args.posture_frames)
             h = r.get("height_m") if r.get("source") == "estimated" else None
             r["error_mm"] = None if h is None or truth is None else 1e3 * (h - truth)
             r["reference_error_mm"] = None if h is None or reference is None else 1e3 * (h - reference)
             r["head_ratio"] = None if h is None else gt_head_height(path) / h
+            r["segment_error_mm"] = model_segment_errors(r["dimensions"], truth_segments)
             results[name][mode] = r
             err = "-" if r["error_mm"] is None else f"{r['error_mm']:+.0f}"
             if r["reference_error_mm"] is not None:
@@ -181,6 +217,13 @@ def main(argv=None) -> dict:
                 f"{r.get('n_frames', '-')} | {1e3 * r.get('spread_m', float('nan')):.0f} | {ratio} |",
                 flush=True,
             )
+    print("\nSegment length of the sized model minus the ground truth's (median over frames, sides pooled), mm:")
+    print("| scene | mode | " + " | ".join(SEGMENTS) + " |")
+    print("|---|---|" + "---|" * len(SEGMENTS))
+    for name, r in results.items():
+        for mode in modes:
+            e = r[mode]["segment_error_mm"]
+            print(f"| {name} | {mode} | " + " | ".join(f"{e[k]:+.0f}" for k in SEGMENTS) + " |")
     errors = [abs(m["error_mm"]) for r in results.values() for k, m in r.items() if k in MODES and m["error_mm"]]
     if errors:
         print(f"max |error| {max(errors):.0f} mm, mean |error| {np.mean(errors):.0f} mm over {len(errors)} estimates")
