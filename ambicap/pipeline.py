@@ -43,7 +43,11 @@ rebuild (the BVH hierarchy, ``run.json``'s model when written at open) keep
 the template unless their writer reads :attr:`Pipeline.model` again; the
 rows are the DOF vectors of whichever model was tracking. :attr:`Pipeline.size_info`
 says where the dimensions came from (``source``: ``subject_height``,
-``estimated``, ``template``, ``given``) and, for an estimate, its height, the
+``estimated``, ``template``, ``given``) and, for an estimate, the stature
+(``stature_m``, within 2 cm on the synthetic subjects), the height tracked with
+(``height_m``: by default the top of the head in motion, a few cm under the
+stature, which the tracker fits better while its legs stay straighter than the
+subject's; :data:`MODEL_HEIGHT`), the
 frames it used and their spread, and ``floor_estimate_m``: the height of the
 silhouettes' lowest points (:meth:`SizeEstimator.floor_estimate`), with a
 warning when it is far from the calibration's ``Z = 0``. With
@@ -301,12 +305,22 @@ class Pipeline:
             )
             self.size_info = {"source": "template", "height_m": self.model.dimensions.height, "frames": frames}
             return
-        log.info("body size: %.3f m from %s (%s, %d frames)", est.height, frames, est.source, est.n_frames)
+        tracked = est.height if MODEL_HEIGHT == "stature" or est.height_in_motion is None else est.height_in_motion
+        log.info(
+            "body size: stature %.3f m from %s (%s, %d frames); tracking with %.3f m (%s)",
+            est.height,
+            frames,
+            est.source,
+            est.n_frames,
+            tracked,
+            "the stature" if tracked == est.height else "the top of the head in motion",
+        )
         doubt = size_doubt(est)
         if doubt:
             log.warning("body size: %.2f m from %s, %s: check it, or give --height", est.height, frames, doubt)
         info = {"source": "estimated", "frames": frames, **est.as_dict(), "floor_estimate_m": floor}
-        self.set_dimensions(DEFAULT_DIMENSIONS.scaled(est.height), info)
+        info.update(stature_m=est.height, height_m=tracked)
+        self.set_dimensions(DEFAULT_DIMENSIONS.scaled(tracked), info)
 
     def estimate_size_from_frames(self, frames: Iterable[Mapping[str, np.ndarray | None]]) -> None:
         """Size the model from frames spread over the clip (camera name -> image), before tracking.
@@ -458,6 +472,13 @@ class Pipeline:
 
 
 # ------------------------------------------------------------------ helpers on inputs
+#: The model the pipeline tracks with, from a size estimate: ``"motion"``, the top of the subject's head
+#: in motion (:attr:`~ambicap.body.size.SizeEstimate.height_in_motion`, a few cm under the stature), or
+#: ``"stature"`` (:attr:`~ambicap.body.size.SizeEstimate.height`). ``"motion"`` measures better with the
+#: floor term off (docs/experiments.md, "Stature within 3 cm"): the tracked legs are straighter than the
+#: subject's, and a full-size model then puts its feet through the floor. ``--height`` is a stature.
+MODEL_HEIGHT = "motion"
+
 #: Statures (m) outside which an estimate is warned about (it is used: :class:`~ambicap.body.size.SizeParams`
 #: ``height_range`` rejects only the impossible).
 PLAUSIBLE_HEIGHT = (1.0, 2.1)

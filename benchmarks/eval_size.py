@@ -191,8 +191,11 @@ def main(argv=None) -> dict:
     if independent:
         dirs.update({s: INDEPENDENT / s for s in INDEPENDENT_SCENES if (INDEPENDENT / s / "calibration.toml").exists()})
     results: dict = {}
-    print("| scene | true height (m) | mode | estimate (m) | error (mm) | source | frames | IQR (mm) | head ratio |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print(
+        "| scene | true height (m) | mode | stature estimate (m) | error (mm) | tracked model (m) | its error (mm) "
+        "| source | frames | IQR (mm) | head ratio |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, path in dirs.items():
         truth = true_height(path)
         reference = leg_reference_height(path) if truth is None else None
@@ -201,7 +204,9 @@ def main(argv=None) -> dict:
         results[name]["true_segments_m"] = truth_segments
         for mode in modes:
             r = estimate(path, mode, size_frames, posture_frames=args.posture_frames)
-            h = r.get("height_m") if r.get("source") == "estimated" else None
+            h = r.get("stature_m", r.get("height_m")) if r.get("source") == "estimated" else None
+            tracked = r.get("height_m")
+            r["tracked_error_mm"] = None if h is None or truth is None else 1e3 * (tracked - truth)
             r["error_mm"] = None if h is None or truth is None else 1e3 * (h - truth)
             r["reference_error_mm"] = None if h is None or reference is None else 1e3 * (h - reference)
             r["head_ratio"] = None if h is None else gt_head_height(path) / h
@@ -210,14 +215,16 @@ def main(argv=None) -> dict:
             err = "-" if r["error_mm"] is None else f"{r['error_mm']:+.0f}"
             if r["reference_error_mm"] is not None:
                 err = f"({r['reference_error_mm']:+.0f} legs)"
+            err_tracked = "-" if r["tracked_error_mm"] is None else f"{r['tracked_error_mm']:+.0f}"
             ratio = "-" if r["head_ratio"] is None else f"{r['head_ratio']:.3f}"
             print(
                 f"| {name} | {f'({reference:.3f} legs)' if truth is None else f'{truth:.3f}'} | {mode} | "
-                f"{'-' if h is None else f'{h:.3f}'} | {err} | {r.get('source')}: {r.get('method', '-')} | "
+                f"{'-' if h is None else f'{h:.3f}'} | {err} | {tracked:.3f} | {err_tracked} | "
+                f"{r.get('source')}: {r.get('method', '-')} | "
                 f"{r.get('n_frames', '-')} | {1e3 * r.get('spread_m', float('nan')):.0f} | {ratio} |",
                 flush=True,
             )
-    print("\nSegment length of the sized model minus the ground truth's (median over frames, sides pooled), mm:")
+    print("\nSegment length of the tracked model minus the ground truth's (median over frames, sides pooled), mm:")
     print("| scene | mode | " + " | ".join(SEGMENTS) + " |")
     print("|---|---|" + "---|" * len(SEGMENTS))
     for name, r in results.items():

@@ -171,6 +171,23 @@ def test_pipeline_sizes_its_model_from_the_clip(short_scene):
     assert pipe.model.dimensions.height == pytest.approx(pipe.size_info["height_m"])
     assert near_rendered_top(pipe.model.dimensions.height)
     assert pipe.tracker.model is pipe.model
+    # the stature is reported; the model is the top of the head in motion (here standing: the same top)
+    assert pipe.size_info["height_m"] == pytest.approx(pipe.size_info["height_in_motion_m"])
+    assert near_rendered_top(pipe.size_info["stature_m"])
+    assert pipe.size_info["stature_m"] > pipe.size_info["height_m"]
+
+
+def test_pipeline_can_track_with_the_stature(short_scene, monkeypatch):
+    import ambicap.pipeline
+
+    monkeypatch.setattr(ambicap.pipeline, "MODEL_HEIGHT", "stature")
+    inp, reopen = open_for_tracking(scene=short_scene)
+    try:
+        pipe = Pipeline.from_inputs(inp, TrackerConfig(), reopen=reopen, size_frames=8)
+    finally:
+        inp.close()
+    assert pipe.model.dimensions.height == pytest.approx(pipe.size_info["stature_m"])
+    assert pipe.size_info["height_m"] == pytest.approx(pipe.size_info["stature_m"])
 
 
 def test_pipeline_subject_height_overrides(short_scene):

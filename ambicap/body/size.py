@@ -138,6 +138,8 @@ class SizeParams:
     gap_px : background pixels along the column that end the head.
     quantile : quantile of the per-frame tops (frames in support) taken as the subject's top in motion.
     posture_prior : that top over the stature for a person in motion (module docstring, *Many frames*).
+    motion_quantile : quantile of all the per-frame tops taken as the top of the head in motion
+        (:attr:`SizeEstimate.height_in_motion`, the size the pipeline tracks with by default).
     cluster_m, cluster_fraction : the tops above the highest value that has ``cluster_fraction`` of the
         tops (at least 3) within ``cluster_m`` below it are left out (jumps, a hand on the head), m.
     min_frames : fewer frames with a measurement give no estimate.
@@ -154,6 +156,7 @@ class SizeParams:
     quantile: float = 0.95
     posture_prior: float = 0.985
     cluster_m: float = 0.06
+    motion_quantile: float = 0.8
     cluster_fraction: float = 0.15
     min_frames: int = 5
     height_range: tuple[float, float] = (0.9, 2.3)
@@ -324,15 +327,24 @@ class SizeEstimate:
     source : ``"silhouette top"`` or ``"head centre"`` (no frame had a silhouette top); ``method`` in :meth:`as_dict`.
     n_frames : frames that gave a measurement.
     spread_m : interquartile range of the per-frame values, m.
+    height_in_motion : the top of the head in motion (``motion_quantile`` of the per-frame values, no
+        posture prior), m: a few centimetres under the stature (module docstring, *Many frames*).
     """
 
     height: float
     source: str
     n_frames: int
     spread_m: float
+    height_in_motion: float | None = None
 
     def as_dict(self) -> dict:
-        return {"height_m": self.height, "method": self.source, "n_frames": self.n_frames, "spread_m": self.spread_m}
+        return {
+            "height_m": self.height,
+            "method": self.source,
+            "n_frames": self.n_frames,
+            "spread_m": self.spread_m,
+            "height_in_motion_m": self.height_in_motion,
+        }
 
 
 @dataclass
@@ -388,7 +400,8 @@ class SizeEstimator:
         if not p.height_range[0] <= h <= p.height_range[1]:
             return None
         q1, q3 = np.quantile(values, [0.25, 0.75])
-        return SizeEstimate(h, source, len(values), float(q3 - q1))
+        in_motion = float(np.quantile(values, p.motion_quantile))
+        return SizeEstimate(h, source, len(values), float(q3 - q1), in_motion)
 
     @staticmethod
     def posture_corrected(
