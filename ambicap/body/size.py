@@ -60,6 +60,13 @@ Three steps make the stature of the per-frame tops ``z_t``:
    7 cm). 0.985 is the middle of 0.978-0.993; a subject standing still the
    whole time reads 1.5 % (2.6 cm at 1.74 m) tall, a walk about 0.5 % short.
 
+That is :attr:`SizeEstimate.height`. The pipeline *tracks* by default with
+:attr:`SizeEstimate.height_in_motion`, the 0.8 quantile (``motion_quantile``)
+of all the tops, 2-7 cm under the stature: the tracker, whose legs stay
+straighter than the subject's, fits the poses better with it (MPJPE over six
+scenes and two seeds, image cues: 164 mm against 189 with the stature;
+:data:`ambicap.pipeline.MODEL_HEIGHT`, docs/experiments.md).
+
 *Without a silhouette top* (every view rejected) a frame still gives the
 head centre's height ``H_z``; the same three steps then run on ``H_z / r_h`` with ``r_h``
 the template's head-centre-to-stature ratio, ``(height - 1.2 head_radius) /
@@ -136,7 +143,7 @@ class SizeParams:
     max_above_m : a column still foreground this far above the head centre gives no top (a raised arm), m.
     min_top_m, max_top_m : accepted top of the head above the head centre, m.
     gap_px : background pixels along the column that end the head.
-    quantile : quantile of the per-frame tops (frames in support) taken as the subject's top in motion.
+    quantile : quantile of the upright cluster's tops taken as the subject's top in motion.
     posture_prior : that top over the stature for a person in motion (module docstring, *Many frames*).
     motion_quantile : quantile of all the per-frame tops taken as the top of the head in motion
         (:attr:`SizeEstimate.height_in_motion`, the size the pipeline tracks with by default).
@@ -156,8 +163,8 @@ class SizeParams:
     quantile: float = 0.95
     posture_prior: float = 0.985
     cluster_m: float = 0.06
-    motion_quantile: float = 0.8
     cluster_fraction: float = 0.15
+    motion_quantile: float = 0.8
     min_frames: int = 5
     height_range: tuple[float, float] = (0.9, 2.3)
     floor_warn_m: float = 0.3
@@ -369,12 +376,12 @@ class SizeEstimator:
             return
         self.head_heights.append(float(head[2]))
         top = frame_top_height(silhouettes, rig, head, self.params)
+        if top is not None:
+            self.tops.append(top)
         found = [foot_bottom_height(sil, cam, head) for cam, sil in zip(rig, silhouettes) if sil is not None]
         bottoms = [b for b in found if b is not None]
         if bottoms:
             self.bottoms.append(float(np.median(bottoms)))
-        if top is not None:
-            self.tops.append(top)
 
     def floor_estimate(self) -> float | None:
         """Median height (m) of the silhouettes' lowest points over the frames (module docstring, *Floor*), or None."""
