@@ -4,12 +4,21 @@ Scenes: for each subject preset (``child`` 1.25 m, ``short`` 1.55, ``stocky``
 1.70, ``default`` 1.744, ``slim`` 1.78, ``tall`` 1.92;
 :data:`ambicap.synth.scene.SUBJECT_PRESETS`) a clip of ``--frames`` frames of
 the shipped walk rendered by :func:`ambicap.synth.recipes.scene_from_mocap`
-(2 cameras, 640x480, 30 fps, cached in ``<results>/scenes_size/``); and the
-two scenes of the independent renderer (``../shared/data/synthetic_independent/``,
-when present), whose true stature is not given: their row shows the estimate
-and the ground-truth head centre's height (0.8 quantile over frames) divided by
-the estimate, the head-centre-to-stature ratio of that renderer (the template's
-is 0.935).
+(2 cameras, 640x480, 30 fps, cached in ``<results>/scenes_size/``); the
+scenes of :mod:`benchmarks.eval_accuracy` (``--scenes``: walk, drink, reach,
+dance: other clips and subjects, its 60-frame cache ``<results>/scenes_accuracy/``);
+and the two scenes of the independent renderer (``../shared/data/synthetic_independent/``,
+when present), whose true stature is not given: their error is against a
+reference from the ground truth's leg length (:func:`leg_reference_height`), and
+the last column is the ground-truth head centre's height (0.8 quantile over
+frames) over the estimate, the head-centre-to-stature ratio of that renderer
+(the template's is 0.935).
+
+Each row gives the stature estimate (``size_info["stature_m"]``) and the height
+the pipeline tracks with (``height_m``, :data:`ambicap.pipeline.MODEL_HEIGHT`),
+with their errors; a second table gives the tracked model's segment lengths
+(thigh, shin, upper arm, forearm, shoulder and hip width) minus the ground
+truth's (median over frames, both sides pooled).
 
 Each estimate is what :meth:`ambicap.Pipeline.from_inputs` does before
 tracking: ``cues`` runs the image cue front end on ``--size-frames`` frames
@@ -22,7 +31,7 @@ model and corrects the stature for the subject's posture
 (:meth:`ambicap.pipeline.Pipeline.correct_size_for_posture`).
 
 Run: .venv/bin/python -m benchmarks.eval_size [--frames 60] [--size-frames 25] [--subjects child,tall]
-     [--modes cues,oracle] [--no-independent] [--scene-dir DIR] [--posture-frames N]
+     [--modes cues,oracle] [--scenes walk,dance] [--no-independent] [--scene-dir DIR] [--posture-frames N]
      [--smoke] (one subject, 6 frames)
 Writes <results>/eval_size.json and prints a table.
 """
