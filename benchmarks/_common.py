@@ -5,8 +5,13 @@ from __future__ import annotations
 import json
 import os
 import platform
+import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: Where the mocap clips of the larger benchmarks live (beside the repository), when present.
@@ -76,3 +81,59 @@ def mocap_scene(clip, kind: str, frames: int, out: Path, start_s: float = 0.0, f
             return out
     cfg = SceneConfig(**{"n_cameras": 2, "output": "video", "seed": 1, **config})
     return scene_from_mocap(clip, out, cfg, kind=kind, frames=frames, fps=fps, start_s=start_s)
+
+
+#: metres of Gaussian noise on the oracle's head and hand positions (issue 9: "--oracle-noise 0.02")
+ORACLE_NOISE_M = 0.02
+
+
+@dataclass
+class TrackedScene:
+    """One ``ambicap track --no-video`` run of a synthetic scene, with the scene's ground truth.
+
+    ``frames``/``joints``: the written (smoothed by default) ``joints.csv``, ``(F,)`` and ``(F, 17, 3)`` m;
+    ``run``: its ``run.json``; ``gt_frames``/``gt``: ``groundtruth/joints.csv``; ``gt_index``: frame -> row of ``gt``.
+    """
+
+    summary: Any
+    run: dict
+    frames: np.ndarray
+    joints: np.ndarray
+    gt_frames: np.ndarray
+    gt: np.ndarray
+    gt_index: dict
+
+    @property
+    def kind(self) -> str:
+        """The tracked model's kind ("full" or "upper")."""
+        return self.run.get("model", {}).get("kind", "full")
+
+
+def track_scene(scene_dir: Path, cfg, frames: int, mode: str = "cues", collect=(), **options) -> TrackedScene:
+    """Track the first ``frames`` frames of ``scene_dir`` as ``ambicap track`` does, in a temporary folder.
+
+    ``mode`` "oracle" reads the scene's ``groundtruth/`` as the cues (``--oracle``, with
+    :data:`ORACLE_NOISE_M`); any other mode uses the image cues. ``collect`` are extra collectors
+    (e.g. ``eval_accuracy.RawJoints``), ``options`` further :func:`ambicap.app.track` arguments.
+    """
+    from ambicap.app import track_files
+    from ambicap.io.scene import read_joints_csv
+
+    scene_dir = Path(scene_dir)
+    if mode == "oracle":
+        options = {"oracle": scene_dir / "groundtruth", "oracle_noise": ORACLE_NOISE_M, **options}
+    with tempfile.TemporaryDirectory() as tmp:
+        summary = track_files(
+            tmp,
+            cfg,
+            inputs=dict(scene=scene_dir, frames=slice(0, frames)),
+            no_video=True,
+            progress=False,
+            collect=list(collect),
+            **options,
+        )
+        ef, _, est = read_joints_csv(Path(tmp) / "joints.csv")
+        run = json.loads((Path(tmp) / "run.json").read_text())
+    gf, _, gt = read_joints_csv(scene_dir / "groundtruth" / "joints.csv")
+    index = {int(f): i for i, f in enumerate(gf)}
+    return TrackedScene(summary, run, np.asarray(ef), np.asarray(est), np.asarray(gf), np.asarray(gt), index)

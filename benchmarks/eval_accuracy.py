@@ -53,23 +53,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from ambicap.app import track_files
 from ambicap.body import KEYPOINTS, BodyDimensions
 from ambicap.eval import backwards_fraction, exchanged_fraction, jitter, keypoint_errors
-from ambicap.io.scene import read_joints_csv
 from ambicap.mocap import default_motion_path
 
-from ._common import SHARED_MOCAP, mocap_scene, results_dir, set_smoke, write_json
+from ._common import ORACLE_NOISE_M, SHARED_MOCAP, mocap_scene, results_dir, set_smoke, track_scene, write_json
 
 INDEPENDENT = SHARED_MOCAP.parent / "synthetic_independent"
 FRAMES = 90
-ORACLE_NOISE_M = 0.02
 MODES = ("oracle", "cues")
 SCENE_FPS = 30.0
 
@@ -202,26 +198,10 @@ def run_mode(
     from ambicap import TrackerConfig
 
     cfg = TrackerConfig(seed=seed, **(overrides or {}))
-    options = {"oracle": scene_dir / "groundtruth", "oracle_noise": ORACLE_NOISE_M} if mode == "oracle" else {}
     raw = RawJoints()
-    with tempfile.TemporaryDirectory() as tmp:
-        summary = track_files(
-            tmp,
-            cfg,
-            inputs=dict(scene=scene_dir, frames=slice(0, frames)),
-            no_video=True,
-            progress=False,
-            collect=[raw],
-            smooth=smooth,
-            smooth_cutoff=smooth_cutoff,
-            **options,
-        )
-        ef, _, est = read_joints_csv(Path(tmp) / "joints.csv")
-        run = json.loads((Path(tmp) / "run.json").read_text())
-    gf, _, gt = read_joints_csv(scene_dir / "groundtruth" / "joints.csv")
-    index = {int(f): i for i, f in enumerate(gf)}
+    res = track_scene(scene_dir, cfg, frames, mode, collect=[raw], smooth=smooth, smooth_cutoff=smooth_cutoff)
+    ef, est, index, gt, kind, run = res.frames, res.joints, res.gt_index, res.gt, res.kind, res.run
     model = run.get("model", {})
-    kind = model.get("kind", "full")
     out = {"frames": len(ef), **_figures(ef, est, index, gt, kind)}
     raw_figures = _figures(np.array(raw.frames), np.array(raw.joints).reshape(-1, len(KEYPOINTS), 3), index, gt, kind)
     out.update({f"raw_{k}": v for k, v in raw_figures.items() if k not in ("estimated", "truth_jitter_mm_f2")})
@@ -235,7 +215,7 @@ def run_mode(
     height_err = None
     if dims and true_h is not None:
         height_err = 1e3 * (BodyDimensions.from_dict(dims).height - true_h)
-    out.update(height_error_mm=height_err, fps=summary.fps, smoothing=run.get("smoothing"))
+    out.update(height_error_mm=height_err, fps=res.summary.fps, smoothing=run.get("smoothing"))
     return out
 
 

@@ -52,7 +52,7 @@ from ambicap.cues.keypoints3d import swap_detection, triangulate_keypoints
 from ambicap.eval import keypoint_errors
 from ambicap.io.scene import read_joints_csv
 
-from ._common import results_dir, set_smoke, write_json
+from ._common import results_dir, set_smoke, track_scene, write_json
 from .eval_accuracy import INDEPENDENT_SCENES, OWN_SCENES, RawJoints, scene_dirs
 
 MODES = ("paper", "learned", "both", "dlt", "robust")
@@ -171,19 +171,15 @@ def run_scene(scene_dir: Path, mode: str, frames: int, args, overrides: dict) ->
         return {**_mpjpe(np.array(est), np.array(truth)), "ms_per_frame": ms, "frames": len(est)}
     cfg = TrackerConfig(seed=args.seed, **overrides)
     raw = RawJoints()
-    with tempfile.TemporaryDirectory() as tmp:
-        summary = track_files(
-            tmp,
-            cfg,
-            inputs=dict(scene=scene_dir, frames=slice(0, frames)),
-            no_video=True,
-            progress=False,
-            collect=[raw],
-            cues=mode,
-            detector=None if synth is None or mode == "paper" else synth.all(),
-        )
-        ef, _, smoothed = read_joints_csv(Path(tmp) / "joints.csv")
-        run = json.loads((Path(tmp) / "run.json").read_text())
+    res = track_scene(
+        scene_dir,
+        cfg,
+        frames,
+        collect=[raw],
+        cues=mode,
+        detector=None if synth is None or mode == "paper" else synth.all(),
+    )
+    ef, smoothed, run, summary = res.frames, res.joints, res.run, res.summary
     truth = gt[[index[int(f)] for f in raw.frames]]
     out = _mpjpe(np.array(raw.joints), truth)
     out["smoothed_mpjpe_mean_mm"] = _mpjpe(smoothed, gt[[index[int(f)] for f in ef]])["mpjpe_mean_mm"]

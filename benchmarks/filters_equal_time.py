@@ -40,21 +40,17 @@ Writes <results>/<name>.json and prints a table.
 from __future__ import annotations
 
 import argparse
-import json
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from ambicap import TrackerConfig
-from ambicap.app import track_files
 from ambicap.eval import keypoint_errors
-from ambicap.io.scene import read_joints_csv
 from ambicap.tracker import tracker as tracker_module
 
-from ._common import results_dir, set_smoke, write_json
-from .eval_accuracy import INDEPENDENT_SCENES, ORACLE_NOISE_M, OWN_SCENES, RawJoints, scene_dirs
+from ._common import ORACLE_NOISE_M, results_dir, set_smoke, track_scene, write_json
+from .eval_accuracy import INDEPENDENT_SCENES, OWN_SCENES, RawJoints, scene_dirs
 
 #: row name -> TrackerConfig fields (particle counts chosen for equal time with ``icond``, see the module doc)
 ROWS: dict[str, dict] = {
@@ -114,22 +110,10 @@ class _StepClock:
 def run_one(scene_dir: Path, mode: str, frames: int, seed: int, fields: dict) -> dict:
     """One tracking run: raw MPJPE (mm), tracker CPU and wall ms per frame, re-initialised frames."""
     cfg = TrackerConfig(seed=seed, **fields)
-    options = {"oracle": scene_dir / "groundtruth", "oracle_noise": ORACLE_NOISE_M} if mode == "oracle" else {}
     raw = RawJoints()
-    with tempfile.TemporaryDirectory() as tmp, _StepClock() as clock:
-        summary = track_files(
-            tmp,
-            cfg,
-            inputs=dict(scene=scene_dir, frames=slice(0, frames)),
-            no_video=True,
-            progress=False,
-            collect=[raw],
-            smooth=False,
-            **options,
-        )
-        kind = json.loads((Path(tmp) / "run.json").read_text()).get("model", {}).get("kind", "full")
-    gf, _, gt = read_joints_csv(scene_dir / "groundtruth" / "joints.csv")
-    index = {int(f): i for i, f in enumerate(gf)}
+    with _StepClock() as clock:
+        res = track_scene(scene_dir, cfg, frames, mode, collect=[raw], smooth=False)
+    summary, kind, gt, index = res.summary, res.kind, res.gt, res.gt_index
     keep = [i for i, f in enumerate(raw.frames) if int(f) in index]
     est = np.array(raw.joints)[keep]
     truth = gt[[index[int(raw.frames[i])] for i in keep]]
