@@ -36,7 +36,7 @@ import cv2
 import numba as nb
 import numpy as np
 
-__all__ = ["DistanceImage", "camera_residuals"]
+__all__ = ["DistanceImage", "camera_residuals", "capsule_distances", "robust"]
 
 
 class DistanceImage:
@@ -87,8 +87,13 @@ def camera_residuals(
     samples: np.ndarray,
     sigma_silhouette: float,
     sigma_coverage: float,
+    bound: bool = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Residuals ``(K, M)`` of the model points and ``(K, Ns)`` of the foreground samples for one camera.
+
+    With ``bound`` a read beyond the distance image's window takes the window's nearest pixel plus the
+    distance to it, an upper bound of the distance (triangle inequality), instead of widening the window
+    to the whole image (for scoring far-off starts, :mod:`ambicap.refine.limbs`; the fit itself never uses it).
 
     distance : the camera's :class:`DistanceImage`; cp : camera vector
     (:func:`ambicap.likelihood._kernels.camera_vector`); world : (K, M, 3) model points (m);
@@ -114,6 +119,7 @@ def camera_residuals(
         float(sigma_coverage),
         out_sil,
         out_cov,
+        bool(bound),
     )
     while True:
         ou, ov = distance.origin
@@ -175,7 +181,7 @@ def _finite(v):
 
 @nb.njit(cache=True)
 def residuals_kernel(
-    world, a3, b3, r0, r1, cp, dist, ou, ov, width, height, samples, sigma_s, sigma_c, out_sil, out_cov
+    world, a3, b3, r0, r1, cp, dist, ou, ov, width, height, samples, sigma_s, sigma_c, out_sil, out_cov, bound
 ):  # pragma: no cover - compiled
     """Both residuals of :func:`camera_residuals`; returns the number of reads outside the window ``dist``.
 
@@ -219,8 +225,14 @@ def residuals_kernel(
             iu = u0 - ou
             iv = v0 - ov
             if iu < 0 or iv < 0 or iu + 1 >= ww or iv + 1 >= hw:
-                left += 1
-                continue
+                if not bound:
+                    left += 1
+                    continue
+                # The window's nearest pixel plus the way there: an upper bound of the distance.
+                cu = min(max(iu, 0), ww - 2)
+                cv = min(max(iv, 0), hw - 2)
+                outside += np.hypot(iu + fu - cu, iv + fv - cv)
+                iu, iv, fu, fv = cu, cv, 0.0, 0.0
             top = dist[iv, iu] * (1 - fu) + dist[iv, iu + 1] * fu
             bottom = dist[iv + 1, iu] * (1 - fu) + dist[iv + 1, iu + 1] * fu
             d = top * (1 - fv) + bottom * fv + outside
@@ -273,3 +285,57 @@ def _nearest_capsule(su, sv, au, av, bu, bv, ra, rb, best):  # pragma: no cover 
                 px = su[j] - ax
                 py = sv[j] - ay
                 best[j] = min(best[j], np.sqrt(px * px + py * py) - r_a)
+
+
+def capsule_distances(cp: np.ndarray, a3: np.ndarray, b3: np.ndarray, r0, r1, samples: np.ndarray) -> np.ndarray:
+    """Distance (px, negative inside) from each foreground sample to the nearest projected capsule, ``(K, Ns)``.
+
+    The coverage distances of :func:`camera_residuals` before the clamp and the loss, for the segments
+    given (a subset, for the per-part cost of :mod:`ambicap.refine.limbs`): cp : camera vector;
+    a3, b3 : (K, S, 3) end centres (m); r0, r1 : (S,) capsule radii (m); samples : (Ns, 2) px.
+    """
+    samples = np.ascontiguousarray(samples, dtype=np.float64).reshape(-1, 2)
+    out = np.empty((a3.shape[0], len(samples)))
+    capsule_kernel(
+        np.ascontiguousarray(a3, dtype=np.float64),
+        np.ascontiguousarray(b3, dtype=np.float64),
+        np.ascontiguousarray(r0, dtype=np.float64),
+        np.ascontiguousarray(r1, dtype=np.float64),
+        np.ascontiguousarray(cp, dtype=np.float64),
+        np.ascontiguousarray(samples[:, 0]),
+        np.ascontiguousarray(samples[:, 1]),
+        out,
+    )
+    return out
+
+
+@nb.njit(cache=True)
+def capsule_kernel(a3, b3, r0, r1, cp, su, sv, out):  # pragma: no cover - compiled
+    """:func:`capsule_distances` into ``out`` (K, Ns), with the projection of :func:`residuals_kernel`."""
+    n_seg = a3.shape[1]
+    focal = cp[12]
+    au = np.empty(n_seg)
+    av = np.empty(n_seg)
+    bu = np.empty(n_seg)
+    bv = np.empty(n_seg)
+    ra = np.empty(n_seg)
+    rb = np.empty(n_seg)
+    best = np.empty(su.shape[0])
+    for k in range(a3.shape[0]):
+        for s in range(n_seg):
+            u, v, z = _project(cp, a3[k, s, 0], a3[k, s, 1], a3[k, s, 2])
+            au[s] = u
+            av[s] = v
+            ra[s] = r0[s] * focal / max(z, 1e-3)
+            u, v, z = _project(cp, b3[k, s, 0], b3[k, s, 1], b3[k, s, 2])
+            bu[s] = u
+            bv[s] = v
+            rb[s] = r1[s] * focal / max(z, 1e-3)
+        _nearest_capsule(su, sv, au, av, bu, bv, ra, rb, best)
+        for j in range(su.shape[0]):
+            out[k, j] = best[j]
+
+
+def robust(r: np.ndarray) -> np.ndarray:
+    """Signed square root of the soft-L1 loss, so that sum(robust(r)**2) = sum(2 (sqrt(1 + r^2) - 1))."""
+    return np.sign(r) * np.sqrt(2.0 * (np.sqrt(1.0 + r * r) - 1.0))

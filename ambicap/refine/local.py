@@ -75,6 +75,8 @@ from ambicap.likelihood import Observation
 from ambicap.likelihood.keypoints import LR_SWAP, cauchy_cost, keypoint_arrays
 
 from ._kernels import DistanceImage, camera_residuals
+from ._kernels import robust as _robust
+from .limbs import limb_dofs, limb_search
 
 _PARTS = ("head", "l_hand", "r_hand")
 
@@ -102,6 +104,17 @@ class RefineConfig:
     leg_restarts: bool = True
     #: A start replaces the estimate only when it costs less by this fraction.
     restart_margin: float = 0.05
+    #: After the fit, search each limb on its own (:mod:`ambicap.refine.limbs`): a grid of starts for the
+    #: limb, the best few refined over the limb's angles alone, kept when clearly cheaper.
+    limb_search: bool = True
+    #: Limbs searched: any of "legs", "arms".
+    limb_parts: tuple = ("legs",)
+    #: Grid starts refined per limb, their Levenberg-Marquardt trial steps, the margin a limb's new
+    #: configuration must beat the fit's by, and the full-state trial steps after a change.
+    limb_refine: int = 2
+    limb_steps: int = 3
+    limb_margin: float = 0.05
+    limb_polish: int = 2
     seed: int = 0
     #: Weight of the learned 2D keypoints' Cauchy loss (0: left out); ``keypoint_scale`` its scale
     #: (fraction of the person's image size), ``keypoint_swap`` the cost (in loss units) of taking a
@@ -122,6 +135,12 @@ class RefineConfig:
         if not self.keypoint_weight >= 0 or not self.keypoint_scale > 0 or not self.keypoint_swap >= 0:
             raise ValueError(
                 "RefineConfig: keypoint_weight >= 0, keypoint_scale > 0 and keypoint_swap >= 0 are required"
+            )
+        if not set(self.limb_parts) <= {"legs", "arms"}:
+            raise ValueError(f"RefineConfig.limb_parts: choose among 'legs', 'arms', got {self.limb_parts!r}")
+        if self.limb_refine < 1 or self.limb_steps < 1 or self.limb_polish < 0 or not self.limb_margin >= 0:
+            raise ValueError(
+                "RefineConfig: limb_refine >= 1, limb_steps >= 1, limb_polish >= 0 and limb_margin >= 0 are required"
             )
         if self.n_points < 8 or self.n_coverage < 0 or self.max_nfev < 1 or not 0.0 <= self.ftol < 1.0:
             raise ValueError(
@@ -173,6 +192,7 @@ class LocalRefiner:
             left = [model.dof_index[f"l_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
             right = [model.dof_index[f"r_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
             self._legs = (np.array(left), np.array(right))
+        self._limbs = limb_dofs(model, self.config.limb_parts)
         self._present = np.isfinite(model.joints(model.default_state())[0]).all(1)
         self._lower = np.where(model.is_circular, -np.inf, model.lower)
         self._upper = np.where(model.is_circular, np.inf, model.upper)
@@ -279,19 +299,26 @@ class LocalRefiner:
             out.append(r_sil)
             if len(cam.samples):
                 out.append(r_cov)
-        for kp in keypoints:
-            uv, z = observation.rig[kp.index].project(pose.joints[:, kp.keep], return_depth=True)
-            d = np.where((z > 0)[..., None], (uv - kp.xy) / kp.s, 1e3)  # (K, n, 2)
-            e2 = np.maximum(np.sum(d * d, axis=-1), 1e-12)
-            out.append(d * np.sqrt(kp.w * np.log1p(e2) / e2)[..., None])
-        for p, pos in targets.items():
-            out.append(_robust((pose.joints[:, KEYPOINT_INDEX[p]] - pos) / cfg.sigma_parts))
-        if cfg.floor and self._feet:
-            out.append(floor_residuals(pose.joints, model.dimensions.ankle_height, cfg.sigma_floor))
+        out.extend(self.joint_residuals(pose.joints, observation, targets, keypoints))
         dx = states - reference
         dx[:, self.model.is_circular] = (dx[:, self.model.is_circular] + np.pi) % (2 * np.pi) - np.pi
         out.append(dx / self._sigma_x)
         return np.concatenate([r.reshape(k, -1) for r in out], axis=1)
+
+    def joint_residuals(self, joints: np.ndarray, observation: Observation, targets: dict, keypoints) -> list:
+        """The residuals of the joints ``(K, J, 3)``: learned keypoints, head and hands, floor (module docstring)."""
+        cfg = self.config
+        out = []
+        for kp in keypoints:
+            uv, z = observation.rig[kp.index].project(joints[:, kp.keep], return_depth=True)
+            d = np.where((z > 0)[..., None], (uv - kp.xy) / kp.s, 1e3)  # (K, n, 2)
+            e2 = np.maximum(np.sum(d * d, axis=-1), 1e-12)
+            out.append(d * np.sqrt(kp.w * np.log1p(e2) / e2)[..., None])
+        for p, pos in targets.items():
+            out.append(_robust((joints[:, KEYPOINT_INDEX[p]] - pos) / cfg.sigma_parts))
+        if cfg.floor and self._feet:
+            out.append(floor_residuals(joints, self.model.dimensions.ankle_height, cfg.sigma_floor))
+        return out
 
     # ------------------------------------------------------------------ solver
     def refine(self, state: np.ndarray, observation: Observation, hypotheses: Sequence = ()) -> np.ndarray:
@@ -308,27 +335,63 @@ class LocalRefiner:
             x = self._best_start(x, cameras, observation, targets, x0, keypoints)
         # The prior holds the start (the estimate, or the restart that beat it).
         reference = x.copy()
+        context = (cameras, observation, targets, keypoints)
+        x = self.solve(x, reference, context, max_nfev=cfg.max_nfev)
+        if cfg.limb_search and self._limbs:
+            searched = limb_search(self, x, context)
+            if searched is not None:
+                # The prior now holds the limbs where the search put them (the rest at the start).
+                reference = np.where(searched != x, searched, reference)
+                x = self.solve(searched, reference, context, max_nfev=cfg.limb_polish)
+        x[self.model.is_circular] = (x[self.model.is_circular] + np.pi) % (2 * np.pi) - np.pi
+        return self.model.clip(x[None])[0]
+
+    def cost(self, states: np.ndarray, context) -> np.ndarray:
+        """Image and part cost ``(K,)`` of a cloud, without the prior (each state its own reference)."""
+        cameras, observation, targets, keypoints = context
+        states = np.atleast_2d(states)
+        return np.sum(self.residuals(states, cameras, observation, targets, states, keypoints) ** 2, axis=1)
+
+    def solve(
+        self, x: np.ndarray, reference: np.ndarray, context, max_nfev: int, dofs=None, residuals=None
+    ) -> np.ndarray:
+        """Levenberg-Marquardt from ``x`` with the prior at ``reference``, over ``dofs`` (all when None).
+
+        ``residuals`` (cloud (K, D), reference -> (K, R)) replaces :meth:`residuals` (a per-part cost).
+        """
+        cfg = self.config
+        cameras, observation, targets, keypoints = context
+        if residuals is None:
+
+            def residuals(cloud, reference):
+                return self.residuals(cloud, cameras, observation, targets, reference, keypoints)
+
+        dofs = np.arange(len(x)) if dofs is None else np.asarray(dofs)
+        lower, upper = self._lower[dofs], self._upper[dofs]
 
         def batch(x):
-            """Residuals at ``x`` (R,) and the forward-difference Jacobian there (R, D), one cloud of D + 1."""
-            h = np.full(x.shape, cfg.step)
+            """Residuals at ``x`` (R,) and the forward-difference Jacobian there (R, d), one cloud of d + 1."""
+            h = np.full(len(dofs), cfg.step)
             # Step inwards at an upper bound so that every perturbed state is feasible.
-            h = np.where(x + h > self._upper, -h, h)
-            cloud = np.vstack([x[None, :], x[None, :] + np.diag(h)])
-            rs = self.residuals(cloud, cameras, observation, targets, reference, keypoints)
+            h = np.where(x[dofs] + h > upper, -h, h)
+            cloud = np.repeat(x[None, :], len(dofs) + 1, axis=0)
+            cloud[1 + np.arange(len(dofs)), dofs] += h
+            rs = residuals(cloud, reference)
             return rs[0], ((rs[1:] - rs[:1]) / h[:, None]).T
 
         # Levenberg-Marquardt with Marquardt's diagonal scaling; each trial point is evaluated with
         # its Jacobian in one batch, so an accepted step needs no further evaluation.
+        x = x.copy()
         r, jac = batch(x)
         cost = float(r @ r)
         damping = 1e-2
-        for _ in range(cfg.max_nfev):
+        for _ in range(max_nfev):
             g = jac.T @ r
             hess = jac.T @ jac
             diag = np.diag(hess) + 1e-9
             dx = np.linalg.solve(hess + damping * np.diag(diag), -g)
-            x_new = np.clip(x + dx, self._lower, self._upper)
+            x_new = x.copy()
+            x_new[dofs] = np.clip(x[dofs] + dx, lower, upper)
             r_new, jac_new = batch(x_new)
             cost_new = float(r_new @ r_new)
             if cost_new < cost:
@@ -341,8 +404,7 @@ class LocalRefiner:
                     break
             else:
                 damping *= 5.0
-        x[self.model.is_circular] = (x[self.model.is_circular] + np.pi) % (2 * np.pi) - np.pi
-        return self.model.clip(x[None])[0]
+        return x
 
     def _leg_starts(self, x: np.ndarray) -> np.ndarray:
         """``x``, ``x`` with the legs exchanged (the parametrisation is mirror-symmetric), and straight legs.
@@ -381,8 +443,3 @@ def floor_residuals(joints: np.ndarray, ankle_height: float, sigma: float, margi
     """
     z = joints[:, [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]], 2] - ankle_height + margin
     return np.minimum(z, 0.0) / sigma
-
-
-def _robust(r: np.ndarray) -> np.ndarray:
-    """Signed square root of the soft-L1 loss, so that sum(_robust(r)**2) = sum(2 (sqrt(1 + r^2) - 1))."""
-    return np.sign(r) * np.sqrt(2.0 * (np.sqrt(1.0 + r * r) - 1.0))

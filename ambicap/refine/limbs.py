@@ -1,0 +1,272 @@
+r"""A search over each limb on its own after the local fit (issue 9: a search that resolves limbs).
+
+The local fit (:mod:`ambicap.refine.local`) descends from the filter's
+estimate, so a leg that the estimate put on the other leg's silhouette, or
+forward where it is behind, stays there: the cost is flat or rising along
+every path out of that basin for a 22-DOF descent. The cost is, however,
+nearly separable by body part: with the torso fixed, a leg's angles
+:math:`q_\ell` (hip abduction, flexion, twist, knee) move only that leg's
+model points and capsules. So, for each limb :math:`\ell` in turn (the
+torso and the other limbs held at the fit :math:`x^*`), in the spirit of
+partitioned sampling (J. MacCormick and M. Isard, *Partitioned sampling,
+articulated objects, and interface-quality hand tracking*, ECCV 2000) and
+of the hierarchical search of J. Deutscher and I. Reid (*Articulated body
+motion capture by stochastic search*, IJCV 61, 2005), but deterministic:
+
+1. every start :math:`q` of a coarse grid over the limb's angles (twist kept),
+   and the other limb's angles (the parametrisation is mirror-symmetric, so
+   equal values are the mirror pose), is scored by the cost :math:`E(x)` of
+   the fit without its prior (:meth:`LocalRefiner.cost`), all in one cloud;
+2. the ``limb_refine`` cheapest starts are refined by Levenberg-Marquardt over
+   :math:`q_\ell` alone (:meth:`LocalRefiner.solve` with ``dofs``);
+3. the cheapest of them replaces :math:`q_\ell` when
+   :math:`E < (1 - m) E(x^*)` (margin :math:`m`, ``limb_margin``), so that
+   an ambiguous view leaves the fit as it was.
+
+The refiner then takes ``limb_polish`` full-state steps with its prior at the
+new limb angles.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+from ambicap.body import KEYPOINT_INDEX
+from ambicap.ik import two_link_arm
+
+from ._kernels import camera_residuals, capsule_distances
+from ._kernels import robust as _robust
+
+#: Grid of the leg starts: hip abduction, hip flexion, knee (rad); the twist stays as fitted.
+LEG_GRID = ((-0.1, 0.35, 0.8), (-0.5, 0.0, 0.5, 1.0, 1.6), (0.1, 0.9, 1.8))
+#: Elbow swivels (rad about the shoulder-hand axis, 0 = elbow down, + = outwards) of the arm starts,
+#: each with the hand where the fit put it (:func:`ambicap.ik.two_link_arm`).
+ARM_SWIVELS = (-0.8, -0.3, 0.2, 0.7, 1.2, 1.7, 2.3)
+
+_LIMBS = {
+    "legs": (("hip_abd", "hip_flex", "hip_twist", "knee"), ("thigh", "shin", "foot")),
+    "arms": (("shoulder_abd", "shoulder_flex", "shoulder_twist", "elbow"), ("upper_arm", "forearm", "hand")),
+}
+
+
+@dataclass(frozen=True)
+class Limb:
+    """One limb of the search: its side and kind, DOFs (4,), the other side's, and its segments."""
+
+    side: str
+    kind: str  # "legs" or "arms"
+    dofs: np.ndarray
+    other: np.ndarray
+    segments: np.ndarray
+
+
+def limb_dofs(model, parts) -> list[Limb]:
+    """The :class:`Limb` of each side for each of ``parts`` (``"legs"``, ``"arms"``) that the model has."""
+    out = []
+    for part in parts:
+        if part not in _LIMBS:
+            raise ValueError(f"limb_parts: unknown limb {part!r} (choose from {sorted(_LIMBS)})")
+        names, segments = _LIMBS[part]
+        if any(f"l_{n}" not in model.dof_index for n in names):
+            continue
+        for side, other in (("l", "r"), ("r", "l")):
+            out.append(
+                Limb(
+                    side,
+                    part,
+                    np.array([model.dof_index[f"{side}_{n}"] for n in names]),
+                    np.array([model.dof_index[f"{other}_{n}"] for n in names]),
+                    np.array([model.segment_names.index(f"{side}_{n}") for n in segments]),
+                )
+            )
+    return out
+
+
+def limb_starts(model, x: np.ndarray, limb: Limb) -> np.ndarray:
+    """Starts ``(G, D)`` for one limb, every other DOF at ``x`` (module docstring), clipped to the limits.
+
+    Legs: the grid :data:`LEG_GRID` (twist as in ``x``) and the other leg's angles. Arms: the swivels
+    :data:`ARM_SWIVELS` with the hand kept where ``x`` has it.
+    """
+    dofs = limb.dofs
+    if limb.kind == "legs":
+        grid = np.array([(a, f, x[dofs[2]], k) for a, f, k in itertools.product(*LEG_GRID)])
+        values = np.vstack([grid, x[limb.other][None]])
+    else:
+        pose = model.forward(x[None])
+        joints = pose.joints[0]
+        k = len(ARM_SWIVELS)
+        values = two_link_arm(
+            model,
+            limb.side,
+            np.repeat(pose.rotations[:1, 0], k, axis=0),
+            joints[KEYPOINT_INDEX[f"{limb.side}_shoulder"]],
+            joints[KEYPOINT_INDEX[f"{limb.side}_hand"]],
+            np.array(ARM_SWIVELS),
+            x[dofs[2]],
+        )
+    starts = np.repeat(x[None], len(values), axis=0)
+    starts[:, dofs] = np.clip(values, model.lower[dofs], model.upper[dofs])
+    return starts
+
+
+class PartCost:
+    """The fit's cost restricted to what the limbs' angles change, about a base state ``x`` (module docstring).
+
+    For a cloud that differs from ``x`` in the angles of ``limbs`` only: the model-in-silhouette
+    residuals of those limbs' points (the other points' are constant), the coverage residual of every
+    foreground sample with its distance the nearer of the limbs' capsules and the rest's (the rest's
+    computed once, at ``x``), the joint residuals (keypoints, head and hands, floor) and the prior on
+    the limbs' angles. The coverage's depth scale is the base state's (a limb moves the median depth
+    of the model's points by its share only). Differences of this cost between two such states equal
+    those of :meth:`LocalRefiner.cost` up to that scale (``tests/test_limbs.py``).
+    """
+
+    def __init__(self, refiner, x: np.ndarray, context, limbs: list[Limb]):
+        self.refiner, self.context = refiner, context
+        model = refiner.model
+        cameras, observation = context[0], context[1]
+        self.segments = np.concatenate([limb.segments for limb in limbs])
+        self.dofs = np.concatenate([limb.dofs for limb in limbs])
+        mask = np.isin(refiner._segment, self.segments)
+        self.local, self.segment = refiner._local[mask], refiner._segment[mask]
+        # camera_residuals divides by the square root of the points it is given; the fit's by all of them.
+        self.scale = np.sqrt(mask.sum() / len(mask))
+        rest = np.setdiff1d(np.arange(len(model.segment_names)), self.segments)
+        pose = model.forward(x[None])
+        world = model.to_world(pose, refiner._local, refiner._segment)
+        org, ends = _ends(refiner, pose)
+        self.base = []  # per camera: (depth scale, distances of the samples to the rest's capsules (Ns,))
+        for cam in cameras:
+            cp = observation.camera_vector(cam.index)
+            _, z = observation.rig[cam.index].project(world, return_depth=True)
+            r0, r1 = refiner._r0[rest], refiner._r1[rest]
+            rest_d = capsule_distances(cp, org[:, rest], ends[:, rest], r0, r1, cam.samples)
+            self.base.append((float(np.median(np.abs(z))), rest_d[0]))
+
+    def residuals(self, states: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        """Residuals ``(K, R)`` (the prior's last, one per limb angle); ``reference`` (D,) or (K, D)."""
+        refiner = self.refiner
+        cfg = refiner.config
+        cameras, observation, targets, keypoints = self.context
+        pose = refiner.model.forward(states)
+        world = refiner.model.to_world(pose, self.local, self.segment)
+        org, ends = _ends(refiner, pose)
+        seg = self.segments
+        a3, b3, r0, r1 = org[:, seg], ends[:, seg], refiner._r0[seg], refiner._r1[seg]
+        out = []
+        for cam, (zbar, rest_d) in zip(cameras, self.base):
+            cp = observation.camera_vector(cam.index)
+            r_sil, _ = camera_residuals(
+                cam.distance, cp, world, a3, b3, r0, r1, cam.samples[:0],
+                cfg.sigma_silhouette, cfg.sigma_coverage, bound=True,
+            )  # fmt: skip
+            out.append(r_sil * self.scale)
+            if len(cam.samples):
+                d = np.minimum(capsule_distances(cp, a3, b3, r0, r1, cam.samples), rest_d)
+                r = _robust(np.maximum(d, 0.0) * zbar / (cam.focal * cfg.sigma_coverage))
+                out.append(r / np.sqrt(d.shape[1]))
+        out.extend(refiner.joint_residuals(pose.joints, observation, targets, keypoints))
+        reference = np.broadcast_to(reference, states.shape)
+        out.append((states[:, self.dofs] - reference[:, self.dofs]) / refiner._sigma_x[self.dofs])
+        k = states.shape[0]
+        return np.concatenate([r.reshape(k, -1) for r in out], axis=1)
+
+    def cost(self, states: np.ndarray) -> np.ndarray:
+        """Cost ``(K,)`` without the prior."""
+        states = np.atleast_2d(states)
+        return np.sum(self.residuals(states, states)[:, : -len(self.dofs)] ** 2, axis=1)
+
+
+def _ends(refiner, pose):
+    rot, org = refiner.model.segment_frames(pose)
+    return org, org + rot[..., :, 2] * refiner._length[None, :, None]
+
+
+def multi_start_lm(part: PartCost, starts: np.ndarray, dofs: np.ndarray, steps: int, step: float = 1e-3):
+    """Levenberg-Marquardt from each start ``(n, D)`` over its own angles ``dofs`` ``(n, d)``, all in one cloud.
+
+    The solver of :meth:`LocalRefiner.solve` (forward differences, Marquardt's diagonal damping, each
+    trial evaluated with its Jacobian), run for ``steps`` trial steps per start, each start with its own
+    damping, on the cost without the prior. Returns the states ``(n, D)`` and their costs without the prior ``(n,)``.
+    """
+    refiner = part.refiner
+    n, d = dofs.shape
+    rows = np.arange(n)[:, None]
+    lower, upper = refiner._lower[dofs], refiner._upper[dofs]
+    reference = np.repeat(starts, d + 1, axis=0)
+    n_prior = len(part.dofs)
+
+    def batch(x):
+        h = np.where(x[rows, dofs] + step > upper, -step, step)  # inwards at an upper bound
+        cloud = np.repeat(x, d + 1, axis=0).reshape(n, d + 1, -1)
+        cloud[rows, 1 + np.arange(d)[None], dofs] += h
+        # Without the prior: a start of the grid is no belief about the limb, only a place to descend from.
+        rs = part.residuals(cloud.reshape(n * (d + 1), -1), reference)[:, :-n_prior].reshape(n, d + 1, -1)
+        return rs[:, 0], np.swapaxes((rs[:, 1:] - rs[:, :1]) / h[..., None], 1, 2)  # (n, R), (n, R, d)
+
+    x = starts.copy()
+    r, jac = batch(x)
+    cost = np.sum(r * r, axis=1)
+    damping = np.full(n, 1e-2)
+    for _ in range(steps):
+        g = np.einsum("nrd,nr->nd", jac, r)
+        hess = np.einsum("nrd,nre->nde", jac, jac)
+        diag = np.einsum("ndd->nd", hess) + 1e-9
+        dx = np.linalg.solve(hess + damping[:, None, None] * (diag[:, :, None] * np.eye(d)), -g[..., None])[..., 0]
+        x_new = x.copy()
+        x_new[rows, dofs] = np.clip(x[rows, dofs] + dx, lower, upper)
+        r_new, jac_new = batch(x_new)
+        cost_new = np.sum(r_new * r_new, axis=1)
+        ok = cost_new < cost
+        x[ok], r[ok], jac[ok], cost[ok] = x_new[ok], r_new[ok], jac_new[ok], cost_new[ok]
+        damping = np.where(ok, np.maximum(damping / 3.0, 1e-6), damping * 5.0)
+    return x, cost
+
+
+def limb_search(refiner, x: np.ndarray, context) -> np.ndarray | None:
+    """``x`` with limbs' angles replaced where the search (module docstring) finds clearly cheaper ones.
+
+    Returns None when no limb changed.
+    """
+    cfg = refiner.config
+    limbs = refiner._limbs
+    part = PartCost(refiner, x, context, limbs)
+    starts = [limb_starts(refiner.model, x, limb) for limb in limbs]
+    costs = part.cost(np.vstack([x[None], *starts]))
+    base_cost, costs = costs[0], costs[1:]
+    # The cheapest starts of each limb, refined over that limb's angles, all limbs in one cloud.
+    picked, owner, at = [], [], 0
+    for i, s in enumerate(starts):
+        for j in np.argsort(costs[at : at + len(s)])[: cfg.limb_refine]:
+            picked.append(s[j])
+            owner.append(i)
+        at += len(s)
+    owner = np.array(owner)
+    dofs = np.stack([limbs[i].dofs for i in owner])
+    refined, refined_cost = multi_start_lm(part, np.array(picked), dofs, cfg.limb_steps, cfg.step)
+    # The margin is a fraction of the whole cost (the per-part cost leaves out constant terms).
+    margin = cfg.limb_margin * float(refiner.cost(x, context)[0])
+    best = x.copy()
+    changed = []
+    for i, limb in enumerate(limbs):
+        mine = np.flatnonzero(owner == i)
+        k = mine[np.argmin(refined_cost[mine])]
+        if refined_cost[k] < base_cost - margin:
+            best[limb.dofs] = refined[k, limb.dofs]
+            changed.append((refined_cost[k], limb, refined[k]))
+    if not changed:
+        return None
+    if len(changed) > 1:
+        # Each limb was searched with the others at x; keep the combination only if it is cheaper
+        # than the best single change (two legs may claim the same silhouette).
+        single = min(changed, key=lambda c: c[0])
+        one = x.copy()
+        one[single[1].dofs] = single[2][single[1].dofs]
+        both = refiner.cost(np.stack([best, one]), context)
+        if both[1] < both[0]:
+            best = one
+    return best

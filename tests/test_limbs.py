@@ -1,0 +1,128 @@
+"""The per-limb search after the local fit (ambicap.refine.limbs) on exact ray-cast silhouettes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ambicap.body import KEYPOINT_INDEX, BodyModel
+from ambicap.eval import Part3D
+from ambicap.likelihood import Observation
+from ambicap.refine import LocalRefiner, RefineConfig
+from ambicap.refine.limbs import PartCost, limb_dofs, limb_starts, multi_start_lm
+from tests.test_likelihood import RIG, exact_silhouette, true_state
+
+MODEL = BodyModel()
+I = MODEL.dof_index
+LEG = ("hip_abd", "hip_flex", "hip_twist", "knee")
+
+
+def _lifted():
+    """The test pose with the right leg lifted forward, knee bent (a leg off the other leg's silhouette)."""
+    x = true_state()
+    x[I["r_hip_flex"]], x[I["r_knee"]], x[I["r_hip_abd"]] = 1.2, 1.5, 0.2
+    return x
+
+
+def _frame(x):
+    sil = [exact_silhouette(MODEL, x, c) for c in RIG]
+    joints = MODEL.joints(x)[0]
+    hyp = Part3D(*(joints[KEYPOINT_INDEX[p]] for p in ("head", "l_hand", "r_hand")), score=0.0)
+    return Observation.from_silhouettes(RIG, sil, n_foreground=300, seed=1), hyp
+
+
+@pytest.fixture(scope="module")
+def lifted():
+    x = _lifted()
+    return (x, *_frame(x))
+
+
+def _context(refiner, x, obs, hyp):
+    return refiner._cameras(obs), obs, refiner._targets(x, [hyp]), refiner._keypoints(x, obs)
+
+
+def _joint_error(state, truth, names):
+    k = [KEYPOINT_INDEX[n] for n in names]
+    return float(np.linalg.norm(MODEL.joints(state)[0][k] - MODEL.joints(truth)[0][k], axis=1).max())
+
+
+def test_part_cost_differences_are_the_full_cost_differences(lifted):
+    x, obs, hyp = lifted
+    ref = LocalRefiner(MODEL, RefineConfig(limb_parts=("legs", "arms")))
+    ctx = _context(ref, x, obs, hyp)
+    rng = np.random.default_rng(0)
+    for limb in ref._limbs:
+        part = PartCost(ref, x, ctx, ref._limbs)
+        states = np.repeat(x[None], 6, axis=0)
+        states[1:, limb.dofs] += rng.normal(0.0, 0.4, (5, 4))
+        states = MODEL.clip(states)
+        full = ref.cost(states, ctx)
+        mine = part.cost(states)
+        # Equal up to the coverage's depth scale (the base state's median depth).
+        np.testing.assert_allclose(mine - mine[0], full - full[0], rtol=0.03, atol=1e-3 * full[0])
+
+
+def test_a_leg_on_the_other_legs_silhouette_is_found(lifted):
+    """The fit from the lifted leg hanging straight stays in its basin; the limb search finds the leg."""
+    x, obs, hyp = lifted
+    start = x.copy()
+    start[[I[f"r_{d}"] for d in LEG]] = (0.0, 0.0, 0.0, 0.1)
+    leg = ("r_knee", "r_ankle")
+    with_search = LocalRefiner(MODEL).refine(start, obs, [hyp])
+    without = LocalRefiner(MODEL, RefineConfig(limb_search=False)).refine(start, obs, [hyp])
+    assert _joint_error(without, x, leg) > 0.3
+    # Two views leave the thigh's abduction and twist loosely fixed: within 10 cm, and more steps do better.
+    assert _joint_error(with_search, x, leg) < 0.1
+    longer = LocalRefiner(MODEL, RefineConfig(limb_steps=6)).refine(start, obs, [hyp])
+    assert _joint_error(longer, x, leg) < 0.05
+    assert MODEL.within_limits(with_search[None])[0]
+
+
+def test_a_fit_that_is_right_is_left_alone():
+    """At the truth no start is clearly cheaper: the search changes nothing."""
+    x = true_state()
+    obs, hyp = _frame(x)
+    on = LocalRefiner(MODEL, RefineConfig(limb_parts=("legs", "arms"))).refine(x, obs, [hyp])
+    off = LocalRefiner(MODEL, RefineConfig(limb_search=False)).refine(x, obs, [hyp])
+    np.testing.assert_allclose(on, off, atol=1e-9)
+
+
+def test_multi_start_lm_lowers_each_starts_cost(lifted):
+    x, obs, hyp = lifted
+    ref = LocalRefiner(MODEL)
+    ctx = _context(ref, x, obs, hyp)
+    part = PartCost(ref, x, ctx, ref._limbs)
+    right = ref._limbs[1]
+    starts = limb_starts(MODEL, x, right)[[0, 7, 20]]
+    dofs = np.repeat(right.dofs[None], len(starts), axis=0)
+    out, cost = multi_start_lm(part, starts, dofs, steps=4)
+    np.testing.assert_allclose(part.cost(out), cost, rtol=1e-9)
+    assert np.all(cost <= part.cost(starts) + 1e-12)
+    assert np.all(cost < part.cost(starts)) or np.any(cost < 0.9 * part.cost(starts))
+    others = np.setdiff1d(np.arange(MODEL.n_dof), right.dofs)
+    np.testing.assert_array_equal(out[:, others], starts[:, others])
+    assert MODEL.within_limits(out).all()
+
+
+def test_arm_starts_keep_the_hand():
+    x = true_state()
+    for limb in limb_dofs(MODEL, ("arms",)):
+        starts = limb_starts(MODEL, x, limb)
+        hand = KEYPOINT_INDEX[f"{limb.side}_hand"]
+        d = np.linalg.norm(MODEL.joints(starts)[:, hand] - MODEL.joints(x)[0, hand], axis=1)
+        assert np.median(d) < 1e-6
+        # ... with the elbow swung round the shoulder-hand axis.
+        elbow = MODEL.joints(starts)[:, KEYPOINT_INDEX[f"{limb.side}_elbow"]]
+        assert np.ptp(elbow, axis=0).max() > 0.05
+
+
+def test_upper_model_has_no_legs_to_search():
+    upper = BodyModel(kind="upper")
+    assert [limb.kind for limb in limb_dofs(upper, ("legs", "arms"))] == ["arms", "arms"]
+
+
+def test_limb_options_are_checked():
+    with pytest.raises(ValueError, match="limb_parts"):
+        RefineConfig(limb_parts=("tail",))
+    with pytest.raises(ValueError, match="limb_refine"):
+        RefineConfig(limb_refine=0)
