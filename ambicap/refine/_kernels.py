@@ -36,7 +36,14 @@ import cv2
 import numba as nb
 import numpy as np
 
-__all__ = ["DistanceImage", "camera_residuals", "capsule_distances", "robust"]
+__all__ = [
+    "DistanceImage",
+    "camera_residuals",
+    "capsule_distances",
+    "each_capsule_distances",
+    "part_residuals",
+    "robust",
+]
 
 
 class DistanceImage:
@@ -265,6 +272,13 @@ def _nearest_capsule(su, sv, au, av, bu, bv, ra, rb, best):  # pragma: no cover 
     n = su.shape[0]
     for j in range(n):
         best[j] = np.inf
+    _capsule_min(su, sv, au, av, bu, bv, ra, rb, best)
+
+
+@nb.njit(cache=True, fastmath=True)
+def _capsule_min(su, sv, au, av, bu, bv, ra, rb, best):  # pragma: no cover - compiled
+    """``best`` lowered to each sample's distance (px) to the capsules a -> b where that is nearer."""
+    n = su.shape[0]
     for s in range(au.shape[0]):
         ax = au[s]
         ay = av[s]
@@ -285,6 +299,36 @@ def _nearest_capsule(su, sv, au, av, bu, bv, ra, rb, best):  # pragma: no cover 
                 px = su[j] - ax
                 py = sv[j] - ay
                 best[j] = min(best[j], np.sqrt(px * px + py * py) - r_a)
+
+
+def each_capsule_distances(cp: np.ndarray, a3: np.ndarray, b3: np.ndarray, r0, r1, samples: np.ndarray) -> np.ndarray:
+    """Distance (px, negative inside) from each sample to each segment's capsule on its own, ``(S, Ns)``.
+
+    As :func:`capsule_distances` for one state (a3, b3 : (S, 3) end centres), without the minimum over
+    the segments.
+    """
+    a3 = np.asarray(a3, dtype=np.float64).reshape(-1, 1, 3)
+    b3 = np.asarray(b3, dtype=np.float64).reshape(-1, 1, 3)
+    samples = np.ascontiguousarray(samples, dtype=np.float64).reshape(-1, 2)
+    out = np.empty((a3.shape[0], len(samples)))
+    each_capsule_kernel(
+        np.ascontiguousarray(a3),
+        np.ascontiguousarray(b3),
+        np.ascontiguousarray(r0, dtype=np.float64),
+        np.ascontiguousarray(r1, dtype=np.float64),
+        np.ascontiguousarray(cp, dtype=np.float64),
+        np.ascontiguousarray(samples[:, 0]),
+        np.ascontiguousarray(samples[:, 1]),
+        out,
+    )
+    return out
+
+
+@nb.njit(cache=True)
+def each_capsule_kernel(a3, b3, r0, r1, cp, su, sv, out):  # pragma: no cover - compiled
+    """:func:`each_capsule_distances` into ``out`` (S, Ns): row s is segment s's capsule alone."""
+    for s in range(a3.shape[0]):
+        capsule_kernel(a3[s : s + 1], b3[s : s + 1], r0[s : s + 1], r1[s : s + 1], cp, su, sv, out[s : s + 1])
 
 
 def capsule_distances(cp: np.ndarray, a3: np.ndarray, b3: np.ndarray, r0, r1, samples: np.ndarray) -> np.ndarray:
@@ -339,3 +383,138 @@ def capsule_kernel(a3, b3, r0, r1, cp, su, sv, out):  # pragma: no cover - compi
 def robust(r: np.ndarray) -> np.ndarray:
     """Signed square root of the soft-L1 loss, so that sum(robust(r)**2) = sum(2 (sqrt(1 + r^2) - 1))."""
     return np.sign(r) * np.sqrt(2.0 * (np.sqrt(1.0 + r * r) - 1.0))
+
+
+def part_residuals(
+    distance: DistanceImage,
+    cp: np.ndarray,
+    world: np.ndarray,
+    a3: np.ndarray,
+    b3: np.ndarray,
+    r0: np.ndarray,
+    r1: np.ndarray,
+    samples: np.ndarray,
+    rest: np.ndarray,
+    zbar: float,
+    n_points: int,
+    sigma_silhouette: float,
+    sigma_coverage: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The residuals of :func:`camera_residuals` for a part of the model, in one pass.
+
+    world : (K, m, 3) the part's model points, of the model's ``n_points`` (the residuals are divided
+    by the square root of ``n_points``, as the whole model's); a3, b3, r0, r1 : the part's capsules;
+    rest : (Ns,) each sample's distance (px) to the other capsules (:func:`capsule_distances`), so that
+    the coverage distance is the nearer of the two; zbar : the depth scale (m) of the coverage term
+    (given, not the part's own median). Reads beyond the distance image's window are bounded as with
+    ``camera_residuals(bound=True)``. Used by :class:`ambicap.refine.limbs.PartCost`.
+    """
+    k = world.shape[0]
+    samples = np.ascontiguousarray(samples, dtype=np.float64).reshape(-1, 2)
+    out_sil = np.empty((k, world.shape[1]))
+    out_cov = np.empty((k, len(samples)))
+    ou, ov = distance.origin
+    part_kernel(
+        np.ascontiguousarray(world, dtype=np.float64),
+        np.ascontiguousarray(a3, dtype=np.float64),
+        np.ascontiguousarray(b3, dtype=np.float64),
+        np.ascontiguousarray(r0, dtype=np.float64),
+        np.ascontiguousarray(r1, dtype=np.float64),
+        np.ascontiguousarray(cp, dtype=np.float64),
+        distance.image,
+        ou,
+        ov,
+        distance.width,
+        distance.height,
+        np.ascontiguousarray(samples[:, 0]),
+        np.ascontiguousarray(samples[:, 1]),
+        np.ascontiguousarray(rest, dtype=np.float64),
+        float(zbar),
+        float(n_points),
+        float(sigma_silhouette),
+        float(sigma_coverage),
+        out_sil,
+        out_cov,
+    )
+    return out_sil, out_cov
+
+
+@nb.njit(cache=True)
+def part_kernel(
+    world,
+    a3,
+    b3,
+    r0,
+    r1,
+    cp,
+    dist,
+    ou,
+    ov,
+    width,
+    height,
+    su,
+    sv,
+    rest,
+    zbar,
+    n_points,
+    sigma_s,
+    sigma_c,
+    out_sil,
+    out_cov,
+):  # pragma: no cover - compiled
+    """:func:`part_residuals` into ``out_sil`` (K, m) and ``out_cov`` (K, Ns)."""
+    n_seg = a3.shape[1]
+    hw, ww = dist.shape
+    focal = cp[12]
+    umax = width - 1.001
+    vmax = height - 1.001
+    sqrt_m = np.sqrt(n_points)
+    n_samples = su.shape[0]
+    sqrt_ns = np.sqrt(n_samples) if n_samples > 0 else 1.0
+    au = np.empty(n_seg)
+    av = np.empty(n_seg)
+    bu = np.empty(n_seg)
+    bv = np.empty(n_seg)
+    ra = np.empty(n_seg)
+    rb = np.empty(n_seg)
+    best = np.empty(n_samples)
+    for k in range(world.shape[0]):
+        for j in range(world.shape[1]):
+            u_raw, v_raw, z = _project(cp, world[k, j, 0], world[k, j, 1], world[k, j, 2])
+            u_raw = _finite(u_raw)
+            v_raw = _finite(v_raw)
+            u = min(max(u_raw, 0.0), umax)
+            v = min(max(v_raw, 0.0), vmax)
+            outside = np.hypot(u_raw - u, v_raw - v)
+            u0 = int(u)
+            v0 = int(v)
+            fu = u - u0
+            fv = v - v0
+            iu = u0 - ou
+            iv = v0 - ov
+            if iu < 0 or iv < 0 or iu + 1 >= ww or iv + 1 >= hw:
+                cu = min(max(iu, 0), ww - 2)
+                cv = min(max(iv, 0), hw - 2)
+                outside += np.hypot(iu + fu - cu, iv + fv - cv)
+                iu, iv, fu, fv = cu, cv, 0.0, 0.0
+            top = dist[iv, iu] * (1 - fu) + dist[iv, iu + 1] * fu
+            bottom = dist[iv + 1, iu] * (1 - fu) + dist[iv + 1, iu + 1] * fu
+            d = top * (1 - fv) + bottom * fv + outside
+            out_sil[k, j] = _robust(d * abs(z) / (focal * sigma_s)) / sqrt_m
+        if n_samples == 0:
+            continue
+        for s in range(n_seg):
+            u, v, z = _project(cp, a3[k, s, 0], a3[k, s, 1], a3[k, s, 2])
+            au[s] = u
+            av[s] = v
+            ra[s] = r0[s] * focal / max(z, 1e-3)
+            u, v, z = _project(cp, b3[k, s, 0], b3[k, s, 1], b3[k, s, 2])
+            bu[s] = u
+            bv[s] = v
+            rb[s] = r1[s] * focal / max(z, 1e-3)
+        for j in range(n_samples):
+            best[j] = rest[j]
+        _capsule_min(su, sv, au, av, bu, bv, ra, rb, best)
+        for j in range(n_samples):
+            d = best[j] if best[j] > 0.0 else 0.0
+            out_cov[k, j] = _robust(d * zbar / (focal * sigma_c)) / sqrt_ns

@@ -37,8 +37,7 @@ import numpy as np
 from ambicap.body import KEYPOINT_INDEX
 from ambicap.ik import two_link_arm
 
-from ._kernels import camera_residuals, capsule_distances
-from ._kernels import robust as _robust
+from ._kernels import each_capsule_distances, part_residuals
 
 #: Grid of the leg starts: hip abduction, hip flexion, knee (rad); the twist stays as fitted.
 LEG_GRID = ((-0.1, 0.35, 0.8), (-0.5, 0.0, 0.5, 1.0, 1.6), (0.1, 0.9, 1.8))
@@ -125,27 +124,18 @@ class PartCost:
     those of :meth:`LocalRefiner.cost` up to that scale (``tests/test_limbs.py``).
     """
 
-    def __init__(self, refiner, x: np.ndarray, context, limbs: list[Limb]):
+    def __init__(self, refiner, x: np.ndarray, context, limbs: list[Limb], base=None):
         self.refiner, self.context = refiner, context
-        model = refiner.model
-        cameras, observation = context[0], context[1]
+        cameras = context[0]
         self.segments = np.concatenate([limb.segments for limb in limbs])
         self.dofs = np.concatenate([limb.dofs for limb in limbs])
         mask = np.isin(refiner._segment, self.segments)
         self.local, self.segment = refiner._local[mask], refiner._segment[mask]
-        # camera_residuals divides by the square root of the points it is given; the fit's by all of them.
-        self.scale = np.sqrt(mask.sum() / len(mask))
-        rest = np.setdiff1d(np.arange(len(model.segment_names)), self.segments)
-        pose = model.forward(x[None])
-        world = model.to_world(pose, refiner._local, refiner._segment)
-        org, ends = _ends(refiner, pose)
-        self.base = []  # per camera: (depth scale, distances of the samples to the rest's capsules (Ns,))
-        for cam in cameras:
-            cp = observation.camera_vector(cam.index)
-            _, z = observation.rig[cam.index].project(world, return_depth=True)
-            r0, r1 = refiner._r0[rest], refiner._r1[rest]
-            rest_d = capsule_distances(cp, org[:, rest], ends[:, rest], r0, r1, cam.samples)
-            self.base.append((float(np.median(np.abs(z))), rest_d[0]))
+        self.n_points = len(mask)  # the fit divides by the square root of all its points
+        rest = np.setdiff1d(np.arange(len(refiner.model.segment_names)), self.segments)
+        # per camera: (depth scale, distances of the samples to the rest's capsules (Ns,))
+        base = base if base is not None else segment_distances(refiner, x, context)
+        self.base = [(zbar, np.min(d[rest], axis=0)) for (zbar, d), _ in zip(base, cameras)]
 
     def residuals(self, states: np.ndarray, reference: np.ndarray) -> np.ndarray:
         """Residuals ``(K, R)`` (the prior's last, one per limb angle); ``reference`` (D,) or (K, D)."""
@@ -159,16 +149,13 @@ class PartCost:
         a3, b3, r0, r1 = org[:, seg], ends[:, seg], refiner._r0[seg], refiner._r1[seg]
         out = []
         for cam, (zbar, rest_d) in zip(cameras, self.base):
-            cp = observation.camera_vector(cam.index)
-            r_sil, _ = camera_residuals(
-                cam.distance, cp, world, a3, b3, r0, r1, cam.samples[:0],
-                cfg.sigma_silhouette, cfg.sigma_coverage, bound=True,
+            r_sil, r_cov = part_residuals(
+                cam.distance, observation.camera_vector(cam.index), world, a3, b3, r0, r1, cam.samples, rest_d,
+                zbar, self.n_points, cfg.sigma_silhouette, cfg.sigma_coverage,
             )  # fmt: skip
-            out.append(r_sil * self.scale)
+            out.append(r_sil)
             if len(cam.samples):
-                d = np.minimum(capsule_distances(cp, a3, b3, r0, r1, cam.samples), rest_d)
-                r = _robust(np.maximum(d, 0.0) * zbar / (cam.focal * cfg.sigma_coverage))
-                out.append(r / np.sqrt(d.shape[1]))
+                out.append(r_cov)
         out.extend(refiner.joint_residuals(pose.joints, observation, targets, keypoints))
         reference = np.broadcast_to(reference, states.shape)
         out.append((states[:, self.dofs] - reference[:, self.dofs]) / refiner._sigma_x[self.dofs])
@@ -179,6 +166,23 @@ class PartCost:
         """Cost ``(K,)`` without the prior."""
         states = np.atleast_2d(states)
         return np.sum(self.residuals(states, states)[:, : -len(self.dofs)] ** 2, axis=1)
+
+
+def segment_distances(refiner, x: np.ndarray, context) -> list[tuple[float, np.ndarray]]:
+    """Per camera: the median depth (m) of the model points at ``x`` and each sample's distance (px) to each
+    segment's capsule, ``(S, Ns)``."""
+    model = refiner.model
+    cameras, observation = context[0], context[1]
+    pose = model.forward(x[None])
+    world = model.to_world(pose, refiner._local, refiner._segment)
+    org, ends = _ends(refiner, pose)
+    out = []
+    for cam in cameras:
+        cp = observation.camera_vector(cam.index)
+        _, z = observation.rig[cam.index].project(world, return_depth=True)
+        per = each_capsule_distances(cp, org[0], ends[0], refiner._r0, refiner._r1, cam.samples)
+        out.append((float(np.median(np.abs(z))), per))
+    return out
 
 
 def _ends(refiner, pose):
@@ -233,31 +237,23 @@ def limb_search(refiner, x: np.ndarray, context) -> np.ndarray | None:
     Returns None when no limb changed.
     """
     cfg = refiner.config
-    limbs = refiner._limbs
-    part = PartCost(refiner, x, context, limbs)
-    starts = [limb_starts(refiner.model, x, limb) for limb in limbs]
-    costs = part.cost(np.vstack([x[None], *starts]))
-    base_cost, costs = costs[0], costs[1:]
-    # The cheapest starts of each limb, refined over that limb's angles, all limbs in one cloud.
-    picked, owner, at = [], [], 0
-    for i, s in enumerate(starts):
-        for j in np.argsort(costs[at : at + len(s)])[: cfg.limb_refine]:
-            picked.append(s[j])
-            owner.append(i)
-        at += len(s)
-    owner = np.array(owner)
-    dofs = np.stack([limbs[i].dofs for i in owner])
-    refined, refined_cost = multi_start_lm(part, np.array(picked), dofs, cfg.limb_steps, cfg.step)
     # The margin is a fraction of the whole cost (the per-part cost leaves out constant terms).
     margin = cfg.limb_margin * float(refiner.cost(x, context)[0])
     best = x.copy()
     changed = []
-    for i, limb in enumerate(limbs):
-        mine = np.flatnonzero(owner == i)
-        k = mine[np.argmin(refined_cost[mine])]
-        if refined_cost[k] < base_cost - margin:
+    base = segment_distances(refiner, x, context)
+    for limb in refiner._limbs:
+        # Each limb on its own, the others at x: its rows evaluate only its own points and capsules.
+        part = PartCost(refiner, x, context, [limb], base)
+        starts = limb_starts(refiner.model, x, limb)
+        costs = part.cost(np.vstack([x[None], starts]))
+        picked = starts[np.argsort(costs[1:])[: cfg.limb_refine]]
+        dofs = np.repeat(limb.dofs[None], len(picked), axis=0)
+        refined, refined_cost = multi_start_lm(part, picked, dofs, cfg.limb_steps, cfg.step)
+        k = int(np.argmin(refined_cost))
+        if refined_cost[k] < costs[0] - margin:
             best[limb.dofs] = refined[k, limb.dofs]
-            changed.append((refined_cost[k], limb, refined[k]))
+            changed.append((refined_cost[k] - costs[0], limb, refined[k]))
     if not changed:
         return None
     if len(changed) > 1:

@@ -108,7 +108,7 @@ class RefineConfig:
     #: limb, the best few refined over the limb's angles alone, kept when clearly cheaper.
     limb_search: bool = True
     #: Limbs searched: any of "legs", "arms".
-    limb_parts: tuple = ("legs",)
+    limb_parts: tuple = ("legs", "arms")
     #: Grid starts refined per limb, their Levenberg-Marquardt trial steps, the margin a limb's new
     #: configuration must beat the fit's by, and the full-state trial steps after a change.
     limb_refine: int = 2
