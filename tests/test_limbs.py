@@ -9,7 +9,7 @@ from ambicap.body import KEYPOINT_INDEX, BodyModel
 from ambicap.eval import Part3D
 from ambicap.likelihood import Observation
 from ambicap.refine import LocalRefiner, RefineConfig
-from ambicap.refine.limbs import PartCost, limb_dofs, limb_starts, multi_start_lm
+from ambicap.refine.limbs import PartCost, limb_dofs, limb_starts, multi_start_lm, torso_starts
 from tests.test_likelihood import RIG, exact_silhouette, true_state
 
 MODEL = BodyModel()
@@ -126,3 +126,32 @@ def test_limb_options_are_checked():
         RefineConfig(limb_parts=("tail",))
     with pytest.raises(ValueError, match="limb_refine"):
         RefineConfig(limb_refine=0)
+
+
+def test_torso_starts_keep_the_head_and_the_thighs():
+    """(The hands too where the moved shoulders still reach them: the arms are re-solved within their limits.)"""
+    x = true_state()
+    starts = torso_starts(MODEL, x, (-0.4, 0.4, 0.8))
+    j0, js = MODEL.joints(x)[0], MODEL.joints(starts)
+    head = KEYPOINT_INDEX["head"]
+    np.testing.assert_allclose(js[:, head], np.repeat(j0[None, head], 3, 0), atol=1e-6)
+    for side in "lr":
+        hip, knee = KEYPOINT_INDEX[f"{side}_hip"], KEYPOINT_INDEX[f"{side}_knee"]
+        np.testing.assert_allclose(js[:, knee] - js[:, hip], np.repeat((j0[knee] - j0[hip])[None], 3, 0), atol=1e-6)
+    np.testing.assert_allclose(starts[:, 4] - x[4], (-0.4, 0.4, 0.8))
+
+
+def test_a_torso_bent_over_is_found_from_upright():
+    """A subject bent forward with the fit upright under the same head: the torso stage finds the bend."""
+    x = true_state()
+    x[I["root_pitch"]] = 1.0
+    x[[I["l_hip_flex"], I["r_hip_flex"]]] = (1.0, 1.0)  # legs vertical under a bent torso
+    obs, hyp = _frame(x)
+    start = torso_starts(MODEL, x, (-0.7,))[0]
+    names = ("pelvis", "l_hip", "r_hip", "l_knee", "r_knee")
+    on = LocalRefiner(MODEL, RefineConfig(torso_search=True)).refine(start, obs, [hyp])
+    off = LocalRefiner(MODEL).refine(start, obs, [hyp])
+    assert _joint_error(off, x, names) > 0.3
+    # Two views and three LM steps: the bend mostly recovered (pitch 0.4 -> 0.8 of 1.0, error halved).
+    assert _joint_error(on, x, names) < 0.5 * _joint_error(off, x, names)
+    assert abs(on[I["root_pitch"]] - 1.0) < 0.5 * abs(off[I["root_pitch"]] - 1.0)

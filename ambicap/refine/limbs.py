@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ambicap.body import KEYPOINT_INDEX
-from ambicap.ik import two_link_arm
+from ambicap.ik import swivel_of, torso_from_head, two_link_arm
 
 from ._kernels import each_capsule_distances, part_residuals
 
@@ -266,3 +266,53 @@ def limb_search(refiner, x: np.ndarray, context) -> np.ndarray | None:
         if both[1] < both[0]:
             best = one
     return best
+
+
+def torso_starts(model, x: np.ndarray, pitches) -> np.ndarray:
+    """``x`` with the torso pitched by each of ``pitches`` (rad) about the head centre, ``(P, D)``.
+
+    The head stays where it is (:func:`ambicap.ik.torso_from_head`), the thighs keep their direction in
+    the world (each hip flexion changed by the pitch), and each arm is re-solved to keep its hand at
+    the same swivel (:func:`ambicap.ik.two_link_arm`).
+    """
+    joints = model.joints(x[None])[0]
+    out = []
+    for dp in pitches:
+        pitch = float(np.clip(x[4] + dp, model.lower[4], model.upper[4]))
+        root, rot = torso_from_head(model, joints[KEYPOINT_INDEX["head"]], x[3], pitch, x[5])
+        y = x.copy()
+        y[:3], y[4] = root[0], pitch
+        for side in "lr":
+            y[model.dof_index[f"{side}_hip_flex"]] += pitch - x[4]
+        shoulders = model.joints(y[None])[0]
+        for side in "lr":
+            i0 = model.dof_index[f"{side}_shoulder_abd"]
+            y[i0 : i0 + 4] = two_link_arm(
+                model,
+                side,
+                rot,
+                shoulders[KEYPOINT_INDEX[f"{side}_shoulder"]],
+                joints[KEYPOINT_INDEX[f"{side}_hand"]],
+                np.array([swivel_of(model, x, side)]),
+                x[i0 + 2],
+            )[0]
+        out.append(y)
+    return model.clip(np.array(out))
+
+
+def torso_search(refiner, x: np.ndarray, context) -> np.ndarray | None:
+    """The torso stage before the limbs: the cheapest of :func:`torso_starts`, fitted, if clearly cheaper than ``x``.
+
+    Only the cheapest start is fitted (``limb_polish`` + 1 full-state steps, its prior at the start) and
+    only when it costs less than ``x`` before its fit; returns None when ``x`` stays.
+    """
+    cfg = refiner.config
+    starts = torso_starts(refiner.model, x, cfg.torso_pitches)
+    costs = refiner.cost(np.vstack([x[None], starts]), context)
+    i = int(np.argmin(costs[1:]))
+    if not costs[1 + i] < costs[0]:
+        return None
+    y = refiner.solve(starts[i], starts[i], context, max_nfev=cfg.limb_polish + 1)
+    if float(refiner.cost(y, context)[0]) < (1.0 - cfg.limb_margin) * costs[0]:
+        return y
+    return None

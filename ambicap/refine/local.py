@@ -76,7 +76,7 @@ from ambicap.likelihood.keypoints import LR_SWAP, cauchy_cost, keypoint_arrays
 
 from ._kernels import DistanceImage, camera_residuals
 from ._kernels import robust as _robust
-from .limbs import limb_dofs, limb_search
+from .limbs import limb_dofs, limb_search, torso_search
 
 _PARTS = ("head", "l_hand", "r_hand")
 
@@ -115,6 +115,9 @@ class RefineConfig:
     limb_steps: int = 3
     limb_margin: float = 0.05
     limb_polish: int = 2
+    #: Before the limbs, try the torso pitched about the head (:func:`ambicap.refine.limbs.torso_search`).
+    torso_search: bool = False
+    torso_pitches: tuple = (-0.4, 0.4, 0.8)
     seed: int = 0
     #: Weight of the learned 2D keypoints' Cauchy loss (0: left out); ``keypoint_scale`` its scale
     #: (fraction of the person's image size), ``keypoint_swap`` the cost (in loss units) of taking a
@@ -337,6 +340,10 @@ class LocalRefiner:
         reference = x.copy()
         context = (cameras, observation, targets, keypoints)
         x = self.solve(x, reference, context, max_nfev=cfg.max_nfev)
+        if cfg.torso_search and self.model.kind == "full":
+            turned = torso_search(self, x, context)
+            if turned is not None:
+                x = reference = turned
         if cfg.limb_search and self._limbs:
             searched = limb_search(self, x, context)
             if searched is not None:
