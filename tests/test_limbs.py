@@ -82,8 +82,8 @@ def test_a_fit_that_is_right_is_left_alone():
     """At the truth no start is clearly cheaper: the search changes nothing."""
     x = true_state()
     obs, hyp = _frame(x)
-    on = LocalRefiner(MODEL, RefineConfig(limb_parts=("legs", "arms"))).refine(x, obs, [hyp])
-    off = LocalRefiner(MODEL, RefineConfig(limb_search=False)).refine(x, obs, [hyp])
+    on = LocalRefiner(MODEL).refine(x, obs, [hyp])
+    off = LocalRefiner(MODEL, RefineConfig(limb_search=False, torso_search=False)).refine(x, obs, [hyp])
     np.testing.assert_allclose(on, off, atol=1e-9)
 
 
@@ -149,8 +149,8 @@ def test_a_torso_bent_over_is_found_from_upright():
     obs, hyp = _frame(x)
     start = torso_starts(MODEL, x, (-0.7,))[0]
     names = ("pelvis", "l_hip", "r_hip", "l_knee", "r_knee")
-    on = LocalRefiner(MODEL, RefineConfig(torso_search=True)).refine(start, obs, [hyp])
-    off = LocalRefiner(MODEL).refine(start, obs, [hyp])
+    on = LocalRefiner(MODEL).refine(start, obs, [hyp])
+    off = LocalRefiner(MODEL, RefineConfig(torso_search=False)).refine(start, obs, [hyp])
     assert _joint_error(off, x, names) > 0.3
     # Two views and three LM steps: the bend mostly recovered (pitch 0.4 -> 0.8 of 1.0, error halved).
     assert _joint_error(on, x, names) < 0.5 * _joint_error(off, x, names)

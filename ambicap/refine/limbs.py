@@ -84,7 +84,7 @@ def limb_dofs(model, parts) -> list[Limb]:
     return out
 
 
-def limb_starts(model, x: np.ndarray, limb: Limb) -> np.ndarray:
+def limb_starts(model, x: np.ndarray, limb: Limb, leg_grid=None) -> np.ndarray:
     """Starts ``(G, D)`` for one limb, every other DOF at ``x`` (module docstring), clipped to the limits.
 
     Legs: the grid :data:`LEG_GRID` (twist as in ``x``) and the other leg's angles. Arms: the swivels
@@ -92,7 +92,7 @@ def limb_starts(model, x: np.ndarray, limb: Limb) -> np.ndarray:
     """
     dofs = limb.dofs
     if limb.kind == "legs":
-        grid = np.array([(a, f, x[dofs[2]], k) for a, f, k in itertools.product(*LEG_GRID)])
+        grid = np.array([(a, f, x[dofs[2]], k) for a, f, k in itertools.product(*(leg_grid or LEG_GRID))])
         values = np.vstack([grid, x[limb.other][None]])
     else:
         pose = model.forward(x[None])
@@ -245,7 +245,7 @@ def limb_search(refiner, x: np.ndarray, context) -> np.ndarray | None:
     for limb in refiner._limbs:
         # Each limb on its own, the others at x: its rows evaluate only its own points and capsules.
         part = PartCost(refiner, x, context, [limb], base)
-        starts = limb_starts(refiner.model, x, limb)
+        starts = limb_starts(refiner.model, x, limb, cfg.leg_grid)
         costs = part.cost(np.vstack([x[None], starts]))
         picked = starts[np.argsort(costs[1:])[: cfg.limb_refine]]
         dofs = np.repeat(limb.dofs[None], len(picked), axis=0)

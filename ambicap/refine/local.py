@@ -116,7 +116,9 @@ class RefineConfig:
     limb_margin: float = 0.05
     limb_polish: int = 2
     #: Before the limbs, try the torso pitched about the head (:func:`ambicap.refine.limbs.torso_search`).
-    torso_search: bool = False
+    torso_search: bool = True
+    #: The leg grid of the limb search: (hip abductions, hip flexions, knees) in rad; None: ``LEG_GRID``.
+    leg_grid: tuple | None = None
     torso_pitches: tuple = (-0.4, 0.4, 0.8)
     seed: int = 0
     #: Weight of the learned 2D keypoints' Cauchy loss (0: left out); ``keypoint_scale`` its scale
