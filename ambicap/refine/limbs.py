@@ -30,7 +30,7 @@ new limb angles.
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -241,6 +241,9 @@ def limb_search(refiner, x: np.ndarray, context) -> np.ndarray | None:
     margin = cfg.limb_margin * float(refiner.cost(x, context)[0])
     best = x.copy()
     changed = []
+    if cfg.search_sample_stride > 1:
+        cameras = [replace(c, samples=c.samples[:: cfg.search_sample_stride]) for c in context[0]]
+        context = (cameras, *context[1:])
     base = segment_distances(refiner, x, context)
     for limb in refiner._limbs:
         # Each limb on its own, the others at x: its rows evaluate only its own points and capsules.
@@ -273,31 +276,29 @@ def torso_starts(model, x: np.ndarray, pitches) -> np.ndarray:
 
     The head stays where it is (:func:`ambicap.ik.torso_from_head`), the thighs keep their direction in
     the world (each hip flexion changed by the pitch), and each arm is re-solved to keep its hand at
-    the same swivel (:func:`ambicap.ik.two_link_arm`).
+    the same swivel (:func:`ambicap.ik.two_link_arm`; where the moved shoulder can no longer reach the
+    hand, the arm points at it).
     """
     joints = model.joints(x[None])[0]
-    out = []
-    for dp in pitches:
-        pitch = float(np.clip(x[4] + dp, model.lower[4], model.upper[4]))
-        root, rot = torso_from_head(model, joints[KEYPOINT_INDEX["head"]], x[3], pitch, x[5])
-        y = x.copy()
-        y[:3], y[4] = root[0], pitch
-        for side in "lr":
-            y[model.dof_index[f"{side}_hip_flex"]] += pitch - x[4]
-        shoulders = model.joints(y[None])[0]
-        for side in "lr":
-            i0 = model.dof_index[f"{side}_shoulder_abd"]
-            y[i0 : i0 + 4] = two_link_arm(
-                model,
-                side,
-                rot,
-                shoulders[KEYPOINT_INDEX[f"{side}_shoulder"]],
-                joints[KEYPOINT_INDEX[f"{side}_hand"]],
-                np.array([swivel_of(model, x, side)]),
-                x[i0 + 2],
-            )[0]
-        out.append(y)
-    return model.clip(np.array(out))
+    pitch = np.clip(x[4] + np.asarray(pitches, float), model.lower[4], model.upper[4])
+    root, rot = torso_from_head(model, joints[KEYPOINT_INDEX["head"]], np.full(len(pitch), x[3]), pitch, x[5])
+    out = np.repeat(x[None], len(pitch), axis=0)
+    out[:, :3], out[:, 4] = root, pitch
+    for side in "lr":
+        out[:, model.dof_index[f"{side}_hip_flex"]] += pitch - x[4]
+    shoulders = model.joints(out)
+    for side in "lr":
+        i0 = model.dof_index[f"{side}_shoulder_abd"]
+        out[:, i0 : i0 + 4] = two_link_arm(
+            model,
+            side,
+            rot,
+            shoulders[:, KEYPOINT_INDEX[f"{side}_shoulder"]],
+            joints[KEYPOINT_INDEX[f"{side}_hand"]],
+            np.full(len(pitch), swivel_of(model, x, side)),
+            x[i0 + 2],
+        )
+    return model.clip(out)
 
 
 def torso_search(refiner, x: np.ndarray, context) -> np.ndarray | None:

@@ -117,6 +117,10 @@ class RefineConfig:
     limb_polish: int = 2
     #: Before the limbs, try the torso pitched about the head (:func:`ambicap.refine.limbs.torso_search`).
     torso_search: bool = True
+    #: The searches (torso, limbs) on every n-th call only (1: every frame).
+    search_every: int = 1
+    #: The limb search's coverage term on every n-th foreground sample only (1: all of the fit's).
+    search_sample_stride: int = 1
     #: The leg grid of the limb search: (hip abductions, hip flexions, knees) in rad; None: ``LEG_GRID``.
     leg_grid: tuple | None = None
     torso_pitches: tuple = (-0.4, 0.4, 0.8)
@@ -143,6 +147,8 @@ class RefineConfig:
             )
         if not set(self.limb_parts) <= {"legs", "arms"}:
             raise ValueError(f"RefineConfig.limb_parts: choose among 'legs', 'arms', got {self.limb_parts!r}")
+        if self.search_every < 1 or self.search_sample_stride < 1:
+            raise ValueError("RefineConfig: search_every >= 1 and search_sample_stride >= 1 are required")
         if self.limb_refine < 1 or self.limb_steps < 1 or self.limb_polish < 0 or not self.limb_margin >= 0:
             raise ValueError(
                 "RefineConfig: limb_refine >= 1, limb_steps >= 1, limb_polish >= 0 and limb_margin >= 0 are required"
@@ -198,6 +204,7 @@ class LocalRefiner:
             right = [model.dof_index[f"r_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
             self._legs = (np.array(left), np.array(right))
         self._limbs = limb_dofs(model, self.config.limb_parts)
+        self._calls = 0
         self._present = np.isfinite(model.joints(model.default_state())[0]).all(1)
         self._lower = np.where(model.is_circular, -np.inf, model.lower)
         self._upper = np.where(model.is_circular, np.inf, model.upper)
@@ -342,11 +349,13 @@ class LocalRefiner:
         reference = x.copy()
         context = (cameras, observation, targets, keypoints)
         x = self.solve(x, reference, context, max_nfev=cfg.max_nfev)
-        if cfg.torso_search and self.model.kind == "full":
+        self._calls += 1
+        search = (self._calls - 1) % cfg.search_every == 0
+        if search and cfg.torso_search and self.model.kind == "full":
             turned = torso_search(self, x, context)
             if turned is not None:
                 x = reference = turned
-        if cfg.limb_search and self._limbs:
+        if search and cfg.limb_search and self._limbs:
             searched = limb_search(self, x, context)
             if searched is not None:
                 # The prior now holds the limbs where the search put them (the rest at the start).
