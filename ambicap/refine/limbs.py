@@ -1,30 +1,52 @@
-r"""A search over each limb on its own after the local fit (issue 9: a search that resolves limbs).
+r"""Searches that resolve the torso and the limbs after the local fit (issue 9).
 
 The local fit (:mod:`ambicap.refine.local`) descends from the filter's
 estimate, so a leg that the estimate put on the other leg's silhouette, or
-forward where it is behind, stays there: the cost is flat or rising along
-every path out of that basin for a 22-DOF descent. The cost is, however,
-nearly separable by body part: with the torso fixed, a leg's angles
-:math:`q_\ell` (hip abduction, flexion, twist, knee) move only that leg's
-model points and capsules. So, for each limb :math:`\ell` in turn (the
-torso and the other limbs held at the fit :math:`x^*`), in the spirit of
-partitioned sampling (J. MacCormick and M. Isard, *Partitioned sampling,
-articulated objects, and interface-quality hand tracking*, ECCV 2000) and
-of the hierarchical search of J. Deutscher and I. Reid (*Articulated body
-motion capture by stochastic search*, IJCV 61, 2005), but deterministic:
+forward where it is behind, or a torso upright where the subject bends over
+under the same head, stays there: 400 particles cannot explore 22 DOF
+jointly, and a 22-DOF descent does not leave the basin. The fit's cost is,
+however, nearly separable by body part: with the torso fixed, a limb's four
+angles :math:`q_\ell` move only that limb's model points and capsules. In
+the spirit of partitioned sampling (J. MacCormick and M. Isard,
+*Partitioned sampling, articulated objects, and interface-quality hand
+tracking*, ECCV 2000) and of the hierarchical search of J. Deutscher and I.
+Reid (*Articulated body motion capture by stochastic search*, IJCV 61,
+2005), but deterministic, and torso first, then each limb:
 
-1. every start :math:`q` of a coarse grid over the limb's angles (twist kept),
-   and the other limb's angles (the parametrisation is mirror-symmetric, so
-   equal values are the mirror pose), is scored by the cost :math:`E(x)` of
-   the fit without its prior (:meth:`LocalRefiner.cost`), all in one cloud;
-2. the ``limb_refine`` cheapest starts are refined by Levenberg-Marquardt over
-   :math:`q_\ell` alone (:meth:`LocalRefiner.solve` with ``dofs``);
-3. the cheapest of them replaces :math:`q_\ell` when
-   :math:`E < (1 - m) E(x^*)` (margin :math:`m`, ``limb_margin``), so that
-   an ambiguous view leaves the fit as it was.
+**Torso** (:func:`torso_search`, ``torso_search``): the fit :math:`x^*` with
+the root pitched by each of ``torso_pitches`` about the head centre (the
+head stays on its cue, the thighs keep their direction in the world, the
+arms are re-solved to their hands, :func:`torso_starts`) is scored by the
+fit's cost without its prior :math:`E` (:meth:`LocalRefiner.cost`); the
+cheapest, when cheaper than :math:`x^*`, is fitted by a few full-state
+steps and replaces :math:`x^*` when :math:`E < (1 - m) E(x^*)` (margin
+:math:`m` = ``limb_margin``).
 
-The refiner then takes ``limb_polish`` full-state steps with its prior at the
-new limb angles.
+**Limbs** (:func:`limb_search`, ``limb_search``, ``limb_parts``), each limb
+with the torso and the other limbs at :math:`x^*`:
+
+1. starts (:func:`limb_starts`): for a leg a grid over hip abduction, hip
+   flexion and knee (:data:`LEG_GRID`, twist as fitted) and the other leg's
+   angles (the parametrisation is mirror-symmetric, so equal values are the
+   mirror pose); for an arm the elbow swivelled about the shoulder-hand axis
+   (:data:`ARM_SWIVELS`) with the hand kept (:func:`ambicap.ik.two_link_arm`);
+2. each start is scored by the limb's **part cost** (:class:`PartCost`):
+   the model-in-silhouette residuals of the limb's own points, the
+   coverage residual of every foreground sample with its distance the nearer
+   of the limb's capsules and of the rest's (computed once), and the joint
+   terms. Its differences between two limb configurations are those of
+   :math:`E` (up to the coverage's depth scale), at a fraction of a full
+   evaluation: a row costs the limb's 3 capsules, not 16;
+3. the ``limb_refine`` cheapest starts are fitted over the limb's angles by
+   Levenberg-Marquardt on the part cost, all in one cloud
+   (:func:`multi_start_lm`, ``limb_steps`` trial steps, no prior: a start is
+   no belief about the limb);
+4. the best replaces :math:`q_\ell` when it lowers :math:`E` by more than
+   :math:`m E(x^*)`, so that an ambiguous view leaves the fit as it was.
+
+Limbs changed together are kept together only if that beats the best single
+change (two legs may claim the same silhouette). The refiner then takes
+``limb_polish`` full-state steps with its prior at the new angles.
 """
 
 from __future__ import annotations

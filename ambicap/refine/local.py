@@ -47,6 +47,11 @@ a mean over its points):
   the estimate with the legs exchanged or straight when that costs clearly
   less (the silhouettes confuse a leg forward with the other leg forward).
 
+After the fit, a torso stage and a per-limb search (:mod:`ambicap.refine.limbs`)
+look for a clearly cheaper torso pitch and limb configurations that a descent
+from the estimate cannot reach (a leg on the other leg's silhouette, a torso
+bent over under the same head), and the fit is polished from what they find.
+
 The Jacobian is taken by forward differences, all D perturbed states
 evaluated as one ``(D+1, D)`` cloud, and the problem is solved by a few
 Levenberg-Marquardt steps (Marquardt's diagonal damping, each step projected
