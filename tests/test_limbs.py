@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -14,6 +16,9 @@ from tests.test_likelihood import RIG, exact_silhouette, true_state
 
 MODEL = BodyModel()
 I = MODEL.dof_index
+#: Both searches on (they are off by default, for their time).
+ON = RefineConfig(limb_search=True, torso_search=True)
+OFF = RefineConfig(limb_search=False, torso_search=False)
 LEG = ("hip_abd", "hip_flex", "hip_twist", "knee")
 
 
@@ -68,12 +73,12 @@ def test_a_leg_on_the_other_legs_silhouette_is_found(lifted):
     start = x.copy()
     start[[I[f"r_{d}"] for d in LEG]] = (0.0, 0.0, 0.0, 0.1)
     leg = ("r_knee", "r_ankle")
-    with_search = LocalRefiner(MODEL).refine(start, obs, [hyp])
-    without = LocalRefiner(MODEL, RefineConfig(limb_search=False)).refine(start, obs, [hyp])
+    with_search = LocalRefiner(MODEL, ON).refine(start, obs, [hyp])
+    without = LocalRefiner(MODEL, RefineConfig(limb_search=False, torso_search=True)).refine(start, obs, [hyp])
     assert _joint_error(without, x, leg) > 0.3
     # Two views leave the thigh's abduction and twist loosely fixed: within 10 cm, and more steps do better.
     assert _joint_error(with_search, x, leg) < 0.1
-    longer = LocalRefiner(MODEL, RefineConfig(limb_steps=6)).refine(start, obs, [hyp])
+    longer = LocalRefiner(MODEL, replace(ON, limb_steps=6)).refine(start, obs, [hyp])
     assert _joint_error(longer, x, leg) < 0.05
     assert MODEL.within_limits(with_search[None])[0]
 
@@ -82,8 +87,8 @@ def test_a_fit_that_is_right_is_left_alone():
     """At the truth no start is clearly cheaper: the search changes nothing."""
     x = true_state()
     obs, hyp = _frame(x)
-    on = LocalRefiner(MODEL).refine(x, obs, [hyp])
-    off = LocalRefiner(MODEL, RefineConfig(limb_search=False, torso_search=False)).refine(x, obs, [hyp])
+    on = LocalRefiner(MODEL, ON).refine(x, obs, [hyp])
+    off = LocalRefiner(MODEL, OFF).refine(x, obs, [hyp])
     np.testing.assert_allclose(on, off, atol=1e-9)
 
 
@@ -149,8 +154,8 @@ def test_a_torso_bent_over_is_found_from_upright():
     obs, hyp = _frame(x)
     start = torso_starts(MODEL, x, (-0.7,))[0]
     names = ("pelvis", "l_hip", "r_hip", "l_knee", "r_knee")
-    on = LocalRefiner(MODEL).refine(start, obs, [hyp])
-    off = LocalRefiner(MODEL, RefineConfig(torso_search=False)).refine(start, obs, [hyp])
+    on = LocalRefiner(MODEL, ON).refine(start, obs, [hyp])
+    off = LocalRefiner(MODEL, replace(ON, torso_search=False)).refine(start, obs, [hyp])
     assert _joint_error(off, x, names) > 0.3
     # Two views and three LM steps: the bend mostly recovered (pitch 0.4 -> 0.8 of 1.0, error halved).
     assert _joint_error(on, x, names) < 0.5 * _joint_error(off, x, names)

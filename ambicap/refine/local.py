@@ -110,8 +110,14 @@ class RefineConfig:
     #: A start replaces the estimate only when it costs less by this fraction.
     restart_margin: float = 0.05
     #: After the fit, search each limb on its own (:mod:`ambicap.refine.limbs`): a grid of starts for the
-    #: limb, the best few refined over the limb's angles alone, kept when clearly cheaper.
-    limb_search: bool = True
+    #: limb, the best few refined over the limb's angles alone, kept when clearly cheaper. Oracle MPJPE,
+    #: six scenes x seeds 0-1 (docs/experiments.md, "A search that resolves the torso and the limbs"):
+    #: 65.5 mm without, 57.4 legs only, 53.2 legs and arms, 47.4 with the torso stage as well. Off by
+    #: default for its time: with both searches the refinement takes about 3x as long (+14 ms a frame,
+    #: bench_tracker 24 -> 16 fps, below the 25 fps the defaults must keep), and with the image cues
+    #: the gain is not yet shown (seed 0: 5 of 6 scenes better, pointing3 257 -> 367 mm; held-out IoU
+    #: on the real sequence 0.367 -> 0.349, two seeds).
+    limb_search: bool = False
     #: Limbs searched: any of "legs", "arms".
     limb_parts: tuple = ("legs", "arms")
     #: Grid starts refined per limb, their Levenberg-Marquardt trial steps, the margin a limb's new
@@ -121,8 +127,10 @@ class RefineConfig:
     limb_margin: float = 0.05
     limb_polish: int = 2
     #: Before the limbs, try the torso pitched about the head (:func:`ambicap.refine.limbs.torso_search`).
-    torso_search: bool = True
-    #: The searches (torso, limbs) on every n-th call only (1: every frame).
+    #: Off by default with ``limb_search`` (same measurements).
+    torso_search: bool = False
+    #: The searches (torso, limbs) on every n-th call only (1: every frame; 2 saved a quarter of the
+    #: refinement's time for 47.4 -> 49.7 mm on the same 12 runs).
     search_every: int = 1
     #: The limb search's coverage term on every n-th foreground sample only (1: all of the fit's).
     search_sample_stride: int = 1
