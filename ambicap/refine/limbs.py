@@ -52,7 +52,7 @@ change (two legs may claim the same silhouette). The refiner then takes
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -263,9 +263,6 @@ def limb_search(refiner, x: np.ndarray, context) -> np.ndarray | None:
     margin = cfg.limb_margin * float(refiner.cost(x, context)[0])
     best = x.copy()
     changed = []
-    if cfg.search_sample_stride > 1:
-        cameras = [replace(c, samples=c.samples[:: cfg.search_sample_stride]) for c in context[0]]
-        context = (cameras, *context[1:])
     base = segment_distances(refiner, x, context)
     for limb in refiner._limbs:
         # Each limb on its own, the others at x: its rows evaluate only its own points and capsules.

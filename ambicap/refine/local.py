@@ -132,8 +132,6 @@ class RefineConfig:
     #: The searches (torso, limbs) on every n-th call only (1: every frame; 2 saved a quarter of the
     #: refinement's time for 47.4 -> 49.7 mm on the same 12 runs).
     search_every: int = 1
-    #: The limb search's coverage term on every n-th foreground sample only (1: all of the fit's).
-    search_sample_stride: int = 1
     #: The leg grid of the limb search: (hip abductions, hip flexions, knees) in rad; None: ``LEG_GRID``.
     leg_grid: tuple | None = None
     torso_pitches: tuple = (-0.4, 0.4, 0.8)
@@ -160,8 +158,8 @@ class RefineConfig:
             )
         if not set(self.limb_parts) <= {"legs", "arms"}:
             raise ValueError(f"RefineConfig.limb_parts: choose among 'legs', 'arms', got {self.limb_parts!r}")
-        if self.search_every < 1 or self.search_sample_stride < 1:
-            raise ValueError("RefineConfig: search_every >= 1 and search_sample_stride >= 1 are required")
+        if self.search_every < 1:
+            raise ValueError(f"RefineConfig.search_every must be >= 1, got {self.search_every!r}")
         if self.limb_refine < 1 or self.limb_steps < 1 or self.limb_polish < 0 or not self.limb_margin >= 0:
             raise ValueError(
                 "RefineConfig: limb_refine >= 1, limb_steps >= 1, limb_polish >= 0 and limb_margin >= 0 are required"
