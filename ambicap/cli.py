@@ -405,6 +405,14 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--particles", type=int, default=400, help="particles (default 400; 10 to 200000, as memory allows)")
     p.add_argument(
+        "--search",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="after the local fit, search the torso's pitch and each limb from many starts "
+        "(ambicap/refine/limbs.py; default: the tracker's default, see docs/experiments.md for its "
+        "accuracy and cost)",
+    )
+    p.add_argument(
         "--height",
         type=float,
         default=None,

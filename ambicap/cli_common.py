@@ -54,8 +54,15 @@ def _real(low: float, *, above: bool = False):
 def _tracker_config(args):
     from ambicap import TrackerConfig
 
+    search = getattr(args, "search", None)
+    refine_options = {} if search is None else {"torso_search": search, "limb_search": search}
     return TrackerConfig(
-        model=args.model, filter=args.filter, particles=args.particles, seed=args.seed, subject_height=args.height
+        model=args.model,
+        filter=args.filter,
+        particles=args.particles,
+        seed=args.seed,
+        subject_height=args.height,
+        refine_options=refine_options,
     )
 
 

@@ -141,3 +141,17 @@ def test_track_a_scene_folder_without_scene_json(tmp_path, capsys):
     assert main(["track", str(scene), "--particles", "50", "--no-video", "--out", str(out)]) == 0
     assert "tracking 2 cameras (cam01, cam02) at 25 fps" in capsys.readouterr().out
     assert len((out / "joints.csv").read_text().splitlines()) == 1 + 4
+
+
+@pytest.mark.parametrize(("flag", "expected"), [([], {}), (["--search"], True), (["--no-search"], False)])
+def test_search_option_reaches_the_refinement(flag, expected):
+    from ambicap.cli_common import _tracker_config
+    from ambicap.refine import RefineConfig
+
+    args = build_parser().parse_args(["track", "scene", *flag])
+    cfg = _tracker_config(args)
+    if expected == {}:
+        assert cfg.refine_options == {}
+        return
+    refine = RefineConfig(**cfg.refine_options)
+    assert refine.torso_search is expected and refine.limb_search is expected
