@@ -66,6 +66,7 @@ from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, Bod
 from ambicap.body.size import SizeEstimator
 from ambicap.cameras import CameraRig
 from ambicap.cues import CueConfig, CueExtractor, FrameCues
+from ambicap.cues.facing import body_front
 from ambicap.cues.keypoints3d import KeypointSize, triangulate_keypoints
 from ambicap.timing import StageTimer
 from ambicap.tracker import Tracker, TrackerConfig, TrackStep
@@ -437,6 +438,9 @@ class Pipeline:
         step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, getattr(cues, "keypoints2d", None))
         step.cues = cues
         step.timings = {**timer.ms, **step.timings}
+        if step.flipped and self._source is None:  # the body turned round: its hands' tracks go with it
+            self._extractor.tracker.swap_hands()
+            self._extractor.side_vote.reset()
         if step.joints is not None:
             self.feedback(step.joints)
         return step
@@ -447,6 +451,7 @@ class Pipeline:
         :meth:`step` does it; call it when stepping :attr:`tracker` with cues of your own.
         """
         self._extractor.feedback(*(joints[k] for k in self._feedback_index))
+        self._extractor.side_vote.body_facing = body_front(joints)  # labels consistent with the body's facing
 
     def run(self, frames: Iterable[tuple[int, float, Mapping[str, np.ndarray | None]]]) -> Iterator[TrackStep]:
         """:meth:`step` over ``(index, t, images)`` tuples, as a :class:`~ambicap.io.MultiCameraInput` yields them."""

@@ -31,6 +31,18 @@ is above ``min_speed`` (0.5 m/s: faster than the sway of someone standing),
 with a confidence that grows to ``motion_weight`` at ``min_speed + 0.5``
 m/s. The two facings are added, each times its confidence.
 
+*Cameras in front (a prior for the start of a track).* Cameras are set up
+where the subject's front will be seen: with the horizontal unit vectors
+``u_c`` from the subject to the camera centres, the prior facing is the
+direction of ``m = mean_c u_c`` with the confidence ``|m|^2 * full`` (a rig
+that surrounds the subject has ``|m|`` near 0 and says nothing; two cameras
+30-60 degrees apart in front give ``|m|^2`` = 0.75-0.93). The tracker uses it
+only while it has no other facing in the first frames of a track
+(:class:`ambicap.tracker.TrackerConfig` ``facing_prior_frames``): silhouettes
+alone cannot tell front from back, and a track started backwards stays so.
+On the six scenes of ``benchmarks/eval_accuracy.py`` a camera sees the subject
+within 4-42 degrees of its front at the first frame (``docs/experiments.md``).
+
 *Left and right.* Facing ``f`` and world up ``z`` give the subject's left,
 ``lat = z x f / |f|`` (facing +x with Z up, the left is +y). The left hand is on
 the ``+lat`` side of the right hand, so a frame gives the evidence
@@ -44,6 +56,13 @@ all frames of the current hand tracks is summed with a forgetting factor
 below ``-swap_at`` (the sum is then negated: the decision is revised only on
 as much evidence the other way). The decision belongs to the tracks: it is
 forgotten when both hand tracks are lost.
+
+*The body's facing.* In a frame where the cues tell no facing, the tracked
+body's own front (:attr:`SideVote.body_facing`, the estimate of the previous
+frame, set by :class:`ambicap.Pipeline`) votes instead, with the confidence
+``body_weight`` (half the full one): the labels of the hand tracks then stay
+consistent with the body over time instead of keeping the initial coin toss,
+and a body turned round by the tracker's flip test takes its hands with it.
 """
 
 from __future__ import annotations
@@ -52,11 +71,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ambicap.body import KEYPOINT_INDEX
 from ambicap.cameras import CameraRig
 
-__all__ = ["FacingParams", "MotionFacing", "SideVote", "combine_facings", "face_scores", "facing_from_faces"]
+__all__ = [
+    "FacingParams",
+    "MotionFacing",
+    "SideVote",
+    "combine_facings",
+    "face_scores",
+    "facing_from_faces",
+    "facing_from_rig",
+    "body_front",
+]
 
 _UP = np.array([0.0, 0.0, 1.0])
+_L_SHOULDER, _R_SHOULDER = KEYPOINT_INDEX["l_shoulder"], KEYPOINT_INDEX["r_shoulder"]
 
 
 @dataclass
@@ -70,10 +100,11 @@ class FacingParams:
     min_confidence: float = 0.03
     full_confidence: float = 0.1
     hair_max: float = 0.35
-    face_min: float = 0.2
+    face_min: float = 0.4
     motion_window: float = 0.5
     min_speed: float = 0.5
     motion_weight: float = 0.1
+    body_weight: float = 0.05
 
 
 def face_scores(
@@ -118,7 +149,7 @@ def face_scores(
 
 
 def facing_from_faces(
-    rig: CameraRig, head: np.ndarray, scores: list, hair_max: float = 0.35, face_min: float = 0.2
+    rig: CameraRig, head: np.ndarray, scores: list, hair_max: float = 0.35, face_min: float = 0.4
 ) -> tuple[np.ndarray | None, float]:
     """(horizontal unit facing vector or None, confidence) from the per-camera face scores."""
     seen = [(c, s) for c, s in enumerate(scores) if s is not None]
@@ -134,6 +165,30 @@ def facing_from_faces(
             f += (s - mean) * u / n
     conf = float(np.linalg.norm(f))
     return (f / conf, conf) if conf > 1e-9 else (None, 0.0)
+
+
+def facing_from_rig(
+    rig: CameraRig, position: np.ndarray, full_confidence: float = 0.1
+) -> tuple[np.ndarray | None, float]:
+    """(unit facing towards the cameras or None, confidence) of a subject at ``position`` (world, m)."""
+    u = rig.centers - np.asarray(position, float).reshape(1, 3)
+    u[:, 2] = 0.0
+    n = np.linalg.norm(u, axis=1)
+    u = u[n > 1e-6] / n[n > 1e-6, None]
+    if len(u) == 0:
+        return None, 0.0
+    m = u.mean(0)
+    r = float(np.linalg.norm(m))
+    return (m / r, full_confidence * r * r) if r > 1e-6 else (None, 0.0)
+
+
+def body_front(joints: np.ndarray) -> np.ndarray | None:
+    """Horizontal unit front of a body from its (17, 3) keypoints (right to left shoulder, times up), or None."""
+    j = np.asarray(joints, float)
+    front = np.cross(j[_L_SHOULDER] - j[_R_SHOULDER], _UP)
+    front[2] = 0.0
+    n = float(np.linalg.norm(front))
+    return front / n if np.isfinite(n) and n > 1e-6 else None
 
 
 class MotionFacing:
@@ -180,6 +235,8 @@ class SideVote:
     def __init__(self, params: FacingParams | None = None):
         self.params = params or FacingParams()
         self.total = 0.0
+        #: (3,) horizontal unit front of the tracked body (previous frame), or None
+        self.body_facing: np.ndarray | None = None
 
     def reset(self) -> None:
         """Forget the evidence (new tracks)."""
@@ -204,6 +261,8 @@ class SideVote:
 
     def update(self, hyp, facing: np.ndarray | None, confidence: float) -> bool:
         """Add a frame's evidence; True when the hand labels must be exchanged from now on."""
+        if (facing is None or confidence < self.params.min_confidence) and self.body_facing is not None:
+            facing, confidence = self.body_facing, self.params.body_weight
         self.total = self.params.decay * self.total + self.evidence(hyp, facing, confidence)
         if self.total < -self.params.swap_at:
             self.total = -self.total

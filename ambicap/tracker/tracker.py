@@ -60,6 +60,7 @@ import numpy as np
 
 from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, BodyModel
 from ambicap.cameras import CameraRig
+from ambicap.cues.facing import facing_from_rig
 from ambicap.cues.keypoints3d import Keypoints3D, triangulate_keypoints
 from ambicap.filters import DYNAMICS_KINDS, FrameEvidence, filter_names, filter_spec, make_dynamics, make_filter
 from ambicap.filters.dynamics import table2_variances
@@ -68,6 +69,8 @@ from ambicap.ik.floor import floor_candidates
 from ambicap.likelihood import Cloud, Observation, default_likelihood
 from ambicap.refine import LocalRefiner, RefineConfig
 from ambicap.timing import StageTimer
+
+from .flip import FlipTest, reflected_twin
 
 if TYPE_CHECKING:
     from ambicap.cues import FrameCues, HeadHandsHypothesis
@@ -103,6 +106,7 @@ _INT_MINIMA = {
     "n_swivel": 1,
     "max_candidates": 1,
     "lost_after": 1,
+    "facing_prior_frames": 0,
 }
 #: real fields -> (lowest, highest, both bounds excluded)
 _REAL_RANGES = {
@@ -176,6 +180,12 @@ class TrackerConfig:
     parts: bool = True
     #: Weight particles by the facing the cues tell (:class:`~ambicap.likelihood.FacingTerm`).
     facing: bool = True
+    #: Test the estimate against its front/back-reflected twin every frame and flip when the
+    #: likelihood has preferred the twin for several frames (:mod:`ambicap.tracker.flip`).
+    flip: bool = True
+    #: Frames at the start of a track during which, without a facing from the cues, the subject is
+    #: taken to face the cameras (:func:`ambicap.cues.facing.facing_from_rig`); 0: never.
+    facing_prior_frames: int = 15
     #: No ankle below the floor (Z = 0), a supporting foot on it (:class:`~ambicap.likelihood.FloorTerm`).
     floor: bool = False
     sigma_p: float = 0.05
@@ -228,7 +238,7 @@ class TrackerConfig:
                 raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
             if not _json_value(value):
                 raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
-        for name in ("refine", "facing", "keypoints", "floor"):
+        for name in ("refine", "facing", "keypoints", "floor", "flip"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(name, f"must be True or False, not {getattr(self, name)!r}")
         self.refine_options = dict(self.refine_options)
@@ -295,6 +305,8 @@ class TrackStep:
     timings : stage -> ms.
     cues : the frame's :class:`~ambicap.cues.FrameCues` when a :class:`~ambicap.Pipeline` made the step.
     keypoints3d : the triangulated learned keypoints of the frame, or None without detections.
+    flipped : the flip test replaced the estimate by its front/back twin this frame (the hand labels
+        of the cue front end must be exchanged to stay consistent with the body).
     """
 
     state: np.ndarray | None
@@ -306,6 +318,7 @@ class TrackStep:
     timings: dict = field(default_factory=dict)
     cues: FrameCues | None = None
     keypoints3d: Keypoints3D | None = None
+    flipped: bool = False
 
 
 def capture_centre(rig: CameraRig) -> np.ndarray:
@@ -372,7 +385,9 @@ class Tracker:
             prior_var=prior_var,
             **cfg.resolved_filter_options(),
         )
+        self.flip = FlipTest(self.model) if cfg.flip else None
         self.previous: np.ndarray | None = None
+        self._age = 0  # frames estimated since the start of the track
         self._missing = 0
         self._frame = 0
 
@@ -380,6 +395,9 @@ class Tracker:
         """Forget the subject: the next frame re-initialises from the cues."""
         self.filter.reset(self.config.seed + self._frame)
         self.previous = None
+        self._age = 0
+        if self.flip is not None:
+            self.flip.reset()
 
     # ------------------------------------------------------------------ cues
     def candidates(self, hypotheses: Sequence[HeadHandsHypothesis]) -> np.ndarray:
@@ -484,6 +502,9 @@ class Tracker:
                 keypoints2d = kp3d.repaired()
                 hyp = kp3d.hypothesis()
                 hypotheses = ([hyp] if hyp is not None else []) + list(hypotheses)
+            if facing is None and cfg.facing and self._age < cfg.facing_prior_frames:
+                where = self.prior_mean[:3] if self.previous is None else self.previous[:3]
+                facing = facing_from_rig(self.rig, where)
             obs = self.observation(silhouettes, hypotheses, facing, keypoints2d)
             seen = any(len(f) > 0 for f in obs.foreground) or kp3d is not None
             cand = self.candidates(hypotheses)
@@ -502,8 +523,13 @@ class Tracker:
                 refined = self.refiner.refine(state, obs, hypotheses)
                 self.filter.shift(refined - state)
                 state = refined
+        flipped = False
+        if self.flip is not None:
+            with timer("flip_ms"):
+                state, flipped = self._flip_test(state, obs, hypotheses)
         with timer("estimate_ms"):
             self.previous = state
+            self._age += 1
             conf = self.confidence(state, obs)
             joints = self.model.joints(state)[0]
         return TrackStep(
@@ -515,4 +541,23 @@ class Tracker:
             len(cand),
             timer.ms,
             keypoints3d=kp3d,
+            flipped=flipped,
         )
+
+    def _flip_test(self, state: np.ndarray, obs: Observation, hypotheses) -> tuple[np.ndarray, bool]:
+        """(estimate, flipped): its reflected twin, refined, with the cloud reflected, when the test says so."""
+        twin = reflected_twin(self.model, state)
+        refine = self.refiner is not None
+        if refine and self.flip.params.refine_twin:
+            twin, refine = self.refiner.refine(twin, obs, hypotheses), False
+        ll = self.likelihood(np.stack([state, twin]), obs)
+        if not self.flip.update(float(ll[1] - ll[0])):
+            return state, False
+        if refine:
+            twin = self.refiner.refine(twin, obs, hypotheses)
+        particles = getattr(self.filter, "particles", None)
+        if particles is not None:
+            self.filter.particles = self.dynamics.clip(reflected_twin(self.model, particles))
+            self.filter.shift(twin - reflected_twin(self.model, state))
+        self.dynamics.reset()  # the half turn is not a velocity
+        return twin, True
