@@ -15,7 +15,7 @@ Summary per scene: backwards and exchanged fractions, the fraction of frames wit
 and how often it was within 90 degrees of the truth, the fraction of cue hand pairs exchanged.
 
 Run: .venv/bin/python -m benchmarks.diag_facing [--frames 60] [--scenes jumpturn2,...] [--seed 0]
-     [--set KEY=JSON] [--verbose] [--name diag_facing] [--smoke]
+     [--set KEY=JSON] [--verbose] [--name diag_facing] [--scene-dir DIR] [--smoke]
 Writes <results>/<name>.json.
 """
 
@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -177,6 +178,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--verbose", action="store_true", help="print every frame")
     ap.add_argument("--name", default="diag_facing")
+    ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes")
     ap.add_argument("--smoke", action="store_true", help="4 frames of the walk")
     args = ap.parse_args(argv)
     overrides = {k: json.loads(v) for k, _, v in (kv.partition("=") for kv in args.set)}
@@ -186,7 +188,7 @@ def main(argv=None) -> dict:
         set_smoke(True)
         frames, names = 4, ["walk"]
     out = {}
-    for name, path in scene_dirs(names, frames, results_dir() / "scenes_accuracy").items():
+    for name, path in scene_dirs(names, frames, args.scene_dir or results_dir() / "scenes_accuracy").items():
         if args.verbose:
             print(f"== {name}")
         r = diagnose(path, frames, args.seed, overrides, args.verbose)

@@ -19,6 +19,7 @@ from benchmarks import (
     bench_tracker,
     calib_boards,
     compare_filters,
+    diag_facing,
     eval_accuracy,
     eval_keypoints,
     eval_silhouettes,
@@ -92,6 +93,12 @@ def test_compare_filters(results, scenes):
 def test_eval_tracking(results, scenes):
     eval_tracking.main(["--smoke", "--scene-dir", str(scenes), "--modes", "cues,gt"])
     assert (results / "eval_tracking.json").exists()
+
+
+def test_diag_facing(results, scenes):
+    out = diag_facing.main(["--smoke", "--scene-dir", str(scenes)])
+    assert out["walk"]["frames"] == 4 and len(out["walk"]["lines"]) == 4
+    assert (results / "diag_facing.json").exists()
 
 
 def test_eval_accuracy(results, scenes):

@@ -8,10 +8,10 @@ import pytest
 from ambicap.body import KEYPOINTS, BodyModel
 from ambicap.cameras import Camera, CameraRig
 from ambicap.cues import Hypothesis
-from ambicap.cues.facing import FacingParams, SideVote, facing_from_rig
+from ambicap.cues.facing import FacingParams, SideVote, face_scores, facing_from_faces, facing_from_rig
 from ambicap.likelihood import FacingTerm
 from ambicap.tracker import Tracker, TrackerConfig
-from ambicap.tracker.flip import FlipParams, FlipTest, reflected_twin
+from ambicap.tracker.flip import FlipParams, FlipTest, turned_twin
 
 _SWAP = [KEYPOINTS.index(k.replace("l_", "#").replace("r_", "l_").replace("#", "r_")) for k in KEYPOINTS]
 
@@ -26,15 +26,34 @@ def _random_states(model: BodyModel, n: int, seed: int = 0) -> np.ndarray:
 
 
 @pytest.mark.parametrize("kind", ["full", "upper"])
-def test_the_twin_is_the_body_reflected_front_to_back(kind):
+def test_the_twin_keeps_torso_and_upper_limbs_and_bends_its_joints_the_other_way(kind):
     model = BodyModel(kind=kind)
-    x = _random_states(model, 6)
-    joints, twin = model.joints(x), model.joints(reflected_twin(model, x))
-    for j, t, s in zip(joints, twin, x):
-        front = np.array([np.cos(s[3]), np.sin(s[3]), 0.0])
-        mirrored = j - 2.0 * ((j - j[KEYPOINTS.index("head")]) @ front)[:, None] * front[None]
-        np.testing.assert_allclose(t, mirrored[_SWAP], atol=1e-9)
-    np.testing.assert_allclose(model.joints(reflected_twin(model, reflected_twin(model, x))), joints, atol=1e-9)
+    x = _random_states(model, 8)
+    x[:, 4] = np.clip(x[:, 4], -0.3, 0.3)  # leans whose negation stays within the limits
+    joints, twin = model.joints(x), model.joints(turned_twin(model, x))[:, _SWAP]
+    kept = [KEYPOINTS.index(k) for k in ("pelvis", "neck", "head", "l_shoulder", "r_shoulder", "l_elbow", "r_elbow")]
+    if kind == "full":
+        kept += [KEYPOINTS.index(k) for k in ("l_hip", "r_hip", "l_knee", "r_knee")]
+    inside = np.all(turned_twin(model, x) == _unclipped_twin(model, x), axis=1)
+    assert inside.sum() >= 3  # the check below is of exact twins, not of clipped ones
+    np.testing.assert_allclose(twin[inside][:, kept], joints[inside][:, kept], atol=1e-9)
+    # Each elbow bends as much as the estimate's (the way an elbow bends, which is the estimate's forearm
+    # mirrored front to back in the world).
+    k = {n: KEYPOINTS.index(n) for n in ("l_shoulder", "l_elbow", "l_wrist")}
+    for j, t in zip(joints[inside], twin[inside]):
+        up_j, fo_j = j[k["l_elbow"]] - j[k["l_shoulder"]], j[k["l_wrist"]] - j[k["l_elbow"]]
+        up_t, fo_t = t[k["l_elbow"]] - t[k["l_shoulder"]], t[k["l_wrist"]] - t[k["l_elbow"]]
+        assert np.dot(up_j, fo_j) / np.linalg.norm(fo_j) == pytest.approx(np.dot(up_t, fo_t) / np.linalg.norm(fo_t))
+    np.testing.assert_allclose(turned_twin(model, turned_twin(model, x[inside])), x[inside], atol=1e-9)
+
+
+def _unclipped_twin(model: BodyModel, x: np.ndarray) -> np.ndarray:
+    lo, hi = model.lower.copy(), model.upper.copy()
+    model.lower[4:], model.upper[4:] = -np.inf, np.inf
+    try:
+        return turned_twin(model, x)
+    finally:
+        model.lower[:], model.upper[:] = lo, hi
 
 
 def test_the_test_flips_on_consistent_evidence_only():
@@ -104,3 +123,38 @@ def test_without_a_cue_the_side_vote_follows_the_body():
     vote.reset()
     cue = np.array([-1.0, 0.0, 0.0])  # a confident cue outvotes the body
     assert not any(vote.update(hyp, cue, 0.2) for _ in range(100))
+
+
+def test_no_face_is_told_when_the_hair_is_skin_coloured():
+    # Two cameras; the one on +x sees a face with dark eyes and mouth (its lower part mostly not skin),
+    # the one on +y skin-coloured hair all over: only the crown test keeps the "face" from the hair.
+    import cv2
+
+    size = (320, 240)
+    rig = CameraRig(
+        [
+            Camera.look_at("front", (3.0, 0.0, 1.2), (0.0, 0.0, 1.0), size=size),
+            Camera.look_at("side", (0.0, 3.0, 1.2), (0.0, 0.0, 1.0), size=size),
+        ]
+    )
+    head = np.array([0.0, 0.0, 1.6])
+    masks = []
+    for cam in rig:
+        m = np.zeros(size[::-1], np.uint8)
+        uv, z = cam.project(head[None], return_depth=True)
+        r = int(round(0.09 * cam.K[0, 0] / z[0]))
+        cv2.circle(m, (int(round(uv[0, 0])), int(round(uv[0, 1]))), r, 255, -1)
+        masks.append((m, int(round(uv[0, 1])), r))
+    face = masks[0][0].copy()
+    face[masks[0][1] - masks[0][2] // 3 :] = 0  # below the forehead: eyes, shading, mouth
+    hair = masks[1][0]
+    assert face_scores(rig, head, [face, hair]) == [None, None]
+    loose = face_scores(rig, head, [face, hair], crown_max=None)
+    d, _ = facing_from_faces(rig, head, loose)
+    assert d is not None and d @ np.array([0.0, 1.0, 0.0]) > 0.5  # without the test: the hair is the "face"
+    # Dark hair seen from the back camera, the neck's skin below it: the face is told.
+    back = hair.copy()
+    back[: masks[1][1] + masks[1][2] // 2] = 0
+    full = masks[0][0]
+    d, _ = facing_from_faces(rig, head, face_scores(rig, head, [full, back]))
+    assert d is not None and d @ np.array([1.0, 0.0, 0.0]) > 0.5

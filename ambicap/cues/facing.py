@@ -16,10 +16,20 @@ facing is
 
 a horizontal vector whose direction is the subject's front and whose norm is
 the confidence (0 when every camera sees as much skin, or a single camera).
-A face is told only against hair: unless some camera's score is below
+A face is told only against hair, and hair only where it is not skin-coloured:
+unless some camera sees at most ``crown_max`` (0.3) skin on the crown (the top
+third of the head disc, hair from every side but the forehead from the
+front), no camera has a score. The independent renderer's pointing subject
+has hair of the skin's colour: its crown scores 0.5-0.9 from every camera,
+and its face cue (the face's eyes and shading score lower than the hair)
+pointed backwards in every frame it was given (``docs/experiments.md``,
+"Front and back"); on our walk and drink subjects the back camera's crown
+scores 0.01-0.18. Then, unless some camera's score is below
 ``hair_max`` (it sees mostly no skin in the head) and another's above
-``face_min`` (it sees a face), the facing is unknown (two cameras seeing the
-back and the side of a head differ by a little skin, whose sign says little). A
+``face_min`` (0.4: it clearly sees a face; at 0.2 the child of ``reach``,
+bending to the floor, gave a facing 125 degrees off in 18 frames), the
+facing is unknown (two cameras seeing the back and the side of a head differ
+by a little skin, whose sign says little). A
 bald head or hair the skin model takes for skin (our ``dance`` subject: 0.6 to
 0.85 from every side) would otherwise point the facing at whichever camera
 sees the most skin, which is no better than a coin.
@@ -114,6 +124,7 @@ def face_scores(
     head_m: float = 0.09,
     foregrounds: list | None = None,
     min_cover: float = 0.3,
+    crown_max: float | None = 0.3,
 ) -> list[float | None]:
     """Per camera the mean skin probability (0..1) over the head's disc, or None where it is not seen.
 
@@ -121,8 +132,11 @@ def face_scores(
     foregrounds : optional per camera (H, W) uint8 silhouette; the score is then the mean over the
         disc's silhouette pixels, and None when they cover less than ``min_cover`` of the disc (a
         head lost against a background of its colour shows no skin, which is not hair).
+    crown_max : every score is None unless some camera sees at most this much skin on the crown (the
+        top third of the disc): hair the skin model takes for skin shows no face (module docstring).
     """
     out: list[float | None] = []
+    crowns: list[float] = []
     for c, (cam, sk) in enumerate(zip(rig, skins)):
         if sk is None:
             out.append(None)
@@ -145,6 +159,11 @@ def face_scores(
                 out.append(None)
                 continue
         out.append(float(sk[y0:y1, x0:x1][disc].mean()) / 255.0 if disc.any() else None)
+        crown = disc & (yy < v - 0.35 * r)
+        if crown.any():
+            crowns.append(float(sk[y0:y1, x0:x1][crown].mean()) / 255.0)
+    if crown_max is not None and (len(crowns) < 2 or min(crowns) > crown_max):
+        return [None] * len(out)
     return out
 
 

@@ -70,7 +70,7 @@ from ambicap.likelihood import Cloud, Observation, default_likelihood
 from ambicap.refine import LocalRefiner, RefineConfig
 from ambicap.timing import StageTimer
 
-from .flip import FlipTest, reflected_twin
+from .flip import FlipTest, swap_hand_labels, swapped_observation, turned_twin
 
 if TYPE_CHECKING:
     from ambicap.cues import FrameCues, HeadHandsHypothesis
@@ -180,9 +180,9 @@ class TrackerConfig:
     parts: bool = True
     #: Weight particles by the facing the cues tell (:class:`~ambicap.likelihood.FacingTerm`).
     facing: bool = True
-    #: Test the estimate against its front/back-reflected twin every frame and flip when the
-    #: likelihood has preferred the twin for several frames (:mod:`ambicap.tracker.flip`).
-    flip: bool = True
+    #: Test the estimate against its front/back twin every frame and flip when the likelihood has
+    #: preferred the twin for several frames (:mod:`ambicap.tracker.flip`; off: it follows a wrong facing cue).
+    flip: bool = False
     #: Frames at the start of a track during which, without a facing from the cues, the subject is
     #: taken to face the cameras (:func:`ambicap.cues.facing.facing_from_rig`); 0: never.
     facing_prior_frames: int = 15
@@ -545,19 +545,20 @@ class Tracker:
         )
 
     def _flip_test(self, state: np.ndarray, obs: Observation, hypotheses) -> tuple[np.ndarray, bool]:
-        """(estimate, flipped): its reflected twin, refined, with the cloud reflected, when the test says so."""
-        twin = reflected_twin(self.model, state)
+        """(estimate, flipped): its twin, refined, and the cloud turned with it, when the test says so."""
+        twin, twin_obs = turned_twin(self.model, state), swapped_observation(obs)
+        twin_hyps = swap_hand_labels(hypotheses)
         refine = self.refiner is not None
         if refine and self.flip.params.refine_twin:
-            twin, refine = self.refiner.refine(twin, obs, hypotheses), False
-        ll = self.likelihood(np.stack([state, twin]), obs)
-        if not self.flip.update(float(ll[1] - ll[0])):
+            twin, refine = self.refiner.refine(twin, twin_obs, twin_hyps), False
+        evidence = self.likelihood(twin[None], twin_obs)[0] - self.likelihood(state[None], obs)[0]
+        if not self.flip.update(float(evidence)):
             return state, False
         if refine:
-            twin = self.refiner.refine(twin, obs, hypotheses)
+            twin = self.refiner.refine(twin, twin_obs, twin_hyps)
         particles = getattr(self.filter, "particles", None)
         if particles is not None:
-            self.filter.particles = self.dynamics.clip(reflected_twin(self.model, particles))
-            self.filter.shift(twin - reflected_twin(self.model, state))
+            self.filter.particles = self.dynamics.clip(turned_twin(self.model, particles))
+            self.filter.shift(twin - turned_twin(self.model, state))
         self.dynamics.reset()  # the half turn is not a velocity
         return twin, True
