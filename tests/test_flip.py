@@ -158,3 +158,23 @@ def test_no_face_is_told_when_the_hair_is_skin_coloured():
     full = masks[0][0]
     d, _ = facing_from_faces(rig, head, face_scores(rig, head, [full, back]))
     assert d is not None and d @ np.array([1.0, 0.0, 0.0]) > 0.5
+
+
+def test_a_margin_makes_the_facing_term_start_before_ninety_degrees():
+    model = BodyModel()
+    rig = CameraRig([Camera.look_at("c", (3.0, 0.0, 1.5), (0.0, 0.0, 1.0), fov=np.radians(60), size=(64, 48))])
+    states = np.stack([model.default_state(yaw=np.radians(a)) for a in (0.0, 50.0, 75.0, 180.0)])
+    term = FacingTerm(model, weight=2.0)
+
+    def ll(cue):
+        from ambicap.likelihood import Observation
+
+        return term.log_likelihood(
+            states, Observation.from_silhouettes(rig, [np.zeros((48, 64), np.float32)], cues={"facing": cue})
+        )
+
+    front = np.array([1.0, 0.0, 0.0])
+    plain, margin = ll((front, 0.2)), ll((front, 0.2, 0.5))
+    np.testing.assert_allclose(plain[:3], 0.0, atol=1e-12)
+    assert margin[0] == 0.0 and margin[1] == 0.0 and margin[2] < -0.3  # cos 75 deg = 0.26 < 0.5
+    np.testing.assert_allclose([plain[3], margin[3]], [-2.0, -2.0], atol=1e-9)

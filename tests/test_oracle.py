@@ -36,13 +36,11 @@ def scene(tmp_path_factory):
     return generate_scene(walking_states(FRAMES), MODEL, 25.0, out / "s", cfg, progress=False)
 
 
-def run_track(scene, out, facing_prior_frames=15, **options):
+def run_track(scene, out, **options):
     inp = open_inputs(scene=scene)
     # The subject's height is given: this compares the cues, not the size estimate (our renderer's domed
     # head makes a standing subject measure ~8 cm taller than its nominal height, docs/experiments.md).
-    config = TrackerConfig(
-        particles=200, subject_height=MODEL.dimensions.height, facing_prior_frames=facing_prior_frames
-    )
+    config = TrackerConfig(particles=200, subject_height=MODEL.dimensions.height)
     try:
         return track(inp, out, config, no_video=True, progress=False, **options)
     finally:
@@ -50,9 +48,7 @@ def run_track(scene, out, facing_prior_frames=15, **options):
 
 
 def test_oracle_track_is_more_accurate_than_the_image_cues(scene, tmp_path):
-    # Without the cameras-in-front prior of the facing: with it the image cues start this walk facing the
-    # right way and track it as well as the oracle (64 against 76 mm; 314 mm without it).
-    run_track(scene, tmp_path / "cues", facing_prior_frames=0)
+    run_track(scene, tmp_path / "cues")
     summary = run_track(scene, tmp_path / "oracle", oracle=scene / "groundtruth", oracle_noise=0.02)
     assert summary.n_estimated == FRAMES
     cues = groundtruth_mpjpe(scene, tmp_path / "cues" / "joints.csv")

@@ -46,7 +46,9 @@ where the subject's front will be seen: with the horizontal unit vectors
 ``u_c`` from the subject to the camera centres, the prior facing is the
 direction of ``m = mean_c u_c`` with the confidence ``|m|^2 * full`` (a rig
 that surrounds the subject has ``|m|`` near 0 and says nothing; two cameras
-30-60 degrees apart in front give ``|m|^2`` = 0.75-0.93). The tracker uses it
+30-60 degrees apart in front give ``|m|^2`` = 0.75-0.93), and the facing term a
+margin of 0.5 (:class:`ambicap.likelihood.FacingTerm`: a body 60 degrees or more
+from it pays, not only one beyond 90). The tracker uses it
 only while it has no other facing in the first frames of a track
 (:class:`ambicap.tracker.TrackerConfig` ``facing_prior_frames``): silhouettes
 alone cannot tell front from back, and a track started backwards stays so.

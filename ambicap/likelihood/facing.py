@@ -16,7 +16,14 @@ zero for every particle facing within 90 degrees of :math:`\phi`, and a
 penalty growing to :math:`w` nats for one facing the opposite way: it only
 rules out the backwards body the silhouettes cannot tell from the right one,
 and does nothing when the cue is unsure (:math:`c < c_{min}`) or absent. It
-reads ``Observation.cues["facing"] = (phi (3,), c)``.
+reads ``Observation.cues["facing"] = (phi (3,), c)`` or ``(phi, c, m)``: with a
+margin :math:`m` in [0, 1) the penalty starts :math:`\arccos m` from the front,
+
+.. math:: \log p(\phi \mid x) = -w \, \min(1, c / c_{full}) \, \max(0, m - f(x) \cdot \phi) / (1 + m),
+
+still :math:`w` for a particle facing the opposite way (the tracker's start
+prior, :func:`ambicap.cues.facing.facing_from_rig`, uses :math:`m = 0.5`: a
+body 60-90 degrees from where the cameras are pays too).
 """
 
 from __future__ import annotations
@@ -54,4 +61,5 @@ class FacingTerm(LikelihoodTerm):
             return np.zeros(len(cloud))
         direction = np.asarray(cue[0], float)
         scale = self.weight * min(1.0, float(cue[1]) / self.full_confidence)
-        return -scale * np.maximum(0.0, -(self.front(cloud) @ direction))
+        margin = float(cue[2]) if len(cue) > 2 else 0.0
+        return -scale * np.maximum(0.0, margin - self.front(cloud) @ direction) / (1.0 + margin)

@@ -504,7 +504,7 @@ class Tracker:
                 hypotheses = ([hyp] if hyp is not None else []) + list(hypotheses)
             if facing is None and cfg.facing and self._age < cfg.facing_prior_frames:
                 where = self.prior_mean[:3] if self.previous is None else self.previous[:3]
-                facing = facing_from_rig(self.rig, where)
+                facing = (*facing_from_rig(self.rig, where), 0.5)  # a body 60 degrees off pays too
             obs = self.observation(silhouettes, hypotheses, facing, keypoints2d)
             seen = any(len(f) > 0 for f in obs.foreground) or kp3d is not None
             cand = self.candidates(hypotheses)
