@@ -25,8 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import qmc
 
+from .._sobol import sobol_net
 from .model import BodyModel
 
 
@@ -90,13 +90,24 @@ def sample_surface(
     areas = segment_areas(model, caps)
     counts = np.maximum(4, np.round(n_points * areas / areas.sum()).astype(int))
     rng = np.random.default_rng(seed)
-    sobol = qmc.Sobol(d=3, scramble=True, seed=rng) if qmc_points else None
+    # Sobol balance wants powers of two: each segment takes the next 2**ceil(log2 m)
+    # points of one scrambled sequence and keeps m; the sequence is extensible, so
+    # the blocks are slices of one net (scipy's points, memoised by ambicap._sobol).
+    blocks = [1 << int(np.ceil(np.log2(m))) for m in counts]
+    starts = np.concatenate([[0], np.cumsum(blocks)])
+    net = None
+    if qmc_points:
+        if seed is None:  # a fresh scramble each call: nothing to memoise
+            from scipy.stats import qmc  # noqa: PLC0415 - 0.5 s of imports, only for seed=None
+
+            net = qmc.Sobol(d=3, scramble=True, seed=rng).random(int(starts[-1]))
+        else:
+            net = sobol_net(3, int(np.ceil(np.log2(starts[-1]))), int(seed), generator=True)
 
     locals_, normals, segs = [], [], []
     for k, (s, m) in enumerate(zip(model.segments, counts)):
-        if sobol is not None:
-            # Sobol balance wants powers of two; draw the next one and keep m.
-            u = sobol.random(1 << int(np.ceil(np.log2(m))))[:m]
+        if net is not None:
+            u = net[starts[k] : starts[k] + m]
         else:
             u = rng.random((m, 3))
         length = s.length

@@ -48,12 +48,12 @@ Choices
 from __future__ import annotations
 
 import functools
-import warnings
 
 import numba as nb
 import numpy as np
 from scipy.special import ndtri
-from scipy.stats import qmc as _scipy_qmc
+
+from .._sobol import sobol_net
 
 __all__ = [
     "UNIFORM_EPS",
@@ -112,17 +112,17 @@ def regularised_cholesky(C: np.ndarray, floor: np.ndarray | float = 0.0, tries: 
     raise np.linalg.LinAlgError("covariance is not positive definite even with a raised floor")
 
 
+#: ``scipy.stats.qmc.Sobol``'s default precision: its points are multiples of 2**-30.
+_SOBOL_BITS = 30
 _NET_SEED = 20080601  # any fixed seed: the randomisation comes from the digital shift
 
 
 @functools.lru_cache(maxsize=32)
 def _sobol_net(m: int, D: int) -> tuple[np.ndarray, int]:
     """A fixed scrambled Sobol net of ``2**m`` points as ``bits``-bit integers (read-only), and ``bits``."""
-    sampler = _scipy_qmc.Sobol(d=D, scramble=True, seed=_NET_SEED)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        net = sampler.random_base2(m)
-    bits = int(getattr(sampler, "bits", 30))
+    # scipy's points, memoised on disk (ambicap._sobol: no scipy.stats import at start-up).
+    net = sobol_net(D, m, _NET_SEED)
+    bits = _SOBOL_BITS
     ints = np.rint(net * (1 << bits)).astype(np.uint64)
     ints.setflags(write=False)
     return ints, bits
