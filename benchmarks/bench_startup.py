@@ -68,21 +68,30 @@ for k in range(2):
 inp.close()
 print(json.dumps({"import": t_import - t0, "open": t_open - t_import, "background": t_bg - t_open,
                   "pipeline": t_pipe - t_bg, "first_frame": marks[0] - t_pipe,
-                  "second_frame": marks[1] - marks[0], "total": marks[0] - t0}))
+                  "second_frame": marks[1] - marks[0], "total": marks[0] - t0, "module": ambicap.__file__}))
 """
 
 
-def run_child(scene: Path, mode: str) -> dict:
-    """Phase -> seconds of one fresh process."""
+def run_child(scene: Path, mode: str, root: Path | None = None) -> dict:
+    """Phase -> seconds of one fresh process running the code under ``root`` (default: this tree)."""
     env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[1])
-    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    root = root or Path(__file__).resolve().parents[1]
+    env["PYTHONPATH"] = str(root) + os.pathsep + env.get("PYTHONPATH", "")
+    # cwd=root: ``python -c`` puts the working folder first on sys.path, ahead of PYTHONPATH.
     out = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(scene), mode], capture_output=True, text=True, env=env, check=False
+        [sys.executable, "-c", _CHILD, str(Path(scene).resolve()), mode],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=str(root),
+        check=False,
     )
     if out.returncode != 0:
         raise SystemExit(f"start-up child failed:\n{out.stderr[-2000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    figures = json.loads(out.stdout.strip().splitlines()[-1])
+    if not Path(figures.pop("module")).resolve().is_relative_to(Path(root).resolve()):
+        raise SystemExit(f"start-up child imported ambicap from outside {root}")
+    return figures
 
 
 def main(argv=None) -> None:
@@ -91,20 +100,39 @@ def main(argv=None) -> None:
     ap.add_argument("--cold", action="store_true", help="keep the first run (numba cache maybe empty)")
     ap.add_argument("--scene", type=Path, default=None, help="scene folder (default: bench_tracker's, cached)")
     ap.add_argument("--smoke", action="store_true", help="one run of each, a short scene")
+    ap.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="another source tree (e.g. a `git archive` of main) run alternately with this one, same scene",
+    )
     args = ap.parse_args(argv)
+    if args.baseline is not None and not (args.baseline / "ambicap" / "__init__.py").is_file():
+        raise SystemExit(f"--baseline {args.baseline}: no ambicap package there")
     from .bench_tracker import make_scene
 
     repeat = 1 if args.smoke else max(1, args.repeat)
     scene = args.scene or results_dir() / ("startup_scene_smoke" if args.smoke else "bench_tracker_scene")
     scene = make_scene(4 if args.smoke else 100, scene)
     figures: dict = {"scene": str(scene), "repeat": repeat}
+    trees = {"this": None} if args.baseline is None else {"baseline": args.baseline.resolve(), "this": None}
+    if args.baseline is not None:
+        figures["baseline"] = str(args.baseline.resolve())
     for mode in ("given", "learned"):
         if not args.cold and not args.smoke:
-            run_child(scene, mode)  # fills numba's cache and the OS file cache
-        runs = [run_child(scene, mode) for _ in range(repeat)]
-        med = {p: statistics.median(r[p] for r in runs) for p in PHASES}
-        figures[mode] = {"median_s": med, "runs": runs}
-        print(f"background {mode}: " + "  ".join(f"{p} {1e3 * med[p]:.0f} ms" for p in PHASES))
+            for root in trees.values():
+                run_child(scene, mode, root)  # fills numba's cache and the OS file cache
+        # Interleaved: the machine's load drifts, alternating the trees shares it out.
+        runs: dict = {name: [] for name in trees}
+        for _ in range(repeat):
+            for name, root in trees.items():
+                runs[name].append(run_child(scene, mode, root))
+        for name in trees:
+            med = {p: statistics.median(r[p] for r in runs[name]) for p in PHASES}
+            key = mode if name == "this" else f"{mode}_baseline"
+            figures[key] = {"median_s": med, "runs": runs[name]}
+            label = "" if args.baseline is None else f" [{name}]"
+            print(f"background {mode}{label}: " + "  ".join(f"{p} {1e3 * med[p]:.0f} ms" for p in PHASES))
     path = write_json("bench_startup", figures)
     print(f"wrote {path}")
 
