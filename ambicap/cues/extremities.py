@@ -54,7 +54,6 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numba import njit
-from scipy.ndimage import maximum_filter1d
 
 from .blobs import Blob2D
 
@@ -195,6 +194,8 @@ def silhouette_extremities(
     g = geo[cont[:, 1], cont[:, 0]]
     g = np.where(g < 1e8, g, -1.0)
     win = max(3, int(round(2 * p.nms_m * ppm)) | 1)
+    from scipy.ndimage import maximum_filter1d  # noqa: PLC0415 - the cue is off by default: no import at start-up
+
     peak = (g >= maximum_filter1d(g, win, mode="wrap")) & (g >= p.min_geo_m * ppm)
     if not peak.any():
         return []

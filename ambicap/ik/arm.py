@@ -39,7 +39,6 @@ taken from ``twist_hint`` (the previous estimate) and ``x_u`` follows.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..body import BodyModel
 
@@ -88,6 +87,8 @@ def two_link_arm(
     -------
     (K, 4) ``abd, flex, twist, elbow`` within the joint limits.
     """
+    from scipy.spatial.transform import Rotation  # noqa: PLC0415 - scipy.spatial: 0.1-0.2 s, on first use
+
     if side not in ("l", "r"):
         raise ValueError("side must be 'l' or 'r'")
     s = 1.0 if side == "l" else -1.0
