@@ -12,7 +12,8 @@ prints the wall time of each phase:
 * ``background``: reading the background samples (the scene's empty frames
   when it has them, else frames spread over the clip) and learning the model;
 * ``pipeline``: the rest of :meth:`Pipeline.from_inputs` (size estimate, the
-  tracker, its likelihood and filter);
+  tracker, its likelihood and filter), split (``of which``) into reading the
+  size estimate's frames, its cues and the construction of the pipeline;
 * ``first_frame``: decoding and tracking the first frame (first calls of
   numba kernels included);
 * ``second_frame``: the next frame, for comparison with the steady state.
@@ -38,6 +39,10 @@ from pathlib import Path
 from ._common import results_dir, write_json
 
 PHASES = ("import", "open", "background", "pipeline", "first_frame", "second_frame", "total")
+#: Parts of ``pipeline``: reading the size-estimate frames (given background: spread frames
+#: decoded again), the size estimate's cues, building the pipeline (tracker, likelihood,
+#: filter, the first numba calls of the model); the rest is the background's initialisation.
+INSIDE = ("pipeline.size_read", "pipeline.size_cues", "pipeline.construct")
 
 #: Run in the child process; prints one JSON line of phase -> seconds.
 _CHILD = r"""
@@ -48,6 +53,17 @@ from ambicap import TrackerConfig
 from ambicap.app.track import open_for_tracking
 from ambicap.pipeline import Pipeline, background_samples_of
 t_import = time.perf_counter()
+import ambicap.pipeline as _pl
+inside = {"size_read": 0.0, "size_cues": 0.0, "construct": 0.0}
+def _timed(owner, name, key):
+    f = getattr(owner, name)
+    def wrapper(*a, **k):
+        t = time.perf_counter()
+        try:
+            return f(*a, **k)
+        finally:
+            inside[key] += time.perf_counter() - t
+    setattr(owner, name, wrapper)
 scene, learned = sys.argv[1], sys.argv[2] == "learned"
 inp, reopen = open_for_tracking(scene=scene)
 if learned:
@@ -57,6 +73,9 @@ samples = background_samples_of(inp, reopen, 25) if learned else None
 cfg = TrackerConfig()
 names = list(inp.camera_names)
 t_bg = time.perf_counter()
+_timed(_pl, "background_samples_of", "size_read")
+_timed(Pipeline, "estimate_size_from_frames", "size_cues")
+_timed(Pipeline, "__init__", "construct")
 pipeline = Pipeline.from_inputs(inp, cfg, cameras=names, background_samples=samples, reopen=reopen)
 t_pipe = time.perf_counter()
 it = iter(inp)
@@ -68,7 +87,8 @@ for k in range(2):
 inp.close()
 print(json.dumps({"import": t_import - t0, "open": t_open - t_import, "background": t_bg - t_open,
                   "pipeline": t_pipe - t_bg, "first_frame": marks[0] - t_pipe,
-                  "second_frame": marks[1] - marks[0], "total": marks[0] - t0, "module": ambicap.__file__}))
+                  "second_frame": marks[1] - marks[0], "total": marks[0] - t0, "module": ambicap.__file__,
+                  **{"pipeline." + k: v for k, v in inside.items()}}))
 """
 
 
@@ -128,11 +148,12 @@ def main(argv=None) -> None:
             for name, root in trees.items():
                 runs[name].append(run_child(scene, mode, root))
         for name in trees:
-            med = {p: statistics.median(r[p] for r in runs[name]) for p in PHASES}
+            med = {p: statistics.median(r[p] for r in runs[name]) for p in (*PHASES, *INSIDE)}
             key = mode if name == "this" else f"{mode}_baseline"
             figures[key] = {"median_s": med, "runs": runs[name]}
             label = "" if args.baseline is None else f" [{name}]"
             print(f"background {mode}{label}: " + "  ".join(f"{p} {1e3 * med[p]:.0f} ms" for p in PHASES))
+            print("    of which " + "  ".join(f"{p} {1e3 * med[p]:.0f} ms" for p in INSIDE))
     path = write_json("bench_startup", figures)
     print(f"wrote {path}")
 
