@@ -89,7 +89,13 @@ def test_bench_tracker(results, scenes):
 def test_bench_startup(results, scenes):
     bench_startup.main(["--smoke", "--scene", str(scenes / "walk")])
     figures = json.loads((results / "bench_startup.json").read_text())["figures"]
-    assert figures["given"]["median_s"]["total"] > 0
+    med = figures["given"]["median_s"]
+    assert med["total"] > 0
+    # The pipeline phase's parts are inside it (the size estimate's frames are read again here).
+    parts = med["pipeline.size_read"] + med["pipeline.size_cues"] + med["pipeline.construct"]
+    assert 0 < parts <= med["pipeline"] and med["pipeline.size_read"] > 0
+    with pytest.raises(SystemExit, match="no ambicap package"):
+        bench_startup.main(["--smoke", "--scene", str(scenes / "walk"), "--baseline", str(results)])
 
 
 def test_compare_filters(results, scenes):
