@@ -100,3 +100,12 @@ def test_filter_net_integers_are_exact(cache):
     net = _scipy(22, 6, fqmc._NET_SEED)
     assert bits == 30
     assert np.array_equal(ints.astype(float) / (1 << bits), net)  # scipy's points are multiples of 2**-30
+
+
+def test_surface_without_seed_still_draws_fresh_sobol_points(cache):
+    model = BodyModel()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no balance warning leaks out
+        a, b = sample_surface(model, 100, seed=None), sample_surface(model, 100, seed=None)
+    assert len(a) == len(b) and not np.array_equal(a.local, b.local)
+    assert list(cache.iterdir()) == []  # nothing memoised for an unseeded draw

@@ -17,11 +17,14 @@ torso's aspect of 0.62), an acceptable bias for a likelihood. End discs are
 sampled with radius ``sqrt(u)`` for a uniform density. Points per segment are
 in proportion to area, computed with Ramanujan's ellipse perimeter. The
 (u, v) pairs come from a scrambled Sobol sequence (scipy.stats.qmc), which
-spreads the points evenly at small counts.
+spreads the points evenly at small counts; with a fixed seed they are
+scipy's points memoised on disk (:mod:`ambicap._sobol`), which keeps the
+0.5 s import of scipy.stats out of the start-up.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -97,10 +100,12 @@ def sample_surface(
     starts = np.concatenate([[0], np.cumsum(blocks)])
     net = None
     if qmc_points:
-        if seed is None:  # a fresh scramble each call: nothing to memoise
-            from scipy.stats import qmc  # noqa: PLC0415 - 0.5 s of imports, only for seed=None
+        if not isinstance(seed, (int, np.integer)):  # None: a fresh scramble each call, nothing to memoise
+            from scipy.stats import qmc  # noqa: PLC0415 - 0.5 s of imports, only without a fixed seed
 
-            net = qmc.Sobol(d=3, scramble=True, seed=rng).random(int(starts[-1]))
+            with warnings.catch_warnings():  # one draw of all the blocks: its total is no power of two
+                warnings.simplefilter("ignore")
+                net = qmc.Sobol(d=3, scramble=True, seed=rng).random(int(starts[-1]))
         else:
             net = sobol_net(3, int(np.ceil(np.log2(starts[-1]))), int(seed), generator=True)
 
