@@ -23,7 +23,11 @@ given``, like a live rig whose operator grabbed an empty frame) and without
 (``learned``: the background is learned from frames spread over the clip).
 Writes ``benchmarks/results/bench_startup.json``.
 
-Run: .venv/bin/python -m benchmarks.bench_startup [--repeat 3] [--smoke]
+``--baseline TREE`` runs another source tree (e.g. ``git archive main | tar -x
+-C /tmp/base``) alternately with this one on the same scene, for a before/after
+under the same load (its numba cache is filled by its own first run).
+
+Run: .venv/bin/python -m benchmarks.bench_startup [--repeat 3] [--baseline TREE] [--smoke]
 """
 
 from __future__ import annotations
