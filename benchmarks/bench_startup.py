@@ -12,7 +12,8 @@ prints the wall time of each phase:
 * ``background``: reading the background samples (the scene's empty frames
   when it has them, else frames spread over the clip) and learning the model;
 * ``pipeline``: the rest of :meth:`Pipeline.from_inputs` (size estimate, the
-  tracker, its likelihood and filter);
+  tracker, its likelihood and filter), split (``of which``) into reading the
+  size estimate's frames, its cues and the construction of the pipeline;
 * ``first_frame``: decoding and tracking the first frame (first calls of
   numba kernels included);
 * ``second_frame``: the next frame, for comparison with the steady state.
@@ -22,7 +23,11 @@ given``, like a live rig whose operator grabbed an empty frame) and without
 (``learned``: the background is learned from frames spread over the clip).
 Writes ``benchmarks/results/bench_startup.json``.
 
-Run: .venv/bin/python -m benchmarks.bench_startup [--repeat 3] [--smoke]
+``--baseline TREE`` runs another source tree (e.g. ``git archive main | tar -x
+-C /tmp/base``) alternately with this one on the same scene, for a before/after
+under the same load (its numba cache is filled by its own first run).
+
+Run: .venv/bin/python -m benchmarks.bench_startup [--repeat 3] [--baseline TREE] [--smoke]
 """
 
 from __future__ import annotations
@@ -38,6 +43,10 @@ from pathlib import Path
 from ._common import results_dir, write_json
 
 PHASES = ("import", "open", "background", "pipeline", "first_frame", "second_frame", "total")
+#: Parts of ``pipeline``: reading the size-estimate frames (given background: spread frames
+#: decoded again), the size estimate's cues, building the pipeline (tracker, likelihood,
+#: filter, the first numba calls of the model); the rest is the background's initialisation.
+INSIDE = ("pipeline.size_read", "pipeline.size_cues", "pipeline.construct")
 
 #: Run in the child process; prints one JSON line of phase -> seconds.
 _CHILD = r"""
@@ -48,6 +57,17 @@ from ambicap import TrackerConfig
 from ambicap.app.track import open_for_tracking
 from ambicap.pipeline import Pipeline, background_samples_of
 t_import = time.perf_counter()
+import ambicap.pipeline as _pl
+inside = {"size_read": 0.0, "size_cues": 0.0, "construct": 0.0}
+def _timed(owner, name, key):
+    f = getattr(owner, name)
+    def wrapper(*a, **k):
+        t = time.perf_counter()
+        try:
+            return f(*a, **k)
+        finally:
+            inside[key] += time.perf_counter() - t
+    setattr(owner, name, wrapper)
 scene, learned = sys.argv[1], sys.argv[2] == "learned"
 inp, reopen = open_for_tracking(scene=scene)
 if learned:
@@ -57,6 +77,9 @@ samples = background_samples_of(inp, reopen, 25) if learned else None
 cfg = TrackerConfig()
 names = list(inp.camera_names)
 t_bg = time.perf_counter()
+_timed(_pl, "background_samples_of", "size_read")
+_timed(Pipeline, "estimate_size_from_frames", "size_cues")
+_timed(Pipeline, "__init__", "construct")
 pipeline = Pipeline.from_inputs(inp, cfg, cameras=names, background_samples=samples, reopen=reopen)
 t_pipe = time.perf_counter()
 it = iter(inp)
@@ -68,21 +91,31 @@ for k in range(2):
 inp.close()
 print(json.dumps({"import": t_import - t0, "open": t_open - t_import, "background": t_bg - t_open,
                   "pipeline": t_pipe - t_bg, "first_frame": marks[0] - t_pipe,
-                  "second_frame": marks[1] - marks[0], "total": marks[0] - t0}))
+                  "second_frame": marks[1] - marks[0], "total": marks[0] - t0, "module": ambicap.__file__,
+                  **{"pipeline." + k: v for k, v in inside.items()}}))
 """
 
 
-def run_child(scene: Path, mode: str) -> dict:
-    """Phase -> seconds of one fresh process."""
+def run_child(scene: Path, mode: str, root: Path | None = None) -> dict:
+    """Phase -> seconds of one fresh process running the code under ``root`` (default: this tree)."""
     env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[1])
-    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    root = root or Path(__file__).resolve().parents[1]
+    env["PYTHONPATH"] = str(root) + os.pathsep + env.get("PYTHONPATH", "")
+    # cwd=root: ``python -c`` puts the working folder first on sys.path, ahead of PYTHONPATH.
     out = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(scene), mode], capture_output=True, text=True, env=env, check=False
+        [sys.executable, "-c", _CHILD, str(Path(scene).resolve()), mode],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=str(root),
+        check=False,
     )
     if out.returncode != 0:
         raise SystemExit(f"start-up child failed:\n{out.stderr[-2000:]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    figures = json.loads(out.stdout.strip().splitlines()[-1])
+    if not Path(figures.pop("module")).resolve().is_relative_to(Path(root).resolve()):
+        raise SystemExit(f"start-up child imported ambicap from outside {root}")
+    return figures
 
 
 def main(argv=None) -> None:
@@ -91,20 +124,40 @@ def main(argv=None) -> None:
     ap.add_argument("--cold", action="store_true", help="keep the first run (numba cache maybe empty)")
     ap.add_argument("--scene", type=Path, default=None, help="scene folder (default: bench_tracker's, cached)")
     ap.add_argument("--smoke", action="store_true", help="one run of each, a short scene")
+    ap.add_argument(
+        "--baseline",
+        type=Path,
+        default=None,
+        help="another source tree (e.g. a `git archive` of main) run alternately with this one, same scene",
+    )
     args = ap.parse_args(argv)
+    if args.baseline is not None and not (args.baseline / "ambicap" / "__init__.py").is_file():
+        raise SystemExit(f"--baseline {args.baseline}: no ambicap package there")
     from .bench_tracker import make_scene
 
     repeat = 1 if args.smoke else max(1, args.repeat)
     scene = args.scene or results_dir() / ("startup_scene_smoke" if args.smoke else "bench_tracker_scene")
     scene = make_scene(4 if args.smoke else 100, scene)
     figures: dict = {"scene": str(scene), "repeat": repeat}
+    trees = {"this": None} if args.baseline is None else {"baseline": args.baseline.resolve(), "this": None}
+    if args.baseline is not None:
+        figures["baseline"] = str(args.baseline.resolve())
     for mode in ("given", "learned"):
         if not args.cold and not args.smoke:
-            run_child(scene, mode)  # fills numba's cache and the OS file cache
-        runs = [run_child(scene, mode) for _ in range(repeat)]
-        med = {p: statistics.median(r[p] for r in runs) for p in PHASES}
-        figures[mode] = {"median_s": med, "runs": runs}
-        print(f"background {mode}: " + "  ".join(f"{p} {1e3 * med[p]:.0f} ms" for p in PHASES))
+            for root in trees.values():
+                run_child(scene, mode, root)  # fills numba's cache and the OS file cache
+        # Interleaved: the machine's load drifts, alternating the trees shares it out.
+        runs: dict = {name: [] for name in trees}
+        for _ in range(repeat):
+            for name, root in trees.items():
+                runs[name].append(run_child(scene, mode, root))
+        for name in trees:
+            med = {p: statistics.median(r[p] for r in runs[name]) for p in (*PHASES, *INSIDE)}
+            key = mode if name == "this" else f"{mode}_baseline"
+            figures[key] = {"median_s": med, "runs": runs[name]}
+            label = "" if args.baseline is None else f" [{name}]"
+            print(f"background {mode}{label}: " + "  ".join(f"{p} {1e3 * med[p]:.0f} ms" for p in PHASES))
+            print("    of which " + "  ".join(f"{p} {1e3 * med[p]:.0f} ms" for p in INSIDE))
     path = write_json("bench_startup", figures)
     print(f"wrote {path}")
 

@@ -17,16 +17,19 @@ torso's aspect of 0.62), an acceptable bias for a likelihood. End discs are
 sampled with radius ``sqrt(u)`` for a uniform density. Points per segment are
 in proportion to area, computed with Ramanujan's ellipse perimeter. The
 (u, v) pairs come from a scrambled Sobol sequence (scipy.stats.qmc), which
-spreads the points evenly at small counts.
+spreads the points evenly at small counts; with a fixed seed they are
+scipy's points memoised on disk (:mod:`ambicap._sobol`), which keeps the
+0.5 s import of scipy.stats out of the start-up.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import qmc
 
+from .._sobol import sobol_net
 from .model import BodyModel
 
 
@@ -90,13 +93,26 @@ def sample_surface(
     areas = segment_areas(model, caps)
     counts = np.maximum(4, np.round(n_points * areas / areas.sum()).astype(int))
     rng = np.random.default_rng(seed)
-    sobol = qmc.Sobol(d=3, scramble=True, seed=rng) if qmc_points else None
+    # Sobol balance wants powers of two: each segment takes the next 2**ceil(log2 m)
+    # points of one scrambled sequence and keeps m; the sequence is extensible, so
+    # the blocks are slices of one net (scipy's points, memoised by ambicap._sobol).
+    blocks = [1 << int(np.ceil(np.log2(m))) for m in counts]
+    starts = np.concatenate([[0], np.cumsum(blocks)])
+    net = None
+    if qmc_points:
+        if not isinstance(seed, (int, np.integer)):  # None: a fresh scramble each call, nothing to memoise
+            from scipy.stats import qmc  # noqa: PLC0415 - 0.5 s of imports, only without a fixed seed
+
+            with warnings.catch_warnings():  # one draw of all the blocks: its total is no power of two
+                warnings.simplefilter("ignore")
+                net = qmc.Sobol(d=3, scramble=True, seed=rng).random(int(starts[-1]))
+        else:
+            net = sobol_net(3, int(np.ceil(np.log2(starts[-1]))), int(seed), generator=True)
 
     locals_, normals, segs = [], [], []
     for k, (s, m) in enumerate(zip(model.segments, counts)):
-        if sobol is not None:
-            # Sobol balance wants powers of two; draw the next one and keep m.
-            u = sobol.random(1 << int(np.ceil(np.log2(m))))[:m]
+        if net is not None:
+            u = net[starts[k] : starts[k] + m]
         else:
             u = rng.random((m, 3))
         length = s.length
