@@ -68,6 +68,13 @@ class CueConfig:
         person (the first model's foreground) than in the room count as the person as skin does;
         None (default): skin only (4 took in the second person of the real sequence and lowered
         its held-out IoU: 0.327 against 0.348, seeds 0-2, ``docs/experiments.md``).
+    burn_close_m, burn_dark : that repair's closing of the skin parts (m at the subject distance) and the
+        brightness |E| / sqrt(3) below which what the closing encloses is the person too (clothes, hair):
+        0.5 m and 100 DN take in the black shorts and the cap of the real sequence (0.2 m and 60 DN left
+        them burned in; IoU against the MediaPipe person mask 0.583 -> 0.645 over its four cameras).
+    relearn_px_m : after that repair, the masked median again with the repaired model's foreground
+        (dilated by this, m) excluded (:func:`ambicap.cues.segmentation.relearn_after_repair`): the
+        frames in which the person left a pixel are its samples now; None: no second pass.
     fill_holes_m2 : holes enclosed by the silhouette smaller than this area (m^2 at the subject
         distance) are filled; 0: none.
     shadow_top : shadow-like pixels in this top fraction of the silhouette's bounding box are
@@ -109,6 +116,9 @@ class CueConfig:
     facing: FacingParams | None = field(default_factory=FacingParams)
     repair_burn_in: bool = True
     person_colour_ratio: float | None = None
+    relearn_px_m: float | None = 0.05
+    burn_close_m: float = 0.5
+    burn_dark: float = 100.0
     fill_holes_m2: float = 0.01
     shadow_top: float | None = None
     absorb_far_m: float | None = None

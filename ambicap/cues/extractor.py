@@ -41,7 +41,13 @@ from .labelling import BlobTracker, Hypothesis, label_blobs
 from .learned import DetectorSet, default_silhouette, fuse_silhouette
 from .plausibility import off_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
-from .segmentation import fill_holes, protected_region, repair_learned_background, shadows_above_feet
+from .segmentation import (
+    fill_holes,
+    protected_region,
+    relearn_after_repair,
+    repair_learned_background,
+    shadows_above_feet,
+)
 from .skin import SkinModel
 
 __all__ = ["CueConfig", "CueExtractor", "FrameCues"]
@@ -245,6 +251,9 @@ class CueExtractor:
                 bgm.initialise(stack, exclude=np.stack(excl))
                 if cfg.repair_burn_in:
                     self._repair_burn_in(c, fgs, stack)
+                    if cfg.relearn_px_m:
+                        px = int(round(2 * cfg.relearn_px_m * self._m2px[c]))
+                        relearn_after_repair(bgm, stack, small, wb, self.skin_model.lut, self._min_area(c), px)
 
     def _protected(self, c: int, v: _CameraCues) -> np.ndarray:
         """Pixels camera ``c``'s background must not learn from this frame (:func:`protected_region`)."""
@@ -264,7 +273,14 @@ class CueExtractor:
     def _repair_burn_in(self, c: int, foregrounds: list, frames: list) -> None:
         """Inpaint the person burned into camera ``c``'s learned background (:mod:`ambicap.cues.segmentation`)."""
         n = repair_learned_background(
-            self._bg[c], foregrounds, frames, self.skin_model.lut, self._m2px[c], self.config.person_colour_ratio
+            self._bg[c],
+            foregrounds,
+            frames,
+            self.skin_model.lut,
+            self._m2px[c],
+            self.config.person_colour_ratio,
+            self.config.burn_close_m,
+            self.config.burn_dark,
         )
         if n:
             log.info("camera %s: %d background pixels showed the person; inpainted", self.rig[c].name, n)

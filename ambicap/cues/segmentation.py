@@ -57,6 +57,7 @@ __all__ = [
     "person_colour_ratio",
     "protected_region",
     "repair_burn_in",
+    "relearn_after_repair",
     "repair_learned_background",
     "shadows_above_feet",
     "sweep_region",
@@ -229,7 +230,9 @@ def protected_region(
     return _dilate_near(near, ker)
 
 
-def repair_learned_background(bgm, foregrounds, frames, lut, m2px: float, ratio_min: float | None = None) -> int:
+def repair_learned_background(
+    bgm, foregrounds, frames, lut, m2px: float, ratio_min: float | None = None, close_m: float = 0.2, dark: float = 60.0
+) -> int:
     """Find and inpaint the person burned into a learned :class:`~ambicap.cues.background.BackgroundModel`.
 
     ``foregrounds``: the first model's cleaned foreground (0/255) of each learning frame;
@@ -245,10 +248,41 @@ def repair_learned_background(bgm, foregrounds, frames, lut, m2px: float, ratio_
         room = bgm.bg[::2, ::2][~region[::2, ::2]]
         if len(person) >= 200 and len(room) >= 200:
             ratio = person_colour_ratio(person, room)
-    burned = burned_in_mask(bgm.bg, lut, region, int(round(0.2 * m2px)), ratio=ratio, ratio_min=ratio_min or 0.0)
+    burned = burned_in_mask(
+        bgm.bg, lut, region, int(round(close_m * m2px)), dark=dark, ratio=ratio, ratio_min=ratio_min or 0.0
+    )
     if burned.any():
         bgm.overwrite(burned, repair_burn_in(bgm.bg, burned), 2.0 * bgm.params.sigma_min)
     return int(burned.sum())
+
+
+def relearn_after_repair(bgm, stack, frames, wb, lut, min_area: int, dilate_px: int, min_samples: int = 2) -> int:
+    """A third masked median, excluding the foreground of the repaired model; returns the pixels re-learned.
+
+    After :func:`repair_learned_background` the model calls the person foreground where he
+    stood through most learning frames, and the wall background in the frames where he left
+    it, so those frames are the valid samples of the masked median now (before the repair
+    they were the excluded ones). Pixels with fewer than ``min_samples`` valid samples keep the
+    repaired guess (and its noise level). ``stack``: the white-balanced learning frames,
+    ``frames`` the same before white balance (what :meth:`BackgroundModel.subtract` takes).
+    """
+    from .background import clean_mask
+
+    k = max(3, int(dilate_px) | 1)
+    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    excl = []
+    for f in frames:
+        fg, _ = bgm.subtract(f, wb, lut)
+        excl.append(cv2.dilate(clean_mask(fg, min_area), ker) > 0)
+    ex = np.stack(excl)
+    guess_bg, guess_var = bgm.bg.copy(), bgm.var.copy()
+    bgm.initialise(stack, exclude=ex)
+    few = (~ex).sum(axis=0) < int(min_samples)
+    bg = bgm.bg
+    bg[few] = guess_bg[few]
+    bgm.var[few] = guess_var[few]
+    bgm.inv_sigma = (1.0 / np.sqrt(bgm.var)).astype(np.float32)
+    return int((~few).sum())
 
 
 def shadows_above_feet(fg: np.ndarray, shadows: np.ndarray, roi, top: float) -> None:
