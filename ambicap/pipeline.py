@@ -439,7 +439,20 @@ class Pipeline:
         step.timings = {**timer.ms, **step.timings}
         if step.joints is not None:
             self.feedback(step.joints)
+        self._body_prior(step.state)
         return step
+
+    def _body_prior(self, state: np.ndarray | None) -> None:
+        """The estimate projected into every camera: the next frame's background update leaves it alone."""
+        ex = self._extractor
+        if not ex.config.body_prior or self._source is not None:
+            return
+        if state is None:
+            ex.set_body_prior(None)
+            return
+        from ambicap.likelihood import projected_mask
+
+        ex.set_body_prior([projected_mask(self._tracker.model, state, cam) for cam in ex.rig])
 
     def feedback(self, joints: np.ndarray) -> None:
         """Seed the cue front end's head/hand tracks with an estimate's (17, 3) keypoints (world, m).

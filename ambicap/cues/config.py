@@ -82,6 +82,10 @@ class CueConfig:
         (0.5 raised the IoU a little but cost MPJPE end to end on walk, pointing3 and dance).
     absorb_far_m : still foreground farther than this (m) from the subject's component is learned
         into the background (ghosts, someone standing still); None (default): never.
+    body_prior : the background update protects the tracked body's projection
+        (:meth:`CueExtractor.set_body_prior`) and moving foreground, and learns still foreground away
+        from the body (ghosts, someone standing still); without a projection (first frame, lost
+        track) the update protects the foreground near the subject as before.
     cues : "paper" (default: the paper's cues alone), "learned" (a 2D pose detector's keypoints and
         person mask; no skin hypotheses) or "both" (:mod:`ambicap.cues.learned`).
     learned_silhouette : with a detector, "mask", "fused" or "background" (None: "mask" for
@@ -122,6 +126,7 @@ class CueConfig:
     fill_holes_m2: float = 0.01
     shadow_top: float | None = None
     absorb_far_m: float | None = None
+    body_prior: bool = True
     cues: str = "paper"
     learned_silhouette: str | None = None
     detector_threads: int | None = None

@@ -43,6 +43,7 @@ from .plausibility import off_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
 from .segmentation import (
     fill_holes,
+    prior_protected_region,
     protected_region,
     relearn_after_repair,
     repair_learned_background,
@@ -125,6 +126,7 @@ class CueExtractor:
         self._bg: list[BackgroundModel | None] = [None] * n
         self._wb: list[np.ndarray | None] = [None] * n
         self._prev_image: list[np.ndarray | None] = [None] * n
+        self._prior: list[np.ndarray | None] = [None] * n
         self._last_t: float | None = None
         self._frame_index = 0
         self._warned_boot = False
@@ -261,6 +263,9 @@ class CueExtractor:
         m2px = self._m2px[c]
         margin = int(round(2 * cfg.person_margin_m * m2px))
         prev, self._prev_image[c] = self._prev_image[c], v.image
+        prior = self._prior[c] if cfg.body_prior else None
+        if prior is not None and prior.shape == v.foreground.shape:
+            return prior_protected_region(v.foreground, v.image, prev, prior, margin)
         if cfg.absorb_far_m is None or prev is None or prev.shape != v.image.shape:
             prev = None
         return protected_region(v.foreground, v.image, prev, margin, (cfg.absorb_far_m or 0.0) * m2px)
@@ -296,6 +301,15 @@ class CueExtractor:
     def _min_area(self, c: int) -> int:
         w, h = self._cams[c].size
         return max(8, int(self.config.background.min_area_frac * w * h))
+
+    def set_body_prior(self, masks=None) -> None:
+        """The tracked body's projection per camera (working-size (H, W) masks, rig order; None: none).
+
+        Used by the next frame's background update with ``CueConfig.body_prior``
+        (:func:`ambicap.cues.segmentation.prior_protected_region`); :class:`ambicap.pipeline.Pipeline`
+        sets it after every tracked frame.
+        """
+        self._prior = [None] * len(self._cams) if masks is None else list(masks)
 
     def reset_tracking(self) -> None:
         """Forget the head/hand tracks (e.g. after a cut)."""

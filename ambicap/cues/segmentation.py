@@ -55,6 +55,7 @@ __all__ = [
     "burned_in_mask",
     "fill_holes",
     "person_colour_ratio",
+    "prior_protected_region",
     "protected_region",
     "repair_burn_in",
     "relearn_after_repair",
@@ -228,6 +229,33 @@ def protected_region(
     moving = cv2.absdiff(frame, prev).max(axis=-1) > still_dn
     near[far_px_mask & moving] = 255
     return _dilate_near(near, ker)
+
+
+def prior_protected_region(
+    fg: np.ndarray, frame: np.ndarray, prev: np.ndarray | None, prior: np.ndarray, margin_px: int, still_dn: float = 12.0
+) -> np.ndarray:
+    """Where the background must not learn, given the tracked body's projection ``prior`` (uint8, non-zero = protected).
+
+    Protected: the projected body dilated by ``margin_px``, and foreground anywhere that moves
+    (grey change over ``still_dn`` against the previous frame ``prev``), dilated likewise, so a
+    second person who moves does not pull the model and a limb the estimate misses while it
+    moves is kept. Foreground that is still and farther than the margin from the projected body
+    (a ghost of the learning frames, someone standing still) is learned by the running average.
+    The lock-in this risks (a still limb the estimate misplaces by more than the margin fades
+    into the background) is bounded by the margin and the update's rate.
+    """
+    k = max(3, int(margin_px) | 1)
+    ker = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    out = _dilate_near((prior > 0).view(np.uint8) * np.uint8(255), ker)
+    if prev is None or prev.shape != frame.shape:
+        return out | _dilate_near(fg, ker)
+    outside = (fg > 0) & (out == 0)
+    if outside.any():
+        moving = cv2.absdiff(frame, prev).max(axis=-1) > still_dn
+        keep = (outside & moving).view(np.uint8) * np.uint8(255)
+        if keep.any():
+            out |= _dilate_near(keep, ker)
+    return out
 
 
 def repair_learned_background(
