@@ -4,7 +4,16 @@ import numpy as np
 
 from ambicap.cues import CueConfig, CueExtractor, SkinModel
 from ambicap.cues.background import BackgroundModel, BackgroundParams
-from ambicap.cues.segmentation import burned_in_mask, fill_holes, repair_burn_in, sweep_region
+from ambicap.cues.background import clean_mask
+from ambicap.cues.segmentation import (
+    burned_in_mask,
+    fill_holes,
+    prior_protected_region,
+    protected_region,
+    relearn_after_repair,
+    repair_burn_in,
+    sweep_region,
+)
 
 LUT = SkinModel.load(None).lut
 
@@ -102,3 +111,77 @@ def test_learned_background_repair_on_real_frames():
         cues = ex.process([f[2] for f in frames], t=50 / 60)
         area[repair] = [int((s > 0.5).sum()) for s in cues.silhouettes]
     assert sum(area[True]) > 1.15 * sum(area[False]), area
+
+
+def test_relearn_after_repair_takes_the_wall_from_the_frames_the_person_left():
+    """The person stands on a darker panel of the wall in 20 of 25 learning frames: the median is the person,
+    the inpainted guess the wall around the panel; the masked median after the repair takes the panel's
+    colour from the 5 frames in which the person left it (they are background under the guess now)."""
+    skin = _colour(True)
+    h, w = 100, 140
+    wall = np.full((h, w, 3), 130.0, np.float32)
+    wall[20:90, 60:85] = 108.0  # a darker panel just behind where the person stands
+    rng = np.random.default_rng(3)
+    stack = []
+    for i in range(25):
+        f = wall.copy()
+        x0 = 60 if i < 20 else 10  # at x 60..85 for 20 frames, then far to the left
+        f[20:90, x0 : x0 + 25] = skin
+        stack.append(np.clip(f + rng.normal(0, 1.5, f.shape), 0, 255).astype(np.uint8))
+    m = BackgroundModel((w, h))
+    m.initialise(stack)
+    assert np.abs(m.bg[30:80, 65:80] - skin).max() < 5  # burned in
+    wb = np.ones(3, np.float32)
+    fg_first = [clean_mask(m.subtract(f, wb, LUT)[0], 20) for f in stack]
+    burned = burned_in_mask(m.bg, LUT, sweep_region(fg_first, 15), 15)
+    m.overwrite(burned, repair_burn_in(m.bg, burned), 8.0)
+    err_repair = np.abs(m.bg[30:80, 65:80] - wall[30:80, 65:80]).mean()
+    n = relearn_after_repair(m, stack, stack, wb, LUT, 20, 3)
+    err_relearn = np.abs(m.bg[30:80, 65:80] - wall[30:80, 65:80]).mean()
+    assert n > 0
+    assert err_repair > 8.0, err_repair  # the guess from the border misses the panel
+    assert err_relearn < 2.0, err_relearn
+
+
+def _ghost_scene():
+    """A subject (foreground at x 40..60) with a still ghost next to it (x 62..80) and a moving stranger."""
+    h, w = 80, 160
+    fg = np.zeros((h, w), np.uint8)
+    fg[10:70, 40:60] = 255  # the subject
+    fg[10:70, 62:80] = 255  # ghost: still, next to the subject
+    fg[10:40, 130:150] = 255  # a second person who moves
+    prev = np.full((h, w, 3), 120, np.uint8)
+    frame = prev.copy()
+    frame[10:40, 130:150] = 30
+    prior = np.zeros((h, w), np.uint8)
+    prior[12:68, 42:58] = 1  # the estimate, projected
+    return fg, frame, prev, prior
+
+
+def test_prior_protects_the_body_and_moving_people_and_learns_still_ghosts():
+    fg, frame, prev, prior = _ghost_scene()
+    out = prior_protected_region(fg, frame, prev, prior, 5)
+    assert (out[12:68, 40:60] > 0).all()  # the body and a margin around it
+    assert (out[10:40, 130:150] > 0).all()  # someone who moves does not pull the model
+    assert not (out[10:70, 66:80] > 0).any()  # the still ghost beyond the margin is learned
+    # without the prior the ghost next to the subject is protected for ever
+    old = protected_region(fg, frame, prev, 5, 30)
+    assert (old[10:70, 66:80] > 0).all()
+    # no previous frame: nothing is known to be still, every foreground pixel is protected
+    assert (prior_protected_region(fg, frame, None, prior, 5)[fg > 0] > 0).all()
+
+
+def test_ghost_fades_from_the_model_with_the_prior():
+    fg, frame, prev, prior = _ghost_scene()
+    h, w = fg.shape
+    m = BackgroundModel((w, h))
+    bg = np.full((h, w, 3), 120, np.uint8)
+    bg[10:70, 62:80] = 200  # the person burned into the model: a ghost in every frame
+    m.initialise([bg])
+    wb = np.ones(3, np.float32)
+    wall = np.full((h, w, 3), 120, np.uint8)
+    for _ in range(150):
+        f, _ = m.subtract(wall, wb, LUT)
+        m.update(wall, wb, prior_protected_region(f, wall, wall, prior, 5))
+    f, _ = m.subtract(wall, wb, LUT)
+    assert (f[10:70, 66:80] == 0).all()
