@@ -29,12 +29,15 @@ empty frames.
 Real sequence (``--real``; ``ambicap/data/real/pose2sim_balancing``, no
 empty frame: backgrounds from 25 frames spread over the clip): overlays of
 frames 10, 50 and 90 of cam01..cam04 per method
-(``<results>/<name>_real_<method>.png``, or ``--png-dir``), and with
-``--holdout`` the held-out camera IoU of ``ambicap evaluate`` (cam_03 held
+(``<results>/<name>_real_<method>.png``, or ``--png-dir``); with
+``--mask-iou`` each method's IoU, precision and recall per camera against
+MediaPipe's person mask (the ``learned`` extra; an independent reference,
+itself imperfect: soft at the outline), the masks cached in that folder;
+with ``--holdout`` the held-out camera IoU of ``ambicap evaluate`` (cam_03 held
 out, cam01 + cam02 tracked, seed 0).
 
 Run: .venv/bin/python -m benchmarks.eval_silhouettes [--frames 60] [--scenes walk,...] [--methods ours,mog2,knn]
-     [--learn] [--real] [--holdout] [--png-dir docs/images] [--name eval_silhouettes] [--smoke]
+     [--learn] [--real] [--mask-iou] [--holdout] [--png-dir docs/images] [--name eval_silhouettes] [--smoke]
 Writes <results>/<name>.json and prints a Markdown table.
 """
 
@@ -235,8 +238,35 @@ def _real_inputs():
     return open_inputs(calib=p / "calibration" / "Calib.toml", videos=videos)
 
 
-def real_overlays(methods, out_dir: Path, name: str, frames=REAL_FRAMES) -> dict[str, Path]:
-    """Overlay PNGs (rows: frames, columns: cam01..cam04; the silhouette in red) per method."""
+def person_masks(raw: dict, names: list, sizes: list, cache: Path) -> list[np.ndarray]:
+    """Per camera (T, h, w) bool MediaPipe person masks (> 0.5) at the working sizes, cached in ``cache``."""
+    f = cache / "real_person_masks.npz"
+    T = len(raw[names[0]])
+    if f.exists():
+        z = np.load(f)
+        masks = [z[f"m{c}"] for c in range(len(names))]
+        if all(m.shape == (T, h, w) for m, (w, h) in zip(masks, sizes)):
+            return masks
+    from ambicap.cues.mediapipe_pose import MediaPipePoseDetector
+
+    masks = []
+    for n, (w, h) in zip(names, sizes):
+        det, m = MediaPipePoseDetector(max_side=640), np.zeros((T, h, w), bool)
+        for t in range(T):
+            k = det.detect(raw[n][t])
+            if k is not None and k.mask is not None:
+                m[t] = cv2.resize(k.mask, (w, h), interpolation=cv2.INTER_AREA) > 0.5
+        det.close()
+        masks.append(m)
+    cache.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(f, **{f"m{c}": m for c, m in enumerate(masks)})
+    return masks
+
+
+def real_sequence(methods, out_dir: Path, name: str, frames=REAL_FRAMES, mask_iou: bool = False) -> dict:
+    """Overlay PNGs (rows: frames, columns: cam01..cam04; the silhouette in red) per method, and with
+    ``mask_iou`` each method's IoU, precision and recall against MediaPipe's person mask per camera
+    (mean over the frames where the mask has over 100 pixels; MediaPipe is the ``learned`` extra)."""
     from ambicap.cameras import CameraRig
 
     inp = _real_inputs()
@@ -250,8 +280,11 @@ def real_overlays(methods, out_dir: Path, name: str, frames=REAL_FRAMES) -> dict
     learn = {n: [raw[n][i] for i in _spread(total)] for n in names}
     rig = CameraRig([inp.rig[n] for n in names])
     cfg = CueConfig(fps=inp.fps)
+    sizes = [working_size((raw[n][0].shape[1], raw[n][0].shape[0]), cfg.working_box) for n in names]
+    masks = person_masks(raw, names, sizes, results_dir()) if mask_iou else None
     wanted = set(frames)
     shown: dict = {m: {} for m in methods}
+    scores: dict = {m: [[] for _ in names] for m in methods}
     images: dict = {}
     it = ((i, {n: raw[n][i] for n in names}) for i in range(total))
     for i, out, _ in run_methods(rig, names, None, inp.fps, it, None, learn, methods, cfg):
@@ -259,6 +292,13 @@ def real_overlays(methods, out_dir: Path, name: str, frames=REAL_FRAMES) -> dict
             images[i] = [_small(raw[n][i], None) for n in names]
             for m in methods:
                 shown[m][i] = out[m]
+        if masks is not None:
+            for m in methods:
+                for c, s in enumerate(out[m]):
+                    g = masks[c][i]
+                    if s is not None and g.sum() > 100:
+                        inter = float((s & g).sum())
+                        scores[m][c].append((inter / max(1, (s | g).sum()), inter / max(1, s.sum()), inter / g.sum()))
     paths = {}
     out_dir.mkdir(parents=True, exist_ok=True)
     for m in methods:
@@ -278,8 +318,42 @@ def real_overlays(methods, out_dir: Path, name: str, frames=REAL_FRAMES) -> dict
             rows.append(np.hstack(tiles))
         p = out_dir / f"{name}_real_{m}.png"
         cv2.imwrite(str(p), np.vstack(rows))
-        paths[m] = p
-    return paths
+        paths[m] = str(p)
+    res: dict = {"overlays": paths}
+    if masks is not None:
+        res["mask_iou"] = {}
+        for m in methods:
+            per = {}
+            for c, n in enumerate(names):
+                v = np.asarray(scores[m][c], float).reshape(-1, 3)
+                per[n] = {
+                    "iou_mean": float(v[:, 0].mean()),
+                    "iou_p10": float(np.percentile(v[:, 0], 10)),
+                    "precision": float(v[:, 1].mean()),
+                    "recall": float(v[:, 2].mean()),
+                    "n": len(v),
+                }
+            allv = np.concatenate([np.asarray(scores[m][c], float).reshape(-1, 3) for c in range(len(names))])
+            per["all"] = {
+                "iou_mean": float(allv[:, 0].mean()),
+                "iou_p10": float(np.percentile(allv[:, 0], 10)),
+                "precision": float(allv[:, 1].mean()),
+                "recall": float(allv[:, 2].mean()),
+                "n": len(allv),
+            }
+            res["mask_iou"][m] = per
+    return res
+
+
+def mask_table(mask_iou: dict) -> str:
+    """Markdown: per method and camera, IoU mean / p10, precision, recall against the MediaPipe mask."""
+    lines = ["| method | camera | IoU mean | IoU p10 | precision | recall |", "|---|---|---|---|---|---|"]
+    for m, per in mask_iou.items():
+        for cam, v in per.items():
+            lines.append(
+                f"| {m} | {cam} | {v['iou_mean']:.3f} | {v['iou_p10']:.3f} | {v['precision']:.3f} | {v['recall']:.3f} |"
+            )
+    return "\n".join(lines)
 
 
 def real_holdout(out: Path, seed: int = 0) -> float | None:
@@ -324,6 +398,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes")
     ap.add_argument("--learn", action="store_true", help="learn backgrounds from the clip, not the empty frames")
     ap.add_argument("--real", action="store_true", help="overlays of the real sequence")
+    ap.add_argument(
+        "--mask-iou", action="store_true", help="real sequence: IoU against MediaPipe's person mask (learned extra)"
+    )
     ap.add_argument("--holdout", action="store_true", help="held-out IoU of the real sequence (ambicap evaluate)")
     ap.add_argument("--seeds", default="0", help="comma list of tracker seeds for --holdout (default 0)")
     ap.add_argument("--png-dir", type=Path, default=None, help="where the real overlays go (default <results>)")
@@ -349,10 +426,16 @@ def main(argv=None) -> dict:
     if results:
         print(table(results, methods))
     real: dict = {}
-    if args.real:
-        pngs = real_overlays(methods, args.png_dir or results_dir(), args.name)
-        real["overlays"] = {m: str(p) for m, p in pngs.items()}
+    if args.real or args.mask_iou:
+        if args.mask_iou:
+            from ambicap.cues.mediapipe_pose import mediapipe_available
+
+            if not mediapipe_available():
+                ap.error("--mask-iou needs MediaPipe (make install-learned)")
+        real = real_sequence(methods, args.png_dir or results_dir(), args.name, mask_iou=args.mask_iou)
         print("overlays:", real["overlays"])
+        if "mask_iou" in real:
+            print(mask_table(real["mask_iou"]))
     if args.holdout:
         seeds = [int(x) for x in args.seeds.split(",") if x]
         real["holdout_iou"] = {s: real_holdout(results_dir() / f"{args.name}_holdout{s}", s) for s in seeds}

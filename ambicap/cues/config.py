@@ -82,10 +82,12 @@ class CueConfig:
         (0.5 raised the IoU a little but cost MPJPE end to end on walk, pointing3 and dance).
     absorb_far_m : still foreground farther than this (m) from the subject's component is learned
         into the background (ghosts, someone standing still); None (default): never.
-    body_prior : the background update protects the tracked body's projection
-        (:meth:`CueExtractor.set_body_prior`) and moving foreground, and learns still foreground away
-        from the body (ghosts, someone standing still); without a projection (first frame, lost
-        track) the update protects the foreground near the subject as before.
+    body_prior : where the background was learned from the clip (no empty frame), the background
+        update protects the tracked body's projection (:meth:`CueExtractor.set_body_prior`) and moving
+        foreground, and learns still foreground away from the body (ghosts of the learning frames,
+        someone standing still); without a projection (first frame, lost track) or over an empty-frame
+        background it protects the foreground near the subject as before (on the synthetic scenes,
+        which have empty frames, the prior cost MPJPE: still limbs the estimate missed faded).
     cues : "paper" (default: the paper's cues alone), "learned" (a 2D pose detector's keypoints and
         person mask; no skin hypotheses) or "both" (:mod:`ambicap.cues.learned`).
     learned_silhouette : with a detector, "mask", "fused" or "background" (None: "mask" for

@@ -127,6 +127,7 @@ class CueExtractor:
         self._wb: list[np.ndarray | None] = [None] * n
         self._prev_image: list[np.ndarray | None] = [None] * n
         self._prior: list[np.ndarray | None] = [None] * n
+        self._empty_bg = [False] * n  # per camera: background from an empty frame (set_background)
         self._last_t: float | None = None
         self._frame_index = 0
         self._warned_boot = False
@@ -219,6 +220,7 @@ class CueExtractor:
         small = self._prepare(c, image, colour=True)
         wb = self._gains(c, small)
         self._bg[c].initialise([self._apply_wb(small, wb)])
+        self._empty_bg[c] = True
 
     def learn_background(self, frames_per_camera, refine: bool = True) -> None:
         """Background learned from frames of the sequence (the person may be in all of them).
@@ -241,6 +243,7 @@ class CueExtractor:
             stack = [self._apply_wb(s, wb) for s in small]
             bgm = self._bg[c]
             bgm.initialise(stack)
+            self._empty_bg[c] = False
             if refine and len(stack) >= 3:
                 k = max(3, int(round(2 * cfg.person_margin_m * self._m2px[c])) | 1)
                 ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
@@ -263,7 +266,9 @@ class CueExtractor:
         m2px = self._m2px[c]
         margin = int(round(2 * cfg.person_margin_m * m2px))
         prev, self._prev_image[c] = self._prev_image[c], v.image
-        prior = self._prior[c] if cfg.body_prior else None
+        # Only a background learned with the person in view has ghosts to absorb; over one learned from an
+        # empty frame the prior would only risk fading a still limb the estimate misses.
+        prior = self._prior[c] if cfg.body_prior and not self._empty_bg[c] else None
         if prior is not None and prior.shape == v.foreground.shape:
             return prior_protected_region(v.foreground, v.image, prev, prior, margin)
         if cfg.absorb_far_m is None or prev is None or prev.shape != v.image.shape:
