@@ -450,9 +450,13 @@ class Pipeline:
         if state is None:
             ex.set_body_prior(None)
             return
+        import cv2
+
         from ambicap.likelihood import projected_mask
 
-        ex.set_body_prior([projected_mask(self._tracker.model, state, cam) for cam in ex.rig])
+        # at half resolution (a quarter of the raster's time): the update dilates it by a margin anyway
+        half = [projected_mask(self._tracker.model, state, cam, scale=2) for cam in ex.rig]
+        ex.set_body_prior([cv2.resize(m, cam.size, interpolation=cv2.INTER_NEAREST) for m, cam in zip(half, ex.rig)])
 
     def feedback(self, joints: np.ndarray) -> None:
         """Seed the cue front end's head/hand tracks with an estimate's (17, 3) keypoints (world, m).

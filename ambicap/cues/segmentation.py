@@ -249,12 +249,17 @@ def prior_protected_region(
     out = _dilate_near((prior > 0).view(np.uint8) * np.uint8(255), ker)
     if prev is None or prev.shape != frame.shape:
         return out | _dilate_near(fg, ker)
-    outside = (fg > 0) & (out == 0)
-    if outside.any():
-        moving = cv2.absdiff(frame, prev).max(axis=-1) > still_dn
-        keep = (outside & moving).view(np.uint8) * np.uint8(255)
-        if keep.any():
-            out |= _dilate_near(keep, ker)
+    outside = ((fg > 0) & (out == 0)).view(np.uint8)
+    x, y, w, h = cv2.boundingRect(outside)
+    if w == 0 or h == 0:
+        return out
+    # the motion test over the outside foreground's box only (numpy's channel max over the whole frame was 5 ms)
+    d = cv2.absdiff(frame[y : y + h, x : x + w], prev[y : y + h, x : x + w])
+    moving = np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2]) > still_dn
+    keep = np.zeros_like(out)
+    keep[y : y + h, x : x + w][moving & (outside[y : y + h, x : x + w] > 0)] = 255
+    if keep.any():
+        out |= _dilate_near(keep, ker)
     return out
 
 
