@@ -3,8 +3,7 @@
 import numpy as np
 
 from ambicap.cues import CueConfig, CueExtractor, SkinModel
-from ambicap.cues.background import BackgroundModel, BackgroundParams
-from ambicap.cues.background import clean_mask
+from ambicap.cues.background import BackgroundModel, BackgroundParams, clean_mask
 from ambicap.cues.segmentation import (
     burned_in_mask,
     fill_holes,

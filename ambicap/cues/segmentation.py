@@ -232,7 +232,12 @@ def protected_region(
 
 
 def prior_protected_region(
-    fg: np.ndarray, frame: np.ndarray, prev: np.ndarray | None, prior: np.ndarray, margin_px: int, still_dn: float = 12.0
+    fg: np.ndarray,
+    frame: np.ndarray,
+    prev: np.ndarray | None,
+    prior: np.ndarray,
+    margin_px: int,
+    still_dn: float = 12.0,
 ) -> np.ndarray:
     """Where the background must not learn, given the tracked body's projection ``prior`` (uint8, non-zero = protected).
 
