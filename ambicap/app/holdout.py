@@ -1,7 +1,10 @@
 r"""Measuring a run without ground truth: the IoU of the model in a camera left out of tracking.
 
 The held-out camera gets a cue front end of its own (its background from the
-same empty or learned frames as the tracked cameras). In every frame with an
+same empty or learned frames as the tracked cameras). It never gets the
+tracked body's projection as a prior (``CueConfig.body_prior``, set by the
+pipeline on the tracked cameras only), so the reference silhouette stays
+independent of the model it scores. In every frame with an
 estimate, the body model is projected into that camera
 (:func:`ambicap.likelihood.projected_mask`) and compared with its foreground
 silhouette :math:`S`: :math:`\mathrm{IoU} = |M \cap S| / |M \cup S|` for the

@@ -29,8 +29,23 @@ around it. Its noise level is raised (``B`` is a guess, not a measurement),
 and the running update of :class:`ambicap.cues.background.BackgroundModel`
 replaces the guess wherever the person later uncovers it.
 
+A third masked median (:func:`relearn_after_repair`) follows the repair: with
+the person inpainted, the model calls him foreground where he stood and the
+wall background in the learning frames where he left it, so those frames are
+now the median's valid samples (before the repair they were the excluded
+ones); a pixel with fewer than two valid samples keeps the inpainted guess.
+Over-including in ``B`` is therefore cheap wherever the true background shows
+in two learning frames and is close to the guess (``CueConfig.burn_close_m``
+0.5 m takes in black shorts and a cap, ``docs/experiments.md``).
+
 Background update
 -----------------
+With the tracked body's projection ``M`` (:func:`prior_protected_region`,
+``CueConfig.body_prior``, over learned backgrounds only) the update must not
+learn ``dilate(M) | dilate(F & moving)``, ``F`` the foreground and ``moving``
+a grey change over 12 DN against the previous frame: still foreground away
+from the body (a ghost, someone standing still) is learned, someone who moves
+is not. Without a projection:
 :func:`protected_region` says where the running update must not learn: the
 foreground near the subject, dilated; optionally (``CueConfig.absorb_far_m``)
 foreground far from the subject's component that does not move is learned,
@@ -50,6 +65,8 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+
+from .background import clean_mask
 
 __all__ = [
     "burned_in_mask",
@@ -304,8 +321,6 @@ def relearn_after_repair(bgm, stack, frames, wb, lut, min_area: int, dilate_px: 
     repaired guess (and its noise level). ``stack``: the white-balanced learning frames,
     ``frames`` the same before white balance (what :meth:`BackgroundModel.subtract` takes).
     """
-    from .background import clean_mask
-
     k = max(3, int(dilate_px) | 1)
     ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
     excl = []
