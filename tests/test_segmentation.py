@@ -184,3 +184,32 @@ def test_ghost_fades_from_the_model_with_the_prior():
         m.update(wall, wb, prior_protected_region(f, wall, wall, prior, 5))
     f, _ = m.subtract(wall, wb, LUT)
     assert (f[10:70, 66:80] == 0).all()
+
+
+def test_relearn_recovers_a_textured_wall_the_inpainted_guess_misses():
+    """Stripes behind the person: the guess from the border is one stripe's grey, the other stripe is
+    foreground under it; its samples are not skin, not dark and far from the burned-in skin, so valid."""
+    skin = _colour(True)
+    h, w = 100, 140
+    xx = np.mgrid[0:h, 0:w][1]
+    wall = np.stack([90 + 80 * ((xx // 4) % 2)] * 3, axis=-1).astype(np.float32)  # stripes 4 px wide
+    rng = np.random.default_rng(3)
+    stack = []
+    for i in range(25):
+        f = wall.copy()
+        x0 = 60 if i < 20 else 10
+        f[20:90, x0 : x0 + 25] = skin
+        stack.append(np.clip(f + rng.normal(0, 1.5, f.shape), 0, 255).astype(np.uint8))
+    wb = np.ones(3, np.float32)
+    errs = {}
+    for use in (False, True):
+        m = BackgroundModel((w, h))
+        m.initialise(stack)
+        fg_first = [clean_mask(m.subtract(f, wb, LUT)[0], 20) for f in stack]
+        burned = burned_in_mask(m.bg, LUT, sweep_region(fg_first, 15), 15)
+        before = m.bg.copy()
+        m.overwrite(burned, repair_burn_in(m.bg, burned), 8.0)
+        relearn_after_repair(m, stack, stack, wb, LUT, 20, 3, burned_in=before if use else None)
+        errs[use] = float(np.abs(m.bg[30:80, 65:80] - wall[30:80, 65:80]).mean())
+    assert errs[False] > 15.0, errs  # foreground under the guess: excluded, the guess stays
+    assert errs[True] < 12.0 and errs[True] < 0.3 * errs[False], errs

@@ -255,10 +255,12 @@ class CueExtractor:
                     excl.append(cv2.dilate(fg, ker) > 0)
                 bgm.initialise(stack, exclude=np.stack(excl))
                 if cfg.repair_burn_in:
+                    before = bgm.bg.copy()
                     self._repair_burn_in(c, fgs, stack)
                     if cfg.relearn_px_m:
                         px = int(round(2 * cfg.relearn_px_m * self._m2px[c]))
-                        relearn_after_repair(bgm, stack, small, wb, self.skin_model.lut, self._min_area(c), px)
+                        lut = self.skin_model.lut
+                        relearn_after_repair(bgm, stack, small, wb, lut, self._min_area(c), px, burned_in=before)
 
     def _protected(self, c: int, v: _CameraCues) -> np.ndarray:
         """Pixels camera ``c``'s background must not learn from this frame (:func:`protected_region`)."""

@@ -33,7 +33,9 @@ A third masked median (:func:`relearn_after_repair`) follows the repair: with
 the person inpainted, the model calls him foreground where he stood and the
 wall background in the learning frames where he left it, so those frames are
 now the median's valid samples (before the repair they were the excluded
-ones); a pixel with fewer than two valid samples keeps the inpainted guess.
+ones); samples of a repaired pixel that are not skin, not dark and far from
+the burned-in colour are valid as well (the guess may differ from a textured
+wall behind); a pixel with fewer than two valid samples keeps the inpainted guess.
 Over-including in ``B`` is therefore cheap wherever the true background shows
 in two learning frames and is close to the guess (``CueConfig.burn_close_m``
 0.5 m takes in black shorts and a cap, ``docs/experiments.md``).
@@ -311,7 +313,19 @@ def repair_learned_background(
     return int(burned.sum())
 
 
-def relearn_after_repair(bgm, stack, frames, wb, lut, min_area: int, dilate_px: int, min_samples: int = 2) -> int:
+def relearn_after_repair(
+    bgm,
+    stack,
+    frames,
+    wb,
+    lut,
+    min_area: int,
+    dilate_px: int,
+    min_samples: int = 2,
+    burned_in: np.ndarray | None = None,
+    dark: float = 100.0,
+    differ: float = 40.0,
+) -> int:
     """A third masked median, excluding the foreground of the repaired model; returns the pixels re-learned.
 
     After :func:`repair_learned_background` the model calls the person foreground where he
@@ -320,6 +334,12 @@ def relearn_after_repair(bgm, stack, frames, wb, lut, min_area: int, dilate_px: 
     they were the excluded ones). Pixels with fewer than ``min_samples`` valid samples keep the
     repaired guess (and its noise level). ``stack``: the white-balanced learning frames,
     ``frames`` the same before white balance (what :meth:`BackgroundModel.subtract` takes).
+
+    ``burned_in``: the model before the repair (H, W, 3). Where the repair changed it, a sample
+    that is not skin, not dark (``|I| / sqrt 3 >= dark``) and farther than ``differ`` DN from the
+    burned-in colour is valid too, though the guess calls it foreground: it is neither the person
+    who was burned in nor the clothes the repair takes in, so it is what lies behind him (a
+    textured wall the smooth inpainted guess cannot match).
     """
     k = max(3, int(dilate_px) | 1)
     ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
@@ -329,6 +349,15 @@ def relearn_after_repair(bgm, stack, frames, wb, lut, min_area: int, dilate_px: 
         excl.append(cv2.dilate(clean_mask(fg, min_area), ker) > 0)
     ex = np.stack(excl)
     guess_bg, guess_var = bgm.bg.copy(), bgm.var.copy()
+    if burned_in is not None:
+        # Where the person was burned in, a sample that is neither skin nor dark and far from the
+        # burned-in colour is not the person either, even if the inpainted guess calls it foreground.
+        rep = np.any(np.abs(guess_bg - burned_in) > 0.5, axis=-1)
+        for i, f in enumerate(stack):
+            fi = np.asarray(f, np.float32)
+            other = (_skin_of(f, lut) <= 127) & (np.sqrt((fi**2).sum(axis=-1)) >= dark * np.sqrt(3.0))
+            other &= np.sqrt(((fi - burned_in) ** 2).sum(axis=-1)) > differ
+            ex[i] &= ~(rep & other)
     bgm.initialise(stack, exclude=ex)
     few = (~ex).sum(axis=0) < int(min_samples)
     bg = bgm.bg
