@@ -32,12 +32,16 @@ frames 10, 50 and 90 of cam01..cam04 per method
 (``<results>/<name>_real_<method>.png``, or ``--png-dir``); with
 ``--mask-iou`` each method's IoU, precision and recall per camera against
 MediaPipe's person mask (the ``learned`` extra; an independent reference,
-itself imperfect: soft at the outline), the masks cached in that folder;
-with ``--holdout`` the held-out camera IoU of ``ambicap evaluate`` (cam_03 held
-out, cam01 + cam02 tracked, seed 0).
+itself imperfect: soft at the outline), the masks cached in ``<results>``;
+with ``--holdout`` the held-out camera IoU of ``ambicap evaluate`` (default
+cam_03 held out, cam01 + cam02 tracked; ``--pair 3,4,1`` tracks cam03 +
+cam04 and holds cam_01 out; ``--seeds``), with ``--mask-iou`` also the same
+runs' model against the held-out camera's MediaPipe mask (a check that does
+not depend on our own segmentation of that camera).
 
 Run: .venv/bin/python -m benchmarks.eval_silhouettes [--frames 60] [--scenes walk,...] [--methods ours,mog2,knn]
-     [--learn] [--real] [--mask-iou] [--holdout] [--png-dir docs/images] [--name eval_silhouettes] [--smoke]
+     [--learn] [--real] [--mask-iou] [--holdout [--pair 1,2,3] [--seeds 0,1,2]]
+     [--png-dir docs/images] [--name eval_silhouettes] [--smoke]
 Writes <results>/<name>.json and prints a Markdown table.
 """
 
@@ -356,8 +360,9 @@ def mask_table(mask_iou: dict) -> str:
     return "\n".join(lines)
 
 
-def real_holdout(out: Path, seed: int = 0) -> float | None:
-    """``ambicap evaluate`` on the real sequence, cam_03 held out, cam01 + cam02 tracked: its held-out IoU."""
+def real_holdout(out: Path, seed: int = 0, pair=(1, 2, 3)) -> float | None:
+    """``ambicap evaluate`` on the real sequence, cameras ``pair[:2]`` tracked, ``pair[2]`` held out (numbers
+    1-4; default cam01 + cam02 tracked, cam_03 held out): its held-out IoU."""
     import contextlib
     import io
 
@@ -366,12 +371,47 @@ def real_holdout(out: Path, seed: int = 0) -> float | None:
 
     p = real_sequence_path()
     args = ["evaluate", "--calib", str(p / "calibration" / "Calib.toml"), "--videos"]
-    args += [str(p / "videos" / f"cam0{i}.mp4") for i in (1, 2, 3)]
-    args += ["--holdout", "cam_03", "--no-video", "--out", str(out), "--seed", str(seed)]
+    args += [str(p / "videos" / f"cam0{i}.mp4") for i in pair]
+    args += ["--holdout", f"cam_0{pair[2]}", "--no-video", "--out", str(out), "--seed", str(seed)]
     with contextlib.redirect_stdout(io.StringIO()):
         cli_main(args)
     run = json.loads((out / "run.json").read_text())
     return run.get("holdout_iou") or (run.get("summary") or {}).get("holdout_iou")
+
+
+def holdout_vs_person_mask(out: Path, held: int) -> float:
+    """Median over frames of the IoU of a run's model (``out/states.csv``), projected into camera ``held``
+    (1-4), with that camera's MediaPipe person mask: the held-out check without our own segmentation."""
+    from ambicap.body import BodyDimensions, BodyModel
+    from ambicap.io.tables import read_states_csv
+    from ambicap.likelihood import projected_mask
+    from ambicap.pipeline import extractor_for_inputs
+
+    inp = _real_inputs()
+    names = list(inp.camera_names)
+    camera = extractor_for_inputs(inp, [names[held - 1]]).rig[0]
+    raw = {n: [] for n in names}
+    for _, _, images in inp:
+        for n in names:
+            raw[n].append(images[n])
+    inp.close()
+    cfg = CueConfig()
+    sizes = [working_size((raw[n][0].shape[1], raw[n][0].shape[0]), cfg.working_box) for n in names]
+    masks = person_masks(raw, names, sizes, results_dir())[held - 1]
+    run = json.loads((out / "run.json").read_text())
+    model = BodyModel(BodyDimensions.from_dict(run["model"]["dimensions"]), run["model"]["kind"])
+    frames, _, states, _ = read_states_csv(out / "states.csv")
+    ious = []
+    for f, st in zip(frames, states):
+        if not np.all(np.isfinite(st)):
+            continue
+        m = projected_mask(model, st, camera) > 0
+        g = masks[int(f)]
+        if g.shape != m.shape:
+            g = cv2.resize(g.astype(np.uint8), m.shape[::-1], interpolation=cv2.INTER_NEAREST) > 0
+        if g.sum() > 100:
+            ious.append(float((m & g).sum() / (m | g).sum()))
+    return float(np.median(ious)) if ious else float("nan")
 
 
 def table(results: dict, methods) -> str:
@@ -402,6 +442,7 @@ def main(argv=None) -> dict:
         "--mask-iou", action="store_true", help="real sequence: IoU against MediaPipe's person mask (learned extra)"
     )
     ap.add_argument("--holdout", action="store_true", help="held-out IoU of the real sequence (ambicap evaluate)")
+    ap.add_argument("--pair", default="1,2,3", help="--holdout: tracked, tracked, held-out camera numbers")
     ap.add_argument("--seeds", default="0", help="comma list of tracker seeds for --holdout (default 0)")
     ap.add_argument("--png-dir", type=Path, default=None, help="where the real overlays go (default <results>)")
     ap.add_argument("--bg", action="append", default=[], metavar="KEY=VALUE", help="BackgroundParams override")
@@ -438,8 +479,15 @@ def main(argv=None) -> dict:
             print(mask_table(real["mask_iou"]))
     if args.holdout:
         seeds = [int(x) for x in args.seeds.split(",") if x]
-        real["holdout_iou"] = {s: real_holdout(results_dir() / f"{args.name}_holdout{s}", s) for s in seeds}
-        print(f"real sequence, held-out IoU (cam_03) per seed: {real['holdout_iou']}")
+        pair = tuple(int(x) for x in args.pair.split(","))
+        if len(pair) != 3 or len(set(pair)) != 3 or not set(pair) <= {1, 2, 3, 4}:
+            ap.error(f"--pair needs three different camera numbers 1-4 (tracked, tracked, held out), got {args.pair!r}")
+        outs = {s: results_dir() / f"{args.name}_holdout{s}" for s in seeds}
+        real["holdout_iou"] = {s: real_holdout(o, s, pair) for s, o in outs.items()}
+        print(f"real sequence, held-out IoU (cam_0{pair[2]}) per seed: {real['holdout_iou']}")
+        if args.mask_iou:
+            real["holdout_vs_person_mask"] = {s: holdout_vs_person_mask(o, pair[2]) for s, o in outs.items()}
+            print(f"the same runs' model against MediaPipe's mask (median IoU): {real['holdout_vs_person_mask']}")
     write_json(args.name, {"frames": frames, "learn": args.learn, "scenes": results, "real": real})
     return results
 

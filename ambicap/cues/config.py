@@ -75,6 +75,11 @@ class CueConfig:
     relearn_px_m : after that repair, the masked median again with the repaired model's foreground
         (dilated by this, m) excluded (:func:`ambicap.cues.segmentation.relearn_after_repair`): the
         frames in which the person left a pixel are its samples now; None: no second pass.
+    relearn_other : in that pass, samples of a repaired pixel that are neither skin, dark nor the
+        burned-in colour count as background too (what was behind the person). Off by default: it
+        raised the real sequence's IoU against the MediaPipe mask (0.645 -> 0.680, all four cameras)
+        but the tracking got worse with cam03 + cam04 (model against cam_01's mask 0.531 -> 0.439
+        over three seeds, ``docs/experiments.md``); not understood.
     fill_holes_m2 : holes enclosed by the silhouette smaller than this area (m^2 at the subject
         distance) are filled; 0: none.
     shadow_top : shadow-like pixels in this top fraction of the silhouette's bounding box are
@@ -123,6 +128,7 @@ class CueConfig:
     repair_burn_in: bool = True
     person_colour_ratio: float | None = None
     relearn_px_m: float | None = 0.05
+    relearn_other: bool = False
     burn_close_m: float = 0.5
     burn_dark: float = 100.0
     fill_holes_m2: float = 0.01

@@ -260,7 +260,8 @@ class CueExtractor:
                     if cfg.relearn_px_m:
                         px = int(round(2 * cfg.relearn_px_m * self._m2px[c]))
                         lut = self.skin_model.lut
-                        relearn_after_repair(bgm, stack, small, wb, lut, self._min_area(c), px, burned_in=before)
+                        other = before if cfg.relearn_other else None
+                        relearn_after_repair(bgm, stack, small, wb, lut, self._min_area(c), px, burned_in=other)
 
     def _protected(self, c: int, v: _CameraCues) -> np.ndarray:
         """Pixels camera ``c``'s background must not learn from this frame (:func:`protected_region`)."""
