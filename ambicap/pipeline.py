@@ -460,7 +460,24 @@ class Pipeline:
             self._extractor.side_vote.reset()
         if step.joints is not None:
             self.feedback(step.joints)
+        self._body_prior(step.state)
         return step
+
+    def _body_prior(self, state: np.ndarray | None) -> None:
+        """The estimate projected into every camera: the next frame's background update leaves it alone."""
+        ex = self._extractor
+        if not ex.config.body_prior or self._source is not None:
+            return
+        if state is None:
+            ex.set_body_prior(None)
+            return
+        import cv2
+
+        from ambicap.likelihood import projected_mask
+
+        # at half resolution (a quarter of the raster's time): the update dilates it by a margin anyway
+        half = [projected_mask(self._tracker.model, state, cam, scale=2) for cam in ex.rig]
+        ex.set_body_prior([cv2.resize(m, cam.size, interpolation=cv2.INTER_NEAREST) for m, cam in zip(half, ex.rig)])
 
     def feedback(self, joints: np.ndarray) -> None:
         """Seed the cue front end's head/hand tracks with an estimate's (17, 3) keypoints (world, m).

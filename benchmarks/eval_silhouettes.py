@@ -29,12 +29,19 @@ empty frames.
 Real sequence (``--real``; ``ambicap/data/real/pose2sim_balancing``, no
 empty frame: backgrounds from 25 frames spread over the clip): overlays of
 frames 10, 50 and 90 of cam01..cam04 per method
-(``<results>/<name>_real_<method>.png``, or ``--png-dir``), and with
-``--holdout`` the held-out camera IoU of ``ambicap evaluate`` (cam_03 held
-out, cam01 + cam02 tracked, seed 0).
+(``<results>/<name>_real_<method>.png``, or ``--png-dir``); with
+``--mask-iou`` each method's IoU, precision and recall per camera against
+MediaPipe's person mask (the ``learned`` extra; an independent reference,
+itself imperfect: soft at the outline), the masks cached in ``<results>``;
+with ``--holdout`` the held-out camera IoU of ``ambicap evaluate`` (default
+cam_03 held out, cam01 + cam02 tracked; ``--pair 3,4,1`` tracks cam03 +
+cam04 and holds cam_01 out; ``--seeds``), with ``--mask-iou`` also the same
+runs' model against the held-out camera's MediaPipe mask (a check that does
+not depend on our own segmentation of that camera).
 
 Run: .venv/bin/python -m benchmarks.eval_silhouettes [--frames 60] [--scenes walk,...] [--methods ours,mog2,knn]
-     [--learn] [--real] [--holdout] [--png-dir docs/images] [--name eval_silhouettes] [--smoke]
+     [--learn] [--real] [--mask-iou] [--holdout [--pair 1,2,3] [--seeds 0,1,2]]
+     [--png-dir docs/images] [--name eval_silhouettes] [--smoke]
 Writes <results>/<name>.json and prints a Markdown table.
 """
 
@@ -235,8 +242,35 @@ def _real_inputs():
     return open_inputs(calib=p / "calibration" / "Calib.toml", videos=videos)
 
 
-def real_overlays(methods, out_dir: Path, name: str, frames=REAL_FRAMES) -> dict[str, Path]:
-    """Overlay PNGs (rows: frames, columns: cam01..cam04; the silhouette in red) per method."""
+def person_masks(raw: dict, names: list, sizes: list, cache: Path) -> list[np.ndarray]:
+    """Per camera (T, h, w) bool MediaPipe person masks (> 0.5) at the working sizes, cached in ``cache``."""
+    f = cache / "real_person_masks.npz"
+    T = len(raw[names[0]])
+    if f.exists():
+        z = np.load(f)
+        masks = [z[f"m{c}"] for c in range(len(names))]
+        if all(m.shape == (T, h, w) for m, (w, h) in zip(masks, sizes)):
+            return masks
+    from ambicap.cues.mediapipe_pose import MediaPipePoseDetector
+
+    masks = []
+    for n, (w, h) in zip(names, sizes):
+        det, m = MediaPipePoseDetector(max_side=640), np.zeros((T, h, w), bool)
+        for t in range(T):
+            k = det.detect(raw[n][t])
+            if k is not None and k.mask is not None:
+                m[t] = cv2.resize(k.mask, (w, h), interpolation=cv2.INTER_AREA) > 0.5
+        det.close()
+        masks.append(m)
+    cache.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(f, **{f"m{c}": m for c, m in enumerate(masks)})
+    return masks
+
+
+def real_sequence(methods, out_dir: Path, name: str, frames=REAL_FRAMES, mask_iou: bool = False) -> dict:
+    """Overlay PNGs (rows: frames, columns: cam01..cam04; the silhouette in red) per method, and with
+    ``mask_iou`` each method's IoU, precision and recall against MediaPipe's person mask per camera
+    (mean over the frames where the mask has over 100 pixels; MediaPipe is the ``learned`` extra)."""
     from ambicap.cameras import CameraRig
 
     inp = _real_inputs()
@@ -250,8 +284,11 @@ def real_overlays(methods, out_dir: Path, name: str, frames=REAL_FRAMES) -> dict
     learn = {n: [raw[n][i] for i in _spread(total)] for n in names}
     rig = CameraRig([inp.rig[n] for n in names])
     cfg = CueConfig(fps=inp.fps)
+    sizes = [working_size((raw[n][0].shape[1], raw[n][0].shape[0]), cfg.working_box) for n in names]
+    masks = person_masks(raw, names, sizes, results_dir()) if mask_iou else None
     wanted = set(frames)
     shown: dict = {m: {} for m in methods}
+    scores: dict = {m: [[] for _ in names] for m in methods}
     images: dict = {}
     it = ((i, {n: raw[n][i] for n in names}) for i in range(total))
     for i, out, _ in run_methods(rig, names, None, inp.fps, it, None, learn, methods, cfg):
@@ -259,6 +296,13 @@ def real_overlays(methods, out_dir: Path, name: str, frames=REAL_FRAMES) -> dict
             images[i] = [_small(raw[n][i], None) for n in names]
             for m in methods:
                 shown[m][i] = out[m]
+        if masks is not None:
+            for m in methods:
+                for c, s in enumerate(out[m]):
+                    g = masks[c][i]
+                    if s is not None and g.sum() > 100:
+                        inter = float((s & g).sum())
+                        scores[m][c].append((inter / max(1, (s | g).sum()), inter / max(1, s.sum()), inter / g.sum()))
     paths = {}
     out_dir.mkdir(parents=True, exist_ok=True)
     for m in methods:
@@ -278,12 +322,47 @@ def real_overlays(methods, out_dir: Path, name: str, frames=REAL_FRAMES) -> dict
             rows.append(np.hstack(tiles))
         p = out_dir / f"{name}_real_{m}.png"
         cv2.imwrite(str(p), np.vstack(rows))
-        paths[m] = p
-    return paths
+        paths[m] = str(p)
+    res: dict = {"overlays": paths}
+    if masks is not None:
+        res["mask_iou"] = {}
+        for m in methods:
+            per = {}
+            for c, n in enumerate(names):
+                v = np.asarray(scores[m][c], float).reshape(-1, 3)
+                per[n] = {
+                    "iou_mean": float(v[:, 0].mean()),
+                    "iou_p10": float(np.percentile(v[:, 0], 10)),
+                    "precision": float(v[:, 1].mean()),
+                    "recall": float(v[:, 2].mean()),
+                    "n": len(v),
+                }
+            allv = np.concatenate([np.asarray(scores[m][c], float).reshape(-1, 3) for c in range(len(names))])
+            per["all"] = {
+                "iou_mean": float(allv[:, 0].mean()),
+                "iou_p10": float(np.percentile(allv[:, 0], 10)),
+                "precision": float(allv[:, 1].mean()),
+                "recall": float(allv[:, 2].mean()),
+                "n": len(allv),
+            }
+            res["mask_iou"][m] = per
+    return res
 
 
-def real_holdout(out: Path, seed: int = 0) -> float | None:
-    """``ambicap evaluate`` on the real sequence, cam_03 held out, cam01 + cam02 tracked: its held-out IoU."""
+def mask_table(mask_iou: dict) -> str:
+    """Markdown: per method and camera, IoU mean / p10, precision, recall against the MediaPipe mask."""
+    lines = ["| method | camera | IoU mean | IoU p10 | precision | recall |", "|---|---|---|---|---|---|"]
+    for m, per in mask_iou.items():
+        for cam, v in per.items():
+            lines.append(
+                f"| {m} | {cam} | {v['iou_mean']:.3f} | {v['iou_p10']:.3f} | {v['precision']:.3f} | {v['recall']:.3f} |"
+            )
+    return "\n".join(lines)
+
+
+def real_holdout(out: Path, seed: int = 0, pair=(1, 2, 3)) -> float | None:
+    """``ambicap evaluate`` on the real sequence, cameras ``pair[:2]`` tracked, ``pair[2]`` held out (numbers
+    1-4; default cam01 + cam02 tracked, cam_03 held out): its held-out IoU."""
     import contextlib
     import io
 
@@ -292,12 +371,47 @@ def real_holdout(out: Path, seed: int = 0) -> float | None:
 
     p = real_sequence_path()
     args = ["evaluate", "--calib", str(p / "calibration" / "Calib.toml"), "--videos"]
-    args += [str(p / "videos" / f"cam0{i}.mp4") for i in (1, 2, 3)]
-    args += ["--holdout", "cam_03", "--no-video", "--out", str(out), "--seed", str(seed)]
+    args += [str(p / "videos" / f"cam0{i}.mp4") for i in pair]
+    args += ["--holdout", f"cam_0{pair[2]}", "--no-video", "--out", str(out), "--seed", str(seed)]
     with contextlib.redirect_stdout(io.StringIO()):
         cli_main(args)
     run = json.loads((out / "run.json").read_text())
     return run.get("holdout_iou") or (run.get("summary") or {}).get("holdout_iou")
+
+
+def holdout_vs_person_mask(out: Path, held: int) -> float:
+    """Median over frames of the IoU of a run's model (``out/states.csv``), projected into camera ``held``
+    (1-4), with that camera's MediaPipe person mask: the held-out check without our own segmentation."""
+    from ambicap.body import BodyDimensions, BodyModel
+    from ambicap.io.tables import read_states_csv
+    from ambicap.likelihood import projected_mask
+    from ambicap.pipeline import extractor_for_inputs
+
+    inp = _real_inputs()
+    names = list(inp.camera_names)
+    camera = extractor_for_inputs(inp, [names[held - 1]]).rig[0]
+    raw = {n: [] for n in names}
+    for _, _, images in inp:
+        for n in names:
+            raw[n].append(images[n])
+    inp.close()
+    cfg = CueConfig()
+    sizes = [working_size((raw[n][0].shape[1], raw[n][0].shape[0]), cfg.working_box) for n in names]
+    masks = person_masks(raw, names, sizes, results_dir())[held - 1]
+    run = json.loads((out / "run.json").read_text())
+    model = BodyModel(BodyDimensions.from_dict(run["model"]["dimensions"]), run["model"]["kind"])
+    frames, _, states, _ = read_states_csv(out / "states.csv")
+    ious = []
+    for f, st in zip(frames, states):
+        if not np.all(np.isfinite(st)):
+            continue
+        m = projected_mask(model, st, camera) > 0
+        g = masks[int(f)]
+        if g.shape != m.shape:
+            g = cv2.resize(g.astype(np.uint8), m.shape[::-1], interpolation=cv2.INTER_NEAREST) > 0
+        if g.sum() > 100:
+            ious.append(float((m & g).sum() / (m | g).sum()))
+    return float(np.median(ious)) if ious else float("nan")
 
 
 def table(results: dict, methods) -> str:
@@ -324,7 +438,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes")
     ap.add_argument("--learn", action="store_true", help="learn backgrounds from the clip, not the empty frames")
     ap.add_argument("--real", action="store_true", help="overlays of the real sequence")
+    ap.add_argument(
+        "--mask-iou", action="store_true", help="real sequence: IoU against MediaPipe's person mask (learned extra)"
+    )
     ap.add_argument("--holdout", action="store_true", help="held-out IoU of the real sequence (ambicap evaluate)")
+    ap.add_argument("--pair", default="1,2,3", help="--holdout: tracked, tracked, held-out camera numbers")
     ap.add_argument("--seeds", default="0", help="comma list of tracker seeds for --holdout (default 0)")
     ap.add_argument("--png-dir", type=Path, default=None, help="where the real overlays go (default <results>)")
     ap.add_argument("--bg", action="append", default=[], metavar="KEY=VALUE", help="BackgroundParams override")
@@ -349,14 +467,27 @@ def main(argv=None) -> dict:
     if results:
         print(table(results, methods))
     real: dict = {}
-    if args.real:
-        pngs = real_overlays(methods, args.png_dir or results_dir(), args.name)
-        real["overlays"] = {m: str(p) for m, p in pngs.items()}
+    if args.real or args.mask_iou:
+        if args.mask_iou:
+            from ambicap.cues.mediapipe_pose import mediapipe_available
+
+            if not mediapipe_available():
+                ap.error("--mask-iou needs MediaPipe (make install-learned)")
+        real = real_sequence(methods, args.png_dir or results_dir(), args.name, mask_iou=args.mask_iou)
         print("overlays:", real["overlays"])
+        if "mask_iou" in real:
+            print(mask_table(real["mask_iou"]))
     if args.holdout:
         seeds = [int(x) for x in args.seeds.split(",") if x]
-        real["holdout_iou"] = {s: real_holdout(results_dir() / f"{args.name}_holdout{s}", s) for s in seeds}
-        print(f"real sequence, held-out IoU (cam_03) per seed: {real['holdout_iou']}")
+        pair = tuple(int(x) for x in args.pair.split(","))
+        if len(pair) != 3 or len(set(pair)) != 3 or not set(pair) <= {1, 2, 3, 4}:
+            ap.error(f"--pair needs three different camera numbers 1-4 (tracked, tracked, held out), got {args.pair!r}")
+        outs = {s: results_dir() / f"{args.name}_holdout{s}" for s in seeds}
+        real["holdout_iou"] = {s: real_holdout(o, s, pair) for s, o in outs.items()}
+        print(f"real sequence, held-out IoU (cam_0{pair[2]}) per seed: {real['holdout_iou']}")
+        if args.mask_iou:
+            real["holdout_vs_person_mask"] = {s: holdout_vs_person_mask(o, pair[2]) for s, o in outs.items()}
+            print(f"the same runs' model against MediaPipe's mask (median IoU): {real['holdout_vs_person_mask']}")
     write_json(args.name, {"frames": frames, "learn": args.learn, "scenes": results, "real": real})
     return results
 

@@ -71,6 +71,18 @@ class CueConfig:
         person (the first model's foreground) than in the room count as the person as skin does;
         None (default): skin only (4 took in the second person of the real sequence and lowered
         its held-out IoU: 0.327 against 0.348, seeds 0-2, ``docs/experiments.md``).
+    burn_close_m, burn_dark : that repair's closing of the skin parts (m at the subject distance) and the
+        brightness |E| / sqrt(3) below which what the closing encloses is the person too (clothes, hair):
+        0.5 m and 100 DN take in the black shorts and the cap of the real sequence (0.2 m and 60 DN left
+        them burned in; IoU against the MediaPipe person mask 0.583 -> 0.645 over its four cameras).
+    relearn_px_m : after that repair, the masked median again with the repaired model's foreground
+        (dilated by this, m) excluded (:func:`ambicap.cues.segmentation.relearn_after_repair`): the
+        frames in which the person left a pixel are its samples now; None: no second pass.
+    relearn_other : in that pass, samples of a repaired pixel that are neither skin, dark nor the
+        burned-in colour count as background too (what was behind the person). Off by default: it
+        raised the real sequence's IoU against the MediaPipe mask (0.645 -> 0.680, all four cameras)
+        but the tracking got worse with cam03 + cam04 (model against cam_01's mask 0.531 -> 0.439
+        over three seeds, ``docs/experiments.md``); not understood.
     fill_holes_m2 : holes enclosed by the silhouette smaller than this area (m^2 at the subject
         distance) are filled; 0: none.
     shadow_top : shadow-like pixels in this top fraction of the silhouette's bounding box are
@@ -78,6 +90,12 @@ class CueConfig:
         (0.5 raised the IoU a little but cost MPJPE end to end on walk, pointing3 and dance).
     absorb_far_m : still foreground farther than this (m) from the subject's component is learned
         into the background (ghosts, someone standing still); None (default): never.
+    body_prior : where the background was learned from the clip (no empty frame), the background
+        update protects the tracked body's projection (:meth:`CueExtractor.set_body_prior`) and moving
+        foreground, and learns still foreground away from the body (ghosts of the learning frames,
+        someone standing still); without a projection (first frame, lost track) or over an empty-frame
+        background it protects the foreground near the subject as before (on the synthetic scenes,
+        which have empty frames, the prior cost MPJPE: still limbs the estimate missed faded).
     cues : "paper" (default: the paper's cues alone), "learned" (a 2D pose detector's keypoints and
         person mask; no skin hypotheses) or "both" (:mod:`ambicap.cues.learned`).
     learned_silhouette : with a detector, "mask", "fused" or "background" (None: "mask" for
@@ -113,9 +131,14 @@ class CueConfig:
     facing: FacingParams | None = field(default_factory=FacingParams)
     repair_burn_in: bool = True
     person_colour_ratio: float | None = None
+    relearn_px_m: float | None = 0.05
+    relearn_other: bool = False
+    burn_close_m: float = 0.5
+    burn_dark: float = 100.0
     fill_holes_m2: float = 0.01
     shadow_top: float | None = None
     absorb_far_m: float | None = None
+    body_prior: bool = True
     cues: str = "paper"
     learned_silhouette: str | None = None
     detector_threads: int | None = None

@@ -44,7 +44,14 @@ from .labelling import BlobTracker, Hypothesis, label_blobs
 from .learned import DetectorSet, default_silhouette, fuse_silhouette
 from .plausibility import off_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
-from .segmentation import fill_holes, protected_region, repair_learned_background, shadows_above_feet
+from .segmentation import (
+    fill_holes,
+    prior_protected_region,
+    protected_region,
+    relearn_after_repair,
+    repair_learned_background,
+    shadows_above_feet,
+)
 from .skin import SkinModel
 
 __all__ = ["CueConfig", "CueExtractor", "FrameCues"]
@@ -123,6 +130,8 @@ class CueExtractor:
         self._bg: list[BackgroundModel | None] = [None] * n
         self._wb: list[np.ndarray | None] = [None] * n
         self._prev_image: list[np.ndarray | None] = [None] * n
+        self._prior: list[np.ndarray | None] = [None] * n
+        self._empty_bg = [False] * n  # per camera: background from an empty frame (set_background)
         self._last_t: float | None = None
         self._frame_index = 0
         self._warned_boot = False
@@ -215,6 +224,7 @@ class CueExtractor:
         small = self._prepare(c, image, colour=True)
         wb = self._gains(c, small)
         self._bg[c].initialise([self._apply_wb(small, wb)])
+        self._empty_bg[c] = True
 
     def learn_background(self, frames_per_camera, refine: bool = True) -> None:
         """Background learned from frames of the sequence (the person may be in all of them).
@@ -237,6 +247,7 @@ class CueExtractor:
             stack = [self._apply_wb(s, wb) for s in small]
             bgm = self._bg[c]
             bgm.initialise(stack)
+            self._empty_bg[c] = False
             if refine and len(stack) >= 3:
                 k = max(3, int(round(2 * cfg.person_margin_m * self._m2px[c])) | 1)
                 ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
@@ -248,7 +259,13 @@ class CueExtractor:
                     excl.append(cv2.dilate(fg, ker) > 0)
                 bgm.initialise(stack, exclude=np.stack(excl))
                 if cfg.repair_burn_in:
+                    before = bgm.bg.copy()
                     self._repair_burn_in(c, fgs, stack)
+                    if cfg.relearn_px_m:
+                        px = int(round(2 * cfg.relearn_px_m * self._m2px[c]))
+                        lut = self.skin_model.lut
+                        other = before if cfg.relearn_other else None
+                        relearn_after_repair(bgm, stack, small, wb, lut, self._min_area(c), px, burned_in=other)
 
     def _protected(self, c: int, v: _CameraCues) -> np.ndarray:
         """Pixels camera ``c``'s background must not learn from this frame (:func:`protected_region`)."""
@@ -256,6 +273,11 @@ class CueExtractor:
         m2px = self._m2px[c]
         margin = int(round(2 * cfg.person_margin_m * m2px))
         prev, self._prev_image[c] = self._prev_image[c], v.image
+        # Only a background learned with the person in view has ghosts to absorb; over one learned from an
+        # empty frame the prior would only risk fading a still limb the estimate misses.
+        prior = self._prior[c] if cfg.body_prior and not self._empty_bg[c] else None
+        if prior is not None and prior.shape == v.foreground.shape:
+            return prior_protected_region(v.foreground, v.image, prev, prior, margin)
         if cfg.absorb_far_m is None or prev is None or prev.shape != v.image.shape:
             prev = None
         return protected_region(v.foreground, v.image, prev, margin, (cfg.absorb_far_m or 0.0) * m2px)
@@ -268,7 +290,14 @@ class CueExtractor:
     def _repair_burn_in(self, c: int, foregrounds: list, frames: list) -> None:
         """Inpaint the person burned into camera ``c``'s learned background (:mod:`ambicap.cues.segmentation`)."""
         n = repair_learned_background(
-            self._bg[c], foregrounds, frames, self.skin_model.lut, self._m2px[c], self.config.person_colour_ratio
+            self._bg[c],
+            foregrounds,
+            frames,
+            self.skin_model.lut,
+            self._m2px[c],
+            self.config.person_colour_ratio,
+            self.config.burn_close_m,
+            self.config.burn_dark,
         )
         if n:
             log.info("camera %s: %d background pixels showed the person; inpainted", self.rig[c].name, n)
@@ -284,6 +313,15 @@ class CueExtractor:
     def _min_area(self, c: int) -> int:
         w, h = self._cams[c].size
         return max(8, int(self.config.background.min_area_frac * w * h))
+
+    def set_body_prior(self, masks=None) -> None:
+        """The tracked body's projection per camera (working-size (H, W) masks, rig order; None: none).
+
+        Used by the next frame's background update with ``CueConfig.body_prior``
+        (:func:`ambicap.cues.segmentation.prior_protected_region`); :class:`ambicap.pipeline.Pipeline`
+        sets it after every tracked frame.
+        """
+        self._prior = [None] * len(self._cams) if masks is None else list(masks)
 
     def reset_tracking(self) -> None:
         """Forget the head/hand tracks (e.g. after a cut)."""

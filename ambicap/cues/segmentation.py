@@ -29,8 +29,25 @@ around it. Its noise level is raised (``B`` is a guess, not a measurement),
 and the running update of :class:`ambicap.cues.background.BackgroundModel`
 replaces the guess wherever the person later uncovers it.
 
+A third masked median (:func:`relearn_after_repair`) follows the repair: with
+the person inpainted, the model calls him foreground where he stood and the
+wall background in the learning frames where he left it, so those frames are
+now the median's valid samples (before the repair they were the excluded
+ones); samples of a repaired pixel that are not skin, not dark and far from
+the burned-in colour are valid as well (the guess may differ from a textured
+wall behind); a pixel with fewer than two valid samples keeps the inpainted guess.
+Over-including in ``B`` is therefore cheap wherever the true background shows
+in two learning frames and is close to the guess (``CueConfig.burn_close_m``
+0.5 m takes in black shorts and a cap, ``docs/experiments.md``).
+
 Background update
 -----------------
+With the tracked body's projection ``M`` (:func:`prior_protected_region`,
+``CueConfig.body_prior``, over learned backgrounds only) the update must not
+learn ``dilate(M) | dilate(F & moving)``, ``F`` the foreground and ``moving``
+a grey change over 12 DN against the previous frame: still foreground away
+from the body (a ghost, someone standing still) is learned, someone who moves
+is not. Without a projection:
 :func:`protected_region` says where the running update must not learn: the
 foreground near the subject, dilated; optionally (``CueConfig.absorb_far_m``)
 foreground far from the subject's component that does not move is learned,
@@ -51,12 +68,16 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .background import clean_mask
+
 __all__ = [
     "burned_in_mask",
     "fill_holes",
     "person_colour_ratio",
+    "prior_protected_region",
     "protected_region",
     "repair_burn_in",
+    "relearn_after_repair",
     "repair_learned_background",
     "shadows_above_feet",
     "sweep_region",
@@ -229,7 +250,46 @@ def protected_region(
     return _dilate_near(near, ker)
 
 
-def repair_learned_background(bgm, foregrounds, frames, lut, m2px: float, ratio_min: float | None = None) -> int:
+def prior_protected_region(
+    fg: np.ndarray,
+    frame: np.ndarray,
+    prev: np.ndarray | None,
+    prior: np.ndarray,
+    margin_px: int,
+    still_dn: float = 12.0,
+) -> np.ndarray:
+    """Where the background must not learn, given the tracked body's projection ``prior`` (uint8, non-zero = protected).
+
+    Protected: the projected body dilated by ``margin_px``, and foreground anywhere that moves
+    (grey change over ``still_dn`` against the previous frame ``prev``), dilated likewise, so a
+    second person who moves does not pull the model and a limb the estimate misses while it
+    moves is kept. Foreground that is still and farther than the margin from the projected body
+    (a ghost of the learning frames, someone standing still) is learned by the running average.
+    The lock-in this risks (a still limb the estimate misplaces by more than the margin fades
+    into the background) is bounded by the margin and the update's rate.
+    """
+    k = max(3, int(margin_px) | 1)
+    ker = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    out = _dilate_near((prior > 0).view(np.uint8) * np.uint8(255), ker)
+    if prev is None or prev.shape != frame.shape:
+        return out | _dilate_near(fg, ker)
+    outside = ((fg > 0) & (out == 0)).view(np.uint8)
+    x, y, w, h = cv2.boundingRect(outside)
+    if w == 0 or h == 0:
+        return out
+    # the motion test over the outside foreground's box only (numpy's channel max over the whole frame was 5 ms)
+    d = cv2.absdiff(frame[y : y + h, x : x + w], prev[y : y + h, x : x + w])
+    moving = np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2]) > still_dn
+    keep = np.zeros_like(out)
+    keep[y : y + h, x : x + w][moving & (outside[y : y + h, x : x + w] > 0)] = 255
+    if keep.any():
+        out |= _dilate_near(keep, ker)
+    return out
+
+
+def repair_learned_background(
+    bgm, foregrounds, frames, lut, m2px: float, ratio_min: float | None = None, close_m: float = 0.2, dark: float = 60.0
+) -> int:
     """Find and inpaint the person burned into a learned :class:`~ambicap.cues.background.BackgroundModel`.
 
     ``foregrounds``: the first model's cleaned foreground (0/255) of each learning frame;
@@ -245,10 +305,66 @@ def repair_learned_background(bgm, foregrounds, frames, lut, m2px: float, ratio_
         room = bgm.bg[::2, ::2][~region[::2, ::2]]
         if len(person) >= 200 and len(room) >= 200:
             ratio = person_colour_ratio(person, room)
-    burned = burned_in_mask(bgm.bg, lut, region, int(round(0.2 * m2px)), ratio=ratio, ratio_min=ratio_min or 0.0)
+    burned = burned_in_mask(
+        bgm.bg, lut, region, int(round(close_m * m2px)), dark=dark, ratio=ratio, ratio_min=ratio_min or 0.0
+    )
     if burned.any():
         bgm.overwrite(burned, repair_burn_in(bgm.bg, burned), 2.0 * bgm.params.sigma_min)
     return int(burned.sum())
+
+
+def relearn_after_repair(
+    bgm,
+    stack,
+    frames,
+    wb,
+    lut,
+    min_area: int,
+    dilate_px: int,
+    min_samples: int = 2,
+    burned_in: np.ndarray | None = None,
+    dark: float = 100.0,
+    differ: float = 40.0,
+) -> int:
+    """A third masked median, excluding the foreground of the repaired model; returns the pixels re-learned.
+
+    After :func:`repair_learned_background` the model calls the person foreground where he
+    stood through most learning frames, and the wall background in the frames where he left
+    it, so those frames are the valid samples of the masked median now (before the repair
+    they were the excluded ones). Pixels with fewer than ``min_samples`` valid samples keep the
+    repaired guess (and its noise level). ``stack``: the white-balanced learning frames,
+    ``frames`` the same before white balance (what :meth:`BackgroundModel.subtract` takes).
+
+    ``burned_in``: the model before the repair (H, W, 3). Where the repair changed it, a sample
+    that is not skin, not dark (``|I| / sqrt 3 >= dark``) and farther than ``differ`` DN from the
+    burned-in colour is valid too, though the guess calls it foreground: it is neither the person
+    who was burned in nor the clothes the repair takes in, so it is what lies behind him (a
+    textured wall the smooth inpainted guess cannot match).
+    """
+    k = max(3, int(dilate_px) | 1)
+    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    excl = []
+    for f in frames:
+        fg, _ = bgm.subtract(f, wb, lut)
+        excl.append(cv2.dilate(clean_mask(fg, min_area), ker) > 0)
+    ex = np.stack(excl)
+    guess_bg, guess_var = bgm.bg.copy(), bgm.var.copy()
+    if burned_in is not None:
+        # Where the person was burned in, a sample that is neither skin nor dark and far from the
+        # burned-in colour is not the person either, even if the inpainted guess calls it foreground.
+        rep = np.any(np.abs(guess_bg - burned_in) > 0.5, axis=-1)
+        for i, f in enumerate(stack):
+            fi = np.asarray(f, np.float32)
+            other = (_skin_of(f, lut) <= 127) & (np.sqrt((fi**2).sum(axis=-1)) >= dark * np.sqrt(3.0))
+            other &= np.sqrt(((fi - burned_in) ** 2).sum(axis=-1)) > differ
+            ex[i] &= ~(rep & other)
+    bgm.initialise(stack, exclude=ex)
+    few = (~ex).sum(axis=0) < int(min_samples)
+    bg = bgm.bg
+    bg[few] = guess_bg[few]
+    bgm.var[few] = guess_var[few]
+    bgm.inv_sigma = (1.0 / np.sqrt(bgm.var)).astype(np.float32)
+    return int((~few).sum())
 
 
 def shadows_above_feet(fg: np.ndarray, shadows: np.ndarray, roi, top: float) -> None:
