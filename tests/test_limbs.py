@@ -11,7 +11,15 @@ from ambicap.body import KEYPOINT_INDEX, BodyModel
 from ambicap.eval import Part3D
 from ambicap.likelihood import Observation
 from ambicap.refine import LocalRefiner, RefineConfig
-from ambicap.refine.limbs import PartCost, limb_dofs, limb_starts, multi_start_lm, torso_starts
+from ambicap.refine.limbs import (
+    PartCost,
+    limb_costs,
+    limb_dofs,
+    limb_starts,
+    multi_start_lm,
+    segment_distances,
+    torso_starts,
+)
 from tests.test_likelihood import RIG, exact_silhouette, true_state
 
 MODEL = BodyModel()
@@ -131,6 +139,10 @@ def test_limb_options_are_checked():
         RefineConfig(limb_parts=("tail",))
     with pytest.raises(ValueError, match="limb_refine"):
         RefineConfig(limb_refine=0)
+    with pytest.raises(ValueError, match="search_trigger"):
+        RefineConfig(search_trigger=-1.0)
+    with pytest.raises(ValueError, match="limb_every"):
+        RefineConfig(limb_every=0)
 
 
 def test_torso_starts_keep_the_head_and_the_thighs():
@@ -160,3 +172,60 @@ def test_a_torso_bent_over_is_found_from_upright():
     # Two views and three LM steps: the bend mostly recovered (pitch 0.4 -> 0.8 of 1.0, error halved).
     assert _joint_error(on, x, names) < 0.5 * _joint_error(off, x, names)
     assert abs(on[I["root_pitch"]] - 1.0) < 0.5 * abs(off[I["root_pitch"]] - 1.0)
+
+
+def _bent_leg(x):
+    """``x`` with the right leg hanging straight (off the lifted leg's silhouette)."""
+    start = x.copy()
+    start[[I[f"r_{d}"] for d in LEG]] = (0.0, 0.0, 0.0, 0.1)
+    return start
+
+
+def test_limb_costs_point_at_the_wrong_limb(lifted):
+    """The right leg hanging where the silhouettes show it lifted carries the largest share of the cost."""
+    x, obs, hyp = lifted
+    ref = LocalRefiner(MODEL, ON)
+    start = _bent_leg(x)
+    ctx = _context(ref, start, obs, hyp)
+    r = ref.residuals(start[None], ctx[0], obs, ctx[2], start[None], ctx[3])[0]
+    shares, cost = limb_costs(ref, r, ctx, segment_distances(ref, start, ctx))
+    names = [limb.side + limb.kind for limb in ref._limbs]
+    assert names[int(np.argmax(shares))] == "rlegs"
+    assert 0 < shares.sum() < cost
+    np.testing.assert_allclose(cost, ref.cost(start, ctx)[0], rtol=1e-9)
+    at_truth, _ = limb_costs(
+        ref, ref.residuals(x[None], ctx[0], obs, ctx[2], x[None], ctx[3])[0], ctx, segment_distances(ref, x, ctx)
+    )
+    assert shares[names.index("rlegs")] > 3 * at_truth[names.index("rlegs")]
+
+
+def test_the_trigger_searches_only_what_needs_it(lifted):
+    """search_trigger: all on the first call, then nothing while the fit holds, then the limb whose share rose."""
+    x, obs, hyp = lifted
+    ref = LocalRefiner(MODEL, replace(ON, search_trigger=1.5, limb_every=1000, torso_every=1000))
+    ctx = _context(ref, x, obs, hyp)
+
+    def schedule(state):
+        r = ref.residuals(state[None], ctx[0], obs, ctx[2], state[None], ctx[3])[0]
+        torso, limbs, _, _ = ref._schedule(state, r, state, ctx, True)
+        ref._last = state
+        return torso, sorted(limb.side + limb.kind for limb in limbs)
+
+    assert schedule(x) == (True, ["larms", "llegs", "rarms", "rlegs"])  # the first call
+    for _ in range(3):
+        assert schedule(x) == (False, [])
+    # (The right leg's silhouette, uncovered, is also nearest to the left limbs: their shares rise from ~0.)
+    limbs = schedule(_bent_leg(x))[1]
+    assert "rlegs" in limbs and "rarms" not in limbs
+    jumped = x.copy()
+    jumped[0] += 0.5  # a re-initialisation: everything again
+    ref._last = x
+    assert len(schedule(jumped)[1]) == 4
+
+
+def test_the_trigger_still_finds_the_leg(lifted):
+    """With the trigger, the lifted leg is found on the first call as with the search on every frame."""
+    x, obs, hyp = lifted
+    start = _bent_leg(x)
+    out = LocalRefiner(MODEL, replace(ON, search_trigger=1.5)).refine(start, obs, [hyp])
+    assert _joint_error(out, x, ("r_knee", "r_ankle")) < 0.1

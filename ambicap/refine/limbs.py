@@ -253,18 +253,51 @@ def multi_start_lm(part: PartCost, starts: np.ndarray, dofs: np.ndarray, steps: 
     return x, cost
 
 
-def limb_search(refiner, x: np.ndarray, context) -> np.ndarray | None:
+def limb_costs(refiner, r: np.ndarray, context, base) -> tuple[np.ndarray, float]:
+    """Each limb's own share of the fit's cost ``(L,)`` and the whole cost without the prior, at a state ``x``.
+
+    ``r``: the fit's residuals at ``x`` ``(R,)`` (the prior's D last, :meth:`LocalRefiner.residuals`).
+
+    A limb's share: the squared model-in-silhouette residuals of its own points and the squared
+    coverage residuals of the foreground samples whose nearest capsule is one of its segments
+    (``base``: :func:`segment_distances` at ``x``). A leg on the other leg's silhouette leaves that
+    silhouette's far part uncovered, nearest to it; a limb off the silhouette has its points outside.
+    """
+    cameras = context[0]
+    sq = r * r
+    seg_of = np.zeros(len(refiner.model.segment_names), int) - 1
+    for i, limb in enumerate(refiner._limbs):
+        seg_of[limb.segments] = i
+    out = np.zeros(len(refiner._limbs))
+    n_pts, row = len(refiner._segment), 0
+    for cam, (_, d) in zip(cameras, base):
+        owner = seg_of[refiner._segment]
+        keep = owner >= 0
+        np.add.at(out, owner[keep], sq[row : row + n_pts][keep])
+        row += n_pts
+        if len(cam.samples):
+            owner = seg_of[np.argmin(d, axis=0)]
+            keep = owner >= 0
+            np.add.at(out, owner[keep], sq[row : row + len(cam.samples)][keep])
+            row += len(cam.samples)
+    return out, float(np.sum(sq[: len(sq) - len(refiner._sigma_x)]))
+
+
+def limb_search(refiner, x: np.ndarray, context, limbs=None, base=None, cost=None) -> np.ndarray | None:
     """``x`` with limbs' angles replaced where the search (module docstring) finds clearly cheaper ones.
 
+    ``limbs``: the :class:`Limb` s searched (all of the refiner's when None); ``base``
+    (:func:`segment_distances` at ``x``) and ``cost`` (the fit's cost at ``x``) when already computed.
     Returns None when no limb changed.
     """
     cfg = refiner.config
     # The margin is a fraction of the whole cost (the per-part cost leaves out constant terms).
-    margin = cfg.limb_margin * float(refiner.cost(x, context)[0])
+    cost = float(refiner.cost(x, context)[0]) if cost is None else cost
+    margin = cfg.limb_margin * cost
     best = x.copy()
     changed = []
-    base = segment_distances(refiner, x, context)
-    for limb in refiner._limbs:
+    base = segment_distances(refiner, x, context) if base is None else base
+    for limb in refiner._limbs if limbs is None else limbs:
         # Each limb on its own, the others at x: its rows evaluate only its own points and capsules.
         part = PartCost(refiner, x, context, [limb], base)
         starts = limb_starts(refiner.model, x, limb, cfg.leg_grid)

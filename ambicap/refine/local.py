@@ -81,7 +81,7 @@ from ambicap.likelihood.keypoints import LR_SWAP, cauchy_cost, keypoint_arrays
 
 from ._kernels import DistanceImage, camera_residuals
 from ._kernels import robust as _robust
-from .limbs import limb_dofs, limb_search, torso_search
+from .limbs import limb_costs, limb_dofs, limb_search, segment_distances, torso_search
 
 _PARTS = ("head", "l_hand", "r_hand")
 
@@ -135,6 +135,15 @@ class RefineConfig:
     #: The leg grid of the limb search: (hip abductions, hip flexions, knees) in rad; None: ``LEG_GRID``.
     leg_grid: tuple | None = None
     torso_pitches: tuple = (-0.4, 0.4, 0.8)
+    #: Search only what needs it (0: every limb and the torso on every searched call). With a trigger
+    #: ``t`` > 0, a limb is searched when its own share of the cost (:func:`ambicap.refine.limbs.limb_costs`)
+    #: exceeds ``t`` times its median over the last ``search_history`` searched calls, on its turn
+    #: (every ``limb_every``-th call, the limbs staggered), and on the first call or after the estimate
+    #: jumped (a re-initialisation); the torso likewise on the whole cost, every ``torso_every``-th call.
+    search_trigger: float = 0.0
+    limb_every: int = 4
+    torso_every: int = 4
+    search_history: int = 15
     seed: int = 0
     #: Weight of the learned 2D keypoints' Cauchy loss (0: left out); ``keypoint_scale`` its scale
     #: (fraction of the person's image size), ``keypoint_swap`` the cost (in loss units) of taking a
@@ -158,6 +167,10 @@ class RefineConfig:
             )
         if not set(self.limb_parts) <= {"legs", "arms"}:
             raise ValueError(f"RefineConfig.limb_parts: choose among 'legs', 'arms', got {self.limb_parts!r}")
+        if self.search_trigger < 0 or self.limb_every < 1 or self.torso_every < 1 or self.search_history < 1:
+            raise ValueError(
+                "RefineConfig: search_trigger >= 0, limb_every >= 1, torso_every >= 1 and search_history >= 1 are required"
+            )
         if self.search_every < 1:
             raise ValueError(f"RefineConfig.search_every must be >= 1, got {self.search_every!r}")
         if self.limb_refine < 1 or self.limb_steps < 1 or self.limb_polish < 0 or not self.limb_margin >= 0:
@@ -216,6 +229,9 @@ class LocalRefiner:
             self._legs = (np.array(left), np.array(right))
         self._limbs = limb_dofs(model, self.config.limb_parts)
         self._calls = 0
+        self._searches = 0  # searched calls, for the turns of search_trigger
+        self._history: list[list[float]] = [[] for _ in range(len(self._limbs) + 1)]  # limbs', then the torso's
+        self._last: np.ndarray | None = None
         self._present = np.isfinite(model.joints(model.default_state())[0]).all(1)
         self._lower = np.where(model.is_circular, -np.inf, model.lower)
         self._upper = np.where(model.is_circular, np.inf, model.upper)
@@ -359,21 +375,53 @@ class LocalRefiner:
         # The prior holds the start (the estimate, or the restart that beat it).
         reference = x.copy()
         context = (cameras, observation, targets, keypoints)
-        x = self.solve(x, reference, context, max_nfev=cfg.max_nfev)
+        x, r = self.solve(x, reference, context, max_nfev=cfg.max_nfev, full=True)
         self._calls += 1
         search = (self._calls - 1) % cfg.search_every == 0
-        if search and cfg.torso_search and self.model.kind == "full":
+        torso_on = cfg.torso_search and self.model.kind == "full"
+        limbs_on = cfg.limb_search and bool(self._limbs)
+        limbs, base, cost = None, None, None
+        if search and (torso_on or limbs_on) and cfg.search_trigger > 0:
+            torso_on, limbs, base, cost = self._schedule(x, r, x0, context, torso_on)
+            limbs_on = limbs_on and bool(limbs)
+        if search and torso_on:
             turned = torso_search(self, x, context)
             if turned is not None:
                 x = reference = turned
-        if search and cfg.limb_search and self._limbs:
-            searched = limb_search(self, x, context)
+                base = cost = None
+        if search and limbs_on:
+            searched = limb_search(self, x, context, limbs, base, cost)
             if searched is not None:
                 # The prior now holds the limbs where the search put them (the rest at the start).
                 reference = np.where(searched != x, searched, reference)
                 x = self.solve(searched, reference, context, max_nfev=cfg.limb_polish)
         x[self.model.is_circular] = (x[self.model.is_circular] + np.pi) % (2 * np.pi) - np.pi
-        return self.model.clip(x[None])[0]
+        out = self.model.clip(x[None])[0]
+        self._last = out
+        return out
+
+    def _schedule(self, x: np.ndarray, r: np.ndarray, x0: np.ndarray, context, torso: bool):
+        """Whether to search the torso, which limbs, and the shared set-up (``search_trigger``, RefineConfig).
+
+        ``r``: the fit's residuals at ``x`` (the prior's last).
+        """
+        cfg = self.config
+        base = segment_distances(self, x, context)
+        shares, cost = limb_costs(self, r, context, base)
+        # A first call or a jump of the estimate (a re-initialisation) searches everything.
+        fresh = self._last is None or float(np.linalg.norm(x0[:3] - self._last[:3])) > 0.3
+        n = self._searches
+        self._searches += 1
+        due = []
+        for i, value in enumerate([*shares, cost]):
+            h = self._history[i]
+            every = cfg.torso_every if i == len(shares) else cfg.limb_every
+            high = len(h) >= 3 and value > cfg.search_trigger * float(np.median(h))
+            due.append(fresh or high or (n + i) % every == 0)
+            h.append(float(value))
+            del h[: -cfg.search_history]
+        limbs = [limb for limb, d in zip(self._limbs, due) if d]
+        return torso and due[-1], limbs, base, cost
 
     def cost(self, states: np.ndarray, context) -> np.ndarray:
         """Image and part cost ``(K,)`` of a cloud, without the prior (each state its own reference)."""
@@ -382,11 +430,12 @@ class LocalRefiner:
         return np.sum(self.residuals(states, cameras, observation, targets, states, keypoints) ** 2, axis=1)
 
     def solve(
-        self, x: np.ndarray, reference: np.ndarray, context, max_nfev: int, dofs=None, residuals=None
-    ) -> np.ndarray:
+        self, x: np.ndarray, reference: np.ndarray, context, max_nfev: int, dofs=None, residuals=None, full=False
+    ):
         """Levenberg-Marquardt from ``x`` with the prior at ``reference``, over ``dofs`` (all when None).
 
         ``residuals`` (cloud (K, D), reference -> (K, R)) replaces :meth:`residuals` (a per-part cost).
+        Returns the state, and with ``full`` its residuals ``(R,)`` as well.
         """
         cfg = self.config
         cameras, observation, targets, keypoints = context
@@ -433,7 +482,7 @@ class LocalRefiner:
                     break
             else:
                 damping *= 5.0
-        return x
+        return (x, r) if full else x
 
     def _leg_starts(self, x: np.ndarray) -> np.ndarray:
         """``x``, ``x`` with the legs exchanged (the parametrisation is mirror-symmetric), and straight legs.
