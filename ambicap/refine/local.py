@@ -169,7 +169,7 @@ class RefineConfig:
             raise ValueError(f"RefineConfig.limb_parts: choose among 'legs', 'arms', got {self.limb_parts!r}")
         if self.search_trigger < 0 or self.limb_every < 1 or self.torso_every < 1 or self.search_history < 1:
             raise ValueError(
-                "RefineConfig: search_trigger >= 0, limb_every >= 1, torso_every >= 1 and search_history >= 1 are required"
+                "RefineConfig: search_trigger >= 0 and limb_every, torso_every, search_history >= 1 are required"
             )
         if self.search_every < 1:
             raise ValueError(f"RefineConfig.search_every must be >= 1, got {self.search_every!r}")
