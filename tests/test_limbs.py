@@ -13,11 +13,13 @@ from ambicap.likelihood import Observation
 from ambicap.refine import LocalRefiner, RefineConfig
 from ambicap.refine.limbs import (
     PartCost,
+    _raised,
     limb_costs,
     limb_dofs,
     limb_starts,
     multi_start_lm,
     segment_distances,
+    thigh_elevation,
     torso_starts,
 )
 from tests.test_likelihood import RIG, exact_silhouette, true_state
@@ -229,3 +231,19 @@ def test_the_trigger_still_finds_the_leg(lifted):
     start = _bent_leg(x)
     out = LocalRefiner(MODEL, replace(ON, search_trigger=1.5)).refine(start, obs, [hyp])
     assert _joint_error(out, x, ("r_knee", "r_ankle")) < 0.1
+
+
+def test_the_search_raises_no_thigh_above_the_limit():
+    """Standing thighs point down; a leg folded up (hip flexion 2.4 rad) is refused unless already so."""
+    ref = LocalRefiner(MODEL, ON)
+    x = true_state()
+    up = x.copy()
+    up[I["l_hip_flex"]], up[I["l_knee"]] = 2.4, 1.5
+    right_leg, left_leg = (next(limb for limb in ref._limbs if limb.kind == "legs" and limb.side == s) for s in "rl")
+    assert thigh_elevation(MODEL, x[None], "l")[0] == pytest.approx(-np.pi / 2 + x[I["l_hip_flex"]], abs=0.05)
+    assert thigh_elevation(MODEL, up[None], "l")[0] > 0.5
+    assert _raised(ref, x, np.stack([x, up]), left_leg).tolist() == [False, True]
+    assert _raised(ref, up, up[None], left_leg).tolist() == [False]  # no higher than the fit had it
+    assert _raised(ref, x, up[None], right_leg).tolist() == [False]  # its own thigh only
+    free = LocalRefiner(MODEL, replace(ON, thigh_rise_max=None))
+    assert _raised(free, x, up[None], left_leg).tolist() == [False]

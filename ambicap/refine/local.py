@@ -144,6 +144,9 @@ class RefineConfig:
     limb_every: int = 4
     torso_every: int = 4
     search_history: int = 15
+    #: The limb search may not raise a thigh above the horizontal by more than this (rad; None: no
+    #: limit), unless the fit had it higher (:func:`ambicap.refine.limbs.thigh_elevation`).
+    thigh_rise_max: float | None = 0.35
     seed: int = 0
     #: Weight of the learned 2D keypoints' Cauchy loss (0: left out); ``keypoint_scale`` its scale
     #: (fraction of the person's image size), ``keypoint_swap`` the cost (in loss units) of taking a
