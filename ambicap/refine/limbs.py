@@ -47,6 +47,21 @@ with the torso and the other limbs at :math:`x^*`:
 Limbs changed together are kept together only if that beats the best single
 change (two legs may claim the same silhouette). The refiner then takes
 ``limb_polish`` full-state steps with its prior at the new angles.
+
+**Plausibility** (``thigh_rise_max``): no leg start, and no refined leg, may
+raise its thigh more than 20 deg above the horizontal unless the fit had it
+there (:func:`thigh_elevation`): with wrong cues a leg searched on its own
+otherwise folds up onto foreground that the misplaced arms leave uncovered.
+
+**When** (``search_trigger`` :math:`t`, :meth:`LocalRefiner._schedule`):
+limb :math:`\ell`'s share :math:`E_\ell` of the fit's cost
+(:func:`limb_costs`: its own points' silhouette residuals and the coverage
+residuals of the samples nearest to its capsules) is compared with its
+median :math:`\tilde E_\ell` over the last ``search_history`` calls; the
+limb is searched when :math:`E_\ell > t \tilde E_\ell`, on its turn (every
+``limb_every``-th call, limbs staggered), and after a jump of the estimate
+(a re-initialisation); the torso likewise on the whole cost. Searching is
+then the exception: most frames pay only for :func:`segment_distances`.
 """
 
 from __future__ import annotations

@@ -115,8 +115,8 @@ class RefineConfig:
     #: 65.5 mm without, 57.4 legs only, 53.2 legs and arms, 47.4 with the torso stage as well. Off by
     #: default for its time: with both searches the refinement takes about 3x as long (+14 ms a frame,
     #: bench_tracker 24 -> 16 fps, below the 25 fps the defaults must keep), and with the image cues
-    #: the gain is not yet shown (seed 0: 5 of 6 scenes better, pointing3 257 -> 367 mm; held-out IoU
-    #: on the real sequence 0.367 -> 0.349, two seeds).
+    #: the gain is not yet shown (seed 0: 5 of 6 scenes better, pointing3 257 -> 367 mm, 266 -> 203
+    #: with ``thigh_rise_max``; held-out IoU on the real sequence 0.367 -> 0.349, two seeds).
     limb_search: bool = False
     #: Limbs searched: any of "legs", "arms".
     limb_parts: tuple = ("legs", "arms")
@@ -140,9 +140,13 @@ class RefineConfig:
     #: exceeds ``t`` times its median over the last ``search_history`` searched calls, on its turn
     #: (every ``limb_every``-th call, the limbs staggered), and on the first call or after the estimate
     #: jumped (a re-initialisation); the torso likewise on the whole cost, every ``torso_every``-th call.
+    #: Both searches with ``t`` = 1.5 (docs/experiments.md, "Searching only what needs it"): oracle MPJPE
+    #: 53.5 mm (12 runs; 65.5 without the searches, 47.4 searching every frame), image cues 165.8 mm
+    #: (175.8 without), refinement +3.7-4.6 ms a frame in bench_tracker (every frame: +14): still
+    #: above the 3 ms the default allows, so the searches stay off.
     search_trigger: float = 0.0
-    limb_every: int = 4
-    torso_every: int = 4
+    limb_every: int = 16
+    torso_every: int = 16
     search_history: int = 15
     #: The limb search may not raise a thigh above the horizontal by more than this (rad; None: no
     #: limit), unless the fit had it higher (:func:`ambicap.refine.limbs.thigh_elevation`).
