@@ -47,6 +47,21 @@ with the torso and the other limbs at :math:`x^*`:
 Limbs changed together are kept together only if that beats the best single
 change (two legs may claim the same silhouette). The refiner then takes
 ``limb_polish`` full-state steps with its prior at the new angles.
+
+**Plausibility** (``thigh_rise_max``): no leg start, and no refined leg, may
+raise its thigh more than 20 deg above the horizontal unless the fit had it
+there (:func:`thigh_elevation`): with wrong cues a leg searched on its own
+otherwise folds up onto foreground that the misplaced arms leave uncovered.
+
+**When** (``search_trigger`` :math:`t`, :meth:`LocalRefiner._schedule`):
+limb :math:`\ell`'s share :math:`E_\ell` of the fit's cost
+(:func:`limb_costs`: its own points' silhouette residuals and the coverage
+residuals of the samples nearest to its capsules) is compared with its
+median :math:`\tilde E_\ell` over the last ``search_history`` calls; the
+limb is searched when :math:`E_\ell > t \tilde E_\ell`, on its turn (every
+``limb_every``-th call, limbs staggered), and after a jump of the estimate
+(a re-initialisation); the torso likewise on the whole cost. Searching is
+then the exception: most frames pay only for :func:`segment_distances`.
 """
 
 from __future__ import annotations
@@ -253,25 +268,60 @@ def multi_start_lm(part: PartCost, starts: np.ndarray, dofs: np.ndarray, steps: 
     return x, cost
 
 
-def limb_search(refiner, x: np.ndarray, context) -> np.ndarray | None:
+def limb_costs(refiner, r: np.ndarray, context, base) -> tuple[np.ndarray, float]:
+    """Each limb's own share of the fit's cost ``(L,)`` and the whole cost without the prior, at a state ``x``.
+
+    ``r``: the fit's residuals at ``x`` ``(R,)`` (the prior's D last, :meth:`LocalRefiner.residuals`).
+
+    A limb's share: the squared model-in-silhouette residuals of its own points and the squared
+    coverage residuals of the foreground samples whose nearest capsule is one of its segments
+    (``base``: :func:`segment_distances` at ``x``). A leg on the other leg's silhouette leaves that
+    silhouette's far part uncovered, nearest to it; a limb off the silhouette has its points outside.
+    """
+    cameras = context[0]
+    sq = r * r
+    seg_of = np.zeros(len(refiner.model.segment_names), int) - 1
+    for i, limb in enumerate(refiner._limbs):
+        seg_of[limb.segments] = i
+    out = np.zeros(len(refiner._limbs))
+    n_pts, row = len(refiner._segment), 0
+    for cam, (_, d) in zip(cameras, base):
+        owner = seg_of[refiner._segment]
+        keep = owner >= 0
+        np.add.at(out, owner[keep], sq[row : row + n_pts][keep])
+        row += n_pts
+        if len(cam.samples):
+            owner = seg_of[np.argmin(d, axis=0)]
+            keep = owner >= 0
+            np.add.at(out, owner[keep], sq[row : row + len(cam.samples)][keep])
+            row += len(cam.samples)
+    return out, float(np.sum(sq[: len(sq) - len(refiner._sigma_x)]))
+
+
+def limb_search(refiner, x: np.ndarray, context, limbs=None, base=None, cost=None) -> np.ndarray | None:
     """``x`` with limbs' angles replaced where the search (module docstring) finds clearly cheaper ones.
 
+    ``limbs``: the :class:`Limb` s searched (all of the refiner's when None); ``base``
+    (:func:`segment_distances` at ``x``) and ``cost`` (the fit's cost at ``x``) when already computed.
     Returns None when no limb changed.
     """
     cfg = refiner.config
     # The margin is a fraction of the whole cost (the per-part cost leaves out constant terms).
-    margin = cfg.limb_margin * float(refiner.cost(x, context)[0])
+    cost = float(refiner.cost(x, context)[0]) if cost is None else cost
+    margin = cfg.limb_margin * cost
     best = x.copy()
     changed = []
-    base = segment_distances(refiner, x, context)
-    for limb in refiner._limbs:
+    base = segment_distances(refiner, x, context) if base is None else base
+    for limb in refiner._limbs if limbs is None else limbs:
         # Each limb on its own, the others at x: its rows evaluate only its own points and capsules.
         part = PartCost(refiner, x, context, [limb], base)
         starts = limb_starts(refiner.model, x, limb, cfg.leg_grid)
         costs = part.cost(np.vstack([x[None], starts]))
+        costs[1:][_raised(refiner, x, starts, limb)] = np.inf
         picked = starts[np.argsort(costs[1:])[: cfg.limb_refine]]
         dofs = np.repeat(limb.dofs[None], len(picked), axis=0)
         refined, refined_cost = multi_start_lm(part, picked, dofs, cfg.limb_steps, cfg.step)
+        refined_cost[_raised(refiner, x, refined, limb)] = np.inf
         k = int(np.argmin(refined_cost))
         if refined_cost[k] < costs[0] - margin:
             best[limb.dofs] = refined[k, limb.dofs]
@@ -288,6 +338,29 @@ def limb_search(refiner, x: np.ndarray, context) -> np.ndarray | None:
         if both[1] < both[0]:
             best = one
     return best
+
+
+def thigh_elevation(model, states: np.ndarray, side: str) -> np.ndarray:
+    """Angle (rad) of the hip-to-knee direction above the horizontal (world Z up), ``(K,)``."""
+    joints = model.joints(states)
+    v = joints[:, KEYPOINT_INDEX[f"{side}_knee"]] - joints[:, KEYPOINT_INDEX[f"{side}_hip"]]
+    return np.arcsin(np.clip(v[:, 2] / np.maximum(np.linalg.norm(v, axis=1), 1e-9), -1.0, 1.0))
+
+
+def _raised(refiner, x: np.ndarray, states: np.ndarray, limb: Limb) -> np.ndarray:
+    """Which of ``states`` (K, D) raise ``limb``'s thigh above ``thigh_rise_max`` and above its elevation at ``x``.
+
+    With wrong image cues the rest of the body can be off the subject, and a leg searched on its own
+    then finds its cheapest place on whatever foreground is left: on pointing3 (image cues, seed 0) the
+    left leg folded up onto the arms' silhouette, knee 30 cm above the hip, ankle at 1.4 m. No
+    ground truth of the six scenes raises a thigh above 7 deg (dance); the search may not go there,
+    a descent still may (the guard refuses the search's jumps only). Legs only; all False for an arm.
+    """
+    limit = refiner.config.thigh_rise_max
+    if limb.kind != "legs" or limit is None:
+        return np.zeros(len(states), bool)
+    up = thigh_elevation(refiner.model, states, limb.side)
+    return (up > limit) & (up > thigh_elevation(refiner.model, x[None], limb.side)[0])
 
 
 def torso_starts(model, x: np.ndarray, pitches) -> np.ndarray:
