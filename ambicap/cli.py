@@ -408,9 +408,9 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
         "--search",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="after the local fit, search the torso's pitch and each limb from many starts "
-        "(ambicap/refine/limbs.py; default: the tracker's default, see docs/experiments.md for its "
-        "accuracy and cost)",
+        help="after the local fit, search the torso's pitch and each limb from many starts, where "
+        "a part's cost says it needs it (ambicap/refine/limbs.py; on by default, about 4 ms a frame; "
+        "--no-search turns it off)",
     )
     p.add_argument(
         "--height",

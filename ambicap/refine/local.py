@@ -112,12 +112,10 @@ class RefineConfig:
     #: After the fit, search each limb on its own (:mod:`ambicap.refine.limbs`): a grid of starts for the
     #: limb, the best few refined over the limb's angles alone, kept when clearly cheaper. Oracle MPJPE,
     #: six scenes x seeds 0-1 (docs/experiments.md, "A search that resolves the torso and the limbs"):
-    #: 65.5 mm without, 57.4 legs only, 53.2 legs and arms, 47.4 with the torso stage as well. Off by
-    #: default for its time: with both searches the refinement takes about 3x as long (+14 ms a frame,
-    #: bench_tracker 24 -> 16 fps, below the 25 fps the defaults must keep), and with the image cues
-    #: the gain is not yet shown (seed 0: 5 of 6 scenes better, pointing3 257 -> 367 mm, 266 -> 203
-    #: with ``thigh_rise_max``; held-out IoU on the real sequence 0.367 -> 0.349, two seeds).
-    limb_search: bool = False
+    #: 65.5 mm without, 57.4 legs only, 53.2 legs and arms, 47.4 with the torso stage as well. Searched
+    #: on every frame the refinement takes about 3x as long (+14 ms a frame, bench_tracker 24 -> 16 fps),
+    #: so by default only what needs it is searched (``search_trigger``).
+    limb_search: bool = True
     #: Limbs searched: any of "legs", "arms".
     limb_parts: tuple = ("legs", "arms")
     #: Grid starts refined per limb, their Levenberg-Marquardt trial steps, the margin a limb's new
@@ -127,8 +125,8 @@ class RefineConfig:
     limb_margin: float = 0.05
     limb_polish: int = 2
     #: Before the limbs, try the torso pitched about the head (:func:`ambicap.refine.limbs.torso_search`).
-    #: Off by default with ``limb_search`` (same measurements).
-    torso_search: bool = False
+    #: On with ``limb_search`` (same measurements).
+    torso_search: bool = True
     #: The searches (torso, limbs) on every n-th call only (1: every frame; 2 saved a quarter of the
     #: refinement's time for 47.4 -> 49.7 mm on the same 12 runs).
     search_every: int = 1
@@ -142,9 +140,10 @@ class RefineConfig:
     #: jumped (a re-initialisation); the torso likewise on the whole cost, every ``torso_every``-th call.
     #: Both searches with ``t`` = 1.5 (docs/experiments.md, "Searching only what needs it"): oracle MPJPE
     #: 53.5 mm (12 runs; 65.5 without the searches, 47.4 searching every frame), image cues 165.8 mm
-    #: (175.8 without), refinement +3.7-4.6 ms a frame in bench_tracker (every frame: +14): still
-    #: above the 3 ms the default allows, so the searches stay off.
-    search_trigger: float = 0.0
+    #: (175.8 without), refinement +3.7-4.6 ms a frame in bench_tracker (every frame: +14), the tracker
+    #: 25.7-31.2 fps: the default (better on both kinds of cue at the 25 fps the defaults must keep;
+    #: ``ambicap track --no-search`` turns both searches off).
+    search_trigger: float = 1.5
     limb_every: int = 16
     torso_every: int = 16
     search_history: int = 15
