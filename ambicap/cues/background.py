@@ -62,7 +62,6 @@ in one numba kernel, so a 640x480 frame is read once.
 from __future__ import annotations
 
 import logging
-import warnings
 
 import cv2
 import numpy as np
@@ -251,8 +250,103 @@ def shadow_texture_check(frame, bg, fg, noise: float, ncc_min: float, win: int =
         fg[fg == 1] = 0
 
 
+@njit(cache=True)
+def _insert(buf, k, v):
+    # Insertion of v into the sorted buf[:k] (N is small, ~25: cheaper than any general sort).
+    j = k
+    while j > 0 and buf[j - 1] > v:
+        buf[j] = buf[j - 1]
+        j -= 1
+    buf[j] = v
+
+
+@njit(cache=True)
+def _median_mad(stack, exclude, masked, with_mad, bg, mad):
+    # Per pixel: the median of the valid samples per channel (all N where none is valid), then,
+    # with_mad, the median over the valid samples of dev = mean_c |I_c - bg_c| (NaN where none).
+    # Bit for bit numpy's: half-integers are exact in float32; dev is summed in float32 in
+    # channel order and divided by 3 as np.mean does (float64 divide, rounded to float32); the
+    # two middle devs are summed in float32 and halved (exact), as np.median / np.nanmedian do.
+    N, H, W = stack.shape[0], stack.shape[1], stack.shape[2]
+    ib = np.empty((3, N), np.int32)
+    fb = np.empty(N, np.float32)
+    for y in range(H):
+        for x in range(W):
+            k = 0
+            for i in range(N):
+                if masked and exclude[i, y, x]:
+                    continue
+                for c in range(3):
+                    _insert(ib[c], k, np.int32(stack[i, y, x, c]))
+                k += 1
+            n = k
+            if k == 0:
+                for i in range(N):
+                    for c in range(3):
+                        _insert(ib[c], k, np.int32(stack[i, y, x, c]))
+                    k += 1
+            for c in range(3):
+                bg[y, x, c] = np.float32(0.5) * np.float32(ib[c, (k - 1) // 2] + ib[c, k // 2])
+            if not with_mad:
+                continue
+            m = 0
+            for i in range(N):
+                if masked and exclude[i, y, x]:
+                    continue
+                s = abs(np.float32(stack[i, y, x, 0]) - bg[y, x, 0])
+                s = s + abs(np.float32(stack[i, y, x, 1]) - bg[y, x, 1])
+                s = s + abs(np.float32(stack[i, y, x, 2]) - bg[y, x, 2])
+                _insert(fb, m, np.float32(np.float64(s) / 3.0))
+                m += 1
+            if n == 0:
+                mad[y, x] = np.nan
+            else:
+                mad[y, x] = np.float32(fb[(n - 1) // 2] + fb[n // 2]) * np.float32(0.5)
+
+
+_NO_MASK = np.zeros((1, 1, 1), np.bool_)
+
+
+def median_and_mad(
+    stack: np.ndarray, exclude: np.ndarray | None = None, with_mad: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel median over frames ignoring excluded samples, and the median absolute deviation.
+
+    One numba pass over the stack (insertion sort of each pixel's valid samples): the same
+    result bit for bit as the former numpy code (sorting the whole stack, ``np.median`` and
+    ``np.nanmedian``; tests/test_background_median.py), several times faster, and without the
+    (N, H, W, 3) float32 copy.
+
+    Parameters
+    ----------
+    stack : (N, H, W, 3) uint8 frames.
+    exclude : (N, H, W) bool, samples to ignore (e.g. the person); None uses all.
+    with_mad : also compute the deviation (else the second array is empty).
+
+    Returns
+    -------
+    bg : (H, W, 3) float32 median of the valid samples (the mean of the two middle ones for an
+        even count); where all N samples are excluded, the plain median.
+    mad : (H, W) float32 median over the valid samples of ``mean_c |I_c - bg_c|``; NaN where
+        all are excluded.
+    """
+    s = np.ascontiguousarray(stack, np.uint8)
+    if s.ndim != 4 or s.shape[-1] != 3 or len(s) == 0:
+        raise ValueError(f"stack must be (N, H, W, 3) uint8 with N >= 1, got {s.shape}")
+    if exclude is None:
+        ex, masked = _NO_MASK, False
+    else:
+        ex, masked = np.ascontiguousarray(exclude, np.bool_), True
+        if ex.shape != s.shape[:3]:
+            raise ValueError(f"exclude must be {s.shape[:3]} (frames, height, width), got {ex.shape}")
+    bg = np.empty(s.shape[1:], np.float32)
+    mad = np.empty(s.shape[1:3] if with_mad else (0, 0), np.float32)
+    _median_mad(s, ex, masked, bool(with_mad), bg, mad)
+    return bg, mad
+
+
 def masked_median(stack: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
-    """Per-pixel median over frames, ignoring excluded samples.
+    """Per-pixel median over frames, ignoring excluded samples (:func:`median_and_mad`'s first part).
 
     Parameters
     ----------
@@ -263,24 +357,7 @@ def masked_median(stack: np.ndarray, exclude: np.ndarray | None = None) -> np.nd
     -------
     (H, W, 3) float32 median; where all N samples are excluded, the plain median.
     """
-    s = np.asarray(stack)
-    if exclude is None:
-        return np.median(s, axis=0).astype(np.float32)
-    # Excluded samples get a value above every real one, so after sorting the
-    # first k entries are the valid samples and the median is at (k - 1) / 2.
-    x = s.astype(np.int16)
-    x[np.broadcast_to(exclude[..., None], x.shape)] = 1000
-    x.sort(axis=0)
-    k = (~exclude).sum(axis=0)
-    lo = np.clip((k - 1) // 2, 0, None)
-    hi = np.clip(k // 2, 0, None)
-    a = np.take_along_axis(x, np.broadcast_to(lo[None, ..., None], (1,) + x.shape[1:]), 0)[0]
-    b = np.take_along_axis(x, np.broadcast_to(hi[None, ..., None], (1,) + x.shape[1:]), 0)[0]
-    med = 0.5 * (a.astype(np.float32) + b.astype(np.float32))
-    plain = np.median(s, axis=0).astype(np.float32)
-    none = k == 0
-    med[none] = plain[none]
-    return med
+    return median_and_mad(stack, exclude, with_mad=False)[0]
 
 
 def clean_mask(mask: np.ndarray, min_area: int, open_k: int = 3, close_k: int = 5, return_bbox: bool = False):
@@ -400,19 +477,13 @@ class BackgroundModel:
         stack = np.asarray(np.stack([np.asarray(f) for f in frames]))
         if stack.ndim != 4 or stack.shape[1:3] != (self.size[1], self.size[0]):
             raise ValueError(f"background frames must be {self.size[0]}x{self.size[1]} BGR, got {stack.shape[1:]}")
-        self.bg = masked_median(stack, exclude)
+        bg, mad = median_and_mad(stack, exclude, with_mad=len(stack) >= 3)
+        self.bg = bg
         smin = self.params.sigma_min if sigma is None else max(float(sigma), self.params.sigma_min)
         if len(stack) >= 3:
-            dev = np.abs(stack.astype(np.float32) - self.bg[None]).mean(axis=-1)
             if exclude is not None:
-                dev = np.where(exclude, np.nan, dev)
-                with warnings.catch_warnings():
-                    # Pixels the person never left have no sample: handled just below.
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    mad = np.nanmedian(dev, axis=0)
+                # Pixels the person never left have no sample (NaN): the floor.
                 mad = np.where(np.isfinite(mad), mad, smin / 1.4826)
-            else:
-                mad = np.median(dev, axis=0)
             sig = np.maximum(1.4826 * mad, smin)
             # A pixel that keeps changing (a monitor, a moving curtain) stays noisy; cap so it is not blind.
             self.var = np.minimum(sig, 6.0 * smin).astype(np.float32) ** 2
