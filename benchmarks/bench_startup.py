@@ -27,7 +27,7 @@ Writes ``benchmarks/results/bench_startup.json``.
 -C /tmp/base``) alternately with this one on the same scene, for a before/after
 under the same load (its numba cache is filled by its own first run).
 
-Run: .venv/bin/python -m benchmarks.bench_startup [--repeat 3] [--baseline TREE] [--smoke]
+Run: .venv/bin/python -m benchmarks.bench_startup [--repeat 3] [--baseline TREE] [--modes given,learned] [--smoke]
 """
 
 from __future__ import annotations
@@ -130,7 +130,11 @@ def main(argv=None) -> None:
         default=None,
         help="another source tree (e.g. a `git archive` of main) run alternately with this one, same scene",
     )
+    ap.add_argument("--modes", default="given,learned", help="comma-separated inputs to time: given, learned")
     args = ap.parse_args(argv)
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    if not modes or any(m not in ("given", "learned") for m in modes):
+        raise SystemExit(f"--modes {args.modes!r}: expected a comma-separated list of given, learned")
     if args.baseline is not None and not (args.baseline / "ambicap" / "__init__.py").is_file():
         raise SystemExit(f"--baseline {args.baseline}: no ambicap package there")
     from .bench_tracker import make_scene
@@ -142,7 +146,7 @@ def main(argv=None) -> None:
     trees = {"this": None} if args.baseline is None else {"baseline": args.baseline.resolve(), "this": None}
     if args.baseline is not None:
         figures["baseline"] = str(args.baseline.resolve())
-    for mode in ("given", "learned"):
+    for mode in modes:
         if not args.cold and not args.smoke:
             for root in trees.values():
                 run_child(scene, mode, root)  # fills numba's cache and the OS file cache

@@ -251,57 +251,84 @@ def shadow_texture_check(frame, bg, fg, noise: float, ncc_min: float, win: int =
 
 
 @njit(cache=True)
-def _insert(buf, k, v):
-    # Insertion of v into the sorted buf[:k] (N is small, ~25: cheaper than any general sort).
-    j = k
-    while j > 0 and buf[j - 1] > v:
-        buf[j] = buf[j - 1]
-        j -= 1
-    buf[j] = v
+def _ranks(h, v, r0, r1):
+    # Values of ranks r0 <= r1 (0-based) in the histogram h, walking up from v (its minimum).
+    acc = 0
+    a = -1
+    while True:
+        acc += h[v]
+        if a < 0 and acc > r0:
+            a = v
+        if acc > r1:
+            return a, v
+        v += 1
 
 
 @njit(cache=True)
 def _median_mad(stack, exclude, masked, with_mad, bg, mad):
-    # Per pixel: the median of the valid samples per channel (all N where none is valid), then,
-    # with_mad, the median over the valid samples of dev = mean_c |I_c - bg_c| (NaN where none).
-    # Bit for bit numpy's: half-integers are exact in float32; dev is summed in float32 in
-    # channel order and divided by 3 as np.mean does (float64 divide, rounded to float32); the
-    # two middle devs are summed in float32 and halved (exact), as np.median / np.nanmedian do.
+    # Counting medians: per pixel, a histogram of the valid samples' values, walked from their
+    # minimum to ranks (k - 1) // 2 and k // 2 and cleared over [min, max] (a background pixel's
+    # samples span a few DN, so this costs ~N, not 256). Per channel over uint8; no valid sample:
+    # all N (the plain median). Then, with_mad, the same over the deviations
+    # dev = mean_c |I_c - bg_c|, held as the integer t = sum_c |2 I_c - 2 bg_c| (bg_c is a half
+    # integer), 0..1530: dev(t) = float32(float64(t / 2) / 3) is how np.mean rounds the float32
+    # sum (exact here) over 3, and dev is non-decreasing in t, so the ranks are the same.
+    # Bit for bit numpy's: half-integers are exact in float32; the two middle devs are summed
+    # in float32 and halved (exact), as np.median / np.nanmedian do.
     N, H, W = stack.shape[0], stack.shape[1], stack.shape[2]
-    ib = np.empty((3, N), np.int32)
-    fb = np.empty(N, np.float32)
+    h = np.zeros((3, 256), np.int32)
+    hd = np.zeros(1531, np.int32)
+    mn = np.empty(3, np.int32)
+    mx = np.empty(3, np.int32)
+    two_bg = np.empty(3, np.int32)
     for y in range(H):
         for x in range(W):
             k = 0
+            for c in range(3):
+                mn[c], mx[c] = 255, 0
             for i in range(N):
                 if masked and exclude[i, y, x]:
                     continue
                 for c in range(3):
-                    _insert(ib[c], k, np.int32(stack[i, y, x, c]))
+                    v = np.int32(stack[i, y, x, c])
+                    h[c, v] += 1
+                    mn[c] = min(mn[c], v)
+                    mx[c] = max(mx[c], v)
                 k += 1
             n = k
             if k == 0:
                 for i in range(N):
                     for c in range(3):
-                        _insert(ib[c], k, np.int32(stack[i, y, x, c]))
+                        v = np.int32(stack[i, y, x, c])
+                        h[c, v] += 1
+                        mn[c] = min(mn[c], v)
+                        mx[c] = max(mx[c], v)
                     k += 1
             for c in range(3):
-                bg[y, x, c] = np.float32(0.5) * np.float32(ib[c, (k - 1) // 2] + ib[c, k // 2])
+                lo, hi = _ranks(h[c], mn[c], (k - 1) // 2, k // 2)
+                two_bg[c] = lo + hi
+                bg[y, x, c] = np.float32(0.5) * np.float32(lo + hi)
+                h[c, mn[c] : mx[c] + 1] = 0
             if not with_mad:
                 continue
-            m = 0
+            if n == 0:
+                mad[y, x] = np.nan
+                continue
+            tmin, tmax = 1530, 0
             for i in range(N):
                 if masked and exclude[i, y, x]:
                     continue
-                s = abs(np.float32(stack[i, y, x, 0]) - bg[y, x, 0])
-                s = s + abs(np.float32(stack[i, y, x, 1]) - bg[y, x, 1])
-                s = s + abs(np.float32(stack[i, y, x, 2]) - bg[y, x, 2])
-                _insert(fb, m, np.float32(np.float64(s) / 3.0))
-                m += 1
-            if n == 0:
-                mad[y, x] = np.nan
-            else:
-                mad[y, x] = np.float32(fb[(n - 1) // 2] + fb[n // 2]) * np.float32(0.5)
+                t = abs(2 * np.int32(stack[i, y, x, 0]) - two_bg[0])
+                t += abs(2 * np.int32(stack[i, y, x, 1]) - two_bg[1])
+                t += abs(2 * np.int32(stack[i, y, x, 2]) - two_bg[2])
+                hd[t] += 1
+                tmin = min(tmin, t)
+                tmax = max(tmax, t)
+            lo, hi = _ranks(hd, tmin, (n - 1) // 2, n // 2)
+            hd[tmin : tmax + 1] = 0
+            d_lo = np.float32(np.float64(np.float32(0.5) * np.float32(lo)) / 3.0)
+            d_hi = np.float32(np.float64(np.float32(0.5) * np.float32(hi)) / 3.0)
+            mad[y, x] = np.float32(d_lo + d_hi) * np.float32(0.5)
 
 
 _NO_MASK = np.zeros((1, 1, 1), np.bool_)
@@ -312,10 +339,10 @@ def median_and_mad(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-pixel median over frames ignoring excluded samples, and the median absolute deviation.
 
-    One numba pass over the stack (insertion sort of each pixel's valid samples): the same
-    result bit for bit as the former numpy code (sorting the whole stack, ``np.median`` and
-    ``np.nanmedian``; tests/test_background_median.py), several times faster, and without the
-    (N, H, W, 3) float32 copy.
+    One numba pass over the stack (counting medians over the uint8 values and the integer
+    deviations, see ``_median_mad``): the same result bit for bit as the former numpy code
+    (sorting the whole stack, ``np.median`` and ``np.nanmedian``; tests/test_background_median.py),
+    several times faster, and without the (N, H, W, 3) float32 copy.
 
     Parameters
     ----------
