@@ -50,6 +50,11 @@ only where they cover a pixel in fewer than half of the frames; the masked
 median also removes the parts the first model already detects, so slowly
 moving limbs stop "burning in". Where every sample was excluded the plain
 median is kept (the person never left that pixel: nothing can be learned).
+Both medians (colour, and the MAD over the valid samples) are counting
+medians in one numba pass (:func:`median_and_mad`): a per-pixel histogram
+of the uint8 values, and of the deviations as integers (twice the channel
+sum), walked to the middle ranks -- exact, bit for bit ``np.median`` /
+``np.nanmedian``, ~10x faster than sorting the stack.
 
 *Clean-up*: morphological opening (3x3) removes speckle, closing (5x5)
 bridges thin gaps, and connected components smaller than ``min_area`` pixels
@@ -67,7 +72,7 @@ import cv2
 import numpy as np
 from numba import njit
 
-__all__ = ["BackgroundModel", "BackgroundParams", "masked_median", "clean_mask"]
+__all__ = ["BackgroundModel", "BackgroundParams", "masked_median", "median_and_mad", "clean_mask"]
 
 log = logging.getLogger(__name__)
 
