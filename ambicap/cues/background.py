@@ -50,6 +50,11 @@ only where they cover a pixel in fewer than half of the frames; the masked
 median also removes the parts the first model already detects, so slowly
 moving limbs stop "burning in". Where every sample was excluded the plain
 median is kept (the person never left that pixel: nothing can be learned).
+Both medians (colour, and the MAD over the valid samples) are counting
+medians in one numba pass (:func:`median_and_mad`): a per-pixel histogram
+of the uint8 values, and of the deviations as integers (twice the channel
+sum), walked to the middle ranks -- exact, bit for bit ``np.median`` /
+``np.nanmedian``, ~10x faster than sorting the stack.
 
 *Clean-up*: morphological opening (3x3) removes speckle, closing (5x5)
 bridges thin gaps, and connected components smaller than ``min_area`` pixels
@@ -62,13 +67,12 @@ in one numba kernel, so a 640x480 frame is read once.
 from __future__ import annotations
 
 import logging
-import warnings
 
 import cv2
 import numpy as np
 from numba import njit
 
-__all__ = ["BackgroundModel", "BackgroundParams", "masked_median", "clean_mask"]
+__all__ = ["BackgroundModel", "BackgroundParams", "masked_median", "median_and_mad", "clean_mask"]
 
 log = logging.getLogger(__name__)
 
@@ -251,8 +255,130 @@ def shadow_texture_check(frame, bg, fg, noise: float, ncc_min: float, win: int =
         fg[fg == 1] = 0
 
 
+@njit(cache=True)
+def _ranks(h, v, r0, r1):
+    # Values of ranks r0 <= r1 (0-based) in the histogram h, walking up from v (its minimum).
+    acc = 0
+    a = -1
+    while True:
+        acc += h[v]
+        if a < 0 and acc > r0:
+            a = v
+        if acc > r1:
+            return a, v
+        v += 1
+
+
+@njit(cache=True)
+def _median_mad(stack, exclude, masked, with_mad, bg, mad):
+    # Counting medians: per pixel, a histogram of the valid samples' values, walked from their
+    # minimum to ranks (k - 1) // 2 and k // 2 and cleared over [min, max] (a background pixel's
+    # samples span a few DN, so this costs ~N, not 256). Per channel over uint8; no valid sample:
+    # all N (the plain median). Then, with_mad, the same over the deviations
+    # dev = mean_c |I_c - bg_c|, held as the integer t = sum_c |2 I_c - 2 bg_c| (bg_c is a half
+    # integer), 0..1530: dev(t) = float32(float64(t / 2) / 3) is how np.mean rounds the float32
+    # sum (exact here) over 3, and dev is non-decreasing in t, so the ranks are the same.
+    # Bit for bit numpy's: half-integers are exact in float32; the two middle devs are summed
+    # in float32 and halved (exact), as np.median / np.nanmedian do.
+    N, H, W = stack.shape[0], stack.shape[1], stack.shape[2]
+    h = np.zeros((3, 256), np.int32)
+    hd = np.zeros(1531, np.int32)
+    mn = np.empty(3, np.int32)
+    mx = np.empty(3, np.int32)
+    two_bg = np.empty(3, np.int32)
+    for y in range(H):
+        for x in range(W):
+            k = 0
+            for c in range(3):
+                mn[c], mx[c] = 255, 0
+            for i in range(N):
+                if masked and exclude[i, y, x]:
+                    continue
+                for c in range(3):
+                    v = np.int32(stack[i, y, x, c])
+                    h[c, v] += 1
+                    mn[c] = min(mn[c], v)
+                    mx[c] = max(mx[c], v)
+                k += 1
+            n = k
+            if k == 0:
+                for i in range(N):
+                    for c in range(3):
+                        v = np.int32(stack[i, y, x, c])
+                        h[c, v] += 1
+                        mn[c] = min(mn[c], v)
+                        mx[c] = max(mx[c], v)
+                    k += 1
+            for c in range(3):
+                lo, hi = _ranks(h[c], mn[c], (k - 1) // 2, k // 2)
+                two_bg[c] = lo + hi
+                bg[y, x, c] = np.float32(0.5) * np.float32(lo + hi)
+                h[c, mn[c] : mx[c] + 1] = 0
+            if not with_mad:
+                continue
+            if n == 0:
+                mad[y, x] = np.nan
+                continue
+            tmin, tmax = 1530, 0
+            for i in range(N):
+                if masked and exclude[i, y, x]:
+                    continue
+                t = abs(2 * np.int32(stack[i, y, x, 0]) - two_bg[0])
+                t += abs(2 * np.int32(stack[i, y, x, 1]) - two_bg[1])
+                t += abs(2 * np.int32(stack[i, y, x, 2]) - two_bg[2])
+                hd[t] += 1
+                tmin = min(tmin, t)
+                tmax = max(tmax, t)
+            lo, hi = _ranks(hd, tmin, (n - 1) // 2, n // 2)
+            hd[tmin : tmax + 1] = 0
+            d_lo = np.float32(np.float64(np.float32(0.5) * np.float32(lo)) / 3.0)
+            d_hi = np.float32(np.float64(np.float32(0.5) * np.float32(hi)) / 3.0)
+            mad[y, x] = np.float32(d_lo + d_hi) * np.float32(0.5)
+
+
+_NO_MASK = np.zeros((1, 1, 1), np.bool_)
+
+
+def median_and_mad(
+    stack: np.ndarray, exclude: np.ndarray | None = None, with_mad: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel median over frames ignoring excluded samples, and the median absolute deviation.
+
+    One numba pass over the stack (counting medians over the uint8 values and the integer
+    deviations, see ``_median_mad``): the same result bit for bit as the former numpy code
+    (sorting the whole stack, ``np.median`` and ``np.nanmedian``; tests/test_background_median.py),
+    several times faster, and without the (N, H, W, 3) float32 copy.
+
+    Parameters
+    ----------
+    stack : (N, H, W, 3) uint8 frames.
+    exclude : (N, H, W) bool, samples to ignore (e.g. the person); None uses all.
+    with_mad : also compute the deviation (else the second array is empty).
+
+    Returns
+    -------
+    bg : (H, W, 3) float32 median of the valid samples (the mean of the two middle ones for an
+        even count); where all N samples are excluded, the plain median.
+    mad : (H, W) float32 median over the valid samples of ``mean_c |I_c - bg_c|``; NaN where
+        all are excluded.
+    """
+    s = np.ascontiguousarray(stack, np.uint8)
+    if s.ndim != 4 or s.shape[-1] != 3 or len(s) == 0:
+        raise ValueError(f"stack must be (N, H, W, 3) uint8 with N >= 1, got {s.shape}")
+    if exclude is None:
+        ex, masked = _NO_MASK, False
+    else:
+        ex, masked = np.ascontiguousarray(exclude, np.bool_), True
+        if ex.shape != s.shape[:3]:
+            raise ValueError(f"exclude must be {s.shape[:3]} (frames, height, width), got {ex.shape}")
+    bg = np.empty(s.shape[1:], np.float32)
+    mad = np.empty(s.shape[1:3] if with_mad else (0, 0), np.float32)
+    _median_mad(s, ex, masked, bool(with_mad), bg, mad)
+    return bg, mad
+
+
 def masked_median(stack: np.ndarray, exclude: np.ndarray | None = None) -> np.ndarray:
-    """Per-pixel median over frames, ignoring excluded samples.
+    """Per-pixel median over frames, ignoring excluded samples (:func:`median_and_mad`'s first part).
 
     Parameters
     ----------
@@ -263,24 +389,7 @@ def masked_median(stack: np.ndarray, exclude: np.ndarray | None = None) -> np.nd
     -------
     (H, W, 3) float32 median; where all N samples are excluded, the plain median.
     """
-    s = np.asarray(stack)
-    if exclude is None:
-        return np.median(s, axis=0).astype(np.float32)
-    # Excluded samples get a value above every real one, so after sorting the
-    # first k entries are the valid samples and the median is at (k - 1) / 2.
-    x = s.astype(np.int16)
-    x[np.broadcast_to(exclude[..., None], x.shape)] = 1000
-    x.sort(axis=0)
-    k = (~exclude).sum(axis=0)
-    lo = np.clip((k - 1) // 2, 0, None)
-    hi = np.clip(k // 2, 0, None)
-    a = np.take_along_axis(x, np.broadcast_to(lo[None, ..., None], (1,) + x.shape[1:]), 0)[0]
-    b = np.take_along_axis(x, np.broadcast_to(hi[None, ..., None], (1,) + x.shape[1:]), 0)[0]
-    med = 0.5 * (a.astype(np.float32) + b.astype(np.float32))
-    plain = np.median(s, axis=0).astype(np.float32)
-    none = k == 0
-    med[none] = plain[none]
-    return med
+    return median_and_mad(stack, exclude, with_mad=False)[0]
 
 
 def clean_mask(mask: np.ndarray, min_area: int, open_k: int = 3, close_k: int = 5, return_bbox: bool = False):
@@ -400,19 +509,13 @@ class BackgroundModel:
         stack = np.asarray(np.stack([np.asarray(f) for f in frames]))
         if stack.ndim != 4 or stack.shape[1:3] != (self.size[1], self.size[0]):
             raise ValueError(f"background frames must be {self.size[0]}x{self.size[1]} BGR, got {stack.shape[1:]}")
-        self.bg = masked_median(stack, exclude)
+        bg, mad = median_and_mad(stack, exclude, with_mad=len(stack) >= 3)
+        self.bg = bg
         smin = self.params.sigma_min if sigma is None else max(float(sigma), self.params.sigma_min)
         if len(stack) >= 3:
-            dev = np.abs(stack.astype(np.float32) - self.bg[None]).mean(axis=-1)
             if exclude is not None:
-                dev = np.where(exclude, np.nan, dev)
-                with warnings.catch_warnings():
-                    # Pixels the person never left have no sample: handled just below.
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    mad = np.nanmedian(dev, axis=0)
+                # Pixels the person never left have no sample (NaN): the floor.
                 mad = np.where(np.isfinite(mad), mad, smin / 1.4826)
-            else:
-                mad = np.median(dev, axis=0)
             sig = np.maximum(1.4826 * mad, smin)
             # A pixel that keeps changing (a monitor, a moving curtain) stays noisy; cap so it is not blind.
             self.var = np.minimum(sig, 6.0 * smin).astype(np.float32) ** 2
