@@ -44,7 +44,7 @@ estimates before smoothing (recorded by a collector during the same run).
 
 Run: .venv/bin/python -m benchmarks.eval_accuracy [--frames 90] [--modes oracle,cues]
      [--scenes walk,drink,...] [--seed 0] [--scene-dir DIR] [--name eval_accuracy]
-     [--set KEY=VALUE] [--no-smooth] [--smooth-cutoff HZ]
+     [--set KEY=VALUE] [--cue-set KEY=VALUE] [--no-smooth] [--smooth-cutoff HZ]
      [--smoke] (4 frames of the walk: checks that it runs)
 Writes <results>/<name>.json and prints a table per scene and per joint.
 """
@@ -188,18 +188,23 @@ def run_mode(
     overrides: dict | None = None,
     smooth: bool = True,
     smooth_cutoff: float = 6.0,
+    cue_overrides: dict | None = None,
 ) -> dict:
     """Track ``frames`` frames of a scene in one mode and measure the result against its ground truth.
 
     ``overrides`` are :class:`~ambicap.TrackerConfig` fields (``--set``); ``smooth``, ``smooth_cutoff``
     those of :func:`~ambicap.app.track`. The figures are of the written (smoothed) joints, ``raw_*`` of
-    the per-frame estimates.
+    the per-frame estimates. ``cue_overrides`` (``--cue-set``) are :class:`~ambicap.cues.CueConfig` fields,
+    a dotted key reaching into a nested parameter set (``extremities.enabled``).
     """
     from ambicap import TrackerConfig
 
     cfg = TrackerConfig(seed=seed, **(overrides or {}))
     raw = RawJoints()
-    res = track_scene(scene_dir, cfg, frames, mode, collect=[raw], smooth=smooth, smooth_cutoff=smooth_cutoff)
+    options = {} if not cue_overrides else {"cues": cue_config(cue_overrides)}
+    res = track_scene(
+        scene_dir, cfg, frames, mode, collect=[raw], smooth=smooth, smooth_cutoff=smooth_cutoff, **options
+    )
     ef, est, index, gt, kind, run = res.frames, res.joints, res.gt_index, res.gt, res.kind, res.run
     model = run.get("model", {})
     out = {"frames": len(ef), **_figures(ef, est, index, gt, kind)}
@@ -217,6 +222,29 @@ def run_mode(
         height_err = 1e3 * (BodyDimensions.from_dict(dims).height - true_h)
     out.update(height_error_mm=height_err, fps=res.summary.fps, smoothing=run.get("smoothing"))
     return out
+
+
+def cue_config(overrides: dict):
+    """A :class:`~ambicap.cues.CueConfig` with ``overrides`` (``{"extremities.enabled": True, ...}``) applied."""
+    import dataclasses
+
+    from ambicap.cues import CueConfig
+
+    cfg = CueConfig()
+    for key, value in overrides.items():
+        *path, last = key.split(".")
+        objs = [cfg]
+        for name in path:
+            if not hasattr(objs[-1], name):
+                raise SystemExit(f"--cue-set: CueConfig has no field {key!r}")
+            objs.append(getattr(objs[-1], name))
+        if not hasattr(objs[-1], last):
+            raise SystemExit(f"--cue-set: CueConfig has no field {key!r}")
+        new = dataclasses.replace(objs[-1], **{last: value})
+        for parent, name in zip(reversed(objs[:-1]), reversed(path)):
+            new = dataclasses.replace(parent, **{name: new})
+        cfg = new
+    return cfg
 
 
 def _cell(v, fmt="{:.0f}") -> str:
@@ -276,14 +304,24 @@ def main(argv=None) -> dict:
         metavar="KEY=VALUE",
         help="TrackerConfig override, VALUE as JSON (e.g. --set refine=true --set 'refine_options={\"max_nfev\": 4}')",
     )
+    ap.add_argument(
+        "--cue-set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="CueConfig override, VALUE as JSON, dotted KEY for nested fields (--cue-set extremities.enabled=true)",
+    )
     args = ap.parse_args(argv)
-    overrides = {}
-    for kv in args.set:
-        key, _, value = kv.partition("=")
-        try:
-            overrides[key] = json.loads(value)
-        except json.JSONDecodeError:
-            overrides[key] = value
+    overrides, cue_overrides = {}, {}
+    for target, given in ((overrides, args.set), (cue_overrides, args.cue_set)):
+        for kv in given:
+            key, _, value = kv.partition("=")
+            try:
+                target[key] = json.loads(value)
+            except json.JSONDecodeError:
+                target[key] = value
+    if cue_overrides:
+        cue_config(cue_overrides)  # a wrong key fails here, before any tracking
     modes = [m for m in args.modes.split(",") if m]
     if any(m not in MODES for m in modes):
         ap.error(f"--modes: choose from {', '.join(MODES)}")
@@ -302,7 +340,14 @@ def main(argv=None) -> dict:
         results[name] = {}
         for mode in modes:
             results[name][mode] = run_mode(
-                path, mode, frames, args.seed, overrides, smooth=not args.no_smooth, smooth_cutoff=args.smooth_cutoff
+                path,
+                mode,
+                frames,
+                args.seed,
+                overrides,
+                smooth=not args.no_smooth,
+                smooth_cutoff=args.smooth_cutoff,
+                cue_overrides=cue_overrides,
             )
             r = results[name][mode]
             print(
@@ -318,6 +363,7 @@ def main(argv=None) -> dict:
             "frames": frames,
             "seed": args.seed,
             "overrides": overrides,
+            "cue_overrides": cue_overrides,
             "oracle_noise_m": ORACLE_NOISE_M,
             "smooth": not args.no_smooth,
             "smooth_cutoff_hz": args.smooth_cutoff,
