@@ -1,4 +1,4 @@
-"""A lone hand (a hypothesis with one hand) and a first frame with two hands: the label is not trusted."""
+"""The parts term without the hands' labels (``PartsTerm(either_label=True)``): a lone hand, a pair."""
 
 from __future__ import annotations
 
@@ -7,10 +7,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from ambicap.body import KEYPOINT_INDEX, BodyModel
-from ambicap.cues.facing import facing_from_rig
 from ambicap.likelihood import Cloud, Observation
 from ambicap.likelihood.parts import PartsTerm
-from ambicap.tracker import Tracker, TrackerConfig
 from tests.test_likelihood import RIG
 
 MODEL = BodyModel()
@@ -39,8 +37,8 @@ def test_lone_hand_scores_against_either_model_hand():
     cloud = Cloud(MODEL, x[None])
     wrong = _obs([_hyp(j[H], l_hand=j[R])])  # the body's right hand, labelled left
     right = _obs([_hyp(j[H], r_hand=j[R])])
-    either = PartsTerm(MODEL)
-    labelled = PartsTerm(MODEL, either_label=False)
+    either = PartsTerm(MODEL, either_label=True)
+    labelled = PartsTerm(MODEL)  # the default: as labelled
     assert abs(either(cloud, wrong)[0] - either(cloud, right)[0]) < 1e-9
     assert either(cloud, wrong)[0] > -0.1
     assert labelled(cloud, wrong)[0] < either(cloud, wrong)[0] - 2.0  # the labelled rule calls it an outlier
@@ -50,7 +48,7 @@ def test_hand_pair_scored_by_its_better_assignment():
     x = _state()
     j = MODEL.joints(x)[0]
     cloud = Cloud(MODEL, x[None])
-    term, labelled = PartsTerm(MODEL), PartsTerm(MODEL, either_label=False)
+    term, labelled = PartsTerm(MODEL, either_label=True), PartsTerm(MODEL)
     good = term(cloud, _obs([_hyp(j[H], j[L], j[R])]))[0]
     swapped = term(cloud, _obs([_hyp(j[H], j[R], j[L])]))[0]
     assert abs(good - swapped) < 1e-9 and good > -0.1
@@ -58,32 +56,3 @@ def test_hand_pair_scored_by_its_better_assignment():
     # one hand off by 0.3 m still costs (the label is dropped, not the position)
     off = term(cloud, _obs([_hyp(j[H], j[L] + [0.3, 0, 0], j[R])]))[0]
     assert off < good - 2.0
-
-
-def test_lone_hand_candidates_on_either_arm():
-    tr = Tracker(RIG, 25.0, TrackerConfig(particles=20, refine=False, floor=False))
-    x = _state()
-    tr.previous = x
-    j = MODEL.joints(x)[0]
-    cand = tr.candidates([_hyp(j[H], l_hand=j[R])])  # the right hand, labelled left
-    hands = MODEL.forward(cand).joints
-    assert np.min(np.linalg.norm(hands[:, R] - j[R], axis=1)) < 0.03  # solved on the right arm
-    assert np.min(np.linalg.norm(hands[:, L] - j[R], axis=1)) < 0.3  # and on the left, as labelled
-
-
-def test_first_frame_two_hands_offer_the_body_facing_the_cameras():
-    # One true hand (the right, hanging) and one false "hand" 0.4 m in front of it: the hand line runs
-    # front to back, so the yaws it gives (either labelling) are 90 degrees off the body's.
-    front, _ = facing_from_rig(RIG, np.zeros(3))
-    facing_yaw = float(np.arctan2(front[1], front[0]))
-    x = MODEL.default_state(position=(0.0, 0.0, None), yaw=facing_yaw)
-    j = MODEL.joints(x)[0]
-    false = j[R] + 0.4 * np.array([front[0], front[1], 0.0])
-    hyps = [_hyp(j[H], j[R], false), _hyp(j[H], false, j[R])]
-
-    with_prior = Tracker(RIG, 25.0, TrackerConfig(particles=20, refine=False, floor=False))
-    without = Tracker(RIG, 25.0, TrackerConfig(particles=20, refine=False, floor=False, facing_prior_frames=0))
-    c_with, c_without = with_prior.candidates(hyps), without.candidates(hyps)
-    assert len(c_with) > len(c_without)  # the facing yaw's bodies come on top of the hand line's
-    extra = [y for y in c_with[:, 3] if np.all(np.abs((c_without[:, 3] - y + np.pi) % (2 * np.pi) - np.pi) > 0.1)]
-    assert extra and min(abs((y - facing_yaw + np.pi) % (2 * np.pi) - np.pi) for y in extra) <= 1.0 + 1e-9

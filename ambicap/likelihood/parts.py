@@ -45,9 +45,10 @@ the independent renderer's pointing scene, with the silhouette-extremity
 hands on, every two-hand hypothesis of a frame carries the same exchanged
 labels, and the term then pays the particles for turning the body round
 (backwards in 92-100 % of the frames, ``docs/experiments.md`` "A lone hand
-must not turn the body round"). With ``either_label`` (the default) the
-hands are scored without their labels: a lone hand against the nearer model
-hand, a pair by the better of its two assignments,
+must not turn the body round"). With ``either_label`` (off by default:
+it costs where the labels are right, see below) the hands are scored
+without their labels: a lone hand against the nearer model hand, a pair by
+the better of its two assignments,
 
 .. math::
    \max\Big( \ell(k_l, b_l) + \ell(k_r, b_r),\;
@@ -59,7 +60,10 @@ so the blobs still say where hands are but no longer which side of the
 body faces them; front and back are left to the silhouettes and the facing
 terms. The labeller's labels stay in use where they are needed
 (continuity of its blob tracks, the refinement's targets, which already try
-both orders).
+both orders). Measured end to end with IK candidates on both labellings too
+(``docs/experiments.md``): pointing3 with the extremity hands 420 -> 170 mm on
+one seed and still backwards on the other, and worse where the cue's labels
+are right (dance 74 -> 108 mm, drink 58 -> 74 mm, seed 0): off by default.
 
 Per-frame data: ``observation.cues["parts"]``, a sequence of objects with
 ``head``, ``l_hand``, ``r_hand`` attributes ((3,) or None); without it the
@@ -98,7 +102,7 @@ class PartsTerm(LikelihoodTerm):
         sigma: float = 0.05,
         outlier: float = 0.05,
         max_hypotheses: int = 4,
-        either_label: bool = True,
+        either_label: bool = False,
     ):
         super().__init__(model)
         if sigma <= 0 or not 0 < outlier < 1:

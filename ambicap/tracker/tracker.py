@@ -407,47 +407,29 @@ class Tracker:
         prev_head = None
         if cfg.headless_from_previous and self.previous is not None:
             prev_head = self.model.joints(self.previous)[0][KEYPOINT_INDEX["head"]]
-        previous = self.previous
-        if previous is None and cfg.facing and self._age < cfg.facing_prior_frames:
-            # No estimate yet: besides the yaws two hands give, offer the body facing the cameras
-            # (the facing prior of ``step``), arms from the prior. Without it a first frame whose
-            # two "hands" are one true hand and one false one (a silhouette extremity, a skin-coloured
-            # trouser) gets only the hand-line yaws, and the wrong pairing turns the body round for good.
-            front, _ = facing_from_rig(self.rig, self.prior_mean[:3])
-            if front is not None:
-                previous = self.prior_mean.copy()
-                previous[3] = np.arctan2(front[1], front[0])
         for hyp in list(hypotheses)[: cfg.max_hypotheses]:
             head = hyp.head
             if head is None:
                 if prev_head is None or (hyp.l_hand is None and hyp.r_hand is None):
                     continue
                 head = prev_head
-            both = hyp.l_hand is not None and hyp.r_hand is not None
-            labellings = [(hyp.l_hand, hyp.r_hand)]
-            if hyp.l_hand is not None or hyp.r_hand is not None:
-                # A lone hand's label is a guess (nothing fixes left against right): solve it on
-                # either arm, the other arm kept from the previous estimate, so that the filter
-                # is not offered only bodies turned to reach it with the labelled arm.
-                labellings.append((hyp.r_hand, hyp.l_hand))
-            for l_hand, r_hand in labellings:
-                k = ik_candidates(
-                    self.model,
-                    head,
-                    l_hand,
-                    r_hand,
-                    previous=previous if both else self.previous,  # one or no hand: n_yaw yaws as before
-                    prior=self.prior_mean,
-                    n_swivel=cfg.n_swivel,
-                    rng=self._frame,
-                    mirror=cfg.mirror,
+            k = ik_candidates(
+                self.model,
+                head,
+                hyp.l_hand,
+                hyp.r_hand,
+                previous=self.previous,
+                prior=self.prior_mean,
+                n_swivel=cfg.n_swivel,
+                rng=self._frame,
+                mirror=cfg.mirror,
+            )
+            if cfg.floor:  # a low head: stooping and crouching bodies on the floor first (ambicap.ik.floor)
+                low = floor_candidates(
+                    self.model, head, hyp.l_hand, hyp.r_hand, k, self.previous, cfg.n_swivel, self._frame
                 )
-                if cfg.floor:  # a low head: stooping and crouching bodies on the floor first (ambicap.ik.floor)
-                    low = floor_candidates(
-                        self.model, head, l_hand, r_hand, k, self.previous, cfg.n_swivel, self._frame
-                    )
-                    k = np.concatenate([low, k])
-                out.append(k)
+                k = np.concatenate([low, k])
+            out.append(k)
         if not out:
             return np.zeros((0, self.model.n_dof))
         cand = np.concatenate(out)
