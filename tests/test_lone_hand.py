@@ -56,3 +56,14 @@ def test_hand_pair_scored_by_its_better_assignment():
     # one hand off by 0.3 m still costs (the label is dropped, not the position)
     off = term(cloud, _obs([_hyp(j[H], j[L] + [0.3, 0, 0], j[R])]))[0]
     assert off < good - 2.0
+
+
+def test_eval_accuracy_cue_set():
+    import pytest
+
+    from benchmarks.eval_accuracy import cue_config
+
+    cfg = cue_config({"extremities.enabled": True, "feedback": "all"})
+    assert cfg.extremities.enabled and cfg.feedback == "all"
+    with pytest.raises(SystemExit, match="no field 'extremities.nope'"):
+        cue_config({"extremities.nope": 1})
