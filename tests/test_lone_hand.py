@@ -1,0 +1,69 @@
+"""The parts term without the hands' labels (``PartsTerm(either_label=True)``): a lone hand, a pair."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from ambicap.body import KEYPOINT_INDEX, BodyModel
+from ambicap.likelihood import Cloud, Observation
+from ambicap.likelihood.parts import PartsTerm
+from tests.test_likelihood import RIG
+
+MODEL = BodyModel()
+L, R, H = KEYPOINT_INDEX["l_hand"], KEYPOINT_INDEX["r_hand"], KEYPOINT_INDEX["head"]
+
+
+def _hyp(head=None, l_hand=None, r_hand=None):
+    return SimpleNamespace(head=head, l_hand=l_hand, r_hand=r_hand, score=0.0)
+
+
+def _state(yaw=0.0):
+    x = MODEL.default_state(position=(0.0, 0.0, None), yaw=yaw)
+    i = MODEL.dof_index["r_shoulder_flex"]
+    x[i] = 1.2  # right arm raised forward: the two hands are far apart
+    return x
+
+
+def _obs(hyps):
+    sil = [np.zeros((c.height, c.width), np.float32) for c in RIG]
+    return Observation.from_silhouettes(RIG, sil, n_foreground=10, seed=0, cues={"parts": hyps})
+
+
+def test_lone_hand_scores_against_either_model_hand():
+    x = _state()
+    j = MODEL.joints(x)[0]
+    cloud = Cloud(MODEL, x[None])
+    wrong = _obs([_hyp(j[H], l_hand=j[R])])  # the body's right hand, labelled left
+    right = _obs([_hyp(j[H], r_hand=j[R])])
+    either = PartsTerm(MODEL, either_label=True)
+    labelled = PartsTerm(MODEL)  # the default: as labelled
+    assert abs(either(cloud, wrong)[0] - either(cloud, right)[0]) < 1e-9
+    assert either(cloud, wrong)[0] > -0.1
+    assert labelled(cloud, wrong)[0] < either(cloud, wrong)[0] - 2.0  # the labelled rule calls it an outlier
+
+
+def test_hand_pair_scored_by_its_better_assignment():
+    x = _state()
+    j = MODEL.joints(x)[0]
+    cloud = Cloud(MODEL, x[None])
+    term, labelled = PartsTerm(MODEL, either_label=True), PartsTerm(MODEL)
+    good = term(cloud, _obs([_hyp(j[H], j[L], j[R])]))[0]
+    swapped = term(cloud, _obs([_hyp(j[H], j[R], j[L])]))[0]
+    assert abs(good - swapped) < 1e-9 and good > -0.1
+    assert labelled(cloud, _obs([_hyp(j[H], j[R], j[L])]))[0] < good - 4.0
+    # one hand off by 0.3 m still costs (the label is dropped, not the position)
+    off = term(cloud, _obs([_hyp(j[H], j[L] + [0.3, 0, 0], j[R])]))[0]
+    assert off < good - 2.0
+
+
+def test_eval_accuracy_cue_set():
+    import pytest
+
+    from benchmarks.eval_accuracy import cue_config
+
+    cfg = cue_config({"extremities.enabled": True, "feedback": "all"})
+    assert cfg.extremities.enabled and cfg.feedback == "all"
+    with pytest.raises(SystemExit, match="no field 'extremities.nope'"):
+        cue_config({"extremities.nope": 1})
