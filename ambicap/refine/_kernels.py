@@ -4,7 +4,8 @@
 both image residuals of the module docstring of :mod:`ambicap.refine.local`
 in one pass (numba), with the same arithmetic as the plain numpy version it
 replaces (``Camera.project``, a bilinear read of the distance transform,
-the soft-L1 square root), up to the order of floating-point operations:
+the soft-L1 square root), up to the order of floating-point operations (no ``fastmath``: the same
+floating-point results whether numba compiles or loads its cache):
 
 * model in the silhouette: each of the M model points projected,
   :math:`d = \\mathrm{DT}(u, v)` read bilinearly (plus the distance of
@@ -263,7 +264,9 @@ def residuals_kernel(
     return left
 
 
-@nb.njit(cache=True, fastmath=True)
+# No ``fastmath`` on these two: they are called from other kernels, and a fastmath callee made the
+# results depend on numba's cache (tests/test_numba_determinism.py, docs/experiments.md "numba cache").
+@nb.njit(cache=True)
 def _nearest_capsule(su, sv, au, av, bu, bv, ra, rb, best):  # pragma: no cover - compiled
     """Distance (px, negative inside) from each sample (su, sv) to the nearest capsule a -> b, into ``best``.
 
@@ -275,7 +278,7 @@ def _nearest_capsule(su, sv, au, av, bu, bv, ra, rb, best):  # pragma: no cover 
     _capsule_min(su, sv, au, av, bu, bv, ra, rb, best)
 
 
-@nb.njit(cache=True, fastmath=True)
+@nb.njit(cache=True)
 def _capsule_min(su, sv, au, av, bu, bv, ra, rb, best):  # pragma: no cover - compiled
     """``best`` lowered to each sample's distance (px) to the capsules a -> b where that is nearer."""
     n = su.shape[0]
