@@ -36,11 +36,11 @@ def scene(tmp_path_factory):
     return generate_scene(walking_states(FRAMES), MODEL, 25.0, out / "s", cfg, progress=False)
 
 
-def run_track(scene, out, **options):
+def run_track(scene, out, seed: int = 0, **options):
     inp = open_inputs(scene=scene)
     # The subject's height is given: this compares the cues, not the size estimate (our renderer's domed
     # head makes a standing subject measure ~8 cm taller than its nominal height, docs/experiments.md).
-    config = TrackerConfig(particles=200, subject_height=MODEL.dimensions.height)
+    config = TrackerConfig(particles=200, subject_height=MODEL.dimensions.height, seed=seed)
     try:
         return track(inp, out, config, no_video=True, progress=False, **options)
     finally:
@@ -48,14 +48,21 @@ def run_track(scene, out, **options):
 
 
 def test_oracle_track_is_more_accurate_than_the_image_cues(scene, tmp_path):
-    run_track(scene, tmp_path / "cues")
-    summary = run_track(scene, tmp_path / "oracle", oracle=scene / "groundtruth", oracle_noise=0.02)
-    assert summary.n_estimated == FRAMES
-    cues = groundtruth_mpjpe(scene, tmp_path / "cues" / "joints.csv")
-    oracle = groundtruth_mpjpe(scene, tmp_path / "oracle" / "joints.csv")
-    assert oracle["frames"] == FRAMES
-    assert oracle["mpjpe_mean_mm"] < 120, oracle
-    assert oracle["mpjpe_mean_mm"] <= cues["mpjpe_mean_mm"] + 10, (oracle, cues)
+    # Over three seeds: on 10 frames a single seed's start decides too much (seed 0 alone gave the
+    # oracle 64-80 mm against the cues' 54, seeds 1-2 the other way round; docs/experiments.md).
+    cues, oracle = [], []
+    for seed in (0, 1, 2):
+        run_track(scene, tmp_path / f"cues{seed}", seed=seed)
+        summary = run_track(
+            scene, tmp_path / f"oracle{seed}", seed=seed, oracle=scene / "groundtruth", oracle_noise=0.02
+        )
+        assert summary.n_estimated == FRAMES
+        cues.append(groundtruth_mpjpe(scene, tmp_path / f"cues{seed}" / "joints.csv")["mpjpe_mean_mm"])
+        result = groundtruth_mpjpe(scene, tmp_path / f"oracle{seed}" / "joints.csv")
+        assert result["frames"] == FRAMES
+        oracle.append(result["mpjpe_mean_mm"])
+    assert np.mean(oracle) < 120, oracle
+    assert np.mean(oracle) <= np.mean(cues), (oracle, cues)
 
 
 def test_oracle_reads_by_name_and_resizes_with_nearest(scene, tmp_path):
