@@ -409,7 +409,7 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
         action=argparse.BooleanOptionalAction,
         default=None,
         help="after the local fit, search the torso's pitch and each limb from many starts, where "
-        "a part's cost says it needs it (ambicap/refine/limbs.py; on by default, about 4 ms a frame; "
+        "a part's cost says it needs it (ambicap/refine/limbs.py; on by default, about 6 ms a frame; "
         "--no-search turns it off)",
     )
     p.add_argument(

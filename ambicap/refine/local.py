@@ -140,9 +140,10 @@ class RefineConfig:
     #: jumped (a re-initialisation); the torso likewise on the whole cost, every ``torso_every``-th call.
     #: Both searches with ``t`` = 1.5 (docs/experiments.md, "Searching only what needs it"): oracle MPJPE
     #: 53.5 mm (12 runs; 65.5 without the searches, 47.4 searching every frame), image cues 165.8 mm
-    #: (175.8 without), refinement +3.7-4.6 ms a frame in bench_tracker (every frame: +14), the tracker
-    #: 25.7-31.2 fps: the default (better on both kinds of cue at the 25 fps the defaults must keep;
-    #: ``ambicap track --no-search`` turns both searches off).
+    #: (175.8 without); at the merged state 53.6 and 146.8 mm against 65.1 and 169.4 without. Cost:
+    #: refinement +3.7-4.6 ms a frame under load, +6 ms on a quiet machine (bench_tracker 17.4 against
+    #: 18-22 fps; every frame: +14). The default, accuracy first; ``ambicap track --no-search`` turns
+    #: both searches off (the real sequence's held-out IoU is about 0.015 higher without them).
     search_trigger: float = 1.5
     limb_every: int = 16
     torso_every: int = 16
