@@ -61,6 +61,7 @@ from ambicap.cues.background import clean_mask
 from ambicap.cues.preprocess import resize_to, to_bgr, working_size
 
 from ._common import mocap_scene, results_dir, set_smoke, write_json
+from .bench_cues import SCENES as CUE_SCENES
 from .eval_accuracy import INDEPENDENT_SCENES, OWN_SCENES, scene_dirs
 
 FRAMES = 60
@@ -68,18 +69,7 @@ LEARN_FRAMES = 25
 METHODS = ("ours", "mog2", "knn")
 #: scenes rendered here (SceneConfig overrides); "clean"/"distractors" as in benchmarks.bench_cues
 EXTRA_SCENES: dict[str, dict] = {
-    "clean": dict(n_cameras=2, noise_sigma=1.0, seed=1),
-    "distractors": dict(
-        n_cameras=2,
-        noise_sigma=4.0,
-        skin_distractors=True,
-        occluder="box",
-        bayer="BG",
-        lighting_drift=0.1,
-        color_drift=0.05,
-        drop_probability=0.05,
-        seed=2,
-    ),
+    **CUE_SCENES,
     "sleeves": dict(n_cameras=3, short_sleeves=True, skin_distractors=True, noise_sigma=3.0, seed=4),
     "distant": dict(n_cameras=2, camera_radius=6.0, fov_deg=50.0, noise_sigma=2.0, seed=5),
 }

@@ -312,19 +312,24 @@ def each_capsule_distances(cp: np.ndarray, a3: np.ndarray, b3: np.ndarray, r0, r
     """
     a3 = np.asarray(a3, dtype=np.float64).reshape(-1, 1, 3)
     b3 = np.asarray(b3, dtype=np.float64).reshape(-1, 1, 3)
+    args = _capsule_args(cp, a3, b3, r0, r1, samples)
+    out = np.empty((a3.shape[0], len(args[-1])))
+    each_capsule_kernel(*args, out)
+    return out
+
+
+def _capsule_args(cp, a3, b3, r0, r1, samples) -> tuple:
+    """The contiguous float64 arguments of :func:`capsule_kernel` (a3, b3, r0, r1, cp, su, sv)."""
     samples = np.ascontiguousarray(samples, dtype=np.float64).reshape(-1, 2)
-    out = np.empty((a3.shape[0], len(samples)))
-    each_capsule_kernel(
-        np.ascontiguousarray(a3),
-        np.ascontiguousarray(b3),
+    return (
+        np.ascontiguousarray(a3, dtype=np.float64),
+        np.ascontiguousarray(b3, dtype=np.float64),
         np.ascontiguousarray(r0, dtype=np.float64),
         np.ascontiguousarray(r1, dtype=np.float64),
         np.ascontiguousarray(cp, dtype=np.float64),
         np.ascontiguousarray(samples[:, 0]),
         np.ascontiguousarray(samples[:, 1]),
-        out,
     )
-    return out
 
 
 @nb.njit(cache=True)
@@ -341,18 +346,9 @@ def capsule_distances(cp: np.ndarray, a3: np.ndarray, b3: np.ndarray, r0, r1, sa
     given (a subset, for the per-part cost of :mod:`ambicap.refine.limbs`): cp : camera vector;
     a3, b3 : (K, S, 3) end centres (m); r0, r1 : (S,) capsule radii (m); samples : (Ns, 2) px.
     """
-    samples = np.ascontiguousarray(samples, dtype=np.float64).reshape(-1, 2)
-    out = np.empty((a3.shape[0], len(samples)))
-    capsule_kernel(
-        np.ascontiguousarray(a3, dtype=np.float64),
-        np.ascontiguousarray(b3, dtype=np.float64),
-        np.ascontiguousarray(r0, dtype=np.float64),
-        np.ascontiguousarray(r1, dtype=np.float64),
-        np.ascontiguousarray(cp, dtype=np.float64),
-        np.ascontiguousarray(samples[:, 0]),
-        np.ascontiguousarray(samples[:, 1]),
-        out,
-    )
+    args = _capsule_args(cp, a3, b3, r0, r1, samples)
+    out = np.empty((args[0].shape[0], len(args[-1])))
+    capsule_kernel(*args, out)
     return out
 
 
