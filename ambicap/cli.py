@@ -306,7 +306,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
 
 def _check_cues(mode: str) -> None:
     """The learned cue modes need MediaPipe: a one-line usage error naming the install command otherwise."""
-    if mode == "paper":
+    if mode in ("paper", "auto"):
         return
     from ambicap.cues.learned import require_learned
 
@@ -442,10 +442,11 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--cues",
-        choices=("paper", "learned", "both"),
-        default="paper",
-        help="image cues: paper (default: silhouettes and skin blobs, no trained network), learned (MediaPipe "
-        "Pose 2D keypoints and person mask; needs `make install-learned`), or both",
+        choices=("auto", "paper", "learned", "both"),
+        default="auto",
+        help="image cues: auto (default: both where MediaPipe is installed, else paper; `ambicap doctor` tells), "
+        "paper (the paper's silhouettes and skin blobs, no trained network), learned (MediaPipe Pose 2D keypoints "
+        "and person mask; needs the learned extra), or both",
     )
     p.add_argument("--realtime", action="store_true", help="drop frames to keep up with the input rate")
     p.add_argument("--no-video", action="store_true", help="skip the overlay videos")
@@ -483,6 +484,14 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _cmd_doctor(args: argparse.Namespace) -> int:
+    from ambicap.app.doctor import check_installation, report_lines
+
+    print(f"ambicap {__version__}")
+    print("\n".join(report_lines(check_installation())))
+    return 0
+
+
 # ----------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     from ambicap import TrackerConfig
@@ -517,7 +526,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         print("3/3  tracking the real four-camera sequence with cam01 + cam02 (Pose2Sim demo data)")
         videos = [real / "videos" / "cam01.mp4", real / "videos" / "cam02.mp4"]
         real_summary = track_files(
-            out / "track_real", cfg, inputs=dict(calib=real / "calibration" / "Calib.toml", videos=videos)
+            out / "track_real",
+            cfg,
+            inputs=dict(calib=real / "calibration" / "Calib.toml", videos=videos, frames=f"0:{args.real_frames}"),
         )
         print("\n".join("     " + line for line in real_summary.lines()))
 
@@ -548,6 +559,9 @@ def build_parser() -> argparse.ArgumentParser:
     # 30 fps: the benchmarks' rate, and the shipped walk (3.4 s) then covers the 100 frames without
     # being played back and forth (at 25 fps it gives 86 and the last 14 frames walk backwards).
     _add_scene_options(p, frames=100, fps=30.0)
+    p.add_argument(
+        "--real-frames", type=_count(1), default=100, metavar="N", help="frames of the real sequence (default 100)"
+    )
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("synth", help="render a synthetic multi-camera scene with ground truth")
@@ -563,6 +577,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_track_options(p)
     p.add_argument("--holdout", required=True, metavar="CAM", help="camera left out of tracking, used for the IoU")
     p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("doctor", help="which optional parts (learned cue, viewer, batch) are usable here, and why not")
+    p.set_defaults(func=_cmd_doctor)
 
     p = sub.add_parser("status", help="how a tracking run ended (or whether it still runs) and the frames it wrote")
     p.add_argument("run_dir", metavar="RUN_DIR", help="output folder of ambicap track (holds run.json)")

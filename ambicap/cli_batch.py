@@ -22,7 +22,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_batch(args: argparse.Namespace) -> int:
     from ambicap.app.batch import batch
-    from ambicap.cli_common import EXIT_NOT_COMPLETE, _check_out_dir, _tracker_config
+    from ambicap.cli_common import EXIT_NOT_COMPLETE, UsageError, _check_out_dir, _tracker_config
     from ambicap.io.sources import parse_frames
 
     _check_out_dir(Path(args.out))
@@ -31,6 +31,13 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         from ambicap.viz.rerun_view import require_rerun
 
         require_rerun()
+    if args.cues in ("learned", "both"):
+        from ambicap.cues.learned import require_learned
+
+        try:
+            require_learned()
+        except ImportError as exc:
+            raise UsageError(str(exc)) from None
     config = dict(model=args.model, filter=args.filter, particles=args.particles, seed=args.seed)
     _tracker_config(argparse.Namespace(**config, height=args.height))  # option errors before any job
     rows = batch(
@@ -40,7 +47,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         workers=args.workers,
         threads=args.threads,
         config=config | dict(subject_height=args.height),
-        options=dict(no_video=args.no_video),
+        options=dict(no_video=args.no_video, cues=args.cues),
         frames=args.frames,
         c3d=not args.no_c3d,
         rrd=args.rrd,
@@ -73,6 +80,12 @@ def add_view_batch_parsers(sub, count) -> None:
     p.add_argument("--particles", type=int, default=400, help="particles (default 400)")
     p.add_argument("--height", type=float, default=None, help="subject height in m (default: estimated from the cues)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--cues",
+        choices=("auto", "paper", "learned", "both"),
+        default="auto",
+        help="image cues of every job (default auto: both where MediaPipe is installed, else paper)",
+    )
     p.add_argument("--no-video", action="store_true", help="skip the overlay videos")
     p.add_argument("--no-c3d", action="store_true", help="skip ambicap.c3d")
     p.add_argument("--rrd", action="store_true", help="also write ambicap.rrd (extra 'viewer')")

@@ -10,7 +10,20 @@ import pytest
 from ambicap.cli import build_parser, main
 
 DATA = Path(__file__).parent / "data"
-SUBCOMMANDS = ("demo", "track", "evaluate", "status", "cues", "synth", "mocap", "calib", "calibrate", "view", "batch")
+SUBCOMMANDS = (
+    "demo",
+    "track",
+    "evaluate",
+    "status",
+    "cues",
+    "synth",
+    "mocap",
+    "calib",
+    "calibrate",
+    "view",
+    "batch",
+    "doctor",
+)
 
 
 def run(*args):
@@ -97,16 +110,23 @@ def test_synth_writes_a_scene_that_reads_back(tmp_path):
 
 
 def test_demo_writes_contact_sheet(tmp_path):
+    import json
+
     import cv2
 
-    r = run("demo", "--frames", "8", "--size", "320x240", "--out", str(tmp_path / "demo"))
+    r = run("demo", "--frames", "8", "--size", "320x240", "--real-frames", "6", "--out", str(tmp_path / "demo"))
     assert r.returncode == 0, r.stderr
     sheet = cv2.imread(str(tmp_path / "demo" / "contact_sheet.png"))
     assert sheet is not None and sheet.shape[0] > 200
     assert "contact sheet" in r.stdout
-    # The demo's scene: 30 fps and the renderer's default outfit, whatever the seed (see _cmd_demo).
-    import json
+    # the default cues (auto): the learned keypoints where MediaPipe is installed, and the output says so
+    from ambicap.cues.learned import learned_available
 
+    expected = "both" if learned_available() else "paper"
+    assert f"cues            {expected}" in r.stdout
+    run_json = json.loads((tmp_path / "demo" / "track_synthetic" / "run.json").read_text())
+    assert run_json["cues"] == expected
+    # The demo's scene: 30 fps and the renderer's default outfit, whatever the seed (see _cmd_demo).
     from ambicap.synth.appearance import Appearance
 
     meta = json.loads((tmp_path / "demo" / "scene" / "scene.json").read_text())

@@ -82,6 +82,7 @@ class RunSummary:
     """What a tracking run did (also written to run.json)."""
 
     out_dir: Path
+    cues: str = ""
     n_frames: int = 0
     n_estimated: int = 0
     n_unreliable: int = 0
@@ -101,7 +102,8 @@ class RunSummary:
         return {k: v / done for k, v in timer.ms.items()}
 
     def lines(self) -> list[str]:
-        out = [
+        out = [f"cues            {_CUE_WORDS.get(self.cues, self.cues)}"] if self.cues else []
+        out += [
             f"frames tracked  {self.n_estimated} of {self.n_frames} with an estimate"
             + (f", {self.n_dropped} dropped to keep up" if self.n_dropped else ""),
             f"speed           {self.fps:.1f} frames/s",
@@ -117,6 +119,14 @@ class RunSummary:
             out.append(f"held-out IoU    {self.holdout_iou:.3f} (median over frames)")
         out.append(f"results in      {self.out_dir}")
         return out
+
+
+_CUE_WORDS = {
+    "paper": "paper (silhouettes and skin blobs, no trained network)",
+    "learned": "learned (MediaPipe keypoints and person mask)",
+    "both": "both (MediaPipe keypoints with the paper's silhouettes and skin blobs)",
+    "oracle": "oracle (ground-truth silhouettes and head/hands)",
+}
 
 
 def _ranges(frames: list[int], limit: int = 12) -> str:
@@ -153,7 +163,7 @@ def track(
     smooth_cutoff: float = DEFAULT_CUTOFF_HZ,
     c3d: bool = True,
     marker_names: str = "ambicap",
-    cues: str | CueConfig = "paper",
+    cues: str | CueConfig = "auto",
     detector=None,
 ) -> RunSummary:
     """Track every frame of ``inp`` and write the results to ``out_dir``.
@@ -186,8 +196,9 @@ def track(
         on for files, off for live cameras (``inp.live``).
     smooth_cutoff : the low-pass cutoff, Hz (default 6, as Pose2Sim); at or above the Nyquist frequency of
         the input rate the outputs stay raw, with a warning.
-    cues : the cue mode, "paper" (default), "learned" or "both" (:mod:`ambicap.cues.learned`;
-        recorded in ``run.json``); "learned" and "both" need MediaPipe (``make install-learned``)
+    cues : the cue mode, "auto" (default: "both" where MediaPipe imports, else "paper", with an INFO
+        line saying which), "paper", "learned" or "both" (:mod:`ambicap.cues.learned`; the mode that
+        ran is recorded in ``run.json``); "learned" and "both" need MediaPipe (``make install-learned``)
         unless ``detector`` is given. A :class:`~ambicap.cues.CueConfig` sets every cue option
         (its ``fps`` and, when None, ``bayer`` are taken from the input).
     detector : the 2D keypoint detector of those modes (None: MediaPipe Pose).
@@ -202,7 +213,9 @@ def track(
         cue_config = dataclasses.replace(cues, bayer=cues.bayer or inp.bayer, fps=inp.fps)
     else:
         cue_config = CueConfig(bayer=inp.bayer, fps=inp.fps, cues=cues)  # ValueError naming a wrong mode
-    if cue_config.cues != "paper" and detector is None:
+    if oracle is not None and cue_config.cues == "auto":
+        cue_config = dataclasses.replace(cue_config, cues="paper")  # the oracle replaces the image cues
+    if cue_config.cues in ("learned", "both") and detector is None:
         learned_cues.require_learned()  # ImportError naming the install command, before any work
     smoother = ButterworthSmoother(cutoff_hz=smooth_cutoff)  # ValueError naming the cutoff if it is not positive
     if smooth is None:
@@ -285,7 +298,7 @@ def _track(
         detector=detector,
     )
 
-    summary = RunSummary(out)
+    summary = RunSummary(out, cues="oracle" if oracle is not None else pipeline.cue_config.cues)
     collectors: list[Collector] = [JointsCollector(), StatesCollector(), TrcCollector(marker_names), BvhCollector()]
     if c3d:
         collectors.append(C3dCollector(marker_names=marker_names))

@@ -96,8 +96,10 @@ class CueConfig:
         someone standing still); without a projection (first frame, lost track) or over an empty-frame
         background it protects the foreground near the subject as before (on the synthetic scenes,
         which have empty frames, the prior cost MPJPE: still limbs the estimate missed faded).
-    cues : "paper" (default: the paper's cues alone), "learned" (a 2D pose detector's keypoints and
-        person mask; no skin hypotheses) or "both" (:mod:`ambicap.cues.learned`).
+    cues : "auto" (default: "both" where MediaPipe imports, else "paper"; resolved by the
+        :class:`~ambicap.cues.CueExtractor`, whose ``config`` holds the mode that runs), "paper" (the
+        paper's cues alone), "learned" (a 2D pose detector's keypoints and person mask; no skin
+        hypotheses) or "both" (:mod:`ambicap.cues.learned`).
     learned_silhouette : with a detector, "mask", "fused" or "background" (None: "mask" for
         "learned", "fused" for "both"); ``mask_threshold`` thresholds the person mask.
     detector_threads : worker threads of the detectors (None: one per camera; 0: in the calling thread).
@@ -139,7 +141,7 @@ class CueConfig:
     shadow_top: float | None = None
     absorb_far_m: float | None = None
     body_prior: bool = True
-    cues: str = "paper"
+    cues: str = "auto"
     learned_silhouette: str | None = None
     detector_threads: int | None = None
     mask_threshold: float = 0.5

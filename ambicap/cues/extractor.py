@@ -25,6 +25,7 @@ any rig.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass
 
@@ -41,7 +42,7 @@ from .config import CueConfig, FrameCues
 from .extremities import drop_covered, silhouette_extremities
 from .facing import MotionFacing, SideVote, combine_facings, face_scores, facing_from_faces
 from .labelling import BlobTracker, Hypothesis, label_blobs
-from .learned import DetectorSet, default_silhouette, fuse_silhouette
+from .learned import DetectorSet, default_silhouette, fuse_silhouette, resolve_cues
 from .plausibility import off_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
 from .segmentation import (
@@ -99,7 +100,7 @@ class CueExtractor:
         supported frame format and size; cameras without one learn from the sequence.
     footage_sizes : optional per camera (w, h) of the delivered frames, when known in advance
         (otherwise taken from the first frame of each camera).
-    detector : with ``config.cues`` "learned" or "both", the 2D keypoint detector
+    detector : with ``config.cues`` "learned" or "both" (or "auto" resolved to "both"), the 2D keypoint detector
         (:class:`~ambicap.cues.keypoints2d.KeypointDetector`, one for all cameras or a list per camera);
         None builds MediaPipe Pose (ImportError naming ``make install-learned`` when it is missing).
 
@@ -113,9 +114,13 @@ class CueExtractor:
     ):
         if not isinstance(rig, CameraRig):
             raise TypeError(f"CueExtractor needs a CameraRig, got {type(rig).__name__}")
-        self.config = config or CueConfig()
+        cfg = config or CueConfig()
+        if cfg.cues == "auto":
+            mode, why = resolve_cues(cfg.cues, detector)
+            log.info("cues: %s (%s)", mode, why)
+            cfg = dataclasses.replace(cfg, cues=mode)
+        self.config = cfg
         self.calib_rig = rig
-        cfg = self.config
         sm = cfg.skin_model
         self.skin_model = sm.copy() if isinstance(sm, SkinModel) else SkinModel.load(sm)
         self.tracker = BlobTracker(cfg.label.max_misses)

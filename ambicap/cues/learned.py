@@ -2,7 +2,10 @@
 
 ``CueConfig.cues``:
 
-* ``"paper"`` (default): the paper's cues alone (background-subtraction
+* ``"auto"`` (default): ``"both"`` where MediaPipe imports, else ``"paper"``
+  (:func:`resolve_cues`; the front end resolves it once, logs which, and
+  records the resolved mode);
+* ``"paper"``: the paper's cues alone (background-subtraction
   silhouettes, skin blobs triangulated to head/hands; no trained network);
 * ``"learned"``: a 2D pose detector (:class:`~ambicap.cues.keypoints2d.KeypointDetector`,
   by default MediaPipe Pose, :mod:`ambicap.cues.mediapipe_pose`, the optional
@@ -33,9 +36,10 @@ from concurrent.futures import Future, ThreadPoolExecutor
 import numpy as np
 
 from .keypoints2d import KeypointDetector, Keypoints2D
-from .mediapipe_pose import import_mediapipe, mediapipe_available
+from .mediapipe_pose import INSTALL_HINT, import_mediapipe, mediapipe_available
 
 __all__ = [
+    "CUE_CHOICES",
     "CUE_MODES",
     "LEARNED_SILHOUETTES",
     "DetectorSet",
@@ -44,9 +48,12 @@ __all__ = [
     "fuse_silhouette",
     "learned_available",
     "require_learned",
+    "resolve_cues",
 ]
 
 CUE_MODES = ("paper", "learned", "both")
+#: what a user may ask for: a mode, or "auto"
+CUE_CHOICES = ("auto", *CUE_MODES)
 LEARNED_SILHOUETTES = ("mask", "fused", "background")
 #: what ``learned_silhouette=None`` means in each mode
 _DEFAULT_SILHOUETTE = {"paper": "background", "learned": "mask", "both": "fused"}
@@ -54,12 +61,29 @@ _DEFAULT_SILHOUETTE = {"paper": "background", "learned": "mask", "both": "fused"
 
 def check_cue_mode(cues: str, learned_silhouette: str | None) -> None:
     """ValueError (one line) for an unknown cue mode or silhouette source."""
-    if cues not in CUE_MODES:
-        raise ValueError(f"cues must be one of {', '.join(CUE_MODES)}, not {cues!r}")
+    if cues not in CUE_CHOICES:
+        raise ValueError(f"cues must be one of {', '.join(CUE_CHOICES)}, not {cues!r}")
     if learned_silhouette is not None and learned_silhouette not in LEARNED_SILHOUETTES:
         raise ValueError(
             f"learned_silhouette must be one of {', '.join(LEARNED_SILHOUETTES)} or None, not {learned_silhouette!r}"
         )
+
+
+def resolve_cues(cues: str, detector=None) -> tuple[str, str]:
+    """The cue mode that runs for ``cues`` and why: ``(mode, reason)``.
+
+    ``"auto"`` is ``"both"`` when a ``detector`` is given or MediaPipe imports, else ``"paper"``
+    (the reason then names the command that installs the learned cue); any other mode is itself.
+    """
+    if cues != "auto":
+        return cues, "asked for"
+    if detector is not None:
+        return "both", "a keypoint detector was given"
+    try:
+        import_mediapipe()
+    except ImportError:
+        return "paper", f"MediaPipe is not installed; for the learned keypoints: {INSTALL_HINT}"
+    return "both", "MediaPipe is installed"
 
 
 def default_silhouette(cues: str, learned_silhouette: str | None) -> str:

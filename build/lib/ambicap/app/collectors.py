@@ -1,0 +1,355 @@
+"""Output writers of a tracking run as pluggable collectors.
+
+:func:`ambicap.app.track` runs a :class:`~ambicap.Pipeline` over the
+frames of an input and hands every frame to a list of collectors, after the
+collectors of N. Chopin's ``particles`` library: a user adds an output by
+passing one more object, without touching the loop. A collector has three
+methods (:class:`Collector`):
+
+* ``open(context)`` once before the first frame, with the :class:`RunContext`
+  (output folder, inputs, pipeline, the run's live summary);
+* ``write(frame)`` per input frame, with a :class:`FrameRecord` (index, time,
+  images, the pipeline's step or None for a dropped frame);
+* ``close(summary)`` once at the end, also after a failure or an interruption,
+  with the run's :class:`~ambicap.app.RunSummary`; a collector may add
+  its figures to it (the held-out-camera IoU does).
+
+The writers of ``ambicap track`` are wrapped here: joints, states, TRC, BVH,
+overlay videos, the trajectories plot and ``run.json``
+(:mod:`ambicap.io.outputs`, :mod:`ambicap.viz.overlay`). The held-out-camera IoU is in
+:mod:`ambicap.app.holdout`.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from ambicap import __version__
+from ambicap.cameras import CameraRig
+from ambicap.io import BvhWriter, JointsWriter, RunLog, StatesWriter, TrcWriter
+from ambicap.io.pose2sim import marker_set
+from ambicap.timing import StageTimer
+from ambicap.tracker import TrackStep
+from ambicap.viz import OverlayWriter, plot_trajectories
+
+if TYPE_CHECKING:
+    from ambicap.io import MultiCameraInput
+    from ambicap.pipeline import Pipeline
+
+    from .track import RunSummary
+
+log = logging.getLogger("ambicap")
+
+
+@dataclass
+class RunContext:
+    """What a collector may need to know about the run, given to :meth:`Collector.open`.
+
+    out_dir : the output folder (exists).
+    inputs : the opened input.
+    pipeline : the pipeline tracking it (``model``, ``cameras``, ``config``, ``fps``).
+    name : base name of the TRC and BVH files.
+    holdout : the camera left out of tracking, or None.
+    background_samples : camera -> frames of the clip the backgrounds were learned from, or None.
+    no_video, realtime : the run's options.
+    summary : the run's :class:`~ambicap.app.RunSummary`, updated as the run goes.
+    timer : per-stage milliseconds accumulated over the run (:class:`~ambicap.timing.StageTimer`).
+    """
+
+    out_dir: Path
+    inputs: MultiCameraInput
+    pipeline: Pipeline
+    name: str
+    holdout: str | None
+    background_samples: dict | None
+    no_video: bool
+    realtime: bool
+    summary: RunSummary
+    timer: StageTimer
+
+    @property
+    def fps(self) -> float:
+        return self.inputs.fps
+
+
+@dataclass
+class FrameRecord:
+    """One input frame as the collectors see it.
+
+    index : frame number of the input.
+    t : time, s.
+    images : camera name -> image as delivered (None: no usable frame), all cameras of the input.
+    step : the pipeline's :class:`~ambicap.tracker.TrackStep` (with its ``cues``), or None
+        for a frame dropped to keep up.
+    cameras_ok : tracked cameras that delivered a usable image.
+    """
+
+    index: int
+    t: float
+    images: dict
+    step: TrackStep | None
+    cameras_ok: int
+
+    @property
+    def estimated(self) -> bool:
+        """The frame has a body estimate."""
+        return self.step is not None and self.step.state is not None
+
+    @property
+    def joints(self) -> np.ndarray | None:
+        """(17, 3) keypoints (world, m), or None without estimate."""
+        return self.step.joints if self.estimated else None
+
+    @property
+    def state(self) -> np.ndarray | None:
+        """(D,) state, or None without estimate."""
+        return self.step.state if self.estimated else None
+
+
+class Collector(Protocol):
+    """A run's output writer: see the module docstring."""
+
+    def open(self, context: RunContext) -> None: ...
+
+    def write(self, frame: FrameRecord) -> None: ...
+
+    def close(self, summary: RunSummary) -> None: ...
+
+
+class JointsCollector:
+    """``joints.csv``: keypoints, confidence, usable cameras per frame (:class:`~ambicap.io.outputs.JointsWriter`)."""
+
+    def __init__(self, filename: str = "joints.csv"):
+        self.filename = filename
+        self._w: Any = None
+
+    def open(self, context: RunContext) -> None:
+        self._w = JointsWriter(context.out_dir / self.filename)
+
+    def write(self, frame: FrameRecord) -> None:
+        conf = frame.step.confidence if frame.estimated else None
+        self._w.write(frame.index, frame.t, frame.joints, conf, frame.cameras_ok)
+
+    def close(self, summary: RunSummary) -> None:
+        if self._w is not None:
+            self._w.close()
+
+
+class StatesCollector:
+    """``states.csv``: the DOF vector per frame (:class:`~ambicap.io.outputs.StatesWriter`)."""
+
+    def __init__(self, filename: str = "states.csv"):
+        self.filename = filename
+        self._w: Any = None
+
+    def open(self, context: RunContext) -> None:
+        self._w = StatesWriter(context.out_dir / self.filename, context.pipeline.model.dof_names)
+
+    def write(self, frame: FrameRecord) -> None:
+        self._w.write(frame.index, frame.t, frame.state)
+
+    def close(self, summary: RunSummary) -> None:
+        if self._w is not None:
+            self._w.close()
+
+
+class TrcCollector:
+    """``<name>.trc``: OpenSim/Pose2Sim markers (:class:`~ambicap.io.outputs.TrcWriter`).
+
+    ``marker_names``: "ambicap" (the 17 keypoints) or "pose2sim" (the 15 with a Pose2Sim name,
+    :func:`ambicap.io.pose2sim.marker_set`).
+    """
+
+    def __init__(self, marker_names: str = "ambicap") -> None:
+        self._w: Any = None
+        self._index, self._names = marker_set(marker_names)
+
+    def open(self, context: RunContext) -> None:
+        self._w = TrcWriter(context.out_dir / f"{context.name}.trc", context.fps, marker_names=self._names)
+
+    def write(self, frame: FrameRecord) -> None:
+        joints = None if frame.joints is None else np.asarray(frame.joints)[list(self._index)]
+        self._w.write(frame.index, frame.t, joints)
+
+    def close(self, summary: RunSummary) -> None:
+        if self._w is not None:
+            self._w.close()
+
+
+class BvhCollector:
+    """``<name>.bvh``: animation of the body model (:class:`~ambicap.io.outputs.BvhWriter`).
+
+    The hierarchy holds the model's segment lengths. When the pipeline resizes its model during
+    the run (the live body-size estimate of the first second), the file is started again with the
+    new hierarchy and the rows written so far: the rows are DOF vectors, valid for either size.
+    """
+
+    def __init__(self) -> None:
+        self._w: Any = None
+        self._ctx: RunContext | None = None
+        self._dimensions: Any = None
+        self._rows: list[np.ndarray | None] | None = []
+
+    def _start(self) -> None:
+        assert self._ctx is not None
+        model = self._ctx.pipeline.model
+        self._dimensions = model.dimensions
+        self._w = BvhWriter(self._ctx.out_dir / f"{self._ctx.name}.bvh", model, self._ctx.fps)
+
+    def open(self, context: RunContext) -> None:
+        self._ctx = context
+        self._start()
+
+    def write(self, frame: FrameRecord) -> None:
+        assert self._ctx is not None
+        if self._ctx.pipeline.model.dimensions != self._dimensions and self._rows is not None:
+            self._w.close()
+            self._start()
+            for row in self._rows:
+                self._w.write(row)
+        if self._rows is not None:
+            self._rows.append(frame.state)
+            if not self._ctx.pipeline.size_pending:
+                self._rows = None  # the size is final: no restart can come
+        self._w.write(frame.state)
+
+    def close(self, summary: RunSummary) -> None:
+        if self._w is not None:
+            self._w.close()
+
+
+class OverlayCollector:
+    """``overlay/<camera>.mp4``: each view with the estimate drawn over it (:class:`~ambicap.viz.OverlayWriter`).
+
+    ``max_side``: the videos are scaled down to about this many pixels on the long side
+    (full-HD videos cost more to encode than the tracking itself).
+    """
+
+    def __init__(self, max_side: float = 640.0):
+        self.max_side = max_side
+        self._w: Any = None
+
+    def open(self, context: RunContext) -> None:
+        inp = context.inputs
+        rig = CameraRig([inp.rig[n] for n in inp.camera_names])
+        scale = min(1.0, self.max_side / max(max(c.size) for c in rig))
+        self._w = OverlayWriter(context.out_dir, rig, context.fps, scale=scale, bayer=inp.bayer)
+
+    def write(self, frame: FrameRecord) -> None:
+        est = frame.estimated
+        unreliable = est and frame.step.unreliable
+        label = ("" if est else "no estimate") + (" unreliable" if unreliable else "")
+        self._w.write(frame.index, frame.images, skeleton=frame.joints, label=label)
+
+    def close(self, summary: RunSummary) -> None:
+        if self._w is not None:
+            self._w.close()
+
+
+class TrajectoryPlot:
+    """``trajectories.png`` at the end: the skeleton at a few instants and the head/hands paths.
+
+    ``smoothing``: the run's :class:`~ambicap.app.smoothing.SmoothingCollector`, or None; when it has
+    smoothed the outputs, the plot draws the smoothed joints (the figure shows what the files hold).
+    """
+
+    def __init__(self, filename: str = "trajectories.png", smoothing=None):
+        self.filename = filename
+        self.smoothing = smoothing
+        self._joints: list[np.ndarray] = []
+        self._times: list[float] = []
+        self._path: Path | None = None
+
+    def open(self, context: RunContext) -> None:
+        self._path = context.out_dir / self.filename
+
+    def write(self, frame: FrameRecord) -> None:
+        if frame.estimated:
+            self._joints.append(frame.joints)
+            self._times.append(frame.t)
+
+    def close(self, summary: RunSummary) -> None:
+        if self.smoothing is not None and self.smoothing.joints is not None:
+            pairs = [(j, t) for j, t in zip(self.smoothing.joints, self.smoothing.times) if j is not None]
+            self._joints, self._times = [j for j, _ in pairs], [t for _, t in pairs]
+        if not self._joints or self._path is None:
+            return
+        try:
+            plot_trajectories(np.array(self._joints), np.array(self._times), self._path)
+        except Exception as exc:  # a plot must never cost the results
+            log.warning("could not draw %s: %s", self._path.name, exc)
+
+
+class RunLogCollector:
+    """``run.json``: inputs, parameters, version, per-stage timings, counts; rewritten as the run goes.
+
+    Written last for every frame, so that ``frames_written`` counts the frames every other
+    collector has; closed last, so that it records what they added to the summary.
+    """
+
+    def __init__(self, filename: str = "run.json"):
+        self.filename = filename
+        self._log: Any = None
+        self._ctx: RunContext | None = None
+
+    def open(self, context: RunContext) -> None:
+        self._ctx = context
+        self._log = RunLog(
+            context.out_dir / self.filename,
+            software=f"ambicap {__version__}",
+            inputs=context.inputs.sources,
+            cameras=context.pipeline.cameras,
+            holdout=context.holdout,
+            parameters=context.pipeline.config.as_dict(),
+            cues=context.pipeline.cue_config.cues,
+            no_video=context.no_video,
+            realtime=context.realtime,
+            model=self._model(),
+            smoothing=context.summary.smoothing,
+        )
+
+    def _model(self) -> dict:
+        assert self._ctx is not None
+        model = self._ctx.pipeline.model
+        return {
+            "kind": model.kind,
+            "dof_names": list(model.dof_names),
+            "dimensions": model.dimensions.as_dict(),
+            "size": dict(self._ctx.pipeline.size_info),
+        }
+
+    def write(self, frame: FrameRecord) -> None:
+        assert self._ctx is not None
+        s = self._ctx.summary
+        self._log.update(frames=s.n_frames, estimated=s.n_estimated, stage_ms=s.per_frame_ms(self._ctx.timer))
+        if self._log.data.get("model", {}).get("size") != self._ctx.pipeline.size_info:
+            self._log.update(model=self._model())  # the live size estimate has resized the model
+        self._log.frame_done()
+
+    def close(self, summary: RunSummary) -> None:
+        if self._log is None:
+            return
+        try:
+            input_stats = self._ctx.inputs.summary() if self._ctx else None
+        except Exception as exc:  # a figure of the end must not keep run.json at "running"
+            input_stats = None
+            summary.warnings.append(f"input statistics unavailable: {type(exc).__name__}: {exc}")
+        self._log.update(
+            frames=summary.n_frames,
+            estimated=summary.n_estimated,
+            unreliable=summary.unreliable_frames,
+            dropped=summary.n_dropped,
+            fps=summary.fps,
+            stage_ms=summary.stage_ms,
+            holdout_iou=summary.holdout_iou,
+            input_stats=input_stats,
+            warnings=list(summary.warnings),
+            smoothing=summary.smoothing,
+            model=self._model() if self._ctx else self._log.data.get("model"),
+        )
+        self._log.close(summary.status, summary.message)

@@ -1,0 +1,156 @@
+"""Offline smoothing of a finished file run: the outputs rewritten from the smoothed states.
+
+The writers of :mod:`ambicap.app.collectors` stream the raw per-frame rows, so
+a killed run keeps every complete row. :class:`SmoothingCollector` keeps the
+same rows in memory (frame, time, state, confidence, usable cameras, whether
+the filter re-initialised there); when the run ends *complete*, it smooths the
+state trajectory (:class:`~ambicap.filters.smoothing.ButterworthSmoother`:
+zero-phase Butterworth, circular yaw unwrapped, each run of estimated frames
+on its own, a re-initialisation starting a new run) and rewrites
+``joints.csv``, ``states.csv``, ``<name>.trc`` and ``<name>.bvh`` from the
+smoothed states, the joints by the model's forward kinematics (so the four
+files agree). Each file is written under its own name in a temporary folder
+inside the output folder, then moved over the raw one with ``os.replace``
+(atomic on one file system): a reader, or a run killed during the rewrite,
+sees either the raw file or the smoothed one, never half of either.
+
+A run that ends otherwise (interrupted, terminated, failed) keeps its raw
+rows. The confidence and ``cameras_ok`` columns are those of the raw
+estimate. ``run.json`` records ``smoothing: {"method": "butterworth",
+"order", "cutoff_hz", "applied"}`` (through ``RunSummary.smoothing``).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ambicap.filters.smoothing import JUMP_M, ButterworthSmoother, jump_breaks, smooth_states
+from ambicap.io import BvhWriter, JointsWriter, StatesWriter, TrcWriter
+from ambicap.io.c3d_writer import C3dWriter
+from ambicap.io.pose2sim import marker_set
+
+if TYPE_CHECKING:
+    from .collectors import FrameRecord, RunContext
+    from .track import RunSummary
+
+log = logging.getLogger("ambicap")
+
+__all__ = ["SmoothingCollector", "rewrite_outputs"]
+
+_TMP = ".smoothing.tmp"
+
+
+def rewrite_outputs(
+    out_dir: Path,
+    name: str,
+    model,
+    fps: float,
+    rows: list[tuple[int, float, np.ndarray | None, float | None, int | None]],
+    marker_names: str = "ambicap",
+) -> list[np.ndarray | None]:
+    """Write joints.csv, states.csv, ``name``.trc and ``name``.bvh of ``rows`` and replace the files in ``out_dir``.
+
+    ``name``.c3d is rewritten too when the run wrote one. ``marker_names``: the naming of the TRC and
+    C3D markers, as the run wrote them (:func:`ambicap.io.pose2sim.marker_set`).
+
+    rows : per input frame ``(frame, time_s, state (D,) or None, confidence or None, cameras_ok or None)``;
+        the joints are ``model.joints(state)``.
+
+    Returns the per-frame joints written, ``(17, 3)`` m, or None for frames without a state.
+    """
+    tmp = out_dir / _TMP
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    files = ["joints.csv", "states.csv", f"{name}.trc", f"{name}.bvh"]
+    c3d = (out_dir / f"{name}.c3d").exists()
+    index, markers = marker_set(marker_names)
+    index = list(index)
+    try:
+        states = [r[2] for r in rows]
+        est = [i for i, s in enumerate(states) if s is not None]
+        joints: list[np.ndarray | None] = [None] * len(rows)
+        if est:
+            all_joints = model.joints(np.array([states[i] for i in est]))
+            for k, i in enumerate(est):
+                joints[i] = all_joints[k]
+        jw, sw = JointsWriter(tmp / files[0]), StatesWriter(tmp / files[1], model.dof_names)
+        tw, bw = TrcWriter(tmp / files[2], fps, marker_names=markers), BvhWriter(tmp / files[3], model, fps)
+        with jw, sw, tw, bw:
+            for (frame, t, state, conf, cams), j in zip(rows, joints):
+                jw.write(frame, t, j, conf, cams)
+                sw.write(frame, t, state)
+                tw.write(frame, t, None if j is None else j[index])
+                bw.write(state)
+        if c3d:
+            with C3dWriter(tmp / f"{name}.c3d", fps, marker_names=markers, interval_s=None) as cw:
+                for (frame, t, _, _, _), j in zip(rows, joints):
+                    cw.write(frame, t, None if j is None else j[index])
+            files.append(f"{name}.c3d")
+        for f in files:
+            os.replace(tmp / f, out_dir / f)
+        return joints
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+class SmoothingCollector:
+    """Keeps the rows of the run; at the end of a complete run, smooths the states and rewrites the outputs.
+
+    smoother : the :class:`~ambicap.filters.smoothing.ButterworthSmoother` (order, cutoff).
+    jump_m : a re-initialisation whose keypoints moved more than this on average (m) starts a new
+        smoothing run (0: every re-initialisation, ``inf``: none; :func:`~ambicap.filters.smoothing.jump_breaks`).
+    marker_names : the naming of the TRC and C3D markers the run writes (:func:`ambicap.io.pose2sim.marker_set`).
+
+    Place it after the joints, states, TRC and BVH collectors (they close first).
+    """
+
+    def __init__(
+        self, smoother: ButterworthSmoother | None = None, jump_m: float = JUMP_M, marker_names: str = "ambicap"
+    ):
+        self.smoother = smoother or ButterworthSmoother()
+        self.jump_m = float(jump_m)
+        self.marker_names = marker_names
+        marker_set(marker_names)  # an unknown naming fails here, not after the run
+        self._ctx: RunContext | None = None
+        self._rows: list[tuple[int, float, np.ndarray | None, float | None, int | None]] = []
+        self._reinit: list[bool] = []
+        self._joints: list[np.ndarray] = []
+        #: after a smoothed close: per input frame the smoothed (17, 3) joints (None without estimate), and times
+        self.joints: list[np.ndarray | None] | None = None
+        self.times: list[float] = []
+
+    def open(self, context: RunContext) -> None:
+        self._ctx = context
+        context.summary.smoothing = self.smoother.describe(applied=False)
+
+    def write(self, frame: FrameRecord) -> None:
+        state = frame.state
+        conf = frame.step.confidence if frame.estimated else None
+        state = None if state is None else np.array(state, float)
+        self._rows.append((frame.index, frame.t, state, conf, frame.cameras_ok))
+        self._reinit.append(bool(frame.estimated and frame.step.reinitialised))
+        self._joints.append(np.full((17, 3), np.nan) if frame.joints is None else np.asarray(frame.joints, float))
+
+    def close(self, summary: RunSummary) -> None:
+        if self._ctx is None or summary.status != "complete" or not self._rows:
+            return
+        ctx = self._ctx
+        model = ctx.pipeline.model
+        smoothed = smooth_states(
+            [r[2] for r in self._rows],
+            ctx.fps,
+            self.smoother,
+            circular=model.is_circular,
+            breaks=jump_breaks(np.array(self._joints), np.array(self._reinit), self.jump_m),
+            clip=model.clip,
+        )
+        rows = [(f, t, s, c, n) for (f, t, _, c, n), s in zip(self._rows, smoothed)]
+        self.joints = rewrite_outputs(ctx.out_dir, ctx.name, model, ctx.fps, rows, self.marker_names)
+        self.times = [r[1] for r in rows]
+        summary.smoothing = self.smoother.describe(applied=True)

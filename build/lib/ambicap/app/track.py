@@ -1,0 +1,519 @@
+"""``ambicap track``: inputs -> :class:`~ambicap.Pipeline` -> collectors, written as the run goes.
+
+One pass over the synchronised frames of a :class:`~ambicap.io.MultiCameraInput`:
+
+1. background: the input's empty frames when there are some, else learned
+   from ``background_frames`` frames spread over the clip (a second,
+   skipping read of the files, :func:`ambicap.pipeline.background_samples_of`;
+   live cameras bootstrap from their first frames);
+2. per frame, the pipeline's step (cues, IK, likelihood, filter, feedback);
+3. every frame handed to the collectors (:mod:`ambicap.app.collectors`):
+   ``joints.csv``, ``states.csv``, TRC, BVH rows flushed per frame, overlay
+   videos (unless ``no_video``), ``run.json`` rewritten every 25 frames and at
+   the end, ``trajectories.png`` at the end, and those given in ``collect``.
+
+With ``oracle`` (a folder such as a scene's ``groundtruth/``) the image cues are
+replaced by the silhouettes and head/hand positions read from it
+(:class:`ambicap.cues.oracle.OracleCues`, ``oracle_noise`` m of Gaussian noise
+seeded from the tracker's seed), to measure the estimator apart from the cues.
+
+Before any work, the particle count is checked against the memory available
+(:mod:`ambicap.app.limits`). A frame counts (``RunSummary.n_frames``,
+``frames_written`` of ``run.json``) once every collector has written it;
+Ctrl-C and SIGTERM wait for that and end the run with status
+``interrupted`` / ``terminated``, every file closed (:mod:`ambicap.app.signals`).
+A collector that fails to close (an end-of-run extra such as the plot) is a
+warning in the summary and in ``run.json``, never a lost result.
+
+With ``holdout`` a camera is left out of tracking and used to measure the
+result (:class:`ambicap.app.HoldoutIoU`, ``holdout.csv``). ``realtime`` drops
+frames whenever processing falls behind the input's frame rate (their rows
+stay empty). Per-stage milliseconds (:class:`~ambicap.timing.StageTimer`) are
+means over the processed frames.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import logging
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from ambicap.cues import CueConfig
+from ambicap.cues import learned as learned_cues
+from ambicap.filters.smoothing import ButterworthSmoother, check_cutoff
+from ambicap.io import InputError, MultiCameraInput
+from ambicap.io.c3d_writer import C3dCollector
+from ambicap.pipeline import Pipeline, background_samples_of, extractor_for_inputs
+from ambicap.timing import StageTimer
+from ambicap.tracker import TrackerConfig
+
+from .collectors import (
+    BvhCollector,
+    Collector,
+    FrameRecord,
+    JointsCollector,
+    OverlayCollector,
+    RunContext,
+    RunLogCollector,
+    StatesCollector,
+    TrajectoryPlot,
+    TrcCollector,
+)
+from .limits import check_particle_memory
+from .signals import RunTerminated, StopSignals, stop_signals
+from .smoothing import SmoothingCollector
+
+log = logging.getLogger("ambicap")
+
+#: default cutoff of the end-of-run smoother, Hz (Pose2Sim's)
+DEFAULT_CUTOFF_HZ = 6.0
+
+
+@dataclass
+class RunSummary:
+    """What a tracking run did (also written to run.json)."""
+
+    out_dir: Path
+    cues: str = ""
+    n_frames: int = 0
+    n_estimated: int = 0
+    n_unreliable: int = 0
+    unreliable_frames: list = field(default_factory=list)
+    n_dropped: int = 0
+    fps: float = 0.0
+    stage_ms: dict = field(default_factory=dict)
+    holdout_iou: float | None = None
+    smoothing: dict | None = None
+    status: str = "running"
+    message: str | None = None
+    warnings: list = field(default_factory=list)
+
+    def per_frame_ms(self, timer: StageTimer) -> dict[str, float]:
+        """Mean milliseconds per processed frame of each stage of ``timer``."""
+        done = max(1, self.n_frames - self.n_dropped)
+        return {k: v / done for k, v in timer.ms.items()}
+
+    def lines(self) -> list[str]:
+        out = [f"cues            {_CUE_WORDS.get(self.cues, self.cues)}"] if self.cues else []
+        out += [
+            f"frames tracked  {self.n_estimated} of {self.n_frames} with an estimate"
+            + (f", {self.n_dropped} dropped to keep up" if self.n_dropped else ""),
+            f"speed           {self.fps:.1f} frames/s",
+            "per stage       " + ", ".join(f"{k} {v:.1f} ms" for k, v in self.stage_ms.items()),
+            f"unreliable      {self.n_unreliable} frame(s)"
+            + (f": {_ranges(self.unreliable_frames)}" if self.unreliable_frames else ""),
+        ]
+        if self.smoothing is not None and self.smoothing.get("method") != "none":
+            sm = self.smoothing
+            done = "applied" if sm.get("applied") else "not applied"
+            out.append(f"smoothing       Butterworth order {sm['order']}, {sm['cutoff_hz']:g} Hz, {done}")
+        if self.holdout_iou is not None:
+            out.append(f"held-out IoU    {self.holdout_iou:.3f} (median over frames)")
+        out.append(f"results in      {self.out_dir}")
+        return out
+
+
+_CUE_WORDS = {
+    "paper": "paper (silhouettes and skin blobs, no trained network)",
+    "learned": "learned (MediaPipe keypoints and person mask)",
+    "both": "both (MediaPipe keypoints with the paper's silhouettes and skin blobs)",
+    "oracle": "oracle (ground-truth silhouettes and head/hands)",
+}
+
+
+def _ranges(frames: list[int], limit: int = 12) -> str:
+    if not frames:
+        return ""
+    runs, start, prev = [], frames[0], frames[0]
+    for f in frames[1:] + [None]:
+        if f is not None and f == prev + 1:
+            prev = f
+            continue
+        runs.append(f"{start}" if start == prev else f"{start}-{prev}")
+        if f is not None:
+            start = prev = f
+    text = ", ".join(runs[:limit])
+    return text + (f" and {len(runs) - limit} more" if len(runs) > limit else "")
+
+
+def track(
+    inp: MultiCameraInput,
+    out_dir,
+    config: TrackerConfig | None = None,
+    *,
+    no_video: bool = False,
+    realtime: bool = False,
+    holdout: str | None = None,
+    background_frames: int = 25,
+    progress: bool = True,
+    name: str = "ambicap",
+    reopen=None,
+    collect: Sequence[Collector] = (),
+    oracle=None,
+    oracle_noise: float = 0.0,
+    smooth: bool | None = None,
+    smooth_cutoff: float = DEFAULT_CUTOFF_HZ,
+    c3d: bool = True,
+    marker_names: str = "ambicap",
+    cues: str | CueConfig = "auto",
+    detector=None,
+) -> RunSummary:
+    """Track every frame of ``inp`` and write the results to ``out_dir``.
+
+    Parameters
+    ----------
+    inp : opened inputs (:func:`ambicap.io.open_inputs`).
+    out_dir : output folder (created).
+    config : tracker settings.
+    no_video : skip the overlay videos.
+    realtime : drop frames when processing falls behind the input rate.
+    holdout : a camera name to leave out of tracking and evaluate on.
+    background_frames : frames spread over the clip to learn the background from
+        when the input has no empty frames.
+    progress : show a progress bar.
+    name : base name of the TRC and BVH files.
+    reopen : ``reopen(frames: slice) -> MultiCameraInput`` opening the same
+        inputs again, used to learn the background from frames spread over
+        the clip (None: bootstrap from the first frames of the stream).
+    collect : more collectors (:class:`~ambicap.app.collectors.Collector`), given every
+        frame after the built-in writers.
+    oracle : folder of silhouettes and head/hand positions to use instead of the image cues
+        (:class:`~ambicap.cues.oracle.OracleCues`), or None.
+    oracle_noise : standard deviation of the noise added to the oracle's positions, m.
+    c3d : also write ``<name>.c3d`` (:class:`~ambicap.io.c3d_writer.C3dCollector`).
+    marker_names : names of the TRC and C3D markers: "ambicap" (the 17 keypoints) or "pose2sim"
+        (the 15 with a Pose2Sim name, :func:`ambicap.io.pose2sim.marker_set`).
+    smooth : at the end of a complete run, smooth the states with a zero-phase Butterworth low-pass
+        and rewrite joints, states, TRC and BVH from them (:mod:`ambicap.app.smoothing`); None (default):
+        on for files, off for live cameras (``inp.live``).
+    smooth_cutoff : the low-pass cutoff, Hz (default 6, as Pose2Sim); at or above the Nyquist frequency of
+        the input rate the outputs stay raw, with a warning.
+    cues : the cue mode, "auto" (default: "both" where MediaPipe imports, else "paper", with an INFO
+        line saying which), "paper", "learned" or "both" (:mod:`ambicap.cues.learned`; the mode that
+        ran is recorded in ``run.json``); "learned" and "both" need MediaPipe (``make install-learned``)
+        unless ``detector`` is given. A :class:`~ambicap.cues.CueConfig` sets every cue option
+        (its ``fps`` and, when None, ``bayer`` are taken from the input).
+    detector : the 2D keypoint detector of those modes (None: MediaPipe Pose).
+
+    Returns
+    -------
+    RunSummary
+    """
+    cfg = config or TrackerConfig()
+    _check_background_frames(background_frames)
+    if isinstance(cues, CueConfig):
+        cue_config = dataclasses.replace(cues, bayer=cues.bayer or inp.bayer, fps=inp.fps)
+    else:
+        cue_config = CueConfig(bayer=inp.bayer, fps=inp.fps, cues=cues)  # ValueError naming a wrong mode
+    if oracle is not None and cue_config.cues == "auto":
+        cue_config = dataclasses.replace(cue_config, cues="paper")  # the oracle replaces the image cues
+    if cue_config.cues in ("learned", "both") and detector is None:
+        learned_cues.require_learned()  # ImportError naming the install command, before any work
+    smoother = ButterworthSmoother(cutoff_hz=smooth_cutoff)  # ValueError naming the cutoff if it is not positive
+    if smooth is None:
+        smooth = not inp.live
+    names = list(inp.camera_names)
+    if holdout is not None:
+        if holdout not in names:
+            raise InputError(f"holdout camera {holdout!r} is not one of the cameras {names}", field="holdout")
+        names = [n for n in names if n != holdout]
+    if len(names) < 2:
+        raise ValueError(f"tracking needs at least 2 cameras, got {names}")
+    check_particle_memory(cfg, len(names))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with stop_signals() as signals:
+        return _track(
+            inp,
+            out,
+            cfg,
+            names,
+            signals,
+            no_video=no_video,
+            realtime=realtime,
+            holdout=holdout,
+            background_frames=background_frames,
+            progress=progress,
+            name=name,
+            reopen=reopen,
+            collect=collect,
+            oracle=oracle,
+            oracle_noise=oracle_noise,
+            smoother=smoother if smooth else None,
+            c3d=c3d,
+            marker_names=marker_names,
+            cue_config=cue_config,
+            detector=detector,
+        )
+
+
+def _track(
+    inp: MultiCameraInput,
+    out: Path,
+    cfg: TrackerConfig,
+    names: list[str],
+    signals: StopSignals,
+    *,
+    no_video: bool,
+    realtime: bool,
+    holdout: str | None,
+    background_frames: int,
+    progress: bool,
+    name: str,
+    reopen,
+    collect: Sequence[Collector],
+    oracle,
+    oracle_noise: float,
+    smoother: ButterworthSmoother | None,
+    c3d: bool,
+    marker_names: str = "ambicap",
+    cue_config: CueConfig | None = None,
+    detector=None,
+) -> RunSummary:
+    """:func:`track` once its arguments are checked, with Ctrl-C and SIGTERM handled by ``signals``."""
+    samples = None
+    source = None
+    if oracle is not None:
+        from ambicap.cues.oracle import OracleCues
+
+        source = OracleCues(oracle, noise_m=oracle_noise, seed=cfg.seed)
+    elif any(n not in inp.backgrounds for n in inp.camera_names):
+        samples = background_samples_of(inp, reopen, background_frames)
+    pipeline = Pipeline.from_inputs(
+        inp,
+        cfg,
+        cue_config,
+        cameras=names,
+        background_samples=samples,
+        cue_source=source,
+        reopen=reopen,
+        detector=detector,
+    )
+
+    summary = RunSummary(out, cues="oracle" if oracle is not None else pipeline.cue_config.cues)
+    collectors: list[Collector] = [JointsCollector(), StatesCollector(), TrcCollector(marker_names), BvhCollector()]
+    if c3d:
+        collectors.append(C3dCollector(marker_names=marker_names))
+    smoothing = None
+    if smoother is None:
+        summary.smoothing = {"method": "none", "applied": False}
+    else:
+        reason = check_cutoff(smoother.cutoff_hz, inp.fps)
+        if reason is None:
+            # after the four writers: it rewrites their files once they are closed
+            smoothing = SmoothingCollector(smoother, marker_names=marker_names)
+            collectors.append(smoothing)
+        else:
+            text = f"{reason}: the outputs are not smoothed (lower --smooth-cutoff)"
+            log.warning("%s", text)
+            summary.warnings.append(text)
+            summary.smoothing = {**smoother.describe(applied=False), "reason": reason}
+    if not no_video:
+        collectors.append(OverlayCollector())
+    if holdout is not None:
+        # The one evaluation tool of the run loop, imported only when asked for.
+        from ambicap.app.holdout import HoldoutIoU
+
+        collectors.append(HoldoutIoU(holdout))
+    collectors += [TrajectoryPlot(smoothing=smoothing), *collect]
+    # Last: it writes the per-frame figures and, at the end, what the others added to the summary.
+    run_log = RunLogCollector()
+
+    timer = StageTimer()
+    context = RunContext(out, inp, pipeline, name, holdout, samples, no_video, realtime, summary, timer)
+    summary.status = "failed"
+    opened: list[Collector] = []
+    try:
+        for c in [*collectors, run_log]:
+            c.open(context)
+            opened.append(c)
+    except BaseException as exc:
+        summary.status, summary.message = _stopped(exc)
+        _close_all(opened, summary)
+        raise
+
+    wall0 = time.perf_counter()
+    bar = tqdm(total=inp.n_frames, desc="tracking", unit="frame", disable=not progress)
+    try:
+        for index, t, images in inp:
+            bar.update(1)
+            behind = realtime and (time.perf_counter() - wall0) > ((summary.n_frames + 1) / inp.fps)
+            step = None
+            if not behind:
+                step = pipeline.step(images, t, index)
+                for k, v in step.timings.items():
+                    timer.add(k.removesuffix("_ms"), v)
+            frame = FrameRecord(index, t, images, step, sum(images.get(n) is not None for n in names))
+            # A frame is counted once every collector has it: Ctrl-C and SIGTERM wait for the end of the block.
+            with signals.deferred():
+                with timer("output"):
+                    for c in collectors:
+                        c.write(frame)
+                summary.n_frames += 1
+                summary.n_dropped += int(behind)
+                if frame.estimated:
+                    summary.n_estimated += 1
+                    if step.unreliable:
+                        summary.n_unreliable += 1
+                        summary.unreliable_frames.append(index)
+                run_log.write(frame)
+            bar.set_postfix(fps=f"{summary.n_frames / (time.perf_counter() - wall0):.1f}", refresh=False)
+        summary.status = "complete"
+    except BaseException as exc:
+        summary.status, summary.message = _stopped(exc)
+        raise
+    finally:
+        bar.close()
+        elapsed = time.perf_counter() - wall0
+        summary.fps = summary.n_frames / elapsed if elapsed > 0 else 0.0
+        summary.stage_ms = summary.per_frame_ms(timer)
+        _close_all(opened, summary)
+    return summary
+
+
+def _stopped(exc: BaseException) -> tuple[str, str | None]:
+    """The run's status and message after ``exc`` ended it."""
+    if isinstance(exc, RunTerminated):
+        return "terminated", str(exc)
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted", None
+    return "failed", f"{type(exc).__name__}: {exc}"
+
+
+def _close_all(collectors: Sequence[Collector], summary: RunSummary) -> None:
+    """Close every collector, in order; one that fails is reported in the summary and the others still close."""
+    for c in collectors:
+        try:
+            c.close(summary)
+        except Exception as exc:  # an output that cannot be finished must not cost the others
+            text = f"{type(c).__name__} could not finish: {type(exc).__name__}: {exc}"
+            log.warning("%s", text)
+            summary.warnings.append(text)
+
+
+def _check_background_frames(n) -> None:
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise ValueError(f"background_frames must be a positive integer, not {n!r}")
+
+
+def open_for_tracking(
+    *,
+    scene=None,
+    calib=None,
+    videos=None,
+    cameras=None,
+    background=None,
+    frames=None,
+    bayer: str | None = None,
+):
+    """Open inputs as ``ambicap track`` does, and a ``reopen`` for learning the background.
+
+    The arguments are those of :func:`ambicap.io.open_inputs` (a scene folder, or a
+    calibration file with videos). Frames of "cropped" cameras (a few pixels of encoder
+    padding) are padded back to the calibration's size so that every later stage sees one
+    size. ``bayer``: the inputs are raw Bayer frames of this pattern.
+
+    Returns
+    -------
+    (inp, reopen) : the opened :class:`~ambicap.io.MultiCameraInput` (close it) and
+        ``reopen(frames: slice)`` opening the same inputs again.
+    """
+    from ambicap.io import open_inputs
+
+    kwargs = dict(
+        scene=scene, calib=calib, videos=videos, cameras=cameras, background=background, pad_to_calibration=True
+    )
+    inp = open_inputs(frames=frames, **kwargs)
+    if bayer:
+        inp.bayer = bayer
+
+    return inp, (lambda selection: open_inputs(frames=selection, **kwargs))
+
+
+def track_files(out_dir, config: TrackerConfig | None = None, *, inputs: dict, **options) -> RunSummary:
+    """Open ``inputs`` (the keyword arguments of :func:`open_for_tracking`), :func:`track` them, close them.
+
+    ``options`` go to :func:`track` (``no_video``, ``holdout``, ``collect``, ...).
+    """
+    inp, reopen = open_for_tracking(**inputs)
+    try:
+        return track(inp, out_dir, config, reopen=reopen, **options)
+    finally:
+        inp.close()
+
+
+def run_cues(
+    inp: MultiCameraInput,
+    out_dir,
+    *,
+    reopen=None,
+    background_frames: int = 25,
+    overlays: bool = True,
+    progress: bool = True,
+) -> dict:
+    """The cue front end alone (``ambicap cues``): overlays and hypotheses, written as the run goes.
+
+    Writes ``overlays/<camera>/%06d.png`` (:func:`ambicap.cues.debug.draw_overlay`),
+    ``hypotheses.csv`` (:data:`ambicap.cues.debug.HYPOTHESIS_COLUMNS`, every
+    hypothesis of every frame, best first) and ``timings.csv`` (ms per stage).
+
+    Returns
+    -------
+    dict with ``n_frames``, ``cameras``, ``detection`` (fraction of frames whose
+    best hypothesis has a head, at least one hand) and ``timing_ms`` (median per stage).
+    """
+    from ambicap.cues.debug import HYPOTHESIS_COLUMNS, draw_overlay, hypothesis_row
+
+    _check_background_frames(background_frames)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = list(inp.camera_names)
+    samples = None
+    if any(n not in inp.backgrounds for n in names):
+        samples = background_samples_of(inp, reopen, background_frames)
+    ex = extractor_for_inputs(inp, names, background_samples=samples)
+    n = det_head = det_hand = 0
+    timings: list[dict] = []
+    keys: list[str] | None = None
+    with open(out / "hypotheses.csv", "w", newline="") as fh, open(out / "timings.csv", "w", newline="") as ft:
+        hyp_csv, time_csv = csv.writer(fh), csv.writer(ft)
+        hyp_csv.writerow(HYPOTHESIS_COLUMNS)
+        for index, t, images in tqdm(inp, total=inp.n_frames, desc="cues", unit="frame", disable=not progress):
+            cues = ex.process([images.get(c) for c in names], t=t)
+            n += 1
+            for rank, h in enumerate(cues.hypotheses):
+                hyp_csv.writerow(hypothesis_row(index, rank, h))
+            best = cues.best
+            det_head += best is not None and best.head is not None
+            det_hand += best is not None and (best.l_hand is not None or best.r_hand is not None)
+            if keys is None:
+                keys = sorted(cues.timings)
+                time_csv.writerow(["frame"] + [f"{k}_ms" for k in keys])
+            time_csv.writerow([index] + [f"{cues.timings.get(k, float('nan')):.3f}" for k in keys])
+            timings.append(cues.timings)
+            fh.flush()
+            ft.flush()
+            if overlays:
+                for c, name in enumerate(names):
+                    if cues.images[c] is None:
+                        continue
+                    d = out / "overlays" / name
+                    d.mkdir(parents=True, exist_ok=True)
+                    cv2.imwrite(str(d / f"{index:06d}.png"), draw_overlay(cues.images[c], cues, c, ex.rig))
+    if n == 0:
+        raise ValueError("the inputs delivered no frame")
+    return {
+        "n_frames": n,
+        "cameras": names,
+        "detection": {"head": det_head / n, "hand": det_hand / n},
+        "timing_ms": {k: float(np.median([tm.get(k, np.nan) for tm in timings])) for k in (keys or [])},
+        "out_dir": str(out),
+    }

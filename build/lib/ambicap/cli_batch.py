@@ -1,0 +1,92 @@
+"""The ``ambicap view`` and ``ambicap batch`` subcommands (the Rerun viewer, batches on Dask distributed).
+
+The work is in :mod:`ambicap.viz.rerun_view` and :mod:`ambicap.app.batch`; this module parses the
+options and prints, with the error conventions of :mod:`ambicap.cli`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["add_view_batch_parsers"]
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from ambicap.viz.rerun_view import view
+
+    print(" ".join(view(args.run_dir, web=args.web, port=args.port, dry_run=args.dry_run)))
+    return 0
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from ambicap.app.batch import batch
+    from ambicap.cli_common import EXIT_NOT_COMPLETE, UsageError, _check_out_dir, _tracker_config
+    from ambicap.io.sources import parse_frames
+
+    _check_out_dir(Path(args.out))
+    parse_frames(args.frames)
+    if args.rrd:
+        from ambicap.viz.rerun_view import require_rerun
+
+        require_rerun()
+    if args.cues in ("learned", "both"):
+        from ambicap.cues.learned import require_learned
+
+        try:
+            require_learned()
+        except ImportError as exc:
+            raise UsageError(str(exc)) from None
+    config = dict(model=args.model, filter=args.filter, particles=args.particles, seed=args.seed)
+    _tracker_config(argparse.Namespace(**config, height=args.height))  # option errors before any job
+    rows = batch(
+        args.inputs,
+        args.out,
+        address=args.address,
+        workers=args.workers,
+        threads=args.threads,
+        config=config | dict(subject_height=args.height),
+        options=dict(no_video=args.no_video, cues=args.cues),
+        frames=args.frames,
+        c3d=not args.no_c3d,
+        rrd=args.rrd,
+    )
+    failed = [r["name"] for r in rows if r["status"] != "complete"]
+    print(f"{len(rows) - len(failed)} of {len(rows)} input(s) complete; summary in {Path(args.out) / 'batch.csv'}")
+    if failed:
+        print(f"not complete: {', '.join(failed)}", file=sys.stderr)
+    return EXIT_NOT_COMPLETE if failed else 0
+
+
+def add_view_batch_parsers(sub, count) -> None:
+    """Add ``view`` and ``batch`` to the subcommand parsers ``sub``; ``count(low)`` is the CLI's integer type."""
+    p = sub.add_parser("view", help="open a run in the Rerun 3D viewer (builds ambicap.rrd when the run has none)")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="output folder of ambicap track")
+    p.add_argument("--web", action="store_true", help="serve Rerun's web viewer instead (no display needed)")
+    p.add_argument("--port", type=count(1), default=9090, help="port of the web viewer (default 9090)")
+    p.add_argument("--dry-run", action="store_true", help="build the recording, print the viewer command, exit")
+    p.set_defaults(func=_cmd_view)
+
+    p = sub.add_parser("batch", help="track many scenes or trials, one job each, on Dask distributed")
+    p.add_argument("inputs", nargs="+", metavar="SCENE_OR_TRIAL", help="scene folders or trial folders")
+    p.add_argument("--out", required=True, help="batch folder: one sub-folder per input and batch.csv")
+    p.add_argument("--address", metavar="SCHEDULER", help="scheduler of an existing cluster (default: a local one)")
+    p.add_argument("--workers", type=count(1), help="local worker processes (default: half the cores)")
+    p.add_argument("--threads", type=count(1), help="threads per job (default: cores / workers; 1 with --address)")
+    p.add_argument("--frames", metavar="A:B", help="frame range of every input")
+    p.add_argument("--model", choices=("full", "upper"), default="full")
+    p.add_argument("--filter", choices=("hybrid", "apf", "sir", "icond"), default="icond")
+    p.add_argument("--particles", type=int, default=400, help="particles (default 400)")
+    p.add_argument("--height", type=float, default=None, help="subject height in m (default: estimated from the cues)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--cues",
+        choices=("auto", "paper", "learned", "both"),
+        default="auto",
+        help="image cues of every job (default auto: both where MediaPipe is installed, else paper)",
+    )
+    p.add_argument("--no-video", action="store_true", help="skip the overlay videos")
+    p.add_argument("--no-c3d", action="store_true", help="skip ambicap.c3d")
+    p.add_argument("--rrd", action="store_true", help="also write ambicap.rrd (extra 'viewer')")
+    p.set_defaults(func=_cmd_batch)

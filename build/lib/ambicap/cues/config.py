@@ -1,0 +1,207 @@
+"""Settings of the cue front end and the cues it returns for one frame.
+
+:class:`CueConfig` gathers the parameters of every stage of
+:class:`ambicap.cues.extractor.CueExtractor` (Fontmarty, Lerasle & Danes,
+ICIP 2008, sections 3.1, 3.2 and 4.1); :class:`FrameCues` is what it returns
+per synchronised frame: the silhouettes ``I_s`` of section 3.2 and the labelled
+head/hand hypotheses of section 3.1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .apex import ApexParams
+from .background import BackgroundParams
+from .blobs import MatchParams
+from .extremities import ExtremityParams
+from .facing import FacingParams
+from .labelling import Hypothesis, LabelParams
+from .learned import check_cue_mode
+
+__all__ = ["CueConfig", "FrameCues", "WB_MODES"]
+
+#: white-balance modes of :attr:`CueConfig.white_balance`
+WB_MODES = ("none", "greyworld", "greyworld-dynamic", "fixed")
+
+
+@dataclass
+class CueConfig:
+    """Settings of the cue front end.
+
+    Attributes
+    ----------
+    working_box : (w, h) landscape box the working images fit in (portrait footage uses (h, w)).
+    bayer : Bayer pattern of single-channel raw frames ("BG", "RGGB", ...); None: frames are BGR
+        (a single-channel frame is then grey).
+    white_balance : "none", "greyworld" (gains from the first frame or background, then frozen),
+        "greyworld-dynamic" (every frame) or "fixed" (``wb_gains``).
+    wb_gains : (B, G, R) gains for "fixed".
+    background : :class:`BackgroundParams`.
+    bootstrap_frames : frames buffered for a background learned from the stream when none is given.
+    skin_model : a :class:`SkinModel`, a path to an ``.npz``, or None for the shipped model.
+    skin_threshold : skin probability above which a pixel belongs to a blob.
+    adapt_skin : adapt the skin model online to the pixels of tracked head/hand blobs.
+    adapt_rate : forgetting factor of that adaptation.
+    min_blob_radius_m : smallest blob (equivalent radius), m.
+    large_radius_m : blobs bigger than a disc of this radius are split (bare torso), m.
+    open_m : opening disc diameter that cuts limbs and head off a large blob, m.
+    hand_m : radius of a limb-tip part, m.
+    skin_close_m : closing disc diameter that rejoins a limb's skin broken at the wrist, m (0: none).
+    person_margin_m : the background is not updated within this distance of the silhouette, m.
+    room_lo, room_hi : room volume (m); None derives it from the camera centres.
+    match : :class:`MatchParams`; label : :class:`LabelParams`.
+    apex : :class:`ApexParams` of the silhouette-apex head cue (``enabled=False`` turns it off).
+    extremities : :class:`ambicap.cues.extremities.ExtremityParams` of the silhouette-extremity hand
+        candidates (where no skin blob is); ``enabled=False`` turns them off.
+    fps : frame rate used for the tracking time step when ``process`` gets no time.
+    silhouette_check_m : a 3D skin blob should project within this distance (m) of the silhouette
+        in every camera it falls in; each camera it misses costs ``label.w_off_silhouette``
+        (:mod:`ambicap.cues.plausibility`); None turns the check off.
+    facing : :class:`ambicap.cues.facing.FacingParams` of the face cue and the left/right vote
+        of the hand tracks; None turns both off.
+    feedback : what :meth:`CueExtractor.feedback` does with the filter's estimate: "all"
+        overwrites every part's track (the earlier behaviour), "lost" only seeds the parts that
+        have no live track (default), "none" ignores it. See :meth:`CueExtractor.feedback`.
+    repair_burn_in : in a background learned from the clip, inpaint the person burned in where
+        they stood through most of the learning frames (:mod:`ambicap.cues.segmentation`).
+    person_colour_ratio : in that repair, background colours this many times likelier on the
+        person (the first model's foreground) than in the room count as the person as skin does;
+        None (default): skin only (4 took in the second person of the real sequence and lowered
+        its held-out IoU: 0.327 against 0.348, seeds 0-2, ``docs/experiments.md``).
+    burn_close_m, burn_dark : that repair's closing of the skin parts (m at the subject distance) and the
+        brightness |E| / sqrt(3) below which what the closing encloses is the person too (clothes, hair):
+        0.5 m and 100 DN take in the black shorts and the cap of the real sequence (0.2 m and 60 DN left
+        them burned in; IoU against the MediaPipe person mask 0.583 -> 0.645 over its four cameras).
+    relearn_px_m : after that repair, the masked median again with the repaired model's foreground
+        (dilated by this, m) excluded (:func:`ambicap.cues.segmentation.relearn_after_repair`): the
+        frames in which the person left a pixel are its samples now; None: no second pass.
+    relearn_other : in that pass, samples of a repaired pixel that are neither skin, dark nor the
+        burned-in colour count as background too (what was behind the person). Off by default: it
+        raised the real sequence's IoU against the MediaPipe mask (0.645 -> 0.680, all four cameras)
+        but the tracking got worse with cam03 + cam04 (model against cam_01's mask 0.531 -> 0.439
+        over three seeds, ``docs/experiments.md``); not understood.
+    fill_holes_m2 : holes enclosed by the silhouette smaller than this area (m^2 at the subject
+        distance) are filled; 0: none.
+    shadow_top : shadow-like pixels in this top fraction of the silhouette's bounding box are
+        foreground (a cast shadow lies around the feet); None (default): background everywhere
+        (0.5 raised the IoU a little but cost MPJPE end to end on walk, pointing3 and dance).
+    absorb_far_m : still foreground farther than this (m) from the subject's component is learned
+        into the background (ghosts, someone standing still); None (default): never.
+    body_prior : where the background was learned from the clip (no empty frame), the background
+        update protects the tracked body's projection (:meth:`CueExtractor.set_body_prior`) and moving
+        foreground, and learns still foreground away from the body (ghosts of the learning frames,
+        someone standing still); without a projection (first frame, lost track) or over an empty-frame
+        background it protects the foreground near the subject as before (on the synthetic scenes,
+        which have empty frames, the prior cost MPJPE: still limbs the estimate missed faded).
+    cues : "auto" (default: "both" where MediaPipe imports, else "paper"; resolved by the
+        :class:`~ambicap.cues.CueExtractor`, whose ``config`` holds the mode that runs), "paper" (the
+        paper's cues alone), "learned" (a 2D pose detector's keypoints and person mask; no skin
+        hypotheses) or "both" (:mod:`ambicap.cues.learned`).
+    learned_silhouette : with a detector, "mask", "fused" or "background" (None: "mask" for
+        "learned", "fused" for "both"); ``mask_threshold`` thresholds the person mask.
+    detector_threads : worker threads of the detectors (None: one per camera; 0: in the calling thread).
+    """
+
+    working_box: tuple = (640, 480)
+    bayer: str | None = None
+    white_balance: str = "none"
+    wb_gains: tuple = (1.0, 1.0, 1.0)
+    background: BackgroundParams = field(default_factory=BackgroundParams)
+    bootstrap_frames: int = 15
+    skin_model: object = None
+    skin_threshold: float = 0.5
+    adapt_skin: bool = False
+    adapt_rate: float = 0.02
+    min_blob_radius_m: float = 0.025
+    large_radius_m: float = 0.15
+    open_m: float = 0.15
+    hand_m: float = 0.07
+    skin_close_m: float = 0.035
+    person_margin_m: float = 0.15
+    room_lo: tuple | None = None
+    room_hi: tuple | None = None
+    match: MatchParams = field(default_factory=MatchParams)
+    label: LabelParams = field(default_factory=LabelParams)
+    apex: ApexParams = field(default_factory=ApexParams)
+    extremities: ExtremityParams = field(default_factory=ExtremityParams)
+    fps: float = 30.0
+    feedback: str = "lost"
+    silhouette_check_m: float | None = 0.06
+    facing: FacingParams | None = field(default_factory=FacingParams)
+    repair_burn_in: bool = True
+    person_colour_ratio: float | None = None
+    relearn_px_m: float | None = 0.05
+    relearn_other: bool = False
+    burn_close_m: float = 0.5
+    burn_dark: float = 100.0
+    fill_holes_m2: float = 0.01
+    shadow_top: float | None = None
+    absorb_far_m: float | None = None
+    body_prior: bool = True
+    cues: str = "auto"
+    learned_silhouette: str | None = None
+    detector_threads: int | None = None
+    mask_threshold: float = 0.5
+
+    def __post_init__(self) -> None:
+        check_cue_mode(self.cues, self.learned_silhouette)
+        if not 0.0 < self.mask_threshold < 1.0:
+            raise ValueError(f"mask_threshold must be in (0, 1), got {self.mask_threshold}")
+        if self.white_balance not in WB_MODES:
+            raise ValueError(f"white_balance must be one of {WB_MODES}, got {self.white_balance!r}")
+        if not 0.0 < self.skin_threshold < 1.0:
+            raise ValueError(f"skin_threshold must be in (0, 1), got {self.skin_threshold}")
+        if self.fps <= 0:
+            raise ValueError(f"fps must be positive, got {self.fps}")
+        if self.feedback not in ("all", "lost", "none"):
+            raise ValueError(f"feedback must be 'all', 'lost' or 'none', got {self.feedback!r}")
+
+
+@dataclass
+class FrameCues:
+    """Cues of one synchronised frame.
+
+    Attributes
+    ----------
+    silhouettes : per camera (H, W) float32 in {0, 1} (the segmented image ``I_s``), None for a
+        camera that delivered no frame.
+    skin : per camera (H, W) float32 skin probability restricted to the silhouette, or None.
+    blobs_2d : per camera list of :class:`Blob2D` (working-size pixels); the "shape" ones (silhouette
+        extremities, with ``CueConfig.extremities`` on) last.
+    blobs_3d : list of :class:`Blob3D` (world, m); the skin blobs, then at most one of kind
+        "apex" (the head centre from the top of the silhouettes, ``views`` = {camera: -1}), then
+        those of kind "shape" (with ``CueConfig.extremities`` on: a silhouette extremity in some view).
+    hypotheses : list of :class:`Hypothesis`, best first (empty when nothing was found).
+    timings : stage -> milliseconds: ``preprocess``, ``background_skin``, ``cleanup``, ``blobs_2d``,
+        ``blobs_3d``, ``apex``, ``extremities`` (0 when that cue is off), ``labelling``, ``update``,
+        ``keypoints`` and ``total`` (the CLI and benchmarks print them).
+    valid : per camera, whether it delivered a frame.
+    images : per camera working-size white-balanced BGR uint8 image (or None), for display.
+    apex_2d : per camera :class:`ambicap.cues.apex.Apex2D` (top of the silhouette) or None.
+    facing : (3,) horizontal unit vector (world) of the subject's front from the face cue
+        (:mod:`ambicap.cues.facing`), or None when it cannot be told; ``facing_confidence`` its
+        weight (0 = unknown; about 0.3 and more for a face seen by one camera and hair by another).
+    keypoints2d : per camera :class:`~ambicap.cues.keypoints2d.Keypoints2D` of a learned detector
+        (working-size pixels) or None; empty when no detector runs (the paper's cues alone).
+    """
+
+    silhouettes: list
+    skin: list
+    blobs_2d: list
+    blobs_3d: list
+    hypotheses: list
+    timings: dict
+    valid: list
+    images: list
+    apex_2d: list = field(default_factory=list)
+    facing: np.ndarray | None = None
+    facing_confidence: float = 0.0
+    keypoints2d: list = field(default_factory=list)
+
+    @property
+    def best(self) -> Hypothesis | None:
+        """The best hypothesis, or None."""
+        return self.hypotheses[0] if self.hypotheses else None

@@ -1,0 +1,151 @@
+r"""3D head and hands distance: the skin blobs as a measurement, not only as a proposal.
+
+In Fontmarty et al. (ICIP 2008) the triangulated skin blobs drive the
+importance function (section 3.1) but do not enter :math:`p(z \mid x)`,
+which is silhouettes only; section 3.2 mentions a "skin colour distance" cue
+that the paper does not describe. Silhouettes cannot tell where a hand is
+when the arm is seen against the torso, so importance weights
+:math:`p(z \mid x) p(x \mid x_{k-1}) / q` give the IK draws no credit for
+putting the hands on the blobs. This term adds that evidence.
+
+Model
+-----
+A labelled hypothesis h gives 3D positions :math:`b_{h,j}` of some parts
+j in {head, l_hand, r_hand} (missing parts are skipped). Each observed part
+is either right, with a Gaussian error of standard deviation
+:math:`\sigma_p`, or an outlier (a mislabelled or ghost blob) with
+probability :math:`\epsilon`, uniform over a volume of about one cubic metre
+around the body:
+
+.. math::
+   p(b \mid x) = \prod_j \left[ \epsilon + (1-\epsilon)\,
+       \exp\!\left(-\frac{\lVert k_j(x) - b_j \rVert^2}{2\sigma_p^2}\right) \right],
+
+where :math:`k_j(x)` is the model keypoint (head centre, hand centres).
+The Gaussian's normaliser is left out on purpose so that a perfect match
+scores 0 nats like the silhouette terms, and a hopeless part costs at most
+:math:`-\log\epsilon` (3 nats at the default 0.05): one wrong blob cannot
+outvote the silhouettes. Several hypotheses (e.g. both left/right
+assignments) are combined by a maximum over hypotheses, a robust stand-in for
+their unknown mixture weights.
+
+Missing parts. A part that a hypothesis leaves unassigned while another
+hypothesis of the same frame observes it scores :math:`\log\epsilon`, as a
+hopeless part would: the blob is there, and that hypothesis calls it an
+outlier. Scoring it 0 instead (the earlier rule) made the maximum favour the
+hypotheses that explain the least: the labeller emits "head + right hand",
+"right hand only", "head only" ... side by side, and a particle with its head
+or a hand anywhere then scored as well as one that matched every blob.
+Measured with ``benchmarks/eval_tracking.py``: see ``docs/experiments.md``. A part that no
+hypothesis observes adds the same constant to every particle (no information).
+
+Hands of unknown label. The labels of a hypothesis's hands come from the
+labeller's coin toss and its tracks, which lock a wrong first toss in: on
+the independent renderer's pointing scene, with the silhouette-extremity
+hands on, every two-hand hypothesis of a frame carries the same exchanged
+labels, and the term then pays the particles for turning the body round
+(backwards in 92-100 % of the frames, ``docs/experiments.md`` "A lone hand
+must not turn the body round"). With ``either_label`` (off by default:
+it costs where the labels are right, see below) the hands are scored
+without their labels: a lone hand against the nearer model hand, a pair by
+the better of its two assignments,
+
+.. math::
+   \max\Big( \ell(k_l, b_l) + \ell(k_r, b_r),\;
+              \ell(k_l, b_r) + \ell(k_r, b_l) \Big),
+   \qquad \ell(k, b) = \log\left[ \epsilon + (1-\epsilon)
+       e^{-\lVert k - b \rVert^2 / 2\sigma_p^2} \right],
+
+so the blobs still say where hands are but no longer which side of the
+body faces them; front and back are left to the silhouettes and the facing
+terms. The labeller's labels stay in use where they are needed
+(continuity of its blob tracks, the refinement's targets, which already try
+both orders). Measured end to end with IK candidates on both labellings too
+(``docs/experiments.md``): pointing3 with the extremity hands 420 -> 170 mm on
+one seed and still backwards on the other, and worse where the cue's labels
+are right (dance 74 -> 108 mm, drink 58 -> 74 mm, seed 0): off by default.
+
+Per-frame data: ``observation.cues["parts"]``, a sequence of objects with
+``head``, ``l_hand``, ``r_hand`` attributes ((3,) or None); without it the
+term is 0 for every particle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..body import KEYPOINT_INDEX, BodyModel
+from .base import Cloud, LikelihoodTerm, Observation
+
+PARTS = ("head", "l_hand", "r_hand")
+
+
+class PartsTerm(LikelihoodTerm):
+    """Robust distance between the model's head/hands and the detected 3D blobs.
+
+    Parameters
+    ----------
+    model : the body model.
+    sigma : standard deviation of a correct detection, m (default 5 cm:
+        triangulation error of a blob centre plus the offset between the skin
+        blob's centre and the model's part centre).
+    outlier : probability that a part is mislabelled or a ghost.
+    max_hypotheses : at most this many hypotheses are considered.
+    either_label : score the hands whatever their labels (see the module docstring); False: as labelled.
+    """
+
+    name = "parts"
+
+    def __init__(
+        self,
+        model: BodyModel,
+        sigma: float = 0.05,
+        outlier: float = 0.05,
+        max_hypotheses: int = 4,
+        either_label: bool = False,
+    ):
+        super().__init__(model)
+        if sigma <= 0 or not 0 < outlier < 1:
+            raise ValueError("need sigma > 0 and 0 < outlier < 1")
+        self.sigma = float(sigma)
+        self.outlier = float(outlier)
+        self.max_hypotheses = int(max_hypotheses)
+        self.either_label = bool(either_label)
+        self._index = np.array([KEYPOINT_INDEX[p] for p in PARTS])
+
+    def _evaluate(self, cloud: Cloud, observation: Observation) -> np.ndarray:
+        hyps = list(observation.cues.get(self.name) or [])[: self.max_hypotheses]
+        n = len(cloud)
+        if not hyps:
+            return np.zeros(n)
+        model_parts = cloud.pose.joints[:, self._index]  # (N, 3, 3)
+        best = np.full(n, -np.inf)
+        log_eps = np.log(self.outlier)
+        seen = [any(getattr(h, name, None) is not None for h in hyps) for name in PARTS]
+        hands = model_parts[:, 1:]  # (N, 2, 3): l_hand, r_hand
+
+        def ell(d2):  # robust log-score of squared distances
+            return np.logaddexp(log_eps, np.log1p(-self.outlier) - d2 / (2 * self.sigma**2))
+
+        for h in hyps:
+            total = np.zeros(n)
+            for j, name in enumerate(PARTS):
+                b = getattr(h, name, None)
+                if b is None:
+                    if seen[j]:
+                        total += log_eps
+                    continue
+                if j > 0 and self.either_label:
+                    continue  # the hands below, without their labels
+                total += ell(np.sum((model_parts[:, j] - np.asarray(b, float)) ** 2, axis=-1))
+            if self.either_label:
+                given = [np.asarray(p, float) for p in (h.l_hand, h.r_hand) if p is not None]
+                if len(given) == 1:  # a lone hand: the nearer model hand
+                    total += ell(np.min(np.sum((hands - given[0]) ** 2, axis=-1), axis=1))
+                elif len(given) == 2:  # a pair: the better of its two assignments
+                    pair = np.stack(given)
+                    as_given = ell(np.sum((hands - pair) ** 2, axis=-1)).sum(1)
+                    exchanged = ell(np.sum((hands - pair[::-1]) ** 2, axis=-1)).sum(1)
+                    total += np.maximum(as_given, exchanged)
+            best = np.maximum(best, total)
+        return best

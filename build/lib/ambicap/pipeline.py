@@ -1,0 +1,606 @@
+"""The whole capture for one person: images of calibrated cameras in, a body estimate out, frame after frame.
+
+A :class:`Pipeline` chains the two halves of Fontmarty, Lerasle & Danes
+(ICIP 2008, fig. 1):
+
+1. :class:`~ambicap.cues.CueExtractor` on the calibration rig: silhouettes
+   from background subtraction and labelled 3D head/hands hypotheses from
+   skin blobs (sections 3.1, 3.2, 4.1); it works on images resized to a
+   working size, with cameras scaled to match (its *working rig*);
+2. :class:`~ambicap.tracker.Tracker` on that working rig: IK proposals, the
+   silhouette likelihood and the particle filter;
+3. the estimated head and hands fed back to the cue front end's blob tracker
+   (:meth:`~ambicap.cues.CueExtractor.feedback`), named by keypoint.
+
+A *cue source* can stand in for the image cues: any object with
+``for_rig(working_rig)`` (bind, returns the source) and ``process(frames, t, index)``
+returning a :class:`~ambicap.cues.FrameCues`, such as
+:class:`~ambicap.cues.oracle.OracleCues` (silhouettes and head/hand positions
+read from a folder, to measure the estimator apart from the cues). The
+tracker, its working rig and the feedback are then unchanged.
+
+Images are given per camera name, as a :class:`~ambicap.io.MultiCameraInput`
+yields them; :meth:`Pipeline.from_inputs` builds a pipeline for such an input
+and initialises its background (the input's empty frames where it has them,
+else frames spread over the clip).
+
+Body size
+---------
+The model is the template scaled to the subject's stature
+(:meth:`~ambicap.body.BodyDimensions.scaled`), the stature coming from, in
+this order: ``TrackerConfig.subject_height`` (``--height``); an estimate
+(:mod:`ambicap.body.size`: the top of the head in the silhouettes over many
+frames; with a learned detector, the lengths of the long bones between its
+triangulated keypoints, :class:`~ambicap.cues.keypoints3d.KeypointSize`, which
+do not change when the subject bends) before tracking, from the cues of ``size_frames`` frames spread over a
+file input (the background samples when they were read, else a second,
+skipping read with ``reopen``; for a cue source, its frames at spread
+indices); for a live input (or one without ``reopen``), an estimate from the
+cues of the first second of tracking, after which the tracker is rebuilt once
+with the estimated dimensions (:meth:`Pipeline.set_dimensions`: the filter
+re-initialises from the next frame's cues). Outputs opened before that
+rebuild (the BVH hierarchy, ``run.json``'s model when written at open) keep
+the template unless their writer reads :attr:`Pipeline.model` again; the
+rows are the DOF vectors of whichever model was tracking. :attr:`Pipeline.size_info`
+says where the dimensions came from (``source``: ``subject_height``,
+``estimated``, ``template``, ``given``) and, for an estimate, the stature
+(``stature_m``, within 2 cm on the synthetic subjects), the height tracked with
+(``height_m``: by default the top of the head in motion, a few cm under the
+stature, which the tracker fits better while its legs stay straighter than the
+subject's; :data:`MODEL_HEIGHT`), the
+frames it used and their spread, and ``floor_estimate_m``: the height of the
+silhouettes' lowest points (:meth:`SizeEstimator.floor_estimate`), with a
+warning when it is far from the calibration's ``Z = 0``. With
+``posture_frames`` (off by default: it depends on the tracked legs, see
+docs/experiments.md) the sized tracker then runs on the clip's first frames and
+the stature is corrected for the subject's posture
+(:meth:`Pipeline.correct_size_for_posture`).
+"""
+
+from __future__ import annotations
+
+import copy
+import logging
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, BodyModel
+from ambicap.body.size import SizeEstimator
+from ambicap.cameras import CameraRig
+from ambicap.cues import CueConfig, CueExtractor, FrameCues
+from ambicap.cues.facing import body_front
+from ambicap.cues.keypoints3d import KeypointSize, triangulate_keypoints
+from ambicap.timing import StageTimer
+from ambicap.tracker import Tracker, TrackerConfig, TrackStep
+
+if TYPE_CHECKING:
+    from ambicap.io import MultiCameraInput
+
+log = logging.getLogger("ambicap")
+
+#: Keypoints of the estimate fed back to the cue front end's head/hand tracks, in its argument order.
+FEEDBACK_KEYPOINTS: tuple[str, str, str] = ("head", "l_hand", "r_hand")
+
+
+class Pipeline:
+    """Cue front end + tracker + feedback for one subject.
+
+    Parameters
+    ----------
+    rig : the calibrated cameras (calibration image sizes), in the order of the cues.
+    fps : frame rate of the input, frames/s (for the dynamics).
+    cues : :class:`~ambicap.cues.CueConfig` (default: BGR frames, ``fps`` as its time step).
+    tracker : :class:`~ambicap.tracker.TrackerConfig` (default settings).
+    footage_sizes : per camera (w, h) of the delivered frames when known in advance
+        (default: the calibration's). The tracker's cameras are fixed when the
+        pipeline is built, so give them when the footage differs from the calibration.
+    cue_source : a cue source in place of the image cues (see the module docstring),
+        e.g. :class:`~ambicap.cues.oracle.OracleCues`; bound here to the working rig.
+    dimensions : body dimensions of the model (default: the template, scaled to
+        ``tracker.subject_height`` when given); :meth:`from_inputs` estimates them.
+    detector : the 2D keypoint detector of ``cues.cues`` "learned" / "both" (see
+        :class:`~ambicap.cues.CueExtractor`; None: MediaPipe Pose). Its keypoints go to the tracker.
+    """
+
+    def __init__(
+        self,
+        rig: CameraRig,
+        fps: float,
+        cues: CueConfig | None = None,
+        tracker: TrackerConfig | None = None,
+        footage_sizes: Sequence[tuple[int, int] | None] | None = None,
+        cue_source: Any = None,
+        dimensions: BodyDimensions | None = None,
+        detector: Any = None,
+    ):
+        self._extractor = CueExtractor(rig, cues or CueConfig(fps=fps), footage_sizes=footage_sizes, detector=detector)
+        self._tracker = Tracker(self._extractor.rig, fps, tracker, dimensions=dimensions)
+        self._source = None if cue_source is None else cue_source.for_rig(self._extractor.rig)
+        self._feedback_index = [KEYPOINT_INDEX[k] for k in FEEDBACK_KEYPOINTS]
+        cfg = self._tracker.config
+        if cfg.subject_height is not None:
+            self.size_info: dict = {"source": "subject_height", "height_m": float(cfg.subject_height)}
+        elif dimensions is not None:
+            self.size_info = {"source": "given", "height_m": dimensions.height}
+        else:
+            self.size_info = {"source": "template", "height_m": self._tracker.model.dimensions.height}
+        # Live estimate (see the module docstring): None when off or done.
+        self._live_size: SizeEstimator | None = None
+        self._live_kp = KeypointSize()
+        self._live_frames = 0
+
+    @classmethod
+    def from_inputs(
+        cls,
+        inp: MultiCameraInput,
+        tracker: TrackerConfig | None = None,
+        cues: CueConfig | None = None,
+        *,
+        cameras: Sequence[str] | None = None,
+        background_samples: Mapping[str, Sequence[np.ndarray]] | None = None,
+        background_frames: int = 25,
+        reopen=None,
+        cue_source: Any = None,
+        size_frames: int = 25,
+        live_size_frames: int | None = None,
+        detector: Any = None,
+        posture_frames: int | None = None,
+    ) -> Pipeline:
+        """A pipeline for the cameras of an opened input, its background initialised, its model sized.
+
+        Parameters
+        ----------
+        inp : opened inputs (:func:`ambicap.io.open_inputs`).
+        tracker : tracker settings.
+        cues : cue settings (default: the input's Bayer pattern and frame rate).
+        cameras : the cameras to track with (default: all of the input's).
+        background_samples : camera -> frames of the clip to learn a background from,
+            for cameras the input has no empty frame of (default: read with
+            :func:`background_samples` when ``reopen`` is given).
+        background_frames, reopen : see :func:`background_samples`.
+        cue_source : a cue source in place of the image cues (no background is then learned).
+        size_frames : frames spread over a file input to estimate the subject's height from
+            (see the module docstring; 0: keep the template), unless ``tracker.subject_height`` is given.
+        live_size_frames : without such frames (a live input, no ``reopen``), the first frames tracked
+            that the estimate is made from (default: one second).
+        detector : the keypoint detector of the learned cue modes (None: MediaPipe Pose).
+        posture_frames : after the estimate, track the clip's first ``posture_frames`` frames with
+            the sized model and correct the stature for the subject's posture
+            (:meth:`SizeEstimator.posture_corrected`; 0: no correction; None: :data:`POSTURE_FRAMES`).
+        """
+        if posture_frames is None:
+            posture_frames = POSTURE_FRAMES
+        names = list(cameras if cameras is not None else inp.camera_names)
+        cue_config = cues or CueConfig(bayer=inp.bayer, fps=inp.fps)
+        rig = CameraRig([inp.rig[n] for n in names])
+        sizes = footage_sizes_of(inp, names)
+        estimate = size_frames > 0 and (tracker is None or tracker.subject_height is None)
+        if cue_source is not None:
+            pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source, detector=detector)
+            if estimate:
+                pipe.estimate_size_from_source(spread_indices(inp, size_frames))
+                if posture_frames > 0 and pipe.size_info.get("source") == "estimated":
+                    source = copy.deepcopy(pipe._source)
+                    pipe.correct_size_for_posture(source.process(None, index=i) for i in range(posture_frames))
+            return pipe
+        if background_samples is None and any(n not in inp.backgrounds for n in names):
+            background_samples = background_samples_of(inp, reopen, background_frames)
+        pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, detector=detector)
+        initialise_background(pipe._extractor, inp, names, background_samples)
+        if estimate:
+            frames = synchronised_frames(background_samples, names)
+            if frames is None and reopen is not None:
+                frames = synchronised_frames(background_samples_of(inp, reopen, size_frames), names)
+            if frames is not None:
+                pipe.estimate_size_from_frames(frames)
+                if posture_frames > 0 and reopen is not None and pipe.size_info.get("source") == "estimated":
+                    extractor = copy.deepcopy(pipe._extractor)
+                    first = reopen(slice(0, posture_frames))
+                    try:
+                        pipe.correct_size_for_posture(
+                            extractor.process([images.get(c) for c in pipe.cameras], t=t) for _, t, images in first
+                        )
+                    finally:
+                        first.close()
+            else:
+                pipe.start_live_size(live_size_frames or max(1, round(inp.fps)))
+        return pipe
+
+    # ------------------------------------------------------------ properties
+    @property
+    def rig(self) -> CameraRig:
+        """The calibrated cameras (calibration image sizes)."""
+        return self._extractor.calib_rig
+
+    @property
+    def working_rig(self) -> CameraRig:
+        """The cameras at the working size: they match ``step.cues.silhouettes`` and the tracker."""
+        return self._extractor.rig
+
+    @property
+    def cameras(self) -> list[str]:
+        """Camera names, in the order of the cues."""
+        return list(self._extractor.calib_rig.names)
+
+    @property
+    def model(self) -> BodyModel:
+        """The tracked body model (its ``dof_names``, ``joints(state)``, dimensions)."""
+        return self._tracker.model
+
+    @property
+    def fps(self) -> float:
+        return self._tracker.fps
+
+    @property
+    def config(self) -> TrackerConfig:
+        return self._tracker.config
+
+    @property
+    def cue_config(self) -> CueConfig:
+        return self._extractor.config
+
+    @property
+    def extractor(self) -> CueExtractor:
+        """The cue front end (for its debug drawing and per-camera state)."""
+        return self._extractor
+
+    @property
+    def cue_source(self) -> Any:
+        """The cue source in place of the image cues, or None (the extractor's cues)."""
+        return self._source
+
+    @property
+    def tracker(self) -> Tracker:
+        """The tracker (its filter, prior and likelihood)."""
+        return self._tracker
+
+    # ------------------------------------------------------------ body size
+    def set_dimensions(self, dimensions: BodyDimensions, info: dict | None = None) -> None:
+        """Rebuild the tracker's model with other dimensions; the filter starts afresh (re-initialises from the cues).
+
+        ``info`` replaces :attr:`size_info` (what the dimensions came from, for run.json).
+        """
+        t = self._tracker
+        self._tracker = Tracker(t.rig, t.fps, t.config, dimensions=dimensions)
+        self.size_info = dict(info) if info is not None else {"source": "given", "height_m": dimensions.height}
+
+    def _apply_estimate(self, estimator: SizeEstimator, frames: str, kp_size: KeypointSize | None = None) -> None:
+        floor = estimator.floor_estimate()
+        if floor is not None and abs(floor) > estimator.params.floor_warn_m:
+            # Only a warning when the floor term is used: the estimate reads centimetres to decimetres
+            # off on fragmented silhouettes (the real sequence: -0.72 m from cam01+cam02).
+            (log.warning if self.config.floor else log.info)(
+                "the floor: the silhouettes' lowest points are at Z = %.2f m, far from the calibration's Z = 0 "
+                "(is Z up, with the origin on the floor?); the floor term (TrackerConfig.floor) assumes Z = 0",
+                floor,
+            )
+        template = BodyModel(DEFAULT_DIMENSIONS, self.model.kind)
+        kp = (
+            None
+            if kp_size is None
+            else kp_size.dimensions(DEFAULT_DIMENSIONS, template.joints(template.default_state())[0])
+        )
+        if kp is not None:
+            # Bone lengths of the learned keypoints: they do not depend on the pose (bending, jumping).
+            dims, height, n = kp
+            log.info("body size: %.3f m from %s (keypoint bone lengths, %d frames)", height, frames, n)
+            info = {
+                "source": "estimated",
+                "frames": frames,
+                "height_m": dims.height,
+                "method": "keypoint bones",
+                "floor_estimate_m": floor,
+            }
+            self.set_dimensions(dims, {**info, "n_frames": n})
+            return
+        est = estimator.estimate()
+        if est is None:
+            log.warning(
+                "body size: no estimate from %s (%d frames with a head); tracking with the template of %.2f m "
+                "(give --height)",
+                frames,
+                len(estimator.head_heights),
+                self.model.dimensions.height,
+            )
+            self.size_info = {"source": "template", "height_m": self.model.dimensions.height, "frames": frames}
+            return
+        tracked = est.height if MODEL_HEIGHT == "stature" or est.height_in_motion is None else est.height_in_motion
+        log.info(
+            "body size: stature %.3f m from %s (%s, %d frames); tracking with %.3f m (%s)",
+            est.height,
+            frames,
+            est.source,
+            est.n_frames,
+            tracked,
+            "the stature" if tracked == est.height else "the top of the head in motion",
+        )
+        doubt = size_doubt(est)
+        if doubt:
+            log.warning("body size: %.2f m from %s, %s: check it, or give --height", est.height, frames, doubt)
+        info = {"source": "estimated", "frames": frames, **est.as_dict(), "floor_estimate_m": floor}
+        info.update(stature_m=est.height, height_m=tracked)
+        self.set_dimensions(DEFAULT_DIMENSIONS.scaled(tracked), info)
+
+    def estimate_size_from_frames(self, frames: Iterable[Mapping[str, np.ndarray | None]]) -> None:
+        """Size the model from frames spread over the clip (camera name -> image), before tracking.
+
+        The image cues of these frames come from a copy of the cue front end, so its
+        tracks and adaptive models are left as they are.
+        """
+        extractor = copy.deepcopy(self._extractor)
+        estimator = SizeEstimator()
+        kp_size = KeypointSize()
+        n = 0
+        for images in frames:
+            cues = extractor.process([images.get(c) for c in self.cameras])
+            estimator.add_cues(cues, extractor.rig)
+            self._add_keypoints(kp_size, cues, extractor.rig)
+            n += 1
+        self._apply_estimate(estimator, f"{n} frames spread over the clip", kp_size)
+
+    @staticmethod
+    def _add_keypoints(kp_size: KeypointSize, cues: FrameCues, rig: CameraRig) -> None:
+        dets = getattr(cues, "keypoints2d", None)
+        if dets and any(d is not None for d in dets):
+            kp_size.add(triangulate_keypoints(rig, dets))
+
+    def estimate_size_from_source(self, indices: Sequence[int]) -> None:
+        """Size the model from the cue source's frames ``indices`` (a copy of it: its noise draws are kept)."""
+        source = copy.deepcopy(self._source)
+        estimator = SizeEstimator()
+        for i in indices:
+            estimator.add_cues(source.process(None, index=int(i)), self.working_rig)
+        self._apply_estimate(estimator, f"{len(indices)} frames spread over the clip")
+
+    def correct_size_for_posture(self, cue_frames: Iterable[FrameCues], skip: int = 3) -> None:
+        """Track ``cue_frames`` (the clip's first frames) with a copy of the sized tracker and rescale the model
+        to the posture-corrected stature (:meth:`SizeEstimator.posture_corrected`); the first ``skip`` frames,
+        while the filter converges, are left out."""
+        from ambicap.body.size import frame_top_height, posture_ratio
+
+        if self.model.kind != "full":
+            return
+        tracker = copy.deepcopy(self._tracker)
+        rig = self.working_rig
+        tops, ratios = [], []
+        for i, cues in enumerate(cue_frames):
+            facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
+            step = tracker.step(cues.silhouettes, cues.hypotheses, facing)
+            best = cues.best
+            if i < skip or step.state is None or best is None or best.head is None:
+                continue
+            top = frame_top_height(cues.silhouettes, rig, np.asarray(best.head, float))
+            if top is not None:
+                tops.append(top)
+                ratios.append(float(posture_ratio(tracker.model, step.state)[0]))
+        height = SizeEstimator.posture_corrected(tops, ratios)
+        before = self.model.dimensions.height
+        if height is not None:
+            height = max(height, before)  # it undoes a posture: the subject is at least as tall as its tops
+        if height is None or not 0.9 < height < 2.3:
+            log.info("body size: no posture correction (%d frames with a top)", len(tops))
+            return
+        log.info("body size: %.3f m corrected for posture (%.3f m before, %d frames)", height, before, len(tops))
+        info = {**self.size_info, "height_m": height, "height_before_posture_m": before, "posture_frames": len(tops)}
+        self.set_dimensions(DEFAULT_DIMENSIONS.scaled(height), info)
+
+    @property
+    def size_pending(self) -> bool:
+        """True while the live body-size estimate may still resize the model."""
+        return self._live_size is not None
+
+    def start_live_size(self, n_frames: int) -> None:
+        """Estimate from the first ``n_frames`` frames tracked, then rebuild the model once (live inputs)."""
+        if self.size_info.get("source") in ("subject_height", "given"):
+            return
+        self._live_size = SizeEstimator()
+        self._live_kp = KeypointSize()
+        self._live_frames = int(n_frames)
+
+    def _live_step(self, cues: FrameCues) -> None:
+        assert self._live_size is not None
+        self._live_size.add_cues(cues, self.working_rig)
+        self._add_keypoints(self._live_kp, cues, self.working_rig)
+        self._live_frames -= 1
+        if self._live_frames <= 0:
+            estimator, self._live_size = self._live_size, None
+            self._apply_estimate(estimator, "the first frames", self._live_kp)
+
+    # ------------------------------------------------------------ background
+    def set_background(self, camera: str | int, image: np.ndarray) -> None:
+        """Initialise one camera's background from an empty frame (camera name or index)."""
+        self._extractor.set_background(camera, image)
+
+    def learn_background(
+        self, images_per_camera: Mapping[str, Sequence[np.ndarray]] | Sequence[Sequence[np.ndarray] | None]
+    ) -> None:
+        """Learn backgrounds from frames of the clip (the person may be in all of them).
+
+        ``images_per_camera``: camera name -> frames (>= 5 recommended), or a list in
+        camera order with None for a camera to leave as it is.
+        """
+        if isinstance(images_per_camera, Mapping):
+            images_per_camera = [images_per_camera.get(n) for n in self.cameras]
+        self._extractor.learn_background(images_per_camera)
+
+    # ------------------------------------------------------------- per frame
+    def cues(
+        self, images: Mapping[str, np.ndarray | None], t: float | None = None, index: int | None = None
+    ) -> FrameCues:
+        """The cues of one synchronised set of images (camera name -> frame or None), time ``t`` in s.
+
+        ``index`` is the frame number, which a cue source reads its cues by (the image cues ignore it).
+        """
+        frames = [images.get(n) for n in self.cameras]
+        if self._source is not None:
+            return self._source.process(frames, t=t, index=index)
+        return self._extractor.process(frames, t=t)
+
+    def step(
+        self, images: Mapping[str, np.ndarray | None], t: float | None = None, index: int | None = None
+    ) -> TrackStep:
+        """Track one frame: camera name -> image (None or absent: no frame), time ``t`` in s, frame number ``index``.
+
+        Returns the :class:`~ambicap.tracker.TrackStep` with its ``cues``; its
+        ``timings`` hold ``cues_ms`` before the tracker's stages.
+        """
+        timer = StageTimer()
+        with timer("cues_ms"):
+            cues = self.cues(images, t, index)
+        if self._live_size is not None:
+            self._live_step(cues)
+        facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
+        step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, getattr(cues, "keypoints2d", None))
+        step.cues = cues
+        step.timings = {**timer.ms, **step.timings}
+        if step.flipped and self._source is None:  # the body turned round: its hands' tracks go with it
+            self._extractor.tracker.swap_hands()
+            self._extractor.side_vote.reset()
+        if step.joints is not None:
+            self.feedback(step.joints)
+        self._body_prior(step.state)
+        return step
+
+    def _body_prior(self, state: np.ndarray | None) -> None:
+        """The estimate projected into every camera: the next frame's background update leaves it alone."""
+        ex = self._extractor
+        if not ex.config.body_prior or self._source is not None:
+            return
+        if state is None:
+            ex.set_body_prior(None)
+            return
+        import cv2
+
+        from ambicap.likelihood import projected_mask
+
+        # at half resolution (a quarter of the raster's time): the update dilates it by a margin anyway
+        half = [projected_mask(self._tracker.model, state, cam, scale=2) for cam in ex.rig]
+        ex.set_body_prior([cv2.resize(m, cam.size, interpolation=cv2.INTER_NEAREST) for m, cam in zip(half, ex.rig)])
+
+    def feedback(self, joints: np.ndarray) -> None:
+        """Seed the cue front end's head/hand tracks with an estimate's (17, 3) keypoints (world, m).
+
+        :meth:`step` does it; call it when stepping :attr:`tracker` with cues of your own.
+        """
+        self._extractor.feedback(*(joints[k] for k in self._feedback_index))
+        self._extractor.side_vote.body_facing = body_front(joints)  # labels consistent with the body's facing
+
+    def run(self, frames: Iterable[tuple[int, float, Mapping[str, np.ndarray | None]]]) -> Iterator[TrackStep]:
+        """:meth:`step` over ``(index, t, images)`` tuples, as a :class:`~ambicap.io.MultiCameraInput` yields them."""
+        for index, t, images in frames:
+            yield self.step(images, t, index)
+
+
+# ------------------------------------------------------------------ helpers on inputs
+#: The model the pipeline tracks with, from a size estimate: ``"motion"``, the top of the subject's head
+#: in motion (:attr:`~ambicap.body.size.SizeEstimate.height_in_motion`, a few cm under the stature), or
+#: ``"stature"`` (:attr:`~ambicap.body.size.SizeEstimate.height`). ``"motion"`` measures better with the
+#: floor term off (docs/experiments.md, "Stature within 3 cm"): the tracked legs are straighter than the
+#: subject's, and a full-size model then puts its feet through the floor. ``--height`` is a stature.
+MODEL_HEIGHT = "motion"
+
+#: Statures (m) outside which an estimate is warned about (it is used: :class:`~ambicap.body.size.SizeParams`
+#: ``height_range`` rejects only the impossible).
+PLAUSIBLE_HEIGHT = (1.0, 2.1)
+
+
+def size_doubt(est) -> str:
+    """Why a :class:`~ambicap.body.size.SizeEstimate` is doubtful ('' when it is not): an unusual stature,
+    few frames with a silhouette top, or none (the head centre's height and the template's ratio)."""
+    if not PLAUSIBLE_HEIGHT[0] <= est.height <= PLAUSIBLE_HEIGHT[1]:
+        return f"outside {PLAUSIBLE_HEIGHT[0]:.1f}-{PLAUSIBLE_HEIGHT[1]:.1f} m"
+    if est.source != "silhouette top":
+        return "no silhouette showed the top of the head (from the head centre's height)"
+    if est.n_frames < 8:
+        return f"only {est.n_frames} frames showed the top of the head"
+    return ""
+
+
+#: Default of ``Pipeline.from_inputs(posture_frames=)``: frames tracked to correct the stature for posture.
+POSTURE_FRAMES = 0
+
+
+def footage_sizes_of(inp: MultiCameraInput, cameras: Sequence[str]) -> list[tuple[int, int]]:
+    """Per camera (w, h) of the frames ``inp`` delivers: padded frames have the calibration's size."""
+    return [inp.rig[n].size if inp.pad_to_calibration else inp.image_sizes[n] for n in cameras]
+
+
+def spread_indices(inp: MultiCameraInput, n: int) -> list[int]:
+    """``n`` frame numbers spread over the whole of a file input (its first ``n`` for an input of unknown length)."""
+    total = getattr(inp, "common_length", None) or inp.n_frames or n
+    return list(range(0, total, max(1, total // n)))[:n]
+
+
+def synchronised_frames(
+    samples: Mapping[str, Sequence[np.ndarray]] | None, cameras: Sequence[str]
+) -> list[dict[str, np.ndarray]] | None:
+    """The frames of :func:`background_samples_of` as synchronised sets, or None (none, or a camera missed some)."""
+    if not samples or any(n not in samples for n in cameras):
+        return None
+    counts = {len(samples[n]) for n in cameras}
+    if len(counts) != 1 or 0 in counts:
+        return None
+    return [{n: samples[n][i] for n in cameras} for i in range(counts.pop())]
+
+
+def background_samples_of(inp: MultiCameraInput, reopen, n: int) -> dict[str, list[np.ndarray]] | None:
+    """``n`` frames per camera spread over the whole of a file input, read by a second, skipping pass.
+
+    ``reopen(frames: slice) -> MultiCameraInput`` opens the same inputs again.
+    Returns camera name -> frames, or None for a live input or without ``reopen``
+    (the cue front end then learns from the first frames of the stream).
+    """
+    # Spread over the whole clip, not only the frames asked for: a person who
+    # stands still through a short range would otherwise become background.
+    log.info("no empty background frames: learning the background from %d frames of the clip", n)
+    total = getattr(inp, "common_length", None) or inp.n_frames
+    if reopen is None or total is None or total < 2:
+        return None
+    step = max(1, total // n)
+    # The same inputs again: their warnings were already given once.
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        second = reopen(slice(0, total, step))
+    finally:
+        log.setLevel(level)
+    per_cam: dict[str, list[np.ndarray]] = {name: [] for name in inp.camera_names}
+    try:
+        for _, _, images in second:
+            for name in inp.camera_names:
+                if images.get(name) is not None:
+                    per_cam[name].append(images[name])
+    finally:
+        second.close()
+    return per_cam
+
+
+def initialise_background(
+    extractor: CueExtractor,
+    inp: MultiCameraInput,
+    cameras: Sequence[str],
+    samples: Mapping[str, Sequence[np.ndarray]] | None,
+) -> None:
+    """The input's empty frames where it has them, else a background learned from ``samples``."""
+    have = {n: inp.backgrounds[n] for n in cameras if n in inp.backgrounds}
+    for n, img in have.items():
+        extractor.set_background(n, img)
+    missing = [n for n in cameras if n not in have]
+    if missing and samples is not None:
+        extractor.learn_background([samples[n] if n in missing else None for n in cameras])
+
+
+def extractor_for_inputs(
+    inp: MultiCameraInput,
+    cameras: Sequence[str],
+    config: CueConfig | None = None,
+    background_samples: Mapping[str, Sequence[np.ndarray]] | None = None,
+) -> CueExtractor:
+    """A cue front end alone for some cameras of ``inp``, its background initialised."""
+    names = list(cameras)
+    cfg = config or CueConfig(bayer=inp.bayer, fps=inp.fps)
+    ex = CueExtractor(CameraRig([inp.rig[n] for n in names]), cfg, footage_sizes=footage_sizes_of(inp, names))
+    initialise_background(ex, inp, names, background_samples)
+    return ex
