@@ -113,8 +113,10 @@ def track_scene(scene_dir: Path, cfg, frames: int, mode: str = "cues", collect=(
     """Track the first ``frames`` frames of ``scene_dir`` as ``ambicap track`` does, in a temporary folder.
 
     ``mode`` "oracle" reads the scene's ``groundtruth/`` as the cues (``--oracle``, with
-    :data:`ORACLE_NOISE_M`); any other mode uses the image cues. ``collect`` are extra collectors
-    (e.g. ``eval_accuracy.RawJoints``), ``options`` further :func:`ambicap.app.track` arguments.
+    :data:`ORACLE_NOISE_M`); "paper", "learned" and "both" are the image cue modes (``--cues``), and
+    "cues" is "paper" (the benchmarks' name for the image cues before the learned ones were the default).
+    A ``cues`` option (mode or :class:`~ambicap.cues.CueConfig`) overrides the mode's. ``collect`` are
+    extra collectors (e.g. ``eval_accuracy.RawJoints``), ``options`` further :func:`ambicap.app.track` arguments.
     """
     from ambicap.app import track_files
     from ambicap.io.scene import read_joints_csv
@@ -122,6 +124,8 @@ def track_scene(scene_dir: Path, cfg, frames: int, mode: str = "cues", collect=(
     scene_dir = Path(scene_dir)
     if mode == "oracle":
         options = {"oracle": scene_dir / "groundtruth", "oracle_noise": ORACLE_NOISE_M, **options}
+    else:
+        options = {"cues": "paper" if mode == "cues" else mode, **options}
     with tempfile.TemporaryDirectory() as tmp:
         summary = track_files(
             tmp,

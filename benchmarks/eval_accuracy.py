@@ -19,7 +19,9 @@ Scenes:
   dance    ``cmu_05_14_dance_daz.bvh``           stocky    3
   ======== ===================================== ========= ======= =================
 
-Modes: ``cues`` (the image cue front end, as ``ambicap track`` runs) and
+Modes: ``paper``, ``learned`` and ``both`` (the image cue front end, as ``ambicap track
+--cues MODE`` runs: ``both`` is the default wherever MediaPipe is installed; ``learned`` and
+``both`` run real MediaPipe detections; ``cues`` is read as ``paper``) and
 ``oracle`` (``ambicap track --oracle SCENE/groundtruth --oracle-noise 0.02``:
 the ground-truth silhouettes and head/hand centres with 2 cm of noise, which
 measures the estimator alone). Each run is
@@ -42,7 +44,7 @@ Raw and smoothed: ``track_files`` smooths the outputs of a file run by default
 estimates before smoothing (recorded by a collector during the same run).
 ``--smooth-cutoff HZ`` sets the cutoff.
 
-Run: .venv/bin/python -m benchmarks.eval_accuracy [--frames 90] [--modes oracle,cues]
+Run: .venv/bin/python -m benchmarks.eval_accuracy [--frames 90] [--modes oracle,paper,learned,both]
      [--scenes walk,drink,...] [--seed 0] [--scene-dir DIR] [--name eval_accuracy]
      [--set KEY=VALUE] [--cue-set KEY=VALUE] [--no-smooth] [--smooth-cutoff HZ]
      [--smoke] (4 frames of the walk: checks that it runs)
@@ -66,7 +68,8 @@ from ._common import ORACLE_NOISE_M, SHARED_MOCAP, mocap_scene, results_dir, set
 
 INDEPENDENT = SHARED_MOCAP.parent / "synthetic_independent"
 FRAMES = 90
-MODES = ("oracle", "cues")
+#: "oracle" (the estimator alone) and the cue modes of ``ambicap track --cues``; "cues" is read as "paper"
+MODES = ("oracle", "paper", "learned", "both")
 SCENE_FPS = 30.0
 
 #: Our scenes: name -> (clip file in the shared mocap folder, start in s, SceneConfig fields).
@@ -201,7 +204,7 @@ def run_mode(
 
     cfg = TrackerConfig(seed=seed, **(overrides or {}))
     raw = RawJoints()
-    options = {} if not cue_overrides else {"cues": cue_config(cue_overrides)}
+    options = {} if not cue_overrides else {"cues": cue_config({"cues": _cue_mode(mode), **cue_overrides})}
     res = track_scene(
         scene_dir, cfg, frames, mode, collect=[raw], smooth=smooth, smooth_cutoff=smooth_cutoff, **options
     )
@@ -222,6 +225,11 @@ def run_mode(
         height_err = 1e3 * (BodyDimensions.from_dict(dims).height - true_h)
     out.update(height_error_mm=height_err, fps=res.summary.fps, smoothing=run.get("smoothing"))
     return out
+
+
+def _cue_mode(mode: str) -> str:
+    """The ``--cues`` mode of a benchmark mode (the oracle runs on the paper's settings)."""
+    return "paper" if mode in ("cues", "oracle") else mode
 
 
 def cue_config(overrides: dict):
@@ -289,7 +297,7 @@ def tables(results: dict) -> str:
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=FRAMES, help=f"frames per scene (default {FRAMES})")
-    ap.add_argument("--modes", default=",".join(MODES), help="comma list of oracle, cues")
+    ap.add_argument("--modes", default=",".join(MODES), help="comma list of oracle, paper, learned, both")
     ap.add_argument("--scenes", default=",".join([*INDEPENDENT_SCENES, *OWN_SCENES]), help="comma list of scenes")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes")
@@ -322,7 +330,7 @@ def main(argv=None) -> dict:
                 target[key] = value
     if cue_overrides:
         cue_config(cue_overrides)  # a wrong key fails here, before any tracking
-    modes = [m for m in args.modes.split(",") if m]
+    modes = ["paper" if m == "cues" else m for m in args.modes.split(",") if m]
     if any(m not in MODES for m in modes):
         ap.error(f"--modes: choose from {', '.join(MODES)}")
     names = [s for s in args.scenes.split(",") if s]

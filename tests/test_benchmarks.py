@@ -116,8 +116,12 @@ def test_diag_facing(results, scenes):
 
 
 def test_eval_accuracy(results, scenes):
-    eval_accuracy.main(["--smoke", "--scene-dir", str(scenes)])
+    out = eval_accuracy.main(["--smoke", "--scene-dir", str(scenes)])
     assert (results / "eval_accuracy.json").exists()
+    assert set(out["walk"]) == set(eval_accuracy.MODES)  # the oracle and every cue mode, learned ones included
+    for mode, figures in out["walk"].items():
+        assert figures["estimated"] == 4, mode
+        assert 0 < figures["mpjpe_mean_mm"] < 2000, mode
 
 
 def test_eval_keypoints(results, scenes):
