@@ -484,14 +484,6 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _cmd_doctor(args: argparse.Namespace) -> int:
-    from ambicap.app.doctor import check_installation, report_lines
-
-    print(f"ambicap {__version__}")
-    print("\n".join(report_lines(check_installation())))
-    return 0
-
-
 # ----------------------------------------------------------------------- demo
 def _cmd_demo(args: argparse.Namespace) -> int:
     from ambicap import TrackerConfig
@@ -577,9 +569,6 @@ def build_parser() -> argparse.ArgumentParser:
     _add_track_options(p)
     p.add_argument("--holdout", required=True, metavar="CAM", help="camera left out of tracking, used for the IoU")
     p.set_defaults(func=_cmd_evaluate)
-
-    p = sub.add_parser("doctor", help="which optional parts (learned cue, viewer, batch) are usable here, and why not")
-    p.set_defaults(func=_cmd_doctor)
 
     p = sub.add_parser("status", help="how a tracking run ended (or whether it still runs) and the frames it wrote")
     p.add_argument("run_dir", metavar="RUN_DIR", help="output folder of ambicap track (holds run.json)")

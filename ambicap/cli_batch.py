@@ -1,7 +1,8 @@
-"""The ``ambicap view`` and ``ambicap batch`` subcommands (the Rerun viewer, batches on Dask distributed).
+"""The ``ambicap view``, ``batch`` and ``doctor`` subcommands (the Rerun viewer, batches on Dask distributed,
+which optional parts this installation can use).
 
-The work is in :mod:`ambicap.viz.rerun_view` and :mod:`ambicap.app.batch`; this module parses the
-options and prints, with the error conventions of :mod:`ambicap.cli`.
+The work is in :mod:`ambicap.viz.rerun_view`, :mod:`ambicap.app.batch` and :mod:`ambicap.app.doctor`; this
+module parses the options and prints, with the error conventions of :mod:`ambicap.cli`.
 """
 
 from __future__ import annotations
@@ -59,8 +60,18 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     return EXIT_NOT_COMPLETE if failed else 0
 
 
+def _cmd_doctor(args: argparse.Namespace) -> int:
+    from ambicap import __version__
+    from ambicap.app.doctor import check_installation, report_lines
+
+    print(f"ambicap {__version__}")
+    print("\n".join(report_lines(check_installation())))
+    return 0
+
+
 def add_view_batch_parsers(sub, count) -> None:
-    """Add ``view`` and ``batch`` to the subcommand parsers ``sub``; ``count(low)`` is the CLI's integer type."""
+    """Add ``view``, ``batch`` and ``doctor`` to the subcommand parsers ``sub``; ``count(low)`` is the CLI's
+    integer type."""
     p = sub.add_parser("view", help="open a run in the Rerun 3D viewer (builds ambicap.rrd when the run has none)")
     p.add_argument("run_dir", metavar="RUN_DIR", help="output folder of ambicap track")
     p.add_argument("--web", action="store_true", help="serve Rerun's web viewer instead (no display needed)")
@@ -90,3 +101,6 @@ def add_view_batch_parsers(sub, count) -> None:
     p.add_argument("--no-c3d", action="store_true", help="skip ambicap.c3d")
     p.add_argument("--rrd", action="store_true", help="also write ambicap.rrd (extra 'viewer')")
     p.set_defaults(func=_cmd_batch)
+
+    p = sub.add_parser("doctor", help="which optional parts (learned cue, viewer, batch) are usable here, and why not")
+    p.set_defaults(func=_cmd_doctor)

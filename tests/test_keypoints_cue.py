@@ -236,7 +236,7 @@ class _FakeDetector:
 
 
 def test_cue_config_rejects_an_unknown_mode():
-    with pytest.raises(ValueError, match="cues must be one of paper, learned, both"):
+    with pytest.raises(ValueError, match="cues must be one of auto, paper, learned, both"):
         CueConfig(cues="deep")
     with pytest.raises(ValueError, match="learned_silhouette"):
         CueConfig(cues="both", learned_silhouette="union")
@@ -261,9 +261,14 @@ def test_extractor_runs_an_injected_detector(mode):
 
 def test_paper_mode_runs_no_detector():
     det = _FakeDetector()
-    ex = CueExtractor(CameraRig(list(RIG3)[:2]), CueConfig(bootstrap_frames=1), detector=det)
+    ex = CueExtractor(CameraRig(list(RIG3)[:2]), CueConfig(cues="paper", bootstrap_frames=1), detector=det)
     cues = ex.process([np.full((c.height, c.width, 3), 120, np.uint8) for c in RIG3][:2])
     assert det.calls == 0 and cues.keypoints2d == []
+    # the default, auto, runs a detector that is given
+    ex = CueExtractor(CameraRig(list(RIG3)[:2]), CueConfig(bootstrap_frames=1), detector=det)
+    assert ex.config.cues == "both"
+    ex.process([np.full((c.height, c.width, 3), 120, np.uint8) for c in RIG3][:2])
+    assert det.calls == 2
 
 
 def test_fusion_keeps_the_background_without_a_mask():

@@ -16,6 +16,7 @@ from ambicap.body.size import (
     upright_cluster,
 )
 from ambicap.cameras import Camera, CameraRig
+from ambicap.cues import CueConfig
 from ambicap.pipeline import Pipeline
 from ambicap.synth.scene import SceneConfig, generate_scene, subject_dimensions
 
@@ -160,10 +161,15 @@ def near_rendered_top(h: float) -> bool:
     return abs(h - subject_dimensions("short").height) <= 0.03
 
 
+def paper_cues(inp):
+    """The paper's cues (the silhouettes size the body; the learned default sizes it from keypoint bones)."""
+    return CueConfig(bayer=inp.bayer, fps=inp.fps, cues="paper")
+
+
 def test_pipeline_sizes_its_model_from_the_clip(short_scene):
     inp, reopen = open_for_tracking(scene=short_scene)
     try:
-        pipe = Pipeline.from_inputs(inp, TrackerConfig(), reopen=reopen, size_frames=8)
+        pipe = Pipeline.from_inputs(inp, TrackerConfig(), paper_cues(inp), reopen=reopen, size_frames=8)
     finally:
         inp.close()
     assert pipe.size_info["source"] == "estimated"
@@ -183,7 +189,7 @@ def test_pipeline_can_track_with_the_stature(short_scene, monkeypatch):
     monkeypatch.setattr(ambicap.pipeline, "MODEL_HEIGHT", "stature")
     inp, reopen = open_for_tracking(scene=short_scene)
     try:
-        pipe = Pipeline.from_inputs(inp, TrackerConfig(), reopen=reopen, size_frames=8)
+        pipe = Pipeline.from_inputs(inp, TrackerConfig(), paper_cues(inp), reopen=reopen, size_frames=8)
     finally:
         inp.close()
     assert pipe.model.dimensions.height == pytest.approx(pipe.size_info["stature_m"])
