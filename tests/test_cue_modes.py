@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import sys
+import threading
 
+import numpy as np
 import pytest
 
 from ambicap.app.doctor import check_installation, report_lines
 from ambicap.cli import main
 from ambicap.cues import CueConfig, CueExtractor
-from ambicap.cues.learned import CUE_CHOICES, learned_available, resolve_cues
+from ambicap.cues.keypoints2d import Keypoints2D
+from ambicap.cues.learned import CUE_CHOICES, DetectorSet, learned_available, resolve_cues
+from ambicap.synth.scene import SceneConfig, generate_scene
 from tests.test_keypoints_cue import RIG3
 
 
@@ -79,3 +84,71 @@ def test_doctor_command_lists_every_extra(capsys):
         assert name in out
     expected = "both" if learned_available() else "paper"
     assert f"--cues auto runs: {expected}" in out
+
+
+class _FaultyDetector:
+    """A camera's detector that fails in turn: raises, NaN keypoints, a mask of the wrong size, then works."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def detect(self, image):
+        self.calls += 1
+        h, w = image.shape[:2]
+        kind = self.calls % 4
+        if kind == 1:
+            raise RuntimeError("graph failed")
+        if kind == 2:
+            return Keypoints2D(np.full((17, 2), np.nan), np.full(17, 0.9))
+        if kind == 3:
+            return Keypoints2D(np.full((17, 2), 10.0), np.full(17, 0.8), np.zeros((h // 2, w), np.float32))
+        return Keypoints2D(np.full((17, 2), 10.0), np.full(17, 0.8), np.zeros((h, w), np.float32))
+
+
+class _GoodDetector(_FaultyDetector):
+    def detect(self, image):
+        h, w = image.shape[:2]
+        return Keypoints2D(np.full((17, 2), 10.0), np.full(17, 0.8), np.zeros((h, w), np.float32))
+
+
+def test_a_failing_detector_costs_only_its_own_frames(caplog):
+    faulty = _FaultyDetector()
+    threads_before = threading.active_count()
+    with caplog.at_level(logging.WARNING, logger="ambicap"):
+        with DetectorSet(2, [_GoodDetector(), faulty]) as dets:
+            image = np.zeros((48, 64, 3), np.uint8)
+            results = [dets.detect([image, image]) for _ in range(8)]
+            failures = list(dets.failures)
+    assert all(r[0] is not None for r in results)  # the other camera is untouched
+    assert [r[1] is not None for r in results] == [False, False, False, True] * 2
+    assert failures == [0, 6]
+    assert len([r for r in caplog.records if "keypoint detection failed" in r.getMessage()]) == 1  # once per camera
+    assert threading.active_count() <= threads_before  # no worker left behind
+
+
+def test_track_goes_on_when_one_camera_detector_fails(tmp_path):
+    from ambicap import TrackerConfig
+    from ambicap.app import track
+    from ambicap.io import open_inputs
+    from tests.test_track import MODEL, walking_states
+
+    scene = generate_scene(walking_states(6), MODEL, 25.0, tmp_path / "s", SceneConfig(n_cameras=2), progress=False)
+    inp = open_inputs(scene=scene)
+    faulty_camera = inp.camera_names[1]
+    try:
+        summary = track(
+            inp,
+            tmp_path / "run",
+            TrackerConfig(particles=50),
+            no_video=True,
+            progress=False,
+            cues="both",
+            detector=[_GoodDetector(), _FaultyDetector()],
+        )
+    finally:
+        inp.close()
+    assert summary.status == "complete" and summary.n_estimated == summary.n_frames == 6
+    run = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert run["cues"] == "both"
+    failed = [w for w in run["warnings"] if w.startswith("keypoint detection failed")]
+    assert len(failed) == 1 and f" of {faulty_camera};" in failed[0], run["warnings"]

@@ -375,6 +375,8 @@ def _track(
         elapsed = time.perf_counter() - wall0
         summary.fps = summary.n_frames / elapsed if elapsed > 0 else 0.0
         summary.stage_ms = summary.per_frame_ms(timer)
+        for camera, n in pipeline.extractor.detection_failures.items():
+            summary.warnings.append(f"keypoint detection failed on {n} frame(s) of {camera}; they used the other cues")
         _close_all(opened, summary)
     return summary
 

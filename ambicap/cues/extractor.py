@@ -115,10 +115,21 @@ class CueExtractor:
         if not isinstance(rig, CameraRig):
             raise TypeError(f"CueExtractor needs a CameraRig, got {type(rig).__name__}")
         cfg = config or CueConfig()
-        if cfg.cues == "auto":
+        n = len(rig)
+        auto = cfg.cues == "auto"
+        if auto:
             mode, why = resolve_cues(cfg.cues, detector)
             log.info("cues: %s (%s)", mode, why)
             cfg = dataclasses.replace(cfg, cues=mode)
+        try:
+            self._detectors = None if cfg.cues == "paper" else DetectorSet(n, detector, cfg.detector_threads)
+        except Exception as exc:
+            if not auto or isinstance(exc, (TypeError, ValueError)):
+                raise  # asked for by name, or a detector argument that is wrong: the caller's error
+            # MediaPipe imports but its graph cannot be built (a broken install): the paper's cues
+            log.warning("cues: paper (the keypoint detector could not start: %s: %s)", type(exc).__name__, exc)
+            cfg = dataclasses.replace(cfg, cues="paper")
+            self._detectors = None
         self.config = cfg
         self.calib_rig = rig
         sm = cfg.skin_model
@@ -128,8 +139,6 @@ class CueExtractor:
         self.motion_facing = MotionFacing(cfg.facing)
         self._facing: np.ndarray | None = None
         self._facing_conf = 0.0
-        n = len(rig)
-        self._detectors = None if cfg.cues == "paper" else DetectorSet(n, detector, cfg.detector_threads)
         self._footage: list = [None] * n
         self._cams = list(rig.cameras)
         self._bg: list[BackgroundModel | None] = [None] * n
@@ -432,6 +441,13 @@ class CueExtractor:
         with timer("labelling"):
             hyps = self._label(b3, t, views)
         return blobs, b3, hyps
+
+    @property
+    def detection_failures(self) -> dict[str, int]:
+        """Camera name -> frames whose keypoint detection raised or was unusable (empty without a detector)."""
+        if self._detectors is None:
+            return {}
+        return {cam.name: n for cam, n in zip(self.calib_rig, self._detectors.failures) if n}
 
     def _start_detection(self, pending: list):
         """Callback of :meth:`_camera_cues`: start camera ``c``'s detection in its display image."""

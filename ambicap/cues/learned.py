@@ -30,6 +30,7 @@ only where both agree.
 from __future__ import annotations
 
 import copy
+import logging
 from collections.abc import Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 
@@ -37,6 +38,8 @@ import numpy as np
 
 from .keypoints2d import KeypointDetector, Keypoints2D
 from .mediapipe_pose import INSTALL_HINT, import_mediapipe, mediapipe_available
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "CUE_CHOICES",
@@ -120,6 +123,12 @@ class DetectorSet:
     caller's thread, in camera order (it may keep state between calls).
     ``threads``: worker threads (None: one per camera; 0: none, every detection
     in the caller's thread at :meth:`submit`).
+
+    A detection that raises, or returns something that is not a usable
+    :class:`~ambicap.cues.keypoints2d.Keypoints2D` (wrong shapes, no finite
+    keypoint, a mask of another size than the image), counts as "nobody found"
+    for that camera and frame: the other cues go on. Such frames are counted per
+    camera in :attr:`failures` (the run log records them) and logged once per camera.
     """
 
     def __init__(
@@ -145,6 +154,24 @@ class DetectorSet:
         distinct = len({id(d) for d in self.detectors}) == len(self.detectors)
         n = len(self.detectors) if threads is None else int(threads)
         self._pool = ThreadPoolExecutor(n) if distinct and n > 0 else None
+        #: per camera, the frames whose detection raised or gave an unusable result
+        self.failures = [0] * len(self.detectors)
+
+    def _detect(self, camera: int, image: np.ndarray) -> Keypoints2D | None:
+        """Camera ``camera``'s detection, with a failure or an unusable result read as None (counted)."""
+        try:
+            det = self.detectors[camera].detect(image)
+            problem = None if det is None else _unusable(det, image.shape[:2])
+        except Exception as exc:  # a detector's own fault must not stop the other cues
+            det, problem = None, f"{type(exc).__name__}: {(str(exc).splitlines() or [''])[0]}"
+        if problem is None:
+            return det
+        if self.failures[camera] == 0:
+            log.warning(
+                "camera %d: keypoint detection failed (%s); that camera's frame goes on without it", camera, problem
+            )
+        self.failures[camera] += 1
+        return None
 
     def __deepcopy__(self, memo) -> DetectorSet:
         return copy.copy(self)
@@ -155,12 +182,11 @@ class DetectorSet:
         A camera's detections must be collected in the order they were submitted
         (a video-mode detector tracks its camera's frames in turn).
         """
-        d = self.detectors[camera]
         if image is None or self._pool is None:
             done: Future = Future()
-            done.set_result(None if image is None else d.detect(image))
+            done.set_result(None if image is None else self._detect(camera, image))
             return done
-        return self._pool.submit(d.detect, image)
+        return self._pool.submit(self._detect, camera, image)
 
     def detect(self, images: Sequence[np.ndarray | None]) -> list[Keypoints2D | None]:
         """Per camera the detection in its image (None: no image or nobody found)."""
@@ -182,6 +208,19 @@ class DetectorSet:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _unusable(det, image_hw: tuple[int, int]) -> str | None:
+    """Why a detector's result cannot be used (None: it can)."""
+    if not isinstance(det, Keypoints2D):
+        return f"returned a {type(det).__name__}, not Keypoints2D"
+    if not (np.isfinite(det.xy).all(1) & (det.confidence > 0)).any():
+        return "no finite keypoint"
+    if not np.isfinite(det.confidence).all():
+        return "non-finite confidences"
+    if det.mask is not None and np.shape(det.mask) != tuple(image_hw):
+        return f"a person mask of {np.shape(det.mask)} for an image of {tuple(image_hw)}"
+    return None
 
 
 def fuse_silhouette(
