@@ -49,7 +49,7 @@ Detections (and the reference silhouettes) are cached per video and frame in
 ``--ambicap-run`` scores an ``ambicap track``/``evaluate`` output folder
 (its cameras from ``run.json``); ``--track`` runs ambicap (``evaluate`` with
 cam_03 held out on the 2-camera set, ``track`` on all four) with ``--cues
-MODE`` first: ``paper`` (the default cues) always, ``learned`` and ``both``
+MODE`` first: ``paper`` (the paper's cues) always, ``learned`` and ``both``
 when the CLI has that option (else they are skipped with a message).
 """
 
@@ -450,7 +450,7 @@ def cli_has_cues() -> bool:
 
 
 def track_runs(modes: list[str], frames: int, out: Path) -> list[str]:
-    """ambicap with ``--cues MODE`` (``paper``: the default cues) on the 2-camera set (``evaluate``,
+    """ambicap with ``--cues MODE`` (``paper``: the paper's cues) on the 2-camera set (``evaluate``,
     cam_03 held out) and on all four (``track``); the LABEL:DIR of each finished run."""
     has_cues = cli_has_cues()
     done = []
