@@ -59,7 +59,7 @@ from pathlib import Path
 import numpy as np
 
 from ambicap.body import KEYPOINTS, BodyDimensions
-from ambicap.eval import backwards_fraction, exchanged_fraction, jitter, keypoint_errors
+from ambicap.eval import auroc, backwards_fraction, exchanged_fraction, jitter, keypoint_errors
 from ambicap.mocap import default_motion_path
 
 from ._common import ORACLE_NOISE_M, SHARED_MOCAP, mocap_scene, results_dir, set_smoke, track_scene, write_json
@@ -116,7 +116,8 @@ VARIANTS = {
 
 
 class RawJoints:
-    """A collector keeping each frame's raw joints ``(17, 3)`` (NaN without estimate), states and re-inits.
+    """A collector keeping each frame's raw joints ``(17, 3)`` (NaN without estimate), states, re-inits,
+    confidence and the evidence it is computed from (:class:`~ambicap.tracker.confidence.FrameQuality`).
 
     At close, it also smooths the raw states as each of :data:`VARIANTS` says
     (:func:`ambicap.filters.smoothing.smooth_states`, joints by the final model's forward kinematics) into
@@ -128,6 +129,9 @@ class RawJoints:
         self.joints: list[np.ndarray] = []
         self.states: list[np.ndarray | None] = []
         self.reinit: list[bool] = []
+        self.confidence: list[float] = []
+        self.unreliable: list[bool] = []
+        self.quality: list[dict] = []
         self.variants: dict[str, np.ndarray] = {}
         self._ctx = None
 
@@ -139,6 +143,10 @@ class RawJoints:
         self.joints.append(np.full((len(KEYPOINTS), 3), np.nan) if frame.joints is None else np.array(frame.joints))
         self.states.append(frame.state)
         self.reinit.append(bool(frame.estimated and frame.step.reinitialised))
+        self.confidence.append(float(frame.step.confidence) if frame.estimated else np.nan)
+        self.unreliable.append(bool(frame.estimated and frame.step.unreliable))
+        quality = frame.step.quality if frame.estimated else None
+        self.quality.append({} if quality is None else quality.as_dict())
 
     def close(self, summary) -> None:
         from ambicap.filters.smoothing import ButterworthSmoother, jump_breaks, smooth_states
@@ -180,6 +188,62 @@ def _figures(ef, est, gt_index, gt, kind: str) -> dict:
     }
 
 
+#: a frame whose raw MPJPE is above this (mm) is one the confidence should flag
+BAD_MM = 100.0
+
+
+def _confidence_figures(raw: RawJoints, gt_index, gt, kind: str) -> dict:
+    """Per-frame raw MPJPE, confidence and its evidence, and the AUROC of the confidence against MPJPE > 100 mm.
+
+    ``auroc``: the probability that a frame at or under :data:`BAD_MM` gets a higher confidence than
+    one above it (NaN when the run has frames of one kind only; pooled over scenes in :func:`pooled_auroc`).
+    """
+    keep = [i for i, f in enumerate(raw.frames) if int(f) in gt_index]
+    est = np.array(raw.joints).reshape(-1, len(KEYPOINTS), 3)[keep]
+    truth = gt[[gt_index[int(raw.frames[i])] for i in keep]]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        err = np.nanmean(1e3 * keypoint_errors(est, truth, kind), axis=1)
+    conf = np.array(raw.confidence)[keep]
+    ok = np.isfinite(err) & np.isfinite(conf)
+    bad = err > BAD_MM
+    return {
+        "auroc": auroc(-conf[ok], bad[ok]),
+        "bad_frames": int(bad[ok].sum()),
+        "frames": int(ok.sum()),
+        "unreliable_frames": int((np.array(raw.unreliable)[keep] & ok).sum()),
+        "unreliable_bad_frames": int((np.array(raw.unreliable)[keep] & ok & bad).sum()),
+        "mean": float(conf[ok].mean()) if ok.any() else None,
+        "per_frame": {
+            "mpjpe_mm": [float(x) if np.isfinite(x) else None for x in err],
+            "confidence": [float(x) if np.isfinite(x) else None for x in conf],
+            "quality": [raw.quality[i] for i in keep],
+        },
+    }
+
+
+def pooled_auroc(results: dict, scenes=None) -> dict:
+    """Mode -> AUROC of the confidence against MPJPE > 100 mm over the frames of ``scenes`` (all: None) pooled."""
+    out = {}
+    modes = sorted({m for r in results.values() for m in r})
+    for mode in modes:
+        conf, err = [], []
+        for scene, r in results.items():
+            if (scenes is not None and scene not in scenes) or mode not in r:
+                continue
+            pf = r[mode]["confidence"]["per_frame"]
+            conf += [np.nan if c is None else c for c in pf["confidence"]]
+            err += [np.nan if e is None else e for e in pf["mpjpe_mm"]]
+        conf, err = np.array(conf, float), np.array(err, float)
+        ok = np.isfinite(conf) & np.isfinite(err)
+        out[mode] = {
+            "auroc": auroc(-conf[ok], err[ok] > BAD_MM),
+            "frames": int(ok.sum()),
+            "bad_frames": int((err[ok] > BAD_MM).sum()),
+        }
+    return out
+
+
 def run_mode(
     scene_dir: Path,
     mode: str,
@@ -211,6 +275,7 @@ def run_mode(
     raw_figures = _figures(np.array(raw.frames), np.array(raw.joints).reshape(-1, len(KEYPOINTS), 3), index, gt, kind)
     out.update({f"raw_{k}": v for k, v in raw_figures.items() if k not in ("estimated", "truth_jitter_mm_f2")})
     out["reinitialised_frames"] = int(np.sum(raw.reinit))
+    out["confidence"] = _confidence_figures(raw, index, gt, kind)
     out["variants"] = {}
     for name, joints in raw.variants.items():
         v = _figures(np.array(raw.frames), joints, index, gt, kind)
@@ -286,6 +351,22 @@ def tables(results: dict) -> str:
     return "\n".join(lines)
 
 
+def auroc_table(results: dict, pooled: dict) -> str:
+    """The confidence's AUROC against MPJPE > 100 mm (Markdown): per scene and mode, then pooled."""
+    modes = sorted({m for r in results.values() for m in r})
+    lines = ["| scene | " + " | ".join(f"{m} AUROC (frames > 100 mm / all)" for m in modes) + " |"]
+    lines.append("|---|" + "---|" * len(modes))
+
+    def cell(c):
+        return f"{_cell(c['auroc'], '{:.3f}')} ({c['bad_frames']}/{c['frames']})" if c else "-"
+
+    for scene, r in results.items():
+        lines.append(f"| {scene} | " + " | ".join(cell(r[m]["confidence"] if m in r else None) for m in modes) + " |")
+    for name, p in pooled.items():
+        lines.append(f"| pooled: {name} | " + " | ".join(cell(p.get(m)) for m in modes) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=FRAMES, help=f"frames per scene (default {FRAMES})")
@@ -353,10 +434,17 @@ def main(argv=None) -> dict:
             print(
                 f"{name:10s} {mode:7s} MPJPE {_cell(r['mpjpe_mean_mm'])} mm (raw {_cell(r['raw_mpjpe_mean_mm'])}), "
                 f"jitter {_cell(r['jitter_mm_f2'], '{:.1f}')} (raw {_cell(r['raw_jitter_mm_f2'], '{:.1f}')}) "
-                f"mm/f^2, {r['fps']:.1f} fps",
+                f"mm/f^2, {r['fps']:.1f} fps, confidence AUROC {_cell(r['confidence']['auroc'], '{:.3f}')} "
+                f"({r['confidence']['bad_frames']} of {r['confidence']['frames']} frames over {BAD_MM:.0f} mm)",
                 flush=True,
             )
+    pooled = {
+        "all": pooled_auroc(results),
+        "own": pooled_auroc(results, [s for s in results if s in OWN_SCENES]),
+        "independent": pooled_auroc(results, [s for s in results if s in INDEPENDENT_SCENES]),
+    }
     print(tables(results))
+    print(auroc_table(results, pooled))
     write_json(
         args.name,
         {
@@ -368,6 +456,7 @@ def main(argv=None) -> dict:
             "smooth": not args.no_smooth,
             "smooth_cutoff_hz": args.smooth_cutoff,
             "scenes": results,
+            "confidence_auroc_pooled": pooled,
         },
     )
     return results

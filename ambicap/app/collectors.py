@@ -35,6 +35,7 @@ from ambicap.io import BvhWriter, JointsWriter, RunLog, StatesWriter, TrcWriter
 from ambicap.io.pose2sim import marker_set
 from ambicap.timing import StageTimer
 from ambicap.tracker import TrackStep
+from ambicap.tracker.confidence import QUALITY_FIELDS
 from ambicap.viz import OverlayWriter, plot_trajectories
 
 if TYPE_CHECKING:
@@ -138,6 +139,42 @@ class JointsCollector:
     def close(self, summary: RunSummary) -> None:
         if self._w is not None:
             self._w.close()
+
+
+class ConfidenceCollector:
+    """``confidence.csv``: per frame the confidence, the ``unreliable`` flag (1/0) and the evidence behind them.
+
+    The columns after ``unreliable`` are the fields of :class:`~ambicap.tracker.confidence.FrameQuality`
+    (empty where a frame lacks one: no estimate, no learned keypoints). Flushed per row.
+    """
+
+    def __init__(self, filename: str = "confidence.csv"):
+        self.filename = filename
+        self._f: Any = None
+
+    def open(self, context: RunContext) -> None:
+        self._f = open(context.out_dir / self.filename, "w", newline="")
+        self._f.write(",".join(["frame", "time_s", "confidence", "unreliable", *QUALITY_FIELDS]) + "\n")
+        self._f.flush()
+
+    def write(self, frame: FrameRecord) -> None:
+        cells = [str(int(frame.index)), f"{float(frame.t):.9g}"]
+        if frame.estimated:
+            q = frame.step.quality.as_dict() if frame.step.quality is not None else {}
+            cells += [f"{frame.step.confidence:.4f}", str(int(frame.step.unreliable))]
+            cells += [_cell(q.get(k)) for k in QUALITY_FIELDS]
+        else:
+            cells += [""] * (2 + len(QUALITY_FIELDS))
+        self._f.write(",".join(cells) + "\n")
+        self._f.flush()
+
+    def close(self, summary: RunSummary) -> None:
+        if self._f is not None:
+            self._f.close()
+
+
+def _cell(v) -> str:
+    return "" if v is None or not np.isfinite(v) else f"{v:.6g}"
 
 
 class StatesCollector:
@@ -343,6 +380,7 @@ class RunLogCollector:
             frames=summary.n_frames,
             estimated=summary.n_estimated,
             unreliable=summary.unreliable_frames,
+            confidence=summary.confidence_summary(),
             dropped=summary.n_dropped,
             fps=summary.fps,
             stage_ms=summary.stage_ms,

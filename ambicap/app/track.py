@@ -8,7 +8,7 @@ One pass over the synchronised frames of a :class:`~ambicap.io.MultiCameraInput`
    live cameras bootstrap from their first frames);
 2. per frame, the pipeline's step (cues, IK, likelihood, filter, feedback);
 3. every frame handed to the collectors (:mod:`ambicap.app.collectors`):
-   ``joints.csv``, ``states.csv``, TRC, BVH rows flushed per frame, overlay
+   ``joints.csv``, ``states.csv``, ``confidence.csv``, TRC, BVH rows flushed per frame, overlay
    videos (unless ``no_video``), ``run.json`` rewritten every 25 frames and at
    the end, ``trajectories.png`` at the end, and those given in ``collect``.
 
@@ -58,6 +58,7 @@ from ambicap.tracker import TrackerConfig
 from .collectors import (
     BvhCollector,
     Collector,
+    ConfidenceCollector,
     FrameRecord,
     JointsCollector,
     OverlayCollector,
@@ -86,6 +87,9 @@ class RunSummary:
     n_estimated: int = 0
     n_unreliable: int = 0
     unreliable_frames: list = field(default_factory=list)
+    #: per estimated frame its confidence (:mod:`ambicap.tracker.confidence`), and the threshold of ``unreliable``
+    confidences: list = field(default_factory=list)
+    unreliable_below: float | None = None
     n_dropped: int = 0
     fps: float = 0.0
     stage_ms: dict = field(default_factory=dict)
@@ -100,6 +104,13 @@ class RunSummary:
         done = max(1, self.n_frames - self.n_dropped)
         return {k: v / done for k, v in timer.ms.items()}
 
+    def confidence_summary(self) -> dict:
+        """Mean, median, minimum and 10th percentile of the estimated frames' confidences, and the threshold."""
+        c = np.asarray(self.confidences, float)
+        stats = {"mean": np.mean, "median": np.median, "min": np.min, "p10": lambda v: np.percentile(v, 10)}
+        out = {k: (float(f(c)) if len(c) else None) for k, f in stats.items()}
+        return {**out, "unreliable_below": self.unreliable_below, "unreliable": self.n_unreliable}
+
     def lines(self) -> list[str]:
         out = [
             f"frames tracked  {self.n_estimated} of {self.n_frames} with an estimate"
@@ -109,6 +120,12 @@ class RunSummary:
             f"unreliable      {self.n_unreliable} frame(s)"
             + (f": {_ranges(self.unreliable_frames)}" if self.unreliable_frames else ""),
         ]
+        if self.confidences:
+            c = self.confidence_summary()
+            out.append(
+                f"confidence      median {c['median']:.2f}, 10th percentile {c['p10']:.2f}"
+                + (f" (unreliable below {self.unreliable_below:g})" if self.unreliable_below is not None else "")
+            )
         if self.smoothing is not None and self.smoothing.get("method") != "none":
             sm = self.smoothing
             done = "applied" if sm.get("applied") else "not applied"
@@ -285,8 +302,9 @@ def _track(
         detector=detector,
     )
 
-    summary = RunSummary(out)
+    summary = RunSummary(out, unreliable_below=cfg.unreliable_below)
     collectors: list[Collector] = [JointsCollector(), StatesCollector(), TrcCollector(marker_names), BvhCollector()]
+    collectors.append(ConfidenceCollector())
     if c3d:
         collectors.append(C3dCollector(marker_names=marker_names))
     smoothing = None
@@ -348,6 +366,7 @@ def _track(
                 summary.n_dropped += int(behind)
                 if frame.estimated:
                     summary.n_estimated += 1
+                    summary.confidences.append(float(step.confidence))
                     if step.unreliable:
                         summary.n_unreliable += 1
                         summary.unreliable_frames.append(index)

@@ -6,6 +6,7 @@ Nothing in the tracking path imports this package.
 from .groundtruth import GroundTruthCues, Part3D, groundtruth_mpjpe
 from .metrics import (
     LEG_KEYPOINTS,
+    auroc,
     backwards_fraction,
     exchanged_fraction,
     hands_exchanged,
@@ -21,6 +22,7 @@ __all__ = [
     "LEG_KEYPOINTS",
     "GroundTruthCues",
     "Part3D",
+    "auroc",
     "backwards_fraction",
     "exchanged_fraction",
     "groundtruth_mpjpe",

@@ -158,3 +158,28 @@ def jitter(joints: np.ndarray, keypoints=JITTER_KEYPOINTS) -> float:
     acc = np.linalg.norm(j[2:] - 2.0 * j[1:-1] + j[:-2], axis=-1)
     ok = np.isfinite(acc)
     return float(np.mean(acc[ok])) if ok.any() else float("nan")
+
+
+def auroc(scores, positive) -> float:
+    """Area under the ROC curve of ``scores`` for the ``positive`` (bool) items, by the rank formula.
+
+    The probability that a positive item scores above a negative one, ties counting one half
+    (the Mann-Whitney U statistic over ``n_pos * n_neg``). NaN scores are left out; NaN when
+    either class is empty.
+    """
+    s, p = np.asarray(scores, float).ravel(), np.asarray(positive, bool).ravel()
+    keep = np.isfinite(s)
+    s, p = s[keep], p[keep]
+    n_pos, n_neg = int(p.sum()), int((~p).sum())
+    if n_pos == 0 or n_neg == 0:
+        return float("nan")
+    order = np.argsort(s, kind="mergesort")
+    ranks = np.empty(len(s))
+    sorted_s = s[order]
+    # average ranks (1-based) over ties
+    starts = np.r_[0, np.flatnonzero(np.diff(sorted_s)) + 1]
+    ends = np.r_[starts[1:], len(s)]
+    for a, b in zip(starts, ends):
+        ranks[order[a:b]] = 0.5 * (a + 1 + b)
+    u = ranks[p].sum() - n_pos * (n_pos + 1) / 2
+    return float(u / (n_pos * n_neg))

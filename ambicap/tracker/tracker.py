@@ -39,10 +39,11 @@ Choices the paper leaves open
   given, their robust triangulation is the first head/hands hypothesis and the
   detections (left/right swaps repaired) enter the likelihood
   (:class:`~ambicap.likelihood.KeypointTerm`) and the refinement.
-* Confidence: ``(1 - D_s1) (1 - D_s2)`` of the estimate averaged over the
-  cameras, i.e. the fraction of model points inside the silhouettes times the
-  fraction of the silhouettes explained by the model; a frame below
-  ``unreliable_below`` is flagged unreliable.
+* Confidence (:mod:`ambicap.tracker.confidence`): the log-odds of a good frame
+  from the silhouettes' fit and the agreement of the estimate's head and hands
+  with the first hypothesis, averaged with those of the learned keypoints'
+  reprojection when there are detections; a frame below ``unreliable_below``
+  is flagged unreliable.
 
 Defaults of the cue-related settings (``parts``, ``headless_from_previous``
 on, ``mirror`` off, ``unreliable_below = 0.5``) and of
@@ -66,10 +67,17 @@ from ambicap.filters import DYNAMICS_KINDS, FrameEvidence, filter_names, filter_
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates
 from ambicap.ik.floor import floor_candidates
-from ambicap.likelihood import Cloud, Observation, default_likelihood
+from ambicap.likelihood import Observation, default_likelihood
 from ambicap.refine import LocalRefiner, RefineConfig
 from ambicap.timing import StageTimer
 
+from .confidence import (
+    FrameQuality,
+    confidence_score,
+    keypoint_residual,
+    parts_distance,
+    silhouette_fit,
+)
 from .flip import FlipTest, swap_hand_labels, swapped_observation, turned_twin
 
 if TYPE_CHECKING:
@@ -307,6 +315,8 @@ class TrackStep:
     keypoints3d : the triangulated learned keypoints of the frame, or None without detections.
     flipped : the flip test replaced the estimate by its front/back twin this frame (the hand labels
         of the cue front end must be exchanged to stay consistent with the body).
+    quality : the evidence ``confidence`` is computed from (:class:`~ambicap.tracker.confidence.FrameQuality`),
+        None without estimate.
     """
 
     state: np.ndarray | None
@@ -319,6 +329,7 @@ class TrackStep:
     cues: FrameCues | None = None
     keypoints3d: Keypoints3D | None = None
     flipped: bool = False
+    quality: FrameQuality | None = None
 
 
 def capture_centre(rig: CameraRig) -> np.ndarray:
@@ -459,15 +470,16 @@ class Tracker:
             cues["keypoints2d"] = list(keypoints2d)
         return Observation.from_silhouettes(self.rig, sil, self.config.n_foreground, seed=self._frame, cues=cues)
 
-    def confidence(self, state: np.ndarray, obs: Observation) -> float:
-        cloud = Cloud(self.model, state[None])
-        sil_term, dual_term = self.likelihood.terms["silhouette"], self.likelihood.terms["dual"]
-        d_s = sil_term.distances(cloud, obs)[:, 0]
-        d_d = dual_term.distances(cloud, obs)[:, 0]
-        seen = np.array([len(f) > 0 for f in obs.foreground])
-        if not seen.any():
-            return 0.0
-        return float(np.clip((1 - d_s[seen].mean()) * (1 - d_d[seen].mean()), 0.0, 1.0))
+    def quality(self, state: np.ndarray, joints: np.ndarray, obs: Observation, hypotheses) -> FrameQuality:
+        """The evidence of the frame's estimate that its confidence is computed from (:mod:`.confidence`)."""
+        dets = obs.cues.get("keypoints2d") or []
+        cams = [len(f) > 0 or (c < len(dets) and dets[c] is not None) for c, f in enumerate(obs.foreground)]
+        return FrameQuality(
+            silhouette=silhouette_fit(self.likelihood, self.model, state, obs),
+            keypoints=keypoint_residual(self.rig, joints, dets),
+            parts_m=parts_distance(joints, hypotheses[0] if len(hypotheses) else None),
+            cameras=int(np.sum(cams)),
+        )
 
     # ------------------------------------------------------------------ step
     def step(
@@ -530,8 +542,9 @@ class Tracker:
         with timer("estimate_ms"):
             self.previous = state
             self._age += 1
-            conf = self.confidence(state, obs)
             joints = self.model.joints(state)[0]
+            quality = self.quality(state, joints, obs, hypotheses)
+            conf = confidence_score(quality)
         return TrackStep(
             state,
             joints,
@@ -542,6 +555,7 @@ class Tracker:
             timer.ms,
             keypoints3d=kp3d,
             flipped=flipped,
+            quality=quality,
         )
 
     def _flip_test(self, state: np.ndarray, obs: Observation, hypotheses) -> tuple[np.ndarray, bool]:
