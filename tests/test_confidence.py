@@ -91,14 +91,18 @@ def test_confidence_drops_with_a_camera_blanked(scene, clean, tmp_path):
 
 
 def test_score_falls_as_the_evidence_worsens():
-    good = FrameQuality(silhouette=0.7, keypoints=0.02, parts_m=0.03, cameras=3)
-    for field, worse in (("silhouette", 0.3), ("keypoints", 0.2), ("parts_m", 0.3)):
+    learned = FrameQuality(silhouette=0.7, keypoints=0.02, parts_m=0.03, cameras=3)
+    paper = FrameQuality(**{**learned.as_dict(), "keypoints": np.nan})
+    for good, field, worse in (
+        (learned, "silhouette", 0.3),
+        (learned, "keypoints", 0.2),
+        (paper, "silhouette", 0.3),
+        (paper, "parts_m", 0.3),
+    ):
         bad = FrameQuality(**{**good.as_dict(), field: worse})
-        assert confidence_score(bad) < confidence_score(good), field
-    one_camera = FrameQuality(**{**good.as_dict(), "cameras": 1})
-    assert confidence_score(one_camera) < 0.5
-    paper = FrameQuality(**{**good.as_dict(), "keypoints": np.nan})
-    assert 0.0 <= confidence_score(paper) <= 1.0
+        assert confidence_score(bad) < 0.5 < confidence_score(good), field
+    for good in (learned, paper):
+        assert confidence_score(FrameQuality(**{**good.as_dict(), "cameras": 1})) < 0.5
 
 
 def test_auroc_is_the_rank_statistic():

@@ -16,19 +16,23 @@ The tracker knows, at run time, several things that go wrong together with the p
 
 :func:`confidence_score` combines them into one number in [0, 1]. Each cue gives the log-odds that
 the frame's MPJPE is at most 100 mm, a logistic function fitted on our own renderer's scenes
-(``docs/experiments.md``, "Tracking confidence", where it is checked on the independent renderer's):
+(``docs/experiments.md``, "Tracking confidence", where it is checked on the independent renderer's).
+Without learned keypoints (:data:`PAPER_LOGIT`)
 
-.. math::
-   z_s = -7.5 + 14.1\,\mathrm{silhouette} - 12.9\,\mathrm{parts\_m}, \qquad
-   z_k = -9.0 - 2.9 \ln(\mathrm{keypoints})
+.. math:: z = -7.5 + 14.1\,\mathrm{silhouette} - 12.9\,\mathrm{parts\_m};
 
-(:data:`SILHOUETTE_LOGIT`, :data:`KEYPOINT_LOGIT`; :math:`z_k = 0` at a median residual of 4.5 % of
-the person's size, about the keypoint term's Cauchy scale). The confidence is
-:math:`\sigma(z_s)` without learned keypoints and :math:`\sigma((z_s + z_k)/2)` with them: the two
-cues' log-odds averaged, so that neither the silhouettes (clean on a synthetic scene, fragmented on
-real footage) nor the detector decides alone. A frame seen by fewer than two cameras has no depth:
-its log-odds are at most :data:`ONE_CAMERA_LOGIT`. A frame whose confidence is below
-``TrackerConfig.unreliable_below`` (default 0.5, even odds) is flagged unreliable.
+with them, the silhouettes' and the keypoints' log-odds averaged (:data:`SILHOUETTE_LOGIT`,
+:data:`KEYPOINT_LOGIT`)
+
+.. math:: z = \tfrac12 \big[(-8.6 + 15.2\,\mathrm{silhouette}) + (-9.0 - 2.9 \ln \mathrm{keypoints})\big],
+
+so that neither the silhouettes (clean on a synthetic scene, fragmented on real footage) nor the
+detector decides alone; the keypoint log-odds are 0 at a median residual of 4.5 % of the person's
+size, about the keypoint term's Cauchy scale. ``parts_m`` is left out there: with two cameras one
+badly triangulated hand puts it tens of centimetres off a right estimate, which the median
+reprojection residual is robust to. A frame seen by fewer than two cameras has no depth: its
+log-odds are at most :data:`ONE_CAMERA_LOGIT`. The confidence is :math:`\sigma(z)`, and a frame
+below ``TrackerConfig.unreliable_below`` (default 0.5, even odds) is flagged unreliable.
 
 Measured and left out (no separation on our scenes): the spread of the particle cloud and
 re-initialisations.
@@ -47,8 +51,10 @@ from ambicap.likelihood import Cloud
 #: confidence of a detected keypoint below which it does not count (as in the keypoint term)
 MIN_KEYPOINT_CONFIDENCE = 0.3
 
-#: ``(intercept, silhouette weight, parts_m weight)`` of the silhouettes' log-odds :math:`z_s`
-SILHOUETTE_LOGIT = (-7.5, 14.1, -12.9)
+#: ``(intercept, silhouette weight, parts_m weight)`` of the log-odds without learned keypoints
+PAPER_LOGIT = (-7.5, 14.1, -12.9)
+#: ``(intercept, silhouette weight)`` of the silhouettes' log-odds averaged with the keypoints'
+SILHOUETTE_LOGIT = (-8.6, 15.2)
 #: ``(intercept, weight of ln keypoints)`` of the learned keypoints' log-odds :math:`z_k`
 KEYPOINT_LOGIT = (-9.0, -2.9)
 #: the highest log-odds of a frame that fewer than two cameras see (sigma = 0.12)
@@ -114,12 +120,12 @@ def parts_distance(joints: np.ndarray, hypothesis) -> float:
 
 def confidence_score(q: FrameQuality) -> float:
     """The frame's confidence in [0, 1] from its evidence (module docstring)."""
-    parts = q.parts_m if np.isfinite(q.parts_m) else _NO_PARTS_M
-    a, b, c = SILHOUETTE_LOGIT
-    z = a + b * q.silhouette + c * parts
     if np.isfinite(q.keypoints):
-        k0, k1 = KEYPOINT_LOGIT
-        z = 0.5 * (z + k0 + k1 * np.log(max(q.keypoints, 1e-6)))
+        (s0, s1), (k0, k1) = SILHOUETTE_LOGIT, KEYPOINT_LOGIT
+        z = 0.5 * ((s0 + s1 * q.silhouette) + (k0 + k1 * np.log(max(q.keypoints, 1e-6))))
+    else:
+        a, b, c = PAPER_LOGIT
+        z = a + b * q.silhouette + c * (q.parts_m if np.isfinite(q.parts_m) else _NO_PARTS_M)
     if q.cameras < 2:
         z = min(z, ONE_CAMERA_LOGIT)
     return float(1.0 / (1.0 + np.exp(-z)))
