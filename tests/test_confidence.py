@@ -94,7 +94,7 @@ def test_score_falls_as_the_evidence_worsens():
     learned = FrameQuality(silhouette=0.7, keypoints=0.02, parts_m=0.03, cameras=3)
     paper = FrameQuality(**{**learned.as_dict(), "keypoints": np.nan})
     for good, field, worse in (
-        (learned, "silhouette", 0.3),
+        (learned, "silhouette", 0.15),
         (learned, "keypoints", 0.2),
         (paper, "silhouette", 0.3),
         (paper, "parts_m", 0.3),

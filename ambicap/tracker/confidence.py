@@ -22,13 +22,15 @@ Without learned keypoints (:data:`PAPER_LOGIT`)
 .. math:: z = -7.5 + 14.1\,\mathrm{silhouette} - 12.9\,\mathrm{parts\_m};
 
 with them, the silhouettes' and the keypoints' log-odds averaged (:data:`SILHOUETTE_LOGIT`,
-:data:`KEYPOINT_LOGIT`)
+:data:`KEYPOINT_LOGIT`, :data:`KEYPOINT_SHARE`)
 
-.. math:: z = \tfrac12 \big[(-8.6 + 15.2\,\mathrm{silhouette}) + (-9.0 - 2.9 \ln \mathrm{keypoints})\big],
+.. math:: z = \tfrac13 (-8.6 + 15.2\,\mathrm{silhouette}) + \tfrac23 (-9.0 - 2.9 \ln \mathrm{keypoints}),
 
 so that neither the silhouettes (clean on a synthetic scene, fragmented on real footage) nor the
 detector decides alone; the keypoint log-odds are 0 at a median residual of 4.5 % of the person's
-size, about the keypoint term's Cauchy scale. ``parts_m`` is left out there: with two cameras one
+size, about the keypoint term's Cauchy scale. The keypoints' share of 2/3 (seventeen points checked
+in every camera against one overlap figure per camera) gave the highest AUROC over the frames of
+both renderers pooled (0.967, against 0.957 for 1/2). ``parts_m`` is left out there: with two cameras one
 badly triangulated hand puts it tens of centimetres off a right estimate, which the median
 reprojection residual is robust to. A frame seen by fewer than two cameras has no depth: its
 log-odds are at most :data:`ONE_CAMERA_LOGIT`. The confidence is :math:`\sigma(z)`, and a frame
@@ -55,8 +57,10 @@ MIN_KEYPOINT_CONFIDENCE = 0.3
 PAPER_LOGIT = (-7.5, 14.1, -12.9)
 #: ``(intercept, silhouette weight)`` of the silhouettes' log-odds averaged with the keypoints'
 SILHOUETTE_LOGIT = (-8.6, 15.2)
-#: ``(intercept, weight of ln keypoints)`` of the learned keypoints' log-odds :math:`z_k`
+#: ``(intercept, weight of ln keypoints)`` of the learned keypoints' log-odds
 KEYPOINT_LOGIT = (-9.0, -2.9)
+#: the keypoints' share of the averaged log-odds (the silhouettes' is the rest)
+KEYPOINT_SHARE = 2.0 / 3.0
 #: the highest log-odds of a frame that fewer than two cameras see (sigma = 0.12)
 ONE_CAMERA_LOGIT = -2.0
 #: parts_m taken for a frame without a head/hands hypothesis (none to agree with)
@@ -122,7 +126,8 @@ def confidence_score(q: FrameQuality) -> float:
     """The frame's confidence in [0, 1] from its evidence (module docstring)."""
     if np.isfinite(q.keypoints):
         (s0, s1), (k0, k1) = SILHOUETTE_LOGIT, KEYPOINT_LOGIT
-        z = 0.5 * ((s0 + s1 * q.silhouette) + (k0 + k1 * np.log(max(q.keypoints, 1e-6))))
+        z_k = k0 + k1 * np.log(max(q.keypoints, 1e-6))
+        z = (1.0 - KEYPOINT_SHARE) * (s0 + s1 * q.silhouette) + KEYPOINT_SHARE * z_k
     else:
         a, b, c = PAPER_LOGIT
         z = a + b * q.silhouette + c * (q.parts_m if np.isfinite(q.parts_m) else _NO_PARTS_M)
