@@ -42,6 +42,14 @@ Raw and smoothed: ``track_files`` smooths the outputs of a file run by default
 estimates before smoothing (recorded by a collector during the same run).
 ``--smooth-cutoff HZ`` sets the cutoff.
 
+Confidence (:mod:`ambicap.tracker.confidence`): per scene and mode ``confidence`` holds the AUROC of
+the per-frame confidence against a raw per-frame MPJPE above 100 mm (:func:`ambicap.eval.auroc`: the
+probability that a frame at or under 100 mm scores higher than one above; NaN when the run has frames
+of one kind only), the counts of frames above 100 mm and of frames flagged unreliable, and per frame
+the raw MPJPE, the confidence and its evidence; ``confidence_auroc_pooled`` the AUROC over the frames
+of all scenes, of ours and of the independent renderer's, pooled per mode. ``--cue-set cues=both``
+runs the cues mode with the learned keypoints.
+
 Run: .venv/bin/python -m benchmarks.eval_accuracy [--frames 90] [--modes oracle,cues]
      [--scenes walk,drink,...] [--seed 0] [--scene-dir DIR] [--name eval_accuracy]
      [--set KEY=VALUE] [--cue-set KEY=VALUE] [--no-smooth] [--smooth-cutoff HZ]

@@ -116,8 +116,12 @@ def test_diag_facing(results, scenes):
 
 
 def test_eval_accuracy(results, scenes):
-    eval_accuracy.main(["--smoke", "--scene-dir", str(scenes)])
+    out = eval_accuracy.main(["--smoke", "--scene-dir", str(scenes)])
     assert (results / "eval_accuracy.json").exists()
+    conf = out["walk"]["cues"]["confidence"]
+    assert conf["frames"] == len(conf["per_frame"]["confidence"]) == 4
+    figures = json.loads((results / "eval_accuracy.json").read_text())["figures"]
+    assert set(figures["confidence_auroc_pooled"]["all"]) == {"oracle", "cues"}
 
 
 def test_eval_keypoints(results, scenes):
