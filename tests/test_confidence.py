@@ -42,7 +42,13 @@ def run_oracle(scene, out, groundtruth=None, noise=0.02):
     config = TrackerConfig(particles=200, subject_height=MODEL.dimensions.height, seed=0)
     try:
         summary = track(
-            inp, out, config, no_video=True, progress=False, oracle=groundtruth or scene / "groundtruth", oracle_noise=noise
+            inp,
+            out,
+            config,
+            no_video=True,
+            progress=False,
+            oracle=groundtruth or scene / "groundtruth",
+            oracle_noise=noise,
         )
     finally:
         inp.close()
