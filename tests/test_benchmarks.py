@@ -122,6 +122,10 @@ def test_eval_accuracy(results, scenes):
     for mode, figures in out["walk"].items():
         assert figures["estimated"] == 4, mode
         assert 0 < figures["mpjpe_mean_mm"] < 2000, mode
+    conf = out["walk"]["both"]["confidence"]
+    assert conf["frames"] == len(conf["per_frame"]["confidence"]) == 4
+    figures = json.loads((results / "eval_accuracy.json").read_text())["figures"]
+    assert set(figures["confidence_auroc_pooled"]["all"]) == set(eval_accuracy.MODES)
 
 
 def test_eval_keypoints(results, scenes):
