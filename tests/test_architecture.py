@@ -10,6 +10,11 @@ Rules
     ``if TYPE_CHECKING:`` included: a deferred import hides a cycle from the
     interpreter, not from the design. A package importing its own modules is
     not an edge.
+(d) Within and across sub-packages, the graph of the modules themselves is a
+    DAG too, package ``__init__`` modules left out (they re-export their
+    modules' names, so a module naming its own package's API is not a cycle
+    of the design): two modules that import each other, even deferred, cannot
+    be read or changed apart.
 (c) The tracking path (:data:`TRACKING_PATH`) does not reach ``ambicap.eval``,
     directly or through other sub-packages: tracking must run without the
     evaluation code.
@@ -177,6 +182,13 @@ def module_cycles(package_dir: Path = PACKAGE_DIR) -> list[frozenset[str]]:
     return strongly_connected(edges)
 
 
+def module_graph(package_dir: Path = PACKAGE_DIR) -> dict[str, set[str]]:
+    """Module -> the modules of the package it imports, package ``__init__`` modules left out (rule d)."""
+    modules = iter_modules(package_dir)
+    plain = {m for m, p in modules.items() if p.name != "__init__.py"}
+    return {m: {t for t in imported_modules(modules[m], m, set(modules)) if t in plain and t != m} for m in plain}
+
+
 def long_modules(package_dir: Path = PACKAGE_DIR, limit: int = MAX_LINES) -> dict[str, int]:
     """Modules over ``limit`` lines: dotted name -> line count."""
     counts = {n: len(p.read_text(encoding="utf-8").splitlines()) for n, p in iter_modules(package_dir).items()}
@@ -218,6 +230,24 @@ def test_known_cycles_are_still_there():
     """An allowed cycle that is gone must leave the allow-list (which is empty today)."""
     gone = [c for c in KNOWN_CYCLES if not any(len(c & comp) > 1 for comp in strongly_connected(_GRAPH))]
     assert not gone, f"remove from KNOWN_CYCLES: {gone}"
+
+
+def test_no_module_level_import_cycle():
+    cycles = strongly_connected(module_graph())
+    assert not cycles, "module import cycles: " + "; ".join(" <-> ".join(sorted(c)) for c in cycles)
+
+
+def test_module_graph_sees_a_cycle_between_two_modules(tmp_path):
+    pkg = tmp_path / "pkg"
+    (pkg / "sub").mkdir(parents=True)
+    for path, text in {
+        "__init__.py": "",
+        "sub/__init__.py": "from .a import f\n",
+        "sub/a.py": "def f():\n    from .b import g\n    return g\n",
+        "sub/b.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from .a import f\n",
+    }.items():
+        (pkg / path).write_text(text)
+    assert strongly_connected(module_graph(pkg)) == [frozenset({"pkg.sub.a", "pkg.sub.b"})]
 
 
 @pytest.mark.parametrize("package", [p for t in TRACKING_PATH for p in _known(KNOWN_EVAL_IMPORTS, t)])

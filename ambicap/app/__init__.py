@@ -17,7 +17,8 @@ from .holdout import HoldoutIoU
 from .limits import check_particle_memory, max_particles
 from .signals import RunTerminated
 from .status import RunStatus, run_status
-from .track import RunSummary, open_for_tracking, run_cues, track, track_files
+from .summary import RunSummary
+from .track import open_for_tracking, run_cues, track, track_files
 
 __all__ = [
     "Collector",

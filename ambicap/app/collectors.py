@@ -42,7 +42,7 @@ if TYPE_CHECKING:
     from ambicap.io import MultiCameraInput
     from ambicap.pipeline import Pipeline
 
-    from .track import RunSummary
+    from .summary import RunSummary
 
 log = logging.getLogger("ambicap")
 

@@ -27,7 +27,7 @@ from ambicap.pipeline import extractor_for_inputs
 from .collectors import FrameRecord, RunContext
 
 if TYPE_CHECKING:
-    from .track import RunSummary
+    from .summary import RunSummary
 
 
 class HoldoutIoU:

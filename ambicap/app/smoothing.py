@@ -37,7 +37,7 @@ from ambicap.io.pose2sim import marker_set
 
 if TYPE_CHECKING:
     from .collectors import FrameRecord, RunContext
-    from .track import RunSummary
+    from .summary import RunSummary
 
 log = logging.getLogger("ambicap")
 
