@@ -71,6 +71,7 @@ from .limits import check_particle_memory
 from .signals import RunTerminated, StopSignals, stop_signals
 from .smoothing import SmoothingCollector
 from .summary import RunSummary
+from .warmup import ensure_compiled
 
 log = logging.getLogger("ambicap")
 
@@ -164,6 +165,7 @@ def track(
     check_particle_memory(cfg, len(names))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    ensure_compiled()  # a first run's frame rate is the tracker's, not numba's compiler's
     with stop_signals() as signals:
         return _track(
             inp,
