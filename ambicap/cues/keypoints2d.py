@@ -26,10 +26,18 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ambicap.body import KEYPOINTS
+from ambicap.body.keypoints import LR_SWAP
 
-__all__ = ["Keypoints2D", "KeypointDetector", "project_keypoints", "N_KEYPOINTS"]
+__all__ = ["Keypoints2D", "KeypointDetector", "project_keypoints", "N_KEYPOINTS", "FOOT_POINTS", "FOOT_SWAP"]
 
 N_KEYPOINTS = len(KEYPOINTS)
+
+#: Points of the feet a detector may give besides the 17 keypoints (MediaPipe's heel and foot-index
+#: landmarks): the back of the heel and the tip of the toes, per side. The body model places them at the
+#: ends of its foot segment (:func:`ambicap.likelihood.keypoints.foot_points`).
+FOOT_POINTS: tuple[str, ...] = ("l_heel", "l_toe", "r_heel", "r_toe")
+#: Index permutation of :data:`FOOT_POINTS` exchanging left and right.
+FOOT_SWAP: tuple[int, ...] = (2, 3, 0, 1)
 
 
 @dataclass
@@ -40,11 +48,14 @@ class Keypoints2D:
         in the image the detector was given (the cue front end's working size).
     confidence : (17,) float in [0, 1]; 0 for a keypoint not detected (its ``xy`` is then NaN or ignored).
     mask : (H, W) float32 person probability in [0, 1] at the same size, or None.
+    feet_xy, feet_confidence : (4, 2) px and (4,) of :data:`FOOT_POINTS`, or None (a detector without them).
     """
 
     xy: np.ndarray
     confidence: np.ndarray
     mask: np.ndarray | None = None
+    feet_xy: np.ndarray | None = None
+    feet_confidence: np.ndarray | None = None
 
     def __post_init__(self):
         self.xy = np.asarray(self.xy, float).reshape(N_KEYPOINTS, 2)
@@ -52,10 +63,26 @@ class Keypoints2D:
         bad = ~np.isfinite(self.xy).all(1)
         if bad.any():
             self.confidence = np.where(bad, 0.0, self.confidence)
+        if self.feet_xy is not None:
+            n = len(FOOT_POINTS)
+            self.feet_xy = np.asarray(self.feet_xy, float).reshape(n, 2)
+            conf = np.ones(n) if self.feet_confidence is None else self.feet_confidence
+            self.feet_confidence = np.where(np.isfinite(self.feet_xy).all(1), np.asarray(conf, float).reshape(n), 0.0)
+        else:
+            self.feet_confidence = None
 
     def scaled(self, sx: float, sy: float) -> Keypoints2D:
         """The detection in an image resized by ``(sx, sy)`` (the mask is left as it is)."""
-        return Keypoints2D(self.xy * [sx, sy], self.confidence.copy(), self.mask)
+        feet = None if self.feet_xy is None else self.feet_xy * [sx, sy]
+        return Keypoints2D(self.xy * [sx, sy], self.confidence.copy(), self.mask, feet, self.feet_confidence)
+
+    def swapped(self) -> Keypoints2D:
+        """The detection with its left and right points exchanged (the mask is kept)."""
+        lr = np.array(LR_SWAP)
+        if self.feet_xy is None:
+            return Keypoints2D(self.xy[lr], self.confidence[lr], self.mask)
+        fs = np.array(FOOT_SWAP)
+        return Keypoints2D(self.xy[lr], self.confidence[lr], self.mask, self.feet_xy[fs], self.feet_confidence[fs])
 
 
 @runtime_checkable
@@ -72,19 +99,24 @@ def project_keypoints(
     noise_px: float = 0.0,
     rng: np.random.Generator | int | None = None,
     confidence: float = 0.9,
+    feet: np.ndarray | None = None,
 ) -> list[Keypoints2D | None]:
     """Synthetic detections: ``joints`` (17, 3) world (m) projected into every camera of ``rig``.
 
     Gaussian noise of ``noise_px`` pixels per axis is added; a keypoint behind a
     camera or outside its image gets confidence 0, and a camera that sees none is None.
+    ``feet`` (4, 3), world, m: the :data:`FOOT_POINTS` as well (``Keypoints2D.feet_xy``).
     """
     rng = np.random.default_rng(rng)
     joints = np.asarray(joints, float).reshape(N_KEYPOINTS, 3)
+    n = N_KEYPOINTS
+    if feet is not None:
+        joints = np.concatenate([joints, np.asarray(feet, float).reshape(len(FOOT_POINTS), 3)])
     out: list[Keypoints2D | None] = []
     for cam in rig:
         uv, depth = cam.project(joints, return_depth=True)
-        uv = np.asarray(uv, float).reshape(N_KEYPOINTS, 2)
-        depth = np.asarray(depth, float).reshape(N_KEYPOINTS)
+        uv = np.asarray(uv, float).reshape(len(joints), 2)
+        depth = np.asarray(depth, float).reshape(len(joints))
         uv = uv + rng.normal(0.0, noise_px, uv.shape) if noise_px > 0 else uv
         inside = (
             np.isfinite(uv).all(1)
@@ -95,7 +127,8 @@ def project_keypoints(
             & (uv[:, 1] < cam.height)
         )
         conf = np.where(inside, confidence, 0.0)
-        out.append(Keypoints2D(uv, conf) if inside.any() else None)
+        det = Keypoints2D(uv[:n], conf[:n], None, *((uv[n:], conf[n:]) if feet is not None else ()))
+        out.append(det if inside[:n].any() else None)
     return out
 
 

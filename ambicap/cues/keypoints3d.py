@@ -83,8 +83,8 @@ _LATERAL = LR_SWAP != np.arange(N_KEYPOINTS)
 
 
 def swap_detection(det: Keypoints2D) -> Keypoints2D:
-    """``det`` with its left and right keypoints exchanged (the mask is kept)."""
-    return Keypoints2D(det.xy[LR_SWAP], det.confidence[LR_SWAP], det.mask)
+    """``det`` with its left and right keypoints (and feet) exchanged (the mask is kept)."""
+    return det.swapped()
 
 
 def person_size_px(det: Keypoints2D, min_confidence: float = 0.3, floor: float = 10.0) -> float:

@@ -73,6 +73,7 @@ from ambicap.body import KEYPOINT_INDEX, KEYPOINTS
 __all__ = [
     "LANDMARKS",
     "N_LANDMARKS",
+    "FOOT_LANDMARKS",
     "OFFSETS",
     "MAPPING",
     "mapping_matrix",
@@ -118,6 +119,8 @@ LANDMARKS: tuple[str, ...] = (
 )
 N_LANDMARKS = len(LANDMARKS)
 _L = {n: i for i, n in enumerate(LANDMARKS)}
+#: The landmarks of :data:`ambicap.cues.keypoints2d.FOOT_POINTS` (heels and foot indices), in that order.
+FOOT_LANDMARKS = np.array([_L[n] for n in ("left_heel", "left_foot_index", "right_heel", "right_foot_index")])
 
 #: The fitted coefficients of the module docstring (dimensionless), see :func:`fit_offsets`.
 OFFSETS: dict[str, float] = {

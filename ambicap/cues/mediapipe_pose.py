@@ -35,7 +35,7 @@ import cv2
 import numpy as np
 
 from .keypoints2d import Keypoints2D
-from .landmarks import N_LANDMARKS, landmarks_to_keypoints
+from .landmarks import FOOT_LANDMARKS, N_LANDMARKS, landmarks_to_keypoints
 
 __all__ = [
     "MediaPipePoseDetector",
@@ -157,13 +157,14 @@ class MediaPipePoseDetector:
 
     # ------------------------------------------------------------ protocol
     def detect(self, image: np.ndarray) -> Keypoints2D | None:
-        """ambicap's 17 keypoints (px of ``image``), their confidences and the person mask, or None."""
+        """ambicap's 17 keypoints (px of ``image``), their confidences, the person mask and the heels and
+        toes (:data:`~ambicap.cues.keypoints2d.FOOT_POINTS`: MediaPipe's heel and foot-index landmarks), or None."""
         out = self.landmarks(image)
         if out is None:
             return None
         xy, vis, mask = out
         kxy, conf = landmarks_to_keypoints(xy, vis)
-        return Keypoints2D(kxy, conf, mask)
+        return Keypoints2D(kxy, conf, mask, xy[FOOT_LANDMARKS], vis[FOOT_LANDMARKS])
 
     def close(self) -> None:
         self._pose.close()

@@ -45,6 +45,17 @@ reveal before the term sees them (:func:`~ambicap.cues.keypoints3d.triangulate_k
 The camera terms are summed (cameras independent given the state), and
 keypoints that the model lacks (the legs of the upper-body model) are skipped.
 
+Feet. A detection may also give the back of each heel and the tip of its toes
+(:data:`~ambicap.cues.keypoints2d.FOOT_POINTS`, MediaPipe's heel and
+foot-index landmarks). The model's foot is a segment rigid on the shin
+(:mod:`ambicap.body.model`); its two end centres (:func:`foot_points`: the heel
+``0.25 foot`` behind the ankle and ``0.5 ankle_height`` below it, the toe
+``0.75 foot`` ahead and ``0.75 ankle_height`` below) are the model's heel and
+toe, and enter the same sum with their weight times ``feet_weight``. They say
+which way the foot points, i.e. the twist of the leg, which the knee and the
+ankle alone leave free, and where the sole is (the floor term's evidence of
+support, :class:`~ambicap.likelihood.FloorTerm`).
+
 Per-frame data: ``observation.cues["keypoints2d"]``, per camera (rig order) a
 :class:`~ambicap.cues.keypoints2d.Keypoints2D` in the observation's pixels, or
 None; without it the term is 0 for every particle.
@@ -56,15 +67,65 @@ import numpy as np
 
 from ..body import BodyModel
 from ..body.keypoints import LR_SWAP as _LR_SWAP
+from ..body.model import FRAME_NAMES
+from ..cues.keypoints2d import FOOT_SWAP
 from .base import Cloud, LikelihoodTerm, Observation
 
-__all__ = ["KeypointTerm", "keypoint_arrays", "LR_SWAP"]
+__all__ = ["KeypointTerm", "keypoint_arrays", "detection_arrays", "foot_points", "LR_SWAP", "foot_local", "model_points"]
 
 _BEHIND = 1e3  # residual (in scales) of a joint behind the camera
 
 
 #: Index permutation exchanging the subject's left and right keypoints (:data:`ambicap.body.keypoints.LR_SWAP`).
 LR_SWAP = np.array(_LR_SWAP)
+_N = len(LR_SWAP)
+#: The left/right permutation of the keypoints followed by the four foot points.
+LR_SWAP_FEET = np.concatenate([LR_SWAP, _N + np.array(FOOT_SWAP)])
+_SHINS = (FRAME_NAMES.index("l_shin"), FRAME_NAMES.index("r_shin"))
+
+
+def foot_local(dimensions) -> np.ndarray:
+    """Heel and toe in the shin's bone frame (origin the knee, x forward, z up the shin), ``(2, 3)`` m: the end
+    centres of the model's foot segment (:meth:`ambicap.body.BodyModel._build_segments`)."""
+    d = dimensions
+    return np.array(
+        [[-0.25 * d.foot, 0.0, -d.shin - 0.5 * d.ankle_height], [0.75 * d.foot, 0.0, -d.shin - 0.75 * d.ankle_height]]
+    )
+
+
+def foot_points(model: BodyModel, pose) -> np.ndarray:
+    """The model's :data:`~ambicap.cues.keypoints2d.FOOT_POINTS` ``(N, 4, 3)`` (world, m) of a :class:`Pose`."""
+    local = foot_local(model.dimensions)
+    rot = pose.rotations[:, _SHINS]  # (N, 2, 3, 3)
+    org = pose.origins[:, _SHINS]  # (N, 2, 3)
+    pts = org[:, :, None, :] + np.einsum("nsij,kj->nski", rot, local)  # (N, 2 sides, 2 points, 3)
+    return pts.reshape(len(org), 4, 3)
+
+
+def model_points(model: BodyModel, pose) -> np.ndarray:
+    """The 17 keypoints followed, for the full model, by the four foot points: ``(N, 17 or 21, 3)``."""
+    if model.kind != "full":
+        return pose.joints
+    return np.concatenate([pose.joints, foot_points(model, pose)], axis=1)
+
+
+def detection_arrays(det, min_confidence: float, scale: float, present: np.ndarray, feet_weight: float):
+    """``(xy (K, 2), weight (K,), s (px), swap (K,))`` of one detection, K = 17, or 21 with its feet.
+
+    The weights are 0 below ``min_confidence`` and for points the model lacks (``present``, of the 17, or of
+    the 21 for a model with feet); the foot points' are their confidences times ``feet_weight``; ``swap`` is the
+    left/right permutation of the K points.
+    """
+    xy, w, s = keypoint_arrays(det, min_confidence, scale)
+    w = w * present[:_N]
+    feet = getattr(det, "feet_xy", None)
+    if feet is None or len(present) == _N or not feet_weight > 0:
+        return xy, w, s, LR_SWAP
+    fc = np.asarray(det.feet_confidence, float)
+    ok = (fc >= min_confidence) & np.isfinite(feet).all(1)
+    xy = np.concatenate([xy, np.where(ok[:, None], feet, 0.0)])
+    w = np.concatenate([w, np.where(ok, fc * feet_weight, 0.0)])
+    return xy, w, s, LR_SWAP_FEET
 
 
 def keypoint_arrays(det, min_confidence: float, scale: float, floor_px: float = 10.0):
@@ -100,6 +161,7 @@ class KeypointTerm(LikelihoodTerm):
     min_confidence : detections below this confidence are left out.
     swap_penalty : :math:`\\delta`, nats, of explaining a camera by its left/right-exchanged
         detection (None: not allowed).
+    feet_weight : factor on the foot points' weights (0: the feet left out; module docstring).
     """
 
     name = "keypoints2d"
@@ -111,8 +173,12 @@ class KeypointTerm(LikelihoodTerm):
         scale: float = 0.05,
         min_confidence: float = 0.3,
         swap_penalty: float | None = 3.0,
+        feet_weight: float = 1.0,
     ):
         super().__init__(model)
+        if not feet_weight >= 0:
+            raise ValueError(f"feet_weight must be non-negative, got {feet_weight!r}")
+        self.feet_weight = float(feet_weight)
         if not weight > 0 or not scale > 0 or not 0 <= min_confidence < 1:
             raise ValueError("KeypointTerm needs weight > 0, scale > 0 and 0 <= min_confidence < 1")
         if swap_penalty is not None and not swap_penalty >= 0:
@@ -121,8 +187,8 @@ class KeypointTerm(LikelihoodTerm):
         self.scale = float(scale)
         self.min_confidence = float(min_confidence)
         self.swap_penalty = None if swap_penalty is None else float(swap_penalty)
-        # Keypoints the model has (the upper-body model has no legs).
-        self._present = np.isfinite(model.joints(model.default_state())[0]).all(1)
+        # Points the model has (the upper-body model has no legs, nor feet).
+        self._present = np.isfinite(model_points(model, model.forward(model.default_state()))[0]).all(1)
 
     def camera_log_likelihoods(self, cloud: Cloud, observation: Observation) -> np.ndarray:
         """Per camera log-likelihood ``(C, N)`` (0 for a camera without a detection)."""
@@ -133,20 +199,21 @@ class KeypointTerm(LikelihoodTerm):
             return out
         if len(dets) != len(observation.rig):
             raise ValueError(f"{len(observation.rig)} cameras but {len(dets)} keypoint detections")
-        joints = cloud.pose.joints
+        joints = None
         for c, (cam, det) in enumerate(zip(observation.rig, dets)):
             if det is None:
                 continue
-            xy, w, s = keypoint_arrays(det, self.min_confidence, self.scale)
-            w = w * self._present
+            xy, w, s, perm = detection_arrays(det, self.min_confidence, self.scale, self._present, self.feet_weight)
             if not w.any():
                 continue
-            keep = np.flatnonzero(self._present)
+            if joints is None or joints.shape[1] < len(w):
+                joints = model_points(self.model, cloud.pose) if len(w) > _N else cloud.pose.joints
+            keep = np.flatnonzero(self._present[: len(w)])
             uv, depth = cam.project(joints[:, keep], return_depth=True)
             ll = -self.weight * cauchy_cost(uv, depth, xy[keep], w[keep], s)
             if self.swap_penalty is not None:
-                sw = LR_SWAP[keep]
-                alt = -self.weight * cauchy_cost(uv, depth, xy[sw], (w * self._present[LR_SWAP])[sw], s)
+                sw = perm[keep]
+                alt = -self.weight * cauchy_cost(uv, depth, xy[sw], (w * self._present[perm])[sw], s)
                 ll = np.maximum(ll, alt - self.swap_penalty)
             out[c] = ll
         return out

@@ -193,7 +193,7 @@ class PartCost:
             out.append(r_sil)
             if len(cam.samples):
                 out.append(r_cov)
-        out.extend(refiner.joint_residuals(pose.joints, observation, targets, keypoints))
+        out.extend(refiner.joint_residuals(refiner.joint_points(pose), observation, targets, keypoints))
         reference = np.broadcast_to(reference, states.shape)
         out.append((states[:, self.dofs] - reference[:, self.dofs]) / refiner._sigma_x[self.dofs])
         k = states.shape[0]

@@ -37,7 +37,10 @@ a mean over its points):
   the Cauchy loss :math:`\lambda_k w_{cj} \log(1 + |d|^2)` of the
   likelihood term: one wrong keypoint or camera has a bounded pull. Each
   camera's detection is taken as given or with left and right exchanged,
-  whichever fits the start better by the likelihood's swap penalty;
+  whichever fits the start better by the likelihood's swap penalty. The
+  heels and toes of a detection that has them are fitted the same way by the
+  ends of the model's foot segments (:func:`~ambicap.likelihood.keypoints.foot_points`,
+  weight times ``keypoint_feet_weight``);
 * **the floor** (Z = 0 of the world): :math:`\min(0, z_a - h_a + m) / \sigma_f`
   for each ankle (:math:`h_a` its standing height, margin :math:`m` = 1 cm;
   :func:`floor_residuals`), so that no foot goes below it;
@@ -77,7 +80,7 @@ import numpy as np
 from ambicap.body import KEYPOINT_INDEX, BodyModel
 from ambicap.body.surface import sample_surface
 from ambicap.likelihood import Observation
-from ambicap.likelihood.keypoints import LR_SWAP, cauchy_cost, keypoint_arrays
+from ambicap.likelihood.keypoints import cauchy_cost, detection_arrays, model_points
 
 from ._kernels import DistanceImage, camera_residuals
 from ._kernels import robust as _robust
@@ -161,6 +164,8 @@ class RefineConfig:
     keypoint_scale: float = 0.05
     keypoint_min_confidence: float = 0.3
     keypoint_swap: float = 3.0
+    #: Factor on the weights of the detected heels and toes (0: left out), as ``KeypointTerm.feet_weight``.
+    keypoint_feet_weight: float = 1.0
 
     def __post_init__(self):
         for name in ("sigma_silhouette", "sigma_coverage", "sigma_parts", "sigma_floor", "sigma_translation"):
@@ -168,9 +173,15 @@ class RefineConfig:
                 raise ValueError(f"RefineConfig.{name} must be positive, got {getattr(self, name)!r}")
         if not self.sigma_angle > 0 or not self.step > 0 or not self.gate > 0:
             raise ValueError("RefineConfig.sigma_angle, step and gate must be positive")
-        if not self.keypoint_weight >= 0 or not self.keypoint_scale > 0 or not self.keypoint_swap >= 0:
+        if (
+            not self.keypoint_weight >= 0
+            or not self.keypoint_scale > 0
+            or not self.keypoint_swap >= 0
+            or not self.keypoint_feet_weight >= 0
+        ):
             raise ValueError(
-                "RefineConfig: keypoint_weight >= 0, keypoint_scale > 0 and keypoint_swap >= 0 are required"
+                "RefineConfig: keypoint_weight >= 0, keypoint_scale > 0, keypoint_swap >= 0 and "
+                "keypoint_feet_weight >= 0 are required"
             )
         if not set(self.limb_parts) <= {"legs", "arms"}:
             raise ValueError(f"RefineConfig.limb_parts: choose among 'legs', 'arms', got {self.limb_parts!r}")
@@ -239,7 +250,7 @@ class LocalRefiner:
         self._searches = 0  # searched calls, for the turns of search_trigger
         self._history: list[list[float]] = [[] for _ in range(len(self._limbs) + 1)]  # limbs', then the torso's
         self._last: np.ndarray | None = None
-        self._present = np.isfinite(model.joints(model.default_state())[0]).all(1)
+        self._present = np.isfinite(model_points(model, model.forward(model.default_state()))[0]).all(1)
         self._lower = np.where(model.is_circular, -np.inf, model.lower)
         self._upper = np.where(model.is_circular, np.inf, model.upper)
 
@@ -265,17 +276,19 @@ class LocalRefiner:
         dets = observation.cues.get("keypoints2d") or []
         if cfg.keypoint_weight <= 0 or not dets:
             return []
-        joints = self.model.joints(state)[0]
+        points = self.joint_points(self.model.forward(state))[0]
         out = []
         for c, det in enumerate(dets):
             if det is None:
                 continue
             cam = observation.rig[c]
-            xy, w, s = keypoint_arrays(det, cfg.keypoint_min_confidence, cfg.keypoint_scale)
-            uv, depth = cam.project(joints[None], return_depth=True)
+            xy, w, s, swap = detection_arrays(
+                det, cfg.keypoint_min_confidence, cfg.keypoint_scale, self._present, cfg.keypoint_feet_weight
+            )
+            uv, depth = cam.project(points[None, : len(w)], return_depth=True)
             options = []
-            for perm, penalty in ((np.arange(len(w)), 0.0), (LR_SWAP, cfg.keypoint_swap)):
-                wp = w[perm] * self._present
+            for perm, penalty in ((np.arange(len(w)), 0.0), (swap, cfg.keypoint_swap)):
+                wp = w[perm] * self._present[: len(w)]
                 options.append((float(cauchy_cost(uv, depth, xy[perm], wp, s)[0]) + penalty, perm, wp))
             _, perm, wp = min(options, key=lambda o: o[0])
             keep = np.flatnonzero(wp > 0)
@@ -345,14 +358,21 @@ class LocalRefiner:
             out.append(r_sil)
             if len(cam.samples):
                 out.append(r_cov)
-        out.extend(self.joint_residuals(pose.joints, observation, targets, keypoints))
+        out.extend(self.joint_residuals(self.joint_points(pose), observation, targets, keypoints))
         dx = states - reference
         dx[:, self.model.is_circular] = (dx[:, self.model.is_circular] + np.pi) % (2 * np.pi) - np.pi
         out.append(dx / self._sigma_x)
         return np.concatenate([r.reshape(k, -1) for r in out], axis=1)
 
+    def joint_points(self, pose) -> np.ndarray:
+        """What :meth:`joint_residuals` takes: the 17 keypoints, then the foot points when a detection has them."""
+        if self.config.keypoint_feet_weight > 0 and self._present.shape[0] > pose.joints.shape[1]:
+            return model_points(self.model, pose)
+        return pose.joints
+
     def joint_residuals(self, joints: np.ndarray, observation: Observation, targets: dict, keypoints) -> list:
-        """The residuals of the joints ``(K, J, 3)``: learned keypoints, head and hands, floor (module docstring)."""
+        """The residuals of the joints ``(K, J, 3)``: learned keypoints (J = 17, or 21 with the foot points of
+        :meth:`joint_points`), head and hands, floor (module docstring)."""
         cfg = self.config
         out = []
         for kp in keypoints:
