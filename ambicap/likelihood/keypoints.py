@@ -71,7 +71,15 @@ from ..body.model import FRAME_NAMES
 from ..cues.keypoints2d import FOOT_SWAP
 from .base import Cloud, LikelihoodTerm, Observation
 
-__all__ = ["KeypointTerm", "keypoint_arrays", "detection_arrays", "foot_points", "LR_SWAP", "foot_local", "model_points"]
+__all__ = [
+    "KeypointTerm",
+    "keypoint_arrays",
+    "detection_arrays",
+    "foot_points",
+    "LR_SWAP",
+    "foot_local",
+    "model_points",
+]
 
 _BEHIND = 1e3  # residual (in scales) of a joint behind the camera
 

@@ -61,7 +61,7 @@ import numpy as np
 from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, BodyModel
 from ambicap.cameras import CameraRig
 from ambicap.cues.facing import facing_from_rig
-from ambicap.cues.keypoints3d import Keypoints3D, triangulate_keypoints
+from ambicap.cues.keypoints3d import HipOffsets, Keypoints3D, triangulate_keypoints
 from ambicap.filters import DYNAMICS_KINDS, FrameEvidence, filter_names, filter_spec, make_dynamics, make_filter
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates
@@ -115,6 +115,7 @@ _REAL_RANGES = {
     "sigma_p": (0.0, np.inf, True),
     "keypoint_weight": (0.0, np.inf, True),
     "keypoint_scale": (0.0, np.inf, True),
+    "hip_calibration_s": (0.0, np.inf, False),
     "dynamics_scale": (0.0, np.inf, True),
     "lam": (0.0, np.inf, False),
     "alpha": (0.0, 1.0, False),
@@ -188,6 +189,14 @@ class TrackerConfig:
     facing_prior_frames: int = 15
     #: No ankle below the floor (Z = 0), a supporting foot on it (:class:`~ambicap.likelihood.FloorTerm`).
     floor: bool = False
+    #: With the learned keypoints: a foot whose detected heel and toe are flat on the floor holds its
+    #: ankle at the standing height, in the likelihood and the refinement, on those frames only
+    #: (:meth:`~ambicap.cues.keypoints3d.Keypoints3D.contacts`, :class:`~ambicap.likelihood.FloorTerm`).
+    feet_contact: bool = True
+    #: With the learned keypoints: over this many seconds at the start, the detected hips are left out of
+    #: the fit and their offset to the tracked hip joint centres is learned, then applied
+    #: (:class:`~ambicap.cues.keypoints3d.HipOffsets`); 0: the fixed mapping's hips throughout.
+    hip_calibration_s: float = 1.0
     sigma_p: float = 0.05
     #: Learned 2D keypoints (``step(..., keypoints2d=...)``): their robust reprojection term
     #: (:class:`~ambicap.likelihood.KeypointTerm`) in the likelihood and the refinement, and their
@@ -238,7 +247,7 @@ class TrackerConfig:
                 raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
             if not _json_value(value):
                 raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
-        for name in ("refine", "facing", "keypoints", "floor", "flip"):
+        for name in ("refine", "facing", "keypoints", "floor", "feet_contact", "flip"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(name, f"must be True or False, not {getattr(self, name)!r}")
         self.refine_options = dict(self.refine_options)
@@ -352,7 +361,11 @@ class Tracker:
             )
         self.model = BodyModel(dimensions, cfg.model)
         # The refinement fits the keypoints with the likelihood's scale, unless its options say otherwise.
-        refine_kw = {"keypoint_scale": cfg.keypoint_scale, **({} if cfg.keypoints else {"keypoint_weight": 0.0})}
+        refine_kw = {
+            "keypoint_scale": cfg.keypoint_scale,
+            "feet_contact": cfg.feet_contact,
+            **({} if cfg.keypoints else {"keypoint_weight": 0.0}),
+        }
         refine_kw.update(cfg.refine_options)
         self.refiner = LocalRefiner(self.model, RefineConfig(**refine_kw)) if cfg.refine else None
         self.likelihood = default_likelihood(
@@ -368,6 +381,7 @@ class Tracker:
             keypoint_weight=cfg.keypoint_weight,
             keypoint_scale=cfg.keypoint_scale,
             floor=cfg.floor,
+            feet_contact=cfg.feet_contact,
         )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
         self.dynamics = make_dynamics(cfg.dynamics, self.model, scale=scale)
@@ -386,6 +400,7 @@ class Tracker:
             **cfg.resolved_filter_options(),
         )
         self.flip = FlipTest(self.model) if cfg.flip else None
+        self.hip_offsets = HipOffsets(round(cfg.hip_calibration_s * self.fps)) if cfg.keypoints else None
         self.previous: np.ndarray | None = None
         self._age = 0  # frames estimated since the start of the track
         self._missing = 0
@@ -500,12 +515,16 @@ class Tracker:
             kp3d = self.triangulate(keypoints2d)
             if kp3d is not None:
                 keypoints2d = kp3d.repaired()
+                if self.hip_offsets is not None:
+                    keypoints2d = self.hip_offsets.apply(self.rig, keypoints2d, kp3d, self.model, self.previous)
                 hyp = kp3d.hypothesis()
                 hypotheses = ([hyp] if hyp is not None else []) + list(hypotheses)
             if facing is None and cfg.facing and self._age < cfg.facing_prior_frames:
                 where = self.prior_mean[:3] if self.previous is None else self.previous[:3]
                 facing = (*facing_from_rig(self.rig, where), 0.5)  # a body 60 degrees off pays too
             obs = self.observation(silhouettes, hypotheses, facing, keypoints2d)
+            if kp3d is not None and cfg.feet_contact:
+                obs.cues["feet_contact"] = kp3d.contacts()
             seen = any(len(f) > 0 for f in obs.foreground) or kp3d is not None
             cand = self.candidates(hypotheses)
         if not seen and len(cand) == 0:
@@ -513,6 +532,8 @@ class Tracker:
             if self._missing == cfg.lost_after:
                 self.reset()
             timer.add("filter_ms", 0.0)
+            if self.hip_offsets is not None:
+                self.hip_offsets.add(self.model, None, kp3d)
             return TrackStep(None, None, 0.0, True, timings=timer.ms, keypoints3d=kp3d)
         self._missing = 0
         with timer("filter_ms"):
@@ -530,6 +551,8 @@ class Tracker:
         with timer("estimate_ms"):
             self.previous = state
             self._age += 1
+            if self.hip_offsets is not None and kp3d is not None:
+                self.hip_offsets.add(self.model, state, kp3d)
             conf = self.confidence(state, obs)
             joints = self.model.joints(state)[0]
         return TrackStep(
