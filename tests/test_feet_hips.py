@@ -1,4 +1,4 @@
-"""Feet and hips from the learned keypoints: heel and toe points, floor contacts, per-subject hip offsets.
+"""Feet from the learned keypoints: heel and toe points, floor contacts.
 
 Synthetic detections (:func:`ambicap.cues.keypoints2d.project_keypoints` of a known pose, the model's own
 heel and toe points as the detector's), apart from the detector.
@@ -9,12 +9,12 @@ from __future__ import annotations
 import numpy as np
 
 from ambicap.body import KEYPOINT_INDEX, BodyModel
-from ambicap.cues.keypoints2d import Keypoints2D, project_keypoints
-from ambicap.cues.keypoints3d import HipOffsets, triangulate_keypoints
+from ambicap.cues.keypoints2d import project_keypoints
+from ambicap.cues.keypoints3d import triangulate_keypoints
 from ambicap.likelihood import Cloud, FloorTerm, KeypointTerm, Observation
 from ambicap.likelihood.keypoints import foot_points, model_points
 from ambicap.refine import LocalRefiner, RefineConfig
-from tests.test_keypoints_cue import RIG3, _motion
+from tests.test_keypoints_cue import RIG3
 from tests.test_likelihood import true_state
 
 MODEL = BodyModel()
@@ -40,16 +40,27 @@ def _empty_obs(dets, contact=None):
     return Observation.from_silhouettes(RIG3, sil, 10, seed=0, cues=cues)
 
 
-def test_foot_points_are_the_ends_of_the_foot_segments():
+def test_foot_points_are_a_flat_foot_on_the_ankle():
+    """Straight legs: the ends of the drawn foot segments; a bent knee: still flat, pointing the same way."""
     x = true_state()
-    x[I["l_hip_twist"]], x[I["r_knee"]] = 0.4, 0.7
+    x[I["l_hip_twist"]], x[I["l_hip_flex"]], x[I["l_knee"]] = 0.4, 0.0, 0.0
     pose = MODEL.forward(x[None])
     rot, org = MODEL.segment_frames(pose)
+    s = MODEL.segment_names.index("l_foot")
+    heel, toe = org[0, s], org[0, s] + rot[0, s][:, 2] * MODEL.segments[s].length
     pts = foot_points(MODEL, pose)[0]
-    for side, k in (("l", 0), ("r", 2)):
-        s = MODEL.segment_names.index(f"{side}_foot")
-        heel, toe = org[0, s], org[0, s] + rot[0, s][:, 2] * MODEL.segments[s].length
-        assert np.allclose(pts[k], heel, atol=1e-9) and np.allclose(pts[k + 1], toe, atol=1e-9)
+    if abs(rot[0, s][2, 2]) < 0.2:  # the drawn foot horizontal: the left shin vertical in this state
+        assert np.allclose(pts[0], heel, atol=1e-9) and np.allclose(pts[1], toe, atol=1e-9)
+    ankle = pose.joints[0, KEYPOINT_INDEX["l_ankle"]]
+    bent = x.copy()
+    bent[I["l_knee"]] = 0.9
+    bpose = MODEL.forward(bent[None])
+    bpts = foot_points(MODEL, bpose)[0]
+    bankle = bpose.joints[0, KEYPOINT_INDEX["l_ankle"]]
+    d = MODEL.dimensions
+    assert np.allclose(bpts[:2, 2] - bankle[2], [-0.5 * d.ankle_height, -0.75 * d.ankle_height])
+    assert np.allclose(bpts[:2, :2] - bankle[:2], pts[:2, :2] - ankle[:2], atol=1e-9)  # same heading
+    assert np.isclose(np.linalg.norm(bpts[1, :2] - bpts[0, :2]), d.foot)
     assert model_points(MODEL, pose).shape == (1, 21, 3)
 
 
@@ -125,44 +136,3 @@ def test_a_foot_flat_on_the_floor_holds_an_ankle_marked_too_high():
         z[use] = np.abs(MODEL.joints(refined)[0][ANKLES, 2] - pose.joints[0][ANKLES, 2]).max()
     assert z[False] > 0.04, z
     assert z[True] < z[False] - 0.01, z
-
-
-def test_hip_offsets_recover_a_known_offset_and_move_the_hips_back():
-    """Detections whose hips are 6 cm up, 3 cm outwards and 2 cm forward of the joint centres (in the pelvis
-    frame): the estimate over the tracked (here: true) states recovers the offset, and the corrected hips
-    project within 2 px of the true joint centres."""
-    bias = np.array([0.02, 0.03, 0.06])  # forward, outwards (left hip: +y), up
-    states = _motion(8)
-    est = HipOffsets(frames=6, min_frames=3)
-    last = None
-    for k, x in enumerate(states):
-        pose = MODEL.forward(x[None])
-        joints = pose.joints[0].copy()
-        R = pose.rotations[0, 0]
-        joints[KEYPOINT_INDEX["l_hip"]] += R @ bias
-        joints[KEYPOINT_INDEX["r_hip"]] += R @ (bias * [1, -1, 1])
-        joints[KEYPOINT_INDEX["pelvis"]] += R @ (bias * [1, 0, 1])
-        dets = project_keypoints(RIG3, joints, noise_px=0.5, rng=k)
-        kp = triangulate_keypoints(RIG3, dets)
-        used = est.apply(RIG3, kp.repaired(), kp, MODEL, last)
-        if est.calibrating:
-            assert all(d.confidence[KEYPOINT_INDEX["l_hip"]] == 0 for d in used)
-        else:
-            truth = [cam.project(pose.joints[0][[KEYPOINT_INDEX["l_hip"], KEYPOINT_INDEX["r_hip"]]]) for cam in RIG3]
-            got = [d.xy[[KEYPOINT_INDEX["l_hip"], KEYPOINT_INDEX["r_hip"]]] for d in used]
-            assert max(np.abs(g - t).max() for g, t in zip(got, truth)) < 2.0
-            raw = [d.xy[[KEYPOINT_INDEX["l_hip"], KEYPOINT_INDEX["r_hip"]]] for d in dets]
-            assert max(np.abs(g - t).max() for g, t in zip(raw, truth)) > 8.0
-        est.add(MODEL, x, kp)
-        last = x
-    # the offset is joint centre minus keypoint, left-hip convention: minus the bias
-    assert est.offset is not None and np.allclose(est.offset, -bias, atol=0.01), est.offset
-
-
-def test_hip_offsets_without_evidence_keep_the_mapping():
-    est = HipOffsets(frames=3)
-    for _ in range(9):
-        est.add(MODEL, None, None)
-    assert not est.calibrating and not est.offset.any()
-    det = Keypoints2D(np.zeros((17, 2)), np.ones(17))
-    assert est.apply(RIG3, [det, None, None], None, MODEL, true_state())[0] is det

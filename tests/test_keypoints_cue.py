@@ -351,9 +351,5 @@ def test_body_dimensions_from_triangulated_bones():
     template = BodyModel(DEFAULT_DIMENSIONS)
     dims, height, n = size.dimensions(DEFAULT_DIMENSIONS, template.joints(template.default_state())[0])
     assert n == 5 and abs(dims.height - subject.height) < 0.05
-    assert abs(dims.forearm - 0.25) < 0.015 and abs(dims.upper_arm - subject.upper_arm) < 0.015
-    # thigh and torso: their sum is measured (the detector's hips would shift the split), the split the template's
-    assert abs(dims.thigh + dims.torso - (0.36 + subject.torso)) < 0.02
-    scaled = DEFAULT_DIMENSIONS.scaled(height)
-    assert np.isclose(dims.thigh / dims.torso, scaled.thigh / scaled.torso)
-    assert np.isclose(dims.hip_width, scaled.hip_width)
+    assert abs(dims.forearm - 0.25) < 0.015 and abs(dims.thigh - 0.36) < 0.015
+    assert abs(dims.upper_arm - subject.upper_arm) < 0.015

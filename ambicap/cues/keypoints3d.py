@@ -67,7 +67,6 @@ from ambicap.cameras import CameraRig
 from .keypoints2d import N_KEYPOINTS, Keypoints2D
 
 __all__ = [
-    "HipOffsets",
     "KeypointHypothesis",
     "KeypointSize",
     "SIZE_BONES",
@@ -445,11 +444,6 @@ class KeypointSize:
         :data:`DIMENSION_BONES` set to the median over the frames of its bones (left and right pooled),
         kept within ``clamp`` (a fraction) of the scaled template's, against a detector's bias.
 
-        Except where the detector's hips would decide: the thigh and the torso share the sum of their
-        medians in the scaled template's ratio (a hip keypoint placed too high lengthens the one as much as
-        it shortens the other, so only their sum is the subject's), and the hip width is the scaled
-        template's; :class:`HipOffsets` then learns where the detector's hips lie on this body.
-
         Returns ``(BodyDimensions, height m, frames)`` or None (too few frames).
         """
         est = self.estimate(template_joints, template.height)
@@ -466,115 +460,4 @@ class KeypointSize:
             if len(values) >= self.min_frames:
                 base = getattr(scaled, name)
                 changes[name] = float(np.clip(np.median(values), (1 - clamp) * base, (1 + clamp) * base))
-        changes.pop("hip_width", None)
-        if "thigh" in changes and "torso" in changes:
-            total = changes["thigh"] + changes["torso"]
-            share = scaled.thigh / (scaled.thigh + scaled.torso)
-            changes["thigh"], changes["torso"] = share * total, (1.0 - share) * total
         return scaled.replace(**changes), est[0], est[1]
-
-
-_HIPS = np.array([KEYPOINT_INDEX["l_hip"], KEYPOINT_INDEX["r_hip"]])
-_PELVIS = KEYPOINT_INDEX["pelvis"]
-
-
-class HipOffsets:
-    r"""The detector's hip keypoints moved onto the subject's hip joint centres, by an offset learned per subject.
-
-    A detector marks the hips on the outline of the pelvis; where the joint centres lie relative to those
-    marks depends on the subject's build and clothing (and on a renderer's mesh): a fixed offset fitted on
-    some bodies (:data:`ambicap.cues.landmarks.OFFSETS`) is centimetres off on others. Over the first
-    ``frames`` frames of a track (one second by default), the detections' hips and pelvis are left out of
-    the fit (their confidences set to 0), so that the tracked body places its hips from everything else
-    (shoulders, knees, silhouettes, its proportions); each of those frames adds, per side, the tracked hip
-    joint centre minus the triangulated hip keypoint, in the tracked pelvis frame (x forward, y to the
-    subject's left, z up), the right side mirrored onto the left. Afterwards the median of those offsets
-    :math:`d = (d_x, d_y, d_z)` moves each camera's hip keypoints by the projection of the 3D offset at the
-    triangulated point,
-
-    .. math:: u'_{cj} = u_{cj} + \pi_c(X_j + R\, d_j) - \pi_c(X_j)
-
-    (:math:`R` the previous estimate's pelvis rotation, :math:`d_j` the offset with its lateral part
-    mirrored for the right hip, the pelvis keypoint by the mean of the two), and the hips enter the fit
-    again. Each component is clipped to ``max_offset`` m; with fewer than ``min_frames`` frames of
-    evidence the offset stays 0 (the fixed mapping's hips).
-    """
-
-    def __init__(self, frames: int, min_frames: int = 5, max_offset: float = 0.12):
-        self.frames = int(frames)
-        self.min_frames = int(min_frames)
-        self.max_offset = float(max_offset)
-        self.samples: list[np.ndarray] = []  # (3,) per side and frame, left-side convention
-        self.seen = 0
-        self.calls = 0
-        self.offset: np.ndarray | None = None  # (3,) once estimated
-
-    @property
-    def calibrating(self) -> bool:
-        return self.offset is None and self.frames > 0
-
-    def add(self, model, state: np.ndarray | None, kp3d: Keypoints3D | None) -> None:
-        """One calibration frame: the tracked ``state`` and the frame's triangulated keypoints."""
-        if not self.calibrating:
-            return
-        self.calls += 1
-        if state is not None and kp3d is not None:
-            pose = model.forward(np.asarray(state, float)[None])
-            R = pose.rotations[0, 0]
-            for side, j in enumerate(_HIPS):
-                x = kp3d.xyz[j]
-                if kp3d.views[:, j].sum() < 2 or not np.isfinite(x).all():
-                    continue
-                d = R.T @ (pose.joints[0, j] - x)
-                if side == 1:
-                    d[1] = -d[1]
-                self.samples.append(d)
-            self.seen += 1
-        if self.seen >= self.frames or self.calls >= 3 * self.frames:  # a track that is rarely estimated ends it too
-            self._finish()
-
-    def _finish(self) -> None:
-        if len(self.samples) >= 2 * self.min_frames:
-            self.offset = np.clip(np.median(np.array(self.samples), axis=0), -self.max_offset, self.max_offset)
-        else:
-            self.offset = np.zeros(3)
-
-    def apply(self, rig: CameraRig, detections: list, kp3d: Keypoints3D | None, model, previous) -> list:
-        """The detections with their hips left out (calibrating) or moved by the offset (module docstring)."""
-        if self.frames <= 0 or not detections:
-            return detections
-        if self.calibrating:
-            out = []
-            for d in detections:
-                if d is None:
-                    out.append(d)
-                    continue
-                conf = d.confidence.copy()
-                conf[_HIPS] = 0.0
-                conf[_PELVIS] = 0.0
-                out.append(Keypoints2D(d.xy, conf, d.mask, d.feet_xy, d.feet_confidence))
-            return out
-        if previous is None or not np.any(self.offset):
-            return detections
-        pose = model.forward(np.asarray(previous, float)[None])
-        R = pose.rotations[0, 0]
-        d_l = self.offset
-        d_r = self.offset * [1.0, -1.0, 1.0]
-        shift = {_HIPS[0]: R @ d_l, _HIPS[1]: R @ d_r, _PELVIS: R @ (0.5 * (d_l + d_r))}
-        anchors = {}
-        for j in shift:
-            x = None if kp3d is None else kp3d.xyz[j]
-            anchors[j] = x if x is not None and np.isfinite(x).all() else pose.joints[0, j]
-        pts = np.array([anchors[j] for j in shift])
-        moved = pts + np.array(list(shift.values()))
-        idx = np.array(list(shift))
-        out = []
-        for cam, d in zip(rig, detections):
-            if d is None:
-                out.append(d)
-                continue
-            delta = np.asarray(cam.project(moved), float) - np.asarray(cam.project(pts), float)
-            xy = d.xy.copy()
-            xy[idx] = xy[idx] + np.where(np.isfinite(delta), delta, 0.0)
-            out.append(Keypoints2D(xy, d.confidence, d.mask, d.feet_xy, d.feet_confidence))
-        return out

@@ -47,11 +47,13 @@ keypoints that the model lacks (the legs of the upper-body model) are skipped.
 
 Feet. A detection may also give the back of each heel and the tip of its toes
 (:data:`~ambicap.cues.keypoints2d.FOOT_POINTS`, MediaPipe's heel and
-foot-index landmarks). The model's foot is a segment rigid on the shin
-(:mod:`ambicap.body.model`); its two end centres (:func:`foot_points`: the heel
-``0.25 foot`` behind the ankle and ``0.5 ankle_height`` below it, the toe
-``0.75 foot`` ahead and ``0.75 ankle_height`` below) are the model's heel and
-toe, and enter the same sum with their weight times ``feet_weight``. They say
+foot-index landmarks). The model's heel and toe (:func:`foot_points`) are
+those of a flat foot on the ankle, pointing where the shin's forward axis
+points horizontally: the heel ``0.25 foot`` behind the ankle and ``0.5
+ankle_height`` below it, the toe ``0.75 foot`` ahead and ``0.75 ankle_height``
+below (the end centres of the model's foot segment, :mod:`ambicap.body.model`,
+when the shin is vertical; the drawn foot is rigid on the shin). They enter
+the same sum with their weight times ``feet_weight``. They say
 which way the foot points, i.e. the twist of the leg, which the knee and the
 ankle alone leave free, and where the sole is (the floor term's evidence of
 support, :class:`~ambicap.likelihood.FloorTerm`).
@@ -65,7 +67,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..body import BodyModel
+from ..body import KEYPOINT_INDEX, BodyModel
 from ..body.keypoints import LR_SWAP as _LR_SWAP
 from ..body.model import FRAME_NAMES
 from ..cues.keypoints2d import FOOT_SWAP
@@ -77,7 +79,6 @@ __all__ = [
     "detection_arrays",
     "foot_points",
     "LR_SWAP",
-    "foot_local",
     "model_points",
 ]
 
@@ -90,24 +91,29 @@ _N = len(LR_SWAP)
 #: The left/right permutation of the keypoints followed by the four foot points.
 LR_SWAP_FEET = np.concatenate([LR_SWAP, _N + np.array(FOOT_SWAP)])
 _SHINS = (FRAME_NAMES.index("l_shin"), FRAME_NAMES.index("r_shin"))
-
-
-def foot_local(dimensions) -> np.ndarray:
-    """Heel and toe in the shin's bone frame (origin the knee, x forward, z up the shin), ``(2, 3)`` m: the end
-    centres of the model's foot segment (:meth:`ambicap.body.BodyModel._build_segments`)."""
-    d = dimensions
-    return np.array(
-        [[-0.25 * d.foot, 0.0, -d.shin - 0.5 * d.ankle_height], [0.75 * d.foot, 0.0, -d.shin - 0.75 * d.ankle_height]]
-    )
+_ANKLE_KP = [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]]
 
 
 def foot_points(model: BodyModel, pose) -> np.ndarray:
-    """The model's :data:`~ambicap.cues.keypoints2d.FOOT_POINTS` ``(N, 4, 3)`` (world, m) of a :class:`Pose`."""
-    local = foot_local(model.dimensions)
-    rot = pose.rotations[:, _SHINS]  # (N, 2, 3, 3)
-    org = pose.origins[:, _SHINS]  # (N, 2, 3)
-    pts = org[:, :, None, :] + np.einsum("nsij,kj->nski", rot, local)  # (N, 2 sides, 2 points, 3)
-    return pts.reshape(len(org), 4, 3)
+    """The model's :data:`~ambicap.cues.keypoints2d.FOOT_POINTS` ``(N, 4, 3)`` (world, m) of a :class:`Pose`.
+
+    A flat foot on the ankle: the heel ``0.25 foot`` behind the ankle and ``0.5 ankle_height`` below it, the
+    toe ``0.75 foot`` ahead and ``0.75 ankle_height`` below (the ends of the model's foot segment when the shin
+    is vertical), along the horizontal direction of the shin's forward axis. The drawn foot is rigid on the
+    shin and tilts with it; a real foot stays flat on the floor while the shin leans over it, and a foot
+    point that tilted with the shin would pull the knee straight whenever the leg bends.
+    """
+    d = model.dimensions
+    fwd = pose.rotations[:, list(_SHINS)][..., :, 0].copy()  # (N, 2, 3): the shins' x axes
+    fwd[..., 2] = 0.0
+    norm = np.linalg.norm(fwd, axis=-1, keepdims=True)
+    # A shin lying horizontal (forward axis straight down) gives no direction: both points under the ankle.
+    fwd = np.where(norm > 1e-6, fwd / np.maximum(norm, 1e-12), 0.0)
+    ankle = pose.joints[:, _ANKLE_KP]  # (N, 2, 3)
+    up = np.array([0.0, 0.0, 1.0])
+    heel = ankle - 0.25 * d.foot * fwd - 0.5 * d.ankle_height * up
+    toe = ankle + 0.75 * d.foot * fwd - 0.75 * d.ankle_height * up
+    return np.stack([heel, toe], axis=2).reshape(len(ankle), 4, 3)
 
 
 def model_points(model: BodyModel, pose) -> np.ndarray:

@@ -61,7 +61,7 @@ import numpy as np
 from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, BodyModel
 from ambicap.cameras import CameraRig
 from ambicap.cues.facing import facing_from_rig
-from ambicap.cues.keypoints3d import HipOffsets, Keypoints3D, triangulate_keypoints
+from ambicap.cues.keypoints3d import Keypoints3D, triangulate_keypoints
 from ambicap.filters import DYNAMICS_KINDS, FrameEvidence, filter_names, filter_spec, make_dynamics, make_filter
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates
@@ -115,7 +115,6 @@ _REAL_RANGES = {
     "sigma_p": (0.0, np.inf, True),
     "keypoint_weight": (0.0, np.inf, True),
     "keypoint_scale": (0.0, np.inf, True),
-    "hip_calibration_s": (0.0, np.inf, False),
     "dynamics_scale": (0.0, np.inf, True),
     "lam": (0.0, np.inf, False),
     "alpha": (0.0, 1.0, False),
@@ -193,10 +192,6 @@ class TrackerConfig:
     #: ankle at the standing height, in the likelihood and the refinement, on those frames only
     #: (:meth:`~ambicap.cues.keypoints3d.Keypoints3D.contacts`, :class:`~ambicap.likelihood.FloorTerm`).
     feet_contact: bool = True
-    #: With the learned keypoints: over this many seconds at the start, the detected hips are left out of
-    #: the fit and their offset to the tracked hip joint centres is learned, then applied
-    #: (:class:`~ambicap.cues.keypoints3d.HipOffsets`); 0: the fixed mapping's hips throughout.
-    hip_calibration_s: float = 1.0
     sigma_p: float = 0.05
     #: Learned 2D keypoints (``step(..., keypoints2d=...)``): their robust reprojection term
     #: (:class:`~ambicap.likelihood.KeypointTerm`) in the likelihood and the refinement, and their
@@ -400,7 +395,6 @@ class Tracker:
             **cfg.resolved_filter_options(),
         )
         self.flip = FlipTest(self.model) if cfg.flip else None
-        self.hip_offsets = HipOffsets(round(cfg.hip_calibration_s * self.fps)) if cfg.keypoints else None
         self.previous: np.ndarray | None = None
         self._age = 0  # frames estimated since the start of the track
         self._missing = 0
@@ -515,8 +509,6 @@ class Tracker:
             kp3d = self.triangulate(keypoints2d)
             if kp3d is not None:
                 keypoints2d = kp3d.repaired()
-                if self.hip_offsets is not None:
-                    keypoints2d = self.hip_offsets.apply(self.rig, keypoints2d, kp3d, self.model, self.previous)
                 hyp = kp3d.hypothesis()
                 hypotheses = ([hyp] if hyp is not None else []) + list(hypotheses)
             if facing is None and cfg.facing and self._age < cfg.facing_prior_frames:
@@ -532,8 +524,6 @@ class Tracker:
             if self._missing == cfg.lost_after:
                 self.reset()
             timer.add("filter_ms", 0.0)
-            if self.hip_offsets is not None:
-                self.hip_offsets.add(self.model, None, kp3d)
             return TrackStep(None, None, 0.0, True, timings=timer.ms, keypoints3d=kp3d)
         self._missing = 0
         with timer("filter_ms"):
@@ -551,8 +541,6 @@ class Tracker:
         with timer("estimate_ms"):
             self.previous = state
             self._age += 1
-            if self.hip_offsets is not None and kp3d is not None:
-                self.hip_offsets.add(self.model, state, kp3d)
             conf = self.confidence(state, obs)
             joints = self.model.joints(state)[0]
         return TrackStep(
