@@ -74,39 +74,12 @@ __all__ = [
     "LR_SWAP",
     "person_size_px",
     "swap_detection",
-    "triangulate_feet",
     "triangulate_keypoints",
-    "CONTACT_BAND",
 ]
 
 
 LR_SWAP = np.array(_LR_SWAP)
 _LATERAL = LR_SWAP != np.arange(N_KEYPOINTS)
-
-#: A foot is flat on the floor when its triangulated heel and toe both lie between these heights (m): the
-#: heel and toe landmarks of a foot flat on the floor lie 0-5 cm above it; 2-3 cm either side allow for
-#: the triangulation's noise (docs/experiments.md, "Feet and hips from the learned keypoints").
-CONTACT_BAND = (-0.02, 0.08)
-
-
-def triangulate_feet(rig: CameraRig, detections: Sequence, min_confidence: float = 0.3) -> np.ndarray | None:
-    """``(4, 3)`` DLT of the detections' heels and toes from every view of confidence >= ``min_confidence``
-    (NaN with fewer than two), or None when no detection has them. The detections' left/right labels must
-    already be repaired (:meth:`Keypoints3D.repaired`)."""
-    have = [d is not None and getattr(d, "feet_xy", None) is not None for d in detections]
-    if not any(have):
-        return None
-    n = 4
-    uv = np.full((len(detections), n, 2), np.nan)
-    valid = np.zeros((len(detections), n), bool)
-    for c, d in enumerate(detections):
-        if have[c]:
-            uv[c] = d.feet_xy
-            valid[c] = (d.feet_confidence >= min_confidence) & np.isfinite(d.feet_xy).all(1)
-    if (valid.sum(0) < 2).all():
-        return np.full((n, 3), np.nan)
-    points, _ = rig.triangulate(uv, valid)
-    return np.asarray(points, float).reshape(n, 3)
 
 
 def swap_detection(det: Keypoints2D) -> Keypoints2D:
@@ -144,8 +117,6 @@ class Keypoints3D:
     reprojection_px : (17,) RMS reprojection error (px) over the inlier views (NaN where NaN).
     swapped : (C,) bool, cameras whose left/right labels were exchanged.
     detections : per camera the detections as given (None: no detection).
-    feet : (4, 3) the :data:`~ambicap.cues.keypoints2d.FOOT_POINTS` (heels, toes) triangulated from the
-        repaired detections (NaN where fewer than two views), or None when no detection has feet.
     """
 
     xyz: np.ndarray
@@ -154,19 +125,6 @@ class Keypoints3D:
     reprojection_px: np.ndarray
     swapped: np.ndarray
     detections: list
-    feet: np.ndarray | None = None
-
-    def contacts(self, floor_z: float = 0.0, band: tuple[float, float] = CONTACT_BAND) -> np.ndarray | None:
-        """``(2,)`` bool, left and right: the foot flat on the floor, i.e. its heel and its toe both triangulated
-        and both within ``band`` (m, from below to above) of the floor at ``floor_z``; None without
-        triangulated feet. A heel raised (push-off) or a toe raised (heel strike) is no contact: the ankle
-        is then above its standing height. A floor elsewhere than the calibration's Z = 0 gives no contact
-        at all, rather than a wrong floor."""
-        if self.feet is None:
-            return None
-        z = self.feet[:, 2].reshape(2, 2) - floor_z  # (side, heel/toe)
-        with np.errstate(invalid="ignore"):
-            return ((z > band[0]) & (z < band[1])).all(1)
 
     def point(self, name: str) -> np.ndarray | None:
         """One keypoint's position (3,), or None when it was not triangulated."""
@@ -357,9 +315,7 @@ def triangulate_keypoints(
             uv = cam.project(X)
             sq += np.where(inl[c], np.sum((uv - xy[c]) ** 2, -1), 0.0)
         err_px = np.where(n >= 2, np.sqrt(sq / np.maximum(n, 1)), err_px)
-    out = Keypoints3D(X, mean_conf, inl, err_px, swapped, detections)
-    out.feet = triangulate_feet(rig, out.repaired(), min_confidence)
-    return out
+    return Keypoints3D(X, mean_conf, inl, err_px, swapped, detections)
 
 
 #: Long bones whose ends a pose detector marks the same way as the model's joints.

@@ -44,15 +44,12 @@ def default_likelihood(
     keypoint_weight: float = 1.0,
     keypoint_scale: float = 0.05,
     floor: bool = False,
-    feet_contact: bool = False,
 ) -> Likelihood:
     """The paper's likelihood: silhouette + dual silhouette distances (+ collision, 3D head/hands, facing, floor
     if asked).
 
     ``keypoints`` adds the learned 2D keypoints' robust reprojection term (:class:`KeypointTerm`,
     ``keypoint_weight`` its weight, ``keypoint_scale`` its scale as a fraction of the person's image size).
-    ``feet_contact`` (without ``floor``): the floor term on the frames where the learned feet are in contact
-    only (:class:`FloorTerm`, ``contact_only``).
     """
     terms = [SilhouetteTerm(model, n_points, sigma_s1), DualSilhouetteTerm(model, sigma_s2, shape)]
     if collision:
@@ -65,8 +62,6 @@ def default_likelihood(
         terms.append(KeypointTerm(model, keypoint_weight, keypoint_scale))
     if floor and model.kind == "full":
         terms.append(FloorTerm(model))
-    elif feet_contact and keypoints and model.kind == "full":
-        terms.append(FloorTerm(model, contact_only=True))
     return Likelihood(model, terms)
 
 

@@ -21,19 +21,6 @@ Both parts need no image and are the same for every camera; the silhouettes
 cannot tell a body sunk 10 cm into the floor with bent knees from one standing
 on it (a leg's outline changes little), which this term settles.
 
-Feet on the floor from the learned keypoints. When the frame's triangulated
-heels and toes say that a foot is flat on the floor
-(``observation.cues["feet_contact"]``, ``(2,)`` bool, left and right:
-:meth:`~ambicap.cues.keypoints3d.Keypoints3D.contacts`), that ankle is also held at
-its standing height from above,
-
-.. math:: - \frac{\max(0, |z_a - h_a| - t_c)^2}{2 \sigma_c^2},
-
-and with ``contact_only`` (the default of the learned cues, whose feet say
-where the floor is) the whole term is 0 on a frame where no foot is in
-contact: a floor that the feet never touch (a rig whose Z = 0 is not the
-floor) then changes nothing.
-
 The independent renderer's ground truth has its ankles 5-8 cm above the floor
 in support (``../shared/data/synthetic_independent``), ours ``ankle_height``
 (:func:`ambicap.synth.scene.floor_lift`).
@@ -63,8 +50,6 @@ class FloorTerm(LikelihoodTerm):
     support_free : :math:`t_s`, how high the lower ankle rises free.
     floor_z : height of the floor in the world, m.
     other_sigma : the same prior on the higher ankle, with this sigma (``inf``: none).
-    contact_sigma, contact_free : :math:`\\sigma_c`, :math:`t_c` of a foot in contact (module docstring).
-    contact_only : the term only on frames where a foot is in contact, and then without the support prior.
     """
 
     name = "floor"
@@ -78,9 +63,6 @@ class FloorTerm(LikelihoodTerm):
         support_free: float = 0.03,
         floor_z: float = 0.0,
         other_sigma: float = np.inf,
-        contact_sigma: float = 0.02,
-        contact_free: float = 0.01,
-        contact_only: bool = False,
     ):
         super().__init__(model)
         if not sigma > 0 or not support_sigma > 0:
@@ -91,11 +73,6 @@ class FloorTerm(LikelihoodTerm):
         self.support_free = float(support_free)
         self.floor_z = float(floor_z)
         self.other_sigma = float(other_sigma)
-        if not contact_sigma > 0 or not contact_free >= 0:
-            raise ValueError("FloorTerm: contact_sigma must be positive and contact_free non-negative")
-        self.contact_sigma = float(contact_sigma)
-        self.contact_free = float(contact_free)
-        self.contact_only = bool(contact_only)
         self.ankle_height = float(model.dimensions.ankle_height)
 
     def ankle_heights(self, cloud: Cloud) -> np.ndarray:
@@ -105,18 +82,9 @@ class FloorTerm(LikelihoodTerm):
     def _evaluate(self, cloud: Cloud, observation: Observation | None) -> np.ndarray:
         if self.model.kind != "full":
             return np.zeros(len(cloud))
-        contact = None if observation is None else observation.cues.get("feet_contact")
-        contact = None if contact is None else np.asarray(contact, bool).reshape(2)
-        if self.contact_only and (contact is None or not contact.any()):
-            return np.zeros(len(cloud))
         above = self.ankle_heights(cloud)
         below = np.maximum(0.0, -self.margin - above)
         out = -(below**2).sum(1) / (2.0 * self.sigma**2)
-        if contact is not None and contact.any():
-            off = np.maximum(0.0, np.abs(above[:, contact]) - self.contact_free)
-            out -= (off**2).sum(1) / (2.0 * self.contact_sigma**2)
-        if self.contact_only:
-            return out
         if np.isfinite(self.support_sigma):
             lift = np.maximum(0.0, above.min(1) - self.support_free)
             out -= lift**2 / (2.0 * self.support_sigma**2)

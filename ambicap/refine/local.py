@@ -38,16 +38,12 @@ a mean over its points):
   likelihood term: one wrong keypoint or camera has a bounded pull. Each
   camera's detection is taken as given or with left and right exchanged,
   whichever fits the start better by the likelihood's swap penalty. The
-  heels and toes of a detection that has them are fitted the same way by the
-  ends of the model's foot segments (:func:`~ambicap.likelihood.keypoints.foot_points`,
+  heels and toes of a detection that has them are fitted the same way by a
+  flat foot on the model's ankle (:func:`~ambicap.likelihood.keypoints.foot_points`,
   weight times ``keypoint_feet_weight``);
 * **the floor** (Z = 0 of the world): :math:`\min(0, z_a - h_a + m) / \sigma_f`
   for each ankle (:math:`h_a` its standing height, margin :math:`m` = 1 cm;
-  :func:`floor_residuals`), so that no foot goes below it; and for a foot
-  that the learned heels and toes put flat on the floor
-  (``observation.cues["feet_contact"]``, ``feet_contact``),
-  :math:`\mathrm{dz}(z_a - h_a) / \sigma_c` with a dead zone of 1 cm, both ankles
-  kept above the floor on such a frame even without ``floor``;
+  :func:`floor_residuals`), so that no foot goes below it;
 * **a prior at the start**: :math:`(x - x_0) / \sigma_x`, which keeps
   directions the images do not constrain where the filter put them; the
   start :math:`x_0` is the estimate :math:`\hat x`, or, for the full model,
@@ -112,10 +108,6 @@ class RefineConfig:
     ftol: float = 0.01
     step: float = 1e-3
     floor: bool = False
-    #: Hold an ankle at its standing height when the learned feet put that foot flat on the floor, with
-    #: this sigma (m; module docstring); ``feet_contact`` False: not.
-    feet_contact: bool = True
-    sigma_contact: float = 0.01
     #: Also start from the legs exchanged and from straight legs, keeping the cheapest start.
     leg_restarts: bool = True
     #: A start replaces the estimate only when it costs less by this fraction.
@@ -176,14 +168,7 @@ class RefineConfig:
     keypoint_feet_weight: float = 1.0
 
     def __post_init__(self):
-        for name in (
-            "sigma_silhouette",
-            "sigma_coverage",
-            "sigma_parts",
-            "sigma_floor",
-            "sigma_translation",
-            "sigma_contact",
-        ):
+        for name in ("sigma_silhouette", "sigma_coverage", "sigma_parts", "sigma_floor", "sigma_translation"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"RefineConfig.{name} must be positive, got {getattr(self, name)!r}")
         if not self.sigma_angle > 0 or not self.step > 0 or not self.gate > 0:
@@ -397,12 +382,8 @@ class LocalRefiner:
             out.append(d * np.sqrt(kp.w * np.log1p(e2) / e2)[..., None])
         for p, pos in targets.items():
             out.append(_robust((joints[:, KEYPOINT_INDEX[p]] - pos) / cfg.sigma_parts))
-        contact = observation.cues.get("feet_contact") if cfg.feet_contact and self._feet else None
-        contact = None if contact is None else np.asarray(contact, bool).reshape(2)
-        if self._feet and (cfg.floor or (contact is not None and contact.any())):
+        if cfg.floor and self._feet:
             out.append(floor_residuals(joints, self.model.dimensions.ankle_height, cfg.sigma_floor))
-        if contact is not None and contact.any():
-            out.append(contact_residuals(joints, self.model.dimensions.ankle_height, cfg.sigma_contact, contact))
         return out
 
     # ------------------------------------------------------------------ solver
@@ -557,16 +538,6 @@ class LocalRefiner:
         if best != 0 and costs[best] < (1.0 - self.config.restart_margin) * costs[0]:
             return starts[best]
         return x
-
-
-def contact_residuals(
-    joints: np.ndarray, ankle_height: float, sigma: float, contact: np.ndarray, free: float = 0.01
-) -> np.ndarray:
-    """``(K, n)`` for the ``n`` ankles in ``contact`` (left, right): their height off the standing height beyond
-    ``free`` either way, over ``sigma`` (a foot the learned heel and toe put flat on the floor, Z = 0)."""
-    idx = np.array([KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]])[np.asarray(contact, bool)]
-    dz = joints[:, idx, 2] - ankle_height
-    return np.sign(dz) * np.maximum(np.abs(dz) - free, 0.0) / sigma
 
 
 def floor_residuals(joints: np.ndarray, ankle_height: float, sigma: float, margin: float = 0.01) -> np.ndarray:

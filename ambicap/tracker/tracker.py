@@ -188,10 +188,6 @@ class TrackerConfig:
     facing_prior_frames: int = 15
     #: No ankle below the floor (Z = 0), a supporting foot on it (:class:`~ambicap.likelihood.FloorTerm`).
     floor: bool = False
-    #: With the learned keypoints: a foot whose detected heel and toe are flat on the floor holds its
-    #: ankle at the standing height, in the likelihood and the refinement, on those frames only
-    #: (:meth:`~ambicap.cues.keypoints3d.Keypoints3D.contacts`, :class:`~ambicap.likelihood.FloorTerm`).
-    feet_contact: bool = True
     sigma_p: float = 0.05
     #: Learned 2D keypoints (``step(..., keypoints2d=...)``): their robust reprojection term
     #: (:class:`~ambicap.likelihood.KeypointTerm`) in the likelihood and the refinement, and their
@@ -242,7 +238,7 @@ class TrackerConfig:
                 raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
             if not _json_value(value):
                 raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
-        for name in ("refine", "facing", "keypoints", "floor", "feet_contact", "flip"):
+        for name in ("refine", "facing", "keypoints", "floor", "flip"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(name, f"must be True or False, not {getattr(self, name)!r}")
         self.refine_options = dict(self.refine_options)
@@ -356,11 +352,7 @@ class Tracker:
             )
         self.model = BodyModel(dimensions, cfg.model)
         # The refinement fits the keypoints with the likelihood's scale, unless its options say otherwise.
-        refine_kw = {
-            "keypoint_scale": cfg.keypoint_scale,
-            "feet_contact": cfg.feet_contact,
-            **({} if cfg.keypoints else {"keypoint_weight": 0.0}),
-        }
+        refine_kw = {"keypoint_scale": cfg.keypoint_scale, **({} if cfg.keypoints else {"keypoint_weight": 0.0})}
         refine_kw.update(cfg.refine_options)
         self.refiner = LocalRefiner(self.model, RefineConfig(**refine_kw)) if cfg.refine else None
         self.likelihood = default_likelihood(
@@ -376,7 +368,6 @@ class Tracker:
             keypoint_weight=cfg.keypoint_weight,
             keypoint_scale=cfg.keypoint_scale,
             floor=cfg.floor,
-            feet_contact=cfg.feet_contact,
         )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
         self.dynamics = make_dynamics(cfg.dynamics, self.model, scale=scale)
@@ -515,8 +506,6 @@ class Tracker:
                 where = self.prior_mean[:3] if self.previous is None else self.previous[:3]
                 facing = (*facing_from_rig(self.rig, where), 0.5)  # a body 60 degrees off pays too
             obs = self.observation(silhouettes, hypotheses, facing, keypoints2d)
-            if kp3d is not None and cfg.feet_contact:
-                obs.cues["feet_contact"] = kp3d.contacts()
             seen = any(len(f) > 0 for f in obs.foreground) or kp3d is not None
             cand = self.candidates(hypotheses)
         if not seen and len(cand) == 0:

@@ -1,4 +1,4 @@
-"""Feet from the learned keypoints: heel and toe points, floor contacts.
+"""Feet from the learned keypoints: the detected heels and toes fitted by a flat foot on the model's ankle.
 
 Synthetic detections (:func:`ambicap.cues.keypoints2d.project_keypoints` of a known pose, the model's own
 heel and toe points as the detector's), apart from the detector.
@@ -10,16 +10,14 @@ import numpy as np
 
 from ambicap.body import KEYPOINT_INDEX, BodyModel
 from ambicap.cues.keypoints2d import project_keypoints
-from ambicap.cues.keypoints3d import triangulate_keypoints
-from ambicap.likelihood import Cloud, FloorTerm, KeypointTerm, Observation
-from ambicap.likelihood.keypoints import foot_points, model_points
+from ambicap.likelihood import Cloud, KeypointTerm, Observation
+from ambicap.likelihood.keypoints import LR_SWAP_FEET, detection_arrays, foot_points, model_points
 from ambicap.refine import LocalRefiner, RefineConfig
 from tests.test_keypoints_cue import RIG3
 from tests.test_likelihood import true_state
 
 MODEL = BodyModel()
 I = MODEL.dof_index
-ANKLES = [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]]
 
 
 def _standing():
@@ -32,10 +30,8 @@ def _dets(x, feet=True, noise=1.0, seed=0):
     return project_keypoints(RIG3, pose.joints[0], noise_px=noise, rng=seed, feet=f)
 
 
-def _empty_obs(dets, contact=None):
+def _empty_obs(dets):
     cues = {"keypoints2d": dets}
-    if contact is not None:
-        cues["feet_contact"] = contact
     sil = [np.zeros((c.height, c.width), np.float32) for c in RIG3]
     return Observation.from_silhouettes(RIG3, sil, 10, seed=0, cues=cues)
 
@@ -94,45 +90,22 @@ def test_refinement_with_the_feet_turns_the_feet_the_right_way():
     assert err[False] > 0.08, err
 
 
-def test_contacts_from_the_triangulated_heels_and_toes():
+def test_a_swapped_detection_exchanges_its_feet_and_the_term_forgives_it():
     x = _standing()
-    kp = triangulate_keypoints(RIG3, _dets(x))
-    assert kp.feet is not None and kp.contacts().tolist() == [True, True]
-    lifted = x.copy()
-    lifted[I["l_hip_flex"]], lifted[I["l_knee"]] = 0.8, 1.2
-    assert triangulate_keypoints(RIG3, _dets(lifted)).contacts().tolist() == [False, True]
-    high = x.copy()
-    high[2] += 0.4  # a floor 40 cm below the rig's Z = 0: no contact rather than a wrong floor
-    assert not triangulate_keypoints(RIG3, _dets(high)).contacts().any()
-    assert triangulate_keypoints(RIG3, _dets(x, feet=False)).contacts() is None
-
-
-def test_the_floor_term_acts_only_on_contact_frames():
-    x = _standing()
-    cloud = np.repeat(x[None], 2, 0)
-    cloud[1, 2] += 0.06  # both ankles 6 cm above their standing height
-    term = FloorTerm(MODEL, contact_only=True)
-    assert np.all(term(Cloud(MODEL, cloud), _empty_obs(_dets(x))) == 0.0)
-    ll = term(Cloud(MODEL, cloud), _empty_obs(_dets(x), contact=np.array([True, False])))
-    assert ll[0] == 0.0 and ll[1] < -2.0
-
-
-def test_a_foot_flat_on_the_floor_holds_an_ankle_marked_too_high():
-    """Every keypoint 5 cm above the truth in every camera (a body floating over the floor), the heel and toe
-    flat on the floor: with the contact alone (the foot points out of the fit) the refined ankles stay
-    clearly nearer their standing height than without it, where they follow the keypoints up."""
-    x = _standing()
-    pose = MODEL.forward(x[None])
-    joints = pose.joints[0].copy()
-    joints[:, 2] += 0.05
-    dets = project_keypoints(RIG3, joints, noise_px=0.5, rng=1, feet=foot_points(MODEL, pose)[0])
-    contact = triangulate_keypoints(RIG3, dets).contacts()
-    assert contact.tolist() == [True, True]
-    z = {}
-    for use in (True, False):
-        cfg = RefineConfig(max_nfev=10, limb_search=False, feet_contact=use, keypoint_feet_weight=0.0)
-        refiner = LocalRefiner(MODEL, cfg)
-        refined = refiner.refine(x, _empty_obs(dets, contact), [])
-        z[use] = np.abs(MODEL.joints(refined)[0][ANKLES, 2] - pose.joints[0][ANKLES, 2]).max()
-    assert z[False] > 0.04, z
-    assert z[True] < z[False] - 0.01, z
+    x[I["l_hip_twist"]], x[I["r_hip_twist"]] = 0.5, -0.1
+    dets = _dets(x, noise=0.0)
+    sw = dets[0].swapped()
+    assert np.allclose(sw.feet_xy, dets[0].feet_xy[[2, 3, 0, 1]])
+    assert np.allclose(sw.xy[KEYPOINT_INDEX["l_ankle"]], dets[0].xy[KEYPOINT_INDEX["r_ankle"]])
+    present = np.ones(21, bool)
+    xy, w, _, perm = detection_arrays(sw, 0.3, 0.05, present, 1.0)
+    assert len(w) == 21 and np.array_equal(perm, LR_SWAP_FEET)
+    assert np.allclose(xy[perm][17:], dets[0].feet_xy)
+    term = KeypointTerm(MODEL, swap_penalty=3.0)
+    cloud = Cloud(MODEL, x[None])
+    one_swapped = term(cloud, _empty_obs([sw, *dets[1:]]))[0]
+    assert one_swapped >= term(cloud, _empty_obs(dets))[0] - 3.0 - 1e-6
+    # without feet the upper-body model (no legs) takes the 17 keypoints only
+    upper = BodyModel(kind="upper")
+    assert detection_arrays(dets[0], 0.3, 0.05, np.ones(17, bool), 1.0)[1].shape == (17,)
+    assert KeypointTerm(upper)(Cloud(upper, upper.default_state()[None]), _empty_obs(dets)).shape == (1,)
