@@ -16,8 +16,9 @@ complexities 0 (lite) and 2 (heavy) make MediaPipe download their weights at
 run time, and ambicap downloads nothing (a lab machine is often offline).
 
 The 33 landmarks become ambicap's 17 keypoints by the fixed affine
-combinations of :mod:`ambicap.cues.landmarks`. MediaPipe resizes its input to
-256x256 itself, so a large image gains nothing over the cue front end's
+combinations of :mod:`ambicap.cues.landmarks`; the heels and foot indices
+come as they are (``Keypoints2D.feet_xy``, :data:`~ambicap.cues.keypoints2d.FOOT_POINTS`).
+MediaPipe resizes its input to 256x256 itself, so a large image gains nothing over the cue front end's
 working size (640x360 for 1080x1920 footage) and costs the colour conversion
 and the copy: ``max_side`` shrinks the image first (results are given in the
 pixels of the image passed in), see docs/experiments.md for the measurement.
