@@ -16,8 +16,9 @@ complexities 0 (lite) and 2 (heavy) make MediaPipe download their weights at
 run time, and ambicap downloads nothing (a lab machine is often offline).
 
 The 33 landmarks become ambicap's 17 keypoints by the fixed affine
-combinations of :mod:`ambicap.cues.landmarks`. MediaPipe resizes its input to
-256x256 itself, so a large image gains nothing over the cue front end's
+combinations of :mod:`ambicap.cues.landmarks`; the heels and foot indices
+come as they are (``Keypoints2D.feet_xy``, :data:`~ambicap.cues.keypoints2d.FOOT_POINTS`).
+MediaPipe resizes its input to 256x256 itself, so a large image gains nothing over the cue front end's
 working size (640x360 for 1080x1920 footage) and costs the colour conversion
 and the copy: ``max_side`` shrinks the image first (results are given in the
 pixels of the image passed in), see docs/experiments.md for the measurement.
@@ -35,7 +36,7 @@ import cv2
 import numpy as np
 
 from .keypoints2d import Keypoints2D
-from .landmarks import N_LANDMARKS, landmarks_to_keypoints
+from .landmarks import FOOT_LANDMARKS, N_LANDMARKS, landmarks_to_keypoints
 
 __all__ = [
     "MediaPipePoseDetector",
@@ -160,13 +161,14 @@ class MediaPipePoseDetector:
 
     # ------------------------------------------------------------ protocol
     def detect(self, image: np.ndarray) -> Keypoints2D | None:
-        """ambicap's 17 keypoints (px of ``image``), their confidences and the person mask, or None."""
+        """ambicap's 17 keypoints (px of ``image``), their confidences, the person mask and the heels and
+        toes (:data:`~ambicap.cues.keypoints2d.FOOT_POINTS`: MediaPipe's heel and foot-index landmarks), or None."""
         out = self.landmarks(image)
         if out is None:
             return None
         xy, vis, mask = out
         kxy, conf = landmarks_to_keypoints(xy, vis)
-        return Keypoints2D(kxy, conf, mask)
+        return Keypoints2D(kxy, conf, mask, xy[FOOT_LANDMARKS], vis[FOOT_LANDMARKS])
 
     def close(self) -> None:
         self._pose.close()
