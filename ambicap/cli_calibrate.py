@@ -1,4 +1,4 @@
-"""The ``ambicap calibrate`` subcommand: board videos per camera -> a Pose2Sim calibration TOML.
+"""The ``ambicap calibrate`` subcommand: board videos per camera -> a Pose2Sim calibration TOML (or intrinsics only).
 
 The method is in :mod:`ambicap.cameras.calibrate`; this module turns the
 command line's paths into ``{camera: source}`` (camera names from file and
@@ -73,6 +73,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
     from ambicap.cameras.calibrate import calibrate
 
     board = parse_board(args.board)
+    if not args.extrinsics:
+        return _run_intrinsics_only(args, board)
     extrinsics = _camera_sources(args.extrinsics, "--extrinsics", False)
     cams = list(extrinsics)
     intrinsics: dict[str, object]
@@ -108,6 +110,31 @@ def run_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_intrinsics_only(args: argparse.Namespace, board) -> int:
+    """``ambicap calibrate`` without ``--extrinsics``: each camera's intrinsics from its own board views."""
+    from ambicap.cameras import CameraRig, save_calibration
+    from ambicap.cameras.calibrate import calibrate_cameras
+
+    if not args.intrinsics:
+        raise UsageError("give --intrinsics (board views per camera), --extrinsics (synchronised board videos) or both")
+    if len(args.intrinsics) == 1 and args.intrinsics[0].lower().endswith(".toml"):
+        raise UsageError("--intrinsics: a calibration file only gives intrinsics to --extrinsics; give board views")
+    if args.floor:
+        raise UsageError("--floor sets the world frame of the extrinsics: it needs --extrinsics")
+    sources = _camera_sources(args.intrinsics, "--intrinsics", False)
+    cameras, report = calibrate_cameras(board, sources, step=args.step, min_views=args.min_views, fix_k3=not args.k3)
+    save_calibration(CameraRig(list(cameras.values())), args.out)
+    for line in report.lines():
+        print(f"  {line}")
+    for name, used in report.intrinsic_used.items():
+        print(f"  {name}: views used (frame indices of {report.frames_read[name]}): {', '.join(map(str, used))}")
+    print(
+        f"wrote {args.out} ({len(cameras)} cameras, board {board}; intrinsics only, every pose the identity: "
+        "give it as --intrinsics with --extrinsics to place the cameras)"
+    )
+    return 0
+
+
 def add_calibrate_parser(sub, _count) -> None:
     """Add ``calibrate`` to the subcommands ``sub``; ``_count`` is the CLI's integer argument type."""
     p = sub.add_parser("calibrate", help="calibrate the cameras from board videos (intrinsics, extrinsics, floor)")
@@ -115,7 +142,9 @@ def add_calibrate_parser(sub, _count) -> None:
         "Each of --intrinsics/--extrinsics/--floor is a folder with one entry per camera (<cam>.mp4, a <cam>/ "
         "folder of images, or for --floor <cam>.png) or a list of such paths. The extrinsics videos must be "
         "synchronised (frame i of every camera is the same instant). Writes Pose2Sim TOML (or EasyMocap yml for a "
-        "folder). World frame: the floor board, X along its squares, Z up, origin at its first corner."
+        "folder). World frame: the floor board, X along its squares, Z up, origin at its first corner. With "
+        "--intrinsics alone, writes each camera's intrinsics and image size (poses the identity), its RMS and a "
+        "warning where the views cover the image poorly."
     )
     p.add_argument(
         "--board",
@@ -123,7 +152,12 @@ def add_calibrate_parser(sub, _count) -> None:
         help="charuco:SXxSY:SQUARE_M:MARKER_M:DICT (e.g. charuco:7x5:0.04:0.03:DICT_4X4_50) "
         "or checkerboard:SXxSY:SQUARE_M (numbers of squares, lengths in metres)",
     )
-    p.add_argument("--extrinsics", nargs="+", required=True, metavar="PATH", help="synchronised board videos")
+    p.add_argument(
+        "--extrinsics",
+        nargs="+",
+        metavar="PATH",
+        help="synchronised board videos (without them: intrinsics only, from --intrinsics)",
+    )
     p.add_argument(
         "--intrinsics",
         nargs="+",

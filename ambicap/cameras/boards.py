@@ -17,7 +17,8 @@ so the headless wheel has them):
 * **Checkerboard** (``checkerboard:SXxSY:SQUARE``): ``SX x SY`` squares, so
   ``(SX-1) x (SY-1)`` inner corners, detected by ``cv2.findChessboardCornersSB``
   (Duda & Frese, "Accurate detection and localization of checkerboard
-  corners for calibration", BMVC 2018). The whole board must be visible, and
+  corners for calibration", BMVC 2018), or where that fails by the classic
+  ``cv2.findChessboardCorners`` refined by ``cv2.cornerSubPix``. The whole board must be visible, and
   the corner order is only defined up to the board's symmetry (a half turn):
   good for intrinsics, and for extrinsics only where the cameras see the
   board from the same side with little roll between them.
@@ -159,10 +160,38 @@ class _Detector:
             if ids is None or len(ids) == 0:
                 return np.zeros(0, int), np.zeros((0, 2))
             return np.asarray(ids, int).ravel(), np.asarray(corners, np.float64).reshape(-1, 2)
-        found, corners = cv2.findChessboardCornersSB(gray, self.board.inner, flags=cv2.CALIB_CB_ACCURACY)
+        return self._checkerboard(gray)
+
+    def _checkerboard(self, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The sector-based detector first; the classic one (on a reduced copy, refined at full size) where it fails.
+
+        On real phone views of a small board (Pose2Sim's 4x7-corner board in 1088x1920 frames) the sector-based
+        detector alone finds the board in 11 of 28 views, the classic one in 24; the two agree to a few 0.01 px
+        where both find it (docs/experiments.md, "Calibration from real board images").
+        """
+        inner = self.board.inner
+        found, corners = cv2.findChessboardCornersSB(gray, inner, flags=cv2.CALIB_CB_ACCURACY)
+        if found:
+            return np.arange(self.board.n_corners), np.asarray(corners, np.float64).reshape(-1, 2)
+        # The classic detector's quad search grows with the pixel count: search a copy whose long side is at
+        # most 1000 px, then refine the corners in the full image.
+        scale = min(1.0, 1000.0 / max(gray.shape))
+        small = gray if scale == 1.0 else cv2.resize(gray, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+        flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        found, corners = cv2.findChessboardCorners(small, inner, flags=flags)
         if not found:
             return np.zeros(0, int), np.zeros((0, 2))
-        return np.arange(self.board.n_corners), np.asarray(corners, np.float64).reshape(-1, 2)
+        # cv2 pixel centres are at integer coordinates, so resizing maps x to (x + 0.5) / scale - 0.5.
+        px = (np.asarray(corners, np.float64).reshape(-1, 2) + 0.5) / scale - 0.5
+        grid = px.reshape(inner[1], inner[0], 2)
+        spacing = min(
+            np.linalg.norm(np.diff(grid, axis=0), axis=2).min(), np.linalg.norm(np.diff(grid, axis=1), axis=2).min()
+        )
+        # A refinement window well inside one square, so that it sees a single saddle point.
+        half = int(np.clip(0.3 * spacing, 2, 15))
+        criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-3)
+        refined = cv2.cornerSubPix(gray, px.astype(np.float32).reshape(-1, 1, 2), (half, half), (-1, -1), criteria)
+        return np.arange(self.board.n_corners), np.asarray(refined, np.float64).reshape(-1, 2)
 
 
 def detect_board(board: BoardSpec, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -60,6 +60,9 @@ __all__ = [
     "CalibrationReport",
     "detect_views",
     "calibrate_intrinsics",
+    "calibrate_cameras",
+    "image_coverage",
+    "coverage_warning",
     "calibrate_rig",
     "calibrate",
 ]
@@ -104,6 +107,11 @@ class CalibrationReport:
     shared : {(camera a, camera b): placements seen by both}.
     reference : camera that fixed the gauge before the world frame was set.
     floor : cameras that saw the floor board (empty: world = reference camera frame).
+    intrinsic_used : {camera: frame indices of the views its intrinsics used}.
+    frames_read : {camera: frames read from its intrinsics source}.
+    coverage : {camera: fraction of the image inside the outline of at least one used board view}.
+    reach : {camera: largest distance of a used corner from the image centre, as a fraction of the half diagonal}.
+    warnings : one line per camera whose views cover the image poorly (see :func:`coverage_warning`).
     """
 
     intrinsic_rms: dict[str, float] = field(default_factory=dict)
@@ -113,6 +121,11 @@ class CalibrationReport:
     shared: dict[tuple[str, str], int] = field(default_factory=dict)
     reference: str = ""
     floor: list[str] = field(default_factory=list)
+    intrinsic_used: dict[str, list[int]] = field(default_factory=dict)
+    frames_read: dict[str, int] = field(default_factory=dict)
+    coverage: dict[str, float] = field(default_factory=dict)
+    reach: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
 
     def lines(self) -> list[str]:
         """A human-readable summary, one line per camera."""
@@ -120,6 +133,9 @@ class CalibrationReport:
         for name in self.rig_rms or self.intrinsic_rms:
             intr = self.intrinsic_rms.get(name)
             txt = f"{name}: intrinsics {intr:.3f} px RMS on {self.intrinsic_views.get(name, 0)} views" if intr else name
+            if intr and name in self.coverage:
+                txt += f" ({100 * self.coverage[name]:.0f} % of the image covered, corners to {self.reach[name]:.2f}"
+                txt += " of the half diagonal)"
             if name in self.rig_rms:
                 txt += f"; rig {self.rig_rms[name]:.3f} px RMS on {self.rig_views.get(name, 0)} board placements"
             out.append(txt)
@@ -168,11 +184,26 @@ def calibrate_intrinsics(
     camera : :class:`Camera` with the intrinsics and an identity pose.
     rms : RMS reprojection error over the views used, pixels.
     """
+    cam, rms, _ = _intrinsics(board, views, min_views, max_views, fix_k3)
+    return cam, rms
+
+
+def _intrinsics(
+    board: BoardSpec, views: BoardViews, min_views: int, max_views: int, fix_k3: bool
+) -> tuple[Camera, float, list[int]]:
+    """:func:`calibrate_intrinsics`, also returning the frame indices of the views used."""
     keys = sorted(views.views)
     if len(keys) < min_views:
+        hint = "film the whole board closer, at more angles"
+        if not keys and board.kind == "checkerboard":
+            nx, ny = board.inner
+            hint = (
+                f"no frame shows a checkerboard of {nx}x{ny} inner corners: check --board, which counts squares "
+                f"({board.squares[0]}x{board.squares[1]} here), and that the whole board is in view"
+            )
         raise CalibrationError(
             f"camera {views.camera}: the board was usable in {len(keys)} of the {views.frames_read} frames of "
-            f"{views.source} (intrinsics need at least {min_views}): film the whole board closer, at more angles"
+            f"{views.source} (intrinsics need at least {min_views}): {hint}"
         )
     if len(keys) > max_views:
         keys = [keys[i] for i in np.linspace(0, len(keys) - 1, max_views).round().astype(int)]
@@ -193,7 +224,105 @@ def calibrate_intrinsics(
     dist5 = np.zeros(5)
     d = np.asarray(dist, np.float64).ravel()
     dist5[: min(5, d.size)] = d[:5]
-    return Camera(views.camera, K, dist5, size=views.size), float(rms)
+    return Camera(views.camera, K, dist5, size=views.size), float(rms), keys
+
+
+def image_coverage(views: BoardViews, keys: list[int] | None = None, cell: int = 8) -> tuple[float, float]:
+    """How much of the image a camera's board views cover.
+
+    Parameters
+    ----------
+    views : the camera's board views.
+    keys : frame indices to count (default all).
+    cell : resolution of the coverage mask, pixels per mask cell.
+
+    Returns
+    -------
+    coverage : fraction (0-1) of the image area inside the outline (convex hull of the corners) of at least
+        one view.
+    reach : largest distance of a corner from the image centre over the half diagonal (0-1); the distortion
+        model is extrapolated beyond it.
+    """
+    w, h = views.size
+    mask = np.zeros((max(1, -(-h // cell)), max(1, -(-w // cell))), np.uint8)
+    centre = np.array([(w - 1) / 2, (h - 1) / 2])
+    reach = 0.0
+    for k in views.views if keys is None else keys:
+        px = views.views[k][1]
+        hull = cv2.convexHull(np.round(px / cell).astype(np.int32))
+        cv2.fillConvexPoly(mask, hull, 1)
+        reach = max(reach, float(np.max(np.linalg.norm(px - centre, axis=1))))
+    return float(mask.mean()), reach / float(np.hypot(w, h) / 2)
+
+
+#: Below these, :func:`coverage_warning` warns (the distortion fit then holds only near the centre).
+MIN_COVERAGE, MIN_REACH = 0.5, 0.8
+
+
+def coverage_warning(camera: str, coverage: float, reach: float) -> str | None:
+    """One line of warning when the views cover less than :data:`MIN_COVERAGE` of the image or reach less
+    than :data:`MIN_REACH` of the half diagonal, else None."""
+    if coverage >= MIN_COVERAGE and reach >= MIN_REACH:
+        return None
+    return (
+        f"camera {camera}: the board views cover {100 * coverage:.0f} % of the image and reach {reach:.2f} of the "
+        "way to its corners: the lens distortion is extrapolated near the edges; add views with the board near "
+        "the edges and corners of the image"
+    )
+
+
+def calibrate_cameras(
+    board: BoardSpec,
+    intrinsics: Mapping[str, object],
+    step: int = 1,
+    min_views: int = 5,
+    max_views: int = 40,
+    min_corners: int = 6,
+    fix_k3: bool = True,
+) -> tuple[dict[str, Camera], CalibrationReport]:
+    """Intrinsics (and image size) of each camera from its own board views, without extrinsics.
+
+    Parameters
+    ----------
+    board : the board.
+    intrinsics : {camera: video / image folder / image}.
+    step, min_views, max_views, min_corners, fix_k3 : as :func:`calibrate`.
+
+    Returns
+    -------
+    cameras : {name: :class:`Camera`} with the intrinsics, the image size and an identity pose.
+    report : :class:`CalibrationReport` with the RMS, the views used, the coverage and its warnings.
+    """
+    det = _Detector(board)
+    report = CalibrationReport()
+    cameras: dict[str, Camera] = {}
+    for name, src in intrinsics.items():
+        v = detect_views(board, src, name, step, min_corners, det)
+        _calibrate_one(board, v, min_views, max_views, fix_k3, cameras, report)
+    return cameras, report
+
+
+def _calibrate_one(
+    board: BoardSpec,
+    v: BoardViews,
+    min_views: int,
+    max_views: int,
+    fix_k3: bool,
+    cameras: dict[str, Camera],
+    report: CalibrationReport,
+) -> None:
+    """Calibrate one camera's intrinsics into ``cameras`` and ``report`` (RMS, views, coverage, warning)."""
+    name = v.camera
+    cameras[name], report.intrinsic_rms[name], used = _intrinsics(board, v, min_views, max_views, fix_k3)
+    report.intrinsic_views[name] = len(used)
+    report.intrinsic_used[name] = used
+    report.frames_read[name] = v.frames_read
+    report.coverage[name], report.reach[name] = image_coverage(v, used)
+    warning = coverage_warning(name, report.coverage[name], report.reach[name])
+    if warning:
+        report.warnings.append(warning)
+        log.warning("%s", warning)
+    log.info("%s: intrinsics %.3f px RMS on %d views", name, report.intrinsic_rms[name], len(used))
 
 
 def _board_pose(board: BoardSpec, cam: Camera, ids: np.ndarray, px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -402,9 +531,7 @@ def calibrate(
             continue
         same = str(src) == str(extrinsics[name])
         v = ext_views[name] if same else detect_views(board, src, name, step, min_corners, det)
-        cameras[name], report.intrinsic_rms[name] = calibrate_intrinsics(board, v, min_views, max_views, fix_k3)
-        report.intrinsic_views[name] = min(len(v.views), max_views)
-        log.info("%s: intrinsics %.3f px RMS", name, report.intrinsic_rms[name])
+        _calibrate_one(board, v, min_views, max_views, fix_k3, cameras, report)
     for name, cam in cameras.items():
         if ext_views[name].frames_read and ext_views[name].size != cam.size:
             raise CalibrationError(
