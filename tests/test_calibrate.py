@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -9,7 +11,14 @@ import pytest
 from ambicap.cameras import Camera, CameraRig, load_calibration
 from ambicap.cameras.boards import BoardSpec, detect_board, parse_board
 from ambicap.cameras.bundle import rodrigues_batch
-from ambicap.cameras.calibrate import BoardViews, calibrate, calibrate_intrinsics, calibrate_rig, detect_views
+from ambicap.cameras.calibrate import (
+    BoardViews,
+    calibrate,
+    calibrate_cameras,
+    calibrate_intrinsics,
+    calibrate_rig,
+    detect_views,
+)
 from ambicap.cameras.validate import CalibrationError
 from ambicap.cli import main
 from ambicap.synth import room_cameras
@@ -161,3 +170,74 @@ def test_rodrigues_batch_matches_opencv():
     r[1] = 1e-10
     ref = np.array([cv2.Rodrigues(v)[0] for v in r])
     assert np.allclose(rodrigues_batch(r), ref, atol=1e-12)
+
+
+# ------------------------------------------------------------------ intrinsics alone
+REAL_BOARD = Path(__file__).parent / "data" / "calib_board"  # Pose2Sim demo views at 1/4 size (SOURCE.md there)
+REAL_SPEC = "checkerboard:5x8:0.06"
+
+
+def test_intrinsics_alone_from_real_board_images(tmp_path, capsys, caplog):
+    target = tmp_path / "intrinsics.toml"
+    with caplog.at_level("WARNING", logger="ambicap"):
+        assert main(["calibrate", "--board", REAL_SPEC, "--intrinsics", str(REAL_BOARD), "--out", str(target)]) == 0
+    text = capsys.readouterr().out
+    rig = load_calibration(target)
+    qualisys = load_calibration(Path(__file__).parent / "data" / "calibration" / "Calib.qca.txt")
+    assert rig.names == ["cam02", "cam04"]
+    for cam in rig:
+        q = qualisys[{"cam02": 1, "cam04": 3}[cam.name]]  # an independent calibration of the same cameras
+        assert cam.size == (272, 480) and np.allclose(cam.R, np.eye(3)) and np.allclose(cam.t, 0)
+        assert abs(4 * cam.K[0, 0] / q.K[0, 0] - 1) < 0.015 and abs(cam.K[1, 1] / cam.K[0, 0] - 1) < 0.005
+        assert np.all(np.abs((cam.K[:2, 2] + 0.5) * 4 - 0.5 - q.K[:2, 2]) < 50)
+        # The Qualisys distortion undivided by 64 is the physical one (README of the data): k1 about -0.047.
+        assert abs(cam.dist[0] - 64 * q.dist[0]) < 0.02
+        line = next(ln for ln in text.splitlines() if ln.strip().startswith(f"{cam.name}: intrinsics"))
+        assert float(line.split("intrinsics ")[1].split(" px")[0]) < 0.5 and "% of the image covered" in line
+    # The sector-based detector alone finds 4 of cam04's views (too few); the classic fallback adds one.
+    assert "cam04: views used (frame indices of 7): 0, 1, 2, 4, 5" in text
+    # Both cameras only saw the board near the image centre: one warning line each.
+    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warnings) == 2 and all("cover" in w and "\n" not in w for w in warnings)
+
+
+def _render_views(folder, cam, board, n, fill, seed):
+    folder.mkdir(parents=True)
+    ren = BoardRenderer(CameraRig([cam]), board)
+    for i, (R, t) in enumerate(intrinsic_placements(cam, board, n, np.random.default_rng(seed), fill=fill)):
+        cv2.imwrite(str(folder / f"{i:03d}.png"), ren.render(cam, R, t))
+
+
+def test_intrinsics_alone_warns_only_for_poor_coverage(tmp_path):
+    board = BoardSpec("checkerboard", (8, 6), 0.03)
+    cam = Camera.look_at("wide", (0, 0, 1), (1, 0, 1), fov=np.radians(60), size=(480, 360), dist=(-0.1, 0.02, 0, 0))
+    _render_views(tmp_path / "wide", cam, board, 10, 0.8, 1)
+    _render_views(tmp_path / "centre", Camera("centre", cam.K, cam.dist, cam.R, cam.t, cam.size), board, 8, 0.3, 2)
+    found, report = calibrate_cameras(board, {"wide": tmp_path / "wide", "centre": tmp_path / "centre"})
+    assert abs(found["wide"].K[0, 0] - cam.K[0, 0]) / cam.K[0, 0] < 0.01 and report.intrinsic_rms["wide"] < 0.3
+    assert report.coverage["wide"] > report.coverage["centre"]
+    assert len(report.warnings) == 1 and report.warnings[0].startswith("camera centre: the board views cover")
+
+
+def test_intrinsics_alone_bad_inputs_are_one_line(tmp_path, capsys):
+    def error(*args):
+        assert main(["calibrate", *args, "--out", str(tmp_path / "x.toml")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert "\n" not in err and "Traceback" not in err
+        return err
+
+    (tmp_path / "empty" / "cam01").mkdir(parents=True)
+    assert "holds no images" in error("--board", REAL_SPEC, "--intrinsics", str(tmp_path / "empty" / "cam01"))
+    blank = tmp_path / "blank" / "cam01"
+    blank.mkdir(parents=True)
+    for i in range(3):
+        cv2.imwrite(str(blank / f"{i}.png"), np.full((120, 160), 128, np.uint8))
+    err = error("--board", REAL_SPEC, "--intrinsics", str(blank))
+    assert "usable in 0 of the 3 frames" in err and "inner corners" in err
+    # A board larger than the printed one: no view matches, and the line says what --board counts. (A smaller
+    # one is found inside the printed board, which calibrates the intrinsics as well.)
+    err = error("--board", "checkerboard:6x9:0.06", "--intrinsics", str(REAL_BOARD))
+    assert "no frame shows a checkerboard of 5x8 inner corners: check --board, which counts squares" in err
+    assert "--intrinsics" in error("--board", REAL_SPEC)
+    assert "--floor" in error("--board", REAL_SPEC, "--intrinsics", str(REAL_BOARD), "--floor", str(REAL_BOARD))
+    assert "board" in error("--board", "checkerboard:5x8", "--intrinsics", str(REAL_BOARD))
