@@ -30,7 +30,8 @@ Figures per scene and mode: MPJPE (mm; per frame the mean over the 17
 keypoints, legs excluded for the upper model; mean and median over frames),
 the mean error per keypoint (mm), the fraction of frames whose torso yaw is
 more than 90 degrees off the truth's and of frames with the hands exchanged
-(:mod:`ambicap.eval.metrics`, 5 cm margin), the height of the tracked body
+(:mod:`ambicap.eval.metrics`, 5 cm margin), the mean absolute error of each joint angle of
+:mod:`ambicap.body.angles` against the truth's angles (degrees, ``angle_mae_deg``), the height of the tracked body
 (``run.json``'s model dimensions) minus the subject's (``scene.json``'s
 ``subject_height_m``, when the scene has one), mm, the jitter of the hands and
 ankles (mean frame-to-frame acceleration, mm/frame^2, :func:`ambicap.eval.jitter`;
@@ -59,6 +60,7 @@ from pathlib import Path
 import numpy as np
 
 from ambicap.body import KEYPOINTS, BodyDimensions
+from ambicap.body.angles import ANGLES, joint_angles
 from ambicap.eval import backwards_fraction, exchanged_fraction, jitter, keypoint_errors
 from ambicap.mocap import default_motion_path
 
@@ -168,6 +170,10 @@ def _figures(ef, est, gt_index, gt, kind: str) -> dict:
         per_frame = np.nanmean(err, axis=1)
         per_joint = np.nanmean(err, axis=0)
     tracked = np.isfinite(per_frame)
+    angle_err = np.abs(joint_angles(est) - joint_angles(truth))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        angle_mae = np.nanmean(angle_err, axis=0) if len(angle_err) else np.full(len(ANGLES), np.nan)
     return {
         "estimated": int(tracked.sum()),
         "mpjpe_mean_mm": float(per_frame[tracked].mean()) if tracked.any() else None,
@@ -177,6 +183,7 @@ def _figures(ef, est, gt_index, gt, kind: str) -> dict:
         "exchanged_fraction": exchanged_fraction(est, truth),
         "jitter_mm_f2": 1e3 * jitter(est),
         "truth_jitter_mm_f2": 1e3 * jitter(truth),
+        "angle_mae_deg": {a: (float(v) if np.isfinite(v) else None) for a, v in zip(ANGLES, angle_mae)},
     }
 
 
@@ -283,6 +290,11 @@ def tables(results: dict) -> str:
     lines.append("|---|" + "---|" * len(columns))
     for k in KEYPOINTS:
         lines.append(f"| {k} | " + " | ".join(_cell(results[s][m]["per_joint_mm"][k]) for s, m in columns) + " |")
+    lines += ["", "| angle MAE (deg) | " + " | ".join(f"{s} {m}" for s, m in columns) + " |"]
+    lines.append("|---|" + "---|" * len(columns))
+    for a in ANGLES:
+        cells = [_cell(results[s][m]["angle_mae_deg"][a], "{:.1f}") for s, m in columns]
+        lines.append(f"| {a} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from ambicap.body.angles import joint_angles
 from ambicap.filters.smoothing import MIN_RUN, ButterworthSmoother, check_cutoff, runs_of, smooth_states
 
 FPS = 30.0
@@ -163,6 +164,9 @@ def test_smoothed_outputs_agree_with_each_other(scene, tmp_path):
     model = BodyModel(BodyDimensions.from_dict(run["model"]["dimensions"]), run["model"]["kind"])
     _, _, joints = read_joints_csv(out / "joints.csv")
     assert np.allclose(joints, model.joints(states), atol=1e-6)
+    # angles.csv follows the smoothed joints, not the raw ones
+    assert np.allclose(_read_states(out / "angles.csv"), joint_angles(joints), atol=1e-5)
+    assert not np.allclose(_read_states(out / "angles.csv"), joint_angles(model.joints(raw)), atol=1e-3)
     _, names, _, _, trc = read_trc(out / "ambicap.trc")
     assert np.allclose(trc @ ZUP_TO_TRC_YUP, joints, atol=1e-6)  # TRC axes back to the world's
     assert bvhio.readAsBvh(str(out / "ambicap.bvh")).FrameCount == len(states)
@@ -172,10 +176,14 @@ def test_smoothed_outputs_agree_with_each_other(scene, tmp_path):
 def test_no_smooth_keeps_the_raw_rows_and_says_so(scene, tmp_path):
     import json
 
+    from ambicap.io.scene import read_joints_csv
+
     rec = _Recorder()
     _run(scene, tmp_path / "raw", collect=[rec], smooth=False)
     states = _read_states(tmp_path / "raw" / "states.csv")
     assert np.allclose(states, np.array(rec.states, float), atol=1e-7)
+    _, _, joints = read_joints_csv(tmp_path / "raw" / "joints.csv")
+    assert np.allclose(_read_states(tmp_path / "raw" / "angles.csv"), joint_angles(joints), atol=1e-5)
     assert json.loads((tmp_path / "raw" / "run.json").read_text())["smoothing"] == {"method": "none", "applied": False}
 
 

@@ -14,7 +14,7 @@ methods (:class:`Collector`):
   with the run's :class:`~ambicap.app.RunSummary`; a collector may add
   its figures to it (the held-out-camera IoU does).
 
-The writers of ``ambicap track`` are wrapped here: joints, states, TRC, BVH,
+The writers of ``ambicap track`` are wrapped here: joints (and their angles), states, TRC, BVH,
 overlay videos, the trajectories plot and ``run.json``
 (:mod:`ambicap.io.outputs`, :mod:`ambicap.viz.overlay`). The held-out-camera IoU is in
 :mod:`ambicap.app.holdout`.
@@ -31,7 +31,7 @@ import numpy as np
 
 from ambicap import __version__
 from ambicap.cameras import CameraRig
-from ambicap.io import BvhWriter, JointsWriter, RunLog, StatesWriter, TrcWriter
+from ambicap.io import AnglesWriter, BvhWriter, JointsWriter, RunLog, StatesWriter, TrcWriter
 from ambicap.io.pose2sim import marker_set
 from ambicap.timing import StageTimer
 from ambicap.tracker import TrackStep
@@ -122,22 +122,31 @@ class Collector(Protocol):
 
 
 class JointsCollector:
-    """``joints.csv``: keypoints, confidence, usable cameras per frame (:class:`~ambicap.io.outputs.JointsWriter`)."""
+    """``joints.csv``: keypoints, confidence, usable cameras per frame (:class:`~ambicap.io.outputs.JointsWriter`),
+    and beside it ``angles.csv``, their joint angles (:class:`~ambicap.io.outputs.AnglesWriter`; None: not written).
+    """
 
-    def __init__(self, filename: str = "joints.csv"):
+    def __init__(self, filename: str = "joints.csv", angles: str | None = "angles.csv"):
         self.filename = filename
+        self.angles = angles
         self._w: Any = None
+        self._a: Any = None
 
     def open(self, context: RunContext) -> None:
         self._w = JointsWriter(context.out_dir / self.filename)
+        if self.angles:
+            self._a = AnglesWriter(context.out_dir / self.angles)
 
     def write(self, frame: FrameRecord) -> None:
         conf = frame.step.confidence if frame.estimated else None
         self._w.write(frame.index, frame.t, frame.joints, conf, frame.cameras_ok)
+        if self._a is not None:
+            self._a.write(frame.index, frame.t, frame.joints)
 
     def close(self, summary: RunSummary) -> None:
-        if self._w is not None:
-            self._w.close()
+        for w in (self._w, self._a):
+            if w is not None:
+                w.close()
 
 
 class StatesCollector:

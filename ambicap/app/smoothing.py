@@ -7,12 +7,13 @@ the filter re-initialised there); when the run ends *complete*, it smooths the
 state trajectory (:class:`~ambicap.filters.smoothing.ButterworthSmoother`:
 zero-phase Butterworth, circular yaw unwrapped, each run of estimated frames
 on its own, a re-initialisation starting a new run) and rewrites
-``joints.csv``, ``states.csv``, ``<name>.trc`` and ``<name>.bvh`` from the
-smoothed states, the joints by the model's forward kinematics (so the four
-files agree). Each file is written under its own name in a temporary folder
-inside the output folder, then moved over the raw one with ``os.replace``
-(atomic on one file system): a reader, or a run killed during the rewrite,
-sees either the raw file or the smoothed one, never half of either.
+``joints.csv``, ``states.csv``, ``<name>.trc`` and ``<name>.bvh`` (and
+``angles.csv``, ``<name>.c3d`` when written) from the smoothed states, the
+joints by the model's forward kinematics (so the files agree). Each file is
+written under its own name in a temporary folder inside the output folder,
+then moved over the raw one with ``os.replace`` (atomic on one file system):
+a reader, or a run killed during the rewrite, sees either the raw file or the
+smoothed one, never half of either.
 
 A run that ends otherwise (interrupted, terminated, failed) keeps its raw
 rows. The confidence and ``cameras_ok`` columns are those of the raw
@@ -31,7 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ambicap.filters.smoothing import JUMP_M, ButterworthSmoother, jump_breaks, smooth_states
-from ambicap.io import BvhWriter, JointsWriter, StatesWriter, TrcWriter
+from ambicap.io import AnglesWriter, BvhWriter, JointsWriter, StatesWriter, TrcWriter
 from ambicap.io.c3d_writer import C3dWriter
 from ambicap.io.pose2sim import marker_set
 
@@ -56,8 +57,8 @@ def rewrite_outputs(
 ) -> list[np.ndarray | None]:
     """Write joints.csv, states.csv, ``name``.trc and ``name``.bvh of ``rows`` and replace the files in ``out_dir``.
 
-    ``name``.c3d is rewritten too when the run wrote one. ``marker_names``: the naming of the TRC and
-    C3D markers, as the run wrote them (:func:`ambicap.io.pose2sim.marker_set`).
+    ``name``.c3d and ``angles.csv`` are rewritten too when the run wrote them. ``marker_names``: the naming of
+    the TRC and C3D markers, as the run wrote them (:func:`ambicap.io.pose2sim.marker_set`).
 
     rows : per input frame ``(frame, time_s, state (D,) or None, confidence or None, cameras_ok or None)``;
         the joints are ``model.joints(state)``.
@@ -69,6 +70,7 @@ def rewrite_outputs(
     tmp.mkdir()
     files = ["joints.csv", "states.csv", f"{name}.trc", f"{name}.bvh"]
     c3d = (out_dir / f"{name}.c3d").exists()
+    angles = (out_dir / "angles.csv").exists()
     index, markers = marker_set(marker_names)
     index = list(index)
     try:
@@ -92,6 +94,11 @@ def rewrite_outputs(
                 for (frame, t, _, _, _), j in zip(rows, joints):
                     cw.write(frame, t, None if j is None else j[index])
             files.append(f"{name}.c3d")
+        if angles:
+            with AnglesWriter(tmp / "angles.csv") as aw:
+                for (frame, t, _, _, _), j in zip(rows, joints):
+                    aw.write(frame, t, j)
+            files.append("angles.csv")
         for f in files:
             os.replace(tmp / f, out_dir / f)
         return joints

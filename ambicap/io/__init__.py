@@ -16,7 +16,7 @@ reverse.
 from .bvh_writer import BvhWriter
 from .errors import FileFormatError, InputError
 from .multicam import MultiCameraInput, open_inputs, real_sequence_path
-from .outputs import JointsWriter, RunLog, StatesWriter, TrcWriter, read_trc
+from .outputs import AnglesWriter, JointsWriter, RunLog, StatesWriter, TrcWriter, read_trc
 from .scene import Scene, SceneError, SceneWriter, load_scene
 from .tables import read_joints_csv, read_states_csv, write_joints_csv, write_states_csv
 
@@ -35,6 +35,7 @@ __all__ = [
     "open_inputs",
     "real_sequence_path",
     "JointsWriter",
+    "AnglesWriter",
     "StatesWriter",
     "TrcWriter",
     "BvhWriter",

@@ -11,6 +11,10 @@ Files
     confidence in [0, 1]; empty fields where nothing was estimated. The layout
     is that of :func:`ambicap.io.scene.write_joints_csv` plus one column, so
     :func:`ambicap.io.scene.read_joints_csv` reads it back (NaN for empty fields).
+``angles.csv``
+    ``frame,time_s,l_knee_flexion_deg,...,trunk_lateral_lean_deg``: the joint
+    angles of :func:`ambicap.body.angles.joint_angles` (degrees) of the same
+    rows' keypoints; empty fields where they are undefined.
 ``states.csv``
     ``frame,time_s,<dof names>`` (m, rad), as :func:`ambicap.io.scene.write_states_csv`.
 TRC (``*.trc``)
@@ -60,6 +64,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..body.angles import ANGLES, angle_columns, joint_angles
 from ..body.keypoints import KEYPOINTS, keypoint_columns
 from ._json import json_default
 from ._streaming import Closing, CountedHeaderFile
@@ -68,6 +73,7 @@ from .errors import FileFormatError
 
 __all__ = [
     "JointsWriter",
+    "AnglesWriter",
     "StatesWriter",
     "TrcWriter",
     "BvhWriter",
@@ -159,6 +165,18 @@ class JointsWriter(_CsvWriter):
         c = np.nan if confidence is None else float(np.clip(confidence, 0.0, 1.0))
         n = np.nan if cameras_ok is None else int(cameras_ok)
         self._row(frame, time_s, list(vals) + [c, n])
+
+
+class AnglesWriter(_CsvWriter):
+    """Stream ``angles.csv``: the joint angles (degrees) of each row's keypoints, one row per input frame."""
+
+    def __init__(self, path, fsync: bool = False):
+        super().__init__(path, angle_columns(), fsync)
+
+    def write(self, frame: int, time_s: float, joints: np.ndarray | None = None) -> None:
+        """Append the angles of (17, 3) keypoints (m, world), or empty fields for None."""
+        vals = np.full(len(ANGLES), np.nan) if joints is None else joint_angles(joints)
+        self._row(frame, time_s, list(vals))
 
 
 class StatesWriter(_CsvWriter):
