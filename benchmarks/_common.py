@@ -14,8 +14,14 @@ from typing import Any
 import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
-#: Where the mocap clips of the larger benchmarks live (beside the repository), when present.
-SHARED_MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
+#: The shared data folder: ``shared/data`` beside the repository, or beside a folder above it (a checkout
+#: kept in a subfolder next to the main one), when present.
+SHARED_DATA = next(
+    (p / "shared" / "data" for p in Path(__file__).resolve().parents[1:] if (p / "shared" / "data").is_dir()),
+    Path(__file__).resolve().parents[1].parent / "shared" / "data",
+)
+#: Where the mocap clips of the larger benchmarks live, when present.
+SHARED_MOCAP = SHARED_DATA / "mocap"
 
 _smoke = False
 

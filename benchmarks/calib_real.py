@@ -37,14 +37,10 @@ from ambicap.cameras.boards import parse_board, read_frames
 from ambicap.cameras.calibrate import calibrate_cameras
 from ambicap.io.naming import normalise_name
 
-from ._common import write_json
+from ._common import SHARED_DATA, write_json
 
 BOARD = "checkerboard:5x8:0.06"
-# The shared data folder beside the repository (or beside a folder holding it).
-DATA = next(
-    (p / "shared" / "data" / "real" for p in Path(__file__).resolve().parents if (p / "shared" / "data").is_dir()),
-    Path("shared") / "data" / "real",
-)
+DATA = SHARED_DATA / "real"
 
 
 def opencv_corners(folder: Path, board) -> tuple[dict[int, np.ndarray], tuple[int, int]]:
