@@ -10,8 +10,8 @@ Per camera it prints and writes to JSON:
   distortion, RMS, the views used, the image coverage;
 * OpenCV's own recipe on the same images (its tutorial's and Pose2Sim's: ``cv2.findChessboardCorners`` at full
   size, ``cv2.cornerSubPix`` with an 11x11 window, ``cv2.calibrateCamera`` with its default model k1 k2 p1 p2 k3)
-  on every view it detects, on the views our calibration kept, and on those with k3 fixed at 0 as ours; our
-  differences from each;
+  on every view it detects, on the views our calibration kept, and on those with k3 fixed at 0 as ours (with
+  the standard deviations of f and c that ``cv2.calibrateCameraExtended`` estimates); our differences from each;
 * the Qualisys calibration read as the project reads it (distortion divided by 64 like the focal lengths) and
   with the distortion undivided, and our differences from both.
 
@@ -55,13 +55,16 @@ def opencv_corners(folder: Path, board) -> tuple[dict[int, np.ndarray], tuple[in
     return corners, size
 
 
-def opencv_calibrate(corners: dict, keys, size, board, fix_k3: bool = False) -> tuple[Camera, float]:
-    """``cv2.calibrateCamera`` on the views ``keys`` (default model k1 k2 p1 p2 k3, or k3 fixed at 0)."""
+def opencv_calibrate(corners: dict, keys, size, board, fix_k3: bool = False) -> tuple[Camera, float, np.ndarray]:
+    """``cv2.calibrateCameraExtended`` on the views ``keys`` (default model k1 k2 p1 p2 k3, or k3 fixed at 0).
+
+    Returns the camera, the RMS (px) and the standard deviations of ``fx fy cx cy`` (px) it estimates.
+    """
     pts = board.object_points().astype(np.float32)
     img = [corners[k].astype(np.float32) for k in keys]
     flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
-    rms, K, dist, _, _ = cv2.calibrateCamera([pts] * len(img), img, size, None, None, flags=flags)
-    return Camera("ref", K, np.asarray(dist).ravel()[:5], size=size), float(rms)
+    rms, K, dist, _, _, std, _, _ = cv2.calibrateCameraExtended([pts] * len(img), img, size, None, None, flags=flags)
+    return Camera("ref", K, np.asarray(dist).ravel()[:5], size=size), float(rms), np.asarray(std).ravel()[:4]
 
 
 def displacement(cam: Camera, pixels: np.ndarray) -> np.ndarray:
@@ -111,10 +114,10 @@ def run(data: Path, cameras: list[str]) -> list[dict]:
     for name in cameras:
         cam = ours[name]
         ref_corners, size = opencv_corners(folders[name], board)
-        ref, ref_rms = opencv_calibrate(ref_corners, sorted(ref_corners), size, board)
+        ref, ref_rms, _ = opencv_calibrate(ref_corners, sorted(ref_corners), size, board)
         same = [k for k in report.intrinsic_used[name] if k in ref_corners]
-        ref_same, ref_same_rms = opencv_calibrate(ref_corners, same, size, board)
-        ref_k3, ref_k3_rms = opencv_calibrate(ref_corners, same, size, board, fix_k3=True)
+        ref_same, ref_same_rms, _ = opencv_calibrate(ref_corners, same, size, board)
+        ref_k3, ref_k3_rms, std = opencv_calibrate(ref_corners, same, size, board, fix_k3=True)
         q = qualisys[normalise_name(name)]
         q64 = Camera(q.name, q.K, q.dist * 64.0, size=q.size)
         grid = _grid(cam.size)
@@ -133,7 +136,12 @@ def run(data: Path, cameras: list[str]) -> list[dict]:
                 },
                 "opencv": {**_intrinsics(ref), "rms_px": ref_rms, "views_used": sorted(ref_corners)},
                 "opencv_our_views": {**_intrinsics(ref_same), "rms_px": ref_same_rms, "views_used": same},
-                "opencv_our_views_k3_fixed": {**_intrinsics(ref_k3), "rms_px": ref_k3_rms, "views_used": same},
+                "opencv_our_views_k3_fixed": {
+                    **_intrinsics(ref_k3),
+                    "rms_px": ref_k3_rms,
+                    "views_used": same,
+                    "std_fx_fy_cx_cy_px": [float(v) for v in std],
+                },
                 "qualisys": _intrinsics(q),
                 "vs_opencv": _compare(cam, ref, covered, grid),
                 "vs_opencv_our_views": _compare(cam, ref_same, covered, grid),
@@ -164,6 +172,9 @@ def _lines(r: dict) -> list[str]:
         f"  opencv f {c['fx']:.1f}/{c['fy']:.1f} c ({c['cx']:.1f}, {c['cy']:.1f}) k1 {c['dist'][0]:+.4f} "
         f"k2 {c['dist'][1]:+.4f} k3 {c['dist'][4]:+.4f} RMS {c['rms_px']:.3f} px on views {c['views_used']}; on ours "
         f"RMS {r['opencv_our_views']['rms_px']:.3f} px, k3 = 0 {r['opencv_our_views_k3_fixed']['rms_px']:.3f} px",
+        "  standard deviations (OpenCV, our views and model): f {:.1f}/{:.1f} px, c ({:.1f}, {:.1f}) px".format(
+            *r["opencv_our_views_k3_fixed"]["std_fx_fy_cx_cy_px"]
+        ),
     ]
     labels = {"vs_opencv": "vs opencv", "vs_opencv_our_views": "vs opencv, our views"}
     labels["vs_opencv_our_views_k3_fixed"] = "vs opencv, our views, k3 = 0"

@@ -49,6 +49,7 @@ def test_track_writes_every_output_as_rows(tracked, scene):
     assert summary.n_frames == 12
     for name in (
         "joints.csv",
+        "angles.csv",
         "states.csv",
         "ambicap.trc",
         "ambicap.bvh",
