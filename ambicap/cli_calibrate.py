@@ -72,6 +72,10 @@ def run_calibrate(args: argparse.Namespace) -> int:
     from ambicap.cameras.boards import parse_board
     from ambicap.cameras.calibrate import calibrate
 
+    if args.from_person:
+        return _run_from_person(args)
+    if not args.board:
+        raise UsageError("--board is required (or --from-person with --intrinsics FILE.toml for no board at all)")
     board = parse_board(args.board)
     if not args.extrinsics:
         return _run_intrinsics_only(args, board)
@@ -135,6 +139,48 @@ def _run_intrinsics_only(args: argparse.Namespace, board) -> int:
     return 0
 
 
+def _run_from_person(args: argparse.Namespace) -> int:
+    """``ambicap calibrate --from-person VIDEOS``: extrinsics from a person's keypoints, intrinsics from a file."""
+    from ambicap.cameras import CameraRig, load_calibration, save_calibration
+    from ambicap.cameras.from_person import calibrate_from_keypoints, detect_person_keypoints
+    from ambicap.cues.learned import require_learned
+    from ambicap.cues.preprocess import camera_for_footage
+
+    if args.extrinsics or args.floor:
+        raise UsageError("--from-person replaces --extrinsics and --floor: give one or the other")
+    if not (args.intrinsics and len(args.intrinsics) == 1 and args.intrinsics[0].lower().endswith(".toml")):
+        raise UsageError("--from-person needs --intrinsics FILE.toml (e.g. written by calibrate --intrinsics alone)")
+    if args.height is None:
+        raise UsageError("--from-person needs --height, the person's stature in metres (it sets the scale)")
+    if not 0.8 <= args.height <= 2.3:
+        raise UsageError(f"--height {args.height} m is implausible (0.8-2.3)")
+    try:
+        require_learned()
+    except ImportError as exc:
+        raise UsageError(str(exc).replace("--cues learned/both", "--from-person")) from None
+    sources = _camera_sources(args.from_person, "--from-person", False)
+    known = load_calibration(args.intrinsics[0])
+    intr = {}
+    for cam in sources:
+        hit = _match_to([c.name for c in known], {cam: Path(cam)}, "--intrinsics")
+        intr[cam] = known[next(iter(hit))]
+    xy, conf, size = detect_person_keypoints(sources, step=args.step, max_frames=args.max_frames)
+    cams = {}
+    for name, cam in intr.items():
+        if name not in size:
+            raise UsageError(f"--from-person: {sources[name]}: no frame could be read")
+        try:
+            cams[name] = camera_for_footage(cam, size[name])
+        except ValueError as exc:
+            raise UsageError(f"--from-person: camera {name}: {exc}") from None
+    rig, report = calibrate_from_keypoints(cams, xy, conf, args.height)
+    save_calibration(CameraRig(list(rig)), args.out)
+    for line in report.lines():
+        print(f"  {line}")
+    print(f"wrote {args.out} ({len(rig)} cameras from the person's keypoints; world: Z up along the person, floor z=0)")
+    return 0
+
+
 def add_calibrate_parser(sub, _count) -> None:
     """Add ``calibrate`` to the subcommands ``sub``; ``_count`` is the CLI's integer argument type."""
     p = sub.add_parser("calibrate", help="calibrate the cameras from board videos (intrinsics, extrinsics, floor)")
@@ -148,7 +194,6 @@ def add_calibrate_parser(sub, _count) -> None:
     )
     p.add_argument(
         "--board",
-        required=True,
         help="charuco:SXxSY:SQUARE_M:MARKER_M:DICT (e.g. charuco:7x5:0.04:0.03:DICT_4X4_50) "
         "or checkerboard:SXxSY:SQUARE_M (numbers of squares, lengths in metres)",
     )
@@ -166,6 +211,15 @@ def add_calibrate_parser(sub, _count) -> None:
         "(default: the extrinsics videos)",
     )
     p.add_argument("--floor", nargs="+", metavar="PATH", help="images or videos of the board lying on the floor")
+    p.add_argument(
+        "--from-person",
+        nargs="+",
+        metavar="PATH",
+        help="synchronised videos of one person instead of board videos: extrinsics from their MediaPipe keypoints "
+        "(needs --intrinsics FILE.toml and --height)",
+    )
+    p.add_argument("--height", type=float, help="with --from-person: the person's stature, m (sets the scale)")
+    p.add_argument("--max-frames", type=_count(2), help="with --from-person: frames to use (after --step)")
     p.add_argument("--out", required=True, help="calibration file to write (.toml) or EasyMocap folder")
     p.add_argument("--step", type=_count(1), default=1, help="use every N-th frame (default 1)")
     p.add_argument("--min-views", type=_count(3), default=5, help="board views a camera needs for intrinsics (5)")
