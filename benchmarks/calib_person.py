@@ -13,6 +13,7 @@ ours: the stature given over the one the lab's scale implies), the angle between
 (degrees), the reprojection RMS.
 
     python -m benchmarks.calib_person [--height 1.72] [--step 1] [--intrinsics FILE]
+    python -m benchmarks.calib_person --smoke   # 5 small frames per camera (tests/data/real): checks that it runs
 """
 
 from __future__ import annotations
@@ -75,10 +76,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--height", type=float, default=1.72, help="the person's stature, m (default 1.72)")
     ap.add_argument("--step", type=int, default=1)
     ap.add_argument("--name", default="calib_person")
+    ap.add_argument("--smoke", action="store_true", help="the 5 small frames per camera of tests/data/real")
     args = ap.parse_args(argv)
-    lab = load_calibration(args.data / "calibration" / "Calib.toml")
+    if args.smoke:
+        real = Path(__file__).resolve().parents[1] / "tests" / "data" / "real"
+        # cam01/cam02 were 1080x1920 videos, the calibration says 1088x1920 (tests/data/real/SOURCE.md)
+        lab = load_calibration(real / "Calib.toml")
+        lab = CameraRig([camera_for_footage(c, (1080, 1920)) if c.name in ("cam_01", "cam_02") else c for c in lab])
+        videos = {f"cam0{i}": real / "images" / f"cam0{i}" for i in range(1, 5)}
+    else:
+        lab = load_calibration(args.data / "calibration" / "Calib.toml")
+        videos = {f"cam0{i}": args.data / "videos" / f"cam0{i}.mp4" for i in range(1, 5)}
     intr = load_calibration(args.intrinsics) if args.intrinsics else lab
-    videos = {f"cam0{i}": args.data / "videos" / f"cam0{i}.mp4" for i in range(1, 5)}
     t0 = time.perf_counter()
     xy, conf, size = detect_person_keypoints(videos, step=args.step)
     t_detect = time.perf_counter() - t0
@@ -103,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         f"reference {report.reference}; MediaPipe {t_detect:.0f} s, solve {t_solve:.0f} s"
     )
     out = {
+        "smoke": args.smoke,
         "height_m": args.height,
         "step": args.step,
         "intrinsics": str(args.intrinsics or "lab"),

@@ -21,6 +21,7 @@ of the part the board views covered (max over the grid of ``|offset_a - offset_b
 
     python -m benchmarks.calib_real
     python -m benchmarks.calib_real --data /path/to/shared/data/real --cameras cam01 cam03
+    python -m benchmarks.calib_real --smoke   # the quarter-size copies of two cameras in tests/data
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ import numpy as np
 from ambicap.cameras import Camera, load_calibration
 from ambicap.cameras.boards import parse_board, read_frames
 from ambicap.cameras.calibrate import calibrate_cameras
+from ambicap.cues.preprocess import camera_for_footage
 from ambicap.io.naming import normalise_name
 
 from ._common import SHARED_DATA, write_json
@@ -102,14 +104,14 @@ def _intrinsics(cam: Camera) -> dict:
     }
 
 
-def run(data: Path, cameras: list[str]) -> list[dict]:
+def run(folders: dict[str, Path], qca: Path) -> list[dict]:
+    """Calibrate the cameras' board folders ``folders`` and compare; one record per camera, then the timing."""
     board = parse_board(BOARD)
-    folders = {c: data / "pose2sim_calibration" / "intrinsics" / c for c in cameras}
+    cameras = list(folders)
     t0 = time.perf_counter()
     ours, report = calibrate_cameras(board, folders)
     seconds = time.perf_counter() - t0
-    qca = load_calibration(data / "pose2sim_balancing" / "calibration" / "Calib.qca.txt")
-    qualisys = {normalise_name(c.name): c for c in qca}
+    qualisys = {normalise_name(c.name): c for c in load_calibration(qca)}
     rows = []
     for name in cameras:
         cam = ours[name]
@@ -118,7 +120,7 @@ def run(data: Path, cameras: list[str]) -> list[dict]:
         same = [k for k in report.intrinsic_used[name] if k in ref_corners]
         ref_same, ref_same_rms, _ = opencv_calibrate(ref_corners, same, size, board)
         ref_k3, ref_k3_rms, std = opencv_calibrate(ref_corners, same, size, board, fix_k3=True)
-        q = qualisys[normalise_name(name)]
+        q = camera_for_footage(qualisys[normalise_name(name)], cam.size)  # the same if the sizes agree
         q64 = Camera(q.name, q.K, q.dist * 64.0, size=q.size)
         grid = _grid(cam.size)
         mask = _covered_mask(ref_corners, report.intrinsic_used[name], cam.size)
@@ -194,14 +196,23 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.calib_real", description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DATA, help="folder with pose2sim_calibration/ and pose2sim_balancing/")
     ap.add_argument("--cameras", nargs="+", default=["cam01", "cam02", "cam03", "cam04"])
+    ap.add_argument("--smoke", action="store_true", help="the two quarter-size cameras of tests/data/calib_board")
     args = ap.parse_args(argv)
-    if not (args.data / "pose2sim_calibration").is_dir():
-        ap.error(f"--data {args.data}: no pose2sim_calibration folder there")
-    rows = run(args.data, args.cameras)
+    if args.smoke:
+        tests = Path(__file__).resolve().parents[1] / "tests" / "data"
+        folders = {c: tests / "calib_board" / c for c in ("cam02", "cam04")}
+        qca = tests / "calibration" / "Calib.qca.txt"
+    else:
+        if not (args.data / "pose2sim_calibration").is_dir():
+            ap.error(f"--data {args.data}: no pose2sim_calibration folder there")
+        folders = {c: args.data / "pose2sim_calibration" / "intrinsics" / c for c in args.cameras}
+        qca = args.data / "pose2sim_balancing" / "calibration" / "Calib.qca.txt"
+    rows = run(folders, qca)
     for r in rows[:-1]:
         print("\n".join(_lines(r)))
-    print(f"ours: {rows[-1]['seconds_ours_all_cameras']:.0f} s for {len(args.cameras)} cameras")
-    print(f"wrote {write_json('calib_real', {'board': BOARD, 'cameras': rows[:-1], **rows[-1]})}")
+    print(f"ours: {rows[-1]['seconds_ours_all_cameras']:.0f} s for {len(folders)} cameras")
+    out = {"board": BOARD, "smoke": args.smoke, "cameras": rows[:-1], **rows[-1]}
+    print(f"wrote {write_json('calib_real', out)}")
     return 0
 
 

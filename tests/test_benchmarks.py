@@ -20,6 +20,8 @@ from benchmarks import (
     bench_synth,
     bench_tracker,
     calib_boards,
+    calib_person,
+    calib_real,
     compare_filters,
     diag_facing,
     eval_accuracy,
@@ -148,10 +150,23 @@ def test_calib_boards(results):
     assert (results / "calib_boards.json").exists()
 
 
+def test_calib_real(results):
+    calib_real.main(["--smoke"])
+    out = json.loads((results / "calib_real.json").read_text())["figures"]
+    assert [c["camera"] for c in out["cameras"]] == ["cam02", "cam04"]
+
+
 needs_mediapipe = pytest.mark.skipif(
     not mediapipe_available() and not os.environ.get("AMBICAP_REQUIRE_LEARNED"),
     reason="MediaPipe is not installed (make install-learned); AMBICAP_REQUIRE_LEARNED=1 fails instead",
 )
+
+
+@needs_mediapipe
+def test_calib_person(results):
+    calib_person.main(["--smoke"])
+    out = json.loads((results / "calib_person.json").read_text())["figures"]
+    assert out["frames"] == 5 and len(out["cameras"]) == 4
 
 
 @needs_mediapipe
