@@ -183,7 +183,9 @@ def _run_from_person(args: argparse.Namespace) -> int:
 
 def add_calibrate_parser(sub, _count) -> None:
     """Add ``calibrate`` to the subcommands ``sub``; ``_count`` is the CLI's integer argument type."""
-    p = sub.add_parser("calibrate", help="calibrate the cameras from board videos (intrinsics, extrinsics, floor)")
+    p = sub.add_parser(
+        "calibrate", help="calibrate the cameras from board videos (intrinsics, extrinsics, floor) or a person"
+    )
     p.description = (
         "Each of --intrinsics/--extrinsics/--floor is a folder with one entry per camera (<cam>.mp4, a <cam>/ "
         "folder of images, or for --floor <cam>.png) or a list of such paths. The extrinsics videos must be "
