@@ -1,4 +1,4 @@
-"""The ``ambicap calibrate`` subcommand: board videos per camera -> a Pose2Sim calibration TOML.
+"""The ``ambicap calibrate`` subcommand: board videos per camera -> a Pose2Sim calibration TOML (or intrinsics only).
 
 The method is in :mod:`ambicap.cameras.calibrate`; this module turns the
 command line's paths into ``{camera: source}`` (camera names from file and
@@ -72,7 +72,13 @@ def run_calibrate(args: argparse.Namespace) -> int:
     from ambicap.cameras.boards import parse_board
     from ambicap.cameras.calibrate import calibrate
 
+    if args.from_person:
+        return _run_from_person(args)
+    if not args.board:
+        raise UsageError("--board is required (or --from-person with --intrinsics FILE.toml for no board at all)")
     board = parse_board(args.board)
+    if not args.extrinsics:
+        return _run_intrinsics_only(args, board)
     extrinsics = _camera_sources(args.extrinsics, "--extrinsics", False)
     cams = list(extrinsics)
     intrinsics: dict[str, object]
@@ -108,22 +114,97 @@ def run_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_intrinsics_only(args: argparse.Namespace, board) -> int:
+    """``ambicap calibrate`` without ``--extrinsics``: each camera's intrinsics from its own board views."""
+    from ambicap.cameras import CameraRig, save_calibration
+    from ambicap.cameras.calibrate import calibrate_cameras
+
+    if not args.intrinsics:
+        raise UsageError("give --intrinsics (board views per camera), --extrinsics (synchronised board videos) or both")
+    if len(args.intrinsics) == 1 and args.intrinsics[0].lower().endswith(".toml"):
+        raise UsageError("--intrinsics: a calibration file only gives intrinsics to --extrinsics; give board views")
+    if args.floor:
+        raise UsageError("--floor sets the world frame of the extrinsics: it needs --extrinsics")
+    sources = _camera_sources(args.intrinsics, "--intrinsics", False)
+    cameras, report = calibrate_cameras(board, sources, step=args.step, min_views=args.min_views, fix_k3=not args.k3)
+    save_calibration(CameraRig(list(cameras.values())), args.out)
+    for line in report.lines():
+        print(f"  {line}")
+    for name, used in report.intrinsic_used.items():
+        print(f"  {name}: views used (frame indices of {report.frames_read[name]}): {', '.join(map(str, used))}")
+    print(
+        f"wrote {args.out} ({len(cameras)} cameras, board {board}; intrinsics only, every pose the identity: "
+        "give it as --intrinsics with --extrinsics to place the cameras)"
+    )
+    return 0
+
+
+def _run_from_person(args: argparse.Namespace) -> int:
+    """``ambicap calibrate --from-person VIDEOS``: extrinsics from a person's keypoints, intrinsics from a file."""
+    from ambicap.cameras import CameraRig, load_calibration, save_calibration
+    from ambicap.cameras.from_person import calibrate_from_keypoints, detect_person_keypoints
+    from ambicap.cues.learned import require_learned
+    from ambicap.cues.preprocess import camera_for_footage
+
+    if args.extrinsics or args.floor:
+        raise UsageError("--from-person replaces --extrinsics and --floor: give one or the other")
+    if not (args.intrinsics and len(args.intrinsics) == 1 and args.intrinsics[0].lower().endswith(".toml")):
+        raise UsageError("--from-person needs --intrinsics FILE.toml (e.g. written by calibrate --intrinsics alone)")
+    if args.height is None:
+        raise UsageError("--from-person needs --height, the person's stature in metres (it sets the scale)")
+    if not 0.8 <= args.height <= 2.3:
+        raise UsageError(f"--height {args.height} m is implausible (0.8-2.3)")
+    try:
+        require_learned()
+    except ImportError as exc:
+        raise UsageError(str(exc).replace("--cues learned/both", "--from-person")) from None
+    sources = _camera_sources(args.from_person, "--from-person", False)
+    known = load_calibration(args.intrinsics[0])
+    intr = {}
+    for cam in sources:
+        hit = _match_to([c.name for c in known], {cam: Path(cam)}, "--intrinsics")
+        intr[cam] = known[next(iter(hit))]
+    xy, conf, size = detect_person_keypoints(sources, step=args.step, max_frames=args.max_frames)
+    cams = {}
+    for name, cam in intr.items():
+        if name not in size:
+            raise UsageError(f"--from-person: {sources[name]}: no frame could be read")
+        try:
+            cams[name] = camera_for_footage(cam, size[name])
+        except ValueError as exc:
+            raise UsageError(f"--from-person: camera {name}: {exc}") from None
+    rig, report = calibrate_from_keypoints(cams, xy, conf, args.height)
+    save_calibration(CameraRig(list(rig)), args.out)
+    for line in report.lines():
+        print(f"  {line}")
+    print(f"wrote {args.out} ({len(rig)} cameras from the person's keypoints; world: Z up along the person, floor z=0)")
+    return 0
+
+
 def add_calibrate_parser(sub, _count) -> None:
     """Add ``calibrate`` to the subcommands ``sub``; ``_count`` is the CLI's integer argument type."""
-    p = sub.add_parser("calibrate", help="calibrate the cameras from board videos (intrinsics, extrinsics, floor)")
+    p = sub.add_parser(
+        "calibrate", help="calibrate the cameras from board videos (intrinsics, extrinsics, floor) or a person"
+    )
     p.description = (
         "Each of --intrinsics/--extrinsics/--floor is a folder with one entry per camera (<cam>.mp4, a <cam>/ "
         "folder of images, or for --floor <cam>.png) or a list of such paths. The extrinsics videos must be "
         "synchronised (frame i of every camera is the same instant). Writes Pose2Sim TOML (or EasyMocap yml for a "
-        "folder). World frame: the floor board, X along its squares, Z up, origin at its first corner."
+        "folder). World frame: the floor board, X along its squares, Z up, origin at its first corner. With "
+        "--intrinsics alone, writes each camera's intrinsics and image size (poses the identity), its RMS and a "
+        "warning where the views cover the image poorly."
     )
     p.add_argument(
         "--board",
-        required=True,
         help="charuco:SXxSY:SQUARE_M:MARKER_M:DICT (e.g. charuco:7x5:0.04:0.03:DICT_4X4_50) "
         "or checkerboard:SXxSY:SQUARE_M (numbers of squares, lengths in metres)",
     )
-    p.add_argument("--extrinsics", nargs="+", required=True, metavar="PATH", help="synchronised board videos")
+    p.add_argument(
+        "--extrinsics",
+        nargs="+",
+        metavar="PATH",
+        help="synchronised board videos (without them: intrinsics only, from --intrinsics)",
+    )
     p.add_argument(
         "--intrinsics",
         nargs="+",
@@ -132,6 +213,15 @@ def add_calibrate_parser(sub, _count) -> None:
         "(default: the extrinsics videos)",
     )
     p.add_argument("--floor", nargs="+", metavar="PATH", help="images or videos of the board lying on the floor")
+    p.add_argument(
+        "--from-person",
+        nargs="+",
+        metavar="PATH",
+        help="synchronised videos of one person instead of board videos: extrinsics from their MediaPipe keypoints "
+        "(needs --intrinsics FILE.toml and --height)",
+    )
+    p.add_argument("--height", type=float, help="with --from-person: the person's stature, m (sets the scale)")
+    p.add_argument("--max-frames", type=_count(2), help="with --from-person: frames to use (after --step)")
     p.add_argument("--out", required=True, help="calibration file to write (.toml) or EasyMocap folder")
     p.add_argument("--step", type=_count(1), default=1, help="use every N-th frame (default 1)")
     p.add_argument("--min-views", type=_count(3), default=5, help="board views a camera needs for intrinsics (5)")
