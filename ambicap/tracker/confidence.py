@@ -30,7 +30,7 @@ so that neither the silhouettes (clean on a synthetic scene, fragmented on real 
 detector decides alone; the keypoint log-odds are 0 at a median residual of 4.5 % of the person's
 size, about the keypoint term's Cauchy scale. The keypoints' share of 2/3 (seventeen points checked
 in every camera against one overlap figure per camera) gave the highest AUROC over the frames of
-both renderers pooled (0.967, against 0.957 for 1/2). ``parts_m`` is left out there: with two cameras one
+both renderers pooled (0.966, against 0.957 for 1/2). ``parts_m`` is left out there: with two cameras one
 badly triangulated hand puts it tens of centimetres off a right estimate, which the median
 reprojection residual is robust to. A frame seen by fewer than two cameras has no depth: its
 log-odds are at most :data:`ONE_CAMERA_LOGIT`. The confidence is :math:`\sigma(z)`, and a frame
