@@ -142,8 +142,9 @@ def _run_intrinsics_only(args: argparse.Namespace, board) -> int:
 def _run_from_person(args: argparse.Namespace) -> int:
     """``ambicap calibrate --from-person VIDEOS``: extrinsics from a person's keypoints, intrinsics from a file."""
     from ambicap.cameras import CameraRig, load_calibration, save_calibration
-    from ambicap.cameras.from_person import calibrate_from_keypoints, detect_person_keypoints
+    from ambicap.cameras.from_person import calibrate_from_keypoints
     from ambicap.cues.learned import require_learned
+    from ambicap.cues.person_keypoints import detect_person_keypoints
     from ambicap.cues.preprocess import camera_for_footage
 
     if args.extrinsics or args.floor:

@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from ambicap.cameras import CameraRig, load_calibration
-from ambicap.cameras.from_person import calibrate_from_keypoints, detect_person_keypoints
+from ambicap.cameras.from_person import calibrate_from_keypoints
+from ambicap.cues.person_keypoints import detect_person_keypoints
 from ambicap.cues.preprocess import camera_for_footage
 from ambicap.io.naming import normalise_name
 

@@ -165,7 +165,7 @@ def track(
     check_particle_memory(cfg, len(names))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    ensure_compiled()  # a first run's frame rate is the tracker's, not numba's compiler's
+    ensure_compiled(track)  # a first run's frame rate is the tracker's, not numba's compiler's
     with stop_signals() as signals:
         return _track(
             inp,

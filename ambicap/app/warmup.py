@@ -82,15 +82,14 @@ class _TruthDetector:
         return det
 
 
-def _warm_up(frames: int = 6) -> None:
-    """Track ``frames`` frames of a small two-camera scene, with the learned cue's code path, in a scratch folder."""
+def _warm_up(track, frames: int = 6) -> None:
+    """Track (with ``track``, :func:`ambicap.app.track`) ``frames`` frames of a small two-camera scene, with the
+    paper's and the learned cue's code paths, in a scratch folder."""
     from ambicap.body import BodyModel
     from ambicap.io import open_inputs
     from ambicap.io.scene import read_joints_csv
     from ambicap.synth.scene import SceneConfig, generate_scene
     from ambicap.tracker import TrackerConfig
-
-    from .track import track
 
     model = BodyModel()
     x = model.default_state()
@@ -121,8 +120,11 @@ def _warm_up(frames: int = 6) -> None:
             inp.close()
 
 
-def ensure_compiled() -> float | None:
-    """Compile (or load) the kernels now if this installation has not yet; the seconds it took, or None."""
+def ensure_compiled(track) -> float | None:
+    """Compile (or load) the kernels now if this installation has not yet; the seconds it took, or None.
+
+    ``track`` is :func:`ambicap.app.track` (given by it: this module does not import the run loop).
+    """
     global _busy
     if _busy:
         return None
@@ -136,7 +138,7 @@ def ensure_compiled() -> float | None:
     t0 = time.perf_counter()
     _busy = True
     try:
-        _warm_up()
+        _warm_up(track)
     except Exception as exc:  # the warm-up is a convenience: the run compiles what it needs instead
         log.warning(
             "the kernels' warm-up failed (%s: %s); they compile during the first frames", type(exc).__name__, exc
