@@ -36,6 +36,11 @@ LR_SWAP: tuple[int, ...] = tuple(
     for i, k in enumerate(KEYPOINTS)
 )
 
+#: The feet's points of a detector that gives them (MediaPipe's heels and foot indices), after the 17.
+FOOT_POINTS: tuple[str, ...] = ("l_heel", "l_toe", "r_heel", "r_toe")
+#: Index permutation of :data:`FOOT_POINTS` exchanging left and right.
+FOOT_SWAP: tuple[int, ...] = (2, 3, 0, 1)
+
 #: Keypoints that exist in the upper-body (14-DOF) model; the leg keypoints
 #: below the hips are NaN there.
 UPPER_BODY_KEYPOINTS: tuple[str, ...] = tuple(

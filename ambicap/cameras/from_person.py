@@ -145,7 +145,7 @@ def calibrate_from_keypoints(
     report = PersonCalibrationReport()
     ref = max(names, key=lambda n: flat[n].sum())
     shared = {n: int((flat[ref] & flat[n]).sum()) for n in names if n != ref}
-    second = max(shared, key=shared.get)
+    second = max(shared, key=lambda n: shared[n])
     if shared[second] < 8:
         raise CalibrationError(
             f"cameras {ref} and {second} saw the person's keypoints together {shared[second]} times (8 needed)"
@@ -194,14 +194,14 @@ def calibrate_from_keypoints(
     add_points(list(poses))
     # 3. Bundle adjustment in pixels.
     order = names
-    cam_of, pt_of, px_of = [], [], []
+    cams_l, pts_l, pxs_l = [], [], []
     for ci, n in enumerate(order):
         px = np.asarray(xy[n], float).reshape(-1, 2)
         sel = np.where(flat[n] & np.isfinite(X).all(1))[0]
-        cam_of.append(np.full(len(sel), ci))
-        pt_of.append(sel)
-        px_of.append(px[sel])
-    cam_of, pt_of, px_of = np.concatenate(cam_of), np.concatenate(pt_of), np.concatenate(px_of)
+        cams_l.append(np.full(len(sel), ci))
+        pts_l.append(sel)
+        pxs_l.append(px[sel])
+    cam_of, pt_of, px_of = np.concatenate(cams_l), np.concatenate(pts_l), np.concatenate(pxs_l)
     ref_i = order.index(ref)
     free = [i for i in range(len(order)) if i != ref_i]
 
@@ -258,7 +258,7 @@ def calibrate_from_keypoints(
             break
         cam_of, pt_of, px_of = cam_of[keep], pt_of[keep], px_of[keep]
     for ci, n in enumerate(order):
-        m = cam_of == ci
+        m = np.asarray(cam_of == ci)
         report.rms[n] = float(np.sqrt(np.mean(err[m] ** 2))) if m.any() else float("nan")
         report.inliers[n] = int(m.sum())
     report.points = int(np.isfinite(X).all(1).sum())

@@ -26,18 +26,16 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from ambicap.body import KEYPOINTS
-from ambicap.body.keypoints import LR_SWAP
+from ambicap.body.keypoints import FOOT_POINTS, FOOT_SWAP, LR_SWAP
 
 __all__ = ["Keypoints2D", "KeypointDetector", "project_keypoints", "N_KEYPOINTS", "FOOT_POINTS", "FOOT_SWAP"]
 
 N_KEYPOINTS = len(KEYPOINTS)
 
-#: Points of the feet a detector may give besides the 17 keypoints (MediaPipe's heel and foot-index
-#: landmarks): the back of the heel and the tip of the toes, per side. The body model places them at the
-#: ends of its foot segment (:func:`ambicap.likelihood.keypoints.foot_points`).
-FOOT_POINTS: tuple[str, ...] = ("l_heel", "l_toe", "r_heel", "r_toe")
-#: Index permutation of :data:`FOOT_POINTS` exchanging left and right.
-FOOT_SWAP: tuple[int, ...] = (2, 3, 0, 1)
+# FOOT_POINTS (ambicap.body.keypoints, re-exported here): points of the feet a detector may give besides
+# the 17 keypoints (MediaPipe's heel and foot-index landmarks), the back of the heel and the tip of the
+# toes per side; the body model places them on a flat foot at the ankle
+# (ambicap.likelihood.keypoints.foot_points).
 
 
 @dataclass

@@ -46,7 +46,7 @@ The camera terms are summed (cameras independent given the state), and
 keypoints that the model lacks (the legs of the upper-body model) are skipped.
 
 Feet. A detection may also give the back of each heel and the tip of its toes
-(:data:`~ambicap.cues.keypoints2d.FOOT_POINTS`, MediaPipe's heel and
+(:data:`~ambicap.body.keypoints.FOOT_POINTS`, MediaPipe's heel and
 foot-index landmarks). The model's heel and toe (:func:`foot_points`) are
 those of a flat foot on the ankle, pointing where the shin's forward axis
 points horizontally: the heel ``0.25 foot`` behind the ankle and ``0.5
@@ -68,9 +68,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..body import KEYPOINT_INDEX, BodyModel
+from ..body.keypoints import FOOT_SWAP
 from ..body.keypoints import LR_SWAP as _LR_SWAP
 from ..body.model import FRAME_NAMES
-from ..cues.keypoints2d import FOOT_SWAP
 from .base import Cloud, LikelihoodTerm, Observation
 
 __all__ = [
@@ -95,7 +95,7 @@ _ANKLE_KP = [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]]
 
 
 def foot_points(model: BodyModel, pose) -> np.ndarray:
-    """The model's :data:`~ambicap.cues.keypoints2d.FOOT_POINTS` ``(N, 4, 3)`` (world, m) of a :class:`Pose`.
+    """The model's :data:`~ambicap.body.keypoints.FOOT_POINTS` ``(N, 4, 3)`` (world, m) of a :class:`Pose`.
 
     A flat foot on the ankle: the heel ``0.25 foot`` behind the ankle and ``0.5 ankle_height`` below it, the
     toe ``0.75 foot`` ahead and ``0.75 ankle_height`` below (the ends of the model's foot segment when the shin
