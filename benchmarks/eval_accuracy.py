@@ -5,7 +5,7 @@ Scenes:
 * the two scenes of another renderer in ``../shared/data/synthetic_independent/``
   (``jumpturn2``, ``pointing3``; skipped when absent), tracked on their own
   videos, backgrounds and ground truth;
-* four of ours made with :func:`ambicap.synth.recipes.scene_from_mocap` at
+* six of ours made with :func:`ambicap.synth.recipes.scene_from_mocap` at
   30 fps and 640x480, cached in ``<results>/scenes_accuracy/`` so that reruns
   skip rendering (the clips are from ``../shared/data/mocap``; without them
   the shipped walk drives every scene):
@@ -17,6 +17,8 @@ Scenes:
   drink    ``cmu_62_12_drink_daz.bvh``           tall      3       skin distractors
   reach    ``cmu_02_06_bend_scoop_lift_arm``     child     2
   dance    ``cmu_05_14_dance_daz.bvh``           stocky    3
+  bend     ``cmu_02_06_bend_scoop_lift_arm``     default   2       from 0.5 s
+  squat    ``cmu_02_06_bend_scoop_lift_arm``     slim      2       from 3.2 s
   ======== ===================================== ========= ======= =================
 
 Modes: ``cues`` (the image cue front end, as ``ambicap track`` runs) and
@@ -75,6 +77,11 @@ OWN_SCENES: dict[str, tuple[str | None, float, dict]] = {
     "drink": ("cmu_62_12_drink_daz.bvh", 2.0, {"subject": "tall", "n_cameras": 3, "skin_distractors": True}),
     "reach": ("cmu_02_06_bend_scoop_lift_arm_ccrig.bvh", 1.0, {"subject": "child", "n_cameras": 2}),
     "dance": ("cmu_05_14_dance_daz.bvh", 1.0, {"subject": "stocky", "n_cameras": 3, "seed": 2}),
+    # An adult bending over to the floor from standing (torso pitched to 84 degrees, head at 0.74 m) and rising.
+    "bend": ("cmu_02_06_bend_scoop_lift_arm_ccrig.bvh", 0.5, {"subject": "default", "n_cameras": 2, "seed": 3}),
+    # The clip's deepest crouch (knees flexed to 120 degrees, pelvis at 0.53 m, torso at 73 degrees): none of the
+    # shared clips squats or kneels upright (moving_stool stoops with the knees under 70 degrees).
+    "squat": ("cmu_02_06_bend_scoop_lift_arm_ccrig.bvh", 3.2, {"subject": "slim", "n_cameras": 2, "seed": 4}),
 }
 INDEPENDENT_SCENES = ("jumpturn2", "pointing3")
 
