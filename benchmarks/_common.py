@@ -14,8 +14,19 @@ from typing import Any
 import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def _shared_data() -> Path:
+    """``shared/data`` beside the repository or beside a folder above it (a worktree kept in a subfolder)."""
+    repo = Path(__file__).resolve().parents[1]
+    for up in repo.parents:
+        if (up / "shared" / "data").is_dir():
+            return up / "shared" / "data"
+    return repo.parent / "shared" / "data"
+
+
 #: Where the mocap clips of the larger benchmarks live (beside the repository), when present.
-SHARED_MOCAP = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "mocap"
+SHARED_MOCAP = _shared_data() / "mocap"
 
 _smoke = False
 
