@@ -42,7 +42,7 @@ import numpy as np
 
 from ..body import BodyModel
 
-__all__ = ["two_link_arm", "arm_chain_lengths"]
+__all__ = ["two_link_arm", "arm_chain_lengths", "ball_angles"]
 
 _STRAIGHT = 1e-3  # sin(elbow) below which the twist is taken from the hint
 
@@ -145,6 +145,18 @@ def two_link_arm(
         C = s * twist_hint[straight]
         local[straight] = Rotation.from_euler("XYZ", np.stack([A, B, C], 1)).as_matrix()
 
+    ang = ball_angles(local, s, lo[:3], hi[:3])
+    return np.concatenate([ang, elbow[:, None]], axis=1)
+
+
+def ball_angles(local: np.ndarray, s: float, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``abd, flex, twist`` ``(K, 3)`` of a ball joint whose frame in its parent's is ``local`` ``(K, 3, 3)``.
+
+    ``local = Rx(s abd) Ry(-flex) Rz(s twist)`` (``s`` +1 left, -1 right): of the two XYZ Euler solutions
+    the one inside the limits ``lo``, ``hi`` ``(3,)`` (or closest to them), then clipped.
+    """
+    from scipy.spatial.transform import Rotation  # noqa: PLC0415 - scipy.spatial: 0.1-0.2 s, on first use
+
     eul = Rotation.from_matrix(local).as_euler("XYZ")
     sol1 = np.stack([s * eul[:, 0], -eul[:, 1], s * eul[:, 2]], 1)
     alt = np.stack([eul[:, 0] + np.pi, np.pi - eul[:, 1], eul[:, 2] + np.pi], 1)
@@ -152,11 +164,10 @@ def two_link_arm(
     sols = []
     for sol in (sol1, sol2):
         # Each angle's 2 pi alias nearest to the middle of its range.
-        mid = 0.5 * (lo[:3] + hi[:3])
+        mid = 0.5 * (lo + hi)
         sol = mid + _wrap(sol - mid)
-        viol = np.maximum(0.0, lo[:3] - sol) + np.maximum(0.0, sol - hi[:3])
+        viol = np.maximum(0.0, lo - sol) + np.maximum(0.0, sol - hi)
         sols.append((sol, viol.sum(1)))
     pick2 = sols[1][1] < sols[0][1]
     ang = np.where(pick2[:, None], sols[1][0], sols[0][0])
-    ang = np.clip(ang, lo[:3], hi[:3])
-    return np.concatenate([ang, elbow[:, None]], axis=1)
+    return np.clip(ang, lo, hi)

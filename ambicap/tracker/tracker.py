@@ -64,7 +64,7 @@ from ambicap.cues.facing import facing_from_rig
 from ambicap.cues.keypoints3d import Keypoints3D, triangulate_keypoints
 from ambicap.filters import DYNAMICS_KINDS, FrameEvidence, filter_names, filter_spec, make_dynamics, make_filter
 from ambicap.filters.dynamics import table2_variances
-from ambicap.ik import ik_candidates
+from ambicap.ik import ik_candidates, state_from_keypoints
 from ambicap.ik.floor import floor_candidates
 from ambicap.likelihood import Cloud, Observation, default_likelihood
 from ambicap.refine import LocalRefiner, RefineConfig
@@ -400,10 +400,30 @@ class Tracker:
             self.flip.reset()
 
     # ------------------------------------------------------------------ cues
-    def candidates(self, hypotheses: Sequence[HeadHandsHypothesis]) -> np.ndarray:
-        """IK configurations ``(K, D)`` for the best labelled hypotheses."""
+    def candidates(
+        self, hypotheses: Sequence[HeadHandsHypothesis], keypoints3d: Keypoints3D | None = None
+    ) -> np.ndarray:
+        """IK configurations ``(K, D)`` for the best labelled hypotheses.
+
+        With triangulated learned keypoints, the body they describe comes first
+        (:func:`ambicap.ik.state_from_keypoints`: torso pitch, pelvis height and leg folds from the
+        pelvis, hips, knees and ankles), then its arms re-solved at the sampled swivels.
+        """
         cfg = self.config
         out = []
+        if keypoints3d is not None:
+            base = self.prior_mean if self.previous is None else self.previous
+            body = state_from_keypoints(self.model, keypoints3d.xyz, base)
+            if body is not None:
+                hyp = keypoints3d.hypothesis()
+                out.append(body[None])
+                if hyp is not None and hyp.head is not None:
+                    out.append(
+                        ik_candidates(
+                            self.model, hyp.head, hyp.l_hand, hyp.r_hand, previous=body, n_swivel=cfg.n_swivel,
+                            rng=self._frame,
+                        )
+                    )
         prev_head = None
         if cfg.headless_from_previous and self.previous is not None:
             prev_head = self.model.joints(self.previous)[0][KEYPOINT_INDEX["head"]]
@@ -507,7 +527,7 @@ class Tracker:
                 facing = (*facing_from_rig(self.rig, where), 0.5)  # a body 60 degrees off pays too
             obs = self.observation(silhouettes, hypotheses, facing, keypoints2d)
             seen = any(len(f) > 0 for f in obs.foreground) or kp3d is not None
-            cand = self.candidates(hypotheses)
+            cand = self.candidates(hypotheses, kp3d)
         if not seen and len(cand) == 0:
             self._missing += 1
             if self._missing == cfg.lost_after:

@@ -1,0 +1,209 @@
+r"""A whole body from triangulated keypoints: torso pitch, pelvis height and leg folds solved, not assumed.
+
+:func:`~ambicap.ik.ik_candidates` hangs the root below the head along an
+upright torso (or the previous estimate's lean) and keeps the legs as they
+were, so a body folding at the hips and knees (bending to the floor,
+crouching) is never proposed. When a learned detector's keypoints are
+triangulated (:class:`ambicap.cues.keypoints3d.Keypoints3D`, mapped onto
+the model's own joint centres by :mod:`ambicap.cues.landmarks`), the
+pelvis, hips, knees and ankles say where the torso and the legs are, and the
+state follows in closed form.
+
+Maths
+-----
+* **Torso**: the model's torso is rigid, pelvis ``P`` (root), neck
+  ``P + L_t z`` and head ``P + (L_t + L_h) z`` on one axis ``z``; ``z`` is
+  the direction from the pelvis to the mean of the neck and head keypoints
+  (each reduced to the pelvis by its own distance), the left axis ``y`` the
+  hips' ``l - r`` (or the shoulders') made orthogonal to ``z``,
+  ``x = y \times z``. ``R = Rz(yaw) Ry(pitch) Rx(roll)`` gives
+  ``pitch = -asin R_{20}``, ``yaw = atan2(R_{10}, R_{00})``,
+  ``roll = atan2(R_{21}, R_{22})``; any pitch the joint limits allow (to
+  103 degrees) comes out.
+* **Root**: the pelvis keypoint, or the mean of the hips, or, without
+  either, the head less the torso along ``z``.
+* **Legs**: with hip ``H`` (from the root), knee ``K`` and ankle ``A``,
+  the knee flexion is the angle between the thigh ``K - H`` and the shin
+  ``A - K``; the thigh frame has ``z_t = -(K - H)/|K - H|`` and ``x_t``
+  opposite to the shin's component across the thigh (the model's shin swings
+  backwards, ``Ry(+knee)``); the hip's three angles are the XYZ Euler angles
+  of ``R^T [x_t\, y_t\, z_t]`` (:func:`ambicap.ik.arm.ball_angles`). A
+  straight leg leaves the twist free (kept from the base state); a leg
+  without its knee or ankle keeps the base state's angles.
+* **Arms**: :func:`~ambicap.ik.arm.two_link_arm` to the hand keypoint, the
+  elbow's swivel taken from the elbow keypoint when there is one (else the
+  base state's).
+
+The triangulated keypoints carry detector errors (a few cm where the
+detector is right, decimetres where it confuses the limbs), so the result is
+a proposal for the filter, weighed by the images like any other, not an
+estimate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..body import KEYPOINT_INDEX, BodyModel, root_rotation
+from .arm import ball_angles, two_link_arm
+
+__all__ = ["state_from_keypoints"]
+
+_K = KEYPOINT_INDEX
+
+
+def _unit(v):
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-9 else None
+
+
+def _have(points, *names) -> bool:
+    return all(np.isfinite(points[_K[n]]).all() for n in names)
+
+
+def _torso(model: BodyModel, points: np.ndarray):
+    """Root (3,), rotation (3, 3) of the torso, or None without a pelvis/head axis and a left axis."""
+    d = model.dimensions
+    p = points
+    if _have(p, "pelvis"):
+        pelvis = p[_K["pelvis"]]
+    elif _have(p, "l_hip", "r_hip"):
+        pelvis = 0.5 * (p[_K["l_hip"]] + p[_K["r_hip"]])
+    else:
+        pelvis = None
+    tops = [(n, L) for n, L in (("neck", d.torso), ("head", d.torso + d.neck_to_head)) if _have(p, n)]
+    if not tops:
+        return None
+    lateral = None
+    for l_name, r_name in (("l_hip", "r_hip"), ("l_shoulder", "r_shoulder")):
+        if _have(p, l_name, r_name):
+            lateral = p[_K[l_name]] - p[_K[r_name]]
+            break
+    if lateral is None:
+        return None
+    if pelvis is None:
+        if len(tops) < 2:
+            return None
+        z = _unit(p[_K["head"]] - p[_K["neck"]])
+        if z is None:
+            return None
+        pelvis = p[_K["neck"]] - d.torso * z
+    else:
+        # Each top point as a direction from the pelvis, weighted by its distance (the head's is longer).
+        z = _unit(sum(p[_K[n]] - pelvis for n, _ in tops))
+        if z is None:
+            return None
+    y = _unit(lateral - z * (lateral @ z))
+    if y is None:
+        return None
+    x = np.cross(y, z)
+    return pelvis, np.stack([x, y, z], axis=1)
+
+
+def _leg(model: BodyModel, rot: np.ndarray, hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, side, twist):
+    """Hip abduction, flexion, twist and knee ``(4,)`` that point the thigh at ``knee`` and the shin at ``ankle``."""
+    i0 = model.dof_index[f"{side}_hip_abd"]
+    lo, hi = model.lower[i0 : i0 + 4], model.upper[i0 : i0 + 4]
+    thigh, shin = _unit(knee - hip), _unit(ankle - knee)
+    if thigh is None or shin is None:
+        return None
+    flex = float(np.arccos(np.clip(thigh @ shin, -1.0, 1.0)))
+    z_t = -thigh
+    across = shin - thigh * (shin @ thigh)
+    if np.linalg.norm(across) < 1e-3:
+        # Straight: the twist is free; take it from the base state by building the frame from the angles.
+        return None, np.clip(flex, lo[3], hi[3])
+    x_t = -across / np.linalg.norm(across)
+    y_t = np.cross(z_t, x_t)
+    local = rot.T @ np.stack([x_t, y_t, z_t], axis=1)
+    ang = ball_angles(local[None], 1.0 if side == "l" else -1.0, lo[:3], hi[:3])[0]
+    return ang, float(np.clip(flex, lo[3], hi[3]))
+
+
+def _straight_leg(model, rot, hip, knee, side, twist):
+    """Hip angles of a straight leg pointing at ``knee``, the twist given (Rx(A) Ry(B) e_z = -thigh, local)."""
+    s = 1.0 if side == "l" else -1.0
+    i0 = model.dof_index[f"{side}_hip_abd"]
+    lo, hi = model.lower[i0 : i0 + 3], model.upper[i0 : i0 + 3]
+    t = rot.T @ _unit(knee - hip)
+    flex = float(np.arcsin(np.clip(t[0], -1.0, 1.0)))
+    abd = s * float(np.arctan2(t[1], -t[2]))
+    return np.clip(np.array([abd, flex, twist]), lo, hi)
+
+
+def _swivel(rot, shoulder, elbow, hand, side) -> float | None:
+    """The elbow's swivel (convention of :func:`~ambicap.ik.arm.two_link_arm`) from the three points."""
+    n = _unit(hand - shoulder)
+    if n is None:
+        return None
+    down = -rot[:, 2]
+    u = down - n * (down @ n)
+    if np.linalg.norm(u) < 0.1:
+        back = -rot[:, 0]
+        u = back - n * (back @ n)
+    u = _unit(u)
+    w = np.cross(n, u)
+    if w @ ((1.0 if side == "l" else -1.0) * rot[:, 1]) < 0:
+        w = -w
+    r = elbow - shoulder
+    r = r - n * (r @ n)
+    if np.linalg.norm(r) < 0.02:  # a straight arm: no swivel to read
+        return None
+    return float(np.arctan2(r @ w, r @ u))
+
+
+def state_from_keypoints(model: BodyModel, points: np.ndarray, base: np.ndarray) -> np.ndarray | None:
+    """The state ``(D,)`` that puts the model's joints on the keypoints ``points`` ``(17, 3)`` (NaN: missing).
+
+    ``base`` (the previous estimate or the prior) supplies what the keypoints do not fix (a limb without
+    its points, a straight limb's twist). None when the torso cannot be placed: it needs a neck or head,
+    the pelvis (or both hips, or else both the neck and the head) and a left-right pair (hips or shoulders).
+    See the module docstring.
+    """
+    points = np.asarray(points, float).reshape(len(KEYPOINT_INDEX), 3)
+    torso = _torso(model, points)
+    if torso is None:
+        return None
+    root, rot = torso
+    x = np.asarray(base, float).copy()
+    x[0:3] = root
+    yaw, pitch = np.arctan2(rot[1, 0], rot[0, 0]), -np.arcsin(np.clip(rot[2, 0], -1.0, 1.0))
+    roll = np.arctan2(rot[2, 1], rot[2, 2])
+    if abs(roll) > np.pi / 2:  # a torso pitched past the horizontal: the other Euler solution
+        yaw, pitch, roll = yaw + np.pi, np.pi - pitch, roll + np.pi
+    x[3], x[4], x[5] = (yaw + np.pi) % (2 * np.pi) - np.pi, pitch, (roll + np.pi) % (2 * np.pi) - np.pi
+    x = model.clip(x[None])[0]
+    rot = root_rotation(x[3], x[4], x[5])
+    d = model.dimensions
+    if model.kind == "full":
+        for side, s in (("l", 1.0), ("r", -1.0)):
+            if not _have(points, f"{side}_knee"):
+                continue
+            i0 = model.dof_index[f"{side}_hip_abd"]
+            hip = x[0:3] + s * rot[:, 1] * d.hip_width / 2
+            knee = points[_K[f"{side}_knee"]]
+            if _have(points, f"{side}_ankle"):
+                solved = _leg(model, rot, hip, knee, points[_K[f"{side}_ankle"]], side, x[i0 + 2])
+                if solved is None:
+                    continue
+                ang, flex = solved
+                x[i0 + 3] = flex
+                x[i0 : i0 + 3] = ang if ang is not None else _straight_leg(model, rot, hip, knee, side, x[i0 + 2])
+            else:
+                x[i0 : i0 + 3] = _straight_leg(model, rot, hip, knee, side, x[i0 + 2])
+    shoulders = model.joints(x[None])[0]
+    for side in "lr":
+        if not _have(points, f"{side}_hand"):
+            continue
+        i0 = model.dof_index[f"{side}_shoulder_abd"]
+        sh = shoulders[_K[f"{side}_shoulder"]]
+        hand = points[_K[f"{side}_hand"]]
+        swivel = None
+        if _have(points, f"{side}_elbow"):
+            swivel = _swivel(rot, sh, points[_K[f"{side}_elbow"]], hand, side)
+        if swivel is None:
+            swivel = _swivel(rot, sh, shoulders[_K[f"{side}_elbow"]], shoulders[_K[f"{side}_hand"]], side)
+        if swivel is None:
+            swivel = 0.3
+        x[i0 : i0 + 4] = two_link_arm(model, side, rot[None], sh[None], hand[None], np.array([swivel]), x[i0 + 2])[0]
+    return model.clip(x[None])[0]
