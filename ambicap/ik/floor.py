@@ -71,13 +71,19 @@ def floor_candidates(
     rng=None,
     floor_z: float = 0.0,
     tolerance: float = 0.05,
+    rising: bool = False,
 ) -> np.ndarray:
     """Stooping, crouching and half-way candidates ``(K', D)`` for a low head (module docstring); ``(0, D)``
-    when the best of ``candidates`` (IK output, best first) stands on the floor or the model has no legs."""
+    when the best of ``candidates`` (IK output, best first) stands on the floor or the model has no legs.
+
+    ``rising``: also when the best candidate's feet are more than ``tolerance`` above the floor (a body
+    straightening up under a rising head, its legs still folded as they were).
+    """
     if model.kind != "full" or len(candidates) == 0:
         return np.zeros((0, model.n_dof))
     best = np.asarray(candidates[0], float)
-    if support_height(model, best, floor_z)[0] >= -tolerance:
+    support = support_height(model, best, floor_z)[0]
+    if support >= -tolerance and not (rising and support > tolerance):
         return np.zeros((0, model.n_dof))
     d = model.dimensions
     z_h = float(np.asarray(head, float)[2]) - floor_z

@@ -47,7 +47,7 @@ import numpy as np
 from ..body import KEYPOINT_INDEX, BodyModel, root_rotation
 from .arm import ball_angles, two_link_arm
 
-__all__ = ["state_from_keypoints"]
+__all__ = ["legs_to_ankles", "state_from_keypoints"]
 
 _K = KEYPOINT_INDEX
 
@@ -207,3 +207,38 @@ def state_from_keypoints(model: BodyModel, points: np.ndarray, base: np.ndarray)
             swivel = 0.3
         x[i0 : i0 + 4] = two_link_arm(model, side, rot[None], sh[None], hand[None], np.array([swivel]), x[i0 + 2])[0]
     return model.clip(x[None])[0]
+
+
+def legs_to_ankles(model: BodyModel, states: np.ndarray, ankles: np.ndarray) -> np.ndarray:
+    """``states`` ``(K, D)`` with each leg re-solved to put its ankle at ``ankles`` ``(K, 2, 3)`` (left, right).
+
+    The torso stays; the knee bends forward in the plane of the hip-ankle line and the body's forward
+    axis (law of cosines on thigh and shin), so a moved pelvis keeps its feet planted: bending over
+    folds the hips, coming down folds the knees. An ankle out of reach leaves the leg pointing at it.
+    """
+    states = np.array(np.atleast_2d(states), float)
+    d = model.dimensions
+    a, b = d.thigh, d.shin
+    joints = model.joints(states)
+    for k, x in enumerate(states):
+        rot = root_rotation(x[3], x[4], x[5])
+        for j, side in enumerate("lr"):
+            hip = joints[k, _K[f"{side}_hip"]]
+            v = ankles[k, j] - hip
+            dist = float(np.clip(np.linalg.norm(v), 1e-6, a + b - 1e-6))
+            n = v / max(np.linalg.norm(v), 1e-9)
+            fwd = rot[:, 0] - n * (rot[:, 0] @ n)
+            if np.linalg.norm(fwd) < 1e-3:
+                fwd = rot[:, 2] - n * (rot[:, 2] @ n)
+            fwd /= np.linalg.norm(fwd)
+            cos_h = np.clip((a * a + dist * dist - b * b) / (2 * a * dist), -1.0, 1.0)
+            knee = hip + a * (cos_h * n + np.sqrt(1.0 - cos_h**2) * fwd)
+            ankle = knee + b * (hip + dist * n - knee) / max(np.linalg.norm(hip + dist * n - knee), 1e-9)
+            i0 = model.dof_index[f"{side}_hip_abd"]
+            solved = _leg(model, rot, hip, knee, ankle, side, x[i0 + 2])
+            if solved is None:
+                continue
+            ang, flex = solved
+            x[i0 + 3] = flex
+            x[i0 : i0 + 3] = ang if ang is not None else _straight_leg(model, rot, hip, knee, side, x[i0 + 2])
+    return model.clip(states)

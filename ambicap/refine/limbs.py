@@ -16,7 +16,9 @@ Reid (*Articulated body motion capture by stochastic search*, IJCV 61,
 **Torso** (:func:`torso_search`, ``torso_search``): the fit :math:`x^*` with
 the root pitched by each of ``torso_pitches`` about the head centre (the
 head stays on its cue, the thighs keep their direction in the world, the
-arms are re-solved to their hands, :func:`torso_starts`) is scored by the
+arms are re-solved to their hands, :func:`torso_starts`), and each of those
+with its feet planted at the support's height (the track's lower foot; the
+knees folding as the pelvis comes down, straightening as it rises), is scored by the
 fit's cost without its prior :math:`E` (:meth:`LocalRefiner.cost`); the
 cheapest, when cheaper than :math:`x^*`, is fitted by a few full-state
 steps and replaces :math:`x^*` when :math:`E < (1 - m) E(x^*)` (margin
@@ -26,7 +28,8 @@ steps and replaces :math:`x^*` when :math:`E < (1 - m) E(x^*)` (margin
 with the torso and the other limbs at :math:`x^*`:
 
 1. starts (:func:`limb_starts`): for a leg a grid over hip abduction, hip
-   flexion and knee (:data:`LEG_GRID`, twist as fitted) and the other leg's
+   flexion (about the torso's pitch, so the same thigh directions in the
+   world for a body bent over) and knee (:data:`LEG_GRID`, twist as fitted) and the other leg's
    angles (the parametrisation is mirror-symmetric, so equal values are the
    mirror pose); for an arm the elbow swivelled about the shoulder-hand axis
    (:data:`ARM_SWIVELS`) with the hand kept (:func:`ambicap.ik.two_link_arm`);
@@ -73,6 +76,7 @@ import numpy as np
 
 from ambicap.body import KEYPOINT_INDEX
 from ambicap.ik import swivel_of, torso_from_head, two_link_arm
+from ambicap.ik.keypoints import legs_to_ankles
 
 from ._kernels import each_capsule_distances, part_residuals
 
@@ -81,6 +85,8 @@ LEG_GRID = ((-0.1, 0.35, 0.8), (-0.5, 0.0, 0.5, 1.0, 1.6), (0.1, 0.9, 1.8))
 #: Elbow swivels (rad about the shoulder-hand axis, 0 = elbow down, + = outwards) of the arm starts,
 #: each with the hand where the fit put it (:func:`ambicap.ik.two_link_arm`).
 ARM_SWIVELS = (-0.8, -0.3, 0.2, 0.7, 1.2, 1.7, 2.3)
+
+_ANKLES = [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]]
 
 _LIMBS = {
     "legs": (("hip_abd", "hip_flex", "hip_twist", "knee"), ("thigh", "shin", "foot")),
@@ -129,7 +135,13 @@ def limb_starts(model, x: np.ndarray, limb: Limb, leg_grid=None) -> np.ndarray:
     """
     dofs = limb.dofs
     if limb.kind == "legs":
-        grid = np.array([(a, f, x[dofs[2]], k) for a, f, k in itertools.product(*(leg_grid or LEG_GRID))])
+        # Hip flexions about the torso's pitch: the grid's thigh directions are the same in the world for
+        # a body bent over or crouching as for one standing (a thigh vertical under a torso at 80 degrees
+        # has its hip flexed by 80 degrees).
+        pitch = max(float(x[model.dof_index["root_pitch"]]), 0.0)
+        grid = np.array(
+            [(a, f + pitch, x[dofs[2]], k) for a, f, k in itertools.product(*(leg_grid or LEG_GRID))]
+        )
         values = np.vstack([grid, x[limb.other][None]])
     else:
         pose = model.forward(x[None])
@@ -363,13 +375,14 @@ def _raised(refiner, x: np.ndarray, states: np.ndarray, limb: Limb) -> np.ndarra
     return (up > limit) & (up > thigh_elevation(refiner.model, x[None], limb.side)[0])
 
 
-def torso_starts(model, x: np.ndarray, pitches) -> np.ndarray:
+def torso_starts(model, x: np.ndarray, pitches, planted: float | None = None) -> np.ndarray:
     """``x`` with the torso pitched by each of ``pitches`` (rad) about the head centre, ``(P, D)``.
 
     The head stays where it is (:func:`ambicap.ik.torso_from_head`), the thighs keep their direction in
     the world (each hip flexion changed by the pitch), and each arm is re-solved to keep its hand at
     the same swivel (:func:`ambicap.ik.two_link_arm`; where the moved shoulder can no longer reach the
-    hand, the arm points at it).
+    hand, the arm points at it). ``planted`` (an ankle height, m): also each of them with the legs
+    re-solved to put both ankles at that height (:func:`ambicap.ik.keypoints.legs_to_ankles`), ``(2P, D)``.
     """
     joints = model.joints(x[None])[0]
     pitch = np.clip(x[4] + np.asarray(pitches, float), model.lower[4], model.upper[4])
@@ -378,6 +391,14 @@ def torso_starts(model, x: np.ndarray, pitches) -> np.ndarray:
     out[:, :3], out[:, 4] = root, pitch
     for side in "lr":
         out[:, model.dof_index[f"{side}_hip_flex"]] += pitch - x[4]
+    if planted is not None and model.kind == "full":
+        # The same torsos with the feet at the support's height (below the moved hips, where the rigid
+        # legs put them): the knees fold (crouching) or straighten (rising) to reach it.
+        ankles = model.joints(out)[:, _ANKLES]
+        ankles[:, :, 2] = planted
+        out = np.vstack([out, legs_to_ankles(model, out, ankles)])
+        rot = np.concatenate([rot, rot])
+        pitch = np.concatenate([pitch, pitch])
     shoulders = model.joints(out)
     for side in "lr":
         i0 = model.dof_index[f"{side}_shoulder_abd"]
@@ -393,14 +414,17 @@ def torso_starts(model, x: np.ndarray, pitches) -> np.ndarray:
     return model.clip(out)
 
 
-def torso_search(refiner, x: np.ndarray, context) -> np.ndarray | None:
+def torso_search(refiner, x: np.ndarray, context, support: float | None = None) -> np.ndarray | None:
     """The torso stage before the limbs: the cheapest of :func:`torso_starts`, fitted, if clearly cheaper than ``x``.
 
     Only the cheapest start is fitted (``limb_polish`` + 1 full-state steps, its prior at the start) and
-    only when it costs less than ``x`` before its fit; returns None when ``x`` stays.
+    only when it costs less than ``x`` before its fit; returns None when ``x`` stays. ``support``: the
+    ankles' height where the subject stands (m), for the planted starts (None: the fit's lower ankle).
     """
     cfg = refiner.config
-    starts = torso_starts(refiner.model, x, cfg.torso_pitches)
+    if support is None and refiner.model.kind == "full":
+        support = float(np.min(refiner.model.joints(x[None])[0][_ANKLES, 2]))
+    starts = torso_starts(refiner.model, x, cfg.torso_pitches, planted=support)
     costs = refiner.cost(np.vstack([x[None], starts]), context)
     i = int(np.argmin(costs[1:]))
     if not costs[1 + i] < costs[0]:

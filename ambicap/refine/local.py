@@ -132,7 +132,7 @@ class RefineConfig:
     search_every: int = 1
     #: The leg grid of the limb search: (hip abductions, hip flexions, knees) in rad; None: ``LEG_GRID``.
     leg_grid: tuple | None = None
-    torso_pitches: tuple = (-0.4, 0.4, 0.8)
+    torso_pitches: tuple = (-0.8, -0.4, 0.4, 0.8, 1.2)
     #: Search only what needs it (0: every limb and the torso on every searched call). With a trigger
     #: ``t`` > 0, a limb is searched when its own share of the cost (:func:`ambicap.refine.limbs.limb_costs`)
     #: exceeds ``t`` times its median over the last ``search_history`` searched calls, on its turn
@@ -367,8 +367,14 @@ class LocalRefiner:
         return out
 
     # ------------------------------------------------------------------ solver
-    def refine(self, state: np.ndarray, observation: Observation, hypotheses: Sequence = ()) -> np.ndarray:
-        """The refined state ``(D,)`` (m, rad), within the joint limits; ``state`` itself when nothing is seen."""
+    def refine(
+        self, state: np.ndarray, observation: Observation, hypotheses: Sequence = (), support: float | None = None
+    ) -> np.ndarray:
+        """The refined state ``(D,)`` (m, rad), within the joint limits; ``state`` itself when nothing is seen.
+
+        ``support``: the height (m) of the ankles where the subject stands (the track's lower foot), for the
+        torso stage's planted starts (None: the fit's own lower ankle).
+        """
         cfg = self.config
         x0 = np.asarray(state, float).reshape(-1)
         cameras = self._cameras(observation)
@@ -392,7 +398,7 @@ class LocalRefiner:
             torso_on, limbs, base, cost = self._schedule(x, r, x0, context, torso_on)
             limbs_on = limbs_on and bool(limbs)
         if search and torso_on:
-            turned = torso_search(self, x, context)
+            turned = torso_search(self, x, context, support)
             if turned is not None:
                 x = reference = turned
                 base = cost = None

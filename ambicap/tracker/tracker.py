@@ -72,6 +72,10 @@ from ambicap.timing import StageTimer
 
 from .flip import FlipTest, swap_hand_labels, swapped_observation, turned_twin
 
+#: Estimates over which the track's support (its lower foot's height) is the median.
+SUPPORT_FRAMES = 60
+_ANKLES = [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]]
+
 if TYPE_CHECKING:
     from ambicap.cues import FrameCues, HeadHandsHypothesis
 
@@ -387,6 +391,7 @@ class Tracker:
         )
         self.flip = FlipTest(self.model) if cfg.flip else None
         self.previous: np.ndarray | None = None
+        self._support: list[float] = []  # lower ankle's height of the last SUPPORT_FRAMES estimates (m)
         self._age = 0  # frames estimated since the start of the track
         self._missing = 0
         self._frame = 0
@@ -396,6 +401,7 @@ class Tracker:
         self.filter.reset(self.config.seed + self._frame)
         self.previous = None
         self._age = 0
+        self._support = []
         if self.flip is not None:
             self.flip.reset()
 
@@ -449,6 +455,16 @@ class Tracker:
                     self.model, head, hyp.l_hand, hyp.r_hand, k, self.previous, cfg.n_swivel, self._frame
                 )
                 k = np.concatenate([low, k])
+            elif self._support:
+                # Without a floor, the track's own: where its lower foot has been (median of the last
+                # SUPPORT_FRAMES estimates). A head that drops or rises under feet held there offers the
+                # stooping, crouching and straightened bodies that keep them there, after the IK's own.
+                floor_z = float(np.median(self._support)) - self.model.dimensions.ankle_height
+                low = floor_candidates(
+                    self.model, head, hyp.l_hand, hyp.r_hand, k, self.previous, cfg.n_swivel, self._frame,
+                    floor_z=floor_z, rising=True,
+                )
+                k = np.concatenate([k, low])
             out.append(k)
         if not out:
             return np.zeros((0, self.model.n_dof))
@@ -540,7 +556,8 @@ class Tracker:
         state = est.mean if cfg.estimator == "mean" else est.map_particle
         if self.refiner is not None:
             with timer("refine_ms"):
-                refined = self.refiner.refine(state, obs, hypotheses)
+                support = float(np.median(self._support)) if self._support else None
+                refined = self.refiner.refine(state, obs, hypotheses, support)
                 self.filter.shift(refined - state)
                 state = refined
         flipped = False
@@ -549,6 +566,9 @@ class Tracker:
                 state, flipped = self._flip_test(state, obs, hypotheses)
         with timer("estimate_ms"):
             self.previous = state
+            if self.model.kind == "full":
+                self._support.append(float(np.min(self.model.joints(state)[0][_ANKLES, 2])))
+                del self._support[:-SUPPORT_FRAMES]
             self._age += 1
             conf = self.confidence(state, obs)
             joints = self.model.joints(state)[0]
