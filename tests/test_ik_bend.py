@@ -79,3 +79,52 @@ def test_missing_legs_keep_the_base_and_missing_torso_gives_none():
     np.testing.assert_allclose(MODEL.joints(y)[0][KI["r_ankle"]], pts[KI["r_ankle"]], atol=1e-6)
     pts[[KI["l_hip"], KI["r_hip"], KI["l_shoulder"], KI["r_shoulder"]]] = np.nan
     assert state_from_keypoints(MODEL, pts, base) is None
+
+
+def _upright_start(x):
+    """The head-and-hands IK's body for ``x``: upright torso and straight legs under the same head."""
+    j = MODEL.joints(x)[0]
+    prior = MODEL.default_state(position=(x[0], x[1], None), yaw=x[3])
+    return ik_candidates(MODEL, j[KI["head"]], j[KI["l_hand"]], j[KI["r_hand"]], prior=prior)[0]
+
+
+def test_the_refinement_folds_an_upright_start_into_the_squat():
+    """Exact silhouettes of two views, head and hands: from the upright IK body, six refinement calls
+    with the feet's support known bring the squat's joints within 6 cm on average (2 dm at the start);
+    without the support (feet planted at the upright fit's own ankles, under the floor) they stay over 10 cm."""
+    from ambicap.refine import LocalRefiner
+    from tests.test_likelihood import true_state
+    from tests.test_limbs import ON, _frame
+
+    x = POSES["squat"].copy()
+    base = true_state()
+    x[:2], x[3] = base[:2], base[3]
+    obs, hyp = _frame(x)
+    truth = MODEL.joints(x)[0]
+    errors = {}
+    for support in (MODEL.dimensions.ankle_height, None):
+        refiner, y = LocalRefiner(MODEL, ON), _upright_start(x)
+        for _ in range(6):
+            y = refiner.refine(y, obs, [hyp], support)
+        errors[support] = float(np.linalg.norm(MODEL.joints(y)[0] - truth, axis=1).mean())
+    start = float(np.linalg.norm(MODEL.joints(_upright_start(x))[0] - truth, axis=1).mean())
+    assert start > 0.15
+    assert errors[MODEL.dimensions.ankle_height] < 0.06
+    assert errors[None] > 0.10
+
+
+def test_support_candidates_straighten_a_body_under_a_rising_head():
+    """A crouched previous estimate and a head back at standing height: the IK keeps the crouch (feet in
+    the air); the rising support candidates offer the upright body with its feet on the floor."""
+    from ambicap.ik.floor import floor_candidates, support_height
+
+    standing = MODEL.default_state()
+    j = MODEL.joints(standing)[0]
+    previous = POSES["crouch"]
+    k = ik_candidates(MODEL, j[KI["head"]], j[KI["l_hand"]], j[KI["r_hand"]], previous=previous)
+    assert support_height(MODEL, k[0])[0] > 0.2
+    assert len(floor_candidates(MODEL, j[KI["head"]], j[KI["l_hand"]], j[KI["r_hand"]], k, previous)) == 0
+    low = floor_candidates(MODEL, j[KI["head"]], j[KI["l_hand"]], j[KI["r_hand"]], k, previous, rising=True)
+    errors = np.linalg.norm(MODEL.joints(low) - j[None], axis=2).mean(axis=1)
+    assert errors.min() < 0.05
+    assert abs(support_height(MODEL, low[int(np.argmin(errors))])[0]) < 0.03

@@ -72,12 +72,15 @@ def floor_candidates(
     floor_z: float = 0.0,
     tolerance: float = 0.05,
     rising: bool = False,
+    fractions=(1.0, 0.5),
 ) -> np.ndarray:
     """Stooping, crouching and half-way candidates ``(K', D)`` for a low head (module docstring); ``(0, D)``
     when the best of ``candidates`` (IK output, best first) stands on the floor or the model has no legs.
 
     ``rising``: also when the best candidate's feet are more than ``tolerance`` above the floor (a body
-    straightening up under a rising head, its legs still folded as they were).
+    straightening up under a rising head, its legs still folded as they were). ``fractions``: the
+    pitches tried, as fractions of the stoop's (each crouched the rest of the way), besides the best
+    candidate's own.
     """
     if model.kind != "full" or len(candidates) == 0:
         return np.zeros((0, model.n_dof))
@@ -92,7 +95,7 @@ def floor_candidates(
     p_stoop = float(np.arccos(np.clip((z_h - d.hip_height) / L_t, np.cos(p_max), 1.0)))
     leg = d.thigh + d.shin
     variants = []
-    for pitch in (p_stoop, 0.5 * p_stoop, float(best[model.dof_index["root_pitch"]])):
+    for pitch in (*(f * p_stoop for f in fractions), float(best[model.dof_index["root_pitch"]])):
         drop = d.hip_height - (z_h - L_t * np.cos(pitch))
         fold = float(np.arccos(np.clip(1.0 - max(drop, 0.0) / leg, -1.0, 1.0)))
         variants.append(_legs(model, best, pitch, fold))

@@ -47,7 +47,7 @@ import numpy as np
 from ..body import KEYPOINT_INDEX, BodyModel, root_rotation
 from .arm import ball_angles, two_link_arm
 
-__all__ = ["legs_to_ankles", "state_from_keypoints"]
+__all__ = ["fit_keypoints", "legs_to_ankles", "state_from_keypoints"]
 
 _K = KEYPOINT_INDEX
 
@@ -152,13 +152,14 @@ def _swivel(rot, shoulder, elbow, hand, side) -> float | None:
     return float(np.arctan2(r @ w, r @ u))
 
 
-def state_from_keypoints(model: BodyModel, points: np.ndarray, base: np.ndarray) -> np.ndarray | None:
+def state_from_keypoints(model: BodyModel, points: np.ndarray, base: np.ndarray, polish: int = 4) -> np.ndarray | None:
     """The state ``(D,)`` that puts the model's joints on the keypoints ``points`` ``(17, 3)`` (NaN: missing).
 
     ``base`` (the previous estimate or the prior) supplies what the keypoints do not fix (a limb without
     its points, a straight limb's twist). None when the torso cannot be placed: it needs a neck or head,
     the pelvis (or both hips, or else both the neck and the head) and a left-right pair (hips or shoulders).
-    See the module docstring.
+    ``polish``: Gauss-Newton steps of :func:`fit_keypoints` after the closed form (0: none). See the module
+    docstring.
     """
     points = np.asarray(points, float).reshape(len(KEYPOINT_INDEX), 3)
     torso = _torso(model, points)
@@ -206,7 +207,48 @@ def state_from_keypoints(model: BodyModel, points: np.ndarray, base: np.ndarray)
         if swivel is None:
             swivel = 0.3
         x[i0 : i0 + 4] = two_link_arm(model, side, rot[None], sh[None], hand[None], np.array([swivel]), x[i0 + 2])[0]
-    return model.clip(x[None])[0]
+    x = model.clip(x[None])[0]
+    return fit_keypoints(model, x, points, polish) if polish else x
+
+
+def fit_keypoints(model: BodyModel, x: np.ndarray, points: np.ndarray, steps: int = 4) -> np.ndarray:
+    """``x`` moved by ``steps`` damped Gauss-Newton steps towards the keypoints ``points`` (NaN: missing).
+
+    Least squares on the joints' distances, inside the joint limits (each step clipped, kept only when it
+    lowers the sum): where the closed form clips an angle at its limit (a thigh folded past the hip's
+    flexion limit under a torso pitched far forward), the torso and the other joints take up the rest.
+    """
+    ok = np.isfinite(points).all(axis=1)
+    if ok.sum() < 4:
+        return x
+    target = points[ok]
+    n = len(x)
+    h = 1e-4
+
+    def residual(cloud):
+        return (model.joints(cloud)[:, ok] - target).reshape(len(cloud), -1)
+
+    r = residual(x[None])[0]
+    cost = float(r @ r)
+    lam = 1e-3
+    for _ in range(steps):
+        cloud = np.repeat(x[None], n + 1, axis=0)
+        cloud[1:] += np.eye(n) * h
+        res = residual(cloud)
+        jac = (res[1:] - res[0]).T / h
+        a = jac.T @ jac
+        g = jac.T @ res[0]
+        for _ in range(4):
+            step = np.linalg.solve(a + lam * np.diag(np.diag(a) + 1e-9), -g)
+            y = model.clip((x + step)[None])[0]
+            ry = residual(y[None])[0]
+            if float(ry @ ry) < cost:
+                x, cost, lam = y, float(ry @ ry), lam * 0.3
+                break
+            lam *= 10.0
+        else:
+            break
+    return x
 
 
 def legs_to_ankles(model: BodyModel, states: np.ndarray, ankles: np.ndarray) -> np.ndarray:

@@ -462,7 +462,7 @@ class Tracker:
                 floor_z = float(np.median(self._support)) - self.model.dimensions.ankle_height
                 low = floor_candidates(
                     self.model, head, hyp.l_hand, hyp.r_hand, k, self.previous, cfg.n_swivel, self._frame,
-                    floor_z=floor_z, rising=True,
+                    floor_z=floor_z, rising=True, fractions=(1.0, 0.75, 0.5, 0.25),
                 )
                 k = np.concatenate([k, low])
             out.append(k)
