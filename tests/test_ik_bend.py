@@ -128,3 +128,18 @@ def test_support_candidates_straighten_a_body_under_a_rising_head():
     errors = np.linalg.norm(MODEL.joints(low) - j[None], axis=2).mean(axis=1)
     assert errors.min() < 0.05
     assert abs(support_height(MODEL, low[int(np.argmin(errors))])[0]) < 0.03
+
+
+def test_leg_starts_cover_the_same_thigh_directions_under_a_bent_torso():
+    """The limb search's leg grid is about the torso's pitch: under a torso at 1.2 rad it still offers a
+    thigh hanging vertically and one swung forward to within 20 degrees of the horizontal (the hip's
+    flexion limit); a grid about the torso would reach 67 degrees below it."""
+    from ambicap.refine.limbs import limb_dofs, limb_starts, thigh_elevation
+
+    for pitch in (0.0, 1.2):
+        x = MODEL.default_state()
+        x[I["root_pitch"]] = pitch
+        leg = next(limb for limb in limb_dofs(MODEL, ("legs",)) if limb.side == "l")
+        rise = thigh_elevation(MODEL, limb_starts(MODEL, x, leg), "l")
+        assert rise.min() < -1.45  # within 7 degrees of hanging straight down
+        assert rise.max() > (-0.05 if pitch == 0.0 else -0.35)

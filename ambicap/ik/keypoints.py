@@ -29,10 +29,23 @@ Maths
   backwards, ``Ry(+knee)``); the hip's three angles are the XYZ Euler angles
   of ``R^T [x_t\, y_t\, z_t]`` (:func:`ambicap.ik.arm.ball_angles`). A
   straight leg leaves the twist free (kept from the base state); a leg
-  without its knee or ankle keeps the base state's angles.
+  without its knee keeps the base state's angles, one without its ankle its
+  knee flexion and twist.
 * **Arms**: :func:`~ambicap.ik.arm.two_link_arm` to the hand keypoint, the
   elbow's swivel taken from the elbow keypoint when there is one (else the
   base state's).
+* **Polish** (:func:`fit_keypoints`): a few damped Gauss-Newton steps on the
+  joints' distances to the keypoints, inside the joint limits. The closed
+  form clips what exceeds a limit (a thigh folded past the hip's 2.5 rad
+  flexion under a torso pitched far forward, the model's segment lengths
+  against the detector's); the least squares spreads it over the torso and
+  the other joints. On ``bend`` (``--cues both``, 60 frames) it took the
+  proposal's knee error from 124 to 80 mm and its ankle error from 123 to
+  49 mm (left leg).
+
+:func:`legs_to_ankles` re-solves both legs for given ankle positions (knee
+forward, law of cosines), the refinement's torso stage plants its pitched
+torsos' feet with it (:func:`ambicap.refine.limbs.torso_starts`).
 
 The triangulated keypoints carry detector errors (a few cm where the
 detector is right, decimetres where it confuses the limbs), so the result is
@@ -100,35 +113,28 @@ def _torso(model: BodyModel, points: np.ndarray):
     return pelvis, np.stack([x, y, z], axis=1)
 
 
-def _leg(model: BodyModel, rot: np.ndarray, hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, side, twist):
-    """Hip abduction, flexion, twist and knee ``(4,)`` that point the thigh at ``knee`` and the shin at ``ankle``."""
-    i0 = model.dof_index[f"{side}_hip_abd"]
-    lo, hi = model.lower[i0 : i0 + 4], model.upper[i0 : i0 + 4]
-    thigh, shin = _unit(knee - hip), _unit(ankle - knee)
-    if thigh is None or shin is None:
-        return None
-    flex = float(np.arccos(np.clip(thigh @ shin, -1.0, 1.0)))
-    z_t = -thigh
-    across = shin - thigh * (shin @ thigh)
-    if np.linalg.norm(across) < 1e-3:
-        # Straight: the twist is free; take it from the base state by building the frame from the angles.
-        return None, np.clip(flex, lo[3], hi[3])
-    x_t = -across / np.linalg.norm(across)
-    y_t = np.cross(z_t, x_t)
-    local = rot.T @ np.stack([x_t, y_t, z_t], axis=1)
-    ang = ball_angles(local[None], 1.0 if side == "l" else -1.0, lo[:3], hi[:3])[0]
-    return ang, float(np.clip(flex, lo[3], hi[3]))
-
-
-def _straight_leg(model, rot, hip, knee, side, twist):
-    """Hip angles of a straight leg pointing at ``knee``, the twist given (Rx(A) Ry(B) e_z = -thigh, local)."""
+def _set_leg(model: BodyModel, x: np.ndarray, rot: np.ndarray, hip, knee, ankle, side: str) -> None:
+    """Set ``x``'s leg angles (in place) to point the thigh at ``knee`` and the shin at ``ankle`` (None: the
+    knee's flexion and the twist stay); a straight leg keeps its twist (module docstring)."""
     s = 1.0 if side == "l" else -1.0
     i0 = model.dof_index[f"{side}_hip_abd"]
-    lo, hi = model.lower[i0 : i0 + 3], model.upper[i0 : i0 + 3]
-    t = rot.T @ _unit(knee - hip)
-    flex = float(np.arcsin(np.clip(t[0], -1.0, 1.0)))
-    abd = s * float(np.arctan2(t[1], -t[2]))
-    return np.clip(np.array([abd, flex, twist]), lo, hi)
+    lo, hi = model.lower[i0 : i0 + 4], model.upper[i0 : i0 + 4]
+    thigh = _unit(knee - hip)
+    shin = None if ankle is None else _unit(ankle - knee)
+    if thigh is None or (ankle is not None and shin is None):
+        return
+    if shin is not None:
+        x[i0 + 3] = np.clip(np.arccos(np.clip(thigh @ shin, -1.0, 1.0)), lo[3], hi[3])
+        across = shin - thigh * (shin @ thigh)
+        if np.linalg.norm(across) >= 1e-3:
+            z_t, x_t = -thigh, -across / np.linalg.norm(across)
+            local = rot.T @ np.stack([x_t, np.cross(z_t, x_t), z_t], axis=1)
+            x[i0 : i0 + 3] = ball_angles(local[None], s, lo[:3], hi[:3])[0]
+            return
+    # Rx(s abd) Ry(-flex) Rz(s twist) (0, 0, -1) = (sin flex, sin(s abd) cos flex, -cos(s abd) cos flex),
+    # whatever the twist.
+    t = rot.T @ thigh
+    x[i0 : i0 + 2] = np.clip([s * np.arctan2(t[1], -t[2]), np.arcsin(np.clip(t[0], -1.0, 1.0))], lo[:2], hi[:2])
 
 
 def _swivel(rot, shoulder, elbow, hand, side) -> float | None:
@@ -178,20 +184,10 @@ def state_from_keypoints(model: BodyModel, points: np.ndarray, base: np.ndarray,
     d = model.dimensions
     if model.kind == "full":
         for side, s in (("l", 1.0), ("r", -1.0)):
-            if not _have(points, f"{side}_knee"):
-                continue
-            i0 = model.dof_index[f"{side}_hip_abd"]
-            hip = x[0:3] + s * rot[:, 1] * d.hip_width / 2
-            knee = points[_K[f"{side}_knee"]]
-            if _have(points, f"{side}_ankle"):
-                solved = _leg(model, rot, hip, knee, points[_K[f"{side}_ankle"]], side, x[i0 + 2])
-                if solved is None:
-                    continue
-                ang, flex = solved
-                x[i0 + 3] = flex
-                x[i0 : i0 + 3] = ang if ang is not None else _straight_leg(model, rot, hip, knee, side, x[i0 + 2])
-            else:
-                x[i0 : i0 + 3] = _straight_leg(model, rot, hip, knee, side, x[i0 + 2])
+            if _have(points, f"{side}_knee"):
+                hip = x[0:3] + s * rot[:, 1] * d.hip_width / 2
+                ankle = points[_K[f"{side}_ankle"]] if _have(points, f"{side}_ankle") else None
+                _set_leg(model, x, rot, hip, points[_K[f"{side}_knee"]], ankle, side)
     shoulders = model.joints(x[None])[0]
     for side in "lr":
         if not _have(points, f"{side}_hand"):
@@ -276,11 +272,5 @@ def legs_to_ankles(model: BodyModel, states: np.ndarray, ankles: np.ndarray) -> 
             cos_h = np.clip((a * a + dist * dist - b * b) / (2 * a * dist), -1.0, 1.0)
             knee = hip + a * (cos_h * n + np.sqrt(1.0 - cos_h**2) * fwd)
             ankle = knee + b * (hip + dist * n - knee) / max(np.linalg.norm(hip + dist * n - knee), 1e-9)
-            i0 = model.dof_index[f"{side}_hip_abd"]
-            solved = _leg(model, rot, hip, knee, ankle, side, x[i0 + 2])
-            if solved is None:
-                continue
-            ang, flex = solved
-            x[i0 + 3] = flex
-            x[i0 : i0 + 3] = ang if ang is not None else _straight_leg(model, rot, hip, knee, side, x[i0 + 2])
+            _set_leg(model, x, rot, hip, knee, ankle, side)
     return model.clip(states)
