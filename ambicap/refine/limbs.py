@@ -139,9 +139,7 @@ def limb_starts(model, x: np.ndarray, limb: Limb, leg_grid=None) -> np.ndarray:
         # a body bent over or crouching as for one standing (a thigh vertical under a torso at 80 degrees
         # has its hip flexed by 80 degrees).
         pitch = max(float(x[model.dof_index["root_pitch"]]), 0.0)
-        grid = np.array(
-            [(a, f + pitch, x[dofs[2]], k) for a, f, k in itertools.product(*(leg_grid or LEG_GRID))]
-        )
+        grid = np.array([(a, f + pitch, x[dofs[2]], k) for a, f, k in itertools.product(*(leg_grid or LEG_GRID))])
         values = np.vstack([grid, x[limb.other][None]])
     else:
         pose = model.forward(x[None])

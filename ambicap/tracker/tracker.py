@@ -72,8 +72,11 @@ from ambicap.timing import StageTimer
 
 from .flip import FlipTest, swap_hand_labels, swapped_observation, turned_twin
 
-#: Estimates over which the track's support (its lower foot's height) is the median.
+#: Estimates over which the track's support (its lower foot's height) is the median, and how far (m) the
+#: IK's feet must be off it for the support candidates: more than a walk's head rises and falls in a
+#: stride (4-5 cm; at 5 cm the walk's oracle MPJPE rose from 33 to 44 mm, docs/experiments.md).
 SUPPORT_FRAMES = 60
+SUPPORT_TOLERANCE = 0.10
 _ANKLES = [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]]
 
 if TYPE_CHECKING:
@@ -426,7 +429,12 @@ class Tracker:
                 if hyp is not None and hyp.head is not None:
                     out.append(
                         ik_candidates(
-                            self.model, hyp.head, hyp.l_hand, hyp.r_hand, previous=body, n_swivel=cfg.n_swivel,
+                            self.model,
+                            hyp.head,
+                            hyp.l_hand,
+                            hyp.r_hand,
+                            previous=body,
+                            n_swivel=cfg.n_swivel,
                             rng=self._frame,
                         )
                     )
@@ -461,8 +469,18 @@ class Tracker:
                 # stooping, crouching and straightened bodies that keep them there, after the IK's own.
                 floor_z = float(np.median(self._support)) - self.model.dimensions.ankle_height
                 low = floor_candidates(
-                    self.model, head, hyp.l_hand, hyp.r_hand, k, self.previous, cfg.n_swivel, self._frame,
-                    floor_z=floor_z, rising=True, fractions=(1.0, 0.75, 0.5, 0.25),
+                    self.model,
+                    head,
+                    hyp.l_hand,
+                    hyp.r_hand,
+                    k,
+                    self.previous,
+                    cfg.n_swivel,
+                    self._frame,
+                    floor_z=floor_z,
+                    tolerance=SUPPORT_TOLERANCE,
+                    rising=True,
+                    fractions=(1.0, 0.75, 0.5, 0.25),
                 )
                 k = np.concatenate([k, low])
             out.append(k)
