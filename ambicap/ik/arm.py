@@ -69,6 +69,7 @@ def two_link_arm(
     hand: np.ndarray,
     swivel: np.ndarray,
     twist_hint: np.ndarray | float = 0.0,
+    hint: np.ndarray | None = None,
 ) -> np.ndarray:
     """Shoulder and elbow angles that put one hand at ``hand``.
 
@@ -82,6 +83,8 @@ def two_link_arm(
     swivel : (K,) elbow swivel angles about the shoulder-hand axis (rad,
         0 = elbow down, positive = outwards).
     twist_hint : (K,) or scalar twist used when the arm is straight.
+    hint : (3,) or (K, 3) shoulder angles (the previous estimate's): where both Euler solutions are inside
+        the limits, the one nearer to it (:func:`ball_angles`).
 
     Returns
     -------
@@ -145,15 +148,17 @@ def two_link_arm(
         C = s * twist_hint[straight]
         local[straight] = Rotation.from_euler("XYZ", np.stack([A, B, C], 1)).as_matrix()
 
-    ang = ball_angles(local, s, lo[:3], hi[:3])
+    ang = ball_angles(local, s, lo[:3], hi[:3], hint)
     return np.concatenate([ang, elbow[:, None]], axis=1)
 
 
-def ball_angles(local: np.ndarray, s: float, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+def ball_angles(local: np.ndarray, s: float, lo: np.ndarray, hi: np.ndarray, hint=None) -> np.ndarray:
     """``abd, flex, twist`` ``(K, 3)`` of a ball joint whose frame in its parent's is ``local`` ``(K, 3, 3)``.
 
     ``local = Rx(s abd) Ry(-flex) Rz(s twist)`` (``s`` +1 left, -1 right): of the two XYZ Euler solutions
-    the one inside the limits ``lo``, ``hi`` ``(3,)`` (or closest to them), then clipped.
+    the one inside the limits ``lo``, ``hi`` ``(3,)`` (or closest to them), then clipped. Where both are
+    inside, the first, or with ``hint`` ((3,) or (K, 3) angles) the one nearer to it: the two put the limb
+    at the same place, but a cloud or a smoothed track mixing them averages angles about pi apart.
     """
     from scipy.spatial.transform import Rotation  # noqa: PLC0415 - scipy.spatial: 0.1-0.2 s, on first use
 
@@ -169,5 +174,9 @@ def ball_angles(local: np.ndarray, s: float, lo: np.ndarray, hi: np.ndarray) -> 
         viol = np.maximum(0.0, lo - sol) + np.maximum(0.0, sol - hi)
         sols.append((sol, viol.sum(1)))
     pick2 = sols[1][1] < sols[0][1]
+    if hint is not None:
+        hint = np.broadcast_to(np.asarray(hint, float), sols[0][0].shape)
+        near = [np.abs(_wrap(sol - hint)).sum(1) for sol, _ in sols]
+        pick2 |= (sols[1][1] <= sols[0][1]) & (sols[1][1] < 1e-9) & (near[1] < near[0])
     ang = np.where(pick2[:, None], sols[1][0], sols[0][0])
     return np.clip(ang, lo, hi)

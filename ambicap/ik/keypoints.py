@@ -113,6 +113,28 @@ def _torso(model: BodyModel, points: np.ndarray):
     return pelvis, np.stack([x, y, z], axis=1)
 
 
+def _wrap(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def _euler_nearest(model: BodyModel, rot: np.ndarray, base: np.ndarray) -> np.ndarray:
+    """``(yaw, pitch, roll)`` of ``rot = Rz(yaw) Ry(pitch) Rx(roll)``: of the two solutions (the second
+    ``(yaw + pi, pi - pitch, roll + pi)``), one inside the joint limits, nearest to ``base``'s angles.
+
+    A torso pitched near 90 degrees (deep bends) is where the two meet and yaw and roll trade off; the
+    nearest keeps successive frames on one branch (a yaw turned by pi between frames, smoothed, is a
+    body spun round).
+    """
+    pitch = -np.arcsin(np.clip(rot[2, 0], -1.0, 1.0))
+    yaw, roll = np.arctan2(rot[1, 0], rot[0, 0]), np.arctan2(rot[2, 1], rot[2, 2])
+    sols = np.array([[yaw, pitch, roll], [yaw + np.pi, np.pi - pitch, roll + np.pi]])
+    sols[:, 0], sols[:, 2] = _wrap(sols[:, 0]), _wrap(sols[:, 2])
+    lo, hi = model.lower[4:6], model.upper[4:6]
+    outside = np.sum(np.maximum(0.0, lo - sols[:, 1:]) + np.maximum(0.0, sols[:, 1:] - hi), axis=1)
+    near = np.abs(_wrap(sols[:, 0] - base[0])) + np.abs(sols[:, 1] - base[1]) + np.abs(_wrap(sols[:, 2] - base[2]))
+    return sols[int(np.lexsort((near, outside > 1e-9))[0])]
+
+
 def _set_leg(model: BodyModel, x: np.ndarray, rot: np.ndarray, hip, knee, ankle, side: str) -> None:
     """Set ``x``'s leg angles (in place) to point the thigh at ``knee`` and the shin at ``ankle`` (None: the
     knee's flexion and the twist stay); a straight leg keeps its twist (module docstring)."""
@@ -129,7 +151,7 @@ def _set_leg(model: BodyModel, x: np.ndarray, rot: np.ndarray, hip, knee, ankle,
         if np.linalg.norm(across) >= 1e-3:
             z_t, x_t = -thigh, -across / np.linalg.norm(across)
             local = rot.T @ np.stack([x_t, np.cross(z_t, x_t), z_t], axis=1)
-            x[i0 : i0 + 3] = ball_angles(local[None], s, lo[:3], hi[:3])[0]
+            x[i0 : i0 + 3] = ball_angles(local[None], s, lo[:3], hi[:3], x[i0 : i0 + 3])[0]
             return
     # Rx(s abd) Ry(-flex) Rz(s twist) (0, 0, -1) = (sin flex, sin(s abd) cos flex, -cos(s abd) cos flex),
     # whatever the twist.
@@ -174,11 +196,7 @@ def state_from_keypoints(model: BodyModel, points: np.ndarray, base: np.ndarray,
     root, rot = torso
     x = np.asarray(base, float).copy()
     x[0:3] = root
-    yaw, pitch = np.arctan2(rot[1, 0], rot[0, 0]), -np.arcsin(np.clip(rot[2, 0], -1.0, 1.0))
-    roll = np.arctan2(rot[2, 1], rot[2, 2])
-    if abs(roll) > np.pi / 2:  # a torso pitched past the horizontal: the other Euler solution
-        yaw, pitch, roll = yaw + np.pi, np.pi - pitch, roll + np.pi
-    x[3], x[4], x[5] = (yaw + np.pi) % (2 * np.pi) - np.pi, pitch, (roll + np.pi) % (2 * np.pi) - np.pi
+    x[3:6] = _euler_nearest(model, rot, x[3:6])
     x = model.clip(x[None])[0]
     rot = root_rotation(x[3], x[4], x[5])
     d = model.dimensions
@@ -202,7 +220,8 @@ def state_from_keypoints(model: BodyModel, points: np.ndarray, base: np.ndarray,
             swivel = _swivel(rot, sh, shoulders[_K[f"{side}_elbow"]], shoulders[_K[f"{side}_hand"]], side)
         if swivel is None:
             swivel = 0.3
-        x[i0 : i0 + 4] = two_link_arm(model, side, rot[None], sh[None], hand[None], np.array([swivel]), x[i0 + 2])[0]
+        arm = two_link_arm(model, side, rot[None], sh[None], hand[None], np.array([swivel]), x[i0 + 2], x[i0 : i0 + 3])
+        x[i0 : i0 + 4] = arm[0]
     x = model.clip(x[None])[0]
     return fit_keypoints(model, x, points, polish) if polish else x
 

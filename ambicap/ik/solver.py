@@ -149,6 +149,7 @@ def _solve(model, head, hands, base, yaws, pitch, roll, sw):
             hands[side],
             np.tile(sw[side], len(yaws)),
             base[i0 + 2],
+            base[i0 : i0 + 3],
         )
     out = model.clip(out)
     joints = model.forward(out).joints
