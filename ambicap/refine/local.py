@@ -132,6 +132,9 @@ class RefineConfig:
     search_every: int = 1
     #: The leg grid of the limb search: (hip abductions, hip flexions, knees) in rad; None: ``LEG_GRID``.
     leg_grid: tuple | None = None
+    #: The torso stage's pitches (rad) about the fit's, each start also with its feet planted at the
+    #: support (:func:`ambicap.refine.limbs.torso_starts`); to +1.2 so that one search reaches a body bent
+    #: to the floor from an upright fit ((-0.4, 0.4, 0.8) before; docs/experiments.md, "Deep bends and squats").
     torso_pitches: tuple = (-0.8, -0.4, 0.4, 0.8, 1.2)
     #: Search only what needs it (0: every limb and the torso on every searched call). With a trigger
     #: ``t`` > 0, a limb is searched when its own share of the cost (:func:`ambicap.refine.limbs.limb_costs`)
