@@ -13,13 +13,14 @@ Maths
 -----
 * **Torso**: the model's torso is rigid, pelvis ``P`` (root), neck
   ``P + L_t z`` and head ``P + (L_t + L_h) z`` on one axis ``z``; ``z`` is
-  the direction from the pelvis to the mean of the neck and head keypoints
-  (each reduced to the pelvis by its own distance), the left axis ``y`` the
-  hips' ``l - r`` (or the shoulders') made orthogonal to ``z``,
-  ``x = y \times z``. ``R = Rz(yaw) Ry(pitch) Rx(roll)`` gives
-  ``pitch = -asin R_{20}``, ``yaw = atan2(R_{10}, R_{00})``,
-  ``roll = atan2(R_{21}, R_{22})``; any pitch the joint limits allow (to
-  103 degrees) comes out.
+  the direction of the sum of the pelvis-to-neck and pelvis-to-head vectors
+  (the longer, the more weight), the left axis ``y`` the hips' ``l - r`` (or
+  the shoulders') made orthogonal to ``z``, ``x = y \times z``.
+  ``R = Rz(yaw) Ry(pitch) Rx(roll)`` gives ``pitch = -asin R_{20}``,
+  ``yaw = atan2(R_{10}, R_{00})``, ``roll = atan2(R_{21}, R_{22})`` or the
+  other solution ``(yaw + pi, pi - pitch, roll + pi)``: the one inside the
+  limits, nearest the base state (the two meet at a pitch of 90 degrees);
+  any pitch the joint limits allow (to 103 degrees) comes out.
 * **Root**: the pelvis keypoint, or the mean of the hips, or, without
   either, the head less the torso along ``z``.
 * **Legs**: with hip ``H`` (from the root), knee ``K`` and ankle ``A``,
