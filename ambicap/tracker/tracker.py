@@ -65,7 +65,7 @@ from ambicap.cues.facing import facing_from_rig
 from ambicap.cues.keypoints3d import Keypoints3D, triangulate_keypoints
 from ambicap.filters import DYNAMICS_KINDS, FrameEvidence, filter_names, filter_spec, make_dynamics, make_filter
 from ambicap.filters.dynamics import table2_variances
-from ambicap.ik import ik_candidates
+from ambicap.ik import ik_candidates, state_from_keypoints
 from ambicap.ik.floor import floor_candidates
 from ambicap.likelihood import Observation, default_likelihood
 from ambicap.refine import LocalRefiner, RefineConfig
@@ -79,6 +79,13 @@ from .confidence import (
     silhouette_fit,
 )
 from .flip import FlipTest, swap_hand_labels, swapped_observation, turned_twin
+
+#: Estimates over which the track's support (its lower foot's height) is the median, and how far (m) the
+#: IK's feet must be off it for the support candidates: more than a walk's head rises and falls in a
+#: stride (4-5 cm; at 5 cm the walk's oracle MPJPE rose from 33 to 44 mm, docs/experiments.md).
+SUPPORT_FRAMES = 60
+SUPPORT_TOLERANCE = 0.10
+_ANKLES = [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]]
 
 if TYPE_CHECKING:
     from ambicap.cues import FrameCues, HeadHandsHypothesis
@@ -398,6 +405,7 @@ class Tracker:
         )
         self.flip = FlipTest(self.model) if cfg.flip else None
         self.previous: np.ndarray | None = None
+        self._support: list[float] = []  # lower ankle's height of the last SUPPORT_FRAMES estimates (m)
         self._age = 0  # frames estimated since the start of the track
         self._missing = 0
         self._frame = 0
@@ -407,14 +415,40 @@ class Tracker:
         self.filter.reset(self.config.seed + self._frame)
         self.previous = None
         self._age = 0
+        self._support = []
         if self.flip is not None:
             self.flip.reset()
 
     # ------------------------------------------------------------------ cues
-    def candidates(self, hypotheses: Sequence[HeadHandsHypothesis]) -> np.ndarray:
-        """IK configurations ``(K, D)`` for the best labelled hypotheses."""
+    def candidates(
+        self, hypotheses: Sequence[HeadHandsHypothesis], keypoints3d: Keypoints3D | None = None
+    ) -> np.ndarray:
+        """IK configurations ``(K, D)`` for the best labelled hypotheses.
+
+        With triangulated learned keypoints, the body they describe comes first
+        (:func:`ambicap.ik.state_from_keypoints`: torso pitch, pelvis height and leg folds from the
+        pelvis, hips, knees and ankles), then its arms re-solved at the sampled swivels.
+        """
         cfg = self.config
         out = []
+        if keypoints3d is not None:
+            base = self.prior_mean if self.previous is None else self.previous
+            body = state_from_keypoints(self.model, keypoints3d.xyz, base)
+            if body is not None:
+                hyp = keypoints3d.hypothesis()
+                out.append(body[None])
+                if hyp is not None and hyp.head is not None:
+                    out.append(
+                        ik_candidates(
+                            self.model,
+                            hyp.head,
+                            hyp.l_hand,
+                            hyp.r_hand,
+                            previous=body,
+                            n_swivel=cfg.n_swivel,
+                            rng=self._frame,
+                        )
+                    )
         prev_head = None
         if cfg.headless_from_previous and self.previous is not None:
             prev_head = self.model.joints(self.previous)[0][KEYPOINT_INDEX["head"]]
@@ -440,6 +474,26 @@ class Tracker:
                     self.model, head, hyp.l_hand, hyp.r_hand, k, self.previous, cfg.n_swivel, self._frame
                 )
                 k = np.concatenate([low, k])
+            elif self._support:
+                # Without a floor, the track's own: where its lower foot has been (median of the last
+                # SUPPORT_FRAMES estimates). A head that drops or rises under feet held there offers the
+                # stooping, crouching and straightened bodies that keep them there, after the IK's own.
+                floor_z = float(np.median(self._support)) - self.model.dimensions.ankle_height
+                low = floor_candidates(
+                    self.model,
+                    head,
+                    hyp.l_hand,
+                    hyp.r_hand,
+                    k,
+                    self.previous,
+                    cfg.n_swivel,
+                    self._frame,
+                    floor_z=floor_z,
+                    tolerance=SUPPORT_TOLERANCE,
+                    rising=True,
+                    fractions=(1.0, 0.75, 0.5, 0.25),
+                )
+                k = np.concatenate([k, low])
             out.append(k)
         if not out:
             return np.zeros((0, self.model.n_dof))
@@ -519,7 +573,7 @@ class Tracker:
                 facing = (*facing_from_rig(self.rig, where), 0.5)  # a body 60 degrees off pays too
             obs = self.observation(silhouettes, hypotheses, facing, keypoints2d)
             seen = any(len(f) > 0 for f in obs.foreground) or kp3d is not None
-            cand = self.candidates(hypotheses)
+            cand = self.candidates(hypotheses, kp3d)
         if not seen and len(cand) == 0:
             self._missing += 1
             if self._missing == cfg.lost_after:
@@ -532,7 +586,8 @@ class Tracker:
         state = est.mean if cfg.estimator == "mean" else est.map_particle
         if self.refiner is not None:
             with timer("refine_ms"):
-                refined = self.refiner.refine(state, obs, hypotheses)
+                support = float(np.median(self._support)) if self._support else None
+                refined = self.refiner.refine(state, obs, hypotheses, support)
                 self.filter.shift(refined - state)
                 state = refined
         flipped = False
@@ -541,6 +596,9 @@ class Tracker:
                 state, flipped = self._flip_test(state, obs, hypotheses)
         with timer("estimate_ms"):
             self.previous = state
+            if self.model.kind == "full":
+                self._support.append(float(np.min(self.model.joints(state)[0][_ANKLES, 2])))
+                del self._support[:-SUPPORT_FRAMES]
             self._age += 1
             joints = self.model.joints(state)[0]
             quality = self.quality(state, joints, obs, hypotheses)
