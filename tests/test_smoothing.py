@@ -258,3 +258,27 @@ def test_only_reinitialisations_that_jump_split_the_trajectory():
     assert list(jump_breaks(joints, reinit)) == [True, False, False, True, False, True]
     assert list(jump_breaks(joints, reinit, 0.0)) == [True, False, False, True, True, True]
     assert not jump_breaks(joints, reinit, np.inf)[1:5].any()
+
+
+def test_a_jump_between_euler_branches_splits_the_run():
+    from ambicap.filters.smoothing import angle_breaks
+
+    t = np.arange(60) / 30.0
+    x = np.zeros((60, 5))
+    x[:, 0] = 0.5 * t  # a translation moving steadily: never a break
+    x[:, 3] = 0.8 * np.sin(2 * np.pi * 1.5 * t)  # a fast joint, 7.5 rad/s at most: 0.25 rad a frame
+    x[30:, 4] = np.pi - 0.1  # the other Euler triple of the same rotation from frame 30 on
+    x[:, 4] += 0.05 * np.sin(t)
+    x[:, 2] = np.where(np.arange(60) % 2, 3.0, -3.0)  # translations are not angles, whatever they do
+    angles = np.array([False, False, False, True, True])
+    breaks = angle_breaks(list(x), angles)
+    assert np.flatnonzero(breaks).tolist() == [30]
+    # circular DOFs compare modulo 2 pi: a yaw through +-pi is not a jump
+    yaw = np.where(np.arange(60) < 20, np.pi - 0.01, -np.pi + 0.01)
+    assert not angle_breaks(list(yaw[:, None]), np.array([True]), circular=np.array([True])).any()
+    # with the break, a low-pass does not smear the jump into the frames around it
+    states = [s for s in x[:, 3:]]
+    smoothed = np.array(smooth_states(states, 30.0, breaks=angle_breaks(states, np.array([True, True]))))
+    across = np.array(smooth_states(states, 30.0))
+    assert np.abs(smoothed[25:36, 1] - x[25:36, 4]).max() < 0.05
+    assert np.abs(across[25:36, 1] - x[25:36, 4]).max() > 0.5

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ambicap.filters.smoothing import JUMP_M, ButterworthSmoother, jump_breaks, smooth_states
+from ambicap.filters.smoothing import JUMP_M, ButterworthSmoother, angle_breaks, jump_breaks, smooth_states
 from ambicap.io import AnglesWriter, BvhWriter, JointsWriter, StatesWriter, TrcWriter
 from ambicap.io.c3d_writer import C3dWriter
 from ambicap.io.pose2sim import marker_set
@@ -149,12 +149,14 @@ class SmoothingCollector:
             return
         ctx = self._ctx
         model = ctx.pipeline.model
+        states = [r[2] for r in self._rows]
         smoothed = smooth_states(
-            [r[2] for r in self._rows],
+            states,
             ctx.fps,
             self.smoother,
             circular=model.is_circular,
-            breaks=jump_breaks(np.array(self._joints), np.array(self._reinit), self.jump_m),
+            breaks=jump_breaks(np.array(self._joints), np.array(self._reinit), self.jump_m)
+            | angle_breaks(states, ~model.is_translation, model.is_circular),
             clip=model.clip,
         )
         rows = [(f, t, s, c, n) for (f, t, _, c, n), s in zip(self._rows, smoothed)]

@@ -40,6 +40,9 @@ What is smoothed
   in 20 to 75 % of the frames (the cues outbid the track by a nat, mostly
   within 0.2 m of the frame before), and splitting at each left most frames
   raw (figures in ``docs/experiments.md``, "Smoothing and dynamics").
+  A frame where an angle jumps by more than :data:`ANGLE_JUMP_RAD` starts a
+  run too (:func:`angle_breaks`: the estimate changed between two Euler
+  triples of one rotation).
 * The padding of ``sosfiltfilt`` (odd extension, ``3 (2 S + 1)`` samples for
   S sections: 15 for order 4) is shortened to ``len(run) - 1`` on shorter
   runs; runs of fewer than :data:`MIN_RUN` frames stay raw (the edge
@@ -57,7 +60,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ButterworthSmoother", "JUMP_M", "MIN_RUN", "check_cutoff", "jump_breaks", "runs_of", "smooth_states"]
+__all__ = [
+    "ANGLE_JUMP_RAD",
+    "ButterworthSmoother",
+    "JUMP_M",
+    "MIN_RUN",
+    "angle_breaks",
+    "check_cutoff",
+    "jump_breaks",
+    "runs_of",
+    "smooth_states",
+]
 
 #: shortest run (frames) that is smoothed; shorter runs stay raw
 MIN_RUN = 4
@@ -83,6 +96,41 @@ def jump_breaks(joints: np.ndarray, reinitialised: np.ndarray, threshold_m: floa
         mean = np.where(n > 0, np.where(known, step, 0.0).sum(axis=1) / np.maximum(n, 1), np.inf)
         move[1:] = mean
     return np.asarray(reinitialised, bool) & (move > threshold_m)
+
+
+#: rad: an angle DOF that changes by more than this between consecutive frames starts a new run
+#: (:func:`angle_breaks`): 30 rad/s at 30 fps, far beyond a joint's own motion but the size of a jump
+#: between two Euler triples of one rotation (pi apart) that the estimate can take in turn.
+ANGLE_JUMP_RAD = 1.0
+
+
+def angle_breaks(
+    states: Sequence[np.ndarray | None],
+    angles: np.ndarray,
+    circular: np.ndarray | None = None,
+    threshold_rad: float = ANGLE_JUMP_RAD,
+) -> np.ndarray:
+    """Frames ``(T,)`` bool where some angle DOF jumped by more than ``threshold_rad`` from the frame before.
+
+    states : per frame ``(D,)`` state or None. angles : ``(D,)`` bool, the angle DOFs (rad). circular :
+    ``(D,)`` bool, those compared modulo 2 pi. A ball joint's rotation has two Euler triples (about pi apart
+    in each angle) that give the same joints; an estimate that takes them in turn is right frame by frame,
+    but a low-pass across the change would pass through rotations that neither frame had. So the run is
+    split there (on the independent renderer's pointing3, ``--cues both``: smoothed 48 -> 42 mm, the raw
+    estimate 42; ``docs/experiments.md``, "Smoothing across two Euler branches").
+    """
+    out = np.zeros(len(states), bool)
+    angles = np.asarray(angles, bool)
+    circ = np.zeros_like(angles) if circular is None else np.asarray(circular, bool)
+    prev = None
+    for i, s in enumerate(states):
+        x = None if s is None else np.asarray(s, float).ravel()
+        if x is not None and prev is not None:
+            d = np.abs(x - prev)
+            d[circ] = np.abs(np.angle(np.exp(1j * (x[circ] - prev[circ]))))
+            out[i] = bool((d[angles] > threshold_rad).any())
+        prev = x
+    return out
 
 
 def check_cutoff(cutoff_hz: float, fps: float) -> str | None:
