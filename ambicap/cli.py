@@ -19,10 +19,12 @@ from pathlib import Path
 
 from ambicap import __version__
 from ambicap.cli_common import (
+    CUE_CHOICES,
     EXIT_INTERNAL,
     EXIT_NOT_COMPLETE,
     EXIT_USAGE,
     UsageError,
+    _check_cues,
     _check_out_dir,
     _count,
     _real,
@@ -304,18 +306,6 @@ def _cmd_track(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_cues(mode: str) -> None:
-    """The learned cue modes need MediaPipe: a one-line usage error naming the install command otherwise."""
-    if mode in ("paper", "auto"):
-        return
-    from ambicap.cues.learned import require_learned
-
-    try:
-        require_learned()
-    except ImportError as exc:
-        raise UsageError(str(exc)) from None
-
-
 def _extra_collectors(args) -> list:
     """The Rerun (``--rrd``) writer of ``ambicap track`` (the C3D is one of ``track()``'s own outputs)."""
     collect: list = []
@@ -442,7 +432,7 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--cues",
-        choices=("auto", "paper", "learned", "both"),
+        choices=CUE_CHOICES,
         default="auto",
         help="image cues: auto (default: both where MediaPipe is installed, else paper; `ambicap doctor` tells), "
         "paper (the paper's silhouettes and skin blobs, no trained network), learned (MediaPipe Pose 2D keypoints "

@@ -11,6 +11,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from ambicap.cli_common import CUE_CHOICES
+
 __all__ = ["add_view_batch_parsers"]
 
 
@@ -23,7 +25,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_batch(args: argparse.Namespace) -> int:
     from ambicap.app.batch import batch
-    from ambicap.cli_common import EXIT_NOT_COMPLETE, UsageError, _check_out_dir, _tracker_config
+    from ambicap.cli_common import EXIT_NOT_COMPLETE, _check_cues, _check_out_dir, _tracker_config
     from ambicap.io.sources import parse_frames
 
     _check_out_dir(Path(args.out))
@@ -32,13 +34,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         from ambicap.viz.rerun_view import require_rerun
 
         require_rerun()
-    if args.cues in ("learned", "both"):
-        from ambicap.cues.learned import require_learned
-
-        try:
-            require_learned()
-        except ImportError as exc:
-            raise UsageError(str(exc)) from None
+    _check_cues(args.cues)
     config = dict(model=args.model, filter=args.filter, particles=args.particles, seed=args.seed)
     _tracker_config(argparse.Namespace(**config, height=args.height))  # option errors before any job
     rows = batch(
@@ -93,7 +89,7 @@ def add_view_batch_parsers(sub, count) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument(
         "--cues",
-        choices=("auto", "paper", "learned", "both"),
+        choices=CUE_CHOICES,
         default="auto",
         help="image cues of every job (default auto: both where MediaPipe is installed, else paper)",
     )

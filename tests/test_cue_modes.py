@@ -30,6 +30,9 @@ def no_mediapipe(monkeypatch):
 def test_auto_is_the_default_and_a_valid_choice():
     assert CueConfig().cues == "auto"
     assert CUE_CHOICES[0] == "auto"
+    from ambicap.cli_common import CUE_CHOICES as CLI_CHOICES
+
+    assert CLI_CHOICES == CUE_CHOICES  # the parser's spelled-out copy
     with pytest.raises(ValueError, match="auto, paper, learned, both"):
         CueConfig(cues="deep")
 
