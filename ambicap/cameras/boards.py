@@ -212,13 +212,14 @@ def detect_board(board: BoardSpec, image: np.ndarray) -> tuple[np.ndarray, np.nd
     return _Detector(board)(image)
 
 
-def read_frames(path: str | os.PathLike, step: int = 1) -> Iterator[tuple[int, np.ndarray]]:
+def read_frames(path: str | os.PathLike, step: int = 1, colour: bool = False) -> Iterator[tuple[int, np.ndarray]]:
     """Frames of a video file, a folder of images (sorted by name) or a single image, as grey uint8.
 
-    Yields ``(frame index, (H, W) uint8)`` for every ``step``-th frame. The index
-    counts all frames of the source, so that synchronised videos of several
+    Yields ``(frame index, (H, W) uint8)`` for every ``step``-th frame (``colour``: ``(H, W, 3)`` BGR
+    instead). The index counts all frames of the source, so that synchronised videos of several
     cameras give the same index for the same instant.
     """
+    flag = cv2.IMREAD_COLOR if colour else cv2.IMREAD_GRAYSCALE
     path = Path(path)
     if not path.exists():
         raise CalibrationError(f"{path}: no such file or folder")
@@ -228,13 +229,13 @@ def read_frames(path: str | os.PathLike, step: int = 1) -> Iterator[tuple[int, n
             raise CalibrationError(f"{path}: folder holds no images ({', '.join(_IMAGE_SUFFIXES)})")
         for i, f in enumerate(files):
             if i % step == 0:
-                img = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
+                img = cv2.imread(str(f), flag)
                 if img is None:
                     raise CalibrationError(f"{f}: cannot read the image")
                 yield i, img
         return
     if path.suffix.lower() in _IMAGE_SUFFIXES:
-        img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+        img = cv2.imread(str(path), flag)
         if img is None:
             raise CalibrationError(f"{path}: cannot read the image")
         yield 0, img
@@ -249,7 +250,7 @@ def read_frames(path: str | os.PathLike, step: int = 1) -> Iterator[tuple[int, n
             if not ok:
                 break
             if i % step == 0:
-                yield i, cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+                yield i, frame if colour else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
             i += 1
         if i == 0:
             raise CalibrationError(f"{path}: the video has no readable frame")

@@ -10,11 +10,10 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping
 
-import cv2
 import numpy as np
 
 from ambicap.body.keypoints import KEYPOINTS
-from ambicap.cameras.validate import CalibrationError
+from ambicap.cameras.boards import read_frames
 
 log = logging.getLogger(__name__)
 
@@ -38,7 +37,7 @@ def detect_person_keypoints(
     for name, src in sources.items():
         rows_xy, rows_c = [], []
         with MediaPipePoseDetector(max_side=max_side) as det:
-            for n, image in enumerate(_colour_frames(src, step)):
+            for n, (_, image) in enumerate(read_frames(src, step, colour=True)):
                 if max_frames is not None and n >= max_frames:
                     break
                 size[name] = (image.shape[1], image.shape[0])
@@ -57,40 +56,3 @@ def detect_person_keypoints(
         xy = {k: v[:n] for k, v in xy.items()}
         conf = {k: v[:n] for k, v in conf.items()}
     return xy, conf, size
-
-
-def _colour_frames(path, step: int):
-    """BGR frames of a video or an image folder (sorted by name), every ``step``-th (the detector wants colour)."""
-    from pathlib import Path
-
-    from ambicap.cameras.boards import _IMAGE_SUFFIXES
-
-    path = Path(path)
-    if not path.exists():
-        raise CalibrationError(f"{path}: no such file or folder")
-    if path.is_dir():
-        files = sorted(p for p in path.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES)
-        if not files:
-            raise CalibrationError(f"{path}: folder holds no images")
-        for f in files[::step]:
-            img = cv2.imread(str(f), cv2.IMREAD_COLOR)
-            if img is None:
-                raise CalibrationError(f"{f}: cannot read the image")
-            yield img
-        return
-    cap = cv2.VideoCapture(str(path))
-    if not cap.isOpened():
-        raise CalibrationError(f"{path}: cannot open the video")
-    try:
-        i = 0
-        while True:
-            ok, frame = cap.read()
-            if not ok:
-                break
-            if i % step == 0:
-                yield frame
-            i += 1
-        if i == 0:
-            raise CalibrationError(f"{path}: the video has no readable frame")
-    finally:
-        cap.release()
