@@ -15,19 +15,10 @@ from ambicap.io import open_inputs
 from ambicap.synth.scene import SceneConfig, generate_scene
 from ambicap.tracker import TrackerConfig
 from ambicap.tracker.confidence import QUALITY_FIELDS, FrameQuality, confidence_score
+from tests.test_oracle import walking_states  # the same small walk as the oracle tests
 
 MODEL = BodyModel()
 FRAMES = 10
-
-
-def walking_states(n):
-    x = np.tile(MODEL.default_state(), (n, 1))
-    x[:, 0] = np.linspace(0, 0.3, n)
-    t = np.linspace(0, 2 * np.pi, n)
-    for side, s in (("l", 1), ("r", -1)):
-        x[:, MODEL.dof_index[f"{side}_shoulder_flex"]] = 0.5 * s * np.sin(t)
-        x[:, MODEL.dof_index[f"{side}_hip_flex"]] = -0.3 * s * np.sin(t)
-    return x
 
 
 @pytest.fixture(scope="module")
