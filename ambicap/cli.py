@@ -486,11 +486,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     args.motion = None
     print("1/3  rendering a synthetic two-camera scene from the shipped walk clip")
-    # The outfit is the renderer's default one, not a random draw from --seed: seed 0 drew khaki
-    # trousers of the floor's hue, which the shadow suppression takes for the subject's shadow (the
-    # legs vanish from one camera; MPJPE 235 mm, 133 mm with only the trousers changed;
-    # docs/experiments.md "Demo scene"). That case is a known limit of the cues, measured there,
-    # not what a first run should show.
+    # The renderer's default outfit, not a random draw from --seed: a random one may put trousers of
+    # the floor's hue over it, a known limit of the cues that a first run should not show
+    # (docs/decisions/cues.md, "Dark clothes over a floor of similar hue: the demo scene").
     scene_dir = make_scene(args, out / "scene", appearance=Appearance())
     sheet = scene_contact_sheet(scene_dir, out / "contact_sheet.png", n_times=4)
 

@@ -103,8 +103,8 @@ class RefineConfig:
     sigma_angle: float = 0.35
     gate: float = 0.35
     max_nfev: int = 4  # Levenberg-Marquardt trial steps
-    #: Stop once an accepted step lowers the cost by less than this fraction (0: run all trial steps; 0.01
-    #: kept the oracle MPJPE of six scenes x two seeds at 73.1 mm and saved a trial step, docs/experiments.md).
+    #: Stop once an accepted step lowers the cost by less than this fraction (0: run all trial steps): same
+    #: accuracy, a trial step saved (docs/decisions/refinement.md, "Fewer refinement steps when converged").
     ftol: float = 0.01
     step: float = 1e-3
     floor: bool = False
@@ -113,11 +113,9 @@ class RefineConfig:
     #: A start replaces the estimate only when it costs less by this fraction.
     restart_margin: float = 0.05
     #: After the fit, search each limb on its own (:mod:`ambicap.refine.limbs`): a grid of starts for the
-    #: limb, the best few refined over the limb's angles alone, kept when clearly cheaper. Oracle MPJPE,
-    #: six scenes x seeds 0-1 (docs/experiments.md, "A search that resolves the torso and the limbs"):
-    #: 65.5 mm without, 57.4 legs only, 53.2 legs and arms, 47.4 with the torso stage as well. Searched
-    #: on every frame the refinement takes about 3x as long (+14 ms a frame, bench_tracker 24 -> 16 fps),
-    #: so by default only what needs it is searched (``search_trigger``).
+    #: limb, the best few refined over the limb's angles alone, kept when clearly cheaper. Searched on
+    #: every frame it triples the refinement's time, so only what needs it is searched (``search_trigger``;
+    #: docs/decisions/refinement.md, "A search that resolves the torso and the limbs").
     limb_search: bool = True
     #: Limbs searched: any of "legs", "arms".
     limb_parts: tuple = ("legs", "arms")
@@ -130,26 +128,22 @@ class RefineConfig:
     #: Before the limbs, try the torso pitched about the head (:func:`ambicap.refine.limbs.torso_search`).
     #: On with ``limb_search`` (same measurements).
     torso_search: bool = True
-    #: The searches (torso, limbs) on every n-th call only (1: every frame; 2 saved a quarter of the
-    #: refinement's time for 47.4 -> 49.7 mm on the same 12 runs).
+    #: The searches (torso, limbs) on every n-th call only (1: every frame; ``search_trigger`` is the
+    #: cheaper way, docs/decisions/refinement.md).
     search_every: int = 1
     #: The leg grid of the limb search: (hip abductions, hip flexions, knees) in rad; None: ``LEG_GRID``.
     leg_grid: tuple | None = None
     #: The torso stage's pitches (rad) about the fit's, each start also with its feet planted at the
     #: support (:func:`ambicap.refine.limbs.torso_starts`); to +1.2 so that one search reaches a body bent
-    #: to the floor from an upright fit ((-0.4, 0.4, 0.8) before; docs/experiments.md, "Deep bends and squats").
+    #: to the floor from an upright fit (docs/decisions/learned-keypoints.md, "Deep bends and squats").
     torso_pitches: tuple = (-0.8, -0.4, 0.4, 0.8, 1.2)
     #: Search only what needs it (0: every limb and the torso on every searched call). With a trigger
     #: ``t`` > 0, a limb is searched when its own share of the cost (:func:`ambicap.refine.limbs.limb_costs`)
     #: exceeds ``t`` times its median over the last ``search_history`` searched calls, on its turn
     #: (every ``limb_every``-th call, the limbs staggered), and on the first call or after the estimate
     #: jumped (a re-initialisation); the torso likewise on the whole cost, every ``torso_every``-th call.
-    #: Both searches with ``t`` = 1.5 (docs/experiments.md, "Searching only what needs it"): oracle MPJPE
-    #: 53.5 mm (12 runs; 65.5 without the searches, 47.4 searching every frame), image cues 165.8 mm
-    #: (175.8 without); at the merged state 53.6 and 146.8 mm against 65.1 and 169.4 without. Cost:
-    #: refinement +3.7-4.6 ms a frame under load, +6 ms on a quiet machine (bench_tracker 17.4 against
-    #: 18-22 fps; every frame: +14). The default, accuracy first; ``ambicap track --no-search`` turns
-    #: both searches off (the real sequence's held-out IoU is about 0.015 higher without them).
+    #: On by default with ``t`` = 1.5, accuracy first; ``ambicap track --no-search`` turns both searches off
+    #: (docs/decisions/refinement.md, "Searching only what needs it", "The searches on by default").
     search_trigger: float = 1.5
     limb_every: int = 16
     torso_every: int = 16
@@ -161,8 +155,8 @@ class RefineConfig:
     #: Weight of the learned 2D keypoints' Cauchy loss (0: left out); ``keypoint_scale`` its scale
     #: (fraction of the person's image size), ``keypoint_swap`` the cost (in loss units) of taking a
     #: camera's detection with left and right exchanged. 5 rather than the likelihood's 1: with 1 the
-    #: silhouettes and the prior held the fit back (synthetic detections, 40 frames: reach 57 -> 27 mm,
-    #: walk 29 -> 23, jumpturn2 41 -> 41; docs/experiments.md).
+    #: silhouettes and the prior held the fit back (docs/decisions/learned-keypoints.md, "Refinement
+    #: keypoint weight").
     keypoint_weight: float = 5.0
     keypoint_scale: float = 0.05
     keypoint_min_confidence: float = 0.3
@@ -524,7 +518,7 @@ class LocalRefiner:
         """``x``, ``x`` with the legs exchanged (the parametrisation is mirror-symmetric), and straight legs.
 
         (Also starting from each leg's hip flexion mirrored or its knee straight was measured worse:
-        see docs/experiments.md.)
+        docs/decisions/refinement.md, "Local refinement".)
         """
         assert self._legs is not None
         left, right = self._legs
