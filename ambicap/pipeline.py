@@ -52,7 +52,7 @@ frames it used and their spread, and ``floor_estimate_m``: the height of the
 silhouettes' lowest points (:meth:`SizeEstimator.floor_estimate`), with a
 warning when it is far from the calibration's ``Z = 0``. With
 ``posture_frames`` (off by default: it depends on the tracked legs, see
-docs/experiments.md) the sized tracker then runs on the clip's first frames and
+docs/decisions/body-size.md) the sized tracker then runs on the clip's first frames and
 the stature is corrected for the subject's posture
 (:meth:`Pipeline.correct_size_for_posture`).
 """
@@ -497,7 +497,7 @@ class Pipeline:
 #: The model the pipeline tracks with, from a size estimate: ``"motion"``, the top of the subject's head
 #: in motion (:attr:`~ambicap.body.size.SizeEstimate.height_in_motion`, a few cm under the stature), or
 #: ``"stature"`` (:attr:`~ambicap.body.size.SizeEstimate.height`). ``"motion"`` measures better with the
-#: floor term off (docs/experiments.md, "Stature within 3 cm"): the tracked legs are straighter than the
+#: floor term off (docs/decisions/body-size.md, "What the tracker is given"): the tracked legs are straighter than the
 #: subject's, and a full-size model then puts its feet through the floor. ``--height`` is a stature.
 MODEL_HEIGHT = "motion"
 

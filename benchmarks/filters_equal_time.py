@@ -26,7 +26,7 @@ move), ``hyb-table1`` (Table 1 as printed: N(mu, lambda Sigma) redraw, exact
 weights, layer 2 alone), ``apf`` (annealed, 3 layers), ``hyb-global``
 (Table 1's proposal and weights, layers pooled), the paper's future work
 (``hyb-ik``: IK inside layer 2, :mod:`ambicap.filters.layer2`; the
-Gaussian-mixture rows of ``docs/experiments.md`` went with that option), and
+Gaussian-mixture rows of ``docs/decisions/filters.md`` went with that option), and
 the same filters at the budget of the default in likelihood evaluations
 (``*-800``). ``--refine on,off`` runs
 each row with and without the local refinement.

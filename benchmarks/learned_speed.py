@@ -10,7 +10,7 @@ compiles on the first ones) of each stage's milliseconds: the front end's own st
 running after the front end's other stages, since they run in worker threads beside them) and
 the tracker's (``ik_ms`` includes the keypoint triangulation, ``filter_ms``, ``refine_ms``), plus
 the wall time of a frame. Speed comparisons between two versions must interleave their runs on
-one machine (docs/experiments.md).
+one machine (docs/decisions/speed.md).
 """
 
 from __future__ import annotations

@@ -36,7 +36,7 @@ def _rig(n=3, **kw):
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
     out = tmp_path_factory.mktemp("board_session")
-    # Seed 2: over seeds 1-3 the worst camera centre is 1.35, 0.6 and 0.6 cm off (docs/experiments.md); in the
+    # Seed 2: over seeds 1-3 the worst camera centre is 1.35, 0.6 and 0.6 cm off (docs/decisions/calibration.md); in the
     # session examined, most of it was the world frame's tilt from one view of the floor board.
     truth = render_session(out, _rig(), BOARD, intrinsic_views=10, per_pair=4, seed=2)
     return out, truth

@@ -144,7 +144,7 @@ def test_apex_is_not_a_raised_forearm():
             cv2.rectangle(m, uv((0, 0.25, 2.1)), uv((0, 0.31, 1.4)), 255, -1)
         return m
 
-    p = ApexParams(min_width_m=0.07)  # an option, off by default (docs/experiments.md)
+    p = ApexParams(min_width_m=0.07)  # an option, off by default (docs/decisions/cues.md)
     head = silhouette_apex(person(False), cam, 3.0, params=p)
     assert head is not None and abs(head.point[0] - cam.project(np.array([[0, 0, 1.72]]))[0, 0]) < 4
     assert silhouette_apex(person(True), cam, 3.0, params=p) is None

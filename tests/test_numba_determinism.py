@@ -8,7 +8,7 @@ Under ``fastmath`` (reassociation allowed) the two copies round differently: the
 refinement's capsule distances (``ambicap.refine._kernels._capsule_min``, then
 fastmath, called from ``residuals_kernel``) differed by 1e-15 on the first frame, and
 the chaotic tracker turned that into jumpturn2 oracle MPJPE 66.9 mm on a fresh compile
-against 59.1 mm with a warm cache (docs/experiments.md, "numba cache"). Without
+against 59.1 mm with a warm cache (docs/decisions/speed.md, "numba cache"). Without
 ``fastmath`` a re-optimisation keeps IEEE results, so fresh and cached runs are
 bit-identical; top-level fastmath kernels called from Python have a single copy.
 

@@ -39,7 +39,7 @@ def scene(tmp_path_factory):
 def run_track(scene, out, seed: int = 0, **options):
     inp = open_inputs(scene=scene)
     # The subject's height is given: this compares the cues, not the size estimate (our renderer's domed
-    # head makes a standing subject measure ~8 cm taller than its nominal height, docs/experiments.md).
+    # head makes a standing subject measure ~8 cm taller than its nominal height, docs/decisions/body-size.md).
     config = TrackerConfig(particles=200, subject_height=MODEL.dimensions.height, seed=seed)
     try:
         return track(inp, out, config, no_video=True, progress=False, **options)
@@ -49,7 +49,7 @@ def run_track(scene, out, seed: int = 0, **options):
 
 def test_oracle_track_is_more_accurate_than_the_image_cues(scene, tmp_path):
     # Over three seeds: on 10 frames a single seed's start decides too much (seed 0 alone gave the
-    # oracle 64-80 mm against the cues' 54, seeds 1-2 the other way round; docs/experiments.md).
+    # oracle 64-80 mm against the cues' 54, seeds 1-2 the other way; docs/decisions/cues.md).
     cues, oracle = [], []
     for seed in (0, 1, 2):
         run_track(scene, tmp_path / f"cues{seed}", seed=seed)

@@ -65,7 +65,7 @@ That is :attr:`SizeEstimate.height`. The pipeline *tracks* by default with
 of all the tops, 2-7 cm under the stature: the tracker, whose legs stay
 straighter than the subject's, fits the poses better with it (MPJPE over six
 scenes and two seeds, image cues: 164 mm against 189 with the stature;
-:data:`ambicap.pipeline.MODEL_HEIGHT`, docs/experiments.md).
+:data:`ambicap.pipeline.MODEL_HEIGHT`, docs/decisions/body-size.md).
 
 *Without a silhouette top* (every view rejected) a frame still gives the
 head centre's height ``H_z``; the same three steps then run on ``H_z / r_h`` with ``r_h``

@@ -165,11 +165,10 @@ class _Detector:
     def _checkerboard(self, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The sector-based detector first; the classic one (on a reduced copy, refined at full size) where it fails.
 
-        On real phone views of a small board (Pose2Sim's 4x7-corner board in 1088x1920 frames) the sector-based
-        detector alone finds the board in 11 of 28 views, the classic one in 23 (those 11 among them); where both
-        find it, their corners are 0.16 px apart (median over the views of the mean distance), about the RMS of
-        the calibrations (docs/experiments.md, "Calibration from real board images"). The sector-based one stays
-        first: it is the more accurate on sharp images (Duda & Frese) and keeps the rendered sessions' results.
+        On real phone views of a small board the sector-based detector alone misses most views; the classic one
+        finds them, and where both find the board their corners agree to about the calibrations' RMS
+        (docs/decisions/calibration.md, "Calibration from real board images"). The sector-based one stays first:
+        it is the more accurate on sharp images (Duda & Frese) and keeps the rendered boards' results.
         """
         inner = self.board.inner
         found, corners = cv2.findChessboardCornersSB(gray, inner, flags=cv2.CALIB_CB_ACCURACY)

@@ -109,7 +109,7 @@ class ApexParams:
     piece_frac: float = 0.05
     side_m: float = 0.5
     above_m: float = 0.1
-    min_width_m: float = 0.0  # off: see docs/experiments.md ("apex width")
+    min_width_m: float = 0.0  # off: docs/decisions/cues.md ("Apex width")
 
 
 @dataclass

@@ -95,9 +95,8 @@ class BackgroundParams:
     shadow_texture : a shadow candidate where the background's texture is lost is foreground
         (:func:`shadow_texture_check`); ``texture_noise`` (in ``sigma_min``) is the noise level
         it assumes, ``ncc_min`` the correlation below which the texture counts as lost. Off by
-        default: it raised the IoU of the dark-trousered scene 0.58 -> 0.64 but cost MPJPE on
-        the dance scene over three seeds and the real sequence's held-out IoU (0.348 against
-        0.373), ``docs/experiments.md``.
+        default: it raised the IoU of the dark-trousered scene but cost MPJPE on the dance scene
+        over three seeds and the real sequence's held-out IoU (``docs/decisions/cues.md``).
     """
 
     def __init__(

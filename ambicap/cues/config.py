@@ -70,7 +70,7 @@ class CueConfig:
     person_colour_ratio : in that repair, background colours this many times likelier on the
         person (the first model's foreground) than in the room count as the person as skin does;
         None (default): skin only (4 took in the second person of the real sequence and lowered
-        its held-out IoU: 0.327 against 0.348, seeds 0-2, ``docs/experiments.md``).
+        its held-out IoU, ``docs/decisions/cues.md``).
     burn_close_m, burn_dark : that repair's closing of the skin parts (m at the subject distance) and the
         brightness |E| / sqrt(3) below which what the closing encloses is the person too (clothes, hair):
         0.5 m and 100 DN take in the black shorts and the cap of the real sequence (0.2 m and 60 DN left
@@ -80,9 +80,8 @@ class CueConfig:
         frames in which the person left a pixel are its samples now; None: no second pass.
     relearn_other : in that pass, samples of a repaired pixel that are neither skin, dark nor the
         burned-in colour count as background too (what was behind the person). Off by default: it
-        raised the real sequence's IoU against the MediaPipe mask (0.645 -> 0.680, all four cameras)
-        but the tracking got worse with cam03 + cam04 (model against cam_01's mask 0.531 -> 0.439
-        over three seeds, ``docs/experiments.md``); not understood.
+        raised the real sequence's IoU against the MediaPipe mask but the tracking got worse with
+        cam03 + cam04 (``docs/decisions/cues.md``, "Tried last, left off"); not understood.
     fill_holes_m2 : holes enclosed by the silhouette smaller than this area (m^2 at the subject
         distance) are filled; 0: none.
     shadow_top : shadow-like pixels in this top fraction of the silhouette's bounding box are

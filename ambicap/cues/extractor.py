@@ -352,7 +352,7 @@ class CueExtractor:
         Overwriting live tracks ("all", the earlier behaviour) locks a wrong left/right choice
         of the filter into the labeller: the track of "left" sits on the right hand's blob, the
         continuity term then labels that blob "left" in the next frame, and the parts term
-        keeps the filter there (end-to-end figures of the three modes in ``docs/experiments.md``).
+        keeps the filter there (end-to-end figures of the three modes in ``docs/decisions/cues.md``).
         """
         mode = self.config.feedback
         if mode == "none":

@@ -81,7 +81,7 @@ class ExtremityParams:
     skin_m : a candidate within this distance of a skin blob's centre is that blob's hand, m.
     """
 
-    enabled: bool = False  # off: see docs/experiments.md ("Hands from the silhouette's extremities")
+    enabled: bool = False  # off: docs/decisions/cues.md ("Hands from the silhouette's extremities")
     step: int = 3
     min_geo_m: float = 0.35
     nms_m: float = 0.2

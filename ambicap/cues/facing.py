@@ -22,7 +22,7 @@ third of the head disc, hair from every side but the forehead from the
 front), no camera has a score. The independent renderer's pointing subject
 has hair of the skin's colour: its crown scores 0.5-0.9 from every camera,
 and its face cue (the face's eyes and shading score lower than the hair)
-pointed backwards in every frame it was given (``docs/experiments.md``,
+pointed backwards in every frame it was given (``docs/decisions/cues.md``,
 "Front and back"); on our walk and drink subjects the back camera's crown
 scores 0.01-0.18. Then, unless some camera's score is below
 ``hair_max`` (it sees mostly no skin in the head) and another's above
@@ -53,7 +53,7 @@ only while it has no other facing in the first frames of a track
 (:class:`ambicap.tracker.TrackerConfig` ``facing_prior_frames``): silhouettes
 alone cannot tell front from back, and a track started backwards stays so.
 On the six scenes of ``benchmarks/eval_accuracy.py`` a camera sees the subject
-within 4-42 degrees of its front at the first frame (``docs/experiments.md``).
+within 4-42 degrees of its front at the first frame (``docs/decisions/cues.md``).
 
 *Left and right.* Facing ``f`` and world up ``z`` give the subject's left,
 ``lat = z x f / |f|`` (facing +x with Z up, the left is +y). The left hand is on

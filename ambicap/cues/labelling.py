@@ -27,9 +27,8 @@ evaluated for all ``(N + 1)^3`` assignments at once with numpy:
   ``w_apex_hand`` (the apex may be that raised hand);
 * a hypothesis without a head pays ``w_no_head`` (the head is the part most
   often seen: with one compact blob and no silhouette apex, the blob is the
-  head rather than a lone hand; on the independent renderer's pointing scene
-  the head was found in 0 % of frames without this term, 90 % with it,
-  ``docs/experiments.md``);
+  head rather than a lone hand; ``docs/decisions/cues.md``, "Cues that hold
+  up");
 * sharing: two parts assigned to 3D blobs that share a 2D blob in some view
   (possible when a hand occludes the face) pay ``w_share``;
 * continuity (Bar-Shalom & Fortmann, *Tracking and Data Association*, 1988,

@@ -42,8 +42,8 @@ fits on each renderer alone differ by the ranges noted at :data:`OFFSETS`.
 
 Residual differences (median 3D error per keypoint after DLT triangulation
 of the mapped keypoints across each scene's cameras, 60 frames; full table in
-docs/experiments.md, "Learned 2D keypoints: the MediaPipe detector, its
-mapping and the triangulation baseline"):
+docs/decisions/learned-keypoints.md, "The MediaPipe detector and its
+mapping"):
 
 * hips and pelvis: 20-37 mm on the independent renderer with the offsets
   (44-73 mm with MediaPipe's hip landmarks as they are), 23-91 mm on ours;
@@ -125,7 +125,7 @@ FOOT_LANDMARKS = np.array([_L[n] for n in ("left_heel", "left_foot_index", "righ
 #: The fitted coefficients of the module docstring (dimensionless), see :func:`fit_offsets`.
 OFFSETS: dict[str, float] = {
     # Pooled fit over both renderers (benchmarks.fit_landmarks, 60 frames of 6 scenes), rounded;
-    # the fits on each renderer alone are in docs/experiments.md (their spread is the uncertainty).
+    # the fits on each renderer alone are in docs/decisions/learned-keypoints.md (their spread is the uncertainty).
     "hip_in": 0.045,  # alpha: hip joint centre inwards from the landmark, in hip-landmark widths (0.03-0.055)
     "hip_up": 0.09,  # beta: upwards along the torso axis, in torso lengths (shoulders - hips) (0.08-0.11)
     "neck_up": 0.0,  # nu (fits -0.003 to +0.02: the shoulder midpoint is the neck's height)

@@ -25,7 +25,7 @@ costs on ``dance`` (MPJPE 180-223 mm against 134-163 mm without, seeds 0-2):
 it changes which blobs start the hand tracks and so their left/right labels,
 a coin toss until a facing cue decides (:mod:`ambicap.cues.facing`). It is
 kept on: with the four cameras of the real sequence it is what keeps the head
-on the person (``tests/test_cues.py``, real frames); see ``docs/experiments.md``.
+on the person (``tests/test_cues.py``, real frames); see ``docs/decisions/cues.md``.
 
 Only the compact candidates (``kind`` "blob", "part" or "shape") are checked; torso
 blobs and the silhouette apex (checked by

@@ -38,7 +38,7 @@ the burned-in colour are valid as well (the guess may differ from a textured
 wall behind); a pixel with fewer than two valid samples keeps the inpainted guess.
 Over-including in ``B`` is therefore cheap wherever the true background shows
 in two learning frames and is close to the guess (``CueConfig.burn_close_m``
-0.5 m takes in black shorts and a cap, ``docs/experiments.md``).
+0.5 m takes in black shorts and a cap, ``docs/decisions/cues.md``).
 
 Background update
 -----------------

@@ -62,8 +62,8 @@ the hybrid filter, the hybrid's layer-2 predictive mixture
 :math:`\sum_j W_j \mathcal N(x; x_{k-1}^{(j)} + v, \Delta)`) is the
 density the particles were drawn from. The annealed filter's diffusion
 between layers is no motion and takes no drift (``drift=False``).
-Measured on six scenes (``docs/experiments.md``, "Smoothing and
-dynamics"): no gain beyond the seed-to-seed spread except on the fastest
+Measured on six scenes (``docs/decisions/filters.md``,
+"Dynamics"): no gain beyond the seed-to-seed spread except on the fastest
 clip, more jitter with the image cues; the trackers' default stays the
 random walk.
 """

@@ -55,15 +55,15 @@ the predictive against a broad Gaussian, so the weights stay ruled by the
 likelihood. It is the best layer 2 found with
 ``benchmarks/compare_filters.py``, but it does not beat the importance
 layer alone at equal budget, nor at equal time
-(``benchmarks/filters_equal_time.py``; figures in ``docs/experiments.md``).
+(``benchmarks/filters_equal_time.py``; figures in ``docs/decisions/filters.md``).
 The local proposal with ``layer2_weights="exact"`` (the matching mixture
 density, :math:`\pi(x) / \sum_j \tilde W_j \mathcal N(x; x_1^{(j)}, \lambda\Sigma)`)
 remains available; the likelihood-only and tempered-ratio weightings were
-measured worse at equal budget and removed (``docs/experiments.md``). The
+measured worse at equal budget and removed (``docs/decisions/filters.md``). The
 paper's future work, IK inside layer 2 (``layer2_ik``), is in :mod:`.layer2`;
 its other one, a Gaussian mixture instead of one Gaussian, was measured no
 better at equal time and removed, as was a partitioned move (each draw
-moving the torso or one limb only), ``docs/experiments.md``.
+moving the torso or one limb only), ``docs/decisions/filters.md``.
 
 Choices where the paper is silent or loose
 ------------------------------------------
@@ -95,7 +95,7 @@ Choices where the paper is silent or loose
   :math:`\hat p(x \mid z_{1:k-1}) = \sum_j W_{k-1}^{(j)} \mathcal N(x; x_{k-1}^{(j)}, \Delta)`,
   evaluated for all N particles in O(N^2 D) by one GEMM
   (:meth:`RandomWalk.logpdf_mixture`, the largest item of the filter's own
-  cost a step; timing in ``docs/experiments.md``).
+  cost a step; timing in ``docs/decisions/filters.md``).
 * **Gaussian fit from a degenerate cloud.** With a sharp likelihood the
   layer-1 ESS is often 1 or 2, and the weighted covariance then describes
   one particle, not the posterior: :math:`\Sigma_k` collapses to the floor
@@ -105,7 +105,7 @@ Choices where the paper is silent or loose
   the largest exponent giving an ESS of at least ``fit_min_ess = 10``
   (bisection, as the annealed filter's survival rule); it lowered the
   error on the stand-in keypoint likelihood and removed most spikes
-  (``docs/experiments.md``); ``fit_min_ess = 0`` restores Table 1 exactly.
+  (``docs/decisions/filters.md``); ``fit_min_ess = 0`` restores Table 1 exactly.
 * **Floor.** :math:`\Sigma_k` gets the per-DOF floor of
   :mod:`ambicap.filters.qmc` (2 mm, 0.005 rad) before scaling by
   :math:`\lambda`; ``lam = 3`` (the paper gives 2 to 5). Layer-2 draws are
@@ -148,7 +148,7 @@ Choices where the paper is silent or loose
   best of N draws from :math:`\mathcal N(\mu, \lambda\Sigma)` is often
   worse than the best layer-1 particle it was centred on; keeping both never
   loses what layer 1 found, for no extra likelihood evaluation (measured
-  in ``docs/experiments.md``).
+  in ``docs/decisions/filters.md``).
 * The prior mean :math:`x_0` is ``model.default_state()`` unless given, its
   covariance the dynamics' :math:`\Delta` (section 3.1); the IK components
   use :math:`\Delta` too, optionally overridden by ``ik_var``.

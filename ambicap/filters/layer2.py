@@ -4,7 +4,7 @@ Fontmarty et al. (ICIP 2008, section 5) plan "to incorporate the use of the
 IK in the 2nd step of the filter to sharpen, once again, the state space
 exploration" (and a Gaussian mixture instead of one Gaussian; that one was
 measured no better than one Gaussian with IK at equal time and removed,
-``docs/experiments.md``). With ``layer2_ik`` (:mod:`.hybrid`, Table 1's
+``docs/decisions/filters.md``). With ``layer2_ik`` (:mod:`.hybrid`, Table 1's
 proposal :math:`\mathcal N(\mu_k, \lambda\Sigma_k)`), each layer-2 draw keeps
 its torso and legs (the "rest" :math:`x_r`) and gets arms that put its hands
 on the detected ones, from its own shoulders

@@ -23,7 +23,7 @@ Choices
   digital shift drawn from the caller's generator for every call, so a seed
   fixes every draw and successive frames get independent randomisations.
   (Re-scrambling with scipy on every call gave the same moments at a much
-  higher cost, see ``docs/experiments.md``.)
+  higher cost, see ``docs/decisions/filters.md``.)
   Sobol balance holds for powers of two; for other M we draw the next
   power of two, ``2^m >= M``, and keep the first M points (a prefix of a
   scrambled (t, s)-sequence is still low-discrepancy, only not perfectly

@@ -39,7 +39,7 @@ What is smoothed
   the right one. Not every re-initialisation: the tracker re-initialises
   in 20 to 75 % of the frames (the cues outbid the track by a nat, mostly
   within 0.2 m of the frame before), and splitting at each left most frames
-  raw (figures in ``docs/experiments.md``, "Smoothing and dynamics").
+  raw (figures in ``docs/decisions/refinement.md``, "Smoothing").
   A frame where an angle jumps by more than :data:`ANGLE_JUMP_RAD` starts a
   run too (:func:`angle_breaks`: the estimate changed between two Euler
   triples of one rotation).
@@ -116,8 +116,7 @@ def angle_breaks(
     ``(D,)`` bool, those compared modulo 2 pi. A ball joint's rotation has two Euler triples (about pi apart
     in each angle) that give the same joints; an estimate that takes them in turn is right frame by frame,
     but a low-pass across the change would pass through rotations that neither frame had. So the run is
-    split there (on the independent renderer's pointing3, ``--cues both``: smoothed 48 -> 42 mm, the raw
-    estimate 42; ``docs/experiments.md``, "Smoothing across two Euler branches").
+    split there (``docs/decisions/refinement.md``, "Smoothing across two Euler branches").
     """
     out = np.zeros(len(states), bool)
     angles = np.asarray(angles, bool)

@@ -16,7 +16,7 @@ per-frame data from ``Observation.cues[name]`` and joins with
 ``Likelihood(model, [..., term])``; see :mod:`.base`.
 
 Cost and accuracy of the terms (``benchmarks/bench_likelihood.py``) are in
-``docs/experiments.md``.
+``docs/decisions/speed.md``.
 """
 
 from .base import Cloud, Likelihood, LikelihoodTerm, Observation, as_cloud, sample_foreground

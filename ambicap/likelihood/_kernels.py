@@ -11,7 +11,7 @@ so that the kernels need no Python objects:
 ``R (9, row-major), t (3), fx, s, cx, fy, cy, k1, k2, p1, p2, k3``.
 
 The kernels are serial: on the 2-core target machine numba's OpenMP pool made
-the silhouette kernel slower than one thread (``docs/experiments.md``), and
+the silhouette kernel slower than one thread (``docs/decisions/speed.md``), and
 a tracker can parallelise at a coarser grain (cameras, clouds) if it wants.
 """
 

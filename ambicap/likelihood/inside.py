@@ -44,7 +44,7 @@ Choice
 capsule about 0.92) and, with its tighter bounding boxes, also the fastest;
 a per-particle low-resolution rasterisation was both two orders of
 magnitude slower and less accurate. ``benchmarks/bench_likelihood.py``
-measures both; the table is in ``docs/experiments.md``.
+measures both; the table is in ``docs/decisions/speed.md``.
 """
 
 from __future__ import annotations

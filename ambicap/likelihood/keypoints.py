@@ -55,8 +55,8 @@ below (the end centres of the model's foot segment, :mod:`ambicap.body.model`,
 when the shin is vertical; the drawn foot is rigid on the shin). They enter
 the same sum with their weight times ``feet_weight``. They say
 which way the foot points, i.e. the twist of the leg, which the knee and the
-ankle alone leave free (docs/experiments.md, "Feet and hips from the learned
-keypoints": the ankles 3-6 mm closer on the independent renderer's scenes).
+ankle alone leave free (docs/decisions/learned-keypoints.md, "Feet and hips
+from the learned keypoints").
 
 Per-frame data: ``observation.cues["keypoints2d"]``, per camera (rig order) a
 :class:`~ambicap.cues.keypoints2d.Keypoints2D` in the observation's pixels, or

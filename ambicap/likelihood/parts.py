@@ -36,7 +36,7 @@ outlier. Scoring it 0 instead (the earlier rule) made the maximum favour the
 hypotheses that explain the least: the labeller emits "head + right hand",
 "right hand only", "head only" ... side by side, and a particle with its head
 or a hand anywhere then scored as well as one that matched every blob.
-Measured with ``benchmarks/eval_tracking.py``: see ``docs/experiments.md``. A part that no
+Measured with ``benchmarks/eval_tracking.py``: see ``docs/decisions/cues.md``. A part that no
 hypothesis observes adds the same constant to every particle (no information).
 
 Hands of unknown label. The labels of a hypothesis's hands come from the
@@ -44,7 +44,7 @@ labeller's coin toss and its tracks, which lock a wrong first toss in: on
 the independent renderer's pointing scene, with the silhouette-extremity
 hands on, every two-hand hypothesis of a frame carries the same exchanged
 labels, and the term then pays the particles for turning the body round
-(backwards in 92-100 % of the frames, ``docs/experiments.md`` "A lone hand
+(``docs/decisions/cues.md``, "A lone hand
 must not turn the body round"). With ``either_label`` (off by default:
 it costs where the labels are right, see below) the hands are scored
 without their labels: a lone hand against the nearer model hand, a pair by
@@ -61,9 +61,8 @@ body faces them; front and back are left to the silhouettes and the facing
 terms. The labeller's labels stay in use where they are needed
 (continuity of its blob tracks, the refinement's targets, which already try
 both orders). Measured end to end with IK candidates on both labellings too
-(``docs/experiments.md``): pointing3 with the extremity hands 420 -> 170 mm on
-one seed and still backwards on the other, and worse where the cue's labels
-are right (dance 74 -> 108 mm, drink 58 -> 74 mm, seed 0): off by default.
+(``docs/decisions/cues.md``): it helped one seed of the pointing scene and
+cost where the cue's labels are right: off by default.
 
 Per-frame data: ``observation.cues["parts"]``, a sequence of objects with
 ``head``, ``l_hand``, ``r_hand`` attributes ((3,) or None); without it the

@@ -42,7 +42,7 @@ Choices the paper leaves open
 Both terms run in compiled kernels (:mod:`._kernels`), the silhouette term
 grouped by bone frame (one composed bone-to-camera map per group) and the
 dual term with a branch-free hull test; their cost per cloud
-(``benchmarks/bench_likelihood.py``) is in ``docs/experiments.md``.
+(``benchmarks/bench_likelihood.py``) is in ``docs/decisions/speed.md``.
 """
 
 from __future__ import annotations
@@ -139,7 +139,7 @@ class DualSilhouetteTerm(LikelihoodTerm):
     cell : size (pixels) of the grid cells the foreground samples are binned in;
         each segment then visits only the samples under its bounding box
         (8 px measured fastest, identical values to the plain loop over
-        points x segments; ``docs/experiments.md``).
+        points x segments; ``docs/decisions/speed.md``).
     """
 
     name = "dual"

@@ -18,7 +18,7 @@ Each skeleton family names the joints that give our keypoints directly
   site, so the head joint is moved 8.76 cm (the eye-based value of the DAZ
   figure, scaled by upper-arm length) along that axis. TUM's ``head`` point
   is not an anatomical joint (it lies far above and behind the neck; see
-  ``docs/experiments.md``), so the TUM head keypoint is NaN.
+  ``docs/decisions/accuracy.md``, "Mocap keypoints"), so the TUM head keypoint is NaN.
 * ``hand``: the body model puts the hand keypoint on the forearm axis at
   ``wrist + hand_center * hand`` (no wrist joint), so the mocap hand keypoint
   is built the same way, ``wrist + hand_center * hand * unit(wrist - elbow)``,

@@ -28,7 +28,7 @@ distances are those of the whole image (to float rounding, 1e-5 px measured);
 a read whose 2x2 footprint leaves the window makes :func:`camera_residuals`
 compute the whole image's transform and start again, so the residuals never
 depend on the window. (A window with an approximation beyond it instead
-changed single-seed tracks by up to 20 mm, ``docs/experiments.md``.)
+changed single-seed tracks, ``docs/decisions/refinement.md``, "Distance transform window".)
 """
 
 from __future__ import annotations
@@ -265,7 +265,7 @@ def residuals_kernel(
 
 
 # No ``fastmath`` on these two: they are called from other kernels, and a fastmath callee made the
-# results depend on numba's cache (tests/test_numba_determinism.py, docs/experiments.md "numba cache").
+# results depend on numba's cache (tests/test_numba_determinism.py, docs/decisions/speed.md "numba cache").
 @nb.njit(cache=True)
 def _nearest_capsule(su, sv, au, av, bu, bv, ra, rb, best):  # pragma: no cover - compiled
     """Distance (px, negative inside) from each sample (su, sv) to the nearest capsule a -> b, into ``best``.

@@ -16,7 +16,7 @@ The tracker knows, at run time, several things that go wrong together with the p
 
 :func:`confidence_score` combines them into one number in [0, 1]. Each cue gives the log-odds that
 the frame's MPJPE is at most 100 mm, a logistic function fitted on our own renderer's scenes
-(``docs/experiments.md``, "Tracking confidence", where it is checked on the independent renderer's).
+(``docs/decisions/outputs.md``, "Tracking confidence", where it is checked on the independent renderer's).
 Without learned keypoints (:data:`PAPER_LOGIT`)
 
 .. math:: z = -7.5 + 14.1\,\mathrm{silhouette} - 12.9\,\mathrm{parts\_m};

@@ -45,7 +45,7 @@ later flip). The estimate is replaced by its (refined) twin when
 for: the threshold is several frames of consistent evidence, which a real
 half turn (followed continuously by the dynamics) never needs.
 
-Measured (``docs/experiments.md``, "Front and back"): on our scenes the
+Measured (``docs/decisions/cues.md``, "Front and back"): on our scenes the
 silhouettes hardly ever prefer the twin, so the test flips on the facing cue
 alone, and where that cue is wrong (the independent renderer's pointing
 subject, whose hair the skin model takes for skin) it turned a right body

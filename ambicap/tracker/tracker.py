@@ -48,7 +48,7 @@ Choices the paper leaves open
 Defaults of the cue-related settings (``parts``, ``headless_from_previous``
 on, ``mirror`` off, ``unreliable_below = 0.5``) and of
 ``CueConfig.feedback`` were chosen from end-to-end runs; the figures, with
-their commands, are in ``docs/experiments.md``.
+their commands, are in ``docs/decisions/cues.md`` and ``docs/decisions/outputs.md``.
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ from .flip import FlipTest, swap_hand_labels, swapped_observation, turned_twin
 
 #: Estimates over which the track's support (its lower foot's height) is the median, and how far (m) the
 #: IK's feet must be off it for the support candidates: more than a walk's head rises and falls in a
-#: stride (4-5 cm; at 5 cm the walk's oracle MPJPE rose from 33 to 44 mm, docs/experiments.md).
+#: stride (4-5 cm; docs/decisions/learned-keypoints.md, "Deep bends and squats").
 SUPPORT_FRAMES = 60
 SUPPORT_TOLERANCE = 0.10
 _ANKLES = [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]]
