@@ -537,7 +537,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="render a synthetic two-camera scene from the shipped clip and a contact sheet")
     p.add_argument("--out", default="ambicap-demo", help="output folder (default ./ambicap-demo)")
     # 30 fps: the benchmarks' rate, and the shipped walk (3.4 s) then covers the 100 frames without
-    # being played back and forth (at 25 fps it gives 86 and the last 14 frames walk backwards).
+    # being played back and forth (docs/decisions/cues.md, the demo scene).
     _add_scene_options(p, frames=100, fps=30.0)
     p.add_argument(
         "--real-frames", type=_count(1), default=100, metavar="N", help="frames of the real sequence (default 100)"

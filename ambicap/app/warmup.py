@@ -2,8 +2,8 @@
 
 numba compiles a kernel at its first call and caches the machine code beside its source
 (``cache=True``); a first run on a fresh install otherwise compiles inside its first tracked
-frames, so its frame rate is the compiler's (0.3 frames/s on 20 frames of a 2-core machine, 9
-once cached). :func:`ensure_compiled` tracks a few frames of a tiny rendered scene with every
+frames, so its frame rate is the compiler's (docs/decisions/speed.md, "Kernels compiled before
+the first frame"). :func:`ensure_compiled` tracks a few frames of a tiny rendered scene with every
 default stage (the paper's cues, and a keypoint detector that gives the projected truth, so the
 learned cue's kernels compile too) when the kernels' sources have changed since it last did, and
 then leaves a marker in ambicap's cache folder (:func:`ambicap._sobol.cache_dir`). The marker's

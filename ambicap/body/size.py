@@ -63,9 +63,8 @@ Three steps make the stature of the per-frame tops ``z_t``:
 That is :attr:`SizeEstimate.height`. The pipeline *tracks* by default with
 :attr:`SizeEstimate.height_in_motion`, the 0.8 quantile (``motion_quantile``)
 of all the tops, 2-7 cm under the stature: the tracker, whose legs stay
-straighter than the subject's, fits the poses better with it (MPJPE over six
-scenes and two seeds, image cues: 164 mm against 189 with the stature;
-:data:`ambicap.pipeline.MODEL_HEIGHT`, docs/decisions/body-size.md).
+straighter than the subject's, fits the poses better with it
+(:data:`ambicap.pipeline.MODEL_HEIGHT`; docs/decisions/body-size.md, "What the tracker is given").
 
 *Without a silhouette top* (every view rejected) a frame still gives the
 head centre's height ``H_z``; the same three steps then run on ``H_z / r_h`` with ``r_h``

@@ -87,7 +87,7 @@ class BackgroundParams:
     alpha_lo, alpha_hi : brightness ratios accepted as shadow / highlight (0.6, 1.1: indoor
         shadows rarely darken a surface below 0.6 and highlights are rare once the global drift is
         compensated; the wider 0.55/1.35 took dark clothes over a floor of similar hue for shadow,
-        median IoU 0.66 -> 0.70 on a walking scene and 0.909 -> 0.929 on the clean bench scene).
+        docs/decisions/cues.md, "Shadow brightness band").
     e_min : background brightness |E| below which only the difference test is used.
     sigma_min : floor of the noise level, DN.
     rate : running-average rate ``rho`` of the update.

@@ -74,7 +74,7 @@ class CueConfig:
     burn_close_m, burn_dark : that repair's closing of the skin parts (m at the subject distance) and the
         brightness |E| / sqrt(3) below which what the closing encloses is the person too (clothes, hair):
         0.5 m and 100 DN take in the black shorts and the cap of the real sequence (0.2 m and 60 DN left
-        them burned in; IoU against the MediaPipe person mask 0.583 -> 0.645 over its four cameras).
+        them burned in; docs/decisions/cues.md, "Whole silhouettes on the real sequence").
     relearn_px_m : after that repair, the masked median again with the repaired model's foreground
         (dilated by this, m) excluded (:func:`ambicap.cues.segmentation.relearn_after_repair`): the
         frames in which the person left a pixel are its samples now; None: no second pass.

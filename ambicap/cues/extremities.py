@@ -68,8 +68,8 @@ class ExtremityParams:
 
     Attributes
     ----------
-    enabled : compute the cue at all (default off: it finds hands on every scene but moved the
-        independent renderer's ``pointing3`` end to end from 266/255 to 439/401 mm, seeds 0/1).
+    enabled : compute the cue at all (default off: it finds hands on every scene but turned the
+        independent renderer's ``pointing3`` backwards end to end; docs/decisions/cues.md).
     step : pixel stride of the analysis (speed).
     min_geo_m : an extremity lies at least this geodesic distance from the torso centre, m.
     nms_m : arc length and Euclidean radius of the non-maximum suppression, m.

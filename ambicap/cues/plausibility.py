@@ -20,9 +20,8 @@ camera), not a rejection: a camera's silhouette can lose a part of the
 person on hard footage (a head against a door of its colour). On our and the
 independent renderer's scenes the true head and hands were never off our
 silhouettes (60 frames, every camera of ``dance`` and ``pointing3``), so the
-check only removes wrong candidates there; yet end to end (60 frames) it
-costs on ``dance`` (MPJPE 180-223 mm against 134-163 mm without, seeds 0-2):
-it changes which blobs start the hand tracks and so their left/right labels,
+check only removes wrong candidates there; yet end to end it costs on
+``dance``: it changes which blobs start the hand tracks and so their left/right labels,
 a coin toss until a facing cue decides (:mod:`ambicap.cues.facing`). It is
 kept on: with the four cameras of the real sequence it is what keeps the head
 on the person (``tests/test_cues.py``, real frames); see ``docs/decisions/cues.md``.

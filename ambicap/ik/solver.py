@@ -24,11 +24,9 @@ Maths and choices
 * Mirror (``mirror=True``, off by default). The depth-mirrored explanation
   of the same head and hands: labels swapped, body turned by pi (the
   hand-hand line's other normal), the previous estimate turned by pi with
-  its roll negated. On ground-truth silhouettes of the walk scene (ICOND
-  N = 800, 2 seeds x 30 frames) it made things worse: with correct labels
-  94 -> 114 mm (the IK share is diluted), and with both labellings given
-  in random order 152 -> 183 mm and 5-8 frames of flipped facing (0
-  without). A labelling front end that emits both assignments (as
+  its roll negated. It made things worse, with correct labels (the IK share
+  is diluted) and with both labellings given (docs/decisions/cues.md,
+  "Labelled hypotheses in the tracker"). A labelling front end that emits both assignments (as
   :mod:`ambicap.cues.labelling` does) already offers both yaws, each with
   its arms assigned consistently.
 * Arms: :func:`~ambicap.ik.arm.two_link_arm` from the shoulder that the torso

@@ -361,10 +361,10 @@ def _raised(refiner, x: np.ndarray, states: np.ndarray, limb: Limb) -> np.ndarra
     """Which of ``states`` (K, D) raise ``limb``'s thigh above ``thigh_rise_max`` and above its elevation at ``x``.
 
     With wrong image cues the rest of the body can be off the subject, and a leg searched on its own
-    then finds its cheapest place on whatever foreground is left: on pointing3 (image cues, seed 0) the
-    left leg folded up onto the arms' silhouette, knee 30 cm above the hip, ankle at 1.4 m. No
-    ground truth of the six scenes raises a thigh above 7 deg (dance); the search may not go there,
-    a descent still may (the guard refuses the search's jumps only). Legs only; all False for an arm.
+    then finds its cheapest place on whatever foreground is left, folded up onto the arms' silhouette
+    (docs/decisions/refinement.md, "Searching only what needs it"). A thigh above the horizontal is rare
+    in the benchmark motions; the search may not go there, a descent still may (the guard refuses the
+    search's jumps only). Legs only; all False for an arm.
     """
     limit = refiner.config.thigh_rise_max
     if limb.kind != "legs" or limit is None:
