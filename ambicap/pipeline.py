@@ -456,7 +456,7 @@ class Pipeline:
         step.cues = cues
         step.timings = {**timer.ms, **step.timings}
         if step.flipped and self._source is None:  # the body turned round: its hands' tracks go with it
-            self._extractor.tracker.swap_hands()
+            self._extractor.blob_tracks.swap_hands()
             self._extractor.side_vote.reset()
         if step.joints is not None:
             self.feedback(step.joints)

@@ -107,6 +107,8 @@ class CueExtractor:
     Attributes
     ----------
     rig : the working-size rig: its cameras match the silhouette images.
+    blob_tracks : the head and hand tracks of the labelling (:class:`~ambicap.cues.labelling.BlobTracker`;
+        not the body tracker, :class:`ambicap.tracker.Tracker`).
     """
 
     def __init__(
@@ -134,7 +136,7 @@ class CueExtractor:
         self.calib_rig = rig
         sm = cfg.skin_model
         self.skin_model = sm.copy() if isinstance(sm, SkinModel) else SkinModel.load(sm)
-        self.tracker = BlobTracker(cfg.label.max_misses)
+        self.blob_tracks = BlobTracker(cfg.label.max_misses)
         self.side_vote = SideVote(cfg.facing)
         self.motion_facing = MotionFacing(cfg.facing)
         self._facing: np.ndarray | None = None
@@ -339,7 +341,7 @@ class CueExtractor:
 
     def reset_tracking(self) -> None:
         """Forget the head/hand tracks (e.g. after a cut)."""
-        self.tracker.reset()
+        self.blob_tracks.reset()
         self.side_vote.reset()
         self.motion_facing.reset()
         self._last_t = None
@@ -359,10 +361,10 @@ class CueExtractor:
             return
         if mode == "lost":
             head, l_hand, r_hand = (
-                x if self.tracker.pos[p] is None else None
+                x if self.blob_tracks.pos[p] is None else None
                 for p, x in zip(("head", "l_hand", "r_hand"), (head, l_hand, r_hand))
             )
-        self.tracker.feedback(head, l_hand, r_hand)
+        self.blob_tracks.feedback(head, l_hand, r_hand)
 
     # ---------------------------------------------------------------- per frame
     def process(self, frames, t: float | None = None) -> FrameCues:
@@ -575,7 +577,7 @@ class CueExtractor:
         self._frame_index += 1
         hyps = self._label_skin_then_shape(b3, dt)
         self._facing, self._facing_conf = None, 0.0
-        if self.tracker.pos["l_hand"] is None and self.tracker.pos["r_hand"] is None:
+        if self.blob_tracks.pos["l_hand"] is None and self.blob_tracks.pos["r_hand"] is None:
             self.side_vote.reset()
         if cfg.facing is not None:
             head = hyps[0].head if hyps else None
@@ -588,10 +590,10 @@ class CueExtractor:
                 face = facing_from_faces(self.rig, head, scores, cfg.facing.hair_max, cfg.facing.face_min)
             self._facing, self._facing_conf = combine_facings(face, motion)
             if hyps and self.side_vote.update(hyps[0], self._facing, self._facing_conf):
-                self.tracker.swap_hands()
+                self.blob_tracks.swap_hands()
                 for h in hyps:
                     h.l_hand, h.r_hand, h.l_blob, h.r_blob = h.r_hand, h.l_hand, h.r_blob, h.l_blob
-        self.tracker.update(hyps[0] if hyps else None, dt)
+        self.blob_tracks.update(hyps[0] if hyps else None, dt)
         return hyps
 
     def _label_skin_then_shape(self, b3: list[Blob3D], dt: float) -> list[Hypothesis]:
@@ -604,10 +606,10 @@ class CueExtractor:
         """
         cfg = self.config
         n = sum(b.kind != "shape" for b in b3)
-        hyps = label_blobs(b3[:n], self.tracker, dt, cfg.label)
+        hyps = label_blobs(b3[:n], self.blob_tracks, dt, cfg.label)
         if n == len(b3) or (hyps and hyps[0].l_hand is not None and hyps[0].r_hand is not None):
             return hyps
-        more = [h for h in label_blobs(b3, self.tracker, dt, cfg.label) if h.head_blob < n]
+        more = [h for h in label_blobs(b3, self.blob_tracks, dt, cfg.label) if h.head_blob < n]
         if more and (not hyps or more[0].n_parts > hyps[0].n_parts):
             return more
         return hyps
