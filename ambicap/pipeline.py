@@ -9,8 +9,10 @@ A :class:`Pipeline` chains the two halves of Fontmarty, Lerasle & Danes
    working size, with cameras scaled to match (its *working rig*);
 2. :class:`~ambicap.tracker.Tracker` on that working rig: IK proposals, the
    silhouette likelihood and the particle filter;
-3. the estimated head and hands fed back to the cue front end's blob tracker
-   (:meth:`~ambicap.cues.CueExtractor.feedback`), named by keypoint.
+3. what the estimate tells the cue front end, as one value
+   (:class:`~ambicap.cues.CueFeedback`, :meth:`~ambicap.cues.CueExtractor.feedback`): its head and
+   hands for the blob tracks, its facing for the left/right vote, its projection for the background
+   update. Data flows one way: no stage writes into another's objects.
 
 A *cue source* can stand in for the image cues: any object with
 ``for_rig(working_rig)`` (bind, returns the source) and ``process(frames, t, index)``
@@ -69,7 +71,7 @@ import numpy as np
 from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, BodyModel
 from ambicap.body.size import SizeEstimator
 from ambicap.cameras import CameraRig
-from ambicap.cues import CueConfig, CueExtractor, FrameCues
+from ambicap.cues import CueConfig, CueExtractor, CueFeedback, FrameCues
 from ambicap.cues.facing import body_front
 from ambicap.cues.keypoints3d import KeypointSize, triangulate_keypoints
 from ambicap.timing import StageTimer
@@ -455,37 +457,47 @@ class Pipeline:
         step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, getattr(cues, "keypoints2d", None))
         step.cues = cues
         step.timings = {**timer.ms, **step.timings}
-        if step.flipped and self._source is None:  # the body turned round: its hands' tracks go with it
-            self._extractor.blob_tracks.swap_hands()
-            self._extractor.side_vote.reset()
-        if step.joints is not None:
-            self.feedback(step.joints)
-        self._body_prior(step.state)
+        self._extractor.feedback(self.cue_feedback(step.joints, step.state, hands_exchanged=step.flipped))
         return step
 
-    def _body_prior(self, state: np.ndarray | None) -> None:
-        """The estimate projected into every camera: the next frame's background update leaves it alone."""
-        ex = self._extractor
-        if not ex.config.body_prior or self._source is not None:
-            return
-        if state is None:
-            ex.set_body_prior(None)
-            return
-        import cv2
+    def cue_feedback(
+        self, joints: np.ndarray | None, state: np.ndarray | None = None, hands_exchanged: bool = False
+    ) -> CueFeedback:
+        """What an estimate tells the cue front end (:class:`~ambicap.cues.CueFeedback`).
 
-        from ambicap.likelihood import projected_mask
-
-        # at half resolution (a quarter of the raster's time): the update dilates it by a margin anyway
-        half = [projected_mask(self._tracker.model, state, cam, scale=2) for cam in ex.rig]
-        ex.set_body_prior([cv2.resize(m, cam.size, interpolation=cv2.INTER_NEAREST) for m, cam in zip(half, ex.rig)])
-
-    def feedback(self, joints: np.ndarray) -> None:
-        """Seed the cue front end's head/hand tracks with an estimate's (17, 3) keypoints (world, m).
-
-        :meth:`step` does it; call it when stepping :attr:`tracker` with cues of your own.
+        ``joints``: the estimate's (17, 3) keypoints (world, m), None without an estimate; ``state``: its
+        (D,) state, whose projection per camera the next background update leaves alone
+        (``CueConfig.body_prior``; None: no projection); ``hands_exchanged``: the body's left and right
+        were exchanged this frame (the image cues' hand tracks go with them; a cue source has none).
         """
-        self._extractor.feedback(*(joints[k] for k in self._feedback_index))
-        self._extractor.side_vote.body_facing = body_front(joints)  # labels consistent with the body's facing
+        ex = self._extractor
+        masks = None
+        if state is not None and ex.config.body_prior and self._source is None:
+            import cv2
+
+            from ambicap.likelihood import projected_mask
+
+            # at half resolution (a quarter of the raster's time): the update dilates it by a margin anyway
+            half = [projected_mask(self._tracker.model, state, cam, scale=2) for cam in ex.rig]
+            masks = [cv2.resize(m, cam.size, interpolation=cv2.INTER_NEAREST) for m, cam in zip(half, ex.rig)]
+        if joints is None:
+            return CueFeedback(body_masks=masks)
+        head, l_hand, r_hand = (joints[k] for k in self._feedback_index)
+        return CueFeedback(
+            head,
+            l_hand,
+            r_hand,
+            body_front(joints),  # labels consistent with the body's facing
+            hands_exchanged=hands_exchanged and self._source is None,
+            body_masks=masks,
+        )
+
+    def feedback(self, joints: np.ndarray, state: np.ndarray | None = None) -> None:
+        """Give the cue front end an estimate: its (17, 3) keypoints (world, m) and, optionally, its state (D,).
+
+        :meth:`step` does it (:meth:`cue_feedback`); call it when stepping :attr:`tracker` with cues of your own.
+        """
+        self._extractor.feedback(self.cue_feedback(joints, state))
 
     def run(self, frames: Iterable[tuple[int, float, Mapping[str, np.ndarray | None]]]) -> Iterator[TrackStep]:
         """:meth:`step` over ``(index, t, images)`` tuples, as a :class:`~ambicap.io.MultiCameraInput` yields them."""

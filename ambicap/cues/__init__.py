@@ -13,7 +13,7 @@ left/right labels of the hand tracks (:mod:`ambicap.cues.facing`). See
 from .apex import Apex2D, ApexParams, silhouette_apex, triangulate_apex
 from .background import BackgroundModel, BackgroundParams, clean_mask, masked_median
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs
-from .config import CueConfig, FrameCues
+from .config import CueConfig, CueFeedback, FrameCues
 from .extractor import CueExtractor
 from .facing import FacingParams
 from .hypothesis import HeadHandsHypothesis
@@ -33,6 +33,7 @@ __all__ = [
     "BlobTracker",
     "CueConfig",
     "CueExtractor",
+    "CueFeedback",
     "FacingParams",
     "FrameCues",
     "HeadHandsHypothesis",

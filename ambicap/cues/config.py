@@ -4,7 +4,8 @@
 :class:`ambicap.cues.extractor.CueExtractor` (Fontmarty, Lerasle & Danes,
 ICIP 2008, sections 3.1, 3.2 and 4.1); :class:`FrameCues` is what it returns
 per synchronised frame: the silhouettes ``I_s`` of section 3.2 and the labelled
-head/hand hypotheses of section 3.1.
+head/hand hypotheses of section 3.1; :class:`CueFeedback` is what the tracked body
+tells it back after the frame (fig. 1's loop from the filter to the cues).
 """
 
 from __future__ import annotations
@@ -91,7 +92,7 @@ class CueConfig:
     absorb_far_m : still foreground farther than this (m) from the subject's component is learned
         into the background (ghosts, someone standing still); None (default): never.
     body_prior : where the background was learned from the clip (no empty frame), the background
-        update protects the tracked body's projection (:meth:`CueExtractor.set_body_prior`) and moving
+        update protects the tracked body's projection (``CueFeedback.body_masks``) and moving
         foreground, and learns still foreground away from the body (ghosts of the learning frames,
         someone standing still); without a projection (first frame, lost track) or over an empty-frame
         background it protects the foreground near the subject as before (on the synthetic scenes,
@@ -205,3 +206,28 @@ class FrameCues:
     def best(self) -> Hypothesis | None:
         """The best hypothesis, or None."""
         return self.hypotheses[0] if self.hypotheses else None
+
+
+@dataclass(frozen=True)
+class CueFeedback:
+    """What the tracked body tells the cue front end after a frame (:meth:`CueExtractor.feedback
+    <ambicap.cues.extractor.CueExtractor.feedback>` takes it; :class:`ambicap.Pipeline` builds it).
+
+    Attributes
+    ----------
+    head, l_hand, r_hand : (3,) world positions (m) of the estimate's head and hands, or None (no
+        estimate): they seed the blob tracks (``CueConfig.feedback``).
+    body_facing : (3,) horizontal unit front of the estimate (:func:`ambicap.cues.facing.body_front`),
+        the left/right vote's facing when the cues tell none; None keeps the previous one.
+    hands_exchanged : the body's left and right were exchanged this frame: the hand tracks go with them
+        and the left/right vote restarts.
+    body_masks : per camera (working size, rig order) the (H, W) uint8 projection of the estimate, which
+        the next background update leaves alone (``CueConfig.body_prior``), or None (none).
+    """
+
+    head: np.ndarray | None = None
+    l_hand: np.ndarray | None = None
+    r_hand: np.ndarray | None = None
+    body_facing: np.ndarray | None = None
+    hands_exchanged: bool = False
+    body_masks: list | None = None

@@ -38,7 +38,7 @@ from ambicap.timing import StageTimer
 from .apex import silhouette_apex, triangulate_apex, up_direction
 from .background import BackgroundModel, clean_mask
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs, reference_depths, reference_point
-from .config import CueConfig, FrameCues
+from .config import CueConfig, CueFeedback, FrameCues
 from .extremities import drop_covered, silhouette_extremities
 from .facing import MotionFacing, SideVote, combine_facings, face_scores, facing_from_faces
 from .labelling import BlobTracker, Hypothesis, label_blobs
@@ -55,7 +55,7 @@ from .segmentation import (
 )
 from .skin import SkinModel
 
-__all__ = ["CueConfig", "CueExtractor", "FrameCues"]
+__all__ = ["CueConfig", "CueExtractor", "CueFeedback", "FrameCues"]
 
 log = logging.getLogger(__name__)
 
@@ -330,15 +330,6 @@ class CueExtractor:
         w, h = self._cams[c].size
         return max(8, int(self.config.background.min_area_frac * w * h))
 
-    def set_body_prior(self, masks=None) -> None:
-        """The tracked body's projection per camera (working-size (H, W) masks, rig order; None: none).
-
-        Used by the next frame's background update with ``CueConfig.body_prior``
-        (:func:`ambicap.cues.segmentation.prior_protected_region`); :class:`ambicap.pipeline.Pipeline`
-        sets it after every tracked frame.
-        """
-        self._prior = [None] * len(self._cams) if masks is None else list(masks)
-
     def reset_tracking(self) -> None:
         """Forget the head/hand tracks (e.g. after a cut)."""
         self.blob_tracks.reset()
@@ -346,16 +337,33 @@ class CueExtractor:
         self.motion_facing.reset()
         self._last_t = None
 
-    def feedback(self, head=None, l_hand=None, r_hand=None) -> None:
-        """Give the tracker the filter's estimate of the head and hands (world, m) for continuity.
+    def feedback(self, fb: CueFeedback) -> None:
+        """Take what the tracked body tells after a frame (:class:`CueFeedback`) for the next frame's cues.
 
-        With ``CueConfig.feedback == "lost"`` (default) only parts whose blob track is lost
-        (no position) are seeded with the estimate; live tracks keep following the blobs.
-        Overwriting live tracks ("all", the earlier behaviour) locks a wrong left/right choice
-        of the filter into the labeller: the track of "left" sits on the right hand's blob, the
-        continuity term then labels that blob "left" in the next frame, and the parts term
-        keeps the filter there (end-to-end figures of the three modes in ``docs/experiments.md``).
+        * ``hands_exchanged``: the hand tracks exchange their labels and the left/right vote restarts;
+        * ``head``, ``l_hand``, ``r_hand`` (world, m) seed the blob tracks for continuity. With
+          ``CueConfig.feedback == "lost"`` (default) only parts whose blob track is lost (no position)
+          are seeded with the estimate; live tracks keep following the blobs. Overwriting live tracks
+          ("all", the earlier behaviour) locks a wrong left/right choice of the filter into the
+          labeller: the track of "left" sits on the right hand's blob, the continuity term then labels
+          that blob "left" in the next frame, and the parts term keeps the filter there (end-to-end
+          figures of the three modes in ``docs/experiments.md``);
+        * ``body_facing`` (unless None) is the left/right vote's facing when the cues tell none
+          (:attr:`ambicap.cues.facing.SideVote.body_facing`);
+        * ``body_masks``: the tracked body's projection per camera, which the next frame's background
+          update leaves alone with ``CueConfig.body_prior``
+          (:func:`ambicap.cues.segmentation.prior_protected_region`); None: none.
         """
+        if fb.hands_exchanged:
+            self.blob_tracks.swap_hands()
+            self.side_vote.reset()
+        self._seed_tracks(fb.head, fb.l_hand, fb.r_hand)
+        if fb.body_facing is not None:
+            self.side_vote.body_facing = np.asarray(fb.body_facing, float)
+        self._prior = [None] * len(self._cams) if fb.body_masks is None else list(fb.body_masks)
+
+    def _seed_tracks(self, head, l_hand, r_hand) -> None:
+        """The blob tracks seeded with the estimate's head and hands (``CueConfig.feedback``; None: no news)."""
         mode = self.config.feedback
         if mode == "none":
             return
