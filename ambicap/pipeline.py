@@ -62,6 +62,7 @@ the stature is corrected for the subject's posture
 from __future__ import annotations
 
 import copy
+import dataclasses
 import logging
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
@@ -455,8 +456,7 @@ class Pipeline:
             self._live_step(cues)
         facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
         step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, getattr(cues, "keypoints2d", None))
-        step.cues = cues
-        step.timings = {**timer.ms, **step.timings}
+        step = dataclasses.replace(step, cues=cues, timings={**timer.ms, **step.timings})
         self._extractor.feedback(self.cue_feedback(step.joints, step.state, hands_exchanged=step.flipped))
         return step
 
