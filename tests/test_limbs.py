@@ -66,8 +66,8 @@ def test_part_cost_differences_are_the_full_cost_differences(lifted):
     ref = LocalRefiner(MODEL, RefineConfig(limb_parts=("legs", "arms")))
     ctx = _context(ref, x, obs, hyp)
     rng = np.random.default_rng(0)
-    for limb in ref._limbs:
-        part = PartCost(ref, x, ctx, ref._limbs)
+    for limb in ref.geometry.limbs:
+        part = PartCost(ref, x, ctx, ref.geometry.limbs)
         states = np.repeat(x[None], 6, axis=0)
         states[1:, limb.dofs] += rng.normal(0.0, 0.4, (5, 4))
         states = MODEL.clip(states)
@@ -106,8 +106,8 @@ def test_multi_start_lm_lowers_each_starts_cost(lifted):
     x, obs, hyp = lifted
     ref = LocalRefiner(MODEL)
     ctx = _context(ref, x, obs, hyp)
-    part = PartCost(ref, x, ctx, ref._limbs)
-    right = ref._limbs[1]
+    part = PartCost(ref, x, ctx, ref.geometry.limbs)
+    right = ref.geometry.limbs[1]
     starts = limb_starts(MODEL, x, right)[[0, 7, 20]]
     dofs = np.repeat(right.dofs[None], len(starts), axis=0)
     out, cost = multi_start_lm(part, starts, dofs, steps=4)
@@ -191,7 +191,7 @@ def test_limb_costs_point_at_the_wrong_limb(lifted):
     ctx = _context(ref, start, obs, hyp)
     r = ref.residuals(start[None], ctx[0], obs, ctx[2], start[None], ctx[3])[0]
     shares, cost = limb_costs(ref, r, ctx, segment_distances(ref, start, ctx))
-    names = [limb.side + limb.kind for limb in ref._limbs]
+    names = [limb.side + limb.kind for limb in ref.geometry.limbs]
     assert names[int(np.argmax(shares))] == "rlegs"
     assert 0 < shares.sum() < cost
     np.testing.assert_allclose(cost, ref.cost(start, ctx)[0], rtol=1e-9)
@@ -239,7 +239,8 @@ def test_the_search_raises_no_thigh_above_the_limit():
     x = true_state()
     up = x.copy()
     up[I["l_hip_flex"]], up[I["l_knee"]] = 2.4, 1.5
-    right_leg, left_leg = (next(limb for limb in ref._limbs if limb.kind == "legs" and limb.side == s) for s in "rl")
+    legs = {limb.side: limb for limb in ref.geometry.limbs if limb.kind == "legs"}
+    right_leg, left_leg = legs["r"], legs["l"]
     assert thigh_elevation(MODEL, x[None], "l")[0] == pytest.approx(-np.pi / 2 + x[I["l_hip_flex"]], abs=0.05)
     assert thigh_elevation(MODEL, up[None], "l")[0] > 0.5
     assert _raised(ref, x, np.stack([x, up]), left_leg).tolist() == [False, True]

@@ -112,9 +112,9 @@ def _numpy_camera_residuals(refiner, states, cam, observation, camera_index, dis
     """The image residuals of one camera in plain numpy (the arithmetic the compiled kernel replaces)."""
     cfg = refiner.config
     pose = MODEL.forward(states)
-    world = MODEL.to_world(pose, refiner._local, refiner._segment)
+    world = MODEL.to_world(pose, refiner.geometry.local, refiner.geometry.segment)
     rot, org = MODEL.segment_frames(pose)
-    ends = org + rot[..., :, 2] * refiner._length[None, :, None]
+    ends = org + rot[..., :, 2] * refiner.geometry.length[None, :, None]
     uv, z = cam.project(world, return_depth=True)
     h, w = distance.shape
     u_raw = np.nan_to_num(uv[..., 0], nan=0.0, posinf=1e6, neginf=-1e6)
@@ -129,8 +129,8 @@ def _numpy_camera_residuals(refiner, states, cam, observation, camera_index, dis
     r_sil = _robust(d * np.abs(z) / (focal * cfg.sigma_silhouette)) / np.sqrt(world.shape[1])
     a, za = cam.project(org, return_depth=True)
     b, zb = cam.project(ends, return_depth=True)
-    ra = refiner._r0 * focal / np.maximum(za, 1e-3)
-    rb = refiner._r1 * focal / np.maximum(zb, 1e-3)
+    ra = refiner.geometry.r0 * focal / np.maximum(za, 1e-3)
+    rb = refiner.geometry.r1 * focal / np.maximum(zb, 1e-3)
     s = observation.foreground[camera_index]
     ab = b - a  # (K, S, 2)
     ll = np.sum(ab * ab, axis=-1)
@@ -164,11 +164,11 @@ def test_compiled_image_residuals_match_numpy(frame):
             got_sil, got_cov = camera_residuals(
                 cam.distance,
                 obs.camera_vector(cam.index),
-                MODEL.to_world(pose, ref._local, ref._segment),
+                MODEL.to_world(pose, ref.geometry.local, ref.geometry.segment),
                 org,
-                org + rot[..., :, 2] * ref._length[None, :, None],
-                ref._r0,
-                ref._r1,
+                org + rot[..., :, 2] * ref.geometry.length[None, :, None],
+                ref.geometry.r0,
+                ref.geometry.r1,
                 cam.samples,
                 ref.config.sigma_silhouette,
                 ref.config.sigma_coverage,

@@ -105,6 +105,31 @@ class Limb:
     segments: np.ndarray
 
 
+@dataclass(frozen=True, eq=False)
+class FitGeometry:
+    """What the searches read of the local fit's model (:attr:`LocalRefiner.geometry
+    <ambicap.refine.LocalRefiner.geometry>`), fixed when the refiner is built.
+
+    local : (M, 3) the fit's surface points, each in its segment's frame (m).
+    segment : (M,) the segment index of each point.
+    length : (S,) segment lengths (m).
+    r0, r1 : (S,) capsule radii (m) at each segment's origin and end (the mean of an elliptic section's semi-axes).
+    sigma_x : (D,) standard deviations of the fit's prior (m for the translations, rad for the angles).
+    lower, upper : (D,) the solver's bounds (the joint limits; none on a circular DOF).
+    limbs : the :class:`Limb` s searched (``RefineConfig.limb_parts``).
+    """
+
+    local: np.ndarray
+    segment: np.ndarray
+    length: np.ndarray
+    r0: np.ndarray
+    r1: np.ndarray
+    sigma_x: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    limbs: tuple[Limb, ...]
+
+
 def limb_dofs(model, parts) -> list[Limb]:
     """The :class:`Limb` of each side for each of ``parts`` (``"legs"``, ``"arms"``) that the model has."""
     out = []
@@ -176,8 +201,8 @@ class PartCost:
         cameras = context[0]
         self.segments = np.concatenate([limb.segments for limb in limbs])
         self.dofs = np.concatenate([limb.dofs for limb in limbs])
-        mask = np.isin(refiner._segment, self.segments)
-        self.local, self.segment = refiner._local[mask], refiner._segment[mask]
+        mask = np.isin(refiner.geometry.segment, self.segments)
+        self.local, self.segment = refiner.geometry.local[mask], refiner.geometry.segment[mask]
         self.n_points = len(mask)  # the fit divides by the square root of all its points
         rest = np.setdiff1d(np.arange(len(refiner.model.segment_names)), self.segments)
         # per camera: (depth scale, distances of the samples to the rest's capsules (Ns,))
@@ -193,7 +218,7 @@ class PartCost:
         world = refiner.model.to_world(pose, self.local, self.segment)
         org, ends = _ends(refiner, pose)
         seg = self.segments
-        a3, b3, r0, r1 = org[:, seg], ends[:, seg], refiner._r0[seg], refiner._r1[seg]
+        a3, b3, r0, r1 = org[:, seg], ends[:, seg], refiner.geometry.r0[seg], refiner.geometry.r1[seg]
         out = []
         for cam, (zbar, rest_d) in zip(cameras, self.base):
             r_sil, r_cov = part_residuals(
@@ -205,7 +230,7 @@ class PartCost:
                 out.append(r_cov)
         out.extend(refiner.joint_residuals(refiner.joint_points(pose), observation, targets, keypoints))
         reference = np.broadcast_to(reference, states.shape)
-        out.append((states[:, self.dofs] - reference[:, self.dofs]) / refiner._sigma_x[self.dofs])
+        out.append((states[:, self.dofs] - reference[:, self.dofs]) / refiner.geometry.sigma_x[self.dofs])
         k = states.shape[0]
         return np.concatenate([r.reshape(k, -1) for r in out], axis=1)
 
@@ -221,20 +246,20 @@ def segment_distances(refiner, x: np.ndarray, context) -> list[tuple[float, np.n
     model = refiner.model
     cameras, observation = context[0], context[1]
     pose = model.forward(x[None])
-    world = model.to_world(pose, refiner._local, refiner._segment)
+    world = model.to_world(pose, refiner.geometry.local, refiner.geometry.segment)
     org, ends = _ends(refiner, pose)
     out = []
     for cam in cameras:
         cp = observation.camera_vector(cam.index)
         _, z = observation.rig[cam.index].project(world, return_depth=True)
-        per = each_capsule_distances(cp, org[0], ends[0], refiner._r0, refiner._r1, cam.samples)
+        per = each_capsule_distances(cp, org[0], ends[0], refiner.geometry.r0, refiner.geometry.r1, cam.samples)
         out.append((float(np.median(np.abs(z))), per))
     return out
 
 
 def _ends(refiner, pose):
     rot, org = refiner.model.segment_frames(pose)
-    return org, org + rot[..., :, 2] * refiner._length[None, :, None]
+    return org, org + rot[..., :, 2] * refiner.geometry.length[None, :, None]
 
 
 def multi_start_lm(part: PartCost, starts: np.ndarray, dofs: np.ndarray, steps: int, step: float = 1e-3):
@@ -247,7 +272,7 @@ def multi_start_lm(part: PartCost, starts: np.ndarray, dofs: np.ndarray, steps: 
     refiner = part.refiner
     n, d = dofs.shape
     rows = np.arange(n)[:, None]
-    lower, upper = refiner._lower[dofs], refiner._upper[dofs]
+    lower, upper = refiner.geometry.lower[dofs], refiner.geometry.upper[dofs]
     reference = np.repeat(starts, d + 1, axis=0)
     n_prior = len(part.dofs)
 
@@ -291,12 +316,12 @@ def limb_costs(refiner, r: np.ndarray, context, base) -> tuple[np.ndarray, float
     cameras = context[0]
     sq = r * r
     seg_of = np.zeros(len(refiner.model.segment_names), int) - 1
-    for i, limb in enumerate(refiner._limbs):
+    for i, limb in enumerate(refiner.geometry.limbs):
         seg_of[limb.segments] = i
-    out = np.zeros(len(refiner._limbs))
-    n_pts, row = len(refiner._segment), 0
+    out = np.zeros(len(refiner.geometry.limbs))
+    n_pts, row = len(refiner.geometry.segment), 0
     for cam, (_, d) in zip(cameras, base):
-        owner = seg_of[refiner._segment]
+        owner = seg_of[refiner.geometry.segment]
         keep = owner >= 0
         np.add.at(out, owner[keep], sq[row : row + n_pts][keep])
         row += n_pts
@@ -305,7 +330,7 @@ def limb_costs(refiner, r: np.ndarray, context, base) -> tuple[np.ndarray, float
             keep = owner >= 0
             np.add.at(out, owner[keep], sq[row : row + len(cam.samples)][keep])
             row += len(cam.samples)
-    return out, float(np.sum(sq[: len(sq) - len(refiner._sigma_x)]))
+    return out, float(np.sum(sq[: len(sq) - len(refiner.geometry.sigma_x)]))
 
 
 def limb_search(refiner, x: np.ndarray, context, limbs=None, base=None, cost=None) -> np.ndarray | None:
@@ -322,7 +347,7 @@ def limb_search(refiner, x: np.ndarray, context, limbs=None, base=None, cost=Non
     best = x.copy()
     changed = []
     base = segment_distances(refiner, x, context) if base is None else base
-    for limb in refiner._limbs if limbs is None else limbs:
+    for limb in refiner.geometry.limbs if limbs is None else limbs:
         # Each limb on its own, the others at x: its rows evaluate only its own points and capsules.
         part = PartCost(refiner, x, context, [limb], base)
         starts = limb_starts(refiner.model, x, limb, cfg.leg_grid)

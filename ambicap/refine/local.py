@@ -84,7 +84,7 @@ from ambicap.likelihood.keypoints import cauchy_cost, detection_arrays, model_po
 
 from ._kernels import DistanceImage, camera_residuals
 from ._kernels import robust as _robust
-from .limbs import limb_costs, limb_dofs, limb_search, segment_distances, torso_search
+from .limbs import FitGeometry, limb_costs, limb_dofs, limb_search, segment_distances, torso_search
 
 _PARTS = ("head", "l_hand", "r_hand")
 
@@ -228,34 +228,42 @@ class LocalRefiner:
     ----------
     model : the body model of the states.
     config : the cost's weights and the solver's budget.
+
+    Attributes
+    ----------
+    geometry : the fit's points, capsules, prior and bounds (:class:`~ambicap.refine.limbs.FitGeometry`),
+        which the searches of :mod:`ambicap.refine.limbs` read.
     """
 
     def __init__(self, model: BodyModel, config: RefineConfig | None = None):
         self.model = model
         self.config = cfg = config or RefineConfig()
         surface = sample_surface(model, cfg.n_points, seed=cfg.seed)
-        self._local = surface.local
-        self._segment = surface.segment
         table = model.segment_table()
-        self._length = table["length"]
-        # A capsule's radius for an elliptic section: the mean of its semi-axes.
-        self._r0 = table["r0"] * (1.0 + table["aspect"]) / 2.0
-        self._r1 = table["r1"] * (1.0 + table["aspect"]) / 2.0
+        self.geometry = FitGeometry(
+            local=surface.local,
+            segment=surface.segment,
+            length=table["length"],
+            # A capsule's radius for an elliptic section: the mean of its semi-axes.
+            r0=table["r0"] * (1.0 + table["aspect"]) / 2.0,
+            r1=table["r1"] * (1.0 + table["aspect"]) / 2.0,
+            sigma_x=np.where(model.is_translation, cfg.sigma_translation, cfg.sigma_angle),
+            lower=np.where(model.is_circular, -np.inf, model.lower),
+            upper=np.where(model.is_circular, np.inf, model.upper),
+            limbs=tuple(limb_dofs(model, cfg.limb_parts)),
+        )
         self._feet = [i for i, n in enumerate(model.segment_names) if n.endswith("_foot")]
-        self._sigma_x = np.where(model.is_translation, cfg.sigma_translation, cfg.sigma_angle)
         self._legs = None
         if model.kind == "full":
             left = [model.dof_index[f"l_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
             right = [model.dof_index[f"r_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
             self._legs = (np.array(left), np.array(right))
-        self._limbs = limb_dofs(model, self.config.limb_parts)
         self._calls = 0
         self._searches = 0  # searched calls, for the turns of search_trigger
-        self._history: list[list[float]] = [[] for _ in range(len(self._limbs) + 1)]  # limbs', then the torso's
+        # limbs', then the torso's
+        self._history: list[list[float]] = [[] for _ in range(len(self.geometry.limbs) + 1)]
         self._last: np.ndarray | None = None
         self._present = np.isfinite(model_points(model, model.forward(model.default_state()))[0]).all(1)
-        self._lower = np.where(model.is_circular, -np.inf, model.lower)
-        self._upper = np.where(model.is_circular, np.inf, model.upper)
 
     # ---------------------------------------------------------------- evidence
     def _cameras(self, observation: Observation) -> list[_Camera]:
@@ -340,9 +348,9 @@ class LocalRefiner:
         states = np.atleast_2d(states)
         k = states.shape[0]
         pose = model.forward(states)
-        world = model.to_world(pose, self._local, self._segment)  # (K, M, 3)
+        world = model.to_world(pose, self.geometry.local, self.geometry.segment)  # (K, M, 3)
         rot, org = model.segment_frames(pose)
-        ends = org + rot[..., :, 2] * self._length[None, :, None]  # (K, S, 3)
+        ends = org + rot[..., :, 2] * self.geometry.length[None, :, None]  # (K, S, 3)
         out = []
         for cam in cameras:
             cp = observation.camera_vector(cam.index)
@@ -352,8 +360,8 @@ class LocalRefiner:
                 world,
                 org,
                 ends,
-                self._r0,
-                self._r1,
+                self.geometry.r0,
+                self.geometry.r1,
                 cam.samples,
                 cfg.sigma_silhouette,
                 cfg.sigma_coverage,
@@ -364,7 +372,7 @@ class LocalRefiner:
         out.extend(self.joint_residuals(self.joint_points(pose), observation, targets, keypoints))
         dx = states - reference
         dx[:, self.model.is_circular] = (dx[:, self.model.is_circular] + np.pi) % (2 * np.pi) - np.pi
-        out.append(dx / self._sigma_x)
+        out.append(dx / self.geometry.sigma_x)
         return np.concatenate([r.reshape(k, -1) for r in out], axis=1)
 
     def joint_points(self, pose) -> np.ndarray:
@@ -405,7 +413,7 @@ class LocalRefiner:
         if not cameras and not keypoints:
             return x0.copy()
         targets = self._targets(x0, hypotheses)
-        x = np.clip(x0, self._lower, self._upper)
+        x = np.clip(x0, self.geometry.lower, self.geometry.upper)
         if cfg.leg_restarts and self._legs is not None:
             x = self._best_start(x, cameras, observation, targets, x0, keypoints)
         # The prior holds the start (the estimate, or the restart that beat it).
@@ -415,7 +423,7 @@ class LocalRefiner:
         self._calls += 1
         search = (self._calls - 1) % cfg.search_every == 0
         torso_on = cfg.torso_search and self.model.kind == "full"
-        limbs_on = cfg.limb_search and bool(self._limbs)
+        limbs_on = cfg.limb_search and bool(self.geometry.limbs)
         limbs, base, cost = None, None, None
         if search and (torso_on or limbs_on) and cfg.search_trigger > 0:
             torso_on, limbs, base, cost = self._schedule(x, r, x0, context, torso_on)
@@ -456,7 +464,7 @@ class LocalRefiner:
             due.append(fresh or high or (n + i) % every == 0)
             h.append(float(value))
             del h[: -cfg.search_history]
-        limbs = [limb for limb, d in zip(self._limbs, due) if d]
+        limbs = [limb for limb, d in zip(self.geometry.limbs, due) if d]
         return torso and due[-1], limbs, base, cost
 
     def cost(self, states: np.ndarray, context) -> np.ndarray:
@@ -481,7 +489,7 @@ class LocalRefiner:
                 return self.residuals(cloud, cameras, observation, targets, reference, keypoints)
 
         dofs = np.arange(len(x)) if dofs is None else np.asarray(dofs)
-        lower, upper = self._lower[dofs], self._upper[dofs]
+        lower, upper = self.geometry.lower[dofs], self.geometry.upper[dofs]
 
         def batch(x):
             """Residuals at ``x`` (R,) and the forward-difference Jacobian there (R, d), one cloud of d + 1."""
@@ -533,7 +541,7 @@ class LocalRefiner:
         straight = x.copy()
         straight[left] = straight[right] = 0.0
         straight[left[-1]] = straight[right[-1]] = 0.1
-        return np.clip(np.stack([x, swapped, straight]), self._lower, self._upper)
+        return np.clip(np.stack([x, swapped, straight]), self.geometry.lower, self.geometry.upper)
 
     def _best_start(self, x, cameras, observation, targets, reference, keypoints=()) -> np.ndarray:
         """The start of least cost among :meth:`_leg_starts` (the estimate unless another is clearly cheaper).
