@@ -457,18 +457,15 @@ class Pipeline:
         facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
         step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, getattr(cues, "keypoints2d", None))
         step = dataclasses.replace(step, cues=cues, timings={**timer.ms, **step.timings})
-        self._extractor.feedback(self.cue_feedback(step.joints, step.state, hands_exchanged=step.flipped))
+        self._extractor.feedback(self.cue_feedback(step.joints, step.state))
         return step
 
-    def cue_feedback(
-        self, joints: np.ndarray | None, state: np.ndarray | None = None, hands_exchanged: bool = False
-    ) -> CueFeedback:
+    def cue_feedback(self, joints: np.ndarray | None, state: np.ndarray | None = None) -> CueFeedback:
         """What an estimate tells the cue front end (:class:`~ambicap.cues.CueFeedback`).
 
         ``joints``: the estimate's (17, 3) keypoints (world, m), None without an estimate; ``state``: its
         (D,) state, whose projection per camera the next background update leaves alone
-        (``CueConfig.body_prior``; None: no projection); ``hands_exchanged``: the body's left and right
-        were exchanged this frame (the image cues' hand tracks go with them; a cue source has none).
+        (``CueConfig.body_prior``; None: no projection).
         """
         ex = self._extractor
         masks = None
@@ -483,14 +480,8 @@ class Pipeline:
         if joints is None:
             return CueFeedback(body_masks=masks)
         head, l_hand, r_hand = (joints[k] for k in self._feedback_index)
-        return CueFeedback(
-            head,
-            l_hand,
-            r_hand,
-            body_front(joints),  # labels consistent with the body's facing
-            hands_exchanged=hands_exchanged and self._source is None,
-            body_masks=masks,
-        )
+        # body_front: the hand labels consistent with the body's facing
+        return CueFeedback(head, l_hand, r_hand, body_front(joints), masks)
 
     def feedback(self, joints: np.ndarray, state: np.ndarray | None = None) -> None:
         """Give the cue front end an estimate: its (17, 3) keypoints (world, m) and, optionally, its state (D,).

@@ -46,18 +46,15 @@ class CueRecorder:
         self.last = last
 
     def open(self, context) -> None:
-        self.pipeline = context.pipeline
+        pass
 
     def write(self, frame) -> None:
         cues = None if frame.step is None else frame.step.cues
         best = None if cues is None or not cues.hypotheses else cues.hypotheses[0]
-        flip = self.pipeline.tracker.flip
         self.rows.append(
             {
                 "index": int(frame.index),
                 "joints": None if frame.joints is None else np.array(frame.joints),
-                "flip": None if flip is None else (flip.last, flip.total),
-                "flipped": frame.step is not None and frame.step.flipped,
                 "facing": None if cues is None or cues.facing is None else np.array(cues.facing, float),
                 "facing_conf": 0.0 if cues is None else float(cues.facing_confidence),
                 "l_hand": None if best is None or best.l_hand is None else np.array(best.l_hand),
@@ -141,8 +138,6 @@ def diagnose(scene_dir, frames: int, seed: int, overrides: dict, verbose: bool) 
                 a = float(np.degrees(np.arccos(np.clip(np.dot(np.asarray(d)[:2], front[:2]), -1, 1))))
                 sub.append(f"{key} {a:.0f} ({c:.2f})")
         sub.append(f"scores {r['scores']}")
-        if r["flip"] is not None:
-            sub.append(f"flip {r['flip'][0]:+.1f} S {r['flip'][1]:.1f}{' FLIP' if r['flipped'] else ''}")
         lab = _pair_label(r["l_hand"], r["r_hand"], truth[_LH], truth[_RH])
         if lab != "-":
             cue_lr.append(lab == "X")

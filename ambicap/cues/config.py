@@ -219,8 +219,6 @@ class CueFeedback:
         estimate): they seed the blob tracks (``CueConfig.feedback``).
     body_facing : (3,) horizontal unit front of the estimate (:func:`ambicap.cues.facing.body_front`),
         the left/right vote's facing when the cues tell none; None keeps the previous one.
-    hands_exchanged : the body's left and right were exchanged this frame: the hand tracks go with them
-        and the left/right vote restarts.
     body_masks : per camera (working size, rig order) the (H, W) uint8 projection of the estimate, which
         the next background update leaves alone (``CueConfig.body_prior``), or None (none).
     """
@@ -229,5 +227,4 @@ class CueFeedback:
     l_hand: np.ndarray | None = None
     r_hand: np.ndarray | None = None
     body_facing: np.ndarray | None = None
-    hands_exchanged: bool = False
     body_masks: list | None = None

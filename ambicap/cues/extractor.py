@@ -340,7 +340,6 @@ class CueExtractor:
     def feedback(self, fb: CueFeedback) -> None:
         """Take what the tracked body tells after a frame (:class:`CueFeedback`) for the next frame's cues.
 
-        * ``hands_exchanged``: the hand tracks exchange their labels and the left/right vote restarts;
         * ``head``, ``l_hand``, ``r_hand`` (world, m) seed the blob tracks for continuity. With
           ``CueConfig.feedback == "lost"`` (default) only parts whose blob track is lost (no position)
           are seeded with the estimate; live tracks keep following the blobs. Overwriting live tracks
@@ -354,9 +353,6 @@ class CueExtractor:
           update leaves alone with ``CueConfig.body_prior``
           (:func:`ambicap.cues.segmentation.prior_protected_region`); None: none.
         """
-        if fb.hands_exchanged:
-            self.blob_tracks.swap_hands()
-            self.side_vote.reset()
         self._seed_tracks(fb.head, fb.l_hand, fb.r_hand)
         if fb.body_facing is not None:
             self.side_vote.body_facing = np.asarray(fb.body_facing, float)

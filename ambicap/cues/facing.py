@@ -73,8 +73,7 @@ forgotten when both hand tracks are lost.
 body's own front (:attr:`SideVote.body_facing`, the estimate of the previous
 frame, set by :class:`ambicap.Pipeline`) votes instead, with the confidence
 ``body_weight`` (half the full one): the labels of the hand tracks then stay
-consistent with the body over time instead of keeping the initial coin toss,
-and a body turned round by the tracker's flip test takes its hands with it.
+consistent with the body over time instead of keeping the initial coin toss.
 """
 
 from __future__ import annotations

@@ -78,7 +78,6 @@ from .confidence import (
     parts_distance,
     silhouette_fit,
 )
-from .flip import FlipTest, swap_hand_labels, swapped_observation, turned_twin
 
 #: Estimates over which the track's support (its lower foot's height) is the median, and how far (m) the
 #: IK's feet must be off it for the support candidates: more than a walk's head rises and falls in a
@@ -195,9 +194,6 @@ class TrackerConfig:
     parts: bool = True
     #: Weight particles by the facing the cues tell (:class:`~ambicap.likelihood.FacingTerm`).
     facing: bool = True
-    #: Test the estimate against its front/back twin every frame and flip when the likelihood has
-    #: preferred the twin for several frames (:mod:`ambicap.tracker.flip`; off: it follows a wrong facing cue).
-    flip: bool = False
     #: Frames at the start of a track during which, without a facing from the cues, the subject is
     #: taken to face the cameras (:func:`ambicap.cues.facing.facing_from_rig`); 0: never.
     facing_prior_frames: int = 15
@@ -253,7 +249,7 @@ class TrackerConfig:
                 raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
             if not _json_value(value):
                 raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
-        for name in ("refine", "facing", "keypoints", "floor", "flip"):
+        for name in ("refine", "facing", "keypoints", "floor"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(name, f"must be True or False, not {getattr(self, name)!r}")
         self.refine_options = dict(self.refine_options)
@@ -320,8 +316,6 @@ class TrackStep:
     timings : stage -> ms.
     cues : the frame's :class:`~ambicap.cues.FrameCues` when a :class:`~ambicap.Pipeline` made the step.
     keypoints3d : the triangulated learned keypoints of the frame, or None without detections.
-    flipped : the flip test replaced the estimate by its front/back twin this frame (the hand labels
-        of the cue front end must be exchanged to stay consistent with the body).
     quality : the evidence ``confidence`` is computed from (:class:`~ambicap.tracker.confidence.FrameQuality`),
         None without estimate.
     """
@@ -335,7 +329,6 @@ class TrackStep:
     timings: dict = field(default_factory=dict)
     cues: FrameCues | None = None
     keypoints3d: Keypoints3D | None = None
-    flipped: bool = False
     quality: FrameQuality | None = None
 
 
@@ -403,7 +396,6 @@ class Tracker:
             prior_var=prior_var,
             **cfg.resolved_filter_options(),
         )
-        self.flip = FlipTest(self.model) if cfg.flip else None
         self.previous: np.ndarray | None = None
         self._support: list[float] = []  # lower ankle's height of the last SUPPORT_FRAMES estimates (m)
         self._age = 0  # frames estimated since the start of the track
@@ -416,8 +408,6 @@ class Tracker:
         self.previous = None
         self._age = 0
         self._support = []
-        if self.flip is not None:
-            self.flip.reset()
 
     # ------------------------------------------------------------------ cues
     def candidates(
@@ -590,10 +580,6 @@ class Tracker:
                 refined = self.refiner.refine(state, obs, hypotheses, support)
                 self.filter.shift(refined - state)
                 state = refined
-        flipped = False
-        if self.flip is not None:
-            with timer("flip_ms"):
-                state, flipped = self._flip_test(state, obs, hypotheses)
         with timer("estimate_ms"):
             self.previous = state
             if self.model.kind == "full":
@@ -612,25 +598,5 @@ class Tracker:
             len(cand),
             timer.ms,
             keypoints3d=kp3d,
-            flipped=flipped,
             quality=quality,
         )
-
-    def _flip_test(self, state: np.ndarray, obs: Observation, hypotheses) -> tuple[np.ndarray, bool]:
-        """(estimate, flipped): its twin, refined, and the cloud turned with it, when the test says so."""
-        twin, twin_obs = turned_twin(self.model, state), swapped_observation(obs)
-        twin_hyps = swap_hand_labels(hypotheses)
-        refine = self.refiner is not None
-        if refine and self.flip.params.refine_twin:
-            twin, refine = self.refiner.refine(twin, twin_obs, twin_hyps), False
-        evidence = self.likelihood(twin[None], twin_obs)[0] - self.likelihood(state[None], obs)[0]
-        if not self.flip.update(float(evidence)):
-            return state, False
-        if refine:
-            twin = self.refiner.refine(twin, twin_obs, twin_hyps)
-        particles = getattr(self.filter, "particles", None)
-        if particles is not None:
-            self.filter.particles = self.dynamics.clip(turned_twin(self.model, particles))
-            self.filter.shift(twin - turned_twin(self.model, state))
-        self.dynamics.reset()  # the half turn is not a velocity
-        return twin, True

@@ -1,72 +1,16 @@
-"""The flip test (front/back twin) and the cameras-in-front prior of the facing (issues 9, 10)."""
+"""The facing of the subject: the cameras-in-front prior, the face cue, the left/right vote, the facing term
+(issues 9, 10)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from ambicap.body import KEYPOINTS, BodyModel
+from ambicap.body import BodyModel
 from ambicap.cameras import Camera, CameraRig
 from ambicap.cues import Hypothesis
 from ambicap.cues.facing import FacingParams, SideVote, face_scores, facing_from_faces, facing_from_rig
 from ambicap.likelihood import FacingTerm
-from ambicap.tracker import Tracker, TrackerConfig
-from ambicap.tracker.flip import FlipParams, FlipTest, turned_twin
-
-_SWAP = [KEYPOINTS.index(k.replace("l_", "#").replace("r_", "l_").replace("#", "r_")) for k in KEYPOINTS]
-
-
-def _random_states(model: BodyModel, n: int, seed: int = 0) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    lo, hi = model.lower, model.upper
-    x = np.stack([model.default_state(position=(0.4, -0.3, None), yaw=0.0)] * n)
-    x[:, 3] = rng.uniform(-np.pi, np.pi, n)
-    x[:, 4:] = np.clip(x[:, 4:] + rng.normal(0.0, 0.5, (n, model.n_dof - 4)), lo[4:], hi[4:])
-    return x
-
-
-@pytest.mark.parametrize("kind", ["full", "upper"])
-def test_the_twin_keeps_torso_and_upper_limbs_and_bends_its_joints_the_other_way(kind):
-    model = BodyModel(kind=kind)
-    x = _random_states(model, 8)
-    x[:, 4] = np.clip(x[:, 4], -0.3, 0.3)  # leans whose negation stays within the limits
-    joints, twin = model.joints(x), model.joints(turned_twin(model, x))[:, _SWAP]
-    kept = [KEYPOINTS.index(k) for k in ("pelvis", "neck", "head", "l_shoulder", "r_shoulder", "l_elbow", "r_elbow")]
-    if kind == "full":
-        kept += [KEYPOINTS.index(k) for k in ("l_hip", "r_hip", "l_knee", "r_knee")]
-    inside = np.all(turned_twin(model, x) == _unclipped_twin(model, x), axis=1)
-    assert inside.sum() >= 3  # the check below is of exact twins, not of clipped ones
-    np.testing.assert_allclose(twin[inside][:, kept], joints[inside][:, kept], atol=1e-9)
-    # Each elbow bends as much as the estimate's (the way an elbow bends, which is the estimate's forearm
-    # mirrored front to back in the world).
-    k = {n: KEYPOINTS.index(n) for n in ("l_shoulder", "l_elbow", "l_wrist")}
-    for j, t in zip(joints[inside], twin[inside]):
-        up_j, fo_j = j[k["l_elbow"]] - j[k["l_shoulder"]], j[k["l_wrist"]] - j[k["l_elbow"]]
-        up_t, fo_t = t[k["l_elbow"]] - t[k["l_shoulder"]], t[k["l_wrist"]] - t[k["l_elbow"]]
-        assert np.dot(up_j, fo_j) / np.linalg.norm(fo_j) == pytest.approx(np.dot(up_t, fo_t) / np.linalg.norm(fo_t))
-    np.testing.assert_allclose(turned_twin(model, turned_twin(model, x[inside])), x[inside], atol=1e-9)
-
-
-def _unclipped_twin(model: BodyModel, x: np.ndarray) -> np.ndarray:
-    lo, hi = model.lower.copy(), model.upper.copy()
-    model.lower[4:], model.upper[4:] = -np.inf, np.inf
-    try:
-        return turned_twin(model, x)
-    finally:
-        model.lower[:], model.upper[:] = lo, hi
-
-
-def test_the_test_flips_on_consistent_evidence_only():
-    model = BodyModel()
-    test = FlipTest(model, FlipParams(decay=0.8, threshold=4.0, max_evidence=3.0, refractory=5))
-    assert not any(test.update(e) for e in [10.0, -10.0, 10.0, -10.0, 10.0, -10.0])  # one odd frame decides nothing
-    test.reset()
-    test.reset()
-    flips = [test.update(1.2) for _ in range(5)]
-    assert flips == [False, False, False, False, True]  # 1.2, 2.16, 2.93, 3.54, 4.03 > 4
-    assert not any(test.update(2.0) for _ in range(5))  # refractory
-    test.reset()
-    assert not any(test.update(-1.0) for _ in range(50)) and test.total == 0.0
 
 
 def test_cameras_in_front_give_a_facing_and_a_ring_gives_none():
@@ -82,29 +26,6 @@ def test_cameras_in_front_give_a_facing_and_a_ring_gives_none():
         for i, a in enumerate(np.radians([0.0, 120.0, 240.0]))
     ]
     assert facing_from_rig(CameraRig(ring), np.zeros(3))[1] < 1e-6
-
-
-@pytest.mark.parametrize("flip", [True, False])
-def test_a_tracker_facing_one_way_turns_round_when_the_cue_turns(flip):
-    # No silhouette tells front from back here: only the facing cue does, and a cloud gathered on one
-    # facing does not reach the other by diffusion; the flip test moves it over.
-    rig = CameraRig([Camera.look_at("c", (3.0, 0.0, 1.5), (0.0, 0.0, 1.0), fov=np.radians(60), size=(64, 48))])
-    tracker = Tracker(rig, 30.0, TrackerConfig(particles=50, refine=False, flip=flip, facing_prior_frames=0))
-    term = FacingTerm(tracker.model)
-    hyp = [Hypothesis(np.array([0.0, 0.0, 1.6]), None, None, 0.0)]
-    empty = [np.zeros((48, 64), np.float32)]
-    first = np.array([0.0, 1.0, 0.0])
-    for _ in range(10):
-        tracker.step(empty, hyp, (first, 0.2))
-    flips, fronts = 0, []
-    for _ in range(10):
-        step = tracker.step(empty, hyp, (-first, 0.2))
-        flips += step.flipped
-        fronts.append(float(term.front(tracker.likelihood.prepare(step.state[None]))[0] @ -first))
-    if flip:
-        assert flips == 1 and min(fronts[-3:]) > 0.3
-    else:
-        assert flips == 0 and max(fronts) < 0.0
 
 
 def test_without_a_cue_the_side_vote_follows_the_body():
