@@ -213,7 +213,7 @@ class ParticleFilter:
             return None
         return self.particles, self.log_weights
 
-    def shift(self, delta: np.ndarray) -> None:
+    def recentre(self, delta: np.ndarray) -> None:
         """Translate the posterior cloud by ``delta`` (D,), weights kept, states clipped to the limits.
 
         The tracker recentres the cloud on a locally refined estimate

@@ -578,7 +578,7 @@ class Tracker:
             with timer("refine_ms"):
                 support = float(np.median(self._support)) if self._support else None
                 refined = self.refiner.refine(state, obs, hypotheses, support)
-                self.filter.shift(refined - state)
+                self.filter.recentre(refined - state)
                 state = refined
         with timer("estimate_ms"):
             self.previous = state
