@@ -151,28 +151,3 @@ def test_two_link_arm_round_trip():
             # Exact except where the other Euler branch hits a limit (rare).
             assert np.quantile(err, 0.95) < 1e-6, (side, kp)
             assert np.median(err) < 1e-9
-
-
-def test_mirror_offers_the_turned_body_with_swapped_arms():
-    from ambicap.ik import yaw_hypotheses
-
-    rng = np.random.default_rng(7)
-    best = []
-    for x in plausible_states(MODEL, 40, rng):
-        head, lh, rh = _targets(MODEL, x)
-        if np.linalg.norm((lh - rh)[:2]) < 0.15:
-            continue
-        plain = ik_candidates(MODEL, head, lh, rh)
-        both = ik_candidates(MODEL, head, lh, rh, mirror=True)
-        assert len(both) > len(plain) and MODEL.within_limits(both).all()
-        # the other normal of the hand-hand line, the arms swapped
-        y0 = yaw_hypotheses(head, lh, rh)[0]
-        y1 = yaw_hypotheses(head, rh, lh)[0]
-        assert abs((y1 - y0) % (2 * np.pi) - np.pi) < 1e-9
-        turned = np.abs((both[:, 3] - y1 + np.pi) % (2 * np.pi) - np.pi) < 1.05
-        assert turned.any()
-        best.append(_hand_errors(MODEL, both[turned], rh, lh).min())
-        prev = ik_candidates(MODEL, head, lh, rh, previous=x, mirror=True)
-        assert _hand_errors(MODEL, prev, lh, rh).min() < 0.03
-    # measured (random arm poses): median 2.4 cm, max 22 cm (mirrored reach is not exact for arbitrary arms)
-    assert len(best) > 20 and np.median(best) < 0.04 and np.quantile(best, 0.8) < 0.12, np.sort(best)

@@ -21,16 +21,9 @@ Maths and choices
   tilts the hand-hand line, and the previous yaw is then the better guess).
   Without both hands and without a previous state, ``n_yaw`` yaws are
   sampled uniformly.
-* Mirror (``mirror=True``, off by default). The depth-mirrored explanation
-  of the same head and hands: labels swapped, body turned by pi (the
-  hand-hand line's other normal), the previous estimate turned by pi with
-  its roll negated. On ground-truth silhouettes of the walk scene (ICOND
-  N = 800, 2 seeds x 30 frames) it made things worse: with correct labels
-  94 -> 114 mm (the IK share is diluted), and with both labellings given
-  in random order 152 -> 183 mm and 5-8 frames of flipped facing (0
-  without). A labelling front end that emits both assignments (as
-  :mod:`ambicap.cues.labelling` does) already offers both yaws, each with
-  its arms assigned consistently.
+  The depth-mirrored explanation of the same hands (labels swapped, body
+  turned by pi) measured worse as extra candidates (``mirror``,
+  docs/decisions/removed.md): the labelling emits both assignments already.
 * Arms: :func:`~ambicap.ik.arm.two_link_arm` from the shoulder that the torso
   hypothesis places, the swivel sampled at ``n_swivel`` values spread over
   ``swivel_range`` (default -0.3 .. 1.2 rad: a little inwards to well
@@ -173,7 +166,6 @@ def ik_candidates(
     yaw_offsets=(0.0, -0.2, 0.2, -0.4, 0.4, -0.6, 0.6, -0.8, 0.8, -1.0, 1.0),
     rng: np.random.Generator | int | None = None,
     return_error: bool = False,
-    mirror: bool = False,
 ):
     """Candidate configurations ``(K, D)`` for a labelled head/hands hypothesis.
 
@@ -194,36 +186,12 @@ def ik_candidates(
         (stratified), so that successive frames do not reuse the same grid.
     return_error : also return each candidate's FK hand error (m), ``(K,)``
         (the larger of the two hands; 0 when no hand is given).
-    mirror : with both hands, also offer the depth-mirrored explanation:
-        hands' labels swapped and the body turned by pi (the hand-hand line's
-        other normal), the previous estimate turned by pi too (see the module
-        docstring); doubles K.
 
     Returns
     -------
     (K, D) states inside the joint limits, best FK hand fit first.
     """
     head = np.asarray(head, float).reshape(3)
-    if mirror and l_hand is not None and r_hand is not None:
-        kw = dict(
-            prior=prior,
-            n_swivel=n_swivel,
-            swivel_range=swivel_range,
-            n_yaw=n_yaw,
-            yaw_offsets=yaw_offsets,
-            rng=rng,
-            return_error=True,
-        )
-        out, err = ik_candidates(model, head, l_hand, r_hand, previous=previous, **kw)
-        turned = None
-        if previous is not None:
-            turned = np.asarray(previous, float).copy()
-            turned[3] = (turned[3] + 2 * np.pi) % (2 * np.pi) - np.pi
-            turned[5] = -turned[5]
-        out_m, err_m = ik_candidates(model, head, r_hand, l_hand, previous=turned, **kw)
-        out, err = np.concatenate([out, out_m]), np.concatenate([err, err_m])
-        order = np.argsort(err, kind="stable")
-        return (out[order], err[order]) if return_error else out[order]
     hands = {
         "l": None if l_hand is None else np.asarray(l_hand, float).reshape(3),
         "r": None if r_hand is None else np.asarray(r_hand, float).reshape(3),

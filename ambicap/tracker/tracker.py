@@ -46,7 +46,7 @@ Choices the paper leaves open
   is flagged unreliable.
 
 Defaults of the cue-related settings (``parts``, ``headless_from_previous``
-on, ``mirror`` off, ``unreliable_below = 0.5``) and of
+on, ``unreliable_below = 0.5``) and of
 ``CueConfig.feedback`` were chosen from end-to-end runs; the figures, with
 their commands, are in ``docs/experiments.md``.
 """
@@ -220,7 +220,6 @@ class TrackerConfig:
     max_hypotheses: int = 3
     n_swivel: int = 3
     max_candidates: int = 60
-    mirror: bool = False
     headless_from_previous: bool = True
     lost_after: int = 5
     unreliable_below: float = 0.5
@@ -457,7 +456,6 @@ class Tracker:
                 prior=self.prior_mean,
                 n_swivel=cfg.n_swivel,
                 rng=self._frame,
-                mirror=cfg.mirror,
             )
             if cfg.floor:  # a low head: stooping and crouching bodies on the floor first (ambicap.ik.floor)
                 low = floor_candidates(
