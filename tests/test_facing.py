@@ -33,17 +33,17 @@ def test_without_a_cue_the_side_vote_follows_the_body():
     hyp = Hypothesis(np.array([0.0, 0.0, 1.6]), np.array([0.3, -0.25, 1.0]), np.array([0.3, 0.25, 1.0]), 0.0)
     vote = SideVote(FacingParams())
     assert not any(vote.update(hyp, None, 0.0) for _ in range(100))  # no facing: the coin toss stays
-    vote.body_facing = np.array([1.0, 0.0, 0.0])
+    body = np.array([1.0, 0.0, 0.0])
     swaps = []
     for _ in range(100):
-        swaps.append(vote.update(hyp, None, 0.0))
+        swaps.append(vote.update(hyp, None, 0.0, body))
         if swaps[-1]:  # as the cue front end does: the tracks and the frame's labels are exchanged
             hyp.l_hand, hyp.r_hand = hyp.r_hand, hyp.l_hand
     assert sum(swaps) == 1 and swaps.index(True) > 3  # one decision, on several frames of evidence
     hyp.l_hand, hyp.r_hand = hyp.r_hand, hyp.l_hand
     vote.reset()
     cue = np.array([-1.0, 0.0, 0.0])  # a confident cue outvotes the body
-    assert not any(vote.update(hyp, cue, 0.2) for _ in range(100))
+    assert not any(vote.update(hyp, cue, 0.2, body) for _ in range(100))
 
 
 def test_no_face_is_told_when_the_hair_is_skin_coloured():

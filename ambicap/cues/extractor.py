@@ -141,6 +141,7 @@ class CueExtractor:
         self.motion_facing = MotionFacing(cfg.facing)
         self._facing: np.ndarray | None = None
         self._facing_conf = 0.0
+        self._body_facing: np.ndarray | None = None  # the tracked body's front (CueFeedback.body_facing)
         self._footage: list = [None] * n
         self._cams = list(rig.cameras)
         self._bg: list[BackgroundModel | None] = [None] * n
@@ -348,14 +349,14 @@ class CueExtractor:
           that blob "left" in the next frame, and the parts term keeps the filter there (end-to-end
           figures of the three modes in ``docs/experiments.md``);
         * ``body_facing`` (unless None) is the left/right vote's facing when the cues tell none
-          (:attr:`ambicap.cues.facing.SideVote.body_facing`);
+          (``body_facing`` of :meth:`ambicap.cues.facing.SideVote.update`);
         * ``body_masks``: the tracked body's projection per camera, which the next frame's background
           update leaves alone with ``CueConfig.body_prior``
           (:func:`ambicap.cues.segmentation.prior_protected_region`); None: none.
         """
         self._seed_tracks(fb.head, fb.l_hand, fb.r_hand)
         if fb.body_facing is not None:
-            self.side_vote.body_facing = np.asarray(fb.body_facing, float)
+            self._body_facing = np.asarray(fb.body_facing, float)
         self._prior = [None] * len(self._cams) if fb.body_masks is None else list(fb.body_masks)
 
     def _seed_tracks(self, head, l_hand, r_hand) -> None:
@@ -593,7 +594,7 @@ class CueExtractor:
                 scores = face_scores(self.rig, head, skins, cfg.facing.head_m, fgs)
                 face = facing_from_faces(self.rig, head, scores, cfg.facing.hair_max, cfg.facing.face_min)
             self._facing, self._facing_conf = combine_facings(face, motion)
-            if hyps and self.side_vote.update(hyps[0], self._facing, self._facing_conf):
+            if hyps and self.side_vote.update(hyps[0], self._facing, self._facing_conf, self._body_facing):
                 self.blob_tracks.swap_hands()
                 for h in hyps:
                     h.l_hand, h.r_hand, h.l_blob, h.r_blob = h.r_hand, h.l_hand, h.r_blob, h.l_blob

@@ -70,8 +70,8 @@ as much evidence the other way). The decision belongs to the tracks: it is
 forgotten when both hand tracks are lost.
 
 *The body's facing.* In a frame where the cues tell no facing, the tracked
-body's own front (:attr:`SideVote.body_facing`, the estimate of the previous
-frame, set by :class:`ambicap.Pipeline`) votes instead, with the confidence
+body's own front (``body_facing`` of :meth:`SideVote.update`: the estimate of the previous
+frame, which :class:`ambicap.Pipeline` feeds back) votes instead, with the confidence
 ``body_weight`` (half the full one): the labels of the hand tracks then stay
 consistent with the body over time instead of keeping the initial coin toss.
 """
@@ -255,8 +255,6 @@ class SideVote:
     def __init__(self, params: FacingParams | None = None):
         self.params = params or FacingParams()
         self.total = 0.0
-        #: (3,) horizontal unit front of the tracked body (previous frame), or None
-        self.body_facing: np.ndarray | None = None
 
     def reset(self) -> None:
         """Forget the evidence (new tracks)."""
@@ -279,10 +277,14 @@ class SideVote:
             return 0.5 * w * float(np.clip(np.dot(hyp.head - hyp.r_hand, lat) / p.d0, -1, 1))
         return 0.0
 
-    def update(self, hyp, facing: np.ndarray | None, confidence: float) -> bool:
-        """Add a frame's evidence; True when the hand labels must be exchanged from now on."""
-        if (facing is None or confidence < self.params.min_confidence) and self.body_facing is not None:
-            facing, confidence = self.body_facing, self.params.body_weight
+    def update(self, hyp, facing: np.ndarray | None, confidence: float, body_facing: np.ndarray | None = None) -> bool:
+        """Add a frame's evidence; True when the hand labels must be exchanged from now on.
+
+        ``body_facing``: (3,) horizontal unit front of the tracked body (the previous frame's estimate),
+        or None; it votes, with ``body_weight``, when the cues tell no facing (module docstring).
+        """
+        if (facing is None or confidence < self.params.min_confidence) and body_facing is not None:
+            facing, confidence = body_facing, self.params.body_weight
         self.total = self.params.decay * self.total + self.evidence(hyp, facing, confidence)
         if self.total < -self.params.swap_at:
             self.total = -self.total
