@@ -18,6 +18,14 @@ Rules
 (c) The tracking path (:data:`TRACKING_PATH`) does not reach ``ambicap.eval``,
     directly or through other sub-packages: tracking must run without the
     evaluation code.
+(e) No module writes into another object's internals: no assignment target
+    (``=``, ``+=``, annotated, ``for`` and ``with`` targets, tuple elements)
+    is an attribute of an attribute (``a.b.c = ...``, ``self.a.b = ...``) or
+    a private attribute of anything but ``self`` / ``cls``
+    (``x._private = ...``). Stages hand each other values (a cue front end's
+    :class:`~ambicap.cues.CueFeedback`, a filter's ``recentre``) instead of
+    reaching into each other's state. Allowed writes are in
+    :data:`ALLOWED_WRITES`, each with its reason.
 
 Violations that exist today and are being removed are allow-listed in
 :data:`KNOWN_LONG`, :data:`KNOWN_CYCLES` and :data:`KNOWN_EVAL_IMPORTS`; each
@@ -55,6 +63,12 @@ EVAL = "ambicap.eval"
 KNOWN_LONG: set[str] = set()
 KNOWN_CYCLES: set[frozenset[str]] = set()
 KNOWN_EVAL_IMPORTS: set[str] = set()
+#: Writes of rule (e) that are allowed: (module, target as written) -> why.
+ALLOWED_WRITES: dict[tuple[str, str], str] = {
+    ("ambicap.app.smoothing", "context.summary.smoothing"): (
+        "a run's RunSummary (ambicap.app.summary) is the record that the run and its collectors fill in"
+    ),
+}
 
 
 def module_name(path: Path, package_dir: Path = PACKAGE_DIR) -> str:
@@ -189,6 +203,42 @@ def module_graph(package_dir: Path = PACKAGE_DIR) -> dict[str, set[str]]:
     return {m: {t for t in imported_modules(modules[m], m, set(modules)) if t in plain and t != m} for m in plain}
 
 
+def _assigned(node: ast.AST) -> list[ast.expr]:
+    """The targets a statement assigns to, tuple and list elements and starred ones unpacked."""
+    if isinstance(node, ast.Assign):
+        todo = list(node.targets)
+    elif isinstance(node, (ast.AugAssign, ast.AnnAssign, ast.For, ast.AsyncFor, ast.comprehension, ast.NamedExpr)):
+        todo = [node.target]
+    elif isinstance(node, ast.withitem) and node.optional_vars is not None:
+        todo = [node.optional_vars]
+    else:
+        return []
+    out = []
+    while todo:
+        t = todo.pop()
+        if isinstance(t, (ast.Tuple, ast.List)):
+            todo.extend(t.elts)
+        elif isinstance(t, ast.Starred):
+            todo.append(t.value)
+        else:
+            out.append(t)
+    return out
+
+
+def foreign_writes(package_dir: Path = PACKAGE_DIR) -> dict[tuple[str, str], list[int]]:
+    """Writes into another object's internals (rule (e)): (module, target as written) -> line numbers."""
+    out: dict[tuple[str, str], list[int]] = defaultdict(list)
+    for name, path in iter_modules(package_dir).items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
+            for t in _assigned(node):
+                if not isinstance(t, ast.Attribute):
+                    continue
+                own = isinstance(t.value, ast.Name) and t.value.id in ("self", "cls")
+                if isinstance(t.value, ast.Attribute) or (t.attr.startswith("_") and not own):
+                    out[(name, ast.unparse(t))].append(t.lineno)
+    return dict(out)
+
+
 def long_modules(package_dir: Path = PACKAGE_DIR, limit: int = MAX_LINES) -> dict[str, int]:
     """Modules over ``limit`` lines: dotted name -> line count."""
     counts = {n: len(p.read_text(encoding="utf-8").splitlines()) for n, p in iter_modules(package_dir).items()}
@@ -259,6 +309,44 @@ def test_tracking_path_does_not_import_eval(package):
         + (f" directly (in {', '.join(sorted(_WHY[(package, EVAL)]))})" if direct else "")
         + f"; it reaches {', '.join(sorted(via))}"
     )
+
+
+def test_no_module_writes_into_another_objects_internals():
+    writes = foreign_writes()
+    new = {k: lines for k, lines in writes.items() if k not in ALLOWED_WRITES}
+    assert not new, "writes into another object's internals (return a value, or give the object a method):\n" + (
+        "\n".join(f"  {m}: {target} = ... (line {', '.join(map(str, lines))})" for (m, target), lines in new.items())
+    )
+
+
+def test_allowed_writes_are_still_there():
+    gone = [k for k in ALLOWED_WRITES if k not in foreign_writes()]
+    assert not gone, f"remove from ALLOWED_WRITES: {gone}"
+
+
+def test_foreign_writes_are_seen_in_every_kind_of_target(tmp_path):
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "m.py").write_text(
+        "class A:\n"
+        "    def f(self, x, y):\n"
+        "        self._own = 1\n"
+        "        self.public = x.public = 2\n"
+        "        self.tracker.state = 3\n"
+        "        x._hidden += 4\n"
+        "        a, (y.inner.deep, b) = 1, (2, 3)\n"
+        "        for x.c.d in []:\n"
+        "            pass\n"
+        "        y.e: int = 5\n"
+        "        cls._shared = 6\n"
+    )
+    assert foreign_writes(pkg) == {
+        ("pkg.m", "self.tracker.state"): [5],
+        ("pkg.m", "x._hidden"): [6],
+        ("pkg.m", "y.inner.deep"): [7],
+        ("pkg.m", "x.c.d"): [8],
+    }
 
 
 def test_graph_of_the_package_is_read():
