@@ -38,7 +38,7 @@ from ambicap.timing import StageTimer
 from .apex import silhouette_apex, triangulate_apex, up_direction
 from .background import BackgroundModel, clean_mask
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs, reference_depths, reference_point
-from .config import CueConfig, FrameCues
+from .config import CueConfig, CueFeedback, FrameCues
 from .extremities import drop_covered, silhouette_extremities
 from .facing import MotionFacing, SideVote, combine_facings, face_scores, facing_from_faces
 from .labelling import BlobTracker, Hypothesis, label_blobs
@@ -55,7 +55,7 @@ from .segmentation import (
 )
 from .skin import SkinModel
 
-__all__ = ["CueConfig", "CueExtractor", "FrameCues"]
+__all__ = ["CueConfig", "CueExtractor", "CueFeedback", "FrameCues"]
 
 log = logging.getLogger(__name__)
 
@@ -107,6 +107,8 @@ class CueExtractor:
     Attributes
     ----------
     rig : the working-size rig: its cameras match the silhouette images.
+    blob_tracks : the head and hand tracks of the labelling (:class:`~ambicap.cues.labelling.BlobTracker`;
+        not the body tracker, :class:`ambicap.tracker.Tracker`).
     """
 
     def __init__(
@@ -134,11 +136,12 @@ class CueExtractor:
         self.calib_rig = rig
         sm = cfg.skin_model
         self.skin_model = sm.copy() if isinstance(sm, SkinModel) else SkinModel.load(sm)
-        self.tracker = BlobTracker(cfg.label.max_misses)
+        self.blob_tracks = BlobTracker(cfg.label.max_misses)
         self.side_vote = SideVote(cfg.facing)
         self.motion_facing = MotionFacing(cfg.facing)
         self._facing: np.ndarray | None = None
         self._facing_conf = 0.0
+        self._body_facing: np.ndarray | None = None  # the tracked body's front (CueFeedback.body_facing)
         self._footage: list = [None] * n
         self._cams = list(rig.cameras)
         self._bg: list[BackgroundModel | None] = [None] * n
@@ -328,41 +331,45 @@ class CueExtractor:
         w, h = self._cams[c].size
         return max(8, int(self.config.background.min_area_frac * w * h))
 
-    def set_body_prior(self, masks=None) -> None:
-        """The tracked body's projection per camera (working-size (H, W) masks, rig order; None: none).
-
-        Used by the next frame's background update with ``CueConfig.body_prior``
-        (:func:`ambicap.cues.segmentation.prior_protected_region`); :class:`ambicap.pipeline.Pipeline`
-        sets it after every tracked frame.
-        """
-        self._prior = [None] * len(self._cams) if masks is None else list(masks)
-
     def reset_tracking(self) -> None:
         """Forget the head/hand tracks (e.g. after a cut)."""
-        self.tracker.reset()
+        self.blob_tracks.reset()
         self.side_vote.reset()
         self.motion_facing.reset()
         self._last_t = None
 
-    def feedback(self, head=None, l_hand=None, r_hand=None) -> None:
-        """Give the tracker the filter's estimate of the head and hands (world, m) for continuity.
+    def feedback(self, fb: CueFeedback) -> None:
+        """Take what the tracked body tells after a frame (:class:`CueFeedback`) for the next frame's cues.
 
-        With ``CueConfig.feedback == "lost"`` (default) only parts whose blob track is lost
-        (no position) are seeded with the estimate; live tracks keep following the blobs.
-        Overwriting live tracks ("all", the earlier behaviour) locks a wrong left/right choice
-        of the filter into the labeller: the track of "left" sits on the right hand's blob, the
-        continuity term then labels that blob "left" in the next frame, and the parts term
-        keeps the filter there (end-to-end figures of the three modes in ``docs/decisions/cues.md``).
+        * ``head``, ``l_hand``, ``r_hand`` (world, m) seed the blob tracks for continuity. With
+          ``CueConfig.feedback == "lost"`` (default) only parts whose blob track is lost (no position)
+          are seeded with the estimate; live tracks keep following the blobs. Overwriting live tracks
+          ("all", the earlier behaviour) locks a wrong left/right choice of the filter into the
+          labeller: the track of "left" sits on the right hand's blob, the continuity term then labels
+          that blob "left" in the next frame, and the parts term keeps the filter there (end-to-end
+          figures of the three modes in ``docs/decisions/cues.md``);
+        * ``body_facing`` (unless None) is the left/right vote's facing when the cues tell none
+          (``body_facing`` of :meth:`ambicap.cues.facing.SideVote.update`);
+        * ``body_masks``: the tracked body's projection per camera, which the next frame's background
+          update leaves alone with ``CueConfig.body_prior``
+          (:func:`ambicap.cues.segmentation.prior_protected_region`); None: none.
         """
+        self._seed_tracks(fb.head, fb.l_hand, fb.r_hand)
+        if fb.body_facing is not None:
+            self._body_facing = np.asarray(fb.body_facing, float)
+        self._prior = [None] * len(self._cams) if fb.body_masks is None else list(fb.body_masks)
+
+    def _seed_tracks(self, head, l_hand, r_hand) -> None:
+        """The blob tracks seeded with the estimate's head and hands (``CueConfig.feedback``; None: no news)."""
         mode = self.config.feedback
         if mode == "none":
             return
         if mode == "lost":
             head, l_hand, r_hand = (
-                x if self.tracker.pos[p] is None else None
+                x if self.blob_tracks.pos[p] is None else None
                 for p, x in zip(("head", "l_hand", "r_hand"), (head, l_hand, r_hand))
             )
-        self.tracker.feedback(head, l_hand, r_hand)
+        self.blob_tracks.feedback(head, l_hand, r_hand)
 
     # ---------------------------------------------------------------- per frame
     def process(self, frames, t: float | None = None) -> FrameCues:
@@ -575,7 +582,7 @@ class CueExtractor:
         self._frame_index += 1
         hyps = self._label_skin_then_shape(b3, dt)
         self._facing, self._facing_conf = None, 0.0
-        if self.tracker.pos["l_hand"] is None and self.tracker.pos["r_hand"] is None:
+        if self.blob_tracks.pos["l_hand"] is None and self.blob_tracks.pos["r_hand"] is None:
             self.side_vote.reset()
         if cfg.facing is not None:
             head = hyps[0].head if hyps else None
@@ -587,11 +594,11 @@ class CueExtractor:
                 scores = face_scores(self.rig, head, skins, cfg.facing.head_m, fgs)
                 face = facing_from_faces(self.rig, head, scores, cfg.facing.hair_max, cfg.facing.face_min)
             self._facing, self._facing_conf = combine_facings(face, motion)
-            if hyps and self.side_vote.update(hyps[0], self._facing, self._facing_conf):
-                self.tracker.swap_hands()
+            if hyps and self.side_vote.update(hyps[0], self._facing, self._facing_conf, self._body_facing):
+                self.blob_tracks.swap_hands()
                 for h in hyps:
                     h.l_hand, h.r_hand, h.l_blob, h.r_blob = h.r_hand, h.l_hand, h.r_blob, h.l_blob
-        self.tracker.update(hyps[0] if hyps else None, dt)
+        self.blob_tracks.update(hyps[0] if hyps else None, dt)
         return hyps
 
     def _label_skin_then_shape(self, b3: list[Blob3D], dt: float) -> list[Hypothesis]:
@@ -604,10 +611,10 @@ class CueExtractor:
         """
         cfg = self.config
         n = sum(b.kind != "shape" for b in b3)
-        hyps = label_blobs(b3[:n], self.tracker, dt, cfg.label)
+        hyps = label_blobs(b3[:n], self.blob_tracks, dt, cfg.label)
         if n == len(b3) or (hyps and hyps[0].l_hand is not None and hyps[0].r_hand is not None):
             return hyps
-        more = [h for h in label_blobs(b3, self.tracker, dt, cfg.label) if h.head_blob < n]
+        more = [h for h in label_blobs(b3, self.blob_tracks, dt, cfg.label) if h.head_blob < n]
         if more and (not hyps or more[0].n_parts > hyps[0].n_parts):
             return more
         return hyps
