@@ -183,3 +183,30 @@ def auroc(scores, positive) -> float:
         ranks[order[a:b]] = 0.5 * (a + 1 + b)
     u = ranks[p].sum() - n_pos * (n_pos + 1) / 2
     return float(u / (n_pos * n_neg))
+
+
+def error_summary(errors) -> dict:
+    """The one summary of per-keypoint errors that the benchmarks report: MPJPE per frame, per joint, overall.
+
+    ``errors``: ``(F, 17)`` (any unit, e.g. mm from :func:`keypoint_errors`), NaN where a keypoint is
+    unknown or excluded. Returns ``per_frame`` ``(F,)``, each frame's MPJPE (the mean over its known
+    keypoints, NaN for a frame without any); ``per_joint`` ``(17,)``, each keypoint's mean over the
+    frames (NaN where never known); ``mean`` and ``median`` of ``per_frame`` over the frames that
+    have one (None when none has) and ``frames``, their count.
+    """
+    e = np.asarray(errors, float).reshape(-1, len(KEYPOINT_INDEX))
+    valid = np.isfinite(e)
+    total = np.where(valid, e, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        per_frame = total.sum(axis=1) / valid.sum(axis=1)
+        per_joint = total.sum(axis=0) / valid.sum(axis=0)
+    per_frame = np.where(valid.any(axis=1), per_frame, np.nan)
+    per_joint = np.where(valid.any(axis=0), per_joint, np.nan)
+    ok = np.isfinite(per_frame)
+    return {
+        "per_frame": per_frame,
+        "per_joint": per_joint,
+        "mean": float(per_frame[ok].mean()) if ok.any() else None,
+        "median": float(np.median(per_frame[ok])) if ok.any() else None,
+        "frames": int(ok.sum()),
+    }
