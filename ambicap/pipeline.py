@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import copy
 import logging
+import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -452,7 +453,9 @@ class Pipeline:
         if self._live_size is not None:
             self._live_step(cues)
         facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
+        cpu0 = time.thread_time()
         step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, getattr(cues, "keypoints2d", None))
+        step.cpu_ms = 1e3 * (time.thread_time() - cpu0)
         step.cues = cues
         step.timings = {**timer.ms, **step.timings}
         if step.flipped and self._source is None:  # the body turned round: its hands' tracks go with it

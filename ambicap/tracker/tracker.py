@@ -318,6 +318,8 @@ class TrackStep:
     reinitialised : the filter rebuilt its cloud from the IK/prior components.
     n_candidates : IK configurations offered to the filter.
     timings : stage -> ms.
+    cpu_ms : this thread's CPU time in :meth:`Tracker.step`, ms, as :meth:`ambicap.Pipeline.step` measures
+        it (0 otherwise): unlike the wall-clock ``timings``, the load of other processes does not count.
     cues : the frame's :class:`~ambicap.cues.FrameCues` when a :class:`~ambicap.Pipeline` made the step.
     keypoints3d : the triangulated learned keypoints of the frame, or None without detections.
     flipped : the flip test replaced the estimate by its front/back twin this frame (the hand labels
@@ -333,6 +335,7 @@ class TrackStep:
     reinitialised: bool = False
     n_candidates: int = 0
     timings: dict = field(default_factory=dict)
+    cpu_ms: float = 0.0
     cues: FrameCues | None = None
     keypoints3d: Keypoints3D | None = None
     flipped: bool = False
