@@ -1,17 +1,15 @@
-"""Shared helpers of the benchmark scripts: timing, JSON output, the smoke mode, cached scenes."""
+"""Shared helpers of the benchmark scripts: timing, the one JSON writer, the smoke mode, the shared data.
+
+The scenes are in :mod:`benchmarks.scenes`, the tracking runs in :mod:`benchmarks.runner`.
+"""
 
 from __future__ import annotations
 
 import json
 import os
 import platform
-import tempfile
 import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: The shared data folder: ``shared/data`` beside the repository, or beside a folder above it (a checkout
@@ -52,11 +50,10 @@ def median_ms(fn, repeats: int = 30, warmup: int = 3) -> float:
     return 1e3 * times[len(times) // 2]
 
 
-def write_json(name: str, figures: dict) -> Path:
-    """Write ``figures`` with machine facts to ``<results>/<name>.json``."""
-    out = results_dir()
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / f"{name}.json"
+def write_json(name: str, figures: dict, path: Path | None = None) -> Path:
+    """Write ``figures`` with machine facts to ``path`` (default ``<results>/<name>.json``); every benchmark uses it."""
+    path = Path(path) if path is not None else results_dir() / f"{name}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
     payload = {
         "benchmark": name,
         "python": platform.python_version(),
@@ -67,83 +64,3 @@ def write_json(name: str, figures: dict) -> Path:
     }
     path.write_text(json.dumps(payload, indent=2))
     return path
-
-
-def mocap_scene(clip, kind: str, frames: int, out: Path, start_s: float = 0.0, fps: float = 25.0, **config) -> Path:
-    """A 2-camera synthetic scene of ``frames`` frames from a mocap clip, cached in ``out``.
-
-    :func:`ambicap.synth.recipes.scene_from_mocap` with ``config`` going to
-    :class:`ambicap.synth.scene.SceneConfig` (default: 2 cameras, videos, seed 1).
-    """
-    from ambicap.io.scene import load_scene
-    from ambicap.synth.recipes import scene_from_mocap
-    from ambicap.synth.scene import RENDERER_VERSION, SceneConfig
-
-    out = Path(out)
-    if (out / "scene.json").exists():
-        cached = load_scene(out)
-        # A scene rendered by an older renderer is rendered again.
-        if cached.n_frames >= frames and cached.meta.get("renderer_version") == RENDERER_VERSION:
-            return out
-    cfg = SceneConfig(**{"n_cameras": 2, "output": "video", "seed": 1, **config})
-    return scene_from_mocap(clip, out, cfg, kind=kind, frames=frames, fps=fps, start_s=start_s)
-
-
-#: metres of Gaussian noise on the oracle's head and hand positions (issue 9: "--oracle-noise 0.02")
-ORACLE_NOISE_M = 0.02
-
-
-@dataclass
-class TrackedScene:
-    """One ``ambicap track --no-video`` run of a synthetic scene, with the scene's ground truth.
-
-    ``frames``/``joints``: the written (smoothed by default) ``joints.csv``, ``(F,)`` and ``(F, 17, 3)`` m;
-    ``run``: its ``run.json``; ``gt_frames``/``gt``: ``groundtruth/joints.csv``; ``gt_index``: frame -> row of ``gt``.
-    """
-
-    summary: Any
-    run: dict
-    frames: np.ndarray
-    joints: np.ndarray
-    gt_frames: np.ndarray
-    gt: np.ndarray
-    gt_index: dict
-
-    @property
-    def kind(self) -> str:
-        """The tracked model's kind ("full" or "upper")."""
-        return self.run.get("model", {}).get("kind", "full")
-
-
-def track_scene(scene_dir: Path, cfg, frames: int, mode: str = "cues", collect=(), **options) -> TrackedScene:
-    """Track the first ``frames`` frames of ``scene_dir`` as ``ambicap track`` does, in a temporary folder.
-
-    ``mode`` "oracle" reads the scene's ``groundtruth/`` as the cues (``--oracle``, with
-    :data:`ORACLE_NOISE_M`); "paper", "learned" and "both" are the image cue modes (``--cues``), and
-    "cues" is "paper" (the benchmarks' name for the image cues before the learned ones were the default).
-    A ``cues`` option (mode or :class:`~ambicap.cues.CueConfig`) overrides the mode's. ``collect`` are
-    extra collectors (e.g. ``eval_accuracy.RawJoints``), ``options`` further :func:`ambicap.app.track` arguments.
-    """
-    from ambicap.app import track_files
-    from ambicap.io.scene import read_joints_csv
-
-    scene_dir = Path(scene_dir)
-    if mode == "oracle":
-        options = {"oracle": scene_dir / "groundtruth", "oracle_noise": ORACLE_NOISE_M, **options}
-    else:
-        options = {"cues": "paper" if mode == "cues" else mode, **options}
-    with tempfile.TemporaryDirectory() as tmp:
-        summary = track_files(
-            tmp,
-            cfg,
-            inputs=dict(scene=scene_dir, frames=slice(0, frames)),
-            no_video=True,
-            progress=False,
-            collect=list(collect),
-            **options,
-        )
-        ef, _, est = read_joints_csv(Path(tmp) / "joints.csv")
-        run = json.loads((Path(tmp) / "run.json").read_text())
-    gf, _, gt = read_joints_csv(scene_dir / "groundtruth" / "joints.csv")
-    index = {int(f): i for i, f in enumerate(gf)}
-    return TrackedScene(summary, run, np.asarray(ef), np.asarray(est), np.asarray(gf), np.asarray(gt), index)

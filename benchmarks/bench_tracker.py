@@ -24,18 +24,17 @@ from pathlib import Path
 
 from ambicap import TrackerConfig
 from ambicap.app import track_files
-from ambicap.mocap import default_motion_path
-from ambicap.synth.recipes import scene_from_mocap
-from ambicap.synth.scene import SceneConfig
 
 from ._common import write_json
+from .scenes import render
 
 
 def make_scene(frames: int, where: Path) -> Path:
-    """The benchmark scene in ``where`` (rendered unless a complete one is there)."""
+    """The benchmark scene in ``where``: a scene folder already there is used as it is, else the registry's
+    ``speed`` scene (:mod:`benchmarks.scenes`) is rendered there."""
     if (where / "scene.json").exists():
         return where
-    return scene_from_mocap(default_motion_path(), where, SceneConfig(seed=3), frames=frames, fps=25.0)
+    return render("speed", frames, where)
 
 
 def run_once(scene: Path, out: Path, cfg: TrackerConfig):

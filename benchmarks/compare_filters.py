@@ -1,6 +1,6 @@
 """Compare the filters on synthetic scenes at the same likelihood budget per frame.
 
-For each scene (made from a mocap clip with ``ambicap synth``'s machinery) and
+For each scene (``walk``, ``drink`` and ``pointing`` of :mod:`benchmarks.scenes`) and
 each filter, track with ground-truth silhouettes and noisy ground-truth
 head/hands (``ambicap.eval.GroundTruthCues``: 2 cm noise, 10 % of hands
 missed), over several seeds, and report the MPJPE (mm, mean over the 17
@@ -18,11 +18,11 @@ own error before the event, for filters that never reach 100 mm).
 Rows: the four filters as the tracker builds them ("hybrid" with its default
 layer 2, the covariance-scaled QMC move) and, with ``--filters``, hybrid
 variants (``VARIANTS``, options of the filter's constructor given through
-``TrackerConfig.filter_options``: "hyb-table1" is Table 1 exactly, "hyb-move" the
-default layer 2 at lambda = 1, others the weightings tried).
+``TrackerConfig.filter_options``: "hyb-move" the default layer 2 at lambda = 1, others
+its spread and layer sizes).
 
 Run: .venv/bin/python -m benchmarks.compare_filters [--seeds 5] [--frames 60]
-     [--filters icond,sir,apf,hybrid,hyb-table1,hyb-move] [--no-recovery] [--name NAME]
+     [--filters icond,sir,apf,hybrid,hyb-move] [--no-recovery] [--name NAME]
      [--smoke] (1 seed, 4 frames, walk only, no recovery: checks that it runs)
 Writes benchmarks/results/compare_filters.json and prints a table.
 """
@@ -38,25 +38,15 @@ import numpy as np
 from ambicap import TrackerConfig
 from ambicap.eval import GroundTruthCues, mpjpe
 from ambicap.io.scene import load_scene
-from ambicap.mocap import default_motion_path
 from ambicap.tracker import Tracker
 
-from ._common import SHARED_MOCAP, mocap_scene, results_dir, write_json
+from ._common import results_dir, write_json
+from .scenes import SCENES, scene_paths
 
-SHARED = SHARED_MOCAP
 BUDGET = 800
 FILTERS = {"hybrid": 400, "icond": 800, "sir": 800, "apf": 160}
 # Hybrid-filter variants: row name -> (tracker filter, N, HybridFilter constructor options).
 VARIANTS = {
-    # Table 1 as printed: global N(mu, lambda Sigma) redraw, exact weights, layer 2 alone, plain weighted covariance.
-    "hyb-table1": (
-        "hybrid",
-        400,
-        {"layer2_proposal": "global", "layer2_weights": "exact", "pool_layers": False, "fit_min_ess": 0.0},
-    ),
-    # The previous default: Table 1 weights, layers pooled, tempered covariance fit.
-    "hyb-exact": ("hybrid", 400, {"layer2_proposal": "global", "layer2_weights": "exact"}),
-    "hyb-loc-mix": ("hybrid", 400, {"layer2_weights": "exact", "lam": 1.0}),
     # The default layer 2 (local QMC move, SMC-sampler weights) at lambda = 1.
     "hyb-move": ("hybrid", 400, {"lam": 1.0}),
     "hyb-move-.3": ("hybrid", 400, {"lam": 0.3}),
@@ -121,13 +111,8 @@ def main(argv=None) -> None:
         else:
             ap.error(f"unknown filter row {row!r}")
 
-    clips = [("walk", default_motion_path(), "full", 0.0)]
-    if (SHARED / "cmu_62_12_drink_daz.bvh").exists():
-        clips.append(("drink", SHARED / "cmu_62_12_drink_daz.bvh", "full", 2.0))
-    if (SHARED / "tum_pointing_0.bvh").exists():
-        clips.append(("pointing (upper)", SHARED / "tum_pointing_0.bvh", "upper", 4.0))
-    if args.smoke:
-        clips = clips[:1]
+    names = ["walk"] if args.smoke else ["walk", "drink", "pointing"]
+    paths = scene_paths(names, args.frames, Path(args.scenes))
     figures = {
         "budget_evals_per_frame": BUDGET,
         "rows": {k: list(v) for k, v in table.items()},
@@ -136,8 +121,8 @@ def main(argv=None) -> None:
         "scenes": {},
     }
     print(f"{'scene':18s} {'filter':16s} {'MPJPE mm':>10s} {'sd seeds':>9s} {'fps':>6s}")
-    for name, clip, kind, start in clips if not args.recovery_only else clips[:1]:
-        scene_dir = mocap_scene(clip, kind, args.frames, Path(args.scenes) / name.split()[0], start)
+    for name, scene_dir in list(paths.items()) if not args.recovery_only else list(paths.items())[:1]:
+        kind = SCENES[name].model
         scene = load_scene(scene_dir)
         res = {}
         for row, (filt, n, over) in table.items() if not args.recovery_only else ():
@@ -153,14 +138,14 @@ def main(argv=None) -> None:
                 "fps": float(np.median(fps)),
             }
             print(f"{name:18s} {row:16s} {np.mean(means):10.1f} {np.std(means):9.1f} {np.median(fps):6.1f}")
-        figures["scenes"][name] = {"clip": Path(clip).name, "model": kind, "filters": res}
+        figures["scenes"][name] = {"clip": SCENES[name].clip, "model": kind, "filters": res}
 
     if args.no_recovery:
         print(f"wrote {write_json(args.name, figures)}")
         return
     # Recovery experiments on the first scene.
-    name, clip, kind, start = clips[0]
-    scene = load_scene(Path(args.scenes) / name.split()[0])
+    name, scene_dir = next(iter(paths.items()))
+    kind, scene = SCENES[name].model, load_scene(scene_dir)
     rec, curves = {}, {}
     blank = range(20, 30)
     print("\nrecovery (frames until MPJPE < 100 mm | < 1.5x own error), per seed:")

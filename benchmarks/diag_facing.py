@@ -1,7 +1,8 @@
-"""Front/back and left/right, frame by frame: what the cues said and what the tracker did (issues 9, 10).
+"""Front/back and left/right, frame by frame: what the cues said and what the tracker did.
 
-For each scene of :mod:`benchmarks.eval_accuracy` (cues mode, the default tracker, the raw
-per-frame estimates) and each frame:
+For each scene (:mod:`benchmarks.scenes`; ``--mode``, the default tracker, the raw per-frame
+estimates, :func:`benchmarks.runner.track`) and each frame, from the runner's
+:class:`~benchmarks.runner.Recorder` (each frame's ``TrackStep`` and its ``cues``):
 
 * ``yaw_err``: the estimate's torso yaw off the truth's (deg, :func:`ambicap.eval.metrics.torso_yaw_error`);
 * ``cue_facing``: the angle (deg) between the facing the cues told (``FrameCues.facing``) and the
@@ -15,62 +16,25 @@ Summary per scene: backwards and exchanged fractions, the fraction of frames wit
 and how often it was within 90 degrees of the truth, the fraction of cue hand pairs exchanged.
 
 Run: .venv/bin/python -m benchmarks.diag_facing [--frames 60] [--scenes jumpturn2,...] [--seed 0]
-     [--set KEY=JSON] [--verbose] [--name diag_facing] [--scene-dir DIR] [--smoke]
+     [--mode both] [--set KEY=JSON] [--verbose] [--name diag_facing] [--scene-dir DIR] [--smoke]
 Writes <results>/<name>.json.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ambicap.body import KEYPOINT_INDEX
 from ambicap.eval.metrics import hands_exchanged, torso_yaw, torso_yaw_error
-from ambicap.io.scene import read_joints_csv
 
+from . import runner
 from ._common import results_dir, set_smoke, write_json
-from .eval_accuracy import INDEPENDENT_SCENES, OWN_SCENES, scene_dirs
+from .scenes import DEFAULT_TRACKING, check_names
 
 _LH, _RH = KEYPOINT_INDEX["l_hand"], KEYPOINT_INDEX["r_hand"]
-
-
-class CueRecorder:
-    """Keeps each frame's cue facing, best hypothesis's hands and the raw joints."""
-
-    def __init__(self, last: list) -> None:
-        self.rows: list[dict] = []
-        self.last = last
-
-    def open(self, context) -> None:
-        self.pipeline = context.pipeline
-
-    def write(self, frame) -> None:
-        cues = None if frame.step is None else frame.step.cues
-        best = None if cues is None or not cues.hypotheses else cues.hypotheses[0]
-        flip = self.pipeline.tracker.flip
-        self.rows.append(
-            {
-                "index": int(frame.index),
-                "joints": None if frame.joints is None else np.array(frame.joints),
-                "flip": None if flip is None else (flip.last, flip.total),
-                "flipped": frame.step is not None and frame.step.flipped,
-                "facing": None if cues is None or cues.facing is None else np.array(cues.facing, float),
-                "facing_conf": 0.0 if cues is None else float(cues.facing_confidence),
-                "l_hand": None if best is None or best.l_hand is None else np.array(best.l_hand),
-                "r_hand": None if best is None or best.r_hand is None else np.array(best.r_hand),
-                "face": self.last[0][0],
-                "motion": self.last[0][1] if len(self.last[0]) > 1 else (None, 0.0),
-                "scores": self.last[1] if len(self.last) > 1 else None,
-            }
-        )
-        del self.last[1:]
-
-    def close(self, summary) -> None:
-        pass
 
 
 def _pair_label(l_hand, r_hand, tl, tr, margin: float = 0.05) -> str:
@@ -83,77 +47,33 @@ def _pair_label(l_hand, r_hand, tl, tr, margin: float = 0.05) -> str:
     return "ok" if right < swapped else "X"
 
 
-def diagnose(scene_dir, frames: int, seed: int, overrides: dict, verbose: bool) -> dict:
-    from ambicap import TrackerConfig
-    from ambicap.app import track_files
-    from ambicap.cues import extractor
-
-    last: list = [((None, 0.0), (None, 0.0))]
-    rec = CueRecorder(last)
-    combine = extractor.combine_facings
-
-    def spy(*facings):  # the face and the motion facing of the frame, before they are added
-        last[0] = facings
-        return combine(*facings)
-
-    faces = extractor.facing_from_faces
-
-    def spy_faces(rig, head, scores, *args):  # the per-camera face scores of the frame
-        last[1:] = [[None if v is None else round(float(v), 2) for v in scores]]
-        return faces(rig, head, scores, *args)
-
-    extractor.combine_facings = spy
-    extractor.facing_from_faces = spy_faces
-    try:
-        with tempfile.TemporaryDirectory() as tmp:
-            track_files(
-                tmp,
-                TrackerConfig(seed=seed, **overrides),
-                inputs=dict(scene=scene_dir, frames=slice(0, frames)),
-                no_video=True,
-                progress=False,
-                collect=[rec],
-                smooth=False,
-            )
-    finally:
-        extractor.combine_facings = combine
-        extractor.facing_from_faces = faces
-    gf, _, gt = read_joints_csv(scene_dir / "groundtruth" / "joints.csv")
-    gindex = {int(f): i for i, f in enumerate(gf)}
+def diagnose(run: runner.Run, verbose: bool = False) -> dict:
+    """The per-frame lines and the per-scene summary of one run (see the module docstring)."""
+    rec, gindex, gt = run.recorder, run.gt_index, run.gt
     lines, yaw_errs, cue_ok, cue_lr, est_x = [], [], [], [], []
-    for r in rec.rows:
-        if r["index"] not in gindex:
+    for k, index in enumerate(rec.frames):
+        if index not in gindex:
             continue
-        truth = gt[gindex[r["index"]]]
+        truth = gt[gindex[index]]
+        joints = rec.joints[k] if np.isfinite(rec.joints[k]).all() else None
         yaw = torso_yaw(truth)
         front = np.array([np.sin(yaw), -np.cos(yaw), 0.0])  # left axis turned by -90 degrees
-        ye = None if r["joints"] is None else float(np.degrees(torso_yaw_error(r["joints"], truth)))
+        ye = None if joints is None else float(np.degrees(torso_yaw_error(joints, truth)))
         fa = None
-        if r["facing"] is not None:
-            fa = float(np.degrees(np.arccos(np.clip(np.dot(r["facing"][:2], front[:2]), -1, 1))))
+        if rec.facing[k] is not None:
+            fa = float(np.degrees(np.arccos(np.clip(np.dot(rec.facing[k][:2], front[:2]), -1, 1))))
             cue_ok.append(fa < 90)
-        sub = []
-        for key in ("face", "motion"):
-            d, c = r[key]
-            if d is None:
-                sub.append(f"{key} -")
-            else:
-                a = float(np.degrees(np.arccos(np.clip(np.dot(np.asarray(d)[:2], front[:2]), -1, 1))))
-                sub.append(f"{key} {a:.0f} ({c:.2f})")
-        sub.append(f"scores {r['scores']}")
-        if r["flip"] is not None:
-            sub.append(f"flip {r['flip'][0]:+.1f} S {r['flip'][1]:.1f}{' FLIP' if r['flipped'] else ''}")
-        lab = _pair_label(r["l_hand"], r["r_hand"], truth[_LH], truth[_RH])
+        lab = _pair_label(*rec.hands[k], truth[_LH], truth[_RH])
         if lab != "-":
             cue_lr.append(lab == "X")
-        ex = None if r["joints"] is None else bool(hands_exchanged(r["joints"], truth))
+        ex = None if joints is None else bool(hands_exchanged(joints, truth))
         if ye is not None:
             yaw_errs.append(ye)
             est_x.append(ex)
         lines.append(
-            f"{r['index']:4d} yaw_err {'-' if ye is None else f'{ye:5.0f}'} "
-            f"cue_facing {'    -' if fa is None else f'{fa:5.0f}'} ({r['facing_conf']:.2f}) "
-            f"cue_lr {lab:2s} est_lr {'-' if ex is None else ('X' if ex else 'ok')} | {', '.join(sub)}"
+            f"{index:4d} yaw_err {'-' if ye is None else f'{ye:5.0f}'} "
+            f"cue_facing {'    -' if fa is None else f'{fa:5.0f}'} ({rec.facing_confidence[k]:.2f}) "
+            f"cue_lr {lab:2s} est_lr {'-' if ex is None else ('X' if ex else 'ok')}"
         )
     if verbose:
         print("\n".join(lines))
@@ -173,37 +93,43 @@ def diagnose(scene_dir, frames: int, seed: int, overrides: dict, verbose: bool) 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=60)
-    ap.add_argument("--scenes", default=",".join([*INDEPENDENT_SCENES, *OWN_SCENES]))
+    ap.add_argument("--scenes", default=",".join(DEFAULT_TRACKING))
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--mode", default="both", choices=runner.MODES, help="cue mode (default both)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="TrackerConfig override")
     ap.add_argument("--verbose", action="store_true", help="print every frame")
     ap.add_argument("--name", default="diag_facing")
     ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes")
     ap.add_argument("--smoke", action="store_true", help="4 frames of the walk")
     args = ap.parse_args(argv)
-    overrides = {k: json.loads(v) for k, _, v in (kv.partition("=") for kv in args.set)}
-    names = [s for s in args.scenes.split(",") if s]
+    overrides = runner.parse_overrides(args.set)
+    names = check_names(args.scenes)
     frames = args.frames
     if args.smoke:
         set_smoke(True)
         frames, names = 4, ["walk"]
+    variant = runner.Variant(args.mode, args.mode, overrides, smooth=False)
     out = {}
-    for name, path in scene_dirs(names, frames, args.scene_dir or results_dir() / "scenes_accuracy").items():
+
+    def pct(v):
+        return "-" if v is None else f"{100 * v:.0f} %"
+
+    def report(run, r):
         if args.verbose:
-            print(f"== {name}")
-        r = diagnose(path, frames, args.seed, overrides, args.verbose)
-        out[name] = r
-
-        def pct(v):
-            return "-" if v is None else f"{100 * v:.0f} %"
-
+            print(f"== {run.scene}")
+        r = out[run.scene] = diagnose(run, args.verbose)
         print(
-            f"{name:10s} backwards {pct(r['backwards'])} exchanged {pct(r['exchanged'])} | cue facing given "
+            f"{run.scene:10s} backwards {pct(r['backwards'])} exchanged {pct(r['exchanged'])} | cue facing given "
             f"{pct(r['cue_facing_given'])} right {pct(r['cue_facing_right'])} | cue pairs {r['cue_pairs']} "
             f"exchanged {pct(r['cue_exchanged'])}",
             flush=True,
         )
-    write_json(args.name, {"frames": frames, "seed": args.seed, "overrides": overrides, "scenes": out})
+
+    cache = args.scene_dir or results_dir() / "scenes"
+    runner.run_all(names, [variant], frames, [args.seed], cache, measure=lambda run: None, report=report)
+    write_json(
+        args.name, {"frames": frames, "seed": args.seed, "mode": args.mode, "overrides": overrides, "scenes": out}
+    )
     return out
 
 

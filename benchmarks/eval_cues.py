@@ -1,4 +1,4 @@
-"""Accuracy of the image cues against ground truth, per scene, on both renderers' scenes (issue 10).
+"""The image cues against ground truth, per scene: head, hands, silhouettes (per method), speed.
 
 The cue front end (:class:`ambicap.cues.CueExtractor`, default settings, each
 scene's empty background frames) is run on the first ``--frames`` frames of
@@ -23,20 +23,34 @@ world, m):
   where the true mask has more than 50 pixels: median and 10th percentile;
 * the front end's median ms per frame (all cameras), indicative only.
 
-Scenes: those of :mod:`benchmarks.eval_accuracy` (the two of the independent
-renderer in ``../shared/data/synthetic_independent/`` when present, and our
-four, rendered once and cached in ``<results>/scenes_accuracy/``).
+Scenes (:mod:`benchmarks.scenes`): by default the two of the independent renderer (when
+present), our six accuracy scenes and the four hard ones of the ``cues`` group (Bayer raw frames,
+noise, lighting drift, skin-coloured distractors, an occluder, dropped frames; short sleeves;
+distant cameras), rendered once and cached in ``<results>/scenes/``.
+
+Silhouette methods (``--methods ours,mog2,knn``, :mod:`benchmarks.silhouettes`): per scene the IoU
+of our silhouettes and of OpenCV's MOG2 and KNN subtractors with the same clean-up (``--learn``:
+every method learns its background from frames spread over the clip instead of the empty frames;
+``--bg KEY=VALUE``: BackgroundParams overrides); ``--real`` the real sequence's overlays per
+method, ``--mask-iou`` their IoU against MediaPipe's person mask, ``--holdout`` the held-out IoU
+of ``ambicap evaluate`` (``--pair``, ``--seeds``).
+
+Speed (``--speed``): the whole front end (background + skin + clean-up + blobs + matching +
+labelling + model update) on one set of frames of the ``clean`` and ``distractors`` scenes, median
+ms, and per stage.
 
 Run: .venv/bin/python -m benchmarks.eval_cues [--frames 60] [--scenes jumpturn2,walk,...]
-     [--scene-dir DIR] [--name eval_cues] [--extremities on|off] [--smoke] (4 frames of the walk: checks that it runs)
-Writes <results>/<name>.json and prints a Markdown table.
+     [--methods ours,mog2,knn] [--learn] [--real] [--mask-iou] [--holdout [--pair 1,2,3] [--seeds 0,1,2]]
+     [--png-dir DIR] [--speed] [--scene-dir DIR] [--name eval_cues]
+     [--smoke] (4 frames of the walk: checks that it runs)
+Writes <results>/<name>.json and prints Markdown tables.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
-from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -45,8 +59,9 @@ import numpy as np
 from ambicap.body import KEYPOINT_INDEX
 from ambicap.cues import CueConfig, CueExtractor
 
-from ._common import results_dir, set_smoke, write_json
-from .eval_accuracy import INDEPENDENT_SCENES, OWN_SCENES, scene_dirs
+from . import silhouettes
+from ._common import median_ms, results_dir, set_smoke, write_json
+from .scenes import DEFAULT_TRACKING, GROUPS, scene_path, scene_paths
 
 FOUND_M = 0.2
 SWAP_MARGIN_M = 0.05
@@ -91,14 +106,12 @@ def score_hands(hyp, true_l: np.ndarray, true_r: np.ndarray) -> dict:
     return {"errors": errors, "found": found, "false": n_false, "exchanged": exchanged}
 
 
-def evaluate_scene(path: Path, frames: int, extremities: bool | None = None) -> dict:
-    """The figures of the module docstring for one scene folder (``extremities``: force that cue on/off)."""
+def evaluate_scene(path: Path, frames: int) -> dict:
+    """The head, hand and silhouette figures of the module docstring for one scene folder."""
     from ambicap.io.scene import load_scene
 
     sc = load_scene(path)
     cfg = CueConfig(bayer=sc.bayer, fps=sc.fps)
-    if extremities is not None:
-        cfg.extremities = replace(cfg.extremities, enabled=extremities)
     ex = CueExtractor(sc.rig, cfg, backgrounds=sc.backgrounds())
     gframes, _, J = sc.joints()
     row = {int(f): i for i, f in enumerate(gframes)}
@@ -181,37 +194,104 @@ def table(results: dict) -> str:
     return "\n".join(lines)
 
 
+def bench_speed(path: Path) -> dict:
+    """Median ms of the whole front end on one set of frames of a scene, and per stage."""
+    from ambicap.io.scene import load_scene
+
+    sc = load_scene(path)
+    ex = CueExtractor(sc.rig, CueConfig(bayer=sc.bayer), backgrounds=sc.backgrounds())
+    fr = sc.read_frame(min(30, sc.n_frames - 1))
+    images = [fr[n] for n in sc.camera_names]
+    stages = []
+
+    def run():
+        stages.append(ex.process(images).timings)
+
+    ms = median_ms(run, repeats=60, warmup=5)
+    per = {k: float(np.median([s[k] for s in stages])) for k in stages[0]}
+    return {"frames_ms": ms, "stages_ms": per, "cameras": len(images), "size": list(sc.rig[0].size)}
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=FRAMES, help=f"frames per scene (default {FRAMES})")
-    ap.add_argument("--scenes", default=",".join([*INDEPENDENT_SCENES, *OWN_SCENES]), help="comma list of scenes")
-    ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes")
+    ap.add_argument(
+        "--scenes", default=",".join((*DEFAULT_TRACKING, *GROUPS["cues"])), help="comma list of scenes ('' for none)"
+    )
+    ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes (default <results>/scenes)")
     ap.add_argument("--name", default="eval_cues")
     ap.add_argument("--smoke", action="store_true", help="4 frames of the walk")
+    ap.add_argument("--methods", default="", help=f"silhouette methods to compare: {', '.join(silhouettes.METHODS)}")
+    ap.add_argument("--learn", action="store_true", help="--methods learn from the clip, not the empty frames")
+    ap.add_argument("--bg", action="append", default=[], metavar="KEY=VALUE", help="BackgroundParams override")
+    ap.add_argument("--real", action="store_true", help="overlays of the real sequence per method")
     ap.add_argument(
-        "--extremities",
-        choices=("on", "off"),
-        default=None,
-        help="force the silhouette-extremity hand cue on or off (default: CueConfig's)",
+        "--mask-iou", action="store_true", help="real sequence: IoU against MediaPipe's person mask (learned extra)"
     )
+    ap.add_argument("--holdout", action="store_true", help="held-out IoU of the real sequence (ambicap evaluate)")
+    ap.add_argument("--pair", default="1,2,3", help="--holdout: tracked, tracked, held-out camera numbers")
+    ap.add_argument("--seeds", default="0", help="comma list of tracker seeds for --holdout (default 0)")
+    ap.add_argument("--png-dir", type=Path, default=None, help="where the real overlays go (default <results>)")
+    ap.add_argument("--speed", action="store_true", help="time the front end on the clean and distractors scenes")
     args = ap.parse_args(argv)
     names = [s for s in args.scenes.split(",") if s]
-    unknown = [s for s in names if s not in OWN_SCENES and s not in INDEPENDENT_SCENES]
-    if unknown:
-        ap.error(f"--scenes: unknown {', '.join(unknown)}")
+    methods = [m for m in args.methods.split(",") if m]
+    if any(m not in silhouettes.METHODS for m in methods):
+        ap.error(f"--methods: choose from {', '.join(silhouettes.METHODS)}")
     frames = args.frames
     if args.smoke:
         set_smoke(True)
         frames, names = 4, ["walk"]
     logging.basicConfig(level=logging.WARNING)
-    dirs = scene_dirs(names, frames, args.scene_dir or results_dir() / "scenes_accuracy")
+    cache = args.scene_dir or results_dir() / "scenes"
+    dirs = scene_paths(names, frames, cache)
+    bg_set = {k: json.loads(v) for k, v in (kv.split("=", 1) for kv in args.bg)}
     results = {}
     for name, path in dirs.items():
-        ext = None if args.extremities is None else args.extremities == "on"
-        results[name] = evaluate_scene(path, frames, ext)
+        results[name] = evaluate_scene(path, frames)
+        if methods:
+            results[name]["methods"] = silhouettes.evaluate_scene(
+                path, frames, methods, learn=args.learn, bg_set=bg_set
+            )
         print(name, results[name], flush=True)
-    print(table(results))
-    write_json(args.name, {"frames": frames, "scenes": results})
+    if results:
+        print(table(results))
+    if methods and results:
+        print(silhouettes.table({s: r["methods"] for s, r in results.items()}, methods))
+    figures: dict = {"frames": frames, "learn": args.learn, "scenes": results}
+    if args.speed:
+        figures["speed"] = {s: bench_speed(scene_path(s, max(frames, 4), cache)) for s in ("clean", "distractors")}
+        for s, r in figures["speed"].items():
+            print(f"speed {s}: {r['frames_ms']:.1f} ms for {r['cameras']} cameras", flush=True)
+    real: dict = {}
+    if args.real or args.mask_iou:
+        if args.mask_iou:
+            from ambicap.cues.mediapipe_pose import mediapipe_available
+
+            if not mediapipe_available():
+                ap.error("--mask-iou needs MediaPipe (make install-learned)")
+        real = silhouettes.real_sequence(
+            methods or ["ours"], args.png_dir or results_dir(), args.name, mask_iou=args.mask_iou
+        )
+        print("overlays:", real["overlays"])
+        if "mask_iou" in real:
+            print(silhouettes.mask_table(real["mask_iou"]))
+    if args.holdout:
+        seeds = [int(x) for x in args.seeds.split(",") if x]
+        pair = tuple(int(x) for x in args.pair.split(","))
+        if len(pair) != 3 or len(set(pair)) != 3 or not set(pair) <= {1, 2, 3, 4}:
+            ap.error(f"--pair needs three different camera numbers 1-4 (tracked, tracked, held out), got {args.pair!r}")
+        outs = {s: results_dir() / f"{args.name}_holdout{s}" for s in seeds}
+        real["holdout_iou"] = {s: silhouettes.real_holdout(o, s, pair) for s, o in outs.items()}
+        print(f"real sequence, held-out IoU (cam_0{pair[2]}) per seed: {real['holdout_iou']}")
+        if args.mask_iou:
+            real["holdout_vs_person_mask"] = {
+                s: silhouettes.holdout_vs_person_mask(o, pair[2]) for s, o in outs.items()
+            }
+            print(f"the same runs' model against MediaPipe's mask (median IoU): {real['holdout_vs_person_mask']}")
+    if real:
+        figures["real"] = real
+    write_json(args.name, figures)
     return results
 
 

@@ -4,9 +4,10 @@ Scenes: for each subject preset (``child`` 1.25 m, ``short`` 1.55, ``stocky``
 1.70, ``default`` 1.744, ``slim`` 1.78, ``tall`` 1.92;
 :data:`ambicap.synth.scene.SUBJECT_PRESETS`) a clip of ``--frames`` frames of
 the shipped walk rendered by :func:`ambicap.synth.recipes.scene_from_mocap`
-(2 cameras, 640x480, 30 fps, cached in ``<results>/scenes_size/``); the
-scenes of :mod:`benchmarks.eval_accuracy` (``--scenes``: walk, drink, reach,
-dance: other clips and subjects, its 60-frame cache ``<results>/scenes_accuracy/``);
+(the ``size`` group of :mod:`benchmarks.scenes`: 2 cameras, 640x480, 30 fps, cached in
+``<results>/scenes/``); the
+accuracy scenes of :mod:`benchmarks.scenes` (``--scenes``: walk, drink, reach,
+dance: other clips and subjects, 60 frames, in the same cache ``<results>/scenes/``);
 and the two scenes of the independent renderer (``../shared/data/synthetic_independent/``,
 when present), whose true stature is not given: their error is against a
 reference from the ground truth's leg length (:func:`leg_reference_height`), and
@@ -26,12 +27,8 @@ spread over the clip (read again from the files), ``oracle`` takes the
 ground-truth silhouettes and head centres with 2 cm of noise
 (:class:`ambicap.cues.oracle.OracleCues`) at the same frames.
 
-``--posture-frames N`` then tracks the clip's first N frames with the sized
-model and corrects the stature for the subject's posture
-(:meth:`ambicap.pipeline.Pipeline.correct_size_for_posture`).
-
 Run: .venv/bin/python -m benchmarks.eval_size [--frames 60] [--size-frames 25] [--subjects child,tall]
-     [--modes cues,oracle] [--scenes walk,dance] [--no-independent] [--scene-dir DIR] [--posture-frames N]
+     [--modes cues,oracle] [--scenes walk,dance] [--no-independent] [--scene-dir DIR]
      [--smoke] (one subject, 6 frames)
 Writes <results>/eval_size.json and prints a table.
 """
@@ -39,7 +36,6 @@ Writes <results>/eval_size.json and prints a table.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -47,21 +43,17 @@ import numpy as np
 
 from ambicap.body.size import HEAD_CENTRE_RATIO
 from ambicap.io.scene import read_joints_csv
-from ambicap.mocap import default_motion_path
-from ambicap.synth.scene import SUBJECT_PRESETS
 
-from ._common import SHARED_MOCAP, mocap_scene, results_dir, set_smoke, write_json
+from ._common import results_dir, set_smoke, write_json
+from .runner import ORACLE_NOISE_M
+from .scenes import GROUPS, scene_path, scene_paths, subject_height
 
-INDEPENDENT = SHARED_MOCAP.parent / "synthetic_independent"
-INDEPENDENT_SCENES = ("jumpturn2", "pointing3")
 ACCURACY_SCENES = ("walk", "drink", "reach", "dance")
-SUBJECTS = ("child", "short", "stocky", "default", "slim", "tall")
+SUBJECTS = GROUPS["size"]
 MODES = ("cues", "oracle")
-ORACLE_NOISE_M = 0.02
-SCENE_FPS = 30.0
 
 
-def estimate(scene_dir: Path, mode: str, size_frames: int, seed: int = 0, posture_frames: int = 0) -> dict:
+def estimate(scene_dir: Path, mode: str, size_frames: int, seed: int = 0) -> dict:
     """The pipeline's size estimate of a scene folder in one mode: ``Pipeline.size_info`` and the seconds it took."""
     from ambicap import TrackerConfig
     from ambicap.app.track import open_for_tracking
@@ -81,7 +73,6 @@ def estimate(scene_dir: Path, mode: str, size_frames: int, seed: int = 0, postur
             reopen=reopen,
             cue_source=source,
             size_frames=size_frames,
-            posture_frames=posture_frames,
         )
         seconds = time.perf_counter() - t0
     finally:
@@ -122,14 +113,6 @@ def model_segment_errors(dimensions: dict, truth: dict[str, float]) -> dict[str,
     return {k: 1e3 * (own[k] - truth[k]) for k in SEGMENTS}
 
 
-def true_height(scene_dir: Path) -> float | None:
-    meta = scene_dir / "scene.json"
-    if not meta.exists():
-        return None
-    h = json.loads(meta.read_text()).get("subject_height_m")
-    return None if h is None else float(h)
-
-
 def leg_reference_height(scene_dir: Path) -> float:
     """A reference stature where none is given (the independent renderer): the ground truth's leg length
     (median hip-knee plus knee-ankle over the frames, both sides) over the template's leg fraction of the
@@ -165,16 +148,13 @@ def main(argv=None) -> dict:
         default=",".join(ACCURACY_SCENES),
         help="comma list of eval_accuracy's own scenes (other motions and subjects; '' for none; default all)",
     )
-    ap.add_argument(
-        "--posture-frames", type=int, default=0, help="correct for posture over the first N frames tracked (default 0)"
-    )
     ap.add_argument("--scene-dir", type=Path, default=None, help="cache of the rendered clips")
     ap.add_argument("--smoke", action="store_true", help="one subject, 6 frames: checks that it runs")
     args = ap.parse_args(argv)
     subjects = [s for s in args.subjects.split(",") if s]
-    unknown = [s for s in subjects if s not in SUBJECT_PRESETS]
+    unknown = [s for s in subjects if s not in SUBJECTS]
     if unknown:
-        ap.error(f"--subjects: unknown {', '.join(unknown)} (choose from {', '.join(SUBJECT_PRESETS)})")
+        ap.error(f"--subjects: unknown {', '.join(unknown)} (choose from {', '.join(SUBJECTS)})")
     modes = [m for m in args.modes.split(",") if m]
     if any(m not in MODES for m in modes):
         ap.error(f"--modes: choose from {', '.join(MODES)}")
@@ -185,20 +165,12 @@ def main(argv=None) -> dict:
     if args.smoke:
         set_smoke(True)
         frames, size_frames, subjects, independent, scenes = 6, 6, subjects[:1], False, []
-    cache = args.scene_dir or results_dir() / "scenes_size"
-    dirs = {
-        s: mocap_scene(
-            default_motion_path(), "full", frames, cache / s, fps=SCENE_FPS, size=(640, 480), subject=s, n_cameras=2
-        )
-        for s in subjects
-    }
-    if scenes:
-        from .eval_accuracy import scene_dirs
-
-        # eval_accuracy's cache and length (60 frames), so that both benchmarks read the same clips
-        dirs.update(scene_dirs(scenes, max(frames, 60), results_dir() / "scenes_accuracy"))
+    cache = args.scene_dir or results_dir() / "scenes"
+    dirs = {s: scene_path(s, frames, cache) for s in subjects}
+    # the accuracy scenes at 60 frames at least, as eval_accuracy renders them by default
+    dirs.update(scene_paths(scenes, max(frames, 60), cache))
     if independent:
-        dirs.update({s: INDEPENDENT / s for s in INDEPENDENT_SCENES if (INDEPENDENT / s / "calibration.toml").exists()})
+        dirs.update(scene_paths(GROUPS["independent"], frames, cache))
     results: dict = {}
     print(
         "| scene | true height (m) | mode | stature estimate (m) | error (mm) | tracked model (m) | its error (mm) "
@@ -206,13 +178,13 @@ def main(argv=None) -> dict:
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, path in dirs.items():
-        truth = true_height(path)
+        truth = subject_height(path)
         reference = leg_reference_height(path) if truth is None else None
         results[name] = {"true_height_m": truth, "leg_reference_height_m": reference}
         truth_segments = segment_lengths(read_joints_csv(path / "groundtruth" / "joints.csv")[2])
         results[name]["true_segments_m"] = truth_segments
         for mode in modes:
-            r = estimate(path, mode, size_frames, posture_frames=args.posture_frames)
+            r = estimate(path, mode, size_frames)
             h = r.get("stature_m", r.get("height_m")) if r.get("source") == "estimated" else None
             tracked = r.get("height_m")
             r["tracked_error_mm"] = None if h is None or truth is None else 1e3 * (tracked - truth)
@@ -248,7 +220,6 @@ def main(argv=None) -> dict:
         {
             "frames": frames,
             "size_frames": size_frames,
-            "posture_frames": args.posture_frames,
             "oracle_noise_m": ORACLE_NOISE_M,
             "template_ratio": HEAD_CENTRE_RATIO,
             "scenes": results,

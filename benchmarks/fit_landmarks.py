@@ -30,7 +30,7 @@ from ambicap.io.scene import load_scene
 from ambicap.io.tables import read_joints_csv
 
 from ._common import results_dir, set_smoke, write_json
-from .eval_accuracy import INDEPENDENT_SCENES, OWN_SCENES, scene_dirs
+from .scenes import DEFAULT_TRACKING, scene_paths
 
 LIMBS = [KEYPOINT_INDEX[f"{s}_{j}"] for s in "lr" for j in ("elbow", "wrist", "knee", "ankle")]
 
@@ -88,10 +88,8 @@ def ground_truth(scene_dir: Path, frames: int) -> tuple[np.ndarray, np.ndarray]:
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--frames", type=int, default=60)
-    ap.add_argument("--scenes", default=",".join((*INDEPENDENT_SCENES, *OWN_SCENES)))
-    ap.add_argument(
-        "--scene-dir", default=None, help="folder of our rendered scenes (default <results>/scenes_accuracy)"
-    )
+    ap.add_argument("--scenes", default=",".join(DEFAULT_TRACKING))
+    ap.add_argument("--scene-dir", default=None, help="folder of our rendered scenes (default <results>/scenes)")
     ap.add_argument("--smoke", action="store_true", help="3 frames of one scene")
     args = ap.parse_args(argv)
     if args.smoke:
@@ -100,8 +98,8 @@ def main(argv=None) -> dict:
     from ambicap.cues.landmarks import OFFSETS, fit_offsets, landmarks_to_keypoints, mapping_matrix
 
     out_dir = results_dir() / "fit_landmarks"
-    scene_root = Path(args.scene_dir) if args.scene_dir else results_dir() / "scenes_accuracy"
-    dirs = scene_dirs([s for s in args.scenes.split(",") if s], max(args.frames, 2), scene_root)
+    scene_root = Path(args.scene_dir) if args.scene_dir else results_dir() / "scenes"
+    dirs = scene_paths(args.scenes, max(args.frames, 2), scene_root)
     data = {}
     for name, d in dirs.items():
         det = detect_scene(d, args.frames, out_dir / f"{name}.npz")

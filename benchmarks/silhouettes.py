@@ -1,16 +1,9 @@
-"""Silhouettes against ground truth on every synthetic scene, and on the real sequence (issue 10).
+"""Silhouettes against ground truth on the synthetic scenes, and on the real sequence, per method.
 
-Synthetic scenes (both renderers): per camera and frame where the true mask
+Synthetic scenes (:mod:`benchmarks.scenes`): per camera and frame where the true mask
 has more than 50 pixels, IoU of a method's silhouette with
 ``groundtruth/silhouettes/<camera>/NNNNNN.png`` (resized to the working size,
-nearest neighbour); per scene the mean and the 10th percentile. Scenes: the
-two of the independent renderer (``jumpturn2``, ``pointing3``) when present,
-the four of :mod:`benchmarks.eval_accuracy` (``walk``, ``drink``, ``reach``,
-``dance``) and four rendered here: ``clean`` and ``distractors`` (those of
-:mod:`benchmarks.bench_cues`: Bayer raw frames, noise 4 DN, lighting drift,
-skin-coloured distractors, an occluder, dropped frames), ``sleeves`` (short
-sleeves, skin-coloured distractors) and ``distant`` (cameras 6 m from the
-subject instead of 3.5 m).
+nearest neighbour); per scene the mean and the 10th percentile.
 
 Methods, all at the working size (:func:`ambicap.cues.preprocess.working_size`)
 and with the same clean-up (:func:`ambicap.cues.background.clean_mask`):
@@ -39,17 +32,13 @@ cam04 and holds cam_01 out; ``--seeds``), with ``--mask-iou`` also the same
 runs' model against the held-out camera's MediaPipe mask (a check that does
 not depend on our own segmentation of that camera).
 
-Run: .venv/bin/python -m benchmarks.eval_silhouettes [--frames 60] [--scenes walk,...] [--methods ours,mog2,knn]
-     [--learn] [--real] [--mask-iou] [--holdout [--pair 1,2,3] [--seeds 0,1,2]]
-     [--png-dir docs/images] [--name eval_silhouettes] [--smoke]
-Writes <results>/<name>.json and prints a Markdown table.
+Used by :mod:`benchmarks.eval_cues` (``--methods``, ``--learn``, ``--real``, ``--mask-iou``,
+``--holdout``), which writes the figures.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import logging
 import time
 from pathlib import Path
 
@@ -60,31 +49,12 @@ from ambicap.cues import CueConfig, CueExtractor
 from ambicap.cues.background import clean_mask
 from ambicap.cues.preprocess import resize_to, to_bgr, working_size
 
-from ._common import mocap_scene, results_dir, set_smoke, write_json
-from .bench_cues import SCENES as CUE_SCENES
-from .eval_accuracy import INDEPENDENT_SCENES, OWN_SCENES, scene_dirs
+from ._common import results_dir
 
 FRAMES = 60
 LEARN_FRAMES = 25
 METHODS = ("ours", "mog2", "knn")
-#: scenes rendered here (SceneConfig overrides); "clean"/"distractors" as in benchmarks.bench_cues
-EXTRA_SCENES: dict[str, dict] = {
-    **CUE_SCENES,
-    "sleeves": dict(n_cameras=3, short_sleeves=True, skin_distractors=True, noise_sigma=3.0, seed=4),
-    "distant": dict(n_cameras=2, camera_radius=6.0, fov_deg=50.0, noise_sigma=2.0, seed=5),
-}
-ALL_SCENES = (*INDEPENDENT_SCENES, *OWN_SCENES, *EXTRA_SCENES)
 REAL_FRAMES = (10, 50, 90)
-
-
-def _scene_paths(names, frames: int, cache: Path) -> dict[str, Path]:
-    from ambicap.mocap import default_motion_path
-
-    out = scene_dirs([n for n in names if n not in EXTRA_SCENES], frames, cache)
-    for n in names:
-        if n in EXTRA_SCENES:
-            out[n] = mocap_scene(default_motion_path(), "full", frames, cache / n, fps=30.0, **EXTRA_SCENES[n])
-    return {n: out[n] for n in names if n in out}
 
 
 class OpenCVSubtractor:
@@ -418,69 +388,3 @@ def table(results: dict, methods) -> str:
             ]
         lines.append(f"| {s} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
-
-
-def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=FRAMES, help=f"frames per scene (default {FRAMES})")
-    ap.add_argument("--scenes", default=",".join(ALL_SCENES), help="comma list of scenes ('' for none)")
-    ap.add_argument("--methods", default=",".join(METHODS), help=f"comma list of {', '.join(METHODS)}")
-    ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes")
-    ap.add_argument("--learn", action="store_true", help="learn backgrounds from the clip, not the empty frames")
-    ap.add_argument("--real", action="store_true", help="overlays of the real sequence")
-    ap.add_argument(
-        "--mask-iou", action="store_true", help="real sequence: IoU against MediaPipe's person mask (learned extra)"
-    )
-    ap.add_argument("--holdout", action="store_true", help="held-out IoU of the real sequence (ambicap evaluate)")
-    ap.add_argument("--pair", default="1,2,3", help="--holdout: tracked, tracked, held-out camera numbers")
-    ap.add_argument("--seeds", default="0", help="comma list of tracker seeds for --holdout (default 0)")
-    ap.add_argument("--png-dir", type=Path, default=None, help="where the real overlays go (default <results>)")
-    ap.add_argument("--bg", action="append", default=[], metavar="KEY=VALUE", help="BackgroundParams override")
-    ap.add_argument("--name", default="eval_silhouettes")
-    ap.add_argument("--smoke", action="store_true", help="4 frames of the walk")
-    args = ap.parse_args(argv)
-    names = [s for s in args.scenes.split(",") if s]
-    methods = [m for m in args.methods.split(",") if m]
-    bad = [s for s in names if s not in ALL_SCENES] + [m for m in methods if m not in METHODS]
-    if bad:
-        ap.error(f"unknown scene or method: {', '.join(bad)}")
-    frames = args.frames
-    if args.smoke:
-        set_smoke(True)
-        frames, names = 4, ["walk"]
-    logging.basicConfig(level=logging.WARNING)
-    bg_set = {k: json.loads(v) for k, v in (kv.split("=", 1) for kv in args.bg)}
-    results: dict = {}
-    for name, path in _scene_paths(names, frames, args.scene_dir or results_dir() / "scenes_accuracy").items():
-        results[name] = evaluate_scene(path, frames, methods, learn=args.learn, bg_set=bg_set)
-        print(name, results[name], flush=True)
-    if results:
-        print(table(results, methods))
-    real: dict = {}
-    if args.real or args.mask_iou:
-        if args.mask_iou:
-            from ambicap.cues.mediapipe_pose import mediapipe_available
-
-            if not mediapipe_available():
-                ap.error("--mask-iou needs MediaPipe (make install-learned)")
-        real = real_sequence(methods, args.png_dir or results_dir(), args.name, mask_iou=args.mask_iou)
-        print("overlays:", real["overlays"])
-        if "mask_iou" in real:
-            print(mask_table(real["mask_iou"]))
-    if args.holdout:
-        seeds = [int(x) for x in args.seeds.split(",") if x]
-        pair = tuple(int(x) for x in args.pair.split(","))
-        if len(pair) != 3 or len(set(pair)) != 3 or not set(pair) <= {1, 2, 3, 4}:
-            ap.error(f"--pair needs three different camera numbers 1-4 (tracked, tracked, held out), got {args.pair!r}")
-        outs = {s: results_dir() / f"{args.name}_holdout{s}" for s in seeds}
-        real["holdout_iou"] = {s: real_holdout(o, s, pair) for s, o in outs.items()}
-        print(f"real sequence, held-out IoU (cam_0{pair[2]}) per seed: {real['holdout_iou']}")
-        if args.mask_iou:
-            real["holdout_vs_person_mask"] = {s: holdout_vs_person_mask(o, pair[2]) for s, o in outs.items()}
-            print(f"the same runs' model against MediaPipe's mask (median IoU): {real['holdout_vs_person_mask']}")
-    write_json(args.name, {"frames": frames, "learn": args.learn, "scenes": results, "real": real})
-    return results
-
-
-if __name__ == "__main__":
-    main()
