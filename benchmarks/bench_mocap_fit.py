@@ -15,7 +15,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
 from pathlib import Path
@@ -23,6 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from ambicap.mocap import fit_clip, load_bvh
+
+from ._common import write_json
 
 HERE = Path(__file__).resolve().parent
 
@@ -80,9 +81,7 @@ def main(argv=None) -> dict:
         "machine": platform.processor() or platform.machine(),
         "clips": rows,
     }
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
+    out = write_json("mocap_fit", result, Path(args.out))
     print(f"wrote {out}")
     return result
 

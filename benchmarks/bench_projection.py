@@ -16,7 +16,6 @@ Cases
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
 from pathlib import Path
@@ -24,6 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from ambicap.cameras import Camera, CameraRig
+
+from ._common import write_json
 
 DIST = np.array([-0.2, 0.05, 1e-3, -1e-3, 0.0])
 
@@ -90,8 +91,7 @@ def main(argv=None) -> dict:
 
     for k, v in results["cases"].items():
         print(f"{k:32s} {v['ms_per_call']:9.2f} ms/call  {v['mpoints_per_s']:7.2f} Mpts/s")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    write_json("bench_projection", results, args.out)
     print(f"wrote {args.out}")
     return results
 

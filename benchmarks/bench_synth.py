@@ -24,6 +24,8 @@ from ambicap.io.scene import SceneWriter
 from ambicap.synth import Appearance, Renderer, build_room, room_cameras
 from ambicap.synth.sensor import lighting_gains
 
+from ._common import write_json
+
 
 def walking_states(model: BodyModel, T: int, fps: float = 30.0) -> np.ndarray:
     """A simple periodic walk on a 0.8 m circle with arm swing (rad, m)."""
@@ -89,8 +91,7 @@ def main(argv=None):
         "mean_silhouette_px": float(np.mean([r.mask.sum() for fr in frames for r in fr])),
         "machine": platform.platform(),
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2))
+    write_json("bench_synth", result, args.out)
     print(json.dumps(result, indent=2))
 
 
