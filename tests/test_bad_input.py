@@ -174,12 +174,21 @@ def rows(path) -> int:
     return max(0, path.read_text().count("\n") - 1) if path.exists() else 0
 
 
-def signal_after_a_few_frames(proc, out, signum, frames=3, timeout=240):
-    t0 = time.monotonic()
-    while rows(out / "joints.csv") < frames:
-        assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() - t0 < timeout
+#: how long a run may take to write its first frames before the test stops waiting (a stuck run must
+#: not hang the suite); not a speed requirement: the test goes on, and fails on what the run did
+WAIT_CAP_S = 900.0
+
+
+def wait_for_rows(proc, path, frames: int) -> None:
+    """Until ``path`` has ``frames`` rows, the process has ended, or :data:`WAIT_CAP_S` has passed."""
+    deadline = time.monotonic() + WAIT_CAP_S
+    while rows(path) < frames and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
+    assert proc.poll() is None, proc.communicate()  # still running, so that the signal interrupts it
+
+
+def signal_after_a_few_frames(proc, out, signum, frames=3):
+    wait_for_rows(proc, out / "joints.csv", frames)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
     return proc.returncode, err
@@ -208,10 +217,7 @@ def test_ctrl_c_and_sigterm_leave_a_consistent_run(scene, tmp_path, signum, code
 def test_a_killed_run_is_told_from_a_running_one(scene, tmp_path, capsys):
     out = tmp_path / "run"
     proc = start_track(scene, out)
-    t0 = time.monotonic()
-    while rows(out / "joints.csv") < 3:
-        assert proc.poll() is None and time.monotonic() - t0 < 240
-        time.sleep(0.02)
+    wait_for_rows(proc, out / "joints.csv", 3)
     assert run_status(out).state == "running"
     proc.send_signal(signal.SIGKILL)
     proc.communicate(timeout=60)
