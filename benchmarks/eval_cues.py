@@ -36,8 +36,8 @@ method, ``--mask-iou`` their IoU against MediaPipe's person mask, ``--holdout`` 
 of ``ambicap evaluate`` (``--pair``, ``--seeds``).
 
 Speed (``--speed``): the whole front end (background + skin + clean-up + blobs + matching +
-labelling + model update) on one set of frames of the ``clean`` and ``distractors`` scenes, median
-ms, and per stage.
+labelling + model update) on one set of frames of each scene (``clean``: the plain case,
+``distractors``: Bayer frames and every distractor), median ms, and per stage.
 
 Run: .venv/bin/python -m benchmarks.eval_cues [--frames 60] [--scenes jumpturn2,walk,...]
      [--methods ours,mog2,knn] [--learn] [--real] [--mask-iou] [--holdout [--pair 1,2,3] [--seeds 0,1,2]]
@@ -61,7 +61,7 @@ from ambicap.cues import CueConfig, CueExtractor
 
 from . import silhouettes
 from ._common import median_ms, results_dir, set_smoke, write_json
-from .scenes import DEFAULT_TRACKING, GROUPS, scene_path, scene_paths
+from .scenes import DEFAULT_TRACKING, GROUPS, scene_paths
 
 FOUND_M = 0.2
 SWAP_MARGIN_M = 0.05
@@ -232,7 +232,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--pair", default="1,2,3", help="--holdout: tracked, tracked, held-out camera numbers")
     ap.add_argument("--seeds", default="0", help="comma list of tracker seeds for --holdout (default 0)")
     ap.add_argument("--png-dir", type=Path, default=None, help="where the real overlays go (default <results>)")
-    ap.add_argument("--speed", action="store_true", help="time the front end on the clean and distractors scenes")
+    ap.add_argument("--speed", action="store_true", help="time the front end on each scene")
     args = ap.parse_args(argv)
     names = [s for s in args.scenes.split(",") if s]
     methods = [m for m in args.methods.split(",") if m]
@@ -249,6 +249,8 @@ def main(argv=None) -> dict:
     results = {}
     for name, path in dirs.items():
         results[name] = evaluate_scene(path, frames)
+        if args.speed:
+            results[name]["speed"] = bench_speed(path)
         if methods:
             results[name]["methods"] = silhouettes.evaluate_scene(
                 path, frames, methods, learn=args.learn, bg_set=bg_set
@@ -259,10 +261,6 @@ def main(argv=None) -> dict:
     if methods and results:
         print(silhouettes.table({s: r["methods"] for s, r in results.items()}, methods))
     figures: dict = {"frames": frames, "learn": args.learn, "scenes": results}
-    if args.speed:
-        figures["speed"] = {s: bench_speed(scene_path(s, max(frames, 4), cache)) for s in ("clean", "distractors")}
-        for s, r in figures["speed"].items():
-            print(f"speed {s}: {r['frames_ms']:.1f} ms for {r['cameras']} cameras", flush=True)
     real: dict = {}
     if args.real or args.mask_iou:
         if args.mask_iou:

@@ -1,17 +1,19 @@
 """Every benchmark script runs once in its smoke mode (a few frames, one repeat), so that none rots.
 
-The figures are not checked; the JSON goes to a temporary folder. Deselect with ``-m "not bench"``.
+Each test checks some of the figures too (finite, in a generous range, of the right shape); the JSON
+goes to a temporary folder. Deselect with ``-m "not bench"``.
 """
 
 import json
 import os
 
+import numpy as np
 import pytest
 
+from ambicap.body import KEYPOINTS
 from ambicap.cues.mediapipe_pose import mediapipe_available
-from ambicap.mocap import default_motion_path
+from ambicap.eval import error_summary
 from benchmarks import (
-    bench_cues,
     bench_kinematics,
     bench_likelihood,
     bench_mocap_fit,
@@ -25,16 +27,13 @@ from benchmarks import (
     compare_filters,
     diag_facing,
     eval_accuracy,
-    eval_keypoints,
-    eval_silhouettes,
-    eval_tracking,
-    filters_equal_time,
+    eval_cues,
     fit_landmarks,
     learned_speed,
-    refine_ablation,
     triangulate_baseline,
 )
-from benchmarks._common import mocap_scene, set_smoke
+from benchmarks import scenes as registry
+from benchmarks._common import set_smoke
 
 pytestmark = pytest.mark.bench
 
@@ -48,9 +47,9 @@ def results(tmp_path, monkeypatch):
 
 @pytest.fixture(scope="module")
 def scenes(tmp_path_factory):
-    """One 4-frame walk scene shared by the tracking benchmarks (the one compare_filters and eval_tracking make)."""
+    """The registry's walk, 5 frames, shared by the tracking benchmarks (their ``--scene-dir``)."""
     root = tmp_path_factory.mktemp("bench_scenes")
-    mocap_scene(default_motion_path(), "full", 4, root / "walk", 0.0, size=(640, 480))
+    registry.scene_path("walk", 5, root)
     return root
 
 
@@ -79,14 +78,10 @@ def test_bench_synth(tmp_path):
     assert (tmp_path / "s.json").exists()
 
 
-def test_bench_cues(results, tmp_path):
-    bench_cues.main(["--smoke", "--scenes", str(tmp_path / "scenes")])
-    assert (results / "bench_cues.json").exists()
-
-
 def test_bench_tracker(results, scenes):
     bench_tracker.main(["--smoke", "--scene", str(scenes / "walk")])
-    assert (results / "bench_tracker.json").exists()
+    figures = json.loads((results / "bench_tracker.json").read_text())["figures"]
+    assert figures["frames"] == 5 and figures["fps"] > 0 and figures["stage_ms"]["filter"] > 0  # the whole scene
 
 
 def test_bench_startup(results, scenes):
@@ -102,55 +97,94 @@ def test_bench_startup(results, scenes):
 
 
 def test_compare_filters(results, scenes):
-    compare_filters.main(["--smoke", "--scenes", str(scenes), "--filters", "icond,hyb-table1"])
-    assert (results / "compare_filters.json").exists()
+    compare_filters.main(["--smoke", "--scenes", str(scenes), "--filters", "icond,hyb-move"])
+    figures = json.loads((results / "compare_filters.json").read_text())["figures"]
+    rows = figures["scenes"]["walk"]["filters"]
+    assert set(rows) == {"icond", "hyb-move"}
+    assert all(0 < r["mpjpe_mm"] < 1000 for r in rows.values())
 
 
-def test_eval_tracking(results, scenes):
-    eval_tracking.main(["--smoke", "--scene-dir", str(scenes), "--modes", "cues,gt"])
-    assert (results / "eval_tracking.json").exists()
+def test_scene_registry():
+    """Every benchmark's scenes are in the one registry; unknown names are one clear error."""
+    assert set(registry.DEFAULT_TRACKING) == {
+        "jumpturn2",
+        "pointing3",
+        "walk",
+        "drink",
+        "reach",
+        "dance",
+        "bend",
+        "squat",
+    }
+    assert registry.SCENES["pointing"].model == "upper" and registry.SCENES["jumpturn2"].independent
+    assert set(registry.GROUPS["size"]) == {"child", "short", "stocky", "default", "slim", "tall"}
+    with pytest.raises(SystemExit, match="unknown nope"):
+        registry.check_names("walk,nope")
 
 
-def test_diag_facing(results, scenes):
-    out = diag_facing.main(["--smoke", "--scene-dir", str(scenes)])
-    assert out["walk"]["frames"] == 4 and len(out["walk"]["lines"]) == 4
-    assert (results / "diag_facing.json").exists()
+def test_error_summary_is_the_mean_over_known_keypoints():
+    err = np.full((3, len(KEYPOINTS)), np.nan)
+    err[0] = 10.0
+    err[1, :2] = [20.0, 40.0]
+    s = error_summary(err)
+    assert s["per_frame"][:2].tolist() == [10.0, 30.0] and np.isnan(s["per_frame"][2])
+    assert s["frames"] == 2 and s["mean"] == 20.0 and s["median"] == 20.0
+    assert s["per_joint"][1] == 25.0 and s["per_joint"][2] == 10.0
 
 
 def test_eval_accuracy(results, scenes):
-    out = eval_accuracy.main(["--smoke", "--scene-dir", str(scenes)])
-    assert (results / "eval_accuracy.json").exists()
-    assert set(out["walk"]) == set(eval_accuracy.MODES)  # the oracle and every cue mode, learned ones included
-    for mode, figures in out["walk"].items():
-        assert figures["estimated"] == 4, mode
-        assert 0 < figures["mpjpe_mean_mm"] < 2000, mode
-    conf = out["walk"]["both"]["confidence"]
-    assert conf["frames"] == len(conf["per_frame"]["confidence"]) == 4
+    out = eval_accuracy.main(
+        ["--frames", "5", "--scenes", "walk", "--modes", "oracle,paper", "--scene-dir", str(scenes)]
+    )
     figures = json.loads((results / "eval_accuracy.json").read_text())["figures"]
-    assert set(figures["confidence_auroc_pooled"]["all"]) == set(eval_accuracy.MODES)
+    assert set(out["walk"]) == {"oracle", "paper"}
+    for mode, r in out["walk"].items():
+        assert r["estimated"] == 5 and len(r["per_frame_mm"]) == 5, mode
+        assert list(r["per_joint_mm"]) == list(KEYPOINTS), mode
+        assert 0 <= r["backwards_fraction"] <= 1 and 0 <= r["exchanged_fraction"] <= 1, mode
+        auc = r["confidence"]["auroc"]
+        assert np.isnan(auc) or 0 <= auc <= 1, mode
+        assert r["timings"]["tracker_cpu_ms"] > 0 and r["fps"] > 0, mode
+        assert figures["scenes"]["walk"][mode]["mpjpe_mean_mm"] == r["mpjpe_mean_mm"], mode
+    oracle = out["walk"]["oracle"]
+    # ground-truth cues with 2 cm noise on a short walk: a few cm, not the 150+ mm of a lost track
+    assert np.isfinite(oracle["mpjpe_mean_mm"]) and oracle["mpjpe_mean_mm"] < 150
+    assert oracle["mpjpe_mean_mm"] == pytest.approx(np.mean(oracle["per_frame_mm"]))
+    assert set(figures["confidence_auroc_pooled"]["all"]) == {"oracle", "paper"}
 
 
-def test_eval_keypoints(results, scenes):
-    out = eval_keypoints.main(["--smoke", "--scene-dir", str(scenes)])
-    assert (results / "eval_keypoints.json").exists()
-    assert set(out["walk"]) == {"paper", "learned", "both", "dlt", "robust"}
+def test_eval_accuracy_variants_and_seeds(results, scenes):
+    """Named rows of tracker fields, each seed's figures and their mean; an unknown row is one clear error."""
+    argv = ["--frames", "3", "--scenes", "walk", "--modes", "oracle", "--scene-dir", str(scenes)]
+    out = eval_accuracy.main([*argv, "--variants", "default,norefine", "--seeds", "2", "--seed", "5"])
+    assert set(out["walk"]) == {"oracle", "oracle norefine"}
+    plain, norefine = out["walk"]["oracle"], out["walk"]["oracle norefine"]
+    assert set(plain["seeds"]) == {"5", "6"}
+    assert plain["mpjpe_mean_mm"] == pytest.approx(np.mean([r["mpjpe_mean_mm"] for r in plain["seeds"].values()]))
+    assert all(r["timings"]["stage_ms"].get("refine", 0.0) > 0 for r in plain["seeds"].values())
+    assert all(r["timings"]["stage_ms"].get("refine", 0.0) == 0 for r in norefine["seeds"].values())
+    with pytest.raises(SystemExit, match="unknown 'nope'"):
+        eval_accuracy.main([*argv, "--variants", "nope"])
 
 
-def test_filters_equal_time(results, scenes):
-    filters_equal_time.main(["--smoke", "--scene-dir", str(scenes), "--rows", "icond,hyb-ik"])
-    assert (results / "filters_equal_time.json").exists()
+def test_diag_facing(results, scenes):
+    out = diag_facing.main(["--smoke", "--scene-dir", str(scenes), "--mode", "paper"])
+    walk = out["walk"]
+    assert walk["frames"] == 4 and len(walk["lines"]) == 4
+    assert 0 <= walk["backwards"] <= 1 and 0 <= walk["cue_facing_given"] <= 1
+    assert (results / "diag_facing.json").exists()
 
 
-def test_eval_silhouettes(results, scenes):
-    out = eval_silhouettes.main(["--smoke", "--learn", "--scene-dir", str(scenes)])
-    assert (results / "eval_silhouettes.json").exists()
-    assert set(out["walk"]) == {"ours", "mog2", "knn"}
-
-
-def test_refine_ablation(results):
-    out = refine_ablation.main(["--smoke"])
-    assert (results / "refine_ablation.json").exists()
-    assert out["walk"]["recentred"]["refine_ms"] > 0
+def test_eval_cues_methods_and_speed(results, scenes):
+    out = eval_cues.main(["--smoke", "--scene-dir", str(scenes), "--methods", "ours,mog2,knn", "--learn", "--speed"])
+    walk = out["walk"]
+    assert walk["frames"] == 4 and 0 < walk["iou_median"] <= 1
+    assert set(walk["methods"]) == {"ours", "mog2", "knn"}
+    assert all(m["iou_mean"] is None or 0 <= m["iou_mean"] <= 1 for m in walk["methods"].values())
+    assert walk["speed"]["frames_ms"] > 0 and walk["speed"]["cameras"] == 2
+    assert json.loads((results / "eval_cues.json").read_text())["figures"]["scenes"]["walk"] == json.loads(
+        json.dumps(walk)
+    )
 
 
 def test_calib_boards(results):
@@ -175,6 +209,24 @@ def test_calib_person(results):
     calib_person.main(["--smoke"])
     out = json.loads((results / "calib_person.json").read_text())["figures"]
     assert out["frames"] == 5 and len(out["cameras"]) == 4
+
+
+@needs_mediapipe
+def test_eval_accuracy_learned(results, scenes):
+    out = eval_accuracy.main(["--smoke", "--scene-dir", str(scenes), "--modes", "learned,both"])
+    for mode, r in out["walk"].items():
+        assert r["estimated"] == 4 and 0 < r["mpjpe_mean_mm"] < 500, mode
+
+
+@needs_mediapipe
+def test_eval_accuracy_synthetic_detections(results, scenes):
+    """Synthetic detections for the learned mode and the model-free baselines on the same detections."""
+    argv = ["--frames", "3", "--scenes", "walk", "--modes", "learned", "--scene-dir", str(scenes)]
+    out = eval_accuracy.main([*argv, "--detector", "synthetic", "--baselines", "dlt,robust"])
+    assert 0 < out["walk"]["learned"]["mpjpe_mean_mm"] < 500
+    base = json.loads((results / "eval_accuracy.json").read_text())["figures"]["baselines"]["walk"]
+    assert set(base) == {"dlt", "robust"} and all(r["frames"] == 3 for r in base.values())
+    assert 0 < base["robust"]["mpjpe_mean_mm"] < 500
 
 
 @needs_mediapipe
