@@ -55,7 +55,7 @@ the predictive against a broad Gaussian, so the weights stay ruled by the
 likelihood. It is the best layer 2 found with
 ``benchmarks/compare_filters.py``, but it does not beat the importance
 layer alone at equal budget, nor at equal time
-(``benchmarks/filters_equal_time.py``; figures in ``docs/experiments.md``).
+(``benchmarks/eval_accuracy.py --variants``; figures in ``docs/experiments.md``).
 The local proposal with ``layer2_weights="exact"`` (the matching mixture
 density, :math:`\pi(x) / \sum_j \tilde W_j \mathcal N(x; x_1^{(j)}, \lambda\Sigma)`)
 remains available; the likelihood-only and tempered-ratio weightings were

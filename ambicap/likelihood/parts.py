@@ -36,7 +36,7 @@ outlier. Scoring it 0 instead (the earlier rule) made the maximum favour the
 hypotheses that explain the least: the labeller emits "head + right hand",
 "right hand only", "head only" ... side by side, and a particle with its head
 or a hand anywhere then scored as well as one that matched every blob.
-Measured with ``benchmarks/eval_tracking.py``: see ``docs/experiments.md``. A part that no
+Measured with ``benchmarks/eval_accuracy.py``: see ``docs/experiments.md``. A part that no
 hypothesis observes adds the same constant to every particle (no information).
 
 Hands of unknown label. The labels of a hypothesis's hands come from the
