@@ -76,7 +76,8 @@ VARIANTS: dict[str, dict] = {
     "apf-800": {"filter": "apf", "particles": 160, "apf_layers": 5},
     # the filter's estimate alone, without the local refinement (docs/decisions/refinement.md)
     "norefine": {"refine": False},
-    "nosearch": {"search": False},
+    # the refinement without its many-start searches of the torso pitch and the limbs (ambicap track --no-search)
+    "nosearch": {"refine_options": {"torso_search": False, "limb_search": False}},
 }
 
 #: offline smoothings of the raw states, measured from the same run: name -> (cutoff Hz, the
