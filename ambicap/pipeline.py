@@ -64,6 +64,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import logging
+import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -455,8 +456,11 @@ class Pipeline:
         if self._live_size is not None:
             self._live_step(cues)
         facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
+        cpu0 = time.thread_time()
         step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, getattr(cues, "keypoints2d", None))
-        step = dataclasses.replace(step, cues=cues, timings={**timer.ms, **step.timings})
+        step = dataclasses.replace(
+            step, cues=cues, timings={**timer.ms, **step.timings}, cpu_ms=1e3 * (time.thread_time() - cpu0)
+        )
         self._extractor.feedback(self.cue_feedback(step.joints, step.state))
         return step
 
