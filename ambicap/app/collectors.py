@@ -338,8 +338,9 @@ class RunLogCollector:
     collector has; closed last, so that it records what they added to the summary.
     """
 
-    def __init__(self, filename: str = "run.json"):
+    def __init__(self, filename: str = "run.json", config: dict | None = None):
         self.filename = filename
+        self.config = config  # the run's configuration, every section (ambicap.app.config.recorded_config)
         self._log: Any = None
         self._ctx: RunContext | None = None
 
@@ -357,6 +358,7 @@ class RunLogCollector:
             realtime=context.realtime,
             model=self._model(),
             smoothing=context.summary.smoothing,
+            **({} if self.config is None else {"config": self.config}),
         )
 
     def _model(self) -> dict:

@@ -67,6 +67,7 @@ from .collectors import (
     TrajectoryPlot,
     TrcCollector,
 )
+from .config import RunConfig, recorded_config
 from .limits import check_particle_memory
 from .signals import RunTerminated, StopSignals, stop_signals
 from .smoothing import SmoothingCollector
@@ -100,6 +101,7 @@ def track(
     marker_names: str = "ambicap",
     cues: str | CueConfig = "auto",
     detector=None,
+    run_config: RunConfig | None = None,
 ) -> RunSummary:
     """Track every frame of ``inp`` and write the results to ``out_dir``.
 
@@ -137,6 +139,11 @@ def track(
         unless ``detector`` is given. A :class:`~ambicap.cues.CueConfig` sets every cue option
         (its ``fps`` and, when None, ``bayer`` are taken from the input).
     detector : the 2D keypoint detector of those modes (None: MediaPipe Pose).
+    run_config : the :class:`~ambicap.app.config.RunConfig` these arguments come from
+        (:meth:`~ambicap.app.config.RunConfig.track_arguments`), for the settings that do not reach
+        track() (cameras, frames, synchronisation, extra outputs). ``run.json``'s ``config`` records
+        every section as the run used it (:func:`~ambicap.app.config.recorded_config`), which
+        ``ambicap track --config RUN/run.json`` reads back.
 
     Returns
     -------
@@ -166,6 +173,18 @@ def track(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     ensure_compiled(track)  # a first run's frame rate is the tracker's, not numba's compiler's
+    record = dict(
+        no_video=no_video,
+        realtime=realtime,
+        holdout=holdout,
+        background_frames=background_frames,
+        oracle=oracle,
+        oracle_noise=oracle_noise,
+        smooth=smooth,
+        smooth_cutoff=smooth_cutoff,
+        c3d=c3d,
+        marker_names=marker_names,
+    )
     with stop_signals() as signals:
         return _track(
             inp,
@@ -188,6 +207,7 @@ def track(
             marker_names=marker_names,
             cue_config=cue_config,
             detector=detector,
+            record=lambda cues: recorded_config(run_config, cfg, cues, **record).to_dict(),
         )
 
 
@@ -213,6 +233,7 @@ def _track(
     marker_names: str = "ambicap",
     cue_config: CueConfig | None = None,
     detector=None,
+    record=None,
 ) -> RunSummary:
     """:func:`track` once its arguments are checked, with Ctrl-C and SIGTERM handled by ``signals``."""
     samples = None
@@ -264,7 +285,7 @@ def _track(
         collectors.append(HoldoutIoU(holdout))
     collectors += [TrajectoryPlot(smoothing=smoothing), *collect]
     # Last: it writes the per-frame figures and, at the end, what the others added to the summary.
-    run_log = RunLogCollector()
+    run_log = RunLogCollector(config=record(pipeline.cue_config) if record is not None else None)
 
     timer = StageTimer()
     context = RunContext(out, inp, pipeline, name, holdout, samples, no_video, realtime, summary, timer)
