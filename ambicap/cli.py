@@ -28,7 +28,8 @@ from ambicap.cli_common import (
     _check_out_dir,
     _count,
     _real,
-    _tracker_config,
+    _run_config,
+    _write_config,
 )
 
 log = logging.getLogger("ambicap")
@@ -209,23 +210,24 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 
 
 # ---------------------------------------------------------------------- track
-def _open_track_inputs(args):
+def _open_track_inputs(args, run=None):
+    """Open the inputs of the command line; ``run`` (a RunConfig) chooses cameras, frames, Bayer pattern, sync."""
     from ambicap.app import open_for_tracking
 
     if args.scene and (args.calib or args.videos):
         raise UsageError("give either SCENE_DIR or --calib with --videos, not both")
     if not args.scene and not (args.calib and args.videos):
         raise UsageError("give a scene folder, or --calib FILE --videos V1 V2 [...]")
-    inp, reopen = open_for_tracking(
-        scene=args.scene,
-        calib=args.calib,
-        videos=args.videos,
-        cameras=args.cameras,
-        background=args.background,
-        frames=args.frames,
-        bayer=args.bayer,
+    chosen = (
+        run.input_arguments() if run is not None else dict(cameras=args.cameras, frames=args.frames, bayer=args.bayer)
     )
-    sync, offsets_text = getattr(args, "sync", None), getattr(args, "offsets", None)
+    inp, reopen = open_for_tracking(
+        scene=args.scene, calib=args.calib, videos=args.videos, background=args.background, **chosen
+    )
+    if run is not None:
+        sync, offsets_text = run.run.sync, run.run.offsets
+    else:
+        sync, offsets_text = getattr(args, "sync", None), getattr(args, "offsets", None)
     if not sync and not offsets_text:
         return inp, reopen
     from ambicap.io.sync import estimate_offsets, parse_offsets
@@ -255,49 +257,33 @@ def _cmd_track(args: argparse.Namespace) -> int:
     from ambicap.app import check_particle_memory, track
     from ambicap.io.sources import parse_frames
 
-    # option errors before any file is opened
-    config = _tracker_config(args)
-    parse_frames(args.frames)
     if args.sync and args.offsets:
         raise UsageError("give either --sync auto or --offsets, not both")
-    if args.offsets:
+    # option errors before any file is opened: the configuration checks every setting
+    rc = _run_config(args)
+    if args.write_config:
+        return _write_config(rc, args.write_config)
+    if args.command == "evaluate" and not rc.run.holdout:
+        raise UsageError("evaluate needs --holdout CAMERA (a camera left out of tracking), or [run] holdout")
+    parse_frames(rc.run.frames)
+    if rc.run.offsets:
         from ambicap.io.sync import parse_offsets
 
-        parse_offsets(args.offsets)
-    if args.background_frames < 1:
-        raise UsageError(f"--background-frames must be at least 1, not {args.background_frames}")
-    if not args.smooth_cutoff > 0 or args.smooth_cutoff == float("inf"):
-        raise UsageError(f"--smooth-cutoff must be a positive number of Hz, not {args.smooth_cutoff:g}")
-    _check_cues(args.cues)
-    holdout = getattr(args, "holdout", None)
+        parse_offsets(rc.run.offsets)
+    _check_cues(rc.cues.cues)
+    options = rc.track_arguments()
+    config, holdout = options["config"], rc.run.holdout
     out = Path(args.out) if args.out else (Path(args.scene) / "track" if args.scene else Path("ambicap-track"))
     _check_out_dir(out)
-    collect = _extra_collectors(args)
-    inp, reopen = _open_track_inputs(args)
+    collect = _extra_collectors(rc)
+    inp, reopen = _open_track_inputs(args, rc)
     try:
         tracked = [n for n in inp.camera_names if n != holdout]
         if holdout in inp.camera_names and len(tracked) < 2:
             raise UsageError(f"--holdout {holdout} leaves {len(tracked)} camera(s) to track with; tracking needs 2")
         check_particle_memory(config, len(tracked))
         print(f"tracking {len(inp.camera_names)} cameras ({', '.join(inp.camera_names)}) at {inp.fps:g} fps -> {out}")
-        summary = track(
-            inp,
-            out,
-            config,
-            no_video=args.no_video,
-            realtime=args.realtime,
-            holdout=holdout,
-            background_frames=args.background_frames,
-            reopen=reopen,
-            oracle=args.oracle,
-            oracle_noise=args.oracle_noise,
-            collect=collect,
-            smooth=args.smooth,
-            smooth_cutoff=args.smooth_cutoff,
-            c3d=not args.no_c3d,
-            marker_names=args.marker_names,
-            cues=args.cues,
-        )
+        summary = track(inp, out, reopen=reopen, collect=collect, **options)
     finally:
         inp.close()
     print("\n".join(summary.lines()))
@@ -306,10 +292,10 @@ def _cmd_track(args: argparse.Namespace) -> int:
     return 0
 
 
-def _extra_collectors(args) -> list:
-    """The Rerun (``--rrd``) writer of ``ambicap track`` (the C3D is one of ``track()``'s own outputs)."""
+def _extra_collectors(rc) -> list:
+    """The Rerun writer (``[outputs] rrd``, ``--rrd``) of ``ambicap track`` (the C3D is one of ``track()``'s own)."""
     collect: list = []
-    if args.rrd:
+    if rc.outputs.rrd:
         from ambicap.viz.rerun_view import RerunCollector
 
         collect.append(RerunCollector())  # says how to install rerun-sdk, before any work, when it is missing
@@ -345,9 +331,7 @@ def _cmd_status(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    if not args.holdout:
-        raise UsageError("evaluate needs --holdout CAMERA (a camera left out of tracking)")
-    return _cmd_track(args)
+    return _cmd_track(args)  # which checks that a camera is held out
 
 
 def _cmd_cues(args: argparse.Namespace) -> int:
@@ -383,17 +367,29 @@ def _add_input_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_track_options(p: argparse.ArgumentParser) -> None:
+    # The defaults of the options that set a configuration setting are None: given, they override --config.
     _add_input_options(p)
     p.add_argument("--out", help="output folder (default SCENE/track or ./ambicap-track)")
-    p.add_argument("--model", choices=("full", "upper"), default="full", help="22-DOF body or 14-DOF upper body")
+    p.add_argument(
+        "--config",
+        metavar="FILE",
+        help="settings of every stage: a TOML file (template: --write-config) or a run's run.json, which runs "
+        "again with its settings; the options given here override it",
+    )
+    p.add_argument(
+        "--write-config",
+        metavar="FILE",
+        help="write every setting (the defaults, with --config and the options given), commented, to FILE "
+        "('-': print it) and exit",
+    )
+    p.add_argument("--model", choices=("full", "upper"), help="22-DOF body (full, default) or 14-DOF upper body")
     p.add_argument(
         "--filter",
         choices=("hybrid", "apf", "sir", "icond"),
-        default="icond",
         help="particle filter: icond (default, the most accurate at equal cost in "
         "benchmarks/compare_filters.py), hybrid (the paper's two layers), apf, sir",
     )
-    p.add_argument("--particles", type=int, default=400, help="particles (default 400; 10 to 200000, as memory allows)")
+    p.add_argument("--particles", type=int, help="particles (default 400; 10 to 200000, as memory allows)")
     p.add_argument(
         "--search",
         action=argparse.BooleanOptionalAction,
@@ -410,11 +406,10 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--background", help="folder of <camera>.png empty frames")
     p.add_argument("--bayer", choices=("BG", "GB", "RG", "GR"), help="inputs are raw Bayer frames of this pattern")
-    p.add_argument("--seed", type=int, default=0, help="random seed, a non-negative integer (default 0)")
+    p.add_argument("--seed", type=int, help="random seed, a non-negative integer (default 0)")
     p.add_argument(
         "--background-frames",
         type=int,
-        default=25,
         metavar="N",
         help="without --background: learn the background from N frames spread over the clip (default 25)",
     )
@@ -433,22 +428,22 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--cues",
         choices=CUE_CHOICES,
-        default="auto",
         help="image cues: auto (default: both where MediaPipe is installed, else paper; `ambicap doctor` tells), "
         "paper (the paper's silhouettes and skin blobs, no trained network), learned (MediaPipe Pose 2D keypoints "
         "and person mask; needs the learned extra), or both",
     )
-    p.add_argument("--realtime", action="store_true", help="drop frames to keep up with the input rate")
-    p.add_argument("--no-video", action="store_true", help="skip the overlay videos")
-    p.add_argument("--no-c3d", action="store_true", help="skip ambicap.c3d (markers in mm, Z up)")
+    p.add_argument("--realtime", action="store_true", default=None, help="drop frames to keep up with the input rate")
+    p.add_argument("--no-video", action="store_true", default=None, help="skip the overlay videos")
+    p.add_argument("--no-c3d", action="store_true", default=None, help="skip ambicap.c3d (markers in mm, Z up)")
     p.add_argument(
         "--marker-names",
         choices=("ambicap", "pose2sim"),
-        default="ambicap",
         help="names of the TRC and C3D markers: ambicap's 17 keypoints (default), or Pose2Sim's "
         "(Hip, Neck, Head, RShoulder, ..., LAnkle: the 15 keypoints that have one; no hand centres)",
     )
-    p.add_argument("--rrd", action="store_true", help="also write ambicap.rrd for the Rerun viewer (extra 'viewer')")
+    p.add_argument(
+        "--rrd", action="store_true", default=None, help="also write ambicap.rrd for the Rerun viewer (extra 'viewer')"
+    )
     p.add_argument(
         "--oracle",
         metavar="DIR",
@@ -456,7 +451,7 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
         "the image cues, e.g. SCENE/groundtruth (measures the estimator alone)",
     )
     p.add_argument(
-        "--oracle-noise", type=float, default=0.0, metavar="M", help="Gaussian noise on the oracle positions, m"
+        "--oracle-noise", type=float, metavar="M", help="Gaussian noise on the oracle positions, m (default 0)"
     )
     p.add_argument(
         "--smooth",
@@ -468,7 +463,6 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--smooth-cutoff",
         type=float,
-        default=6.0,
         metavar="HZ",
         help="cutoff of the smoothing low-pass, Hz, below half the frame rate (default 6, as Pose2Sim)",
     )
@@ -557,7 +551,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="track with one camera held out and measure the IoU in it")
     _add_track_options(p)
-    p.add_argument("--holdout", required=True, metavar="CAM", help="camera left out of tracking, used for the IoU")
+    p.add_argument(
+        "--holdout", metavar="CAM", help="camera left out of tracking, used for the IoU (required here or in --config)"
+    )
     p.set_defaults(func=_cmd_evaluate)
 
     p = sub.add_parser("status", help="how a tracking run ended (or whether it still runs) and the frames it wrote")
@@ -657,7 +653,10 @@ _FIELD_OPTIONS = {
     "offsets": "--offsets",
     "sync": "--sync",
     "inputs": "SCENE_OR_TRIAL",
-    # TrackerConfig fields (ConfigError.field)
+    # TrackerConfig and RunConfig fields (ConfigError.field, SettingError.field)
+    "background_frames": "--background-frames",
+    "oracle_noise": "--oracle-noise",
+    "cutoff_hz": "--smooth-cutoff",
     "particles": "--particles",
     "seed": "--seed",
     "subject_height": "--height",

@@ -8,6 +8,7 @@ module parses the options and prints, with the error conventions of :mod:`ambica
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -25,29 +26,31 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_batch(args: argparse.Namespace) -> int:
     from ambicap.app.batch import batch
-    from ambicap.cli_common import EXIT_NOT_COMPLETE, _check_cues, _check_out_dir, _tracker_config
+    from ambicap.cli_common import EXIT_NOT_COMPLETE, _check_cues, _check_out_dir, _run_config
     from ambicap.io.sources import parse_frames
 
+    rc = _run_config(args)  # the --config file and the options given: errors before any job
     _check_out_dir(Path(args.out))
-    parse_frames(args.frames)
-    if args.rrd:
+    parse_frames(rc.run.frames)
+    if rc.outputs.rrd:
         from ambicap.viz.rerun_view import require_rerun
 
         require_rerun()
-    _check_cues(args.cues)
-    config = dict(model=args.model, filter=args.filter, particles=args.particles, seed=args.seed)
-    _tracker_config(argparse.Namespace(**config, height=args.height))  # option errors before any job
+    _check_cues(rc.cues.cues)
+    options = rc.track_arguments()
+    config = dataclasses.asdict(options.pop("config"))
+    options.pop("c3d")  # the job adds its C3D writer itself (c3d= below)
     rows = batch(
         args.inputs,
         args.out,
         address=args.address,
         workers=args.workers,
         threads=args.threads,
-        config=config | dict(subject_height=args.height),
-        options=dict(no_video=args.no_video, cues=args.cues),
-        frames=args.frames,
-        c3d=not args.no_c3d,
-        rrd=args.rrd,
+        config=config,
+        options=options,
+        frames=rc.run.frames,
+        c3d=rc.outputs.c3d,
+        rrd=rc.outputs.rrd,
     )
     failed = [r["name"] for r in rows if r["status"] != "complete"]
     print(f"{len(rows) - len(failed)} of {len(rows)} input(s) complete; summary in {Path(args.out) / 'batch.csv'}")
@@ -81,21 +84,26 @@ def add_view_batch_parsers(sub, count) -> None:
     p.add_argument("--address", metavar="SCHEDULER", help="scheduler of an existing cluster (default: a local one)")
     p.add_argument("--workers", type=count(1), help="local worker processes (default: half the cores)")
     p.add_argument("--threads", type=count(1), help="threads per job (default: cores / workers; 1 with --address)")
+    # Defaults of None: given, these options override the --config file (ambicap.cli_common._run_config).
+    p.add_argument(
+        "--config",
+        metavar="FILE",
+        help="settings of every job: a TOML file (template: ambicap track --write-config) or a run's run.json",
+    )
     p.add_argument("--frames", metavar="A:B", help="frame range of every input")
-    p.add_argument("--model", choices=("full", "upper"), default="full")
-    p.add_argument("--filter", choices=("hybrid", "apf", "sir", "icond"), default="icond")
-    p.add_argument("--particles", type=int, default=400, help="particles (default 400)")
-    p.add_argument("--height", type=float, default=None, help="subject height in m (default: estimated from the cues)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--model", choices=("full", "upper"), help="body model (default full)")
+    p.add_argument("--filter", choices=("hybrid", "apf", "sir", "icond"), help="particle filter (default icond)")
+    p.add_argument("--particles", type=int, help="particles (default 400)")
+    p.add_argument("--height", type=float, help="subject height in m (default: estimated from the cues)")
+    p.add_argument("--seed", type=int, help="random seed (default 0)")
     p.add_argument(
         "--cues",
         choices=CUE_CHOICES,
-        default="auto",
         help="image cues of every job (default auto: both where MediaPipe is installed, else paper)",
     )
-    p.add_argument("--no-video", action="store_true", help="skip the overlay videos")
-    p.add_argument("--no-c3d", action="store_true", help="skip ambicap.c3d")
-    p.add_argument("--rrd", action="store_true", help="also write ambicap.rrd (extra 'viewer')")
+    p.add_argument("--no-video", action="store_true", default=None, help="skip the overlay videos")
+    p.add_argument("--no-c3d", action="store_true", default=None, help="skip ambicap.c3d")
+    p.add_argument("--rrd", action="store_true", default=None, help="also write ambicap.rrd (extra 'viewer')")
     p.set_defaults(func=_cmd_batch)
 
     p = sub.add_parser("doctor", help="which optional parts (learned cue, viewer, batch) are usable here, and why not")

@@ -51,19 +51,80 @@ def _real(low: float, *, above: bool = False):
     return parse
 
 
-def _tracker_config(args):
-    from ambicap import TrackerConfig
+def _csv_tuple(text: str) -> tuple:
+    return tuple(t.strip() for t in text.split(","))
 
-    search = getattr(args, "search", None)
-    refine_options = {} if search is None else {"torso_search": search, "limb_search": search}
-    return TrackerConfig(
-        model=args.model,
-        filter=args.filter,
-        particles=args.particles,
-        seed=args.seed,
-        subject_height=args.height,
-        refine_options=refine_options,
-    )
+
+#: Options of the commands that track -> the RunConfig settings they set, (section, field, how): given on
+#: the command line (not None: their argparse default is None), they override the --config file.
+_FLAG_SETTINGS = {
+    "cameras": (("run", "cameras", _csv_tuple),),
+    "frames": (("run", "frames", None),),
+    "background_frames": (("run", "background_frames", None),),
+    "sync": (("run", "sync", None),),
+    "offsets": (("run", "offsets", None),),
+    "holdout": (("run", "holdout", None),),
+    "realtime": (("run", "realtime", None),),
+    "oracle": (("run", "oracle", None),),
+    "oracle_noise": (("run", "oracle_noise", None),),
+    "bayer": (("cues", "bayer", None),),
+    "cues": (("cues", "cues", None),),
+    "model": (("tracker", "model", None),),
+    "filter": (("tracker", "filter", None),),
+    "particles": (("tracker", "particles", None),),
+    "seed": (("tracker", "seed", None),),
+    "height": (("tracker", "subject_height", None),),
+    "search": (("refine", "torso_search", None), ("refine", "limb_search", None)),
+    "no_video": (("outputs", "video", lambda given: not given),),
+    "no_c3d": (("outputs", "c3d", lambda given: not given),),
+    "rrd": (("outputs", "rrd", None),),
+    "marker_names": (("outputs", "marker_names", None),),
+    "smooth": (("smoothing", "enabled", None),),
+    "smooth_cutoff": (("smoothing", "cutoff_hz", None),),
+}
+
+
+def _run_config(args):
+    """The :class:`~ambicap.app.config.RunConfig` of a command that tracks: its ``--config`` file (or the
+    defaults) with the options given on the command line over it.
+
+    A bad value in the file is one line naming the file, the table and the key; a bad option value the
+    error of the settings class, whose ``field`` :func:`ambicap.cli._error_line` turns into the option.
+    """
+    from ambicap.app.config import RunConfig, load_config
+
+    path = getattr(args, "config", None)
+    base = load_config(path) if path else RunConfig()
+    changes: dict[str, dict] = {}
+    for dest, settings in _FLAG_SETTINGS.items():
+        value = getattr(args, dest, None)
+        if value is None:
+            continue
+        for section, name, how in settings:
+            changes.setdefault(section, {})[name] = how(value) if how else value
+    return base.replace(**changes)
+
+
+def _tracker_config(args):
+    """The :class:`~ambicap.TrackerConfig` of a command that tracks (:func:`_run_config`)."""
+    return _run_config(args).tracker_config()
+
+
+def _write_config(rc, target: str) -> int:
+    """``--write-config FILE``: the configuration (the defaults, with the file and the options given) as
+    commented TOML; ``-`` prints it."""
+    from ambicap.app.config import config_text
+
+    text = config_text(rc)
+    if target == "-":
+        print(text, end="")
+        return 0
+    path = Path(target)
+    if path.is_dir():
+        raise UsageError(f"--write-config: {path} is a folder")
+    path.write_text(text, encoding="utf-8")
+    print(f"wrote {path} (every setting, commented; use it with --config {path})")
+    return 0
 
 
 #: ``--cues`` of the commands that track (:data:`ambicap.cues.learned.CUE_CHOICES`, spelled out here so that
