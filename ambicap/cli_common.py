@@ -65,7 +65,7 @@ _FLAG_SETTINGS = {
     "offsets": (("run", "offsets", None),),
     "holdout": (("run", "holdout", None),),
     "realtime": (("run", "realtime", None),),
-    "oracle": (("run", "oracle", None),),
+    "oracle": (("run", "oracle", lambda path: str(Path(path).resolve())),),  # run.json's config reruns anywhere
     "oracle_noise": (("run", "oracle_noise", None),),
     "bayer": (("cues", "bayer", None),),
     "cues": (("cues", "cues", None),),

@@ -95,7 +95,8 @@ class RunSettings:
     holdout : a camera left out of tracking and used to measure the result (its IoU); "none": no camera.
     realtime : drop frames whenever processing falls behind the input's frame rate.
     oracle : a folder of ground-truth silhouettes and head/hand positions (a scene's groundtruth/) used
-        instead of the image cues, to measure the estimator alone; "none": the image cues.
+        instead of the image cues, to measure the estimator alone (a relative path is from the current
+        folder); "none": the image cues.
     oracle_noise : standard deviation of the noise added to the oracle's positions, m.
     """
 
