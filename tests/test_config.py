@@ -75,6 +75,27 @@ def test_a_changed_configuration_round_trips_through_toml_and_json(tmp_path):
     assert load_config(write(tmp_path, config_text(rc, comments=False), "bare.toml")).to_dict() == rc.to_dict()
 
 
+def test_the_filter_options_listed_in_the_template_are_those_the_filter_takes(tmp_path):
+    import re
+
+    from ambicap.filters import FILTER_SPECS
+
+    text = config_text()
+    for spec in FILTER_SPECS:
+        block = re.search(rf"^# filter {'/'.join(spec.names)}:\n((?:#   .*\n)+)", text, re.M)
+        assert block, spec.name
+        options = "".join(line[4:] + "\n" for line in block.group(1).splitlines())
+        rc = load_config(write(tmp_path, f"[tracker]\nfilter = {spec.name!r}\n\n[filter]\n{options}"))
+        cfg = rc.tracker_config()
+        assert set(cfg.filter_options) <= set(spec.options) and cfg.filter_options
+        # as listed, they are the values the filter gets without them (from [tracker], else its own defaults)
+        derived = dataclasses.replace(cfg, filter_options={}).resolved_filter_options()
+        params = inspect.signature(spec.cls.__init__).parameters
+        for name, value in cfg.filter_options.items():
+            expected = derived.get(name, params[name].default)
+            assert value == (list(expected) if isinstance(expected, tuple) else expected), (spec.name, name)
+
+
 def test_keys_left_out_keep_their_defaults(tmp_path):
     rc = load_config(write(tmp_path, "[tracker]\nparticles = 800\n\n[cues.background]\ntau_cd = 5\n"))
     expected = RunConfig().to_dict()
