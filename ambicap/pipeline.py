@@ -50,11 +50,7 @@ stature, which the tracker fits better while its legs stay straighter than the
 subject's; :data:`MODEL_HEIGHT`), the
 frames it used and their spread, and ``floor_estimate_m``: the height of the
 silhouettes' lowest points (:meth:`SizeEstimator.floor_estimate`), with a
-warning when it is far from the calibration's ``Z = 0``. With
-``posture_frames`` (off by default: it depends on the tracked legs, see
-docs/experiments.md) the sized tracker then runs on the clip's first frames and
-the stature is corrected for the subject's posture
-(:meth:`Pipeline.correct_size_for_posture`).
+warning when it is far from the calibration's ``Z = 0``.
 """
 
 from __future__ import annotations
@@ -146,7 +142,6 @@ class Pipeline:
         size_frames: int = 25,
         live_size_frames: int | None = None,
         detector: Any = None,
-        posture_frames: int | None = None,
     ) -> Pipeline:
         """A pipeline for the cameras of an opened input, its background initialised, its model sized.
 
@@ -166,12 +161,7 @@ class Pipeline:
         live_size_frames : without such frames (a live input, no ``reopen``), the first frames tracked
             that the estimate is made from (default: one second).
         detector : the keypoint detector of the learned cue modes (None: MediaPipe Pose).
-        posture_frames : after the estimate, track the clip's first ``posture_frames`` frames with
-            the sized model and correct the stature for the subject's posture
-            (:meth:`SizeEstimator.posture_corrected`; 0: no correction; None: :data:`POSTURE_FRAMES`).
         """
-        if posture_frames is None:
-            posture_frames = POSTURE_FRAMES
         names = list(cameras if cameras is not None else inp.camera_names)
         cue_config = cues or CueConfig(bayer=inp.bayer, fps=inp.fps)
         rig = CameraRig([inp.rig[n] for n in names])
@@ -181,9 +171,6 @@ class Pipeline:
             pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source, detector=detector)
             if estimate:
                 pipe.estimate_size_from_source(spread_indices(inp, size_frames))
-                if posture_frames > 0 and pipe.size_info.get("source") == "estimated":
-                    source = copy.deepcopy(pipe._source)
-                    pipe.correct_size_for_posture(source.process(None, index=i) for i in range(posture_frames))
             return pipe
         if background_samples is None and any(n not in inp.backgrounds for n in names):
             background_samples = background_samples_of(inp, reopen, background_frames)
@@ -195,15 +182,6 @@ class Pipeline:
                 frames = synchronised_frames(background_samples_of(inp, reopen, size_frames), names)
             if frames is not None:
                 pipe.estimate_size_from_frames(frames)
-                if posture_frames > 0 and reopen is not None and pipe.size_info.get("source") == "estimated":
-                    extractor = copy.deepcopy(pipe._extractor)
-                    first = reopen(slice(0, posture_frames))
-                    try:
-                        pipe.correct_size_for_posture(
-                            extractor.process([images.get(c) for c in pipe.cameras], t=t) for _, t, images in first
-                        )
-                    finally:
-                        first.close()
             else:
                 pipe.start_live_size(live_size_frames or max(1, round(inp.fps)))
         return pipe
@@ -354,38 +332,6 @@ class Pipeline:
             estimator.add_cues(source.process(None, index=int(i)), self.working_rig)
         self._apply_estimate(estimator, f"{len(indices)} frames spread over the clip")
 
-    def correct_size_for_posture(self, cue_frames: Iterable[FrameCues], skip: int = 3) -> None:
-        """Track ``cue_frames`` (the clip's first frames) with a copy of the sized tracker and rescale the model
-        to the posture-corrected stature (:meth:`SizeEstimator.posture_corrected`); the first ``skip`` frames,
-        while the filter converges, are left out."""
-        from ambicap.body.size import frame_top_height, posture_ratio
-
-        if self.model.kind != "full":
-            return
-        tracker = copy.deepcopy(self._tracker)
-        rig = self.working_rig
-        tops, ratios = [], []
-        for i, cues in enumerate(cue_frames):
-            facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
-            step = tracker.step(cues.silhouettes, cues.hypotheses, facing)
-            best = cues.best
-            if i < skip or step.state is None or best is None or best.head is None:
-                continue
-            top = frame_top_height(cues.silhouettes, rig, np.asarray(best.head, float))
-            if top is not None:
-                tops.append(top)
-                ratios.append(float(posture_ratio(tracker.model, step.state)[0]))
-        height = SizeEstimator.posture_corrected(tops, ratios)
-        before = self.model.dimensions.height
-        if height is not None:
-            height = max(height, before)  # it undoes a posture: the subject is at least as tall as its tops
-        if height is None or not 0.9 < height < 2.3:
-            log.info("body size: no posture correction (%d frames with a top)", len(tops))
-            return
-        log.info("body size: %.3f m corrected for posture (%.3f m before, %d frames)", height, before, len(tops))
-        info = {**self.size_info, "height_m": height, "height_before_posture_m": before, "posture_frames": len(tops)}
-        self.set_dimensions(DEFAULT_DIMENSIONS.scaled(height), info)
-
     @property
     def size_pending(self) -> bool:
         """True while the live body-size estimate may still resize the model."""
@@ -516,10 +462,6 @@ def size_doubt(est) -> str:
     if est.n_frames < 8:
         return f"only {est.n_frames} frames showed the top of the head"
     return ""
-
-
-#: Default of ``Pipeline.from_inputs(posture_frames=)``: frames tracked to correct the stature for posture.
-POSTURE_FRAMES = 0
 
 
 def footage_sizes_of(inp: MultiCameraInput, cameras: Sequence[str]) -> list[tuple[int, int]]:

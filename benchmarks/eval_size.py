@@ -26,12 +26,8 @@ spread over the clip (read again from the files), ``oracle`` takes the
 ground-truth silhouettes and head centres with 2 cm of noise
 (:class:`ambicap.cues.oracle.OracleCues`) at the same frames.
 
-``--posture-frames N`` then tracks the clip's first N frames with the sized
-model and corrects the stature for the subject's posture
-(:meth:`ambicap.pipeline.Pipeline.correct_size_for_posture`).
-
 Run: .venv/bin/python -m benchmarks.eval_size [--frames 60] [--size-frames 25] [--subjects child,tall]
-     [--modes cues,oracle] [--scenes walk,dance] [--no-independent] [--scene-dir DIR] [--posture-frames N]
+     [--modes cues,oracle] [--scenes walk,dance] [--no-independent] [--scene-dir DIR]
      [--smoke] (one subject, 6 frames)
 Writes <results>/eval_size.json and prints a table.
 """
@@ -61,7 +57,7 @@ ORACLE_NOISE_M = 0.02
 SCENE_FPS = 30.0
 
 
-def estimate(scene_dir: Path, mode: str, size_frames: int, seed: int = 0, posture_frames: int = 0) -> dict:
+def estimate(scene_dir: Path, mode: str, size_frames: int, seed: int = 0) -> dict:
     """The pipeline's size estimate of a scene folder in one mode: ``Pipeline.size_info`` and the seconds it took."""
     from ambicap import TrackerConfig
     from ambicap.app.track import open_for_tracking
@@ -81,7 +77,6 @@ def estimate(scene_dir: Path, mode: str, size_frames: int, seed: int = 0, postur
             reopen=reopen,
             cue_source=source,
             size_frames=size_frames,
-            posture_frames=posture_frames,
         )
         seconds = time.perf_counter() - t0
     finally:
@@ -165,9 +160,6 @@ def main(argv=None) -> dict:
         default=",".join(ACCURACY_SCENES),
         help="comma list of eval_accuracy's own scenes (other motions and subjects; '' for none; default all)",
     )
-    ap.add_argument(
-        "--posture-frames", type=int, default=0, help="correct for posture over the first N frames tracked (default 0)"
-    )
     ap.add_argument("--scene-dir", type=Path, default=None, help="cache of the rendered clips")
     ap.add_argument("--smoke", action="store_true", help="one subject, 6 frames: checks that it runs")
     args = ap.parse_args(argv)
@@ -212,7 +204,7 @@ def main(argv=None) -> dict:
         truth_segments = segment_lengths(read_joints_csv(path / "groundtruth" / "joints.csv")[2])
         results[name]["true_segments_m"] = truth_segments
         for mode in modes:
-            r = estimate(path, mode, size_frames, posture_frames=args.posture_frames)
+            r = estimate(path, mode, size_frames)
             h = r.get("stature_m", r.get("height_m")) if r.get("source") == "estimated" else None
             tracked = r.get("height_m")
             r["tracked_error_mm"] = None if h is None or truth is None else 1e3 * (tracked - truth)
@@ -248,7 +240,6 @@ def main(argv=None) -> dict:
         {
             "frames": frames,
             "size_frames": size_frames,
-            "posture_frames": args.posture_frames,
             "oracle_noise_m": ORACLE_NOISE_M,
             "template_ratio": HEAD_CENTRE_RATIO,
             "scenes": results,

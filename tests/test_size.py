@@ -278,49 +278,6 @@ def test_bvh_restarts_with_the_resized_model(tmp_path):
     assert text.split("MOTION")[0] == (tmp_path / "ref.bvh").read_text().split("MOTION")[0]
 
 
-@pytest.fixture(scope="module")
-def crouched_scene(tmp_path_factory):
-    """A 1.70 m subject on bent knees (head about 8 cm below its stature), 10 frames, 2 cameras at 320x240."""
-    model = BodyModel(DEFAULT_DIMENSIONS.scaled(1.70))
-    x = np.tile(model.default_state(), (10, 1))
-    for side in "lr":
-        x[:, model.dof_index[f"{side}_hip_flex"]] = 0.45
-        x[:, model.dof_index[f"{side}_knee"]] = 0.9
-    x[:, model.dof_index["root_pitch"]] = 0.25  # the trunk leans forwards over the knees
-    cfg = SceneConfig(n_cameras=3, size=(320, 240), seed=4, noise_sigma=1.0)
-    return generate_scene(x, model, 25.0, tmp_path_factory.mktemp("crouch") / "s", cfg, progress=False)
-
-
-def test_posture_correction_restores_the_stature(crouched_scene):
-    """With the crouching poses (the truth's, here), tops over posture ratios give the stature back; the
-    pipeline's tracked pass records what it did."""
-    from ambicap.body.size import posture_ratio
-    from ambicap.cues.oracle import OracleCues
-    from ambicap.io.scene import load_scene
-
-    scene = load_scene(crouched_scene)
-    _, _, states, _ = scene.states()
-    joints = scene.joints()
-    joints = joints[2] if isinstance(joints, tuple) else joints
-    sils = [[scene.silhouette(c, i).astype(np.float32) for c in scene.camera_names] for i in range(len(states))]
-    tops = [frame_top_height(sils[i], scene.rig, joints[i, 2]) for i in range(len(states))]
-    assert np.nanquantile(np.array(tops, float), 0.8) < 1.70 - 0.05  # the crouching head is well under the stature
-    other = BodyModel(DEFAULT_DIMENSIONS.scaled(1.5))  # the ratio depends on the joint angles only
-    assert posture_ratio(other, other.default_state())[0] == pytest.approx(1.0)
-    height = SizeEstimator.posture_corrected(tops, posture_ratio(other, states))
-    assert height == pytest.approx(1.70, abs=0.02)
-    assert SizeEstimator.posture_corrected(tops[:3], posture_ratio(other, states[:3])) is None
-
-    inp, _ = open_for_tracking(scene=crouched_scene)
-    try:
-        source = OracleCues(crouched_scene / "groundtruth", noise_m=0.01, seed=0)
-        pipe = Pipeline.from_inputs(inp, TrackerConfig(), cue_source=source, size_frames=10, posture_frames=10)
-    finally:
-        inp.close()
-    assert pipe.size_info["posture_frames"] == 7  # 10 tracked, the first 3 left out
-    assert pipe.model.dimensions.height >= pipe.size_info["height_before_posture_m"]
-
-
 def test_floor_from_the_silhouettes_lowest_points():
     from ambicap.body.size import foot_bottom_height
 

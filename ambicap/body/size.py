@@ -75,21 +75,8 @@ renderer's ground truth, the centre of a head sphere, gives 0.93 on its two
 scenes, anthropometric tables about 0.93, e.g. Winter 2009, fig. 4.1). The
 silhouette top is preferred because it needs no such ratio.
 
-*Posture from the tracked poses* (an option, off: :data:`ambicap.pipeline.POSTURE_FRAMES`;
-it divides the raw tops, without the prior above). A person in motion is rarely at full stature: in our fitted walks
-the head centre stays 2-3 % below its standing height (knees and hips a little
-bent in every phase), 5 % in a dance, so the top of the head over the frames
-reads 2-7 cm under the stature. Given the poses ``x_t`` of a short tracked run
-with a model of stature ``H``, the posture ratio
-``rho_t = (z_top(x_t) - s(x_t)) / H`` (:func:`posture_ratio`: the model's top
-of the head above its lower ankle's standing height, over ``H``) depends on
-the joint angles only, and the stature is the median over the frames of
-``top_t / min(1, rho_t)`` over the frames with ``rho_t >= 0.85``
-(:meth:`SizeEstimator.posture_corrected`; bent further, the silhouette's top is
-not the apex of the head). A jump (``s > 0``) gives a ``top_t`` above
-``rho_t H``; the median keeps the frames in support. The poses are the
-tracker's, from a fresh start on the clip's first frames: where it tracks a
-posture wrongly the correction is wrong with it.
+(Dividing each frame's top by the posture of a short tracked run was tried and removed:
+it depends on the tracked legs; docs/decisions/removed.md.)
 
 *Floor.* The tracker takes the world's ``Z = 0`` as the floor. The same
 frames check it: the silhouette's lowest pixel within 0.7 m of the head's
@@ -101,7 +88,7 @@ plane, so the value reads low: -3 to -14 cm on the synthetic scenes of both
 renderers with ground-truth silhouettes (0.1-0.2 m in front of the plane, seen
 35 degrees from above). It is precise enough to tell a calibration whose floor
 is elsewhere (another origin, Y up: a metre off), not to place a floor to a
-centimetre; beyond ``floor_warn_m`` the pipeline warns.
+centimetre; beyond ``floor_warn_m`` the pipeline says so in an info line.
 
 The proportions (leg length, the thigh:shin split, arm length) are not
 estimated: the model is the template scaled uniformly (:meth:`BodyDimensions.scaled`).
@@ -118,7 +105,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .dimensions import DEFAULT_DIMENSIONS, BodyDimensions
-from .keypoints import KEYPOINT_INDEX
 
 __all__ = [
     "SizeParams",
@@ -126,7 +112,6 @@ __all__ = [
     "head_top_height",
     "frame_top_height",
     "foot_bottom_height",
-    "posture_ratio",
     "upright_cluster",
     "HEAD_CENTRE_RATIO",
 ]
@@ -310,22 +295,6 @@ def frame_top_height(
     return float(np.median(tops)) if tops else None
 
 
-def posture_ratio(model, states: np.ndarray) -> np.ndarray:
-    """Top of the model's head above its lower ankle's standing height, over its stature, ``(N,)`` (1 standing).
-
-    model : a full :class:`~ambicap.body.BodyModel`; states : (N, D) or (D,).
-    """
-    d = model.dimensions
-    states = np.atleast_2d(np.asarray(states, float))
-    pose = model.forward(states)
-    k = model.segment_names.index("head")
-    rot, org = model.segment_frames(pose)
-    top = org[:, k, 2] + rot[:, k, 2, 2] * model.segment_table()["length"][k]  # the head's end disc centre
-    ankles = pose.joints[:, [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]], 2]
-    support = ankles.min(axis=1) - d.ankle_height
-    return (top - support) / d.height
-
-
 @dataclass
 class SizeEstimate:
     """The stature estimate and what it came from.
@@ -409,23 +378,6 @@ class SizeEstimator:
         q1, q3 = np.quantile(values, [0.25, 0.75])
         in_motion = float(np.quantile(values, p.motion_quantile))
         return SizeEstimate(h, source, len(values), float(q3 - q1), in_motion)
-
-    @staticmethod
-    def posture_corrected(
-        tops: Sequence[float], ratios: Sequence[float], min_frames: int = 5, min_ratio: float = 0.85
-    ) -> float | None:
-        """The stature from per-frame tops of the head (m) and the tracked poses' posture ratios, or None.
-
-        ``tops[t] / ratios[t]``, median over the frames with both (module docstring, *Posture*). Only
-        frames of a nearly upright pose count (``min_ratio`` <= ratio; bent over, the silhouette's top is
-        the back of the head, not its apex), and a ratio above 1 (the tracked feet below the floor) is
-        taken as 1: the correction only undoes a posture, it never shrinks the subject.
-        """
-        t, r = np.asarray(tops, float), np.asarray(ratios, float)
-        ok = np.isfinite(t) & np.isfinite(r) & (r >= min_ratio)
-        if ok.sum() < min_frames:
-            return None
-        return float(np.median(t[ok] / np.minimum(r[ok], 1.0)))
 
     def dimensions(self, template: BodyDimensions = DEFAULT_DIMENSIONS) -> BodyDimensions | None:
         """``template`` scaled to the estimated stature, or None without an estimate."""
