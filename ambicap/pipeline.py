@@ -27,30 +27,30 @@ else frames spread over the clip).
 Body size
 ---------
 The model is the template scaled to the subject's stature
-(:meth:`~ambicap.body.BodyDimensions.scaled`), the stature coming from, in
+(:meth:`~ambicap.body.BodyDimensions.scaled`), decided once before the
+pipeline is built (:meth:`Pipeline.from_inputs`), the stature coming from, in
 this order: ``TrackerConfig.subject_height`` (``--height``); an estimate
-(:mod:`ambicap.body.size`: the top of the head in the silhouettes over many
-frames; with a learned detector, the lengths of the long bones between its
-triangulated keypoints, :class:`~ambicap.cues.keypoints3d.KeypointSize`, which
-do not change when the subject bends) before tracking, from the cues of ``size_frames`` frames spread over a
-file input (the background samples when they were read, else a second,
-skipping read with ``reopen``; for a cue source, its frames at spread
-indices); for a live input (or one without ``reopen``), an estimate from the
-cues of the first second of tracking, after which the tracker is rebuilt once
-with the estimated dimensions (:meth:`Pipeline.set_dimensions`: the filter
-re-initialises from the next frame's cues). Outputs opened before that
-rebuild (the BVH hierarchy, ``run.json``'s model when written at open) keep
-the template unless their writer reads :attr:`Pipeline.model` again; the
-rows are the DOF vectors of whichever model was tracking. :attr:`Pipeline.size_info`
-says where the dimensions came from (``source``: ``subject_height``,
-``estimated``, ``template``, ``given``) and, for an estimate, the stature
-(``stature_m``, within 2 cm on the synthetic subjects), the height tracked with
-(``height_m``: by default the top of the head in motion, a few cm under the
-stature, which the tracker fits better while its legs stay straighter than the
-subject's; :data:`MODEL_HEIGHT`), the
+(:func:`estimate_size`, :mod:`ambicap.body.size`: the top of the head in the
+silhouettes over many frames; with a learned detector, the lengths of the long
+bones between its triangulated keypoints,
+:class:`~ambicap.cues.keypoints3d.KeypointSize`, which do not change when the
+subject bends) from the cues of ``size_frames`` frames spread over a file
+input (the background samples when they were read, else a second, skipping
+read with ``reopen``; for a cue source, its frames at spread indices), or, for
+a live input (or one without ``reopen``), of its first second, read ahead
+through a :class:`ReplayingInput` that then yields those frames again, so that
+every frame is tracked. The cues of the estimate come from a copy of the cue
+front end (or of the cue source), so its tracks and adaptive models (the cue
+source's noise draws) are left as they are. Every output sees one model from
+the first frame on. :attr:`Pipeline.size_info` says where the dimensions came
+from (``source``: ``subject_height``, ``estimated``, ``template``, ``given``)
+and, for an estimate, the stature (``stature_m``, within 2 cm on the synthetic
+subjects), the height tracked with (``height_m``: by default the top of the
+head in motion, a few cm under the stature, which the tracker fits better
+while its legs stay straighter than the subject's; :data:`MODEL_HEIGHT`), the
 frames it used and their spread, and ``floor_estimate_m``: the height of the
-silhouettes' lowest points (:meth:`SizeEstimator.floor_estimate`), with a
-warning when it is far from the calibration's ``Z = 0``.
+silhouettes' lowest points (:meth:`SizeEstimator.floor_estimate`), with an
+info line when it is far from the calibration's ``Z = 0``.
 """
 
 from __future__ import annotations
@@ -58,6 +58,7 @@ from __future__ import annotations
 import copy
 import logging
 from collections.abc import Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -98,6 +99,11 @@ class Pipeline:
         ``tracker.subject_height`` when given); :meth:`from_inputs` estimates them.
     detector : the 2D keypoint detector of ``cues.cues`` "learned" / "both" (see
         :class:`~ambicap.cues.CueExtractor`; None: MediaPipe Pose). Its keypoints go to the tracker.
+    size_info : what ``dimensions`` came from (:attr:`size_info`; default: ``given``, or the
+        subject height or template when no dimensions are given).
+    extractor : a cue front end already built for ``rig`` (its background initialised), in place of
+        one built from ``cues``, ``footage_sizes`` and ``detector`` (:meth:`from_inputs` sizes the
+        body with a copy of it before the tracker is built).
     """
 
     def __init__(
@@ -110,27 +116,32 @@ class Pipeline:
         cue_source: Any = None,
         dimensions: BodyDimensions | None = None,
         detector: Any = None,
+        *,
+        size_info: dict | None = None,
+        extractor: CueExtractor | None = None,
     ):
-        self._extractor = CueExtractor(rig, cues or CueConfig(fps=fps), footage_sizes=footage_sizes, detector=detector)
+        if extractor is None:
+            extractor = CueExtractor(rig, cues or CueConfig(fps=fps), footage_sizes=footage_sizes, detector=detector)
+        self._extractor = extractor
         self._tracker = Tracker(self._extractor.rig, fps, tracker, dimensions=dimensions)
         self._source = None if cue_source is None else cue_source.for_rig(self._extractor.rig)
         self._feedback_index = [KEYPOINT_INDEX[k] for k in FEEDBACK_KEYPOINTS]
         cfg = self._tracker.config
-        if cfg.subject_height is not None:
-            self.size_info: dict = {"source": "subject_height", "height_m": float(cfg.subject_height)}
+        #: where the model's dimensions came from (run.json's ``model.size``; see the module docstring)
+        self.size_info: dict
+        if size_info is not None:
+            self.size_info = dict(size_info)
+        elif cfg.subject_height is not None:
+            self.size_info = {"source": "subject_height", "height_m": float(cfg.subject_height)}
         elif dimensions is not None:
             self.size_info = {"source": "given", "height_m": dimensions.height}
         else:
             self.size_info = {"source": "template", "height_m": self._tracker.model.dimensions.height}
-        # Live estimate (see the module docstring): None when off or done.
-        self._live_size: SizeEstimator | None = None
-        self._live_kp = KeypointSize()
-        self._live_frames = 0
 
     @classmethod
     def from_inputs(
         cls,
-        inp: MultiCameraInput,
+        inp: MultiCameraInput | ReplayingInput,
         tracker: TrackerConfig | None = None,
         cues: CueConfig | None = None,
         *,
@@ -145,9 +156,14 @@ class Pipeline:
     ) -> Pipeline:
         """A pipeline for the cameras of an opened input, its background initialised, its model sized.
 
+        The body size is decided first (see the module docstring), then the pipeline is built with it.
+
         Parameters
         ----------
-        inp : opened inputs (:func:`ambicap.io.open_inputs`).
+        inp : opened inputs (:func:`ambicap.io.open_inputs`); a :class:`ReplayingInput` around them
+            where the size comes from the first frames (no ``reopen``, no background samples, no cue
+            source, no ``tracker.subject_height``): they are read ahead here, and iterating the
+            wrapper yields them again before the rest.
         tracker : tracker settings.
         cues : cue settings (default: the input's Bayer pattern and frame rate).
         cameras : the cameras to track with (default: all of the input's).
@@ -158,33 +174,52 @@ class Pipeline:
         cue_source : a cue source in place of the image cues (no background is then learned).
         size_frames : frames spread over a file input to estimate the subject's height from
             (see the module docstring; 0: keep the template), unless ``tracker.subject_height`` is given.
-        live_size_frames : without such frames (a live input, no ``reopen``), the first frames tracked
-            that the estimate is made from (default: one second).
+        live_size_frames : without such frames (a live input, no ``reopen``), the first frames,
+            read ahead, that the estimate is made from (default: one second).
         detector : the keypoint detector of the learned cue modes (None: MediaPipe Pose).
+
+        Raises
+        ------
+        ValueError : the size comes from the first frames and ``inp`` is not a :class:`ReplayingInput`.
         """
         names = list(cameras if cameras is not None else inp.camera_names)
         cue_config = cues or CueConfig(bayer=inp.bayer, fps=inp.fps)
         rig = CameraRig([inp.rig[n] for n in names])
         sizes = footage_sizes_of(inp, names)
+        kind = (tracker or TrackerConfig()).model
         estimate = size_frames > 0 and (tracker is None or tracker.subject_height is None)
+        extractor = CueExtractor(rig, cue_config, footage_sizes=sizes, detector=detector)
+        size = None
         if cue_source is not None:
-            pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, cue_source=cue_source, detector=detector)
+            source = cue_source.for_rig(extractor.rig)
             if estimate:
-                pipe.estimate_size_from_source(spread_indices(inp, size_frames))
-            return pipe
-        if background_samples is None and any(n not in inp.backgrounds for n in names):
-            background_samples = background_samples_of(inp, reopen, background_frames)
-        pipe = cls(rig, inp.fps, cue_config, tracker, footage_sizes=sizes, detector=detector)
-        initialise_background(pipe._extractor, inp, names, background_samples)
-        if estimate:
-            frames = synchronised_frames(background_samples, names)
-            if frames is None and reopen is not None:
-                frames = synchronised_frames(background_samples_of(inp, reopen, size_frames), names)
-            if frames is not None:
-                pipe.estimate_size_from_frames(frames)
-            else:
-                pipe.start_live_size(live_size_frames or max(1, round(inp.fps)))
-        return pipe
+                size = size_from_source(source, spread_indices(inp, size_frames), extractor.rig, kind)
+        else:
+            if background_samples is None and any(n not in inp.backgrounds for n in names):
+                background_samples = background_samples_of(inp, reopen, background_frames)
+            initialise_background(extractor, inp, names, background_samples)
+            if estimate:
+                frames = synchronised_frames(background_samples, names)
+                if frames is None and reopen is not None:
+                    frames = synchronised_frames(background_samples_of(inp, reopen, size_frames), names)
+                if frames is not None:
+                    size = size_from_frames(extractor, frames, kind, f"{len(frames)} frames spread over the clip")
+                else:
+                    first = _read_ahead(inp, live_size_frames or max(1, round(inp.fps)))
+                    images, times = [f[2] for f in first], [f[1] for f in first]
+                    size = size_from_frames(extractor, images, kind, "the first frames", times=times)
+        return cls(
+            rig,
+            inp.fps,
+            cue_config,
+            tracker,
+            footage_sizes=sizes,
+            cue_source=cue_source,
+            dimensions=None if size is None else size.dimensions,
+            detector=detector,
+            size_info=None if size is None else size.info,
+            extractor=extractor,
+        )
 
     # ------------------------------------------------------------ properties
     @property
@@ -234,126 +269,6 @@ class Pipeline:
         """The tracker (its filter, prior and likelihood)."""
         return self._tracker
 
-    # ------------------------------------------------------------ body size
-    def set_dimensions(self, dimensions: BodyDimensions, info: dict | None = None) -> None:
-        """Rebuild the tracker's model with other dimensions; the filter starts afresh (re-initialises from the cues).
-
-        ``info`` replaces :attr:`size_info` (what the dimensions came from, for run.json).
-        """
-        t = self._tracker
-        self._tracker = Tracker(t.rig, t.fps, t.config, dimensions=dimensions)
-        self.size_info = dict(info) if info is not None else {"source": "given", "height_m": dimensions.height}
-
-    def _apply_estimate(self, estimator: SizeEstimator, frames: str, kp_size: KeypointSize | None = None) -> None:
-        floor = estimator.floor_estimate()
-        if floor is not None and abs(floor) > estimator.params.floor_warn_m:
-            # Only a warning when the floor term is used: the estimate reads centimetres to decimetres
-            # off on fragmented silhouettes (the real sequence: -0.72 m from cam01+cam02).
-            (log.warning if self.config.floor else log.info)(
-                "the floor: the silhouettes' lowest points are at Z = %.2f m, far from the calibration's Z = 0 "
-                "(is Z up, with the origin on the floor?); the floor term (TrackerConfig.floor) assumes Z = 0",
-                floor,
-            )
-        template = BodyModel(DEFAULT_DIMENSIONS, self.model.kind)
-        kp = (
-            None
-            if kp_size is None
-            else kp_size.dimensions(DEFAULT_DIMENSIONS, template.joints(template.default_state())[0])
-        )
-        if kp is not None:
-            # Bone lengths of the learned keypoints: they do not depend on the pose (bending, jumping).
-            dims, height, n = kp
-            log.info("body size: %.3f m from %s (keypoint bone lengths, %d frames)", height, frames, n)
-            info = {
-                "source": "estimated",
-                "frames": frames,
-                "height_m": dims.height,
-                "method": "keypoint bones",
-                "floor_estimate_m": floor,
-            }
-            self.set_dimensions(dims, {**info, "n_frames": n})
-            return
-        est = estimator.estimate()
-        if est is None:
-            log.warning(
-                "body size: no estimate from %s (%d frames with a head); tracking with the template of %.2f m "
-                "(give --height)",
-                frames,
-                len(estimator.head_heights),
-                self.model.dimensions.height,
-            )
-            self.size_info = {"source": "template", "height_m": self.model.dimensions.height, "frames": frames}
-            return
-        tracked = est.height if MODEL_HEIGHT == "stature" or est.height_in_motion is None else est.height_in_motion
-        log.info(
-            "body size: stature %.3f m from %s (%s, %d frames); tracking with %.3f m (%s)",
-            est.height,
-            frames,
-            est.source,
-            est.n_frames,
-            tracked,
-            "the stature" if tracked == est.height else "the top of the head in motion",
-        )
-        doubt = size_doubt(est)
-        if doubt:
-            log.warning("body size: %.2f m from %s, %s: check it, or give --height", est.height, frames, doubt)
-        info = {"source": "estimated", "frames": frames, **est.as_dict(), "floor_estimate_m": floor}
-        info.update(stature_m=est.height, height_m=tracked)
-        self.set_dimensions(DEFAULT_DIMENSIONS.scaled(tracked), info)
-
-    def estimate_size_from_frames(self, frames: Iterable[Mapping[str, np.ndarray | None]]) -> None:
-        """Size the model from frames spread over the clip (camera name -> image), before tracking.
-
-        The image cues of these frames come from a copy of the cue front end, so its
-        tracks and adaptive models are left as they are.
-        """
-        extractor = copy.deepcopy(self._extractor)
-        estimator = SizeEstimator()
-        kp_size = KeypointSize()
-        n = 0
-        for images in frames:
-            cues = extractor.process([images.get(c) for c in self.cameras])
-            estimator.add_cues(cues, extractor.rig)
-            self._add_keypoints(kp_size, cues, extractor.rig)
-            n += 1
-        self._apply_estimate(estimator, f"{n} frames spread over the clip", kp_size)
-
-    @staticmethod
-    def _add_keypoints(kp_size: KeypointSize, cues: FrameCues, rig: CameraRig) -> None:
-        dets = getattr(cues, "keypoints2d", None)
-        if dets and any(d is not None for d in dets):
-            kp_size.add(triangulate_keypoints(rig, dets))
-
-    def estimate_size_from_source(self, indices: Sequence[int]) -> None:
-        """Size the model from the cue source's frames ``indices`` (a copy of it: its noise draws are kept)."""
-        source = copy.deepcopy(self._source)
-        estimator = SizeEstimator()
-        for i in indices:
-            estimator.add_cues(source.process(None, index=int(i)), self.working_rig)
-        self._apply_estimate(estimator, f"{len(indices)} frames spread over the clip")
-
-    @property
-    def size_pending(self) -> bool:
-        """True while the live body-size estimate may still resize the model."""
-        return self._live_size is not None
-
-    def start_live_size(self, n_frames: int) -> None:
-        """Estimate from the first ``n_frames`` frames tracked, then rebuild the model once (live inputs)."""
-        if self.size_info.get("source") in ("subject_height", "given"):
-            return
-        self._live_size = SizeEstimator()
-        self._live_kp = KeypointSize()
-        self._live_frames = int(n_frames)
-
-    def _live_step(self, cues: FrameCues) -> None:
-        assert self._live_size is not None
-        self._live_size.add_cues(cues, self.working_rig)
-        self._add_keypoints(self._live_kp, cues, self.working_rig)
-        self._live_frames -= 1
-        if self._live_frames <= 0:
-            estimator, self._live_size = self._live_size, None
-            self._apply_estimate(estimator, "the first frames", self._live_kp)
-
     # ------------------------------------------------------------ background
     def set_background(self, camera: str | int, image: np.ndarray) -> None:
         """Initialise one camera's background from an empty frame (camera name or index)."""
@@ -395,8 +310,6 @@ class Pipeline:
         timer = StageTimer()
         with timer("cues_ms"):
             cues = self.cues(images, t, index)
-        if self._live_size is not None:
-            self._live_step(cues)
         facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
         step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, getattr(cues, "keypoints2d", None))
         step.cues = cues
@@ -462,6 +375,183 @@ def size_doubt(est) -> str:
     if est.n_frames < 8:
         return f"only {est.n_frames} frames showed the top of the head"
     return ""
+
+
+@dataclass(frozen=True)
+class BodySize:
+    """The body size a pipeline is built with (see the module docstring).
+
+    dimensions : the model's :class:`~ambicap.body.BodyDimensions` (the template scaled, or the
+        keypoints' bone lengths; the template itself when there was no estimate).
+    info : what they came from, :attr:`Pipeline.size_info` (run.json's ``model.size``).
+    """
+
+    dimensions: BodyDimensions
+    info: dict
+
+
+def estimate_size(
+    cue_frames: Iterable[FrameCues], rig: CameraRig, kind: str, frames: str, *, keypoints: bool = True
+) -> BodySize:
+    """The body size from the cues of some frames: the silhouettes' top of the head, or the keypoints' bone lengths.
+
+    cue_frames : the :class:`~ambicap.cues.FrameCues` of the frames, at the cameras ``rig`` (a working rig).
+    kind : the model's kind (``TrackerConfig.model``: "full" or "upper").
+    frames : what the frames were, for the log and ``info["frames"]`` ("25 frames spread over the clip").
+    keypoints : use the learned keypoints' bone lengths where the cues have keypoints.
+    """
+    estimator = SizeEstimator()
+    kp_size = KeypointSize() if keypoints else None
+    for cues in cue_frames:
+        estimator.add_cues(cues, rig)
+        if kp_size is not None:
+            _add_keypoints(kp_size, cues, rig)
+    return _size_of(estimator, kp_size, kind, frames)
+
+
+def size_from_frames(
+    extractor: CueExtractor,
+    frames: Sequence[Mapping[str, np.ndarray | None]],
+    kind: str,
+    what: str,
+    *,
+    times: Sequence[float] | None = None,
+) -> BodySize:
+    """The body size from image sets (camera name -> image) through a copy of the cue front end ``extractor``.
+
+    The copy leaves the front end's tracks and adaptive models as they are. ``times``: the frames' time
+    stamps, s (default: the front end's frame counter); ``kind``, ``what``: see :func:`estimate_size`.
+    """
+    ex = copy.deepcopy(extractor)
+    cameras = list(ex.calib_rig.names)
+    stamps = [None] * len(frames) if times is None else list(times)
+    cues = (ex.process([images.get(c) for c in cameras], t=t) for images, t in zip(frames, stamps))
+    return estimate_size(cues, ex.rig, kind, what)
+
+
+def size_from_source(source: Any, indices: Sequence[int], rig: CameraRig, kind: str) -> BodySize:
+    """The body size from a bound cue source's frames ``indices``, through a copy of it (its noise draws are kept)."""
+    copied = copy.deepcopy(source)
+    cues = (copied.process(None, index=int(i)) for i in indices)
+    return estimate_size(cues, rig, kind, f"{len(indices)} frames spread over the clip", keypoints=False)
+
+
+def _add_keypoints(kp_size: KeypointSize, cues: FrameCues, rig: CameraRig) -> None:
+    dets = getattr(cues, "keypoints2d", None)
+    if dets and any(d is not None for d in dets):
+        kp_size.add(triangulate_keypoints(rig, dets))
+
+
+def _size_of(estimator: SizeEstimator, kp_size: KeypointSize | None, kind: str, frames: str) -> BodySize:
+    """The body size from what ``estimator`` and ``kp_size`` gathered over ``frames`` (no estimate: the template)."""
+    floor = estimator.floor_estimate()
+    if floor is not None and abs(floor) > estimator.params.floor_warn_m:
+        # An info line, not a warning: the estimate reads centimetres to decimetres off on fragmented
+        # silhouettes (the real sequence: -0.72 m from cam01+cam02).
+        log.info(
+            "the floor: the silhouettes' lowest points are at Z = %.2f m, far from the calibration's Z = 0 "
+            "(is Z up, with the origin on the floor?)",
+            floor,
+        )
+    template = BodyModel(DEFAULT_DIMENSIONS, kind)
+    kp = (
+        None
+        if kp_size is None
+        else kp_size.dimensions(DEFAULT_DIMENSIONS, template.joints(template.default_state())[0])
+    )
+    if kp is not None:
+        # Bone lengths of the learned keypoints: they do not depend on the pose (bending, jumping).
+        dims, height, n = kp
+        log.info("body size: %.3f m from %s (keypoint bone lengths, %d frames)", height, frames, n)
+        info = {
+            "source": "estimated",
+            "frames": frames,
+            "height_m": dims.height,
+            "method": "keypoint bones",
+            "floor_estimate_m": floor,
+            "n_frames": n,
+        }
+        return BodySize(dims, info)
+    est = estimator.estimate()
+    if est is None:
+        log.warning(
+            "body size: no estimate from %s (%d frames with a head); tracking with the template of %.2f m "
+            "(give --height)",
+            frames,
+            len(estimator.head_heights),
+            DEFAULT_DIMENSIONS.height,
+        )
+        return BodySize(
+            DEFAULT_DIMENSIONS, {"source": "template", "height_m": DEFAULT_DIMENSIONS.height, "frames": frames}
+        )
+    tracked = est.height if MODEL_HEIGHT == "stature" or est.height_in_motion is None else est.height_in_motion
+    log.info(
+        "body size: stature %.3f m from %s (%s, %d frames); tracking with %.3f m (%s)",
+        est.height,
+        frames,
+        est.source,
+        est.n_frames,
+        tracked,
+        "the stature" if tracked == est.height else "the top of the head in motion",
+    )
+    doubt = size_doubt(est)
+    if doubt:
+        log.warning("body size: %.2f m from %s, %s: check it, or give --height", est.height, frames, doubt)
+    info = {"source": "estimated", "frames": frames, **est.as_dict(), "floor_estimate_m": floor}
+    info.update(stature_m=est.height, height_m=tracked)
+    return BodySize(DEFAULT_DIMENSIONS.scaled(tracked), info)
+
+
+class ReplayingInput:
+    """An input whose first frames can be read ahead: iterating it yields them, then the rest of the same pass.
+
+    Wraps a :class:`~ambicap.io.MultiCameraInput` (every other attribute is the wrapped input's) for
+    :meth:`Pipeline.from_inputs`, which sizes the body of a live input from its first second
+    (:meth:`read_ahead`); the run then iterates the wrapper and tracks every frame, those included.
+    A live camera cannot deliver a frame twice, and a video file is not read back: the frames read
+    ahead are kept in memory (one second of images per camera).
+    """
+
+    def __init__(self, inp: MultiCameraInput):
+        self.inner = inp
+        self._pass: Iterator | None = None
+        self._buffer: list[tuple[int, float, dict[str, np.ndarray | None]]] = []
+
+    def read_ahead(self, n: int) -> list[tuple[int, float, dict[str, np.ndarray | None]]]:
+        """The first ``n`` frames ``(index, t, images)`` (fewer when the input ends before), kept for the iteration."""
+        if self._pass is None:
+            self._pass = iter(self.inner)
+        while len(self._buffer) < n:
+            try:
+                self._buffer.append(next(self._pass))
+            except StopIteration:
+                break
+        return list(self._buffer[:n])
+
+    def __iter__(self) -> Iterator[tuple[int, float, dict[str, np.ndarray | None]]]:
+        rest = self._pass if self._pass is not None else iter(self.inner)
+        buffered, self._buffer, self._pass = self._buffer, [], None
+        yield from buffered
+        yield from rest
+
+    def __len__(self) -> int:
+        return len(self.inner)
+
+    def __getattr__(self, name: str):
+        return getattr(self.inner, name)
+
+    def __repr__(self) -> str:
+        return f"ReplayingInput({self.inner!r}, {len(self._buffer)} frame(s) read ahead)"
+
+
+def _read_ahead(inp, n: int) -> list[tuple[int, float, dict[str, np.ndarray | None]]]:
+    if not isinstance(inp, ReplayingInput):
+        raise ValueError(
+            "Pipeline.from_inputs: without reopen or background samples the body size comes from the first "
+            "frames, read ahead: give it ReplayingInput(inp) and iterate that (or give reopen, size_frames=0 "
+            "or TrackerConfig.subject_height)"
+        )
+    return inp.read_ahead(n)
 
 
 def footage_sizes_of(inp: MultiCameraInput, cameras: Sequence[str]) -> list[tuple[int, int]]:

@@ -78,7 +78,11 @@ cfg = TrackerConfig()
 names = list(inp.camera_names)
 t_bg = time.perf_counter()
 _timed(_pl, "background_samples_of", "size_read")
-_timed(Pipeline, "estimate_size_from_frames", "size_cues")
+if hasattr(_pl, "size_from_frames"):  # the cue front end is built before the pipeline, which is built sized
+    _timed(_pl, "size_from_frames", "size_cues")
+    _timed(_pl, "CueExtractor", "construct")
+else:  # an older --baseline tree: the pipeline built its front end, then sized its model
+    _timed(Pipeline, "estimate_size_from_frames", "size_cues")
 _timed(Pipeline, "__init__", "construct")
 pipeline = Pipeline.from_inputs(inp, cfg, cameras=names, background_samples=samples, reopen=reopen)
 t_pipe = time.perf_counter()

@@ -88,7 +88,8 @@ def run_mixed(scene_dir: Path, cfg: TrackerConfig, gt_sil: bool, gt_hyp: bool):
     """The pipeline with silhouettes and/or hypotheses from ground truth."""
     inp = open_inputs(scene=scene_dir)
     scene = load_scene(scene_dir)
-    pipe = Pipeline.from_inputs(inp, cfg)
+    # The template body (size_frames=0), as these mixed runs have always tracked: their figures compare cues.
+    pipe = Pipeline.from_inputs(inp, cfg, size_frames=0)
     gt = GroundTruthCues(scene, rig=pipe.working_rig, seed=cfg.seed)
     J, C, U = [], [], []
     t0 = time.perf_counter()

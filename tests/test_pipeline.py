@@ -14,6 +14,7 @@ from ambicap.body import BodyModel
 from ambicap.cues import FrameCues, HeadHandsHypothesis, Hypothesis
 from ambicap.eval import Part3D
 from ambicap.io import open_inputs
+from ambicap.pipeline import ReplayingInput
 from ambicap.synth.scene import SceneConfig, generate_scene
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -75,9 +76,10 @@ def test_pipeline_gives_the_joints_of_track_and_collectors_get_every_frame(scene
 
     inp = open_inputs(scene=scene)
     try:
-        pipe = ambicap.Pipeline.from_inputs(inp, cfg)
+        frames = ReplayingInput(inp)  # no reopen: the body size comes from the first frames, read ahead
+        pipe = ambicap.Pipeline.from_inputs(frames, cfg)
         assert pipe.cameras == list(inp.camera_names) and pipe.model.kind == "full"
-        steps = list(pipe.run(inp))
+        steps = list(pipe.run(frames))
     finally:
         inp.close()
     assert len(steps) == 5 and any(s.joints is not None for s in steps)

@@ -17,7 +17,7 @@ from ambicap.body.size import (
 )
 from ambicap.cameras import Camera, CameraRig
 from ambicap.cues import CueConfig
-from ambicap.pipeline import Pipeline
+from ambicap.pipeline import Pipeline, ReplayingInput
 from ambicap.synth.scene import SceneConfig, generate_scene, subject_dimensions
 
 SIZE = (640, 480)
@@ -222,18 +222,94 @@ def test_pipeline_sizes_from_oracle_cues(short_scene):
     assert near_rendered_top(pipe.model.dimensions.height)
 
 
-def test_live_input_resizes_once_after_the_first_frames(short_scene):
+def test_live_input_is_sized_from_its_first_frames_read_ahead(short_scene):
+    """Without reopen the size comes from the first frames, read ahead: the pipeline is sized when built,
+    and iterating the wrapper still yields every frame, those read ahead first."""
     inp, _ = open_for_tracking(scene=short_scene)  # no reopen: sized from the first frames
     try:
-        pipe = Pipeline.from_inputs(inp, TrackerConfig(particles=50), size_frames=8, live_size_frames=5)
-        assert pipe.size_info["source"] == "template"
-        assert pipe.model.dimensions == DEFAULT_DIMENSIONS
-        steps = [pipe.step(images, t, index) for index, t, images in inp]
+        with pytest.raises(ValueError, match="ReplayingInput"):  # a plain input would lose the frames read ahead
+            Pipeline.from_inputs(inp, TrackerConfig(particles=50), size_frames=8, live_size_frames=5)
+        frames = ReplayingInput(inp)
+        pipe = Pipeline.from_inputs(frames, TrackerConfig(particles=50), size_frames=8, live_size_frames=5)
+        assert pipe.size_info["source"] == "estimated" and pipe.size_info["frames"] == "the first frames"
+        assert near_rendered_top(pipe.model.dimensions.height)
+        model = pipe.model
+        steps = [(index, pipe.step(images, t, index)) for index, t, images in frames]
     finally:
         inp.close()
-    assert pipe.size_info["source"] == "estimated" and pipe.size_info["frames"] == "the first frames"
-    assert near_rendered_top(pipe.model.dimensions.height)
-    assert all(s.state is not None for s in steps)
+    assert [index for index, _ in steps] == list(range(8))
+    assert pipe.model is model  # never rebuilt
+    assert all(s.state is not None for _, s in steps)
+
+
+def test_replaying_input_yields_what_it_read_ahead_then_the_rest():
+    class Stream:
+        """A live-like input: one pass, which a second iteration continues."""
+
+        camera_names = ["a"]
+
+        def __init__(self):
+            self._frames = iter([(i, i / 10, {"a": None}) for i in range(5)])
+
+        def __iter__(self):
+            return self._frames
+
+    frames = ReplayingInput(Stream())
+    assert [f[0] for f in frames.read_ahead(3)] == [0, 1, 2]
+    assert [f[0] for f in frames.read_ahead(2)] == [0, 1]  # what was read stays
+    assert frames.camera_names == ["a"]
+    assert [f[0] for f in frames] == [0, 1, 2, 3, 4]
+    short = ReplayingInput(Stream())
+    assert len(short.read_ahead(9)) == 5 and [f[0] for f in short] == [0, 1, 2, 3, 4]
+
+
+def test_a_live_run_is_sized_before_its_first_frame_and_writes_every_frame(short_scene, tmp_path):
+    """``track`` without reopen: every collector sees the estimated model from its open on, the BVH has one
+    hierarchy (that model's) and every frame."""
+    import json
+
+    from ambicap.app import track
+    from ambicap.io import BvhWriter
+
+    class Sizes:
+        def open(self, context):
+            self.pipeline = context.pipeline
+            self.seen = [context.pipeline.model.dimensions]
+
+        def write(self, frame):
+            self.seen.append(self.pipeline.model.dimensions)
+
+        def close(self, summary):
+            pass
+
+    sizes = Sizes()
+    inp, _ = open_for_tracking(scene=short_scene)
+    try:
+        summary = track(
+            inp,
+            tmp_path / "run",
+            TrackerConfig(particles=50),
+            no_video=True,
+            progress=False,
+            collect=[sizes],
+            cues="paper",
+        )
+    finally:
+        inp.close()
+    out = tmp_path / "run"
+    run = json.loads((out / "run.json").read_text())
+    assert run["model"]["size"]["source"] == "estimated" and run["model"]["size"]["frames"] == "the first frames"
+    assert summary.n_frames == run["frames_written"] == 8
+    assert len(sizes.seen) == 9 and len(set(sizes.seen)) == 1 and sizes.seen[0] != DEFAULT_DIMENSIONS
+    assert sizes.seen[0].as_dict() == run["model"]["dimensions"]
+    text = (out / "ambicap.bvh").read_text()
+    assert text.count("HIERARCHY") == 1 and "Frames: 8" in text
+    assert len(text.split("Frame Time:")[1].strip().splitlines()[1:]) == 8
+    ref = BvhWriter(tmp_path / "ref.bvh", BodyModel(sizes.seen[0]), 25.0)
+    ref.close()
+    assert text.split("MOTION")[0] == (tmp_path / "ref.bvh").read_text().split("MOTION")[0]
+    rows = (out / "joints.csv").read_text().strip().splitlines()[1:]
+    assert [int(r.split(",")[0]) for r in rows] == list(range(8))
 
 
 @pytest.mark.bench
@@ -248,34 +324,6 @@ def test_eval_size_smoke(tmp_path, monkeypatch):
         set_smoke(False)
     assert (tmp_path / "eval_size.json").exists()
     assert results["child"]["oracle"]["source"] == "estimated"
-
-
-def test_bvh_restarts_with_the_resized_model(tmp_path):
-    """A live resize restarts the BVH with the final hierarchy and every row so far."""
-    from types import SimpleNamespace
-
-    from ambicap.app.collectors import BvhCollector, FrameRecord
-    from ambicap.body import DEFAULT_DIMENSIONS, BodyModel
-
-    pipeline = SimpleNamespace(model=BodyModel(), size_pending=True)
-    ctx = SimpleNamespace(out_dir=tmp_path, name="run", fps=25.0, pipeline=pipeline)
-    bvh = BvhCollector()
-    bvh.open(ctx)
-    state = pipeline.model.default_state()
-    for i in range(6):
-        if i == 3:  # the live estimate lands: a smaller subject
-            pipeline.model, pipeline.size_pending = BodyModel(DEFAULT_DIMENSIONS.scaled(1.5)), False
-        bvh.write(FrameRecord(index=i, t=i / 25.0, images={}, step=SimpleNamespace(state=state), cameras_ok=2))
-    bvh.close(None)
-    text = (tmp_path / "run.bvh").read_text()
-    assert "Frames: 6" in text
-    assert len(text.split("Frame Time:")[1].strip().splitlines()[1:]) == 6
-    # The hierarchy is the resized model's, as a writer opened on that model writes it.
-    from ambicap.io import BvhWriter
-
-    ref = BvhWriter(tmp_path / "ref.bvh", pipeline.model, 25.0)
-    ref.close()
-    assert text.split("MOTION")[0] == (tmp_path / "ref.bvh").read_text().split("MOTION")[0]
 
 
 def test_floor_from_the_silhouettes_lowest_points():
@@ -297,7 +345,9 @@ def test_floor_from_the_silhouettes_lowest_points():
     assert SizeEstimator().floor_estimate() is None
 
 
-def test_pipeline_warns_of_a_floor_far_from_z0(short_scene, caplog):
+def test_pipeline_reports_a_floor_far_from_z0(short_scene, caplog):
+    from ambicap.pipeline import _size_of
+
     inp, reopen = open_for_tracking(scene=short_scene)
     try:
         pipe = Pipeline.from_inputs(inp, TrackerConfig(), reopen=reopen, size_frames=8)
@@ -305,17 +355,11 @@ def test_pipeline_warns_of_a_floor_far_from_z0(short_scene, caplog):
         inp.close()
     assert abs(pipe.size_info["floor_estimate_m"]) < 0.25  # the scene's floor is Z = 0 (the nearer toe reads low)
     est = SizeEstimator(tops=[1.5] * 5, head_heights=[1.4] * 5, bottoms=[-1.0] * 5)
-    with caplog.at_level("WARNING", logger="ambicap"):
-        pipe._apply_estimate(est, "test frames")
-    assert "Z = -1.00 m" not in caplog.text  # the floor term is off: no warning, only an info line
-    inp, reopen = open_for_tracking(scene=short_scene)
-    try:
-        pipe = Pipeline.from_inputs(inp, TrackerConfig(floor=True), reopen=reopen, size_frames=8)
-    finally:
-        inp.close()
-    with caplog.at_level("WARNING", logger="ambicap"):
-        pipe._apply_estimate(est, "test frames")
-    assert "Z = -1.00 m" in caplog.text
+    with caplog.at_level("INFO", logger="ambicap"):
+        size = _size_of(est, None, "full", "test frames")
+    floor = [r for r in caplog.records if "Z = -1.00 m" in r.getMessage()]
+    assert len(floor) == 1 and floor[0].levelname == "INFO"  # an info line: the estimate is too coarse to warn
+    assert size.info["floor_estimate_m"] == pytest.approx(-1.0)
 
 
 def test_a_raised_forearm_taken_for_the_head_gives_no_top():

@@ -230,38 +230,17 @@ class TrcCollector:
 class BvhCollector:
     """``<name>.bvh``: animation of the body model (:class:`~ambicap.io.outputs.BvhWriter`).
 
-    The hierarchy holds the model's segment lengths. When the pipeline resizes its model during
-    the run (the live body-size estimate of the first second), the file is started again with the
-    new hierarchy and the rows written so far: the rows are DOF vectors, valid for either size.
+    The hierarchy holds the segment lengths of the pipeline's model, read at open: the body size
+    is decided before the pipeline is built (:mod:`ambicap.pipeline`), so it is the model of every row.
     """
 
     def __init__(self) -> None:
         self._w: Any = None
-        self._ctx: RunContext | None = None
-        self._dimensions: Any = None
-        self._rows: list[np.ndarray | None] | None = []
-
-    def _start(self) -> None:
-        assert self._ctx is not None
-        model = self._ctx.pipeline.model
-        self._dimensions = model.dimensions
-        self._w = BvhWriter(self._ctx.out_dir / f"{self._ctx.name}.bvh", model, self._ctx.fps)
 
     def open(self, context: RunContext) -> None:
-        self._ctx = context
-        self._start()
+        self._w = BvhWriter(context.out_dir / f"{context.name}.bvh", context.pipeline.model, context.fps)
 
     def write(self, frame: FrameRecord) -> None:
-        assert self._ctx is not None
-        if self._ctx.pipeline.model.dimensions != self._dimensions and self._rows is not None:
-            self._w.close()
-            self._start()
-            for row in self._rows:
-                self._w.write(row)
-        if self._rows is not None:
-            self._rows.append(frame.state)
-            if not self._ctx.pipeline.size_pending:
-                self._rows = None  # the size is final: no restart can come
         self._w.write(frame.state)
 
     def close(self, summary: RunSummary) -> None:
@@ -373,8 +352,6 @@ class RunLogCollector:
         assert self._ctx is not None
         s = self._ctx.summary
         self._log.update(frames=s.n_frames, estimated=s.n_estimated, stage_ms=s.per_frame_ms(self._ctx.timer))
-        if self._log.data.get("model", {}).get("size") != self._ctx.pipeline.size_info:
-            self._log.update(model=self._model())  # the live size estimate has resized the model
         self._log.frame_done()
 
     def close(self, summary: RunSummary) -> None:
@@ -397,6 +374,5 @@ class RunLogCollector:
             input_stats=input_stats,
             warnings=list(summary.warnings),
             smoothing=summary.smoothing,
-            model=self._model() if self._ctx else self._log.data.get("model"),
         )
         self._log.close(summary.status, summary.message)

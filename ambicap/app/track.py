@@ -6,8 +6,11 @@ One pass over the synchronised frames of a :class:`~ambicap.io.MultiCameraInput`
    from ``background_frames`` frames spread over the clip (a second,
    skipping read of the files, :func:`ambicap.pipeline.background_samples_of`;
    live cameras bootstrap from their first frames);
-2. per frame, the pipeline's step (cues, IK, likelihood, filter, feedback);
-3. every frame handed to the collectors (:mod:`ambicap.app.collectors`):
+2. the body size, decided before the pipeline is built (:mod:`ambicap.pipeline`): from frames
+   spread over a file clip, or from a live input's first second, read ahead and then tracked
+   like the others (:class:`~ambicap.pipeline.ReplayingInput`);
+3. per frame, the pipeline's step (cues, IK, likelihood, filter, feedback);
+4. every frame handed to the collectors (:mod:`ambicap.app.collectors`):
    ``joints.csv``, ``states.csv``, ``confidence.csv``, TRC, BVH rows flushed per frame, overlay
    videos (unless ``no_video``), ``run.json`` rewritten every 25 frames and at
    the end, ``trajectories.png`` at the end, and those given in ``collect``.
@@ -50,7 +53,7 @@ from ambicap.cues import learned as learned_cues
 from ambicap.filters.smoothing import ButterworthSmoother, check_cutoff
 from ambicap.io import InputError, MultiCameraInput
 from ambicap.io.c3d_writer import C3dCollector
-from ambicap.pipeline import Pipeline, background_samples_of, extractor_for_inputs
+from ambicap.pipeline import Pipeline, ReplayingInput, background_samples_of, extractor_for_inputs
 from ambicap.timing import StageTimer
 from ambicap.tracker import TrackerConfig
 
@@ -223,8 +226,10 @@ def _track(
         source = OracleCues(oracle, noise_m=oracle_noise, seed=cfg.seed)
     elif any(n not in inp.backgrounds for n in inp.camera_names):
         samples = background_samples_of(inp, reopen, background_frames)
+    # A live input's body size comes from its first second, read ahead: the loop tracks those frames first.
+    frames = ReplayingInput(inp)
     pipeline = Pipeline.from_inputs(
-        inp,
+        frames,
         cfg,
         cue_config,
         cameras=names,
@@ -282,7 +287,7 @@ def _track(
     wall0 = time.perf_counter()
     bar = tqdm(total=inp.n_frames, desc="tracking", unit="frame", disable=not progress)
     try:
-        for index, t, images in inp:
+        for index, t, images in frames:
             bar.update(1)
             behind = realtime and (time.perf_counter() - wall0) > ((summary.n_frames + 1) / inp.fps)
             step = None
