@@ -108,7 +108,7 @@ def _warm_up(track, frames: int = 6) -> None:
                 track(
                     inp,
                     Path(tmp) / mode,
-                    TrackerConfig(),
+                    TrackerConfig(subject_height=model.dimensions.height),  # no size estimate of 6 frames to warn of
                     no_video=True,
                     progress=False,
                     cues=mode,
