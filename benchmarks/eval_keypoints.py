@@ -223,7 +223,7 @@ def run_real(modes, frames: int, seed: int, overrides: dict) -> dict:
             )
             run = json.loads((Path(tmp) / "run.json").read_text())
         out[mode] = {
-            "holdout_iou": summary.holdout_iou,
+            "holdout_iou": summary.results["holdout_iou"],
             "ms_per_frame": 1e3 / summary.fps,
             "stage_ms": summary.stage_ms,
             "height_m": (run["model"].get("size") or {}).get("height_m"),

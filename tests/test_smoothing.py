@@ -282,3 +282,48 @@ def test_a_jump_between_euler_branches_splits_the_run():
     across = np.array(smooth_states(states, 30.0))
     assert np.abs(smoothed[25:36, 1] - x[25:36, 4]).max() < 0.05
     assert np.abs(across[25:36, 1] - x[25:36, 4]).max() > 0.5
+
+
+@pytest.mark.parametrize("plot_first", [True, False])
+def test_the_plot_draws_the_smoothed_joints_whatever_the_collector_order(tmp_path, monkeypatch, plot_first):
+    """The trajectories plot smooths its own rows: placed before the smoothing collector (or after it), it
+    draws the joints the rewritten joints.csv holds."""
+    from types import SimpleNamespace
+
+    import ambicap.app.collectors as collectors
+    from ambicap.app.collectors import FrameRecord, TrajectoryPlot
+    from ambicap.app.smoothing import SmoothingCollector
+    from ambicap.app.summary import RunSummary
+    from ambicap.body import BodyModel
+    from ambicap.io.scene import read_joints_csv
+
+    drawn = {}
+    monkeypatch.setattr(collectors, "plot_trajectories", lambda joints, times, path: drawn.update(j=joints, t=times))
+    model = BodyModel()
+    rng = np.random.default_rng(0)
+    x = np.tile(model.default_state(), (20, 1))
+    x[:, 0] = np.linspace(0, 0.4, 20) + rng.normal(0, 0.01, 20)
+    x[:, model.dof_index["l_shoulder_flex"]] = 0.4 * np.sin(np.linspace(0, 2 * np.pi, 20)) + rng.normal(0, 0.05, 20)
+    summary = RunSummary(tmp_path)
+    pipeline = SimpleNamespace(model=model)
+    ctx = SimpleNamespace(out_dir=tmp_path, name="run", fps=25.0, pipeline=pipeline, summary=summary)
+    smoothing, plot = SmoothingCollector(ButterworthSmoother()), TrajectoryPlot(smoother=ButterworthSmoother())
+    order = [plot, smoothing] if plot_first else [smoothing, plot]
+    for c in order:
+        c.open(ctx)
+    for i, state in enumerate(x):
+        step = SimpleNamespace(
+            state=state, joints=model.joints(state).reshape(17, 3), confidence=0.9, reinitialised=i == 0
+        )
+        frame = FrameRecord(index=i, t=i / 25.0, images={}, step=None if i == 7 else step, cameras_ok=2)
+        for c in order:
+            c.write(frame)
+    summary.status = "complete"
+    for c in order:
+        c.close(summary)
+    frames, times, joints = read_joints_csv(tmp_path / "joints.csv")
+    est = ~np.isnan(joints).any(axis=(1, 2))
+    assert est.sum() == 19 and len(drawn["j"]) == 19
+    # joints.csv is written to its precision
+    assert np.allclose(drawn["j"], joints[est], atol=1e-6) and np.allclose(drawn["t"], times[est])
+    assert not np.allclose(drawn["j"], model.joints(np.delete(x, 7, axis=0)), atol=1e-4)  # smoothed, not raw

@@ -35,13 +35,50 @@ def scene(tmp_path_factory):
     return generate_scene(walking_states(12), MODEL, 25.0, out / "s", cfg, progress=False)
 
 
+class FrameCount:
+    """A collector with results of its own: frames seen, for run.json and the printed summary."""
+
+    def __init__(self):
+        self.n = 0
+
+    def open(self, context):
+        pass
+
+    def write(self, frame):
+        self.n += 1
+
+    def close(self, summary):
+        pass
+
+    def summary(self):
+        from ambicap.app.summary import CollectorSummary
+
+        return CollectorSummary({"frames_counted": self.n}, [f"counted         {self.n} frames"])
+
+
 @pytest.fixture(scope="module")
 def tracked(scene, tmp_path_factory):
     out = tmp_path_factory.mktemp("track")
     inp = open_inputs(scene=scene, cameras="cam01,cam02,cam03")
-    summary = track(inp, out, TrackerConfig(particles=200), holdout="cam03", progress=False)
+    summary = track(inp, out, TrackerConfig(particles=200), holdout="cam03", progress=False, collect=[FrameCount()])
     inp.close()
     return summary, out
+
+
+def test_collectors_give_their_results_to_run_json_and_the_summary(tracked):
+    summary, out = tracked
+    run = json.loads((out / "run.json").read_text())
+    ious = np.genfromtxt(out / "holdout.csv", delimiter=",", skip_header=1)[:, 2]
+    assert run["holdout_iou"] == pytest.approx(np.nanmedian(ious)) and run["frames_counted"] == 12
+    assert run["smoothing"] == {"method": "butterworth", "order": 4, "cutoff_hz": 6.0, "applied": True}
+    assert summary.results["holdout_iou"] == run["holdout_iou"]
+    lines = summary.lines()
+    assert lines[-3:] == [
+        f"held-out IoU    {run['holdout_iou']:.3f} (median over frames)",
+        "counted         12 frames",
+        f"results in      {out}",
+    ]
+    assert "smoothing       Butterworth order 4, 6 Hz, applied" in lines
 
 
 def test_track_writes_every_output_as_rows(tracked, scene):
@@ -96,6 +133,9 @@ def test_scene_without_a_person_gives_no_estimate(tmp_path):
     frames, _, joints = read_joints_csv(tmp_path / "out" / "joints.csv")
     assert len(frames) == 4 and summary.n_estimated == 0
     assert np.isnan(joints).all()
+    run = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert run["holdout_iou"] is None  # the entry of every run: no camera was held out
+    assert not any(line.startswith("held-out IoU") for line in summary.lines())
 
 
 def run_cli(*args):

@@ -17,11 +17,12 @@ from .holdout import HoldoutIoU
 from .limits import check_particle_memory, max_particles
 from .signals import RunTerminated
 from .status import RunStatus, run_status
-from .summary import RunSummary
+from .summary import CollectorSummary, RunSummary
 from .track import open_for_tracking, run_cues, track, track_files
 
 __all__ = [
     "Collector",
+    "CollectorSummary",
     "FrameRecord",
     "HoldoutIoU",
     "RunContext",

@@ -11,8 +11,17 @@ methods (:class:`Collector`):
 * ``write(frame)`` per input frame, with a :class:`FrameRecord` (index, time,
   images, the pipeline's step or None for a dropped frame);
 * ``close(summary)`` once at the end, also after a failure or an interruption,
-  with the run's :class:`~ambicap.app.RunSummary`; a collector may add
-  its figures to it (the held-out-camera IoU does).
+  with the run's :class:`~ambicap.app.RunSummary` (its ``status`` says how the run ended);
+* optionally ``summary()``, its results so far as a
+  :class:`~ambicap.app.summary.CollectorSummary` (run.json entries, lines of the
+  printed summary): the run loop gathers them after ``open`` and after ``close``
+  (:meth:`~ambicap.app.RunSummary.gather`), so the run log records them.
+
+A collector keeps its own results and reads what it needs of the run (the
+model, the frame rate) at ``open``; none depends on another, so their order
+does not matter, except that :class:`~ambicap.app.smoothing.SmoothingCollector`
+rewrites the files of the four writers it follows once they are closed, and
+:class:`RunLogCollector` comes last.
 
 The writers of ``ambicap track`` are wrapped here: joints (and their angles), states, TRC, BVH,
 overlay videos, the trajectories plot and ``run.json``
@@ -31,6 +40,7 @@ import numpy as np
 
 from ambicap import __version__
 from ambicap.cameras import CameraRig
+from ambicap.filters.smoothing import check_cutoff
 from ambicap.io import AnglesWriter, BvhWriter, JointsWriter, RunLog, StatesWriter, TrcWriter
 from ambicap.io.pose2sim import marker_set
 from ambicap.timing import StageTimer
@@ -38,7 +48,10 @@ from ambicap.tracker import TrackStep
 from ambicap.tracker.confidence import QUALITY_FIELDS
 from ambicap.viz import OverlayWriter, plot_trajectories
 
+from .rows import TrackedRows, model_joints
+
 if TYPE_CHECKING:
+    from ambicap.filters.smoothing import ButterworthSmoother
     from ambicap.io import MultiCameraInput
     from ambicap.pipeline import Pipeline
 
@@ -113,7 +126,7 @@ class FrameRecord:
 
 
 class Collector(Protocol):
-    """A run's output writer: see the module docstring."""
+    """A run's output writer: see the module docstring (``summary() -> CollectorSummary`` is optional)."""
 
     def open(self, context: RunContext) -> None: ...
 
@@ -279,33 +292,51 @@ class OverlayCollector:
 class TrajectoryPlot:
     """``trajectories.png`` at the end: the skeleton at a few instants and the head/hands paths.
 
-    ``smoothing``: the run's :class:`~ambicap.app.smoothing.SmoothingCollector`, or None; when it has
-    smoothed the outputs, the plot draws the smoothed joints (the figure shows what the files hold).
+    ``smoother``: the run's :class:`~ambicap.filters.smoothing.ButterworthSmoother`, or None (raw
+    outputs). At the end of a complete run whose cutoff is below the Nyquist frequency, the plot draws
+    the joints smoothed from its own rows exactly as :class:`~ambicap.app.smoothing.SmoothingCollector`
+    rewrites the files (the figure shows what they hold), whatever the order of the two.
     """
 
-    def __init__(self, filename: str = "trajectories.png", smoothing=None):
+    def __init__(self, filename: str = "trajectories.png", smoother: ButterworthSmoother | None = None):
         self.filename = filename
-        self.smoothing = smoothing
-        self._joints: list[np.ndarray] = []
-        self._times: list[float] = []
+        self.smoother = smoother
+        self._rows = TrackedRows()
         self._path: Path | None = None
+        self._model: Any = None
+        self._fps = 0.0
 
     def open(self, context: RunContext) -> None:
         self._path = context.out_dir / self.filename
+        self._model = context.pipeline.model
+        self._fps = context.fps
 
     def write(self, frame: FrameRecord) -> None:
-        if frame.estimated:
-            self._joints.append(frame.joints)
-            self._times.append(frame.t)
+        self._rows.add(frame)
+
+    def _joints(self, status: str) -> tuple[list[np.ndarray], list[float]]:
+        """The joints to draw (frames with an estimate) and their times, s: smoothed as the files are."""
+        rows = self._rows
+        states: list[np.ndarray | None] = [r[2] for r in rows.rows]
+        if (
+            self.smoother is not None
+            and status == "complete"
+            and check_cutoff(self.smoother.cutoff_hz, self._fps) is None
+        ):
+            joints = model_joints(self._model, rows.smoothed_states(self._model, self._fps, self.smoother))
+        else:
+            joints = [rows.joints[i] if s is not None else None for i, s in enumerate(states)]
+        pairs = [(j, r[1]) for j, r in zip(joints, rows.rows) if j is not None]
+        return [j for j, _ in pairs], [t for _, t in pairs]
 
     def close(self, summary: RunSummary) -> None:
-        if self.smoothing is not None and self.smoothing.joints is not None:
-            pairs = [(j, t) for j, t in zip(self.smoothing.joints, self.smoothing.times) if j is not None]
-            self._joints, self._times = [j for j, _ in pairs], [t for _, t in pairs]
-        if not self._joints or self._path is None:
+        if self._path is None or not len(self._rows):
+            return
+        joints, times = self._joints(summary.status)
+        if not joints:
             return
         try:
-            plot_trajectories(np.array(self._joints), np.array(self._times), self._path)
+            plot_trajectories(np.array(joints), np.array(times), self._path)
         except Exception as exc:  # a plot must never cost the results
             log.warning("could not draw %s: %s", self._path.name, exc)
 
@@ -314,7 +345,8 @@ class RunLogCollector:
     """``run.json``: inputs, parameters, version, per-stage timings, counts; rewritten as the run goes.
 
     Written last for every frame, so that ``frames_written`` counts the frames every other
-    collector has; closed last, so that it records what they added to the summary.
+    collector has; opened and closed last, so that it records the results of the others
+    (:attr:`~ambicap.app.RunSummary.results`).
     """
 
     def __init__(self, filename: str = "run.json"):
@@ -335,7 +367,7 @@ class RunLogCollector:
             no_video=context.no_video,
             realtime=context.realtime,
             model=self._model(),
-            smoothing=context.summary.smoothing,
+            **context.summary.results,
         )
 
     def _model(self) -> dict:
@@ -370,9 +402,8 @@ class RunLogCollector:
             dropped=summary.n_dropped,
             fps=summary.fps,
             stage_ms=summary.stage_ms,
-            holdout_iou=summary.holdout_iou,
             input_stats=input_stats,
             warnings=list(summary.warnings),
-            smoothing=summary.smoothing,
+            **summary.results,
         )
         self._log.close(summary.status, summary.message)

@@ -10,7 +10,8 @@ estimate, the body model is projected into that camera
 silhouette :math:`S`: :math:`\mathrm{IoU} = |M \cap S| / |M \cup S|` for the
 projected model :math:`M`. Frames without estimate are not processed by
 that front end; they and frames without a silhouette get an empty cell in
-``holdout.csv`` (``frame,time_s,iou``). The run summary gets the median over frames.
+``holdout.csv`` (``frame,time_s,iou``). The median over frames is its result (run.json's
+``holdout_iou`` and a line of the printed summary, :meth:`HoldoutIoU.summary`).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from ambicap.likelihood import projected_mask
 from ambicap.pipeline import extractor_for_inputs
 
 from .collectors import FrameRecord, RunContext
+from .summary import CollectorSummary
 
 if TYPE_CHECKING:
     from .summary import RunSummary
@@ -75,8 +77,17 @@ class HoldoutIoU:
         self._csv.writerow([frame.index, f"{frame.t:.4f}", f"{iou:.4f}" if iou is not None else ""])
         self._fh.flush()
 
+    @property
+    def median(self) -> float | None:
+        """The median IoU over the frames so far, or None before any."""
+        return float(np.median(self.ious)) if self.ious else None
+
     def close(self, summary: RunSummary) -> None:
-        if self.ious:
-            summary.holdout_iou = float(np.median(self.ious))
         if self._fh is not None:
             self._fh.close()
+
+    def summary(self) -> CollectorSummary:
+        """``holdout_iou`` (the median, or None) for run.json, and its line once there is one."""
+        iou = self.median
+        lines = [] if iou is None else [f"held-out IoU    {iou:.3f} (median over frames)"]
+        return CollectorSummary({"holdout_iou": iou}, lines)

@@ -16,9 +16,14 @@ a reader, or a run killed during the rewrite, sees either the raw file or the
 smoothed one, never half of either.
 
 A run that ends otherwise (interrupted, terminated, failed) keeps its raw
-rows. The confidence and ``cameras_ok`` columns are those of the raw
-estimate. ``run.json`` records ``smoothing: {"method": "butterworth",
-"order", "cutoff_hz", "applied"}`` (through ``RunSummary.smoothing``).
+rows, and so does one whose cutoff is at or above the Nyquist frequency of
+the input rate (one warning). The confidence and ``cameras_ok`` columns are
+those of the raw estimate. ``run.json`` records ``smoothing: {"method":
+"butterworth", "order", "cutoff_hz", "applied"}`` (and ``reason`` when the
+cutoff ruled it out), the collector's :meth:`~SmoothingCollector.summary`.
+The rows and their smoothing are :class:`~ambicap.app.rows.TrackedRows`, which the
+trajectories plot keeps too (:class:`~ambicap.app.collectors.TrajectoryPlot`):
+it draws the same smoothed joints without depending on this collector.
 """
 
 from __future__ import annotations
@@ -31,10 +36,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ambicap.filters.smoothing import JUMP_M, ButterworthSmoother, angle_breaks, jump_breaks, smooth_states
+from ambicap.filters.smoothing import JUMP_M, ButterworthSmoother, check_cutoff
 from ambicap.io import AnglesWriter, BvhWriter, JointsWriter, StatesWriter, TrcWriter
 from ambicap.io.c3d_writer import C3dWriter
 from ambicap.io.pose2sim import marker_set
+
+from .rows import TrackedRows, model_joints
+from .summary import CollectorSummary
 
 if TYPE_CHECKING:
     from .collectors import FrameRecord, RunContext
@@ -74,13 +82,7 @@ def rewrite_outputs(
     index, markers = marker_set(marker_names)
     index = list(index)
     try:
-        states = [r[2] for r in rows]
-        est = [i for i, s in enumerate(states) if s is not None]
-        joints: list[np.ndarray | None] = [None] * len(rows)
-        if est:
-            all_joints = model.joints(np.array([states[i] for i in est]))
-            for k, i in enumerate(est):
-                joints[i] = all_joints[k]
+        joints = model_joints(model, [r[2] for r in rows])
         jw, sw = JointsWriter(tmp / files[0]), StatesWriter(tmp / files[1], model.dof_names)
         tw, bw = TrcWriter(tmp / files[2], fps, marker_names=markers), BvhWriter(tmp / files[3], model, fps)
         with jw, sw, tw, bw:
@@ -114,7 +116,9 @@ class SmoothingCollector:
         smoothing run (0: every re-initialisation, ``inf``: none; :func:`~ambicap.filters.smoothing.jump_breaks`).
     marker_names : the naming of the TRC and C3D markers the run writes (:func:`ambicap.io.pose2sim.marker_set`).
 
-    Place it after the joints, states, TRC and BVH collectors (they close first).
+    A cutoff at or above the Nyquist frequency of the input rate is a warning at open (in the run's
+    summary too), and the outputs stay raw. Place it after the joints, states, TRC and BVH
+    collectors (they close first).
     """
 
     def __init__(
@@ -125,41 +129,39 @@ class SmoothingCollector:
         self.marker_names = marker_names
         marker_set(marker_names)  # an unknown naming fails here, not after the run
         self._ctx: RunContext | None = None
-        self._rows: list[tuple[int, float, np.ndarray | None, float | None, int | None]] = []
-        self._reinit: list[bool] = []
-        self._joints: list[np.ndarray] = []
-        #: after a smoothed close: per input frame the smoothed (17, 3) joints (None without estimate), and times
-        self.joints: list[np.ndarray | None] | None = None
-        self.times: list[float] = []
+        self._rows = TrackedRows()
+        self._model = None
+        #: why the outputs are not smoothed whatever the run's end (the cutoff), or None
+        self.reason: str | None = None
+        self.applied = False
 
     def open(self, context: RunContext) -> None:
         self._ctx = context
-        context.summary.smoothing = self.smoother.describe(applied=False)
+        self._model = context.pipeline.model
+        self.reason = check_cutoff(self.smoother.cutoff_hz, context.fps)
+        if self.reason is not None:
+            text = f"{self.reason}: the outputs are not smoothed (lower --smooth-cutoff)"
+            log.warning("%s", text)
+            context.summary.warnings.append(text)
 
     def write(self, frame: FrameRecord) -> None:
-        state = frame.state
-        conf = frame.step.confidence if frame.estimated else None
-        state = None if state is None else np.array(state, float)
-        self._rows.append((frame.index, frame.t, state, conf, frame.cameras_ok))
-        self._reinit.append(bool(frame.estimated and frame.step.reinitialised))
-        self._joints.append(np.full((17, 3), np.nan) if frame.joints is None else np.asarray(frame.joints, float))
+        if self.reason is None:
+            self._rows.add(frame)
 
     def close(self, summary: RunSummary) -> None:
-        if self._ctx is None or summary.status != "complete" or not self._rows:
+        if self._ctx is None or self.reason is not None or summary.status != "complete" or not self._rows:
             return
         ctx = self._ctx
-        model = ctx.pipeline.model
-        states = [r[2] for r in self._rows]
-        smoothed = smooth_states(
-            states,
-            ctx.fps,
-            self.smoother,
-            circular=model.is_circular,
-            breaks=jump_breaks(np.array(self._joints), np.array(self._reinit), self.jump_m)
-            | angle_breaks(states, ~model.is_translation, model.is_circular),
-            clip=model.clip,
-        )
-        rows = [(f, t, s, c, n) for (f, t, _, c, n), s in zip(self._rows, smoothed)]
-        self.joints = rewrite_outputs(ctx.out_dir, ctx.name, model, ctx.fps, rows, self.marker_names)
-        self.times = [r[1] for r in rows]
-        summary.smoothing = self.smoother.describe(applied=True)
+        smoothed = self._rows.smoothed_states(self._model, ctx.fps, self.smoother, self.jump_m)
+        rows = [(f, t, s, c, n) for (f, t, _, c, n), s in zip(self._rows.rows, smoothed)]
+        rewrite_outputs(ctx.out_dir, ctx.name, self._model, ctx.fps, rows, self.marker_names)
+        self.applied = True
+
+    def summary(self) -> CollectorSummary:
+        """``smoothing`` for run.json (:meth:`~ambicap.filters.smoothing.ButterworthSmoother.describe`) and its line."""
+        entry = self.smoother.describe(applied=self.applied)
+        if self.reason is not None:
+            entry["reason"] = self.reason
+        done = "applied" if self.applied else "not applied"
+        line = f"smoothing       Butterworth order {entry['order']}, {entry['cutoff_hz']:g} Hz, {done}"
+        return CollectorSummary({"smoothing": entry}, [line])

@@ -1,5 +1,10 @@
 """What a tracking run did: :class:`RunSummary`, filled by :func:`ambicap.app.track` and its collectors.
 
+The run loop counts the frames and times the stages; a collector keeps its own results and hands
+them over as a :class:`CollectorSummary` (its ``summary()`` method: run.json entries and lines of the
+printed summary), which the loop gathers after the collector opens and after it closes
+(:meth:`RunSummary.gather`).
+
 Its own module so that the collectors (:mod:`ambicap.app.collectors`, :mod:`~ambicap.app.holdout`,
 :mod:`~ambicap.app.smoothing`) can name it without importing the run loop that imports them.
 """
@@ -13,7 +18,19 @@ import numpy as np
 
 from ambicap.timing import StageTimer
 
-__all__ = ["RunSummary"]
+__all__ = ["CollectorSummary", "RunSummary"]
+
+
+@dataclass
+class CollectorSummary:
+    """A collector's results as the run's summary holds them (what its ``summary()`` returns).
+
+    entries : run.json entries, name -> JSON-ready value (e.g. ``{"holdout_iou": 0.71}``).
+    lines : lines of the printed summary (:meth:`RunSummary.lines`), a 16-character name then the text.
+    """
+
+    entries: dict = field(default_factory=dict)
+    lines: list = field(default_factory=list)
 
 
 @dataclass
@@ -32,11 +49,28 @@ class RunSummary:
     n_dropped: int = 0
     fps: float = 0.0
     stage_ms: dict = field(default_factory=dict)
-    holdout_iou: float | None = None
-    smoothing: dict | None = None
+    #: run.json entries of the run loop's own, e.g. those of a collector that did not run
+    #: (``holdout_iou: None``); a collector's entries of the same name replace them (:attr:`results`)
+    entries: dict = field(default_factory=dict)
+    #: per collector (by ``id``) its latest :class:`CollectorSummary`, in the order they were first gathered
+    contributions: dict = field(default_factory=dict, repr=False)
     status: str = "running"
     message: str | None = None
     warnings: list = field(default_factory=list)
+
+    def gather(self, collector) -> None:
+        """Take (again) the results of ``collector`` from its ``summary()``, if it has one."""
+        summary = getattr(collector, "summary", None)
+        if callable(summary):
+            self.contributions[id(collector)] = summary()
+
+    @property
+    def results(self) -> dict:
+        """The run.json entries of the collectors' results (and of the loop's own :attr:`entries`)."""
+        out = dict(self.entries)
+        for c in self.contributions.values():
+            out.update(c.entries)
+        return out
 
     def per_frame_ms(self, timer: StageTimer) -> dict[str, float]:
         """Mean milliseconds per processed frame of each stage of ``timer``."""
@@ -66,12 +100,8 @@ class RunSummary:
                 f"confidence      median {c['median']:.2f}, 10th percentile {c['p10']:.2f}"
                 + (f" (unreliable below {self.unreliable_below:g})" if self.unreliable_below is not None else "")
             )
-        if self.smoothing is not None and self.smoothing.get("method") != "none":
-            sm = self.smoothing
-            done = "applied" if sm.get("applied") else "not applied"
-            out.append(f"smoothing       Butterworth order {sm['order']}, {sm['cutoff_hz']:g} Hz, {done}")
-        if self.holdout_iou is not None:
-            out.append(f"held-out IoU    {self.holdout_iou:.3f} (median over frames)")
+        for c in self.contributions.values():
+            out += c.lines
         out.append(f"results in      {self.out_dir}")
         return out
 

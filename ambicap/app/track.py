@@ -27,6 +27,9 @@ Ctrl-C and SIGTERM wait for that and end the run with status
 ``interrupted`` / ``terminated``, every file closed (:mod:`ambicap.app.signals`).
 A collector that fails to close (an end-of-run extra such as the plot) is a
 warning in the summary and in ``run.json``, never a lost result.
+Each collector keeps its own results (the held-out IoU, the smoothing): the loop
+gathers them after the collector opens and after it closes
+(:meth:`~ambicap.app.RunSummary.gather`) into ``run.json`` and the printed summary.
 
 With ``holdout`` a camera is left out of tracking and used to measure the
 result (:class:`ambicap.app.HoldoutIoU`, ``holdout.csv``). ``realtime`` drops
@@ -50,7 +53,7 @@ from tqdm import tqdm
 
 from ambicap.cues import CueConfig
 from ambicap.cues import learned as learned_cues
-from ambicap.filters.smoothing import ButterworthSmoother, check_cutoff
+from ambicap.filters.smoothing import ButterworthSmoother
 from ambicap.io import InputError, MultiCameraInput
 from ambicap.io.c3d_writer import C3dCollector
 from ambicap.pipeline import Pipeline, ReplayingInput, background_samples_of, extractor_for_inputs
@@ -246,20 +249,11 @@ def _track(
     collectors.append(ConfidenceCollector())
     if c3d:
         collectors.append(C3dCollector(marker_names=marker_names))
-    smoothing = None
-    if smoother is None:
-        summary.smoothing = {"method": "none", "applied": False}
-    else:
-        reason = check_cutoff(smoother.cutoff_hz, inp.fps)
-        if reason is None:
-            # after the four writers: it rewrites their files once they are closed
-            smoothing = SmoothingCollector(smoother, marker_names=marker_names)
-            collectors.append(smoothing)
-        else:
-            text = f"{reason}: the outputs are not smoothed (lower --smooth-cutoff)"
-            log.warning("%s", text)
-            summary.warnings.append(text)
-            summary.smoothing = {**smoother.describe(applied=False), "reason": reason}
+    # run.json has these entries in every run: the collector, where it runs, gives its own results
+    summary.entries.update(smoothing={"method": "none", "applied": False}, holdout_iou=None)
+    if smoother is not None:
+        # after the four writers: it rewrites their files once they are closed
+        collectors.append(SmoothingCollector(smoother, marker_names=marker_names))
     if not no_video:
         collectors.append(OverlayCollector())
     if holdout is not None:
@@ -267,8 +261,8 @@ def _track(
         from ambicap.app.holdout import HoldoutIoU
 
         collectors.append(HoldoutIoU(holdout))
-    collectors += [TrajectoryPlot(smoothing=smoothing), *collect]
-    # Last: it writes the per-frame figures and, at the end, what the others added to the summary.
+    collectors += [TrajectoryPlot(smoother=smoother), *collect]
+    # Last: it writes the per-frame figures and, at the end, the results the others gave the summary.
     run_log = RunLogCollector()
 
     timer = StageTimer()
@@ -279,6 +273,7 @@ def _track(
         for c in [*collectors, run_log]:
             c.open(context)
             opened.append(c)
+            summary.gather(c)
     except BaseException as exc:
         summary.status, summary.message = _stopped(exc)
         _close_all(opened, summary)
@@ -340,6 +335,7 @@ def _close_all(collectors: Sequence[Collector], summary: RunSummary) -> None:
     for c in collectors:
         try:
             c.close(summary)
+            summary.gather(c)
         except Exception as exc:  # an output that cannot be finished must not cost the others
             text = f"{type(c).__name__} could not finish: {type(exc).__name__}: {exc}"
             log.warning("%s", text)
