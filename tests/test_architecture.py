@@ -64,11 +64,7 @@ KNOWN_LONG: set[str] = set()
 KNOWN_CYCLES: set[frozenset[str]] = set()
 KNOWN_EVAL_IMPORTS: set[str] = set()
 #: Writes of rule (e) that are allowed: (module, target as written) -> why.
-ALLOWED_WRITES: dict[tuple[str, str], str] = {
-    ("ambicap.app.smoothing", "context.summary.smoothing"): (
-        "a run's RunSummary (ambicap.app.summary) is the record that the run and its collectors fill in"
-    ),
-}
+ALLOWED_WRITES: dict[tuple[str, str], str] = {}
 
 
 def module_name(path: Path, package_dir: Path = PACKAGE_DIR) -> str:

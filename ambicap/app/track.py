@@ -6,8 +6,11 @@ One pass over the synchronised frames of a :class:`~ambicap.io.MultiCameraInput`
    from ``background_frames`` frames spread over the clip (a second,
    skipping read of the files, :func:`ambicap.pipeline.background_samples_of`;
    live cameras bootstrap from their first frames);
-2. per frame, the pipeline's step (cues, IK, likelihood, filter, feedback);
-3. every frame handed to the collectors (:mod:`ambicap.app.collectors`):
+2. the body size, decided before the pipeline is built (:mod:`ambicap.pipeline`): from frames
+   spread over a file clip, or from a live input's first second, read ahead and then tracked
+   like the others (:class:`~ambicap.pipeline.ReplayingInput`);
+3. per frame, the pipeline's step (cues, IK, likelihood, filter, feedback);
+4. every frame handed to the collectors (:mod:`ambicap.app.collectors`):
    ``joints.csv``, ``states.csv``, ``confidence.csv``, TRC, BVH rows flushed per frame, overlay
    videos (unless ``no_video``), ``run.json`` rewritten every 25 frames and at
    the end, ``trajectories.png`` at the end, and those given in ``collect``.
@@ -24,6 +27,9 @@ Ctrl-C and SIGTERM wait for that and end the run with status
 ``interrupted`` / ``terminated``, every file closed (:mod:`ambicap.app.signals`).
 A collector that fails to close (an end-of-run extra such as the plot) is a
 warning in the summary and in ``run.json``, never a lost result.
+Each collector keeps its own results (the held-out IoU, the smoothing): the loop
+gathers them after the collector opens and after it closes
+(:meth:`~ambicap.app.RunSummary.gather`) into ``run.json`` and the printed summary.
 
 With ``holdout`` a camera is left out of tracking and used to measure the
 result (:class:`ambicap.app.HoldoutIoU`, ``holdout.csv``). ``realtime`` drops
@@ -47,10 +53,10 @@ from tqdm import tqdm
 
 from ambicap.cues import CueConfig
 from ambicap.cues import learned as learned_cues
-from ambicap.filters.smoothing import ButterworthSmoother, check_cutoff
+from ambicap.filters.smoothing import ButterworthSmoother
 from ambicap.io import InputError, MultiCameraInput
 from ambicap.io.c3d_writer import C3dCollector
-from ambicap.pipeline import Pipeline, background_samples_of, extractor_for_inputs
+from ambicap.pipeline import Pipeline, ReplayingInput, background_samples_of, extractor_for_inputs
 from ambicap.timing import StageTimer
 from ambicap.tracker import TrackerConfig
 
@@ -244,8 +250,10 @@ def _track(
         source = OracleCues(oracle, noise_m=oracle_noise, seed=cfg.seed)
     elif any(n not in inp.backgrounds for n in inp.camera_names):
         samples = background_samples_of(inp, reopen, background_frames)
+    # A live input's body size comes from its first second, read ahead: the loop tracks those frames first.
+    frames = ReplayingInput(inp)
     pipeline = Pipeline.from_inputs(
-        inp,
+        frames,
         cfg,
         cue_config,
         cameras=names,
@@ -262,20 +270,11 @@ def _track(
     collectors.append(ConfidenceCollector())
     if c3d:
         collectors.append(C3dCollector(marker_names=marker_names))
-    smoothing = None
-    if smoother is None:
-        summary.smoothing = {"method": "none", "applied": False}
-    else:
-        reason = check_cutoff(smoother.cutoff_hz, inp.fps)
-        if reason is None:
-            # after the four writers: it rewrites their files once they are closed
-            smoothing = SmoothingCollector(smoother, marker_names=marker_names)
-            collectors.append(smoothing)
-        else:
-            text = f"{reason}: the outputs are not smoothed (lower --smooth-cutoff)"
-            log.warning("%s", text)
-            summary.warnings.append(text)
-            summary.smoothing = {**smoother.describe(applied=False), "reason": reason}
+    # run.json has these entries in every run: the collector, where it runs, gives its own results
+    summary.entries.update(smoothing={"method": "none", "applied": False}, holdout_iou=None)
+    if smoother is not None:
+        # after the four writers: it rewrites their files once they are closed
+        collectors.append(SmoothingCollector(smoother, marker_names=marker_names))
     if not no_video:
         collectors.append(OverlayCollector())
     if holdout is not None:
@@ -283,8 +282,8 @@ def _track(
         from ambicap.app.holdout import HoldoutIoU
 
         collectors.append(HoldoutIoU(holdout))
-    collectors += [TrajectoryPlot(smoothing=smoothing), *collect]
-    # Last: it writes the per-frame figures and, at the end, what the others added to the summary.
+    collectors += [TrajectoryPlot(smoother=smoother), *collect]
+    # Last: it writes the per-frame figures and, at the end, the results the others gave the summary.
     run_log = RunLogCollector(config=record(pipeline.cue_config) if record is not None else None)
 
     timer = StageTimer()
@@ -295,6 +294,7 @@ def _track(
         for c in [*collectors, run_log]:
             c.open(context)
             opened.append(c)
+            summary.gather(c)
     except BaseException as exc:
         summary.status, summary.message = _stopped(exc)
         _close_all(opened, summary)
@@ -303,7 +303,7 @@ def _track(
     wall0 = time.perf_counter()
     bar = tqdm(total=inp.n_frames, desc="tracking", unit="frame", disable=not progress)
     try:
-        for index, t, images in inp:
+        for index, t, images in frames:
             bar.update(1)
             behind = realtime and (time.perf_counter() - wall0) > ((summary.n_frames + 1) / inp.fps)
             step = None
@@ -356,6 +356,7 @@ def _close_all(collectors: Sequence[Collector], summary: RunSummary) -> None:
     for c in collectors:
         try:
             c.close(summary)
+            summary.gather(c)
         except Exception as exc:  # an output that cannot be finished must not cost the others
             text = f"{type(c).__name__} could not finish: {type(exc).__name__}: {exc}"
             log.warning("%s", text)
