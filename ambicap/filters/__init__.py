@@ -22,7 +22,7 @@ from .base import (
     weighted_cov,
     weighted_mean,
 )
-from .dynamics import DYNAMICS_KINDS, ConstantVelocity, GaussianPrior, RandomWalk, make_dynamics, table2_variances
+from .dynamics import GaussianPrior, RandomWalk, table2_variances
 from .hybrid import HybridFilter
 from .icondensation import ICondensationFilter
 from .registry import FILTER_SPECS, FilterSpec, evals_per_particle, filter_names, filter_spec, particles_for_budget
@@ -66,9 +66,6 @@ __all__ = [
     "ICondensationFilter",
     "ParticleFilter",
     "RandomWalk",
-    "ConstantVelocity",
-    "DYNAMICS_KINDS",
-    "make_dynamics",
     "SIRFilter",
     "evals_per_particle",
     "filter_names",

@@ -141,7 +141,7 @@ class AnnealedFilter(ParticleFilter):
             W = exp_and_normalise(lw)
             if self.diffusion == "dynamics":
                 A = resample(W, N, self.rng, self.resampling)
-                x = self.dynamics.sample(x[A], self.rng, var=self.shrink**m * self.dynamics.cov_diag, drift=False)
+                x = self.dynamics.sample(x[A], self.rng, var=self.shrink**m * self.dynamics.cov_diag)
             else:
                 mu = weighted_mean(x, W, self.circular)
                 L, _ = qmc.regularised_cholesky(weighted_cov(x, W, mu, self.circular), self.floor)

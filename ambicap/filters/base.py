@@ -137,8 +137,7 @@ class ParticleFilter:
     Parameters
     ----------
     model : the :class:`~ambicap.body.BodyModel` (state layout, limits).
-    dynamics : a :class:`~ambicap.filters.dynamics.RandomWalk` (or its drifting subclass
-        :class:`~ambicap.filters.dynamics.ConstantVelocity`, told each posterior mean); Table 2 if ``None``.
+    dynamics : a :class:`~ambicap.filters.dynamics.RandomWalk`; Table 2 if ``None``.
     n_particles : cloud size N.
     seed : int, ``None`` or a ``numpy.random.Generator``; every random draw of
         the filter (Sobol scrambling included) comes from it.
@@ -197,7 +196,6 @@ class ParticleFilter:
             x0 = self.dynamics.clip(np.asarray(initial_state, float).reshape(1, -1))
             self.particles = np.repeat(x0, self.n_particles, axis=0)
             self.log_weights = np.full(self.n_particles, -np.log(self.n_particles))
-        self.dynamics.reset()
         self._on_reset()
 
     def _on_reset(self) -> None:
@@ -223,7 +221,6 @@ class ParticleFilter:
         if self.particles is None:
             return
         self.particles = self.dynamics.clip(self.particles + np.asarray(delta, float).reshape(1, -1))
-        self.dynamics.recentre(delta)
 
     def step(self, evidence: FrameEvidence) -> Estimate:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -252,7 +249,6 @@ class ParticleFilter:
         cov = weighted_cov(x, W, mu, self.circular)
         finite = ll[np.isfinite(ll)]
         self.particles, self.log_weights = x, lw
-        self.dynamics.observe(mu, reinitialised)  # the next frame's drift (constant-velocity dynamics)
         self.frame += 1
         return Estimate(
             particles=x,

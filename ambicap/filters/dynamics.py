@@ -1,4 +1,4 @@
-r"""Random-walk and constant-velocity dynamics, and the Gaussian prior of the body state.
+r"""Random-walk dynamics and the Gaussian prior of the body state.
 
 The paper (Fontmarty, Lerasle and Danès, ICIP 2008, section 2 and Table 2)
 uses a random walk
@@ -36,36 +36,6 @@ Angles and limits
   target and in the proposal, so the error largely cancels; what remains is a
   small over-weighting of states on a limit, which is harmless for tracking
   (the likelihood decides) and is documented rather than corrected.
-
-Constant velocity
------------------
-:class:`ConstantVelocity` (``TrackerConfig.dynamics = "constant_velocity"``)
-adds a drift to the random walk,
-
-.. math::  p(x_k \mid x_{k-1}) = \mathcal N(x_k;\, x_{k-1} + v_{k-1}, \Delta),
-           \qquad v_{k-1} = \gamma\, (\hat x_{k-1} - \hat x_{k-2}),
-
-with the velocity (per frame) estimated from the last two posterior means
-:math:`\hat x` of the cloud (yaw difference wrapped) and damped by
-:math:`\gamma \in [0, 1]` (``damping``, default 0.5: a velocity estimated
-from two noisy means is half trusted; :math:`\gamma = 0` is the random
-walk). The state is not augmented with a velocity (the filters' proposals
-draw particle-wise from ``sample(x_prev)``, and a 44-D state would halve
-what 400 particles can explore); one shared velocity per cloud is the
-simplest form that fits. The filters call :meth:`ConstantVelocity.observe`
-with each frame's posterior mean (and whether the cloud was re-initialised,
-which forgets the velocity: the state jumped), and :meth:`recentre` when the
-tracker moves the cloud onto a refined estimate. Within one frame the drift
-is fixed, so every density the filters evaluate (the layer-1 mixture
-:math:`q` and the target's :math:`p(x \mid x_{k-1})` in ICONDENSATION and
-the hybrid filter, the hybrid's layer-2 predictive mixture
-:math:`\sum_j W_j \mathcal N(x; x_{k-1}^{(j)} + v, \Delta)`) is the
-density the particles were drawn from. The annealed filter's diffusion
-between layers is no motion and takes no drift (``drift=False``).
-Measured on six scenes (``docs/experiments.md``, "Smoothing and
-dynamics"): no gain beyond the seed-to-seed spread except on the fastest
-clip, more jitter with the image cues; the trackers' default stays the
-random walk.
 """
 
 from __future__ import annotations
@@ -84,9 +54,6 @@ __all__ = [
     "diag_gaussian_logpdf",
     "pairwise_sqdist",
     "RandomWalk",
-    "ConstantVelocity",
-    "DYNAMICS_KINDS",
-    "make_dynamics",
     "GaussianPrior",
 ]
 
@@ -186,19 +153,14 @@ class RandomWalk:
         scale: float = 1.0,
         translation: float = TRANSLATION_VARIANCE,
         rotation: float = ROTATION_VARIANCE,
-        **fields,
     ):
-        """Table 2 dynamics for a :class:`~ambicap.body.BodyModel` (variances times ``scale``).
-
-        ``fields`` are further fields of a subclass (e.g. ``damping`` of :class:`ConstantVelocity`).
-        """
+        """Table 2 dynamics for a :class:`~ambicap.body.BodyModel` (variances times ``scale``)."""
         return cls(
             table2_variances(model, translation, rotation),
             model.is_circular.copy(),
             model.lower.copy(),
             model.upper.copy(),
             scale,
-            **fields,
         )
 
     @property
@@ -222,35 +184,15 @@ class RandomWalk:
         x[..., self.circular] = wrap_angle(x[..., self.circular])
         return x
 
-    # ------------------------------------------------ drift (none for the random walk)
-    def predicted(self, x_prev: np.ndarray) -> np.ndarray:
-        r"""The mean of :math:`p(x_k \mid x_{k-1})` for each row of ``x_prev``: ``x_prev`` itself here."""
-        return np.atleast_2d(x_prev)
-
-    def observe(self, mean: np.ndarray, reinitialised: bool = False) -> None:
-        """A frame's posterior mean ``(D,)`` (the constant-velocity dynamics estimate their drift from it)."""
-
-    def recentre(self, delta: np.ndarray) -> None:
-        """The last posterior mean was moved by ``delta`` ``(D,)`` (the tracker's refinement)."""
-
-    def reset(self) -> None:
-        """Forget the past (a filter's reset)."""
-
-    def sample(
-        self, x_prev: np.ndarray, rng: np.random.Generator, var: np.ndarray | None = None, drift: bool = True
-    ) -> np.ndarray:
-        r""":math:`x^{(i)} \sim \mathcal N(x_{k-1}^{(i)} [+ v], \Delta)`, clipped, ``(N, D)``.
-
-        ``var`` overrides the variances; ``drift=False`` leaves out the drift
-        (a diffusion that is not a motion, as between annealing layers).
-        """
-        mean = self.predicted(x_prev) if drift else np.atleast_2d(x_prev)
+    def sample(self, x_prev: np.ndarray, rng: np.random.Generator, var: np.ndarray | None = None) -> np.ndarray:
+        r""":math:`x^{(i)} \sim \mathcal N(x_{k-1}^{(i)}, \Delta)`, clipped, ``(N, D)`` (``var``: other variances)."""
+        mean = np.atleast_2d(x_prev)
         v = self._var if var is None else np.asarray(var, float)
         return self.clip(mean + rng.standard_normal(mean.shape) * np.sqrt(v))
 
     def logpdf(self, x: np.ndarray, x_prev: np.ndarray) -> np.ndarray:
-        r""":math:`\log \mathcal N(x^{(i)}; x_{k-1}^{(i)} [+ v], \Delta)`, row against row (or against one state)."""
-        return diag_gaussian_logpdf(x, self.predicted(x_prev), self._var, self.circular)
+        r""":math:`\log \mathcal N(x^{(i)}; x_{k-1}^{(i)}, \Delta)`, row against row (or against one state)."""
+        return diag_gaussian_logpdf(x, x_prev, self._var, self.circular)
 
     def logpdf_mixture(self, x: np.ndarray, x_prev: np.ndarray, logw_prev: np.ndarray | None = None) -> np.ndarray:
         r"""Predictive log-density :math:`\log \sum_j W^{(j)} \mathcal N(x^{(i)}; x^{(j)}_{k-1}, \Delta)`, ``(N,)``.
@@ -270,78 +212,9 @@ class RandomWalk:
         # relative; after layer 2 most weights are that small, so dropping
         # them cuts the O(N M D) cost by one to two orders of magnitude.
         keep = np.isfinite(logw) & (logw > np.max(logw) - 40.0)
-        d2 = pairwise_sqdist(x, self.predicted(x_prev[keep]), self._var, self.circular)
+        d2 = pairwise_sqdist(x, x_prev[keep], self._var, self.circular)
         const = -0.5 * np.sum(np.log(self._var)) - 0.5 * self.dim * _LOG2PI
         return _lse_rows(-0.5 * d2 + logw[keep][None, :]) + const
-
-
-@dataclass
-class ConstantVelocity(RandomWalk):
-    r"""The random walk with a drift :math:`v = \gamma (\hat x_{k-1} - \hat x_{k-2})` (see the module docstring).
-
-    damping : :math:`\gamma`, in [0, 1].
-    The drift is zero until two posterior means have been observed, and after
-    a re-initialisation or :meth:`reset`. Predicted means are not clipped
-    (the samples are).
-    """
-
-    damping: float = 0.5
-    velocity: np.ndarray = field(init=False, repr=False)
-    _last: np.ndarray | None = field(init=False, repr=False, default=None)
-    _before: np.ndarray | None = field(init=False, repr=False, default=None)
-
-    def __post_init__(self):
-        super().__post_init__()
-        if not 0.0 <= float(self.damping) <= 1.0:
-            raise ValueError(f"damping must be in [0, 1], not {self.damping!r}")
-        self.reset()
-
-    def reset(self) -> None:
-        self.velocity = np.zeros(self.dim)
-        self._last = self._before = None
-
-    def _update_velocity(self) -> None:
-        if self._last is None or self._before is None:
-            self.velocity = np.zeros(self.dim)
-        else:
-            self.velocity = float(self.damping) * _diff(self._last, self._before, self.circular)
-
-    def observe(self, mean: np.ndarray, reinitialised: bool = False) -> None:
-        mean = np.asarray(mean, float).reshape(-1)
-        if reinitialised or not np.all(np.isfinite(mean)):
-            self._before = None
-        else:
-            self._before = self._last
-        self._last = mean.copy() if np.all(np.isfinite(mean)) else None
-        self._update_velocity()
-
-    def recentre(self, delta: np.ndarray) -> None:
-        if self._last is not None:
-            self._last = self._last + np.asarray(delta, float).reshape(-1)
-            self._update_velocity()
-
-    def predicted(self, x_prev: np.ndarray) -> np.ndarray:
-        return np.atleast_2d(x_prev) + self.velocity
-
-
-#: ``TrackerConfig.dynamics`` values
-DYNAMICS_KINDS = ("random_walk", "constant_velocity")
-
-
-#: damping of the constant-velocity drift that :func:`make_dynamics` uses by default
-CV_DAMPING = 0.5
-
-
-def make_dynamics(kind: str, model, scale: float = 1.0, damping: float | None = None) -> RandomWalk:
-    """``"random_walk"`` (:class:`RandomWalk`) or ``"constant_velocity"`` (:class:`ConstantVelocity`) for a model.
-
-    ``damping`` of the drift: :data:`CV_DAMPING` if None.
-    """
-    if kind == "random_walk":
-        return RandomWalk.for_model(model, scale=scale)
-    if kind == "constant_velocity":
-        return ConstantVelocity.for_model(model, scale=scale, damping=CV_DAMPING if damping is None else damping)
-    raise ValueError(f"dynamics must be one of {', '.join(DYNAMICS_KINDS)}, not {kind!r}")
 
 
 @dataclass

@@ -63,7 +63,7 @@ from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, Bod
 from ambicap.cameras import CameraRig
 from ambicap.cues.facing import facing_from_rig
 from ambicap.cues.keypoints3d import Keypoints3D, triangulate_keypoints
-from ambicap.filters import DYNAMICS_KINDS, FrameEvidence, filter_names, filter_spec, make_dynamics, make_filter
+from ambicap.filters import FrameEvidence, RandomWalk, filter_names, filter_spec, make_filter
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates, state_from_keypoints
 from ambicap.ik.floor import floor_candidates
@@ -213,8 +213,6 @@ class TrackerConfig:
     #: Cauchy scale of the keypoint residuals, as a fraction of the person's size in each image.
     keypoint_scale: float = 0.05
     dynamics_scale: float | None = None
-    #: ``"random_walk"`` (Table 2) or ``"constant_velocity"`` (:class:`~ambicap.filters.ConstantVelocity`)
-    dynamics: str = "random_walk"
     lam: float = 3.0
     alpha: float = 0.5
     beta: float = 0.4
@@ -243,8 +241,6 @@ class TrackerConfig:
         if self.filter not in FILTER_NAMES:
             raise ConfigError("filter", f"must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
         self._check_numbers()
-        if self.dynamics not in DYNAMICS_KINDS:
-            raise ConfigError("dynamics", f"must be one of {', '.join(DYNAMICS_KINDS)}, not {self.dynamics!r}")
         if self.estimator not in _ESTIMATORS:
             raise ConfigError("estimator", f"must be one of {', '.join(_ESTIMATORS)}, not {self.estimator!r}")
         self.filter_options = dict(self.filter_options)
@@ -388,7 +384,7 @@ class Tracker:
             floor=cfg.floor,
         )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
-        self.dynamics = make_dynamics(cfg.dynamics, self.model, scale=scale)
+        self.dynamics = RandomWalk.for_model(self.model, scale=scale)
         cx, cy = capture_centre(rig)
         self.prior_mean = self.model.default_state(position=(cx, cy, None))
         prior_var = table2_variances(self.model)
@@ -632,5 +628,4 @@ class Tracker:
         if particles is not None:
             self.filter.particles = self.dynamics.clip(turned_twin(self.model, particles))
             self.filter.shift(twin - turned_twin(self.model, state))
-        self.dynamics.reset()  # the half turn is not a velocity
         return twin, True
