@@ -24,9 +24,7 @@ Rows (``ROWS``; ``--rows`` picks some): ``icond`` (the default), ``hybrid``
 (the two-layer filter with its default layer 2, the covariance-scaled QMC
 move), ``hyb-table1`` (Table 1 as printed: N(mu, lambda Sigma) redraw, exact
 weights, layer 2 alone), ``apf`` (annealed, 3 layers), ``hyb-global``
-(Table 1's proposal and weights, layers pooled), the paper's future work
-(``hyb-ik``: IK inside layer 2, :mod:`ambicap.filters.layer2`; the
-Gaussian-mixture rows of ``docs/experiments.md`` went with that option), and
+(Table 1's proposal and weights, layers pooled), and
 the same filters at the budget of the default in likelihood evaluations
 (``*-800``). ``--refine on,off`` runs
 each row with and without the local refinement.
@@ -69,12 +67,6 @@ ROWS: dict[str, dict] = {
     "apf": {"filter": "apf", "particles": 130, "apf_layers": 3},
     # layer 2 drawn from N(mu, lambda Sigma) (Table 1's proposal and weights) with the layers pooled
     "hyb-global": {"filter": "hybrid", "particles": 200, "filter_options": {"layer2_proposal": "global"}},
-    # the paper's future work: IK inside layer 2 (ambicap.filters.layer2); 150 particles for equal time
-    "hyb-ik": {
-        "filter": "hybrid",
-        "particles": 150,
-        "filter_options": {"layer2_proposal": "global", "layer2_ik": True},
-    },
     # the same filters at the default's likelihood budget (twice its time for the hybrid filter)
     "hybrid-800": {"filter": "hybrid", "particles": 400},
     "apf-800": {"filter": "apf", "particles": 160, "apf_layers": 5},

@@ -441,9 +441,6 @@ def test_tracker_config_carries_filter_options():
         (dict(layer2_proposal="local", layer2_weights="exact", lam=1.0), 400),
         (dict(lam=1.0), 400),  # default: local move, SMC-sampler weights
         (dict(lam=1.0, n_layer2=100), 300),
-        # the paper's future work (ambicap.filters.layer2)
-        (dict(layer2_proposal="global", layer2_ik=True), 400),
-        (dict(layer2_proposal="global", layer2_ik=True, pool_layers=False, fit_min_ess=0.0), 200),
     ],
 )
 def test_hybrid_layer2_options(kw, n_out):
@@ -463,47 +460,11 @@ def test_hybrid_layer2_option_checks():
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="global", layer2_weights="move")
     with pytest.raises(ValueError):
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_weights="nope")
-    with pytest.raises(ValueError, match="layer2_ik"):
-        HybridFilter(UPPER, dynamics(UPPER), 50, layer2_ik=True)  # the local move has no marginal density
+    with pytest.raises(TypeError, match="layer2_ik"):
+        HybridFilter(UPPER, dynamics(UPPER), 50, layer2_ik=True)  # removed: no better at equal time
     with pytest.raises(ValueError, match="layer2_proposal"):
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="mixture")  # removed: no better at equal time
     with pytest.raises(ValueError, match="layer2_weights"):
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_weights="tempered")  # removed: measured worse
     assert HybridFilter(UPPER, dynamics(UPPER), 50).layer2_weights == "move"
     assert HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="global").layer2_weights == "exact"
-
-
-# ------------------------------------------------ layer 2: mixture and IK (the paper's future work)
-def test_marginal_logpdf_is_the_density_of_the_sub_covariance():
-    from ambicap.filters import layer2
-
-    rng = np.random.default_rng(0)
-    D = 5
-    A = rng.normal(size=(D, D))
-    L = np.linalg.cholesky(A @ A.T + np.eye(D))
-    mu = rng.normal(size=D)
-    x = rng.normal(size=(6, D))
-    dims = np.array([0, 2, 3])
-    want = multivariate_normal(mu[dims], (L @ L.T)[np.ix_(dims, dims)]).logpdf(x[:, dims])
-    np.testing.assert_allclose(layer2.marginal_logpdf(x, mu, L, np.zeros(D, bool), dims), want, rtol=1e-10)
-
-
-def test_arm_ik_puts_the_hands_of_every_draw_on_the_targets():
-    from ambicap.body import KEYPOINT_INDEX
-    from ambicap.filters import layer2
-
-    X = sequence(FULL, 5)
-    target_state = X[2]
-    hands = FULL.joints(target_state[None])[0]
-    ik = layer2.ArmIK(FULL, np.full(FULL.n_dof, 1e-12))
-    targets = ik.targets(target_state[None], X[0])
-    rng = np.random.default_rng(1)
-    draws = np.repeat(target_state[None], 8, 0)
-    draws[:, ik.arm_dims] += rng.normal(0.0, 0.4, (8, len(ik.arm_dims)))  # arms anywhere, torso right
-    moved, arms = ik.apply(FULL.clip(draws), targets, rng)
-    j = FULL.joints(moved)
-    for side in ("l_hand", "r_hand"):
-        err = np.linalg.norm(j[:, KEYPOINT_INDEX[side]] - hands[KEYPOINT_INDEX[side]], axis=1)
-        assert err.max() < 0.01, err
-    np.testing.assert_array_equal(moved[:, ik.rest_dims], FULL.clip(draws)[:, ik.rest_dims])
-    assert np.all(np.isfinite(ik.log_conditional(moved, arms)))

@@ -6,9 +6,7 @@ importance sampling then covariance-scaled QMC sampling), ``AnnealedFilter``
 ``ICondensationFilter`` (Isard and Blake 1998) all take a
 :class:`FrameEvidence` per frame and return an :class:`Estimate`; the model
 (``RandomWalk`` dynamics, ``GaussianPrior``) is separate from the algorithms,
-and the kernels (``resampling``, ``qmc``) are plain functions;
-:mod:`.layer2` holds the IK move of the hybrid filter's layer 2 (the
-paper's future work, ``layer2_ik``). Names,
+and the kernels (``resampling``, ``qmc``) are plain functions. Names,
 options and likelihood cost of the filters live in one table,
 :data:`~ambicap.filters.registry.FILTER_SPECS`, read by :func:`make_filter`.
 """

@@ -60,10 +60,10 @@ The local proposal with ``layer2_weights="exact"`` (the matching mixture
 density, :math:`\pi(x) / \sum_j \tilde W_j \mathcal N(x; x_1^{(j)}, \lambda\Sigma)`)
 remains available; the likelihood-only and tempered-ratio weightings were
 measured worse at equal budget and removed (``docs/experiments.md``). The
-paper's future work, IK inside layer 2 (``layer2_ik``), is in :mod:`.layer2`;
-its other one, a Gaussian mixture instead of one Gaussian, was measured no
-better at equal time and removed, as was a partitioned move (each draw
-moving the torso or one limb only), ``docs/experiments.md``.
+paper's future work, IK inside layer 2 and a Gaussian mixture instead of one
+Gaussian, were measured no better at equal time and removed, as was a
+partitioned move (each draw moving the torso or one limb only),
+``docs/decisions/removed.md``.
 
 Choices where the paper is silent or loose
 ------------------------------------------
@@ -160,7 +160,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import layer2 as _layer2
 from . import qmc
 from .annealed import survival_exponent
 from .base import Estimate, FrameEvidence, ParticleFilter, weighted_cov, weighted_mean
@@ -226,8 +225,6 @@ class HybridFilter(ParticleFilter):
         particles) or ``"global"`` (Table 1: :math:`\mathcal N(\mu, \lambda\Sigma)`).
     layer2_weights : ``"move"`` (default with ``"local"``) or ``"exact"`` (default
         otherwise: target over proposal density).
-    layer2_ik : arms of the layer-2 draws put on the detected hands by IK
-        (:class:`.layer2.ArmIK`; with the ``"global"`` proposal).
     n_layer2 : layer-2 draws M (default N).
     parent_min_ess : ESS of the tempered parent weights (default ``fit_min_ess``).
     switch_margin : re-initialise when the best IK draw beats the best
@@ -266,7 +263,6 @@ class HybridFilter(ParticleFilter):
         layer2_proposal: str = "local",
         n_layer2: int | None = None,
         parent_min_ess: float | None = None,
-        layer2_ik: bool = False,
     ):
         if not (0 <= alpha and 0 <= beta and alpha + beta <= 1):
             raise ValueError("need 0 <= alpha, 0 <= beta, alpha + beta <= 1")
@@ -285,9 +281,6 @@ class HybridFilter(ParticleFilter):
             raise ValueError("layer2_weights must be 'exact' or 'move'")
         if layer2_proposal not in ("global", "local"):
             raise ValueError("layer2_proposal must be 'global' or 'local'")
-        if layer2_ik and layer2_proposal == "local":
-            raise ValueError("layer2_ik needs layer2_proposal='global' (a proposal with a marginal density)")
-        self.layer2_ik = bool(layer2_ik)
         if layer2_weights == "move" and layer2_proposal != "local":
             raise ValueError("layer2_weights='move' needs layer2_proposal='local' (each draw has a parent)")
         self.layer2_weights = layer2_weights
@@ -302,7 +295,6 @@ class HybridFilter(ParticleFilter):
         super().__init__(model, dynamics, n_particles, seed, prior_mean, prior_var, resampling, initial_state)
         self.ik_var = self.dynamics.cov_diag.copy() if ik_var is None else np.asarray(ik_var, float)
         self.floor = qmc.variance_floor(model.is_translation) if floor is None else np.asarray(floor, float)
-        self._arm_ik = _layer2.ArmIK(model, self.ik_var) if self.layer2_ik else None
 
     def _on_reset(self) -> None:
         self.reference: float | None = None
@@ -525,18 +517,7 @@ class HybridFilter(ParticleFilter):
         log_prop = None
         if self.layer2_proposal == "global":
             x2 = self.dynamics.clip(qmc.sample_gaussian(mu, L, M, self.rng, self.qmc_method))
-            targets = None if self._arm_ik is None else self._arm_ik.targets(cand, mu)
-            if targets is None:
-                log_prop = qmc.gaussian_logpdf(x2, mu, L, self.circular)
-            else:
-                # IK inside layer 2 (layer2.ArmIK): the arms follow each draw's torso to the detected hands.
-                assert self._arm_ik is not None
-                x2, arms = self._arm_ik.apply(x2, targets, self.rng)
-                x2 = self.dynamics.clip(x2)  # the rest is already inside the limits: its IK arms stand
-                rest = self._arm_ik.rest_dims
-                log_prop = _layer2.marginal_logpdf(x2, mu, L, self.circular, rest) + self._arm_ik.log_conditional(
-                    x2, arms
-                )
+            log_prop = qmc.gaussian_logpdf(x2, mu, L, self.circular)
             ll2 = self._loglik(evidence, x2)
         else:
             # Mean-shifted QMC: parents resampled from the tempered layer-1
