@@ -52,11 +52,10 @@ VARIANTS = {
     "hyb-table1": (
         "hybrid",
         400,
-        {"layer2_proposal": "global", "layer2_weights": "exact", "pool_layers": False, "fit_min_ess": 0.0},
+        {"layer2_proposal": "global", "pool_layers": False, "fit_min_ess": 0.0},
     ),
     # The previous default: Table 1 weights, layers pooled, tempered covariance fit.
-    "hyb-exact": ("hybrid", 400, {"layer2_proposal": "global", "layer2_weights": "exact"}),
-    "hyb-loc-mix": ("hybrid", 400, {"layer2_weights": "exact", "lam": 1.0}),
+    "hyb-exact": ("hybrid", 400, {"layer2_proposal": "global"}),
     # The default layer 2 (local QMC move, SMC-sampler weights) at lambda = 1.
     "hyb-move": ("hybrid", 400, {"lam": 1.0}),
     "hyb-move-.3": ("hybrid", 400, {"lam": 0.3}),

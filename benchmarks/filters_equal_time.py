@@ -59,7 +59,6 @@ ROWS: dict[str, dict] = {
         "particles": 200,
         "filter_options": {
             "layer2_proposal": "global",
-            "layer2_weights": "exact",
             "pool_layers": False,
             "fit_min_ess": 0.0,
         },

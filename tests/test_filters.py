@@ -436,9 +436,8 @@ def test_tracker_config_carries_filter_options():
 @pytest.mark.parametrize(
     "kw,n_out",
     [
-        (dict(layer2_proposal="global", layer2_weights="exact", pool_layers=False, fit_min_ess=0.0), 200),  # Table 1
-        (dict(layer2_proposal="global", layer2_weights="exact"), 400),
-        (dict(layer2_proposal="local", layer2_weights="exact", lam=1.0), 400),
+        (dict(layer2_proposal="global", pool_layers=False, fit_min_ess=0.0), 200),  # Table 1
+        (dict(layer2_proposal="global"), 400),
         (dict(lam=1.0), 400),  # default: local move, SMC-sampler weights
         (dict(lam=1.0, n_layer2=100), 300),
     ],
@@ -456,15 +455,9 @@ def test_hybrid_layer2_options(kw, n_out):
 
 
 def test_hybrid_layer2_option_checks():
-    with pytest.raises(ValueError):
-        HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="global", layer2_weights="move")
-    with pytest.raises(ValueError):
-        HybridFilter(UPPER, dynamics(UPPER), 50, layer2_weights="nope")
     with pytest.raises(TypeError, match="layer2_ik"):
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_ik=True)  # removed: no better at equal time
     with pytest.raises(ValueError, match="layer2_proposal"):
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="mixture")  # removed: no better at equal time
-    with pytest.raises(ValueError, match="layer2_weights"):
-        HybridFilter(UPPER, dynamics(UPPER), 50, layer2_weights="tempered")  # removed: measured worse
-    assert HybridFilter(UPPER, dynamics(UPPER), 50).layer2_weights == "move"
-    assert HybridFilter(UPPER, dynamics(UPPER), 50, layer2_proposal="global").layer2_weights == "exact"
+    with pytest.raises(TypeError, match="layer2_weights"):
+        HybridFilter(UPPER, dynamics(UPPER), 50, layer2_weights="exact")  # the proposal decides the weights

@@ -130,7 +130,7 @@ def hybrid(seed, **options):
 
 
 #: Table 1 as printed: global N(mu, lambda Sigma) redraw, exact weights, layer 2 alone, plain weighted covariance
-TABLE1 = dict(layer2_proposal="global", layer2_weights="exact", pool_layers=False, fit_min_ess=0)
+TABLE1 = dict(layer2_proposal="global", pool_layers=False, fit_min_ess=0)
 
 FILTERS = {
     "sir": lambda seed: SIRFilter(MODEL, dynamics(), N, seed, prior_mean=M0, prior_var=P0),

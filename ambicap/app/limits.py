@@ -9,11 +9,12 @@ A step of a filter holds, per particle,
   (12 float64) per kinematic frame and per cone segment;
 * per camera and likelihood term, one float64 per particle.
 
-The hybrid filter's layer 2 also evaluates the density of every layer-2
-draw under the mixture of its M parents (``HybridFilter._log_local_mixture``):
-an (N, M) matrix of log-densities and its exponential, with temporaries about
-six float64 per pair (measured with ``tracemalloc``: 47 bytes per pair). That
-quadratic term bounds the hybrid filter long before the linear one.
+The hybrid filter's layer 2 also evaluates the predictive density of every
+layer-2 draw, a mixture over the N previous particles
+(:meth:`~ambicap.filters.dynamics.RandomWalk.logpdf_mixture`): an (M, N)
+matrix of distances, its log-densities and their exponential, a few float64
+per pair (48 bytes are allowed). That quadratic term bounds the hybrid filter
+long before the linear one.
 
 The estimate is compared with the memory the system reports available
 (``MemAvailable`` of ``/proc/meminfo``, else ``sysconf``), leaving
@@ -35,7 +36,7 @@ _FLOAT = 8  # bytes of a float64
 _STATE_COPIES = 8
 _CLOUDS = 2
 _TERMS = 4  # silhouette, dual, parts, collision
-_PAIR_BYTES = 48  # per (layer-2 draw, parent) pair of the hybrid filter's mixture density
+_PAIR_BYTES = 48  # per (layer-2 draw, previous particle) pair of the hybrid filter's predictive density
 _HEADROOM = 0.7  # fraction of the available memory the particles may take
 
 

@@ -27,11 +27,11 @@ CVPR 2001). All N particles are redrawn,
                           {\mathcal N(x^{(i)}; \mu_k, \lambda\Sigma_k)} .
 
 Table 1 outputs this cloud; we pool it with layer 1's (below). This exact
-Table 1 layer 2 is ``layer2_proposal="global", layer2_weights="exact",
-pool_layers=False, fit_min_ess=0``.
+Table 1 layer 2 is ``layer2_proposal="global", pool_layers=False,
+fit_min_ess=0``.
 
-**Default layer 2: a covariance-scaled QMC move** (``layer2_proposal="local"``,
-``layer2_weights="move"``). M parents (``n_layer2``, default N) are resampled
+**Default layer 2: a covariance-scaled QMC move** (``layer2_proposal="local"``).
+M parents (``n_layer2``, default N) are resampled
 systematically from the layer-1 weights, tempered like the covariance fit
 (ESS at least ``fit_min_ess``, i.e. the ~10 best layer-1 particles), and
 each is moved by a scrambled-Sobol draw of :math:`\mathcal N(0, \lambda\Sigma_k)`:
@@ -56,10 +56,10 @@ likelihood. It is the best layer 2 found with
 ``benchmarks/compare_filters.py``, but it does not beat the importance
 layer alone at equal budget, nor at equal time
 (``benchmarks/filters_equal_time.py``; figures in ``docs/experiments.md``).
-The local proposal with ``layer2_weights="exact"`` (the matching mixture
-density, :math:`\pi(x) / \sum_j \tilde W_j \mathcal N(x; x_1^{(j)}, \lambda\Sigma)`)
-remains available; the likelihood-only and tempered-ratio weightings were
-measured worse at equal budget and removed (``docs/experiments.md``). The
+The local proposal weighted by its mixture density
+(:math:`\pi(x) / \sum_j \tilde W_j \mathcal N(x; x_1^{(j)}, \lambda\Sigma)`),
+and the likelihood-only and tempered-ratio weightings, were measured worse at
+equal budget and removed (``docs/decisions/removed.md``). The
 paper's future work, IK inside layer 2 and a Gaussian mixture instead of one
 Gaussian, were measured no better at equal time and removed, as was a
 partitioned move (each draw moving the torso or one limb only),
@@ -222,9 +222,8 @@ class HybridFilter(ParticleFilter):
     pool_layers : output both layers' particles as one weighted cloud of 2N
         (False: layer 2 alone, as Table 1).
     layer2_proposal : ``"local"`` (default: QMC moves of resampled layer-1
-        particles) or ``"global"`` (Table 1: :math:`\mathcal N(\mu, \lambda\Sigma)`).
-    layer2_weights : ``"move"`` (default with ``"local"``) or ``"exact"`` (default
-        otherwise: target over proposal density).
+        particles, SMC-sampler move weights) or ``"global"`` (Table 1:
+        :math:`\mathcal N(\mu, \lambda\Sigma)`, weighted by target over proposal density).
     n_layer2 : layer-2 draws M (default N).
     parent_min_ess : ESS of the tempered parent weights (default ``fit_min_ess``).
     switch_margin : re-initialise when the best IK draw beats the best
@@ -259,7 +258,6 @@ class HybridFilter(ParticleFilter):
         initial_state=None,
         switch_margin: float = np.inf,
         pool_layers: bool = True,
-        layer2_weights: str | None = None,
         layer2_proposal: str = "local",
         n_layer2: int | None = None,
         parent_min_ess: float | None = None,
@@ -275,15 +273,8 @@ class HybridFilter(ParticleFilter):
         self.reinit_drop = float(reinit_drop)
         self.switch_margin = float(switch_margin)
         self.pool_layers = bool(pool_layers)
-        if layer2_weights is None:
-            layer2_weights = "move" if layer2_proposal == "local" else "exact"
-        if layer2_weights not in ("exact", "move"):
-            raise ValueError("layer2_weights must be 'exact' or 'move'")
         if layer2_proposal not in ("global", "local"):
             raise ValueError("layer2_proposal must be 'global' or 'local'")
-        if layer2_weights == "move" and layer2_proposal != "local":
-            raise ValueError("layer2_weights='move' needs layer2_proposal='local' (each draw has a parent)")
-        self.layer2_weights = layer2_weights
         self.layer2_proposal = layer2_proposal
         self.parent_min_ess = parent_min_ess
         self.n_layer2 = None if n_layer2 is None else int(n_layer2)
@@ -393,8 +384,8 @@ class HybridFilter(ParticleFilter):
         # re-initialisation, where they are the likelihood alone) and the
         # layer-2 weights divided by M estimate the same normalising constant,
         # so the two clouds pool into one of N + M particles.
-        if self.layer2_weights == "move":
-            lw2_pooled = lw2  # already on layer 1's scale
+        if self.layer2_proposal == "local":
+            lw2_pooled = lw2  # the move's weights are already on layer 1's scale
         else:
             lw2_pooled = lw2 + (np.log(self.n_particles) - np.log(M) if l1.reinit else -np.log(M))
         return self._estimate(
@@ -533,9 +524,7 @@ class HybridFilter(ParticleFilter):
             step = qmc.sample_gaussian(np.zeros(D), L, M, self.rng, self.qmc_method)
             x2 = self.dynamics.clip(x1[A] + step)
             ll2 = self._loglik(evidence, x2)
-            if self.layer2_weights != "move":
-                log_prop = self._log_local_mixture(x2, x1, Wp, L)
-        if self.layer2_weights == "move":
+        if log_prop is None:
             # SMC-sampler move (Del Moral, Doucet and Jasra 2006) with the
             # symmetric kernel as its own backward kernel: incremental weight
             # pi(x') / pi(parent), pi = p(z|x) p_hat(x); the parent carries its
@@ -545,24 +534,8 @@ class HybridFilter(ParticleFilter):
         else:
             lw2 = ll2 + log_prior(x2) - log_prop
         bad = ~np.isfinite(lw2) & np.isfinite(ll2)
-        if self.layer2_weights == "move" and np.any(bad):
+        if log_prop is None and np.any(bad):
             lw2[bad] = -np.inf
         if not np.any(np.isfinite(lw2)):
             lw2 = np.zeros(M)
         return x2, lw2, ll2
-
-    def _log_local_mixture(self, x2, x1, Wp, L) -> np.ndarray:
-        """log sum_j Wp_j N(x2; x1_j, L L^T) for each row of ``x2`` (negligible parents skipped)."""
-        keep = np.flatnonzero(Wp > 1e-12 * np.max(Wp))
-        Linv = qmc.lower_inverse(L)
-        out = np.full((x2.shape[0], keep.size), -np.inf)
-        const = -np.sum(np.log(np.diag(L))) - 0.5 * x2.shape[1] * np.log(2 * np.pi)
-        for s in range(0, keep.size, 64):
-            j = keep[s : s + 64]
-            d = x2[:, None, :] - x1[None, j, :]
-            if np.any(self.circular):
-                d[..., self.circular] = qmc.wrap_angle(d[..., self.circular])
-            z = d @ Linv.T
-            out[:, s : s + j.size] = np.log(Wp[j])[None] + const - 0.5 * np.sum(z * z, axis=2)
-        m = np.max(out, axis=1)
-        return m + np.log(np.sum(np.exp(out - m[:, None]), axis=1))
