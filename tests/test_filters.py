@@ -118,6 +118,9 @@ def dynamics(model):
 
 
 WRONG_START = dict(position=(1.5, 0.6, None), yaw=1.3)  # ~1.1 m away, turned 1 rad
+#: Collapse and switch thresholds for the stand-in likelihood (the filters' defaults are the tracker's,
+#: for its silhouette likelihood, whose scale differs): 25 nats, and no switch to the cues.
+STANDIN = dict(reinit_drop=25.0, switch_margin=np.inf)
 
 
 # --------------------------------------------------------------- resampling
@@ -264,7 +267,7 @@ def test_hybrid_tracks_from_a_wrong_start_with_candidates(model):
     ev = evidences(model, X, seed=0)
     start = model.default_state(**WRONG_START)
     assert mpjpe(model, start, X[0]) > 0.5
-    f = HybridFilter(model, dynamics(model), 400, seed=1, initial_state=start)
+    f = HybridFilter(model, dynamics(model), 400, seed=1, initial_state=start, **STANDIN)
     est = f.run(ev)
     err = errors(model, est, X)
     # measured over seeds 0-3: under 100 mm by frame 0 or 1; mean 41-47 mm (upper), 57-64 mm (full)
@@ -282,7 +285,7 @@ def test_hybrid_tracks_from_a_wrong_start_with_candidates(model):
 def test_hybrid_without_candidates_stays_on_track(model):
     X = sequence(model)
     ev = evidences(model, X, seed=2, with_candidates=False)
-    f = HybridFilter(model, dynamics(model), 400, seed=3, initial_state=X[0])
+    f = HybridFilter(model, dynamics(model), 400, seed=3, initial_state=X[0], **STANDIN)
     err = errors(model, f.run(ev), X)
     # measured: mean 45-62 mm, max 62-100 mm over four seeds
     assert np.mean(err) < 0.08
@@ -292,14 +295,14 @@ def test_hybrid_without_candidates_stays_on_track(model):
 def test_hybrid_is_reproducible():
     X = sequence(UPPER, 8)
     ev = evidences(UPPER, X, seed=0)
-    a = HybridFilter(UPPER, dynamics(UPPER), 200, seed=5).run(ev)
-    b = HybridFilter(UPPER, dynamics(UPPER), 200, seed=5).run(ev)
-    c = HybridFilter(UPPER, dynamics(UPPER), 200, seed=6).run(ev)
+    a = HybridFilter(UPPER, dynamics(UPPER), 200, seed=5, **STANDIN).run(ev)
+    b = HybridFilter(UPPER, dynamics(UPPER), 200, seed=5, **STANDIN).run(ev)
+    c = HybridFilter(UPPER, dynamics(UPPER), 200, seed=6, **STANDIN).run(ev)
     for ea, eb in zip(a, b):
         np.testing.assert_array_equal(ea.particles, eb.particles)
         np.testing.assert_array_equal(ea.mean, eb.mean)
     assert not np.allclose(a[-1].mean, c[-1].mean)
-    f = HybridFilter(UPPER, dynamics(UPPER), 200, seed=5)
+    f = HybridFilter(UPPER, dynamics(UPPER), 200, seed=5, **STANDIN)
     f.run(ev[:3])
     f.reset(seed=5)
     np.testing.assert_array_equal(f.run(ev)[-1].mean, a[-1].mean)
@@ -307,7 +310,7 @@ def test_hybrid_is_reproducible():
 
 def test_hybrid_initialises_itself_from_candidates():
     X = sequence(UPPER, 6)
-    f = HybridFilter(UPPER, dynamics(UPPER), 400, seed=0)  # no initial state
+    f = HybridFilter(UPPER, dynamics(UPPER), 400, seed=0, **STANDIN)  # no initial state
     est = f.run(evidences(UPPER, X, seed=1))
     assert est[0].reinitialised and est[0].info["proportions"][0] == 0.0
     assert not est[-1].reinitialised
@@ -320,7 +323,7 @@ def test_hybrid_initialises_itself_from_candidates():
         (AnnealedFilter, 80, dict(n_layers=5)),
         (AnnealedFilter, 80, dict(n_layers=5, diffusion="particles")),
         (SIRFilter, 400, {}),
-        (ICondensationFilter, 400, {}),
+        (ICondensationFilter, 400, STANDIN),
     ],
     ids=["apf", "apf-particles", "sir", "icondensation"],
 )
@@ -360,7 +363,7 @@ def _recovery(model, cls, n, seed, **kw):
 
 
 def test_hybrid_recovers_after_blank_frames():
-    frames_h, err, est = _recovery(UPPER, HybridFilter, 400, seed=0)
+    frames_h, err, est = _recovery(UPPER, HybridFilter, 400, seed=0, **STANDIN)
     assert err[19] > 0.2  # the track really was lost during the blank frames
     assert frames_h <= 2  # measured: 0 or 1 frame
     assert est[20].reinitialised
@@ -376,7 +379,7 @@ def test_collapse_detection_reinitialises():
     Y[6:, 0] += 1.0  # the subject "teleports" 1 m: the predicted cloud no longer explains the data
     Y[6:, 3] += 0.8
     ev = evidences(UPPER, Y, seed=1)
-    f = HybridFilter(UPPER, dynamics(UPPER), 400, seed=2, initial_state=X[0])
+    f = HybridFilter(UPPER, dynamics(UPPER), 400, seed=2, initial_state=X[0], **STANDIN)
     est = f.run(ev)
     assert not any(e.reinitialised for e in est[1:6])
     assert est[6].reinitialised and est[6].info["collapsed"] and est[6].info["proportions"][0] == 0.0
@@ -425,12 +428,27 @@ def test_tracker_config_carries_filter_options():
     for bad in (
         dict(filter="icond", filter_options={"lam": 1.0}),
         dict(filter="hybrid", filter_options={"seed": 1}),
-        dict(filter="hybrid", filter_options={"ik_var": np.ones(3)}),
+        dict(filter="hybrid", filter_options={"lam": np.ones(3)}),
         dict(filter="kalman"),
         dict(estimator="median"),
     ):
         with pytest.raises(ValueError, match="TrackerConfig"):
             TrackerConfig(**bad)
+
+
+def test_filter_defaults_are_the_tracker_defaults():
+    """A filter built without options behaves as the tracker's default configuration builds it."""
+    cfg = TrackerConfig()
+    for name in ("hybrid", "icond"):
+        f = make_filter(name, UPPER, n_particles=10)
+        assert (f.alpha, f.beta, f.reinit_drop, f.switch_margin) == (
+            cfg.alpha,
+            cfg.beta,
+            cfg.reinit_drop,
+            cfg.switch_margin,
+        )
+    assert make_filter("hybrid", UPPER, n_particles=10).lam == cfg.lam
+    assert make_filter("apf", UPPER, n_particles=10).n_layers == cfg.apf_layers
 
 
 @pytest.mark.parametrize(
@@ -445,7 +463,7 @@ def test_tracker_config_carries_filter_options():
 def test_hybrid_layer2_options(kw, n_out):
     X = sequence(UPPER, 12)
     ev = evidences(UPPER, X, seed=4)
-    f = HybridFilter(UPPER, dynamics(UPPER), 200, seed=2, initial_state=X[0], **kw)
+    f = HybridFilter(UPPER, dynamics(UPPER), 200, seed=2, initial_state=X[0], **STANDIN, **kw)
     est = f.run(ev)
     n2 = kw.get("n_layer2", 200)
     assert all(e.n_likelihood_evals >= 200 + n2 for e in est)
@@ -455,6 +473,8 @@ def test_hybrid_layer2_options(kw, n_out):
 
 
 def test_hybrid_layer2_option_checks():
+    with pytest.raises(ValueError, match="n_layer2"):
+        HybridFilter(UPPER, dynamics(UPPER), 50, n_layer2=0)  # no layer 2 is ICONDENSATION
     with pytest.raises(TypeError, match="layer2_ik"):
         HybridFilter(UPPER, dynamics(UPPER), 50, layer2_ik=True)  # removed: no better at equal time
     with pytest.raises(ValueError, match="layer2_proposal"):

@@ -49,7 +49,7 @@ annealing optimiser, not a posterior approximation); and frames where the re-ini
 the prior of the frame by design. The first frame is given no candidates, so
 its re-initialisation draws from the prior alone and is the exact Bayes
 update; on later frames the collapse rule is switched off
-(``reinit_drop=inf``, ``switch_margin=inf`` is the filters' default) so that
+(``reinit_drop=inf``, and ``switch_margin=inf``) so that
 a rare unlucky frame cannot swap the target.
 """
 
@@ -126,7 +126,9 @@ def dynamics():
 
 
 def hybrid(seed, **options):
-    return HybridFilter(MODEL, dynamics(), N, seed, prior_mean=M0, prior_var=P0, reinit_drop=np.inf, **options)
+    return HybridFilter(
+        MODEL, dynamics(), N, seed, prior_mean=M0, prior_var=P0, reinit_drop=np.inf, switch_margin=np.inf, **options
+    )
 
 
 #: Table 1 as printed: global N(mu, lambda Sigma) redraw, exact weights, layer 2 alone, plain weighted covariance
@@ -135,7 +137,7 @@ TABLE1 = dict(layer2_proposal="global", pool_layers=False, fit_min_ess=0)
 FILTERS = {
     "sir": lambda seed: SIRFilter(MODEL, dynamics(), N, seed, prior_mean=M0, prior_var=P0),
     "icondensation": lambda seed: ICondensationFilter(
-        MODEL, dynamics(), N, seed, prior_mean=M0, prior_var=P0, reinit_drop=np.inf
+        MODEL, dynamics(), N, seed, prior_mean=M0, prior_var=P0, reinit_drop=np.inf, switch_margin=np.inf
     ),
     "hybrid-table1": lambda seed: hybrid(seed, **TABLE1),
     "hybrid-move-lam1": lambda seed: hybrid(seed, lam=1.0),

@@ -6,12 +6,14 @@ importance sampling then covariance-scaled QMC sampling), ``AnnealedFilter``
 ``ICondensationFilter`` (Isard and Blake 1998) all take a
 :class:`FrameEvidence` per frame and return an :class:`Estimate`; the model
 (``RandomWalk`` dynamics, ``GaussianPrior``) is separate from the algorithms,
-and the kernels (``resampling``, ``qmc``) are plain functions. Names,
+and the kernels (``resampling``, ``qmc``, and the hybrid filter's two
+layers, :mod:`.layer1` and :mod:`.layer2`, which ICONDENSATION and the hybrid
+filter share) are plain functions. Names,
 options and likelihood cost of the filters live in one table,
 :data:`~ambicap.filters.registry.FILTER_SPECS`, read by :func:`make_filter`.
 """
 
-from . import qmc, resampling
+from . import layer1, layer2, qmc, resampling
 from .annealed import AnnealedFilter, survival_exponent
 from .base import (
     Estimate,
@@ -70,6 +72,8 @@ __all__ = [
     "filter_spec",
     "make_filter",
     "particles_for_budget",
+    "layer1",
+    "layer2",
     "qmc",
     "resampling",
     "survival_exponent",

@@ -59,9 +59,20 @@ class FilterSpec:
 
     @property
     def options(self) -> tuple[str, ...]:
-        """Keyword parameters of the filter's constructor, in signature order."""
-        params = inspect.signature(self.cls.__init__).parameters
-        return tuple(n for n, p in params.items() if n not in _NOT_OPTIONS and p.kind is not p.VAR_KEYWORD)
+        """Keyword parameters of the filter's constructor, in signature order.
+
+        A constructor that passes ``**options`` on to its base class's (the hybrid filter's, to
+        ICONDENSATION's) takes that one's options too.
+        """
+        names: list[str] = []
+        for klass in self.cls.__mro__:
+            if "__init__" not in vars(klass):
+                continue
+            params = inspect.signature(vars(klass)["__init__"]).parameters.values()
+            names += [p.name for p in params if p.name not in (*_NOT_OPTIONS, *names) and p.kind is not p.VAR_KEYWORD]
+            if not any(p.kind is p.VAR_KEYWORD for p in params):
+                break
+        return tuple(names)
 
     def check_options(self, options: Mapping[str, Any]) -> None:
         """Raise ``TypeError`` naming the filter and the first option it does not take."""
