@@ -20,7 +20,6 @@ import numpy as np
 from ambicap.body import BodyModel
 from ambicap.likelihood import (
     Cloud,
-    CollisionTerm,
     DualSilhouetteTerm,
     Observation,
     SilhouetteTerm,
@@ -45,7 +44,6 @@ def main(argv=None) -> None:
     sil = SilhouetteTerm(model, n_points=300)
     dual = DualSilhouetteTerm(model, shape="hull")
     dual_cap = DualSilhouetteTerm(model, shape="capsule")
-    col = CollisionTerm(model)
     cloud = Cloud(model, states)
 
     def total():
@@ -63,7 +61,6 @@ def main(argv=None) -> None:
             "silhouette": median_ms(lambda: sil.log_likelihood(cloud, obs)),
             "dual_hull": median_ms(lambda: dual.log_likelihood(cloud, obs)),
             "dual_capsule": median_ms(lambda: dual_cap.log_likelihood(cloud, obs)),
-            "collision": median_ms(lambda: col.log_likelihood(cloud, None), repeats=10),
             "silhouette_plus_dual_total": median_ms(total),
             "hull_mask_1of4_scale_one_particle_one_camera": median_ms(
                 lambda: projected_mask(model, x, RIG[0], "hull", 4)

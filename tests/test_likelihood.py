@@ -9,7 +9,6 @@ from ambicap.body import BodyModel
 from ambicap.cameras import Camera, CameraRig
 from ambicap.likelihood import (
     Cloud,
-    CollisionTerm,
     DualSilhouetteTerm,
     Likelihood,
     Observation,
@@ -25,7 +24,6 @@ from ambicap.likelihood._kernels import (
     dual_kernel,
     project_kernel,
 )
-from ambicap.likelihood.collision import segment_distance
 
 render = pytest.importorskip("ambicap.synth.render")
 
@@ -250,7 +248,7 @@ def test_vectorised_equals_one_by_one(frame):
     x, obs = frame
     rng = np.random.default_rng(5)
     cloud = MODEL.clip(x[None] + rng.normal(0, 0.1, (12, MODEL.n_dof)))
-    lik = default_likelihood(MODEL, collision=True)
+    lik = default_likelihood(MODEL)
     together = lik.per_term(cloud, obs)
     for i, xi in enumerate(cloud):
         alone = lik.per_term(xi[None], obs)
@@ -266,43 +264,6 @@ def test_likelihood_sums_terms(frame):
     per = lik.per_term(cloud, obs)
     np.testing.assert_allclose(lik(cloud, obs), per["silhouette"] + per["dual"])
     np.testing.assert_allclose(per["dual"], 0.5 * terms[1].log_likelihood(cloud, obs))
-
-
-def test_collision_zero_standing_positive_through_torso():
-    for kind in ("full", "upper"):
-        model = BodyModel(kind=kind)
-        term = CollisionTerm(model)
-        x = model.default_state()
-        assert term.log_likelihood(x[None], None)[0] == 0.0
-        through = x.copy()
-        through[model.dof_index["r_shoulder_abd"]] = -0.8  # upper arm swung across the chest
-        pen = term.penetration(Cloud(model, through[None]))[0]
-        assert term.log_likelihood(through[None], None)[0] < -5.0
-        hit = {term.pairs[i] for i in np.nonzero(pen > 0.01)[0]}
-        assert ("r_forearm", "thorax") in hit or ("r_forearm", "pelvis") in hit
-    full = BodyModel()
-    x = full.default_state()
-    crossed = x.copy()
-    crossed[full.dof_index["l_hip_abd"]] = -0.5  # thighs through each other
-    crossed[full.dof_index["r_hip_abd"]] = -0.5
-    assert CollisionTerm(full).log_likelihood(crossed[None], None)[0] < -1.0
-
-
-def test_segment_distance_closed_form():
-    rng = np.random.default_rng(0)
-    p1, q1, p2, q2 = rng.normal(size=(4, 200, 3))
-    d, s, t = segment_distance(p1, q1, p2, q2)
-    g = np.linspace(0, 1, 201)
-    a = p1[:, None] + g[None, :, None] * (q1 - p1)[:, None]
-    b = p2[:, None] + g[None, :, None] * (q2 - p2)[:, None]
-    brute = np.linalg.norm(a[:, :, None] - b[:, None], axis=-1).min((1, 2))
-    assert np.all(d <= brute + 1e-9)
-    assert np.all(brute - d < 2e-2)
-    # Parallel and degenerate segments.
-    d, _, _ = segment_distance(np.zeros(3), np.array([0, 0, 1.0]), np.array([1.0, 0, 0.5]), np.array([1.0, 0, 2.0]))
-    assert d == pytest.approx(1.0)
-    d, _, _ = segment_distance(np.zeros(3), np.zeros(3), np.array([0, 2.0, 0]), np.array([0, 2.0, 0]))
-    assert d == pytest.approx(2.0)
 
 
 def test_observation_validates_shapes():

@@ -35,7 +35,7 @@ from ambicap.tracker.tracker import ConfigError
 _FLOAT = 8  # bytes of a float64
 _STATE_COPIES = 8
 _CLOUDS = 2
-_TERMS = 4  # silhouette, dual, parts, collision
+_TERMS = 4  # silhouette, dual, parts, facing
 _PAIR_BYTES = 48  # per (layer-2 draw, previous particle) pair of the hybrid filter's predictive density
 _HEADROOM = 0.7  # fraction of the available memory the particles may take
 

@@ -5,9 +5,6 @@
 * :class:`SilhouetteTerm` (3.2.1): model surface points read in the silhouette;
 * :class:`DualSilhouetteTerm` (3.2.2): silhouette samples tested against the
   model's image (:mod:`.inside`: analytic projected cones, compiled);
-* :class:`CollisionTerm`: capsule self-penetration penalty (the "collision
-  computation" the paper mentions without detail); off in
-  :func:`default_likelihood` unless asked for, as in the paper's Table 2 setup;
 * :class:`KeypointTerm`: a learned detector's 2D keypoints, robust
   reprojection of the model's joints (optional cue, not in the paper).
 
@@ -20,7 +17,6 @@ Cost and accuracy of the terms (``benchmarks/bench_likelihood.py``) are in
 """
 
 from .base import Cloud, Likelihood, LikelihoodTerm, Observation, as_cloud, sample_foreground
-from .collision import CollisionTerm, capsules, default_collision_pairs, segment_distance
 from .facing import FacingTerm
 from .floor import FloorTerm
 from .inside import DEFAULT_SHAPE, SHAPES, projected_mask, projected_shapes
@@ -35,8 +31,6 @@ def default_likelihood(
     sigma_s1: float = 0.2,
     sigma_s2: float = 0.4,
     shape: str = DEFAULT_SHAPE,
-    collision: bool = False,
-    sigma_c: float = 0.02,
     parts: bool = False,
     sigma_p: float = 0.05,
     facing: bool = False,
@@ -45,15 +39,12 @@ def default_likelihood(
     keypoint_scale: float = 0.05,
     floor: bool = False,
 ) -> Likelihood:
-    """The paper's likelihood: silhouette + dual silhouette distances (+ collision, 3D head/hands, facing, floor
-    if asked).
+    """The paper's likelihood: silhouette + dual silhouette distances (+ 3D head/hands, facing, floor if asked).
 
     ``keypoints`` adds the learned 2D keypoints' robust reprojection term (:class:`KeypointTerm`,
     ``keypoint_weight`` its weight, ``keypoint_scale`` its scale as a fraction of the person's image size).
     """
     terms = [SilhouetteTerm(model, n_points, sigma_s1), DualSilhouetteTerm(model, sigma_s2, shape)]
-    if collision:
-        terms.append(CollisionTerm(model, sigma_c))
     if parts:
         terms.append(PartsTerm(model, sigma_p))
     if facing:
@@ -67,7 +58,6 @@ def default_likelihood(
 
 __all__ = [
     "Cloud",
-    "CollisionTerm",
     "DEFAULT_SHAPE",
     "DualSilhouetteTerm",
     "FacingTerm",
@@ -80,13 +70,10 @@ __all__ = [
     "SHAPES",
     "SilhouetteTerm",
     "as_cloud",
-    "capsules",
-    "default_collision_pairs",
     "default_likelihood",
     "dual_distance",
     "projected_mask",
     "projected_shapes",
     "sample_foreground",
-    "segment_distance",
     "silhouette_distance",
 ]

@@ -191,7 +191,6 @@ class TrackerConfig:
     n_foreground: int = 300
     sigma_s1: float = 0.2
     sigma_s2: float = 0.4
-    collision: bool = False
     parts: bool = True
     #: Weight particles by the facing the cues tell (:class:`~ambicap.likelihood.FacingTerm`).
     facing: bool = True
@@ -374,7 +373,6 @@ class Tracker:
             cfg.n_points,
             cfg.sigma_s1,
             cfg.sigma_s2,
-            collision=cfg.collision,
             parts=cfg.parts,
             sigma_p=cfg.sigma_p,
             facing=cfg.facing,
