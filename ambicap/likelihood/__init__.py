@@ -18,7 +18,6 @@ Cost and accuracy of the terms (``benchmarks/bench_likelihood.py``) are in
 
 from .base import Cloud, Likelihood, LikelihoodTerm, Observation, as_cloud, sample_foreground
 from .facing import FacingTerm
-from .floor import FloorTerm
 from .inside import DEFAULT_SHAPE, SHAPES, projected_mask, projected_shapes
 from .keypoints import KeypointTerm
 from .parts import PartsTerm
@@ -37,9 +36,8 @@ def default_likelihood(
     keypoints: bool = False,
     keypoint_weight: float = 1.0,
     keypoint_scale: float = 0.05,
-    floor: bool = False,
 ) -> Likelihood:
-    """The paper's likelihood: silhouette + dual silhouette distances (+ 3D head/hands, facing, floor if asked).
+    """The paper's likelihood: silhouette + dual silhouette distances (+ 3D head/hands, facing, keypoints if asked).
 
     ``keypoints`` adds the learned 2D keypoints' robust reprojection term (:class:`KeypointTerm`,
     ``keypoint_weight`` its weight, ``keypoint_scale`` its scale as a fraction of the person's image size).
@@ -51,8 +49,6 @@ def default_likelihood(
         terms.append(FacingTerm(model))
     if keypoints:
         terms.append(KeypointTerm(model, keypoint_weight, keypoint_scale))
-    if floor and model.kind == "full":
-        terms.append(FloorTerm(model))
     return Likelihood(model, terms)
 
 
@@ -62,7 +58,6 @@ __all__ = [
     "DualSilhouetteTerm",
     "FacingTerm",
     "KeypointTerm",
-    "FloorTerm",
     "Likelihood",
     "LikelihoodTerm",
     "Observation",

@@ -41,9 +41,6 @@ a mean over its points):
   heels and toes of a detection that has them are fitted the same way by a
   flat foot on the model's ankle (:func:`~ambicap.likelihood.keypoints.foot_points`,
   weight times ``keypoint_feet_weight``);
-* **the floor** (Z = 0 of the world): :math:`\min(0, z_a - h_a + m) / \sigma_f`
-  for each ankle (:math:`h_a` its standing height, margin :math:`m` = 1 cm;
-  :func:`floor_residuals`), so that no foot goes below it;
 * **a prior at the start**: :math:`(x - x_0) / \sigma_x`, which keeps
   directions the images do not constrain where the filter put them; the
   start :math:`x_0` is the estimate :math:`\hat x`, or, for the full model,
@@ -98,7 +95,6 @@ class RefineConfig:
     sigma_silhouette: float = 0.02
     sigma_coverage: float = 0.03
     sigma_parts: float = 0.03
-    sigma_floor: float = 0.01
     sigma_translation: float = 0.10
     sigma_angle: float = 0.35
     gate: float = 0.35
@@ -107,7 +103,6 @@ class RefineConfig:
     #: kept the oracle MPJPE of six scenes x two seeds at 73.1 mm and saved a trial step, docs/experiments.md).
     ftol: float = 0.01
     step: float = 1e-3
-    floor: bool = False
     #: Also start from the legs exchanged and from straight legs, keeping the cheapest start.
     leg_restarts: bool = True
     #: A start replaces the estimate only when it costs less by this fraction.
@@ -171,7 +166,7 @@ class RefineConfig:
     keypoint_feet_weight: float = 1.0
 
     def __post_init__(self):
-        for name in ("sigma_silhouette", "sigma_coverage", "sigma_parts", "sigma_floor", "sigma_translation"):
+        for name in ("sigma_silhouette", "sigma_coverage", "sigma_parts", "sigma_translation"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"RefineConfig.{name} must be positive, got {getattr(self, name)!r}")
         if not self.sigma_angle > 0 or not self.step > 0 or not self.gate > 0:
@@ -241,7 +236,6 @@ class LocalRefiner:
         # A capsule's radius for an elliptic section: the mean of its semi-axes.
         self._r0 = table["r0"] * (1.0 + table["aspect"]) / 2.0
         self._r1 = table["r1"] * (1.0 + table["aspect"]) / 2.0
-        self._feet = [i for i, n in enumerate(model.segment_names) if n.endswith("_foot")]
         self._sigma_x = np.where(model.is_translation, cfg.sigma_translation, cfg.sigma_angle)
         self._legs = None
         if model.kind == "full":
@@ -375,7 +369,7 @@ class LocalRefiner:
 
     def joint_residuals(self, joints: np.ndarray, observation: Observation, targets: dict, keypoints) -> list:
         """The residuals of the joints ``(K, J, 3)``: learned keypoints (J = 17, or 21 with the foot points of
-        :meth:`joint_points`), head and hands, floor (module docstring)."""
+        :meth:`joint_points`), head and hands (module docstring)."""
         cfg = self.config
         out = []
         for kp in keypoints:
@@ -385,8 +379,6 @@ class LocalRefiner:
             out.append(d * np.sqrt(kp.w * np.log1p(e2) / e2)[..., None])
         for p, pos in targets.items():
             out.append(_robust((joints[:, KEYPOINT_INDEX[p]] - pos) / cfg.sigma_parts))
-        if cfg.floor and self._feet:
-            out.append(floor_residuals(joints, self.model.dimensions.ankle_height, cfg.sigma_floor))
         return out
 
     # ------------------------------------------------------------------ solver
@@ -547,13 +539,3 @@ class LocalRefiner:
         if best != 0 and costs[best] < (1.0 - self.config.restart_margin) * costs[0]:
             return starts[best]
         return x
-
-
-def floor_residuals(joints: np.ndarray, ankle_height: float, sigma: float, margin: float = 0.01) -> np.ndarray:
-    """``min(0, z_a - h_a + margin) / sigma`` for both ankles, ``(K, 2)``: no ankle below its standing height.
-
-    The ankles, not the toes: the model's foot is rigid on the shin, so a toe held above the floor
-    would bend a walking leg instead (as :class:`~ambicap.likelihood.FloorTerm`; the floor is Z = 0).
-    """
-    z = joints[:, [KEYPOINT_INDEX["l_ankle"], KEYPOINT_INDEX["r_ankle"]], 2] - ankle_height + margin
-    return np.minimum(z, 0.0) / sigma

@@ -200,8 +200,6 @@ class TrackerConfig:
     #: Frames at the start of a track during which, without a facing from the cues, the subject is
     #: taken to face the cameras (:func:`ambicap.cues.facing.facing_from_rig`); 0: never.
     facing_prior_frames: int = 15
-    #: No ankle below the floor (Z = 0), a supporting foot on it (:class:`~ambicap.likelihood.FloorTerm`).
-    floor: bool = False
     sigma_p: float = 0.05
     #: Learned 2D keypoints (``step(..., keypoints2d=...)``): their robust reprojection term
     #: (:class:`~ambicap.likelihood.KeypointTerm`) in the likelihood and the refinement, and their
@@ -248,7 +246,7 @@ class TrackerConfig:
                 raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
             if not _json_value(value):
                 raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
-        for name in ("refine", "facing", "keypoints", "floor", "flip"):
+        for name in ("refine", "facing", "keypoints", "flip"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(name, f"must be True or False, not {getattr(self, name)!r}")
         self.refine_options = dict(self.refine_options)
@@ -379,7 +377,6 @@ class Tracker:
             keypoints=cfg.keypoints,
             keypoint_weight=cfg.keypoint_weight,
             keypoint_scale=cfg.keypoint_scale,
-            floor=cfg.floor,
         )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
         self.dynamics = RandomWalk.for_model(self.model, scale=scale)
@@ -463,15 +460,11 @@ class Tracker:
                 rng=self._frame,
                 mirror=cfg.mirror,
             )
-            if cfg.floor:  # a low head: stooping and crouching bodies on the floor first (ambicap.ik.floor)
-                low = floor_candidates(
-                    self.model, head, hyp.l_hand, hyp.r_hand, k, self.previous, cfg.n_swivel, self._frame
-                )
-                k = np.concatenate([low, k])
-            elif self._support:
-                # Without a floor, the track's own: where its lower foot has been (median of the last
-                # SUPPORT_FRAMES estimates). A head that drops or rises under feet held there offers the
-                # stooping, crouching and straightened bodies that keep them there, after the IK's own.
+            if self._support:
+                # The track's floor: where its lower foot has been (median of the last SUPPORT_FRAMES
+                # estimates), not the calibration's Z = 0 (a treadmill or a platform is above it). A head
+                # that drops or rises under feet held there offers the stooping, crouching and straightened
+                # bodies that keep them there, after the IK's own.
                 floor_z = float(np.median(self._support)) - self.model.dimensions.ankle_height
                 low = floor_candidates(
                     self.model,
