@@ -284,7 +284,7 @@ def run_mode(
     ``overrides`` are :class:`~ambicap.TrackerConfig` fields (``--set``); ``smooth``, ``smooth_cutoff``
     those of :func:`~ambicap.app.track`. The figures are of the written (smoothed) joints, ``raw_*`` of
     the per-frame estimates. ``cue_overrides`` (``--cue-set``) are :class:`~ambicap.cues.CueConfig` fields,
-    a dotted key reaching into a nested parameter set (``extremities.enabled``).
+    a dotted key reaching into a nested parameter set (``apex.enabled``).
     """
     from ambicap import TrackerConfig
 
@@ -320,7 +320,7 @@ def _cue_mode(mode: str) -> str:
 
 
 def cue_config(overrides: dict):
-    """A :class:`~ambicap.cues.CueConfig` with ``overrides`` (``{"extremities.enabled": True, ...}``) applied."""
+    """A :class:`~ambicap.cues.CueConfig` with ``overrides`` (``{"apex.enabled": False, ...}``) applied."""
     import dataclasses
 
     from ambicap.cues import CueConfig
@@ -425,7 +425,7 @@ def main(argv=None) -> dict:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="CueConfig override, VALUE as JSON, dotted KEY for nested fields (--cue-set extremities.enabled=true)",
+        help="CueConfig override, VALUE as JSON, dotted KEY for nested fields (--cue-set apex.enabled=false)",
     )
     args = ap.parse_args(argv)
     overrides, cue_overrides = {}, {}

@@ -28,7 +28,7 @@ renderer in ``../shared/data/synthetic_independent/`` when present, and our
 four, rendered once and cached in ``<results>/scenes_accuracy/``).
 
 Run: .venv/bin/python -m benchmarks.eval_cues [--frames 60] [--scenes jumpturn2,walk,...]
-     [--scene-dir DIR] [--name eval_cues] [--extremities on|off] [--smoke] (4 frames of the walk: checks that it runs)
+     [--scene-dir DIR] [--name eval_cues] [--smoke] (4 frames of the walk: checks that it runs)
 Writes <results>/<name>.json and prints a Markdown table.
 """
 
@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -91,14 +90,12 @@ def score_hands(hyp, true_l: np.ndarray, true_r: np.ndarray) -> dict:
     return {"errors": errors, "found": found, "false": n_false, "exchanged": exchanged}
 
 
-def evaluate_scene(path: Path, frames: int, extremities: bool | None = None) -> dict:
-    """The figures of the module docstring for one scene folder (``extremities``: force that cue on/off)."""
+def evaluate_scene(path: Path, frames: int) -> dict:
+    """The figures of the module docstring for one scene folder."""
     from ambicap.io.scene import load_scene
 
     sc = load_scene(path)
     cfg = CueConfig(bayer=sc.bayer, fps=sc.fps)
-    if extremities is not None:
-        cfg.extremities = replace(cfg.extremities, enabled=extremities)
     ex = CueExtractor(sc.rig, cfg, backgrounds=sc.backgrounds())
     gframes, _, J = sc.joints()
     row = {int(f): i for i, f in enumerate(gframes)}
@@ -188,12 +185,6 @@ def main(argv=None) -> dict:
     ap.add_argument("--scene-dir", type=Path, default=None, help="cache of our scenes")
     ap.add_argument("--name", default="eval_cues")
     ap.add_argument("--smoke", action="store_true", help="4 frames of the walk")
-    ap.add_argument(
-        "--extremities",
-        choices=("on", "off"),
-        default=None,
-        help="force the silhouette-extremity hand cue on or off (default: CueConfig's)",
-    )
     args = ap.parse_args(argv)
     names = [s for s in args.scenes.split(",") if s]
     unknown = [s for s in names if s not in OWN_SCENES and s not in INDEPENDENT_SCENES]
@@ -207,8 +198,7 @@ def main(argv=None) -> dict:
     dirs = scene_dirs(names, frames, args.scene_dir or results_dir() / "scenes_accuracy")
     results = {}
     for name, path in dirs.items():
-        ext = None if args.extremities is None else args.extremities == "on"
-        results[name] = evaluate_scene(path, frames, ext)
+        results[name] = evaluate_scene(path, frames)
         print(name, results[name], flush=True)
     print(table(results))
     write_json(args.name, {"frames": frames, "scenes": results})

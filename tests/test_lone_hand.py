@@ -63,7 +63,7 @@ def test_eval_accuracy_cue_set():
 
     from benchmarks.eval_accuracy import cue_config
 
-    cfg = cue_config({"extremities.enabled": True, "feedback": "all"})
-    assert cfg.extremities.enabled and cfg.feedback == "all"
-    with pytest.raises(SystemExit, match="no field 'extremities.nope'"):
-        cue_config({"extremities.nope": 1})
+    cfg = cue_config({"apex.enabled": False, "skin_threshold": 0.6})
+    assert not cfg.apex.enabled and cfg.skin_threshold == 0.6
+    with pytest.raises(SystemExit, match="no field 'apex.nope'"):
+        cue_config({"apex.nope": 1})

@@ -75,9 +75,8 @@ class Blob2D:
     radius : equivalent radius ``sqrt(area / pi)``, pixels.
     bbox : (x, y, w, h) pixels.
     score : mean skin probability over the blob, 0..1.
-    kind : "blob", "large" (a torso-sized component), "part" (a head or
-        limb tip cut out of a large blob) or "shape" (an extremity of the silhouette without skin,
-        :mod:`ambicap.cues.extremities`).
+    kind : "blob", "large" (a torso-sized component) or "part" (a head or
+        limb tip cut out of a large blob).
     parent : index of the large blob a part comes from, else -1.
     """
 
@@ -100,8 +99,7 @@ class Blob3D:
     radius : 3D radius estimate, metres.
     error : RMS reprojection error over its views, working-size pixels.
     views : {camera index: 2D blob index}.
-    kind : "blob", "part", "shape" (a silhouette extremity without skin in at least one view: no
-        surface offset) or "large" (a torso: never a head/hand candidate).
+    kind : "blob", "part" or "large" (a torso: never a head/hand candidate).
     off_silhouette : number of cameras whose silhouette it misses (set by
         :func:`ambicap.cues.plausibility.off_silhouettes`; the labelling pays for each).
     """
@@ -503,11 +501,11 @@ def match_blobs(
         r3 = float(np.median([radii[c][v] * z[c] / rig[c].K[0, 0] for c, v in views.items()]))
         large = any(blobs[c][v].kind == "large" for c, v in views.items())
         kinds = [blobs[c][v].kind for c, v in views.items()]
-        kind = "large" if large else ("shape" if "shape" in kinds else ("part" if "part" in kinds else "blob"))
+        kind = "large" if large else ("part" if "part" in kinds else "blob")
         if not large and r3 > p.max_radius_m:
             continue
         seen.append(vs)
-        if kind != "large" and kind != "shape" and p.surface_offset > 0:
+        if kind != "large" and p.surface_offset > 0:
             # Centroids of skin seen on a round part lie on its visible surface: push the point
             # back along the mean viewing direction towards the part's centre.
             dirs = np.array([Xk - rig[c].center for c in views])

@@ -16,7 +16,6 @@ import numpy as np
 from .apex import ApexParams
 from .background import BackgroundParams
 from .blobs import MatchParams
-from .extremities import ExtremityParams
 from .facing import FacingParams
 from .labelling import Hypothesis, LabelParams
 from .learned import check_cue_mode
@@ -54,8 +53,6 @@ class CueConfig:
     room_lo, room_hi : room volume (m); None derives it from the camera centres.
     match : :class:`MatchParams`; label : :class:`LabelParams`.
     apex : :class:`ApexParams` of the silhouette-apex head cue (``enabled=False`` turns it off).
-    extremities : :class:`ambicap.cues.extremities.ExtremityParams` of the silhouette-extremity hand
-        candidates (where no skin blob is); ``enabled=False`` turns them off.
     fps : frame rate used for the tracking time step when ``process`` gets no time.
     silhouette_check_m : a 3D skin blob should project within this distance (m) of the silhouette
         in every camera it falls in; each camera it misses costs ``label.w_off_silhouette``
@@ -126,7 +123,6 @@ class CueConfig:
     match: MatchParams = field(default_factory=MatchParams)
     label: LabelParams = field(default_factory=LabelParams)
     apex: ApexParams = field(default_factory=ApexParams)
-    extremities: ExtremityParams = field(default_factory=ExtremityParams)
     fps: float = 30.0
     feedback: str = "lost"
     silhouette_check_m: float | None = 0.06
@@ -169,14 +165,12 @@ class FrameCues:
     silhouettes : per camera (H, W) float32 in {0, 1} (the segmented image ``I_s``), None for a
         camera that delivered no frame.
     skin : per camera (H, W) float32 skin probability restricted to the silhouette, or None.
-    blobs_2d : per camera list of :class:`Blob2D` (working-size pixels); the "shape" ones (silhouette
-        extremities, with ``CueConfig.extremities`` on) last.
+    blobs_2d : per camera list of :class:`Blob2D` (working-size pixels).
     blobs_3d : list of :class:`Blob3D` (world, m); the skin blobs, then at most one of kind
-        "apex" (the head centre from the top of the silhouettes, ``views`` = {camera: -1}), then
-        those of kind "shape" (with ``CueConfig.extremities`` on: a silhouette extremity in some view).
+        "apex" (the head centre from the top of the silhouettes, ``views`` = {camera: -1}).
     hypotheses : list of :class:`Hypothesis`, best first (empty when nothing was found).
     timings : stage -> milliseconds: ``preprocess``, ``background_skin``, ``cleanup``, ``blobs_2d``,
-        ``blobs_3d``, ``apex``, ``extremities`` (0 when that cue is off), ``labelling``, ``update``,
+        ``blobs_3d``, ``apex``, ``labelling``, ``update``,
         ``keypoints`` and ``total`` (the CLI and benchmarks print them).
     valid : per camera, whether it delivered a frame.
     images : per camera working-size white-balanced BGR uint8 image (or None), for display.

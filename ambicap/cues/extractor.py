@@ -9,11 +9,9 @@ blobs. Across cameras: epipolar matching and triangulation of blobs
 (:mod:`ambicap.cues.blobs`), counting the cameras that should see them on
 their silhouette and do not (:mod:`ambicap.cues.plausibility`), the head from the apex of the silhouettes, which
 needs no skin (:mod:`ambicap.cues.apex`: a camera behind the person sees hair,
-not a face), optionally hand candidates at the silhouette's extremities where
-no skin blob is (:mod:`ambicap.cues.extremities`, ``CueConfig.extremities``; they
-enter the labelling only when the skin blobs give fewer than two hands), then
-labelled head/hand hypotheses with simple tracking (:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the
-likelihoods of section 3.2, the hypotheses the importance function of 3.1.
+not a face), then labelled head/hand hypotheses with simple tracking
+(:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the likelihoods
+of section 3.2, the hypotheses the importance function of 3.1.
 With ``CueConfig.cues`` "learned" or "both" a 2D pose detector also runs on
 each working-size image (:mod:`ambicap.cues.learned`: keypoints, person mask).
 
@@ -35,11 +33,10 @@ import numpy as np
 from ambicap.cameras import CameraRig
 from ambicap.timing import StageTimer
 
-from .apex import silhouette_apex, triangulate_apex, up_direction
+from .apex import silhouette_apex, triangulate_apex
 from .background import BackgroundModel, clean_mask
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs, reference_depths, reference_point
 from .config import CueConfig, FrameCues
-from .extremities import drop_covered, silhouette_extremities
 from .facing import MotionFacing, SideVote, combine_facings, face_scores, facing_from_faces
 from .labelling import BlobTracker, Hypothesis, label_blobs
 from .learned import DetectorSet, default_silhouette, fuse_silhouette, resolve_cues
@@ -67,7 +64,6 @@ _STAGES = (
     "blobs_2d",
     "blobs_3d",
     "apex",
-    "extremities",
     "labelling",
     "update",
     "keypoints",
@@ -436,8 +432,7 @@ class CueExtractor:
                 for b, n_off in zip(b3, off_silhouettes(self.rig, b3, fgs, self.config.silhouette_check_m)):
                     b.off_silhouette = n_off
         with timer("apex"):
-            # Shape candidates last, so that the skin-and-apex candidates are a prefix of the list (_label).
-            b3 = [b for b in b3 if b.kind != "shape"] + self._apex_head(views) + [b for b in b3 if b.kind == "shape"]
+            b3 = b3 + self._apex_head(views)
         with timer("labelling"):
             hyps = self._label(b3, t, views)
         return blobs, b3, hyps
@@ -513,23 +508,7 @@ class CueExtractor:
             ap = None
             if paper and cfg.apex.enabled and roi is not None:
                 ap = silhouette_apex(fg, self._cams[c], float(self._ref_depth[c]), roi, cfg.apex)
-        with timer("extremities"):
-            if paper and cfg.extremities.enabled and roi is not None:
-                bl = bl + self._shape_blobs(c, fg, roi, ap, bl)
         return _CameraCues(sil, skin, bl, small, fg, wb, ap, display)
-
-    def _shape_blobs(self, c: int, fg: np.ndarray, roi, ap, skin_blobs: list[Blob2D]) -> list[Blob2D]:
-        """Hand candidates at camera ``c``'s silhouette extremities where no skin blob is (:mod:`.extremities`)."""
-        p = self.config.extremities
-        if ap is not None:
-            up, ppm = ap.up, ap.px_per_m
-        else:
-            ud = up_direction(self._cams[c], self._body_center(fg, roi), float(self._ref_depth[c]))
-            if ud is None:
-                return []
-            up, ppm = ud
-        shape = silhouette_extremities(fg, roi, up, ppm, None if ap is None else ap.point, p)
-        return drop_covered(shape, skin_blobs, p.skin_m * self._m2px[c])
 
     def _skin_blobs(self, c: int, skin: np.ndarray, fg: np.ndarray, roi) -> list[Blob2D]:
         """Skin blobs of one camera inside the silhouette's bounding box, sizes from metres to pixels."""
@@ -573,7 +552,7 @@ class CueExtractor:
         dt = 1.0 / cfg.fps if self._last_t is None else max(1e-3, float(t) - self._last_t)
         self._last_t = float(t)
         self._frame_index += 1
-        hyps = self._label_skin_then_shape(b3, dt)
+        hyps = label_blobs(b3, self.tracker, dt, cfg.label)
         self._facing, self._facing_conf = None, 0.0
         if self.tracker.pos["l_hand"] is None and self.tracker.pos["r_hand"] is None:
             self.side_vote.reset()
@@ -592,24 +571,6 @@ class CueExtractor:
                 for h in hyps:
                     h.l_hand, h.r_hand, h.l_blob, h.r_blob = h.r_hand, h.l_hand, h.r_blob, h.l_blob
         self.tracker.update(hyps[0] if hyps else None, dt)
-        return hyps
-
-    def _label_skin_then_shape(self, b3: list[Blob3D], dt: float) -> list[Hypothesis]:
-        """Hypotheses from the skin and apex candidates; the shape candidates only where those miss a hand.
-
-        Colour first, shape where there is no colour (:mod:`ambicap.cues.extremities`): a silhouette
-        extremity is also an elbow or a knee, so it enters the labelling only when the skin blobs give
-        fewer than two hands, and never as the head (head extremities are not emitted as candidates).
-        ``b3`` holds the shape candidates last (see :meth:`_paper_stages`), so indices stay valid.
-        """
-        cfg = self.config
-        n = sum(b.kind != "shape" for b in b3)
-        hyps = label_blobs(b3[:n], self.tracker, dt, cfg.label)
-        if n == len(b3) or (hyps and hyps[0].l_hand is not None and hyps[0].r_hand is not None):
-            return hyps
-        more = [h for h in label_blobs(b3, self.tracker, dt, cfg.label) if h.head_blob < n]
-        if more and (not hyps or more[0].n_parts > hyps[0].n_parts):
-            return more
         return hyps
 
     def _update_models(self, views: list[_CameraCues | None], hyps: list[Hypothesis], b3: list[Blob3D]) -> None:

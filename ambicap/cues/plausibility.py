@@ -27,7 +27,7 @@ a coin toss until a facing cue decides (:mod:`ambicap.cues.facing`). It is
 kept on: with the four cameras of the real sequence it is what keeps the head
 on the person (``tests/test_cues.py``, real frames); see ``docs/experiments.md``.
 
-Only the compact candidates (``kind`` "blob", "part" or "shape") are checked; torso
+Only the compact candidates (``kind`` "blob" or "part") are checked; torso
 blobs and the silhouette apex (checked by
 :func:`ambicap.cues.apex.triangulate_apex`) pass.
 
@@ -72,7 +72,7 @@ def off_silhouettes(
     list of int, one per blob (0 for blobs of kind "large" and "apex").
     """
     off = [0] * len(blobs)
-    idx = [k for k, b in enumerate(blobs) if b.kind in ("blob", "part", "shape")]
+    idx = [k for k, b in enumerate(blobs) if b.kind in ("blob", "part")]
     if not idx:
         return off
     X = np.array([blobs[k].position for k in idx], float)  # (N, 3)
