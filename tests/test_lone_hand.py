@@ -1,4 +1,4 @@
-"""The parts term without the hands' labels (``PartsTerm(either_label=True)``): a lone hand, a pair."""
+"""The parts term scores the hands as labelled (a lone hand, a pair), and ``eval_accuracy``'s ``--cue-set``."""
 
 from __future__ import annotations
 
@@ -31,28 +31,25 @@ def _obs(hyps):
     return Observation.from_silhouettes(RIG, sil, n_foreground=10, seed=0, cues={"parts": hyps})
 
 
-def test_lone_hand_scores_against_either_model_hand():
+def test_a_lone_hand_with_the_wrong_label_is_an_outlier():
     x = _state()
     j = MODEL.joints(x)[0]
     cloud = Cloud(MODEL, x[None])
-    wrong = _obs([_hyp(j[H], l_hand=j[R])])  # the body's right hand, labelled left
-    right = _obs([_hyp(j[H], r_hand=j[R])])
-    either = PartsTerm(MODEL, either_label=True)
-    labelled = PartsTerm(MODEL)  # the default: as labelled
-    assert abs(either(cloud, wrong)[0] - either(cloud, right)[0]) < 1e-9
-    assert either(cloud, wrong)[0] > -0.1
-    assert labelled(cloud, wrong)[0] < either(cloud, wrong)[0] - 2.0  # the labelled rule calls it an outlier
+    term = PartsTerm(MODEL)
+    right = term(cloud, _obs([_hyp(j[H], r_hand=j[R])]))[0]
+    wrong = term(cloud, _obs([_hyp(j[H], l_hand=j[R])]))[0]  # the body's right hand, labelled left
+    assert right > -0.1
+    assert wrong < right - 2.0
 
 
-def test_hand_pair_scored_by_its_better_assignment():
+def test_a_hand_pair_is_scored_as_labelled():
     x = _state()
     j = MODEL.joints(x)[0]
     cloud = Cloud(MODEL, x[None])
-    term, labelled = PartsTerm(MODEL, either_label=True), PartsTerm(MODEL)
+    term = PartsTerm(MODEL)
     good = term(cloud, _obs([_hyp(j[H], j[L], j[R])]))[0]
-    swapped = term(cloud, _obs([_hyp(j[H], j[R], j[L])]))[0]
-    assert abs(good - swapped) < 1e-9 and good > -0.1
-    assert labelled(cloud, _obs([_hyp(j[H], j[R], j[L])]))[0] < good - 4.0
+    assert good > -0.1
+    assert term(cloud, _obs([_hyp(j[H], j[R], j[L])]))[0] < good - 4.0  # both hands exchanged
     # one hand off by 0.3 m still costs (the label is dropped, not the position)
     off = term(cloud, _obs([_hyp(j[H], j[L] + [0.3, 0, 0], j[R])]))[0]
     assert off < good - 2.0

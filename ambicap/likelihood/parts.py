@@ -39,31 +39,11 @@ or a hand anywhere then scored as well as one that matched every blob.
 Measured with ``benchmarks/eval_tracking.py``: see ``docs/experiments.md``. A part that no
 hypothesis observes adds the same constant to every particle (no information).
 
-Hands of unknown label. The labels of a hypothesis's hands come from the
-labeller's coin toss and its tracks, which lock a wrong first toss in: on
-the independent renderer's pointing scene, with the silhouette-extremity
-hands on, every two-hand hypothesis of a frame carries the same exchanged
-labels, and the term then pays the particles for turning the body round
-(backwards in 92-100 % of the frames, ``docs/experiments.md`` "A lone hand
-must not turn the body round"). With ``either_label`` (off by default:
-it costs where the labels are right, see below) the hands are scored
-without their labels: a lone hand against the nearer model hand, a pair by
-the better of its two assignments,
-
-.. math::
-   \max\Big( \ell(k_l, b_l) + \ell(k_r, b_r),\;
-              \ell(k_l, b_r) + \ell(k_r, b_l) \Big),
-   \qquad \ell(k, b) = \log\left[ \epsilon + (1-\epsilon)
-       e^{-\lVert k - b \rVert^2 / 2\sigma_p^2} \right],
-
-so the blobs still say where hands are but no longer which side of the
-body faces them; front and back are left to the silhouettes and the facing
-terms. The labeller's labels stay in use where they are needed
-(continuity of its blob tracks, the refinement's targets, which already try
-both orders). Measured end to end with IK candidates on both labellings too
-(``docs/experiments.md``): pointing3 with the extremity hands 420 -> 170 mm on
-one seed and still backwards on the other, and worse where the cue's labels
-are right (dance 74 -> 108 mm, drink 58 -> 74 mm, seed 0): off by default.
+Hands as labelled. The hands are scored with the labeller's labels, which
+can be exchanged (a coin toss until the facing cue decides, and its tracks
+keep a wrong first toss); scoring them without labels (each hand against
+the nearer model hand) was measured worse where the labels are right, see
+``docs/decisions/removed.md``.
 
 Per-frame data: ``observation.cues["parts"]``, a sequence of objects with
 ``head``, ``l_hand``, ``r_hand`` attributes ((3,) or None); without it the
@@ -91,7 +71,6 @@ class PartsTerm(LikelihoodTerm):
         blob's centre and the model's part centre).
     outlier : probability that a part is mislabelled or a ghost.
     max_hypotheses : at most this many hypotheses are considered.
-    either_label : score the hands whatever their labels (see the module docstring); False: as labelled.
     """
 
     name = "parts"
@@ -102,7 +81,6 @@ class PartsTerm(LikelihoodTerm):
         sigma: float = 0.05,
         outlier: float = 0.05,
         max_hypotheses: int = 4,
-        either_label: bool = False,
     ):
         super().__init__(model)
         if sigma <= 0 or not 0 < outlier < 1:
@@ -110,7 +88,6 @@ class PartsTerm(LikelihoodTerm):
         self.sigma = float(sigma)
         self.outlier = float(outlier)
         self.max_hypotheses = int(max_hypotheses)
-        self.either_label = bool(either_label)
         self._index = np.array([KEYPOINT_INDEX[p] for p in PARTS])
 
     def _evaluate(self, cloud: Cloud, observation: Observation) -> np.ndarray:
@@ -122,7 +99,6 @@ class PartsTerm(LikelihoodTerm):
         best = np.full(n, -np.inf)
         log_eps = np.log(self.outlier)
         seen = [any(getattr(h, name, None) is not None for h in hyps) for name in PARTS]
-        hands = model_parts[:, 1:]  # (N, 2, 3): l_hand, r_hand
 
         def ell(d2):  # robust log-score of squared distances
             return np.logaddexp(log_eps, np.log1p(-self.outlier) - d2 / (2 * self.sigma**2))
@@ -135,17 +111,6 @@ class PartsTerm(LikelihoodTerm):
                     if seen[j]:
                         total += log_eps
                     continue
-                if j > 0 and self.either_label:
-                    continue  # the hands below, without their labels
                 total += ell(np.sum((model_parts[:, j] - np.asarray(b, float)) ** 2, axis=-1))
-            if self.either_label:
-                given = [np.asarray(p, float) for p in (h.l_hand, h.r_hand) if p is not None]
-                if len(given) == 1:  # a lone hand: the nearer model hand
-                    total += ell(np.min(np.sum((hands - given[0]) ** 2, axis=-1), axis=1))
-                elif len(given) == 2:  # a pair: the better of its two assignments
-                    pair = np.stack(given)
-                    as_given = ell(np.sum((hands - pair) ** 2, axis=-1)).sum(1)
-                    exchanged = ell(np.sum((hands - pair[::-1]) ** 2, axis=-1)).sum(1)
-                    total += np.maximum(as_given, exchanged)
             best = np.maximum(best, total)
         return best
