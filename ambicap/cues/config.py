@@ -42,8 +42,6 @@ class CueConfig:
     bootstrap_frames : frames buffered for a background learned from the stream when none is given.
     skin_model : a :class:`SkinModel`, a path to an ``.npz``, or None for the shipped model.
     skin_threshold : skin probability above which a pixel belongs to a blob.
-    adapt_skin : adapt the skin model online to the pixels of tracked head/hand blobs.
-    adapt_rate : forgetting factor of that adaptation.
     min_blob_radius_m : smallest blob (equivalent radius), m.
     large_radius_m : blobs bigger than a disc of this radius are split (bare torso), m.
     open_m : opening disc diameter that cuts limbs and head off a large blob, m.
@@ -110,8 +108,6 @@ class CueConfig:
     bootstrap_frames: int = 15
     skin_model: object = None
     skin_threshold: float = 0.5
-    adapt_skin: bool = False
-    adapt_rate: float = 0.02
     min_blob_radius_m: float = 0.025
     large_radius_m: float = 0.15
     open_m: float = 0.15

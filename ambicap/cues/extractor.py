@@ -393,7 +393,7 @@ class CueExtractor:
             if not paper:
                 self._facing, self._facing_conf = None, 0.0
             with timer("update"):
-                self._update_models(views, hyps, b3)
+                self._update_models(views)
         skins = [None if v is None else v.skin for v in views]
         skin_f = [None if s is None else s.astype(np.float32) * np.float32(1.0 / 255.0) for s in skins]
         disp = [
@@ -573,31 +573,10 @@ class CueExtractor:
         self.tracker.update(hyps[0] if hyps else None, dt)
         return hyps
 
-    def _update_models(self, views: list[_CameraCues | None], hyps: list[Hypothesis], b3: list[Blob3D]) -> None:
-        """Background update away from the (dilated) person; skin adaptation on the best hypothesis."""
-        cfg = self.config
+    def _update_models(self, views: list[_CameraCues | None]) -> None:
+        """Background update away from the (dilated) person."""
         for c, v in enumerate(views):
             if v is None:
                 continue
             person = self._protected(c, v)
             self._bg[c].update(v.image, v.wb, person)
-        if cfg.adapt_skin and hyps:
-            blobs = [[] if v is None else v.blobs for v in views]
-            images = [None if v is None else v.image for v in views]
-            skins = [None if v is None else v.skin for v in views]
-            wbs = [None if v is None else v.wb for v in views]
-            self._adapt_skin(hyps[0], b3, blobs, images, skins, wbs)
-
-    def _adapt_skin(self, hyp: Hypothesis, b3: list[Blob3D], blobs: list[list[Blob2D]], images, skins, wbs) -> None:
-        """Feed the pixels of the tracked head/hand blobs (well triangulated ones) to the skin model."""
-        px = []
-        for k in (hyp.head_blob, hyp.l_blob, hyp.r_blob):
-            if k < 0 or b3[k].error > 3.0 or b3[k].kind != "blob":
-                continue
-            for c, v in b3[k].views.items():
-                x, y, w, h = blobs[c][v].bbox
-                roi = self._apply_wb(images[c][y : y + h, x : x + w], wbs[c])
-                m = skins[c][y : y + h, x : x + w] > 0
-                px.append(roi[m])
-        if px:
-            self.skin_model.adapt(np.concatenate(px), self.config.adapt_rate)

@@ -234,32 +234,8 @@ class SkinModel:
         """Skin probability map of a BGR uint8 image, (H, W) float32 in [0, 1] (table look-up)."""
         return self.lut[lut_index(image)].astype(np.float32) * np.float32(1.0 / 255.0)
 
-    # ---------------------------------------------------------- adaptation
-    def adapt(self, skin_bgr: np.ndarray, rate: float = 0.05) -> None:
-        """Blend the colours of known skin pixels into ``h_skin`` and rebuild the table.
-
-        Parameters
-        ----------
-        skin_bgr : (N, 3) BGR colours of pixels of the tracked head/hands.
-        rate : forgetting factor ``a`` in (0, 1].
-        """
-        px = np.asarray(skin_bgr).reshape(-1, 3)
-        if len(px) < 20:
-            return
-        h_new, _ = train_histograms(px, px[:0])
-        tot = h_new.sum()
-        if tot <= 0:
-            return
-        if self.h_skin is None:
-            self.h_skin = np.zeros((RG_BINS, RG_BINS))
-            self.h_nonskin = np.full((RG_BINS, RG_BINS), 1.0)
-        hs = np.asarray(self.h_skin, float)
-        scale = max(hs.sum(), 1.0)
-        self.h_skin = (1.0 - rate) * hs + rate * h_new * (scale / tot)
-        self._lut = None
-
     def copy(self) -> SkinModel:
-        """Independent copy (adaptation of one camera's model does not touch another's)."""
+        """Independent copy of the model's tables."""
         return SkinModel(
             None if self.h_skin is None else np.array(self.h_skin, float),
             None if self.h_nonskin is None else np.array(self.h_nonskin, float),
