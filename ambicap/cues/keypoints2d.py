@@ -19,7 +19,6 @@ joints (to test the estimator apart from the detector).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -128,8 +127,3 @@ def project_keypoints(
         det = Keypoints2D(uv[:n], conf[:n], None, *((uv[n:], conf[n:]) if feet is not None else ()))
         out.append(det if inside[:n].any() else None)
     return out
-
-
-def stack_confidences(detections: Sequence[Keypoints2D | None]) -> np.ndarray:
-    """(C, 17) confidences of a frame's detections, 0 for a camera without one."""
-    return np.array([np.zeros(N_KEYPOINTS) if d is None else d.confidence for d in detections])

@@ -46,7 +46,6 @@ import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 __all__ = ["SkinModel", "train_histograms", "rg_chromaticity", "DEFAULT_SKIN_MODEL", "lut_index"]
@@ -247,8 +246,3 @@ class SkinModel:
             np.array(self.generic_mean, float),
             np.array(self.generic_cov, float),
         )
-
-
-def ycrcb(bgr: np.ndarray) -> np.ndarray:
-    """OpenCV YCrCb of a BGR uint8 image (helper for inspection)."""
-    return cv2.cvtColor(np.asarray(bgr, np.uint8), cv2.COLOR_BGR2YCrCb)
