@@ -1,9 +1,9 @@
-"""Whole silhouettes (ambicap.cues.segmentation and the shadow texture test of ambicap.cues.background)."""
+"""Whole silhouettes (ambicap.cues.segmentation): the burned-in person, holes, the background update."""
 
 import numpy as np
 
 from ambicap.cues import CueConfig, CueExtractor, SkinModel
-from ambicap.cues.background import BackgroundModel, BackgroundParams, clean_mask
+from ambicap.cues.background import BackgroundModel, clean_mask
 from ambicap.cues.segmentation import (
     burned_in_mask,
     fill_holes,
@@ -74,28 +74,6 @@ def test_skin_far_from_the_person_is_not_burned_in():
     assert not burned_in_mask(bg, LUT, region, 9).any()
 
 
-def test_shadow_keeps_texture_dark_object_loses_it():
-    rng = np.random.default_rng(1)
-    h, w = 60, 80
-    base = np.array([60.0, 100.0, 150.0], np.float32)  # a brown floor
-    tex = rng.normal(0, 18, (h, w)).astype(np.float32)
-    tex = np.repeat(np.repeat(tex[::3, ::3], 3, 0), 3, 1)[:h, :w]  # texture coarser than a pixel
-    bg = np.clip(base + tex[..., None], 0, 255)
-    frame = bg.copy()
-    frame[10:50, 5:35] *= 0.65  # cast shadow: the floor darkened, texture kept
-    frame[10:50, 45:75] = 0.65 * base  # dark trousers of the floor's hue: texture gone
-    frame = np.clip(frame + rng.normal(0, 1.0, frame.shape), 0, 255).astype(np.uint8)
-    m = BackgroundModel((w, h), BackgroundParams(shadow_texture=True))
-    m.initialise([bg.astype(np.uint8)])
-    fg, _ = m.subtract(frame, np.ones(3, np.float32), LUT)
-    assert set(np.unique(fg)) <= {0, 255}
-    assert (fg[15:45, 10:30] == 0).mean() > 0.9
-    assert (fg[15:45, 50:70] == 255).mean() > 0.8
-    m.params.shadow_texture = False
-    fg2, _ = m.subtract(frame, np.ones(3, np.float32), LUT)
-    assert (fg2[15:45, 50:70] == 255).mean() < 0.5  # without the texture test the trousers are mostly shadow
-
-
 def test_learned_background_repair_on_real_frames():
     """Real frames (bare torso on beige walls): the repaired background gives fuller silhouettes."""
     from tests.test_cues import _real_frames, _real_rig
@@ -164,7 +142,7 @@ def test_prior_protects_the_body_and_moving_people_and_learns_still_ghosts():
     assert (out[10:40, 130:150] > 0).all()  # someone who moves does not pull the model
     assert not (out[10:70, 66:80] > 0).any()  # the still ghost beyond the margin is learned
     # without the prior the ghost next to the subject is protected for ever
-    old = protected_region(fg, frame, prev, 5, 30)
+    old = protected_region(fg, 5)
     assert (old[10:70, 66:80] > 0).all()
     # no previous frame: nothing is known to be still, every foreground pixel is protected
     assert (prior_protected_region(fg, frame, None, prior, 5)[fg > 0] > 0).all()
@@ -184,32 +162,3 @@ def test_ghost_fades_from_the_model_with_the_prior():
         m.update(wall, wb, prior_protected_region(f, wall, wall, prior, 5))
     f, _ = m.subtract(wall, wb, LUT)
     assert (f[10:70, 66:80] == 0).all()
-
-
-def test_relearn_recovers_a_textured_wall_the_inpainted_guess_misses():
-    """Stripes behind the person: the guess from the border is one stripe's grey, the other stripe is
-    foreground under it; its samples are not skin, not dark and far from the burned-in skin, so valid."""
-    skin = _colour(True)
-    h, w = 100, 140
-    xx = np.mgrid[0:h, 0:w][1]
-    wall = np.stack([90 + 80 * ((xx // 4) % 2)] * 3, axis=-1).astype(np.float32)  # stripes 4 px wide
-    rng = np.random.default_rng(3)
-    stack = []
-    for i in range(25):
-        f = wall.copy()
-        x0 = 60 if i < 20 else 10
-        f[20:90, x0 : x0 + 25] = skin
-        stack.append(np.clip(f + rng.normal(0, 1.5, f.shape), 0, 255).astype(np.uint8))
-    wb = np.ones(3, np.float32)
-    errs = {}
-    for use in (False, True):
-        m = BackgroundModel((w, h))
-        m.initialise(stack)
-        fg_first = [clean_mask(m.subtract(f, wb, LUT)[0], 20) for f in stack]
-        burned = burned_in_mask(m.bg, LUT, sweep_region(fg_first, 15), 15)
-        before = m.bg.copy()
-        m.overwrite(burned, repair_burn_in(m.bg, burned), 8.0)
-        relearn_after_repair(m, stack, stack, wb, LUT, 20, 3, burned_in=before if use else None)
-        errs[use] = float(np.abs(m.bg[30:80, 65:80] - wall[30:80, 65:80]).mean())
-    assert errs[False] > 15.0, errs  # foreground under the guess: excluded, the guess stays
-    assert errs[True] < 12.0 and errs[True] < 0.3 * errs[False], errs

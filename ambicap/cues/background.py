@@ -18,18 +18,6 @@ highlight (``1 < alpha <= alpha_hi``) with a background-like chromaticity is
 background. Over dark backgrounds (``|E| < e_min``) chromaticity is
 meaningless and only ``|I - E| / sigma > tau_d`` counts.
 
-*Texture* (:func:`shadow_texture_check`): a shadow candidate (``alpha < 1``,
-background chromaticity, ``|I - E| / sigma > tau_d``) is foreground when the
-background has texture there and the frame no longer follows it (normalised
-cross-correlation of the grey values over 8x8 pixels below ``ncc_min``): a cast
-shadow darkens a surface and keeps its texture, dark trousers on a brown floor
-replace it (the idea of texture-based shadow tests, e.g. Sanin, Sanderson &
-Lovell, "Shadow detection: a survey and comparative evaluation of recent
-methods", Pattern Recognition 45(4), 2012). The candidates left are
-background, except in the top half of the silhouette's box
-(:class:`ambicap.cues.CueExtractor`, ``CueConfig.shadow_top``): a cast shadow
-lies around the feet.
-
 *Slow lighting drift* is absorbed in two ways: per frame, global per-channel
 gains ``g_c = median(I_c / E_c)`` over a sparse grid of pixels that were
 background in the previous frame rescale ``E`` (kept as a per-channel multiplier
@@ -92,12 +80,6 @@ class BackgroundParams:
     sigma_min : floor of the noise level, DN.
     rate : running-average rate ``rho`` of the update.
     min_area_frac : smallest kept component, as a fraction of the image area.
-    shadow_texture : a shadow candidate where the background's texture is lost is foreground
-        (:func:`shadow_texture_check`); ``texture_noise`` (in ``sigma_min``) is the noise level
-        it assumes, ``ncc_min`` the correlation below which the texture counts as lost. Off by
-        default: it raised the IoU of the dark-trousered scene 0.58 -> 0.64 but cost MPJPE on
-        the dance scene over three seeds and the real sequence's held-out IoU (0.348 against
-        0.373), ``docs/experiments.md``.
     """
 
     def __init__(
@@ -110,9 +92,6 @@ class BackgroundParams:
         sigma_min=4.0,
         rate=0.03,
         min_area_frac=0.0008,
-        shadow_texture=False,
-        texture_noise=0.5,
-        ncc_min=0.3,
     ):
         self.tau_cd = float(tau_cd)
         self.tau_d = float(tau_d)
@@ -122,9 +101,6 @@ class BackgroundParams:
         self.sigma_min = float(sigma_min)
         self.rate = float(rate)
         self.min_area_frac = float(min_area_frac)
-        self.shadow_texture = bool(shadow_texture)
-        self.texture_noise = float(texture_noise)
-        self.ncc_min = float(ncc_min)
 
 
 # Single-threaded on purpose: numba's worker threads spin after a parallel
@@ -139,7 +115,6 @@ def _classify(frame, wb, bg, gain, inv_sigma, lut, tau_cd, tau_d, alpha_lo, alph
     emin2 = f32(e_min * e_min)
     a_lo = f32(alpha_lo)
     a_hi = f32(alpha_hi)
-    one = f32(1.0)
     cap = f32(255.0)
     w0, w1, w2 = wb[0], wb[1], wb[2]
     g0, g1, g2 = gain[0], gain[1], gain[2]
@@ -157,7 +132,6 @@ def _classify(frame, wb, bg, gain, inv_sigma, lut, tau_cd, tau_d, alpha_lo, alph
             d2 = i2 - e2
             dd = (d0 * d0 + d1 * d1 + d2 * d2) * s2
             f = False
-            shadow = False
             if dd > tcd2:
                 ee = e0 * e0 + e1 * e1 + e2 * e2
                 if ee < emin2:
@@ -172,14 +146,12 @@ def _classify(frame, wb, bg, gain, inv_sigma, lut, tau_cd, tau_d, alpha_lo, alph
                         f = True
                     elif (a < a_lo or a > a_hi) and dd > td2:
                         f = True
-                    elif a < one and dd > td2:
-                        shadow = True
             if f:
                 fg[v, u] = 255
                 q = ((np.int32(i0) >> 3) << 10) | ((np.int32(i1) >> 3) << 5) | (np.int32(i2) >> 3)
                 skin[v, u] = lut[q]
             else:
-                fg[v, u] = 1 if shadow else 0
+                fg[v, u] = 0
                 skin[v, u] = 0
 
 
@@ -210,49 +182,6 @@ def _update(frame, wb, bg, var, inv_sigma, keep, rate, var_min, row0, row_step, 
             nv = max(keep_rate * var[v, u] + rate * (d0 * d0 + d1 * d1 + d2 * d2) * third, var_min)
             var[v, u] = nv
             inv_sigma[v, u] = one / np.sqrt(nv)
-
-
-def shadow_texture_check(frame, bg, fg, noise: float, ncc_min: float, win: int = 4, keep: bool = False) -> None:
-    """Turn the shadow candidates (``fg == 1``) whose background texture is lost into foreground (255), in place.
-
-    A cast shadow scales the surface, ``I = alpha E``, so within a small window the frame's grey
-    values stay correlated with the background's: normalised cross-correlation
-    ``ncc = cov(I, E) / sqrt(var(I) var(E))`` near 1. A dark object of the background's hue
-    (dark trousers on a brown floor, dark hair on grey) replaces the texture: ncc near 0. Only
-    where the background has texture (``var(E) > (2 noise)^2`` over the window) can the two be
-    told apart; elsewhere the candidate stays background (the shadow rule of the module docstring).
-    The remaining candidates are set to 0 (left at 1 with ``keep``). The windows (``win`` pixels) are taken at half
-    resolution over the candidates' bounding box: 8x8 full-size pixels for a quarter of the work.
-    NCC ignores gains, so the white balance and the drift gains play no part.
-    """
-    cand = (fg == 1).view(np.uint8)
-    x, y, w, h = cv2.boundingRect(cand)
-    if w == 0 or h == 0:
-        return
-    H, W = fg.shape
-    x0, y0 = max(0, (x - 8) & ~1), max(0, (y - 8) & ~1)
-    x1, y1 = min(W, x + w + 8), min(H, y + h + 8)
-    x1, y1 = x0 + ((x1 - x0) // 2) * 2, y0 + ((y1 - y0) // 2) * 2
-    hw, hh = (x1 - x0) // 2, (y1 - y0) // 2
-    if hw < win or hh < win:
-        if not keep:
-            fg[fg == 1] = 0
-        return
-    im = cv2.cvtColor(np.ascontiguousarray(frame[y0:y1, x0:x1]), cv2.COLOR_BGR2GRAY)
-    im = cv2.resize(im, (hw, hh), interpolation=cv2.INTER_AREA).astype(np.float32)
-    e = cv2.cvtColor(np.ascontiguousarray(bg[y0:y1, x0:x1], np.float32), cv2.COLOR_BGR2GRAY)
-    e = cv2.resize(e, (hw, hh), interpolation=cv2.INTER_AREA)
-    k = (win, win)
-    mi, me = cv2.blur(im, k), cv2.blur(e, k)
-    vi = cv2.blur(im * im, k) - mi * mi
-    ve = cv2.blur(e * e, k) - me * me
-    cov = cv2.blur(im * e, k) - mi * me
-    lost = (ve > 4.0 * noise * noise) & (cov < ncc_min * np.sqrt(np.maximum(vi * ve, 1e-6)))
-    lost = cv2.resize(lost.view(np.uint8), (x1 - x0, y1 - y0), interpolation=cv2.INTER_NEAREST)
-    sub = fg[y0:y1, x0:x1]
-    sub[(sub == 1) & (lost > 0)] = 255
-    if not keep:
-        fg[fg == 1] = 0
 
 
 @njit(cache=True)
@@ -577,7 +506,7 @@ class BackgroundModel:
         g = np.median(f[ok] / e[ok], axis=0)
         return np.clip(g, 0.5, 2.0).astype(np.float32)
 
-    def subtract(self, frame: np.ndarray, wb: np.ndarray, lut: np.ndarray, keep_shadows: bool = False):
+    def subtract(self, frame: np.ndarray, wb: np.ndarray, lut: np.ndarray):
         """Raw foreground mask and skin values of one frame.
 
         Parameters
@@ -615,11 +544,6 @@ class BackgroundModel:
             fg,
             skin,
         )
-        if p.shadow_texture:
-            noise = p.sigma_min * p.texture_noise
-            shadow_texture_check(frame, self.bg, fg, noise, p.ncc_min, keep=keep_shadows)
-        elif not keep_shadows:
-            fg[fg == 1] = 0
         return fg, skin
 
     def update(self, frame: np.ndarray, wb: np.ndarray, person: np.ndarray, rate: float | None = None) -> None:

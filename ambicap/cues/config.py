@@ -62,10 +62,6 @@ class CueConfig:
         have no live track (default), "none" ignores it. See :meth:`CueExtractor.feedback`.
     repair_burn_in : in a background learned from the clip, inpaint the person burned in where
         they stood through most of the learning frames (:mod:`ambicap.cues.segmentation`).
-    person_colour_ratio : in that repair, background colours this many times likelier on the
-        person (the first model's foreground) than in the room count as the person as skin does;
-        None (default): skin only (4 took in the second person of the real sequence and lowered
-        its held-out IoU: 0.327 against 0.348, seeds 0-2, ``docs/experiments.md``).
     burn_close_m, burn_dark : that repair's closing of the skin parts (m at the subject distance) and the
         brightness |E| / sqrt(3) below which what the closing encloses is the person too (clothes, hair):
         0.5 m and 100 DN take in the black shorts and the cap of the real sequence (0.2 m and 60 DN left
@@ -73,18 +69,8 @@ class CueConfig:
     relearn_px_m : after that repair, the masked median again with the repaired model's foreground
         (dilated by this, m) excluded (:func:`ambicap.cues.segmentation.relearn_after_repair`): the
         frames in which the person left a pixel are its samples now; None: no second pass.
-    relearn_other : in that pass, samples of a repaired pixel that are neither skin, dark nor the
-        burned-in colour count as background too (what was behind the person). Off by default: it
-        raised the real sequence's IoU against the MediaPipe mask (0.645 -> 0.680, all four cameras)
-        but the tracking got worse with cam03 + cam04 (model against cam_01's mask 0.531 -> 0.439
-        over three seeds, ``docs/experiments.md``); not understood.
     fill_holes_m2 : holes enclosed by the silhouette smaller than this area (m^2 at the subject
         distance) are filled; 0: none.
-    shadow_top : shadow-like pixels in this top fraction of the silhouette's bounding box are
-        foreground (a cast shadow lies around the feet); None (default): background everywhere
-        (0.5 raised the IoU a little but cost MPJPE end to end on walk, pointing3 and dance).
-    absorb_far_m : still foreground farther than this (m) from the subject's component is learned
-        into the background (ghosts, someone standing still); None (default): never.
     body_prior : where the background was learned from the clip (no empty frame), the background
         update protects the tracked body's projection (:meth:`CueExtractor.set_body_prior`) and moving
         foreground, and learns still foreground away from the body (ghosts of the learning frames,
@@ -124,14 +110,10 @@ class CueConfig:
     silhouette_check_m: float | None = 0.06
     facing: FacingParams | None = field(default_factory=FacingParams)
     repair_burn_in: bool = True
-    person_colour_ratio: float | None = None
     relearn_px_m: float | None = 0.05
-    relearn_other: bool = False
     burn_close_m: float = 0.5
     burn_dark: float = 100.0
     fill_holes_m2: float = 0.01
-    shadow_top: float | None = None
-    absorb_far_m: float | None = None
     body_prior: bool = True
     cues: str = "auto"
     learned_silhouette: str | None = None

@@ -48,7 +48,6 @@ from .segmentation import (
     protected_region,
     relearn_after_repair,
     repair_learned_background,
-    shadows_above_feet,
 )
 from .skin import SkinModel
 
@@ -269,13 +268,10 @@ class CueExtractor:
                     excl.append(cv2.dilate(fg, ker) > 0)
                 bgm.initialise(stack, exclude=np.stack(excl))
                 if cfg.repair_burn_in:
-                    before = bgm.bg.copy()
                     self._repair_burn_in(c, fgs, stack)
                     if cfg.relearn_px_m:
                         px = int(round(2 * cfg.relearn_px_m * self._m2px[c]))
-                        lut = self.skin_model.lut
-                        other = before if cfg.relearn_other else None
-                        relearn_after_repair(bgm, stack, small, wb, lut, self._min_area(c), px, burned_in=other)
+                        relearn_after_repair(bgm, stack, small, wb, self.skin_model.lut, self._min_area(c), px)
 
     def _protected(self, c: int, v: _CameraCues) -> np.ndarray:
         """Pixels camera ``c``'s background must not learn from this frame (:func:`protected_region`)."""
@@ -288,9 +284,7 @@ class CueExtractor:
         prior = self._prior[c] if cfg.body_prior and not self._empty_bg[c] else None
         if prior is not None and prior.shape == v.foreground.shape:
             return prior_protected_region(v.foreground, v.image, prev, prior, margin)
-        if cfg.absorb_far_m is None or prev is None or prev.shape != v.image.shape:
-            prev = None
-        return protected_region(v.foreground, v.image, prev, margin, (cfg.absorb_far_m or 0.0) * m2px)
+        return protected_region(v.foreground, margin)
 
     def _fill_holes(self, c: int, fg: np.ndarray, roi) -> np.ndarray:
         """Camera ``c``'s silhouette with its enclosed holes under ``CueConfig.fill_holes_m2`` filled."""
@@ -305,7 +299,6 @@ class CueExtractor:
             frames,
             self.skin_model.lut,
             self._m2px[c],
-            self.config.person_colour_ratio,
             self.config.burn_close_m,
             self.config.burn_dark,
         )
@@ -488,16 +481,9 @@ class CueExtractor:
                         "the first frames give incomplete silhouettes"
                     )
                 bgm.bootstrap_from_stream(self._apply_wb(small, wb), cfg.bootstrap_frames, every=3)
-            keep = cfg.shadow_top is not None
-            fg, skin = bgm.subtract(small, wb, self.skin_model.lut, keep_shadows=keep)
+            fg, skin = bgm.subtract(small, wb, self.skin_model.lut)
         with timer("cleanup"):
-            shadows = None
-            if keep:
-                shadows = fg == 1
-                fg[shadows] = 0
             fg, roi = clean_mask(fg, self._min_area(c), return_bbox=True)
-            if shadows is not None and roi is not None:
-                shadows_above_feet(fg, shadows, roi, cfg.shadow_top)
             fg = self._fill_holes(c, fg, roi)
             cv2.bitwise_and(skin, fg, dst=skin)
             sil = fg.astype(np.float32)

@@ -33,9 +33,7 @@ A third masked median (:func:`relearn_after_repair`) follows the repair: with
 the person inpainted, the model calls him foreground where he stood and the
 wall background in the learning frames where he left it, so those frames are
 now the median's valid samples (before the repair they were the excluded
-ones); samples of a repaired pixel that are not skin, not dark and far from
-the burned-in colour are valid as well (the guess may differ from a textured
-wall behind); a pixel with fewer than two valid samples keeps the inpainted guess.
+ones); a pixel with fewer than two valid samples keeps the inpainted guess.
 Over-including in ``B`` is therefore cheap wherever the true background shows
 in two learning frames and is close to the guess (``CueConfig.burn_close_m``
 0.5 m takes in black shorts and a cap, ``docs/experiments.md``).
@@ -49,10 +47,7 @@ a grey change over 12 DN against the previous frame: still foreground away
 from the body (a ghost, someone standing still) is learned, someone who moves
 is not. Without a projection:
 :func:`protected_region` says where the running update must not learn: the
-foreground near the subject, dilated; optionally (``CueConfig.absorb_far_m``)
-foreground far from the subject's component that does not move is learned,
-so a ghost or someone standing still in the back is absorbed while someone
-who moves is not (off by default: no gain measured on the real sequence).
+foreground, dilated.
 
 Holes
 -----
@@ -73,13 +68,11 @@ from .background import clean_mask
 __all__ = [
     "burned_in_mask",
     "fill_holes",
-    "person_colour_ratio",
     "prior_protected_region",
     "protected_region",
     "repair_burn_in",
     "relearn_after_repair",
     "repair_learned_background",
-    "shadows_above_feet",
     "sweep_region",
 ]
 
@@ -135,22 +128,6 @@ def sweep_region(foregrounds, close_px: int) -> np.ndarray:
     return fill_holes(u, u.size) > 0
 
 
-def _q16(px: np.ndarray) -> np.ndarray:
-    p = np.clip(px, 0, 255).astype(np.int32)
-    return ((p[..., 0] >> 4) << 8) | ((p[..., 1] >> 4) << 4) | (p[..., 2] >> 4)
-
-
-def person_colour_ratio(person_px: np.ndarray, room_px: np.ndarray) -> np.ndarray:
-    """Likelihood ratio P(colour | person) / P(colour | room) over 16^3 BGR bins, (4096,) float32.
-
-    ``person_px``, ``room_px``: (N, 3) BGR samples; half a count per bin as prior, so colours
-    seen in neither have ratio near the ratio of the totals' priors.
-    """
-    hp = np.bincount(_q16(person_px).ravel(), minlength=4096).astype(np.float64) + 0.5
-    hr = np.bincount(_q16(room_px).ravel(), minlength=4096).astype(np.float64) + 0.5
-    return ((hp / hp.sum()) / (hr / hr.sum())).astype(np.float32)
-
-
 def burned_in_mask(
     bg: np.ndarray,
     lut: np.ndarray,
@@ -158,19 +135,13 @@ def burned_in_mask(
     close_px: int,
     dark: float = 60.0,
     grow_px: int = 3,
-    ratio: np.ndarray | None = None,
-    ratio_min: float = 4.0,
 ) -> np.ndarray:
     """Pixels of the learned background ``bg`` (H, W, 3) that show the person (bool); see the module docstring.
 
     ``region``: the sweep region (bool); ``close_px``: closing diameter that joins the skin parts
-    and takes in what they enclose; ``dark``: |E| below which a pixel enclosed by skin counts;
-    ``ratio``: optional :func:`person_colour_ratio` table: colours ``ratio_min`` times likelier on
-    the person than in the room count as the person too (clothes, not only skin).
+    and takes in what they enclose; ``dark``: |E| below which a pixel enclosed by skin counts.
     """
     skin = _skin_of(bg, lut) > 127
-    if ratio is not None:
-        skin |= ratio[_q16(bg)] > ratio_min
     skin &= region
     if not skin.any():
         return np.zeros(region.shape, bool)
@@ -214,40 +185,11 @@ def _dilate_near(mask: np.ndarray, ker: np.ndarray) -> np.ndarray:
     return out
 
 
-def protected_region(
-    fg: np.ndarray, frame: np.ndarray, prev: np.ndarray | None, margin_px: int, far_px: float, still_dn: float = 12.0
-) -> np.ndarray:
-    """Where the background must not learn this frame (uint8, non-zero = protected).
-
-    The foreground near the subject (the largest component, its bounding box grown by
-    ``far_px``) is protected, dilated by ``margin_px``. Foreground farther away is protected
-    only where it moves (grey change over ``still_dn`` against the previous frame ``prev``):
-    a still one there is a ghost of the learning frames or someone standing in the back, which
-    the running average then absorbs; one who moves must not pull the model.
-    """
+def protected_region(fg: np.ndarray, margin_px: int) -> np.ndarray:
+    """Where the background must not learn this frame (uint8, non-zero = protected): the foreground ``fg``
+    (H, W) dilated by ``margin_px``."""
     k = max(3, int(margin_px) | 1)
-    ker = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
-    if prev is None or not fg.any():
-        return _dilate_near(fg, ker)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(fg, connectivity=8)
-    if n <= 2:
-        return _dilate_near(fg, ker)
-    big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    x, y, w, h = (int(v) for v in stats[big, :4])
-    f = int(far_px)
-    x0, y0, x1, y1 = x - f, y - f, x + w + f, y + h + f
-    sx, sy = stats[:, cv2.CC_STAT_LEFT], stats[:, cv2.CC_STAT_TOP]
-    ex, ey = sx + stats[:, cv2.CC_STAT_WIDTH], sy + stats[:, cv2.CC_STAT_HEIGHT]
-    far = (ex < x0) | (sx > x1) | (ey < y0) | (sy > y1)
-    far[0] = False
-    if not far.any():
-        return _dilate_near(fg, ker)
-    near = fg.copy()
-    far_px_mask = far[lab]
-    near[far_px_mask] = 0
-    moving = cv2.absdiff(frame, prev).max(axis=-1) > still_dn
-    near[far_px_mask & moving] = 255
-    return _dilate_near(near, ker)
+    return _dilate_near(fg, cv2.getStructuringElement(cv2.MORPH_RECT, (k, k)))
 
 
 def prior_protected_region(
@@ -288,26 +230,16 @@ def prior_protected_region(
 
 
 def repair_learned_background(
-    bgm, foregrounds, frames, lut, m2px: float, ratio_min: float | None = None, close_m: float = 0.2, dark: float = 60.0
+    bgm, foregrounds, frames, lut, m2px: float, close_m: float = 0.2, dark: float = 60.0
 ) -> int:
     """Find and inpaint the person burned into a learned :class:`~ambicap.cues.background.BackgroundModel`.
 
     ``foregrounds``: the first model's cleaned foreground (0/255) of each learning frame;
-    ``frames``: those frames (white-balanced BGR); ``m2px``: pixels per metre at the subject;
-    ``ratio_min``: see :func:`burned_in_mask` (None: skin only). Sweep closing 0.3 m, body
-    closing 0.2 m. Returns the number of pixels inpainted.
+    ``frames``: those frames (white-balanced BGR); ``m2px``: pixels per metre at the subject.
+    Sweep closing 0.3 m, body closing ``close_m``. Returns the number of pixels inpainted.
     """
     region = sweep_region(foregrounds, int(round(0.3 * m2px)))
-    ratio = None
-    if ratio_min is not None:
-        # the person's colours from what the first model saw move, the room's from outside the sweep
-        person = np.concatenate([f[::2, ::2][m[::2, ::2] > 0] for f, m in zip(frames, foregrounds)])
-        room = bgm.bg[::2, ::2][~region[::2, ::2]]
-        if len(person) >= 200 and len(room) >= 200:
-            ratio = person_colour_ratio(person, room)
-    burned = burned_in_mask(
-        bgm.bg, lut, region, int(round(close_m * m2px)), dark=dark, ratio=ratio, ratio_min=ratio_min or 0.0
-    )
+    burned = burned_in_mask(bgm.bg, lut, region, int(round(close_m * m2px)), dark=dark)
     if burned.any():
         bgm.overwrite(burned, repair_burn_in(bgm.bg, burned), 2.0 * bgm.params.sigma_min)
     return int(burned.sum())
@@ -322,9 +254,6 @@ def relearn_after_repair(
     min_area: int,
     dilate_px: int,
     min_samples: int = 2,
-    burned_in: np.ndarray | None = None,
-    dark: float = 100.0,
-    differ: float = 40.0,
 ) -> int:
     """A third masked median, excluding the foreground of the repaired model; returns the pixels re-learned.
 
@@ -334,12 +263,6 @@ def relearn_after_repair(
     they were the excluded ones). Pixels with fewer than ``min_samples`` valid samples keep the
     repaired guess (and its noise level). ``stack``: the white-balanced learning frames,
     ``frames`` the same before white balance (what :meth:`BackgroundModel.subtract` takes).
-
-    ``burned_in``: the model before the repair (H, W, 3). Where the repair changed it, a sample
-    that is not skin, not dark (``|I| / sqrt 3 >= dark``) and farther than ``differ`` DN from the
-    burned-in colour is valid too, though the guess calls it foreground: it is neither the person
-    who was burned in nor the clothes the repair takes in, so it is what lies behind him (a
-    textured wall the smooth inpainted guess cannot match).
     """
     k = max(3, int(dilate_px) | 1)
     ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
@@ -349,15 +272,6 @@ def relearn_after_repair(
         excl.append(cv2.dilate(clean_mask(fg, min_area), ker) > 0)
     ex = np.stack(excl)
     guess_bg, guess_var = bgm.bg.copy(), bgm.var.copy()
-    if burned_in is not None:
-        # Where the person was burned in, a sample that is neither skin nor dark and far from the
-        # burned-in colour is not the person either, even if the inpainted guess calls it foreground.
-        rep = np.any(np.abs(guess_bg - burned_in) > 0.5, axis=-1)
-        for i, f in enumerate(stack):
-            fi = np.asarray(f, np.float32)
-            other = (_skin_of(f, lut) <= 127) & (np.sqrt((fi**2).sum(axis=-1)) >= dark * np.sqrt(3.0))
-            other &= np.sqrt(((fi - burned_in) ** 2).sum(axis=-1)) > differ
-            ex[i] &= ~(rep & other)
     bgm.initialise(stack, exclude=ex)
     few = (~ex).sum(axis=0) < int(min_samples)
     bg = bgm.bg
@@ -365,15 +279,3 @@ def relearn_after_repair(
     bgm.var[few] = guess_var[few]
     bgm.inv_sigma = (1.0 / np.sqrt(bgm.var)).astype(np.float32)
     return int((~few).sum())
-
-
-def shadows_above_feet(fg: np.ndarray, shadows: np.ndarray, roi, top: float) -> None:
-    """Set the shadow-like pixels (bool ``shadows``) in the top ``top`` of the box ``roi`` to 255 in ``fg``, in place.
-
-    A person's cast shadow falls on the floor around the feet, at the bottom of the box; a
-    "shadow" on the head or torso is a dark part of the person of the background's hue.
-    """
-    x0, y0, x1, y1 = roi
-    yc = y0 + int(round(top * (y1 - y0)))
-    sub = fg[y0:yc, x0:x1]
-    sub[shadows[y0:yc, x0:x1]] = 255
