@@ -313,7 +313,12 @@ def test_parts_term_missing_part_pays_outlier_cost():
     assert good > bad + 1.0
 
 
-def test_feedback_mode_default_and_validation():
-    assert CueConfig().feedback == "lost"
-    with pytest.raises(ValueError):
-        CueConfig(feedback="sometimes")
+def test_feedback_seeds_only_the_lost_tracks():
+    from tests.test_likelihood import RIG
+
+    ex = CueExtractor(RIG, CueConfig())
+    ex.tracker.pos["head"] = np.array([0.0, 0.0, 1.6])  # a live head track
+    ex.feedback(np.array([1.0, 0.0, 1.6]), np.array([0.2, 0.3, 1.0]), None)
+    np.testing.assert_array_equal(ex.tracker.pos["head"], [0.0, 0.0, 1.6])  # kept on its blobs
+    np.testing.assert_allclose(ex.tracker.pos["l_hand"], [0.2, 0.3, 1.0])  # seeded by the estimate
+    assert ex.tracker.pos["r_hand"] is None

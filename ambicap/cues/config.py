@@ -57,9 +57,6 @@ class CueConfig:
         (:mod:`ambicap.cues.plausibility`); None turns the check off.
     facing : :class:`ambicap.cues.facing.FacingParams` of the face cue and the left/right vote
         of the hand tracks; None turns both off.
-    feedback : what :meth:`CueExtractor.feedback` does with the filter's estimate: "all"
-        overwrites every part's track (the earlier behaviour), "lost" only seeds the parts that
-        have no live track (default), "none" ignores it. See :meth:`CueExtractor.feedback`.
     repair_burn_in : in a background learned from the clip, inpaint the person burned in where
         they stood through most of the learning frames (:mod:`ambicap.cues.segmentation`).
     burn_close_m, burn_dark : that repair's closing of the skin parts (m at the subject distance) and the
@@ -106,7 +103,6 @@ class CueConfig:
     label: LabelParams = field(default_factory=LabelParams)
     apex: ApexParams = field(default_factory=ApexParams)
     fps: float = 30.0
-    feedback: str = "lost"
     silhouette_check_m: float | None = 0.06
     facing: FacingParams | None = field(default_factory=FacingParams)
     repair_burn_in: bool = True
@@ -130,8 +126,6 @@ class CueConfig:
             raise ValueError(f"skin_threshold must be in (0, 1), got {self.skin_threshold}")
         if self.fps <= 0:
             raise ValueError(f"fps must be positive, got {self.fps}")
-        if self.feedback not in ("all", "lost", "none"):
-            raise ValueError(f"feedback must be 'all', 'lost' or 'none', got {self.feedback!r}")
 
 
 @dataclass

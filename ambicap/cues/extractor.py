@@ -336,21 +336,16 @@ class CueExtractor:
     def feedback(self, head=None, l_hand=None, r_hand=None) -> None:
         """Give the tracker the filter's estimate of the head and hands (world, m) for continuity.
 
-        With ``CueConfig.feedback == "lost"`` (default) only parts whose blob track is lost
-        (no position) are seeded with the estimate; live tracks keep following the blobs.
-        Overwriting live tracks ("all", the earlier behaviour) locks a wrong left/right choice
-        of the filter into the labeller: the track of "left" sits on the right hand's blob, the
-        continuity term then labels that blob "left" in the next frame, and the parts term
-        keeps the filter there (end-to-end figures of the three modes in ``docs/experiments.md``).
+        Only parts whose blob track is lost (no position) are seeded with the estimate; live tracks
+        keep following the blobs. Overwriting live tracks locks a wrong left/right choice of the
+        filter into the labeller: the track of "left" sits on the right hand's blob, the continuity
+        term then labels that blob "left" in the next frame, and the parts term keeps the filter
+        there (``docs/decisions/removed.md``, ``CueConfig.feedback``).
         """
-        mode = self.config.feedback
-        if mode == "none":
-            return
-        if mode == "lost":
-            head, l_hand, r_hand = (
-                x if self.tracker.pos[p] is None else None
-                for p, x in zip(("head", "l_hand", "r_hand"), (head, l_hand, r_hand))
-            )
+        head, l_hand, r_hand = (
+            x if self.tracker.pos[p] is None else None
+            for p, x in zip(("head", "l_hand", "r_hand"), (head, l_hand, r_hand))
+        )
         self.tracker.feedback(head, l_hand, r_hand)
 
     # ---------------------------------------------------------------- per frame

@@ -46,8 +46,8 @@ Choices the paper leaves open
   is flagged unreliable.
 
 Defaults of the cue-related settings (``parts``, ``headless_from_previous``
-on, ``mirror`` off, ``unreliable_below = 0.5``) and of
-``CueConfig.feedback`` were chosen from end-to-end runs; the figures, with
+on, ``mirror`` off, ``unreliable_below = 0.5``) and the cue front end's
+feedback (:meth:`~ambicap.cues.CueExtractor.feedback`) were chosen from end-to-end runs; the figures, with
 their commands, are in ``docs/experiments.md``.
 """
 
