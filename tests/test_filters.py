@@ -430,7 +430,6 @@ def test_tracker_config_carries_filter_options():
         dict(filter="hybrid", filter_options={"seed": 1}),
         dict(filter="hybrid", filter_options={"lam": np.ones(3)}),
         dict(filter="kalman"),
-        dict(estimator="median"),
     ):
         with pytest.raises(ValueError, match="TrackerConfig"):
             TrackerConfig(**bad)

@@ -104,7 +104,6 @@ _FIELD_OPTIONS = {
 }
 #: filter parameters the tracker sets itself
 _TRACKER_SET = ("dynamics", "n_particles", "seed", "prior_mean", "prior_var", "initial_state")
-_ESTIMATORS = ("mean", "map")
 
 
 #: fewest and most particles a tracker accepts; memory bounds the usable count further (:mod:`ambicap.app.limits`)
@@ -178,8 +177,8 @@ class TrackerConfig:
     ``icond`` and their long forms); ``filter_options`` are extra keyword
     options of that filter's constructor (e.g. ``{"lam": 1.0, "n_layer2": 200}``
     for ``hybrid``), JSON values only, checked against the filter's
-    parameters (see :meth:`resolved_filter_options`). ``estimator`` is
-    ``"mean"`` (the weighted mean) or ``"map"`` (the particle of largest weight).
+    parameters (see :meth:`resolved_filter_options`). The estimate of a frame is the
+    cloud's weighted mean (Table 1's mu_k), locally refined with ``refine`` on.
     """
 
     model: str = "full"
@@ -223,7 +222,6 @@ class TrackerConfig:
     headless_from_previous: bool = True
     lost_after: int = 5
     unreliable_below: float = 0.5
-    estimator: str = "mean"
     #: Refine each estimate by a local least-squares fit (:mod:`ambicap.refine`) and recentre the cloud on it.
     refine: bool = True
     #: Fields of :class:`~ambicap.refine.RefineConfig` (weights, points, solver budget).
@@ -238,8 +236,6 @@ class TrackerConfig:
         if self.filter not in FILTER_NAMES:
             raise ConfigError("filter", f"must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
         self._check_numbers()
-        if self.estimator not in _ESTIMATORS:
-            raise ConfigError("estimator", f"must be one of {', '.join(_ESTIMATORS)}, not {self.estimator!r}")
         self.filter_options = dict(self.filter_options)
         for key, value in self.filter_options.items():
             if key in _TRACKER_SET:
@@ -570,7 +566,7 @@ class Tracker:
         self._missing = 0
         with timer("filter_ms"):
             est = self.filter.step(FrameEvidence(lambda x: self.likelihood(x, obs), cand))
-        state = est.mean if cfg.estimator == "mean" else est.map_particle
+        state = est.mean
         if self.refiner is not None:
             with timer("refine_ms"):
                 support = float(np.median(self._support)) if self._support else None
