@@ -72,7 +72,8 @@ _PROPOSALS = ("global", "local")
 class HybridFilter(ICondensationFilter):
     r"""Fontmarty et al.'s two-layer filter: :class:`~ambicap.filters.icondensation.ICondensationFilter`, then layer 2.
 
-    Parameters: those of :class:`~ambicap.filters.icondensation.ICondensationFilter` (layer 1), and
+    Parameters (besides those of :class:`~ambicap.filters.icondensation.ICondensationFilter`, layer 1's,
+    passed on as keywords; the defaults are :class:`~ambicap.tracker.TrackerConfig`'s)
     ----------
     lam : covariance scaling :math:`\lambda` of layer 2.
     fit_min_ess : minimum ESS of the tempered weights used for :math:`\Sigma_k` and the move's parents
