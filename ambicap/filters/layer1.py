@@ -243,6 +243,8 @@ def log_density(
     a, b, c = shares
     terms = []
     if a > 0:
+        if anc is None:
+            raise ValueError("the mixture's dynamics component needs each particle's ancestor")
         terms.append(np.log(a) + dynamics.logpdf(x, anc))
     if b > 0:
         terms.append(np.log(b) + log_ik_mixture(x, cand, dynamics.cov_diag, dynamics.circular))
