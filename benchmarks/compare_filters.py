@@ -47,6 +47,14 @@ BUDGET = 800
 FILTERS = {"hybrid": 400, "icond": 800, "sir": 800, "apf": 160}
 # Hybrid-filter variants: row name -> (tracker filter, N, HybridFilter constructor options).
 VARIANTS = {
+    # Table 1 as printed: global N(mu, lambda Sigma) redraw, exact weights, layer 2 alone, plain weighted covariance.
+    "hyb-table1": (
+        "hybrid",
+        400,
+        {"layer2_proposal": "global", "pool_layers": False, "fit_min_ess": 0.0},
+    ),
+    # The previous default: Table 1 weights, layers pooled, tempered covariance fit.
+    "hyb-exact": ("hybrid", 400, {"layer2_proposal": "global"}),
     # The default layer 2 (local QMC move, SMC-sampler weights) at lambda = 1.
     "hyb-move": ("hybrid", 400, {"lam": 1.0}),
     "hyb-move-.3": ("hybrid", 400, {"lam": 0.3}),

@@ -386,10 +386,16 @@ def _filter_options(table: str, value) -> list[str]:
     lines = []
     for spec in FILTER_SPECS:
         resolved = TrackerConfig(filter=spec.name).resolved_filter_options()
-        params = inspect.signature(spec.cls.__init__).parameters
+        # an option's default is in the __init__ of the class of the hierarchy that takes it
+        defaults = {
+            n: p.default
+            for klass in reversed(spec.cls.__mro__)
+            if "__init__" in vars(klass)
+            for n, p in inspect.signature(vars(klass)["__init__"]).parameters.items()
+        }
         items = []
         for name in spec.options:
-            current = resolved.get(name, params[name].default)
+            current = resolved.get(name, defaults.get(name))
             try:  # the tracker sets some options itself (the cloud size, the prior, ...): those are not listed
                 TrackerConfig(filter=spec.name, filter_options={name: current})
             except ValueError:

@@ -17,7 +17,6 @@ import numpy as np
 from .apex import ApexParams
 from .background import BackgroundParams
 from .blobs import MatchParams
-from .extremities import ExtremityParams
 from .facing import FacingParams
 from .labelling import Hypothesis, LabelParams
 from .learned import check_cue_mode
@@ -44,8 +43,6 @@ class CueConfig:
     bootstrap_frames : frames buffered for a background learned from the stream when none is given.
     skin_model : a :class:`SkinModel`, a path to an ``.npz``, or None for the shipped model.
     skin_threshold : skin probability above which a pixel belongs to a blob.
-    adapt_skin : adapt the skin model online to the pixels of tracked head/hand blobs.
-    adapt_rate : forgetting factor of that adaptation.
     min_blob_radius_m : smallest blob (equivalent radius), m.
     large_radius_m : blobs bigger than a disc of this radius are split (bare torso), m.
     open_m : opening disc diameter that cuts limbs and head off a large blob, m.
@@ -55,23 +52,14 @@ class CueConfig:
     room_lo, room_hi : room volume (m); None derives it from the camera centres.
     match : :class:`MatchParams`; label : :class:`LabelParams`.
     apex : :class:`ApexParams` of the silhouette-apex head cue (``enabled=False`` turns it off).
-    extremities : :class:`ambicap.cues.extremities.ExtremityParams` of the silhouette-extremity hand
-        candidates (where no skin blob is); ``enabled=False`` turns them off.
     fps : frame rate used for the tracking time step when ``process`` gets no time.
     silhouette_check_m : a 3D skin blob should project within this distance (m) of the silhouette
         in every camera it falls in; each camera it misses costs ``label.w_off_silhouette``
         (:mod:`ambicap.cues.plausibility`); None turns the check off.
     facing : :class:`ambicap.cues.facing.FacingParams` of the face cue and the left/right vote
         of the hand tracks; None turns both off.
-    feedback : what :meth:`CueExtractor.feedback` does with the filter's estimate: "all"
-        overwrites every part's track (the earlier behaviour), "lost" only seeds the parts that
-        have no live track (default), "none" ignores it. See :meth:`CueExtractor.feedback`.
     repair_burn_in : in a background learned from the clip, inpaint the person burned in where
         they stood through most of the learning frames (:mod:`ambicap.cues.segmentation`).
-    person_colour_ratio : in that repair, background colours this many times likelier on the
-        person (the first model's foreground) than in the room count as the person as skin does;
-        None (default): skin only (4 took in the second person of the real sequence and lowered
-        its held-out IoU, ``docs/decisions/cues.md``).
     burn_close_m, burn_dark : that repair's closing of the skin parts (m at the subject distance) and the
         brightness |E| / sqrt(3) below which what the closing encloses is the person too (clothes, hair):
         0.5 m and 100 DN take in the black shorts and the cap of the real sequence (0.2 m and 60 DN left
@@ -79,17 +67,8 @@ class CueConfig:
     relearn_px_m : after that repair, the masked median again with the repaired model's foreground
         (dilated by this, m) excluded (:func:`ambicap.cues.segmentation.relearn_after_repair`): the
         frames in which the person left a pixel are its samples now; None: no second pass.
-    relearn_other : in that pass, samples of a repaired pixel that are neither skin, dark nor the
-        burned-in colour count as background too (what was behind the person). Off by default: it
-        raised the real sequence's IoU against the MediaPipe mask but the tracking got worse with
-        cam03 + cam04 (``docs/decisions/cues.md``, "Tried last, left off"); not understood.
     fill_holes_m2 : holes enclosed by the silhouette smaller than this area (m^2 at the subject
         distance) are filled; 0: none.
-    shadow_top : shadow-like pixels in this top fraction of the silhouette's bounding box are
-        foreground (a cast shadow lies around the feet); None (default): background everywhere
-        (0.5 raised the IoU a little but cost MPJPE end to end on walk, pointing3 and dance).
-    absorb_far_m : still foreground farther than this (m) from the subject's component is learned
-        into the background (ghosts, someone standing still); None (default): never.
     body_prior : where the background was learned from the clip (no empty frame), the background
         update protects the tracked body's projection (``CueFeedback.body_masks``) and moving
         foreground, and learns still foreground away from the body (ghosts of the learning frames,
@@ -113,8 +92,6 @@ class CueConfig:
     bootstrap_frames: int = 15
     skin_model: object = None
     skin_threshold: float = 0.5
-    adapt_skin: bool = False
-    adapt_rate: float = 0.02
     min_blob_radius_m: float = 0.025
     large_radius_m: float = 0.15
     open_m: float = 0.15
@@ -126,20 +103,14 @@ class CueConfig:
     match: MatchParams = field(default_factory=MatchParams)
     label: LabelParams = field(default_factory=LabelParams)
     apex: ApexParams = field(default_factory=ApexParams)
-    extremities: ExtremityParams = field(default_factory=ExtremityParams)
     fps: float = 30.0
-    feedback: str = "lost"
     silhouette_check_m: float | None = 0.06
     facing: FacingParams | None = field(default_factory=FacingParams)
     repair_burn_in: bool = True
-    person_colour_ratio: float | None = None
     relearn_px_m: float | None = 0.05
-    relearn_other: bool = False
     burn_close_m: float = 0.5
     burn_dark: float = 100.0
     fill_holes_m2: float = 0.01
-    shadow_top: float | None = None
-    absorb_far_m: float | None = None
     body_prior: bool = True
     cues: str = "auto"
     learned_silhouette: str | None = None
@@ -156,8 +127,6 @@ class CueConfig:
             raise ValueError(f"skin_threshold must be in (0, 1), got {self.skin_threshold}")
         if self.fps <= 0:
             raise ValueError(f"fps must be positive, got {self.fps}")
-        if self.feedback not in ("all", "lost", "none"):
-            raise ValueError(f"feedback must be 'all', 'lost' or 'none', got {self.feedback!r}")
 
 
 @dataclass
@@ -169,14 +138,12 @@ class FrameCues:
     silhouettes : per camera (H, W) float32 in {0, 1} (the segmented image ``I_s``), None for a
         camera that delivered no frame.
     skin : per camera (H, W) float32 skin probability restricted to the silhouette, or None.
-    blobs_2d : per camera list of :class:`Blob2D` (working-size pixels); the "shape" ones (silhouette
-        extremities, with ``CueConfig.extremities`` on) last.
+    blobs_2d : per camera list of :class:`Blob2D` (working-size pixels).
     blobs_3d : list of :class:`Blob3D` (world, m); the skin blobs, then at most one of kind
-        "apex" (the head centre from the top of the silhouettes, ``views`` = {camera: -1}), then
-        those of kind "shape" (with ``CueConfig.extremities`` on: a silhouette extremity in some view).
+        "apex" (the head centre from the top of the silhouettes, ``views`` = {camera: -1}).
     hypotheses : list of :class:`Hypothesis`, best first (empty when nothing was found).
     timings : stage -> milliseconds: ``preprocess``, ``background_skin``, ``cleanup``, ``blobs_2d``,
-        ``blobs_3d``, ``apex``, ``extremities`` (0 when that cue is off), ``labelling``, ``update``,
+        ``blobs_3d``, ``apex``, ``labelling``, ``update``,
         ``keypoints`` and ``total`` (the CLI and benchmarks print them).
     valid : per camera, whether it delivered a frame.
     images : per camera working-size white-balanced BGR uint8 image (or None), for display.

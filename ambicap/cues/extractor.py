@@ -9,11 +9,9 @@ blobs. Across cameras: epipolar matching and triangulation of blobs
 (:mod:`ambicap.cues.blobs`), counting the cameras that should see them on
 their silhouette and do not (:mod:`ambicap.cues.plausibility`), the head from the apex of the silhouettes, which
 needs no skin (:mod:`ambicap.cues.apex`: a camera behind the person sees hair,
-not a face), optionally hand candidates at the silhouette's extremities where
-no skin blob is (:mod:`ambicap.cues.extremities`, ``CueConfig.extremities``; they
-enter the labelling only when the skin blobs give fewer than two hands), then
-labelled head/hand hypotheses with simple tracking (:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the
-likelihoods of section 3.2, the hypotheses the importance function of 3.1.
+not a face), then labelled head/hand hypotheses with simple tracking
+(:mod:`ambicap.cues.labelling`). The silhouettes ``I_s`` feed the likelihoods
+of section 3.2, the hypotheses the importance function of 3.1.
 With ``CueConfig.cues`` "learned" or "both" a 2D pose detector also runs on
 each working-size image (:mod:`ambicap.cues.learned`: keypoints, person mask).
 
@@ -35,11 +33,10 @@ import numpy as np
 from ambicap.cameras import CameraRig
 from ambicap.timing import StageTimer
 
-from .apex import silhouette_apex, triangulate_apex, up_direction
+from .apex import silhouette_apex, triangulate_apex
 from .background import BackgroundModel, clean_mask
 from .blobs import Blob2D, Blob3D, MatchParams, find_blobs, match_blobs, reference_depths, reference_point
 from .config import CueConfig, CueFeedback, FrameCues
-from .extremities import drop_covered, silhouette_extremities
 from .facing import MotionFacing, SideVote, combine_facings, face_scores, facing_from_faces
 from .labelling import BlobTracker, Hypothesis, label_blobs
 from .learned import DetectorSet, default_silhouette, fuse_silhouette, resolve_cues
@@ -51,7 +48,6 @@ from .segmentation import (
     protected_region,
     relearn_after_repair,
     repair_learned_background,
-    shadows_above_feet,
 )
 from .skin import SkinModel
 
@@ -67,7 +63,6 @@ _STAGES = (
     "blobs_2d",
     "blobs_3d",
     "apex",
-    "extremities",
     "labelling",
     "update",
     "keypoints",
@@ -276,13 +271,10 @@ class CueExtractor:
                     excl.append(cv2.dilate(fg, ker) > 0)
                 bgm.initialise(stack, exclude=np.stack(excl))
                 if cfg.repair_burn_in:
-                    before = bgm.bg.copy()
                     self._repair_burn_in(c, fgs, stack)
                     if cfg.relearn_px_m:
                         px = int(round(2 * cfg.relearn_px_m * self._m2px[c]))
-                        lut = self.skin_model.lut
-                        other = before if cfg.relearn_other else None
-                        relearn_after_repair(bgm, stack, small, wb, lut, self._min_area(c), px, burned_in=other)
+                        relearn_after_repair(bgm, stack, small, wb, self.skin_model.lut, self._min_area(c), px)
 
     def _protected(self, c: int, v: _CameraCues) -> np.ndarray:
         """Pixels camera ``c``'s background must not learn from this frame (:func:`protected_region`)."""
@@ -295,9 +287,7 @@ class CueExtractor:
         prior = self._prior[c] if cfg.body_prior and not self._empty_bg[c] else None
         if prior is not None and prior.shape == v.foreground.shape:
             return prior_protected_region(v.foreground, v.image, prev, prior, margin)
-        if cfg.absorb_far_m is None or prev is None or prev.shape != v.image.shape:
-            prev = None
-        return protected_region(v.foreground, v.image, prev, margin, (cfg.absorb_far_m or 0.0) * m2px)
+        return protected_region(v.foreground, margin)
 
     def _fill_holes(self, c: int, fg: np.ndarray, roi) -> np.ndarray:
         """Camera ``c``'s silhouette with its enclosed holes under ``CueConfig.fill_holes_m2`` filled."""
@@ -312,7 +302,6 @@ class CueExtractor:
             frames,
             self.skin_model.lut,
             self._m2px[c],
-            self.config.person_colour_ratio,
             self.config.burn_close_m,
             self.config.burn_dark,
         )
@@ -341,13 +330,12 @@ class CueExtractor:
     def feedback(self, fb: CueFeedback) -> None:
         """Take what the tracked body tells after a frame (:class:`CueFeedback`) for the next frame's cues.
 
-        * ``head``, ``l_hand``, ``r_hand`` (world, m) seed the blob tracks for continuity. With
-          ``CueConfig.feedback == "lost"`` (default) only parts whose blob track is lost (no position)
-          are seeded with the estimate; live tracks keep following the blobs. Overwriting live tracks
-          ("all", the earlier behaviour) locks a wrong left/right choice of the filter into the
-          labeller: the track of "left" sits on the right hand's blob, the continuity term then labels
-          that blob "left" in the next frame, and the parts term keeps the filter there (end-to-end
-          figures of the three modes in ``docs/decisions/cues.md``);
+        * ``head``, ``l_hand``, ``r_hand`` (world, m) seed the blob tracks for continuity: only parts
+          whose blob track is lost (no position) are seeded with the estimate; live tracks keep
+          following the blobs. Overwriting live tracks locks a wrong left/right choice of the filter
+          into the labeller: the track of "left" sits on the right hand's blob, the continuity term
+          then labels that blob "left" in the next frame, and the parts term keeps the filter there
+          (``docs/decisions/removed.md``, ``CueConfig.feedback``);
         * ``body_facing`` (unless None) is the left/right vote's facing when the cues tell none
           (``body_facing`` of :meth:`ambicap.cues.facing.SideVote.update`);
         * ``body_masks``: the tracked body's projection per camera, which the next frame's background
@@ -360,15 +348,11 @@ class CueExtractor:
         self._prior = [None] * len(self._cams) if fb.body_masks is None else list(fb.body_masks)
 
     def _seed_tracks(self, head, l_hand, r_hand) -> None:
-        """The blob tracks seeded with the estimate's head and hands (``CueConfig.feedback``; None: no news)."""
-        mode = self.config.feedback
-        if mode == "none":
-            return
-        if mode == "lost":
-            head, l_hand, r_hand = (
-                x if self.blob_tracks.pos[p] is None else None
-                for p, x in zip(("head", "l_hand", "r_hand"), (head, l_hand, r_hand))
-            )
+        """The lost blob tracks seeded with the estimate's head and hands (None: no news)."""
+        head, l_hand, r_hand = (
+            x if self.blob_tracks.pos[p] is None else None
+            for p, x in zip(("head", "l_hand", "r_hand"), (head, l_hand, r_hand))
+        )
         self.blob_tracks.feedback(head, l_hand, r_hand)
 
     # ---------------------------------------------------------------- per frame
@@ -404,7 +388,7 @@ class CueExtractor:
             if not paper:
                 self._facing, self._facing_conf = None, 0.0
             with timer("update"):
-                self._update_models(views, hyps, b3)
+                self._update_models(views)
         skins = [None if v is None else v.skin for v in views]
         skin_f = [None if s is None else s.astype(np.float32) * np.float32(1.0 / 255.0) for s in skins]
         disp = [
@@ -443,8 +427,7 @@ class CueExtractor:
                 for b, n_off in zip(b3, off_silhouettes(self.rig, b3, fgs, self.config.silhouette_check_m)):
                     b.off_silhouette = n_off
         with timer("apex"):
-            # Shape candidates last, so that the skin-and-apex candidates are a prefix of the list (_label).
-            b3 = [b for b in b3 if b.kind != "shape"] + self._apex_head(views) + [b for b in b3 if b.kind == "shape"]
+            b3 = b3 + self._apex_head(views)
         with timer("labelling"):
             hyps = self._label(b3, t, views)
         return blobs, b3, hyps
@@ -500,16 +483,9 @@ class CueExtractor:
                         "the first frames give incomplete silhouettes"
                     )
                 bgm.bootstrap_from_stream(self._apply_wb(small, wb), cfg.bootstrap_frames, every=3)
-            keep = cfg.shadow_top is not None
-            fg, skin = bgm.subtract(small, wb, self.skin_model.lut, keep_shadows=keep)
+            fg, skin = bgm.subtract(small, wb, self.skin_model.lut)
         with timer("cleanup"):
-            shadows = None
-            if keep:
-                shadows = fg == 1
-                fg[shadows] = 0
             fg, roi = clean_mask(fg, self._min_area(c), return_bbox=True)
-            if shadows is not None and roi is not None:
-                shadows_above_feet(fg, shadows, roi, cfg.shadow_top)
             fg = self._fill_holes(c, fg, roi)
             cv2.bitwise_and(skin, fg, dst=skin)
             sil = fg.astype(np.float32)
@@ -520,23 +496,7 @@ class CueExtractor:
             ap = None
             if paper and cfg.apex.enabled and roi is not None:
                 ap = silhouette_apex(fg, self._cams[c], float(self._ref_depth[c]), roi, cfg.apex)
-        with timer("extremities"):
-            if paper and cfg.extremities.enabled and roi is not None:
-                bl = bl + self._shape_blobs(c, fg, roi, ap, bl)
         return _CameraCues(sil, skin, bl, small, fg, wb, ap, display)
-
-    def _shape_blobs(self, c: int, fg: np.ndarray, roi, ap, skin_blobs: list[Blob2D]) -> list[Blob2D]:
-        """Hand candidates at camera ``c``'s silhouette extremities where no skin blob is (:mod:`.extremities`)."""
-        p = self.config.extremities
-        if ap is not None:
-            up, ppm = ap.up, ap.px_per_m
-        else:
-            ud = up_direction(self._cams[c], self._body_center(fg, roi), float(self._ref_depth[c]))
-            if ud is None:
-                return []
-            up, ppm = ud
-        shape = silhouette_extremities(fg, roi, up, ppm, None if ap is None else ap.point, p)
-        return drop_covered(shape, skin_blobs, p.skin_m * self._m2px[c])
 
     def _skin_blobs(self, c: int, skin: np.ndarray, fg: np.ndarray, roi) -> list[Blob2D]:
         """Skin blobs of one camera inside the silhouette's bounding box, sizes from metres to pixels."""
@@ -580,7 +540,7 @@ class CueExtractor:
         dt = 1.0 / cfg.fps if self._last_t is None else max(1e-3, float(t) - self._last_t)
         self._last_t = float(t)
         self._frame_index += 1
-        hyps = self._label_skin_then_shape(b3, dt)
+        hyps = label_blobs(b3, self.blob_tracks, dt, cfg.label)
         self._facing, self._facing_conf = None, 0.0
         if self.blob_tracks.pos["l_hand"] is None and self.blob_tracks.pos["r_hand"] is None:
             self.side_vote.reset()
@@ -601,49 +561,10 @@ class CueExtractor:
         self.blob_tracks.update(hyps[0] if hyps else None, dt)
         return hyps
 
-    def _label_skin_then_shape(self, b3: list[Blob3D], dt: float) -> list[Hypothesis]:
-        """Hypotheses from the skin and apex candidates; the shape candidates only where those miss a hand.
-
-        Colour first, shape where there is no colour (:mod:`ambicap.cues.extremities`): a silhouette
-        extremity is also an elbow or a knee, so it enters the labelling only when the skin blobs give
-        fewer than two hands, and never as the head (head extremities are not emitted as candidates).
-        ``b3`` holds the shape candidates last (see :meth:`_paper_stages`), so indices stay valid.
-        """
-        cfg = self.config
-        n = sum(b.kind != "shape" for b in b3)
-        hyps = label_blobs(b3[:n], self.blob_tracks, dt, cfg.label)
-        if n == len(b3) or (hyps and hyps[0].l_hand is not None and hyps[0].r_hand is not None):
-            return hyps
-        more = [h for h in label_blobs(b3, self.blob_tracks, dt, cfg.label) if h.head_blob < n]
-        if more and (not hyps or more[0].n_parts > hyps[0].n_parts):
-            return more
-        return hyps
-
-    def _update_models(self, views: list[_CameraCues | None], hyps: list[Hypothesis], b3: list[Blob3D]) -> None:
-        """Background update away from the (dilated) person; skin adaptation on the best hypothesis."""
-        cfg = self.config
+    def _update_models(self, views: list[_CameraCues | None]) -> None:
+        """Background update away from the (dilated) person."""
         for c, v in enumerate(views):
             if v is None:
                 continue
             person = self._protected(c, v)
             self._bg[c].update(v.image, v.wb, person)
-        if cfg.adapt_skin and hyps:
-            blobs = [[] if v is None else v.blobs for v in views]
-            images = [None if v is None else v.image for v in views]
-            skins = [None if v is None else v.skin for v in views]
-            wbs = [None if v is None else v.wb for v in views]
-            self._adapt_skin(hyps[0], b3, blobs, images, skins, wbs)
-
-    def _adapt_skin(self, hyp: Hypothesis, b3: list[Blob3D], blobs: list[list[Blob2D]], images, skins, wbs) -> None:
-        """Feed the pixels of the tracked head/hand blobs (well triangulated ones) to the skin model."""
-        px = []
-        for k in (hyp.head_blob, hyp.l_blob, hyp.r_blob):
-            if k < 0 or b3[k].error > 3.0 or b3[k].kind != "blob":
-                continue
-            for c, v in b3[k].views.items():
-                x, y, w, h = blobs[c][v].bbox
-                roi = self._apply_wb(images[c][y : y + h, x : x + w], wbs[c])
-                m = skins[c][y : y + h, x : x + w] > 0
-                px.append(roi[m])
-        if px:
-            self.skin_model.adapt(np.concatenate(px), self.config.adapt_rate)

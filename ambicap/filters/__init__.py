@@ -6,14 +6,14 @@ importance sampling then covariance-scaled QMC sampling), ``AnnealedFilter``
 ``ICondensationFilter`` (Isard and Blake 1998) all take a
 :class:`FrameEvidence` per frame and return an :class:`Estimate`; the model
 (``RandomWalk`` dynamics, ``GaussianPrior``) is separate from the algorithms,
-and the kernels (``resampling``, ``qmc``) are plain functions;
-:mod:`.layer2` holds the IK move of the hybrid filter's layer 2 (the
-paper's future work, ``layer2_ik``). Names,
+and the kernels (``resampling``, ``qmc``, and the hybrid filter's two
+layers, :mod:`.layer1` and :mod:`.layer2`, which ICONDENSATION and the hybrid
+filter share) are plain functions. Names,
 options and likelihood cost of the filters live in one table,
 :data:`~ambicap.filters.registry.FILTER_SPECS`, read by :func:`make_filter`.
 """
 
-from . import qmc, resampling
+from . import layer1, layer2, qmc, resampling
 from .annealed import AnnealedFilter, survival_exponent
 from .base import (
     Estimate,
@@ -22,7 +22,7 @@ from .base import (
     weighted_cov,
     weighted_mean,
 )
-from .dynamics import DYNAMICS_KINDS, ConstantVelocity, GaussianPrior, RandomWalk, make_dynamics, table2_variances
+from .dynamics import GaussianPrior, RandomWalk, table2_variances
 from .hybrid import HybridFilter
 from .icondensation import ICondensationFilter
 from .registry import FILTER_SPECS, FilterSpec, evals_per_particle, filter_names, filter_spec, particles_for_budget
@@ -66,15 +66,14 @@ __all__ = [
     "ICondensationFilter",
     "ParticleFilter",
     "RandomWalk",
-    "ConstantVelocity",
-    "DYNAMICS_KINDS",
-    "make_dynamics",
     "SIRFilter",
     "evals_per_particle",
     "filter_names",
     "filter_spec",
     "make_filter",
     "particles_for_budget",
+    "layer1",
+    "layer2",
     "qmc",
     "resampling",
     "survival_exponent",

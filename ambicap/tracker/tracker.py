@@ -46,8 +46,8 @@ Choices the paper leaves open
   is flagged unreliable.
 
 Defaults of the cue-related settings (``parts``, ``headless_from_previous``
-on, ``unreliable_below = 0.5``) and of
-``CueConfig.feedback`` were chosen from end-to-end runs; the figures, with
+on, ``unreliable_below = 0.5``) and the cue front end's feedback
+(:meth:`~ambicap.cues.CueExtractor.feedback`) were chosen from end-to-end runs; the figures, with
 their commands, are in ``docs/decisions/cues.md`` and ``docs/decisions/outputs.md``.
 """
 
@@ -63,7 +63,7 @@ from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, Bod
 from ambicap.cameras import CameraRig
 from ambicap.cues.facing import facing_from_rig
 from ambicap.cues.keypoints3d import Keypoints3D, triangulate_keypoints
-from ambicap.filters import DYNAMICS_KINDS, FrameEvidence, filter_names, filter_spec, make_dynamics, make_filter
+from ambicap.filters import FrameEvidence, RandomWalk, filter_names, filter_spec, make_filter
 from ambicap.filters.dynamics import table2_variances
 from ambicap.ik import ik_candidates, state_from_keypoints
 from ambicap.ik.floor import floor_candidates
@@ -103,7 +103,6 @@ _FIELD_OPTIONS = {
 }
 #: filter parameters the tracker sets itself
 _TRACKER_SET = ("dynamics", "n_particles", "seed", "prior_mean", "prior_var", "initial_state")
-_ESTIMATORS = ("mean", "map")
 
 
 #: fewest and most particles a tracker accepts; memory bounds the usable count further (:mod:`ambicap.app.limits`)
@@ -177,8 +176,8 @@ class TrackerConfig:
     ``icond`` and their long forms); ``filter_options`` are extra keyword
     options of that filter's constructor (e.g. ``{"lam": 1.0, "n_layer2": 200}``
     for ``hybrid``), JSON values only, checked against the filter's
-    parameters (see :meth:`resolved_filter_options`). ``estimator`` is
-    ``"mean"`` (the weighted mean) or ``"map"`` (the particle of largest weight).
+    parameters (see :meth:`resolved_filter_options`). The estimate of a frame is the
+    cloud's weighted mean (Table 1's mu_k), locally refined with ``refine`` on.
     """
 
     model: str = "full"
@@ -190,15 +189,12 @@ class TrackerConfig:
     n_foreground: int = 300
     sigma_s1: float = 0.2
     sigma_s2: float = 0.4
-    collision: bool = False
     parts: bool = True
     #: Weight particles by the facing the cues tell (:class:`~ambicap.likelihood.FacingTerm`).
     facing: bool = True
     #: Frames at the start of a track during which, without a facing from the cues, the subject is
     #: taken to face the cameras (:func:`ambicap.cues.facing.facing_from_rig`); 0: never.
     facing_prior_frames: int = 15
-    #: No ankle below the floor (Z = 0), a supporting foot on it (:class:`~ambicap.likelihood.FloorTerm`).
-    floor: bool = False
     sigma_p: float = 0.05
     #: Learned 2D keypoints (``step(..., keypoints2d=...)``): their robust reprojection term
     #: (:class:`~ambicap.likelihood.KeypointTerm`) in the likelihood and the refinement, and their
@@ -209,8 +205,6 @@ class TrackerConfig:
     #: Cauchy scale of the keypoint residuals, as a fraction of the person's size in each image.
     keypoint_scale: float = 0.05
     dynamics_scale: float | None = None
-    #: ``"random_walk"`` (Table 2) or ``"constant_velocity"`` (:class:`~ambicap.filters.ConstantVelocity`)
-    dynamics: str = "random_walk"
     lam: float = 3.0
     alpha: float = 0.5
     beta: float = 0.4
@@ -223,7 +217,6 @@ class TrackerConfig:
     headless_from_previous: bool = True
     lost_after: int = 5
     unreliable_below: float = 0.5
-    estimator: str = "mean"
     #: Refine each estimate by a local least-squares fit (:mod:`ambicap.refine`) and recentre the cloud on it.
     refine: bool = True
     #: Fields of :class:`~ambicap.refine.RefineConfig` (weights, points, solver budget).
@@ -238,17 +231,13 @@ class TrackerConfig:
         if self.filter not in FILTER_NAMES:
             raise ConfigError("filter", f"must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
         self._check_numbers()
-        if self.dynamics not in DYNAMICS_KINDS:
-            raise ConfigError("dynamics", f"must be one of {', '.join(DYNAMICS_KINDS)}, not {self.dynamics!r}")
-        if self.estimator not in _ESTIMATORS:
-            raise ConfigError("estimator", f"must be one of {', '.join(_ESTIMATORS)}, not {self.estimator!r}")
         self.filter_options = dict(self.filter_options)
         for key, value in self.filter_options.items():
             if key in _TRACKER_SET:
                 raise ValueError(f"TrackerConfig.filter_options: {key!r} is set by the tracker, not an option")
             if not _json_value(value):
                 raise ValueError(f"TrackerConfig.filter_options[{key!r}] must be a JSON number, string or list")
-        for name in ("refine", "facing", "keypoints", "floor"):
+        for name in ("refine", "facing", "keypoints"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(name, f"must be True or False, not {getattr(self, name)!r}")
         self.refine_options = dict(self.refine_options)
@@ -373,17 +362,15 @@ class Tracker:
             cfg.n_points,
             cfg.sigma_s1,
             cfg.sigma_s2,
-            collision=cfg.collision,
             parts=cfg.parts,
             sigma_p=cfg.sigma_p,
             facing=cfg.facing,
             keypoints=cfg.keypoints,
             keypoint_weight=cfg.keypoint_weight,
             keypoint_scale=cfg.keypoint_scale,
-            floor=cfg.floor,
         )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
-        self.dynamics = make_dynamics(cfg.dynamics, self.model, scale=scale)
+        self.dynamics = RandomWalk.for_model(self.model, scale=scale)
         cx, cy = capture_centre(rig)
         self.prior_mean = self.model.default_state(position=(cx, cy, None))
         prior_var = table2_variances(self.model)
@@ -460,15 +447,11 @@ class Tracker:
                 n_swivel=cfg.n_swivel,
                 rng=self._frame,
             )
-            if cfg.floor:  # a low head: stooping and crouching bodies on the floor first (ambicap.ik.floor)
-                low = floor_candidates(
-                    self.model, head, hyp.l_hand, hyp.r_hand, k, self.previous, cfg.n_swivel, self._frame
-                )
-                k = np.concatenate([low, k])
-            elif self._support:
-                # Without a floor, the track's own: where its lower foot has been (median of the last
-                # SUPPORT_FRAMES estimates). A head that drops or rises under feet held there offers the
-                # stooping, crouching and straightened bodies that keep them there, after the IK's own.
+            if self._support:
+                # The track's floor: where its lower foot has been (median of the last SUPPORT_FRAMES
+                # estimates), not the calibration's Z = 0 (a treadmill or a platform is above it). A head
+                # that drops or rises under feet held there offers the stooping, crouching and straightened
+                # bodies that keep them there, after the IK's own.
                 floor_z = float(np.median(self._support)) - self.model.dimensions.ankle_height
                 low = floor_candidates(
                     self.model,
@@ -574,7 +557,7 @@ class Tracker:
         self._missing = 0
         with timer("filter_ms"):
             est = self.filter.step(FrameEvidence(lambda x: self.likelihood(x, obs), cand))
-        state = est.mean if cfg.estimator == "mean" else est.map_particle
+        state = est.mean
         if self.refiner is not None:
             with timer("refine_ms"):
                 support = float(np.median(self._support)) if self._support else None
