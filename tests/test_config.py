@@ -90,9 +90,8 @@ def test_the_filter_options_listed_in_the_template_are_those_the_filter_takes(tm
         assert set(cfg.filter_options) <= set(spec.options) and cfg.filter_options
         # as listed, they are the values the filter gets without them (from [tracker], else its own defaults)
         derived = dataclasses.replace(cfg, filter_options={}).resolved_filter_options()
-        params = inspect.signature(spec.cls.__init__).parameters
         for name, value in cfg.filter_options.items():
-            expected = derived.get(name, params[name].default)
+            expected = derived.get(name, spec.defaults[name])
             assert value == (list(expected) if isinstance(expected, tuple) else expected), (spec.name, name)
 
 

@@ -14,6 +14,7 @@ from ambicap.cameras import Camera, load_calibration
 from ambicap.cues import (
     CueConfig,
     CueExtractor,
+    CueFeedback,
     SkinModel,
     camera_for_footage,
     clean_mask,
@@ -317,8 +318,8 @@ def test_feedback_seeds_only_the_lost_tracks():
     from tests.test_likelihood import RIG
 
     ex = CueExtractor(RIG, CueConfig())
-    ex.tracker.pos["head"] = np.array([0.0, 0.0, 1.6])  # a live head track
-    ex.feedback(np.array([1.0, 0.0, 1.6]), np.array([0.2, 0.3, 1.0]), None)
-    np.testing.assert_array_equal(ex.tracker.pos["head"], [0.0, 0.0, 1.6])  # kept on its blobs
-    np.testing.assert_allclose(ex.tracker.pos["l_hand"], [0.2, 0.3, 1.0])  # seeded by the estimate
-    assert ex.tracker.pos["r_hand"] is None
+    ex.blob_tracks.pos["head"] = np.array([0.0, 0.0, 1.6])  # a live head track
+    ex.feedback(CueFeedback(head=np.array([1.0, 0.0, 1.6]), l_hand=np.array([0.2, 0.3, 1.0]), r_hand=None))
+    np.testing.assert_array_equal(ex.blob_tracks.pos["head"], [0.0, 0.0, 1.6])  # kept on its blobs
+    np.testing.assert_allclose(ex.blob_tracks.pos["l_hand"], [0.2, 0.3, 1.0])  # seeded by the estimate
+    assert ex.blob_tracks.pos["r_hand"] is None

@@ -379,20 +379,13 @@ def _filter_options(table: str, value) -> list[str]:
     """Comment lines listing each filter's options with the value they have under the default ``[tracker]``."""
     if table != "filter":
         return []
-    import inspect
 
     from ambicap.filters import FILTER_SPECS
 
     lines = []
     for spec in FILTER_SPECS:
         resolved = TrackerConfig(filter=spec.name).resolved_filter_options()
-        # an option's default is in the __init__ of the class of the hierarchy that takes it
-        defaults = {
-            n: p.default
-            for klass in reversed(spec.cls.__mro__)
-            if "__init__" in vars(klass)
-            for n, p in inspect.signature(vars(klass)["__init__"]).parameters.items()
-        }
+        defaults = spec.defaults
         items = []
         for name in spec.options:
             current = resolved.get(name, defaults.get(name))

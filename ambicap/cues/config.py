@@ -182,7 +182,7 @@ class CueFeedback:
     Attributes
     ----------
     head, l_hand, r_hand : (3,) world positions (m) of the estimate's head and hands, or None (no
-        estimate): they seed the blob tracks (``CueConfig.feedback``).
+        estimate): they seed the blob tracks that are lost.
     body_facing : (3,) horizontal unit front of the estimate (:func:`ambicap.cues.facing.body_front`),
         the left/right vote's facing when the cues tell none; None keeps the previous one.
     body_masks : per camera (working size, rig order) the (H, W) uint8 projection of the estimate, which

@@ -74,6 +74,19 @@ class FilterSpec:
                 break
         return tuple(names)
 
+    @property
+    def defaults(self) -> dict[str, Any]:
+        """Option -> its default, from the constructor of the class in the hierarchy that takes it."""
+        out: dict[str, Any] = {}
+        for klass in self.cls.__mro__:
+            if "__init__" not in vars(klass):
+                continue
+            params = inspect.signature(vars(klass)["__init__"]).parameters.values()
+            out.update({p.name: p.default for p in params if p.name in self.options and p.name not in out})
+            if not any(p.kind is p.VAR_KEYWORD for p in params):
+                break
+        return out
+
     def check_options(self, options: Mapping[str, Any]) -> None:
         """Raise ``TypeError`` naming the filter and the first option it does not take."""
         known = self.options
