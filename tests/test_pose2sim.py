@@ -15,12 +15,13 @@ from ambicap.body import KEYPOINTS, BodyModel
 from ambicap.cli import main
 from ambicap.io import InputError
 from ambicap.io.outputs import ZUP_TO_TRC_YUP, read_trc
-from ambicap.io.pose2sim import POSE2SIM_MARKERS, find_trial_calibration, marker_set
+from ambicap.io.pose2sim import POSE2SIM_MARKERS, POSE2SIM_NAMES, find_trial_calibration, marker_names, marker_points
 from ambicap.io.scene import load_scene, read_joints_csv
 
 REAL = Path(__file__).resolve().parents[1] / "ambicap" / "data" / "real" / "pose2sim_balancing"
-P2S_NAMES = ["Hip", "Neck", "Head", "LShoulder", "LElbow", "LWrist", "RShoulder", "RElbow", "RWrist"]
-P2S_NAMES += ["LHip", "LKnee", "LAnkle", "RHip", "RKnee", "RAnkle"]
+P2S_NAMES = ["Hip", "RHip", "RKnee", "RAnkle", "RBigToe", "RSmallToe", "RHeel"]
+P2S_NAMES += ["LHip", "LKnee", "LAnkle", "LBigToe", "LSmallToe", "LHeel", "Neck", "Head", "Nose"]
+P2S_NAMES += ["RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist"]
 CONFIG = '[project]\nframe_rate = "auto"\n'
 
 
@@ -42,13 +43,12 @@ def make_trial(root: Path, calib_in_session: bool = False, videos: bool = True) 
 
 
 def test_marker_sets():
-    index, names = marker_set("pose2sim")
-    assert list(names) == P2S_NAMES
-    assert [KEYPOINTS[i] for i in index] == [k for k in KEYPOINTS if k not in ("l_hand", "r_hand")]
-    assert marker_set("ambicap") == (tuple(range(17)), KEYPOINTS)
-    assert set(POSE2SIM_MARKERS.values()) == set(P2S_NAMES)
+    assert list(marker_names("pose2sim")) == P2S_NAMES == list(POSE2SIM_NAMES)
+    assert set(POSE2SIM_MARKERS) == set(KEYPOINTS) - {"head", "l_hand", "r_hand"}
+    assert marker_names("ambicap") == KEYPOINTS
+    assert set(POSE2SIM_MARKERS.values()) < set(P2S_NAMES)
     with pytest.raises(InputError, match="unknown marker naming 'opensim'"):
-        marker_set("opensim")
+        marker_names("opensim")
 
 
 def test_trial_folder_reads_as_a_scene(tmp_path):
@@ -99,17 +99,18 @@ def test_track_a_trial_with_pose2sim_marker_names(tmp_path, capsys):
     assert json.loads((out / "run.json").read_text())["smoothing"]["applied"]  # the files were rewritten
     frames, _, joints = read_joints_csv(out / "joints.csv")
     assert joints.shape == (5, 17, 3) and np.isfinite(joints).any()
-    kept = list(marker_set("pose2sim")[0])
-
     _, names, trc_frames, _, trc = read_trc(out / "ambicap.trc")
     assert names == P2S_NAMES
     np.testing.assert_array_equal(trc_frames, frames + 1)
-    np.testing.assert_allclose(trc, joints[:, kept] @ ZUP_TO_TRC_YUP.T, atol=1e-5, equal_nan=True)
+    kept = [names.index(POSE2SIM_MARKERS[k]) for k in KEYPOINTS if k in POSE2SIM_MARKERS]
+    keypoints = [i for i, k in enumerate(KEYPOINTS) if k in POSE2SIM_MARKERS]
+    np.testing.assert_allclose(trc[:, kept], joints[:, keypoints] @ ZUP_TO_TRC_YUP.T, atol=1e-5, equal_nan=True)
+    assert np.isfinite(trc).all()  # Head, Nose and the feet too
 
     f = ezc3d.c3d(str(out / "ambicap.c3d"))
     assert list(f["parameters"]["POINT"]["LABELS"]["value"]) == P2S_NAMES
     c3d_m = np.transpose(f["data"]["points"][:3], (2, 1, 0)) / 1000.0
-    np.testing.assert_allclose(c3d_m, joints[:, kept], atol=1e-4, equal_nan=True)
+    np.testing.assert_allclose(c3d_m, trc @ ZUP_TO_TRC_YUP, atol=1e-4, equal_nan=True)
 
 
 def test_smoothing_rewrite_keeps_the_marker_names(tmp_path):
@@ -121,9 +122,10 @@ def test_smoothing_rewrite_keeps_the_marker_names(tmp_path):
     (tmp_path / "ambicap.c3d").touch()  # the run wrote a C3D: it is rewritten too
     joints = rewrite_outputs(tmp_path, "ambicap", model, 30.0, rows, "pose2sim")
     _, names, _, _, trc = read_trc(tmp_path / "ambicap.trc")
-    assert names == P2S_NAMES and trc.shape == (4, 15, 3)
+    assert names == P2S_NAMES and trc.shape == (4, 22, 3)
     assert np.isnan(trc[2]).all() and np.isfinite(trc[[0, 1, 3]]).all()
     f = ezc3d.c3d(str(tmp_path / "ambicap.c3d"))
     assert list(f["parameters"]["POINT"]["LABELS"]["value"]) == P2S_NAMES
-    kept = list(marker_set("pose2sim")[0])
-    np.testing.assert_allclose(f["data"]["points"][:3, :, 0].T / 1000.0, joints[0][kept], atol=1e-4)
+    expected = marker_points("pose2sim", model, states[0])[0]
+    np.testing.assert_allclose(f["data"]["points"][:3, :, 0].T / 1000.0, expected, atol=1e-4)
+    np.testing.assert_allclose(joints[0], model.joints(states[0])[0])

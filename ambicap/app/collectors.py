@@ -32,7 +32,8 @@ import numpy as np
 from ambicap import __version__
 from ambicap.cameras import CameraRig
 from ambicap.io import AnglesWriter, BvhWriter, JointsWriter, RunLog, StatesWriter, TrcWriter
-from ambicap.io.pose2sim import marker_set
+from ambicap.io.pose2sim import frame_markers
+from ambicap.io.pose2sim import marker_names as marker_names_of
 from ambicap.timing import StageTimer
 from ambicap.tracker import TrackStep
 from ambicap.tracker.confidence import QUALITY_FIELDS
@@ -207,20 +208,22 @@ class StatesCollector:
 class TrcCollector:
     """``<name>.trc``: OpenSim/Pose2Sim markers (:class:`~ambicap.io.outputs.TrcWriter`).
 
-    ``marker_names``: "ambicap" (the 17 keypoints) or "pose2sim" (the 15 with a Pose2Sim name,
-    :func:`ambicap.io.pose2sim.marker_set`).
+    ``marker_names``: "ambicap" (the 17 keypoints) or "pose2sim" (Pose2Sim's HALPE_26 markers, each where
+    its model expects it, :func:`ambicap.io.pose2sim.marker_points`).
     """
 
     def __init__(self, marker_names: str = "ambicap") -> None:
         self._w: Any = None
-        self._index, self._names = marker_set(marker_names)
+        self._naming = marker_names
+        self._names = marker_names_of(marker_names)
+        self._pipeline: Any = None
 
     def open(self, context: RunContext) -> None:
+        self._pipeline = context.pipeline
         self._w = TrcWriter(context.out_dir / f"{context.name}.trc", context.fps, marker_names=self._names)
 
     def write(self, frame: FrameRecord) -> None:
-        joints = None if frame.joints is None else np.asarray(frame.joints)[list(self._index)]
-        self._w.write(frame.index, frame.t, joints)
+        self._w.write(frame.index, frame.t, frame_markers(self._naming, self._pipeline, frame)[0])
 
     def close(self, summary: RunSummary) -> None:
         if self._w is not None:

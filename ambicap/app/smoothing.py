@@ -34,7 +34,8 @@ import numpy as np
 from ambicap.filters.smoothing import JUMP_M, ButterworthSmoother, angle_breaks, jump_breaks, smooth_states
 from ambicap.io import AnglesWriter, BvhWriter, JointsWriter, StatesWriter, TrcWriter
 from ambicap.io.c3d_writer import C3dWriter
-from ambicap.io.pose2sim import marker_set
+from ambicap.io.pose2sim import FEET_GATE_M, POSE2SIM_NAMES, frame_markers, marker_points
+from ambicap.io.pose2sim import marker_names as marker_names_of
 
 if TYPE_CHECKING:
     from .collectors import FrameRecord, RunContext
@@ -54,11 +55,13 @@ def rewrite_outputs(
     fps: float,
     rows: list[tuple[int, float, np.ndarray | None, float | None, int | None]],
     marker_names: str = "ambicap",
+    feet: list[np.ndarray | None] | None = None,
 ) -> list[np.ndarray | None]:
     """Write joints.csv, states.csv, ``name``.trc and ``name``.bvh of ``rows`` and replace the files in ``out_dir``.
 
     ``name``.c3d and ``angles.csv`` are rewritten too when the run wrote them. ``marker_names``: the naming of
-    the TRC and C3D markers, as the run wrote them (:func:`ambicap.io.pose2sim.marker_set`).
+    the TRC and C3D markers, as the run wrote them (:func:`ambicap.io.pose2sim.marker_points`); ``feet``: per
+    row the measured heels and toes ``(4, 3)`` (NaN where not seen) or None, for the ``pose2sim`` markers.
 
     rows : per input frame ``(frame, time_s, state (D,) or None, confidence or None, cameras_ok or None)``;
         the joints are ``model.joints(state)``.
@@ -71,8 +74,8 @@ def rewrite_outputs(
     files = ["joints.csv", "states.csv", f"{name}.trc", f"{name}.bvh"]
     c3d = (out_dir / f"{name}.c3d").exists()
     angles = (out_dir / "angles.csv").exists()
-    index, markers = marker_set(marker_names)
-    index = list(index)
+    markers = marker_names_of(marker_names)
+    naming = marker_names
     try:
         states = [r[2] for r in rows]
         est = [i for i, s in enumerate(states) if s is not None]
@@ -81,18 +84,26 @@ def rewrite_outputs(
             all_joints = model.joints(np.array([states[i] for i in est]))
             for k, i in enumerate(est):
                 joints[i] = all_joints[k]
+        points: list[np.ndarray | None] = [None] * len(rows)
+        if est:
+            f = None
+            if feet is not None:
+                f = np.array([np.full((4, 3), np.nan) if feet[i] is None else feet[i] for i in est])
+            all_points = marker_points(naming, model, np.array([states[i] for i in est]), f)
+            for k, i in enumerate(est):
+                points[i] = all_points[k]
         jw, sw = JointsWriter(tmp / files[0]), StatesWriter(tmp / files[1], model.dof_names)
         tw, bw = TrcWriter(tmp / files[2], fps, marker_names=markers), BvhWriter(tmp / files[3], model, fps)
         with jw, sw, tw, bw:
-            for (frame, t, state, conf, cams), j in zip(rows, joints):
+            for (frame, t, state, conf, cams), j, p in zip(rows, joints, points):
                 jw.write(frame, t, j, conf, cams)
                 sw.write(frame, t, state)
-                tw.write(frame, t, None if j is None else j[index])
+                tw.write(frame, t, p)
                 bw.write(state)
         if c3d:
             with C3dWriter(tmp / f"{name}.c3d", fps, marker_names=markers, interval_s=None) as cw:
-                for (frame, t, _, _, _), j in zip(rows, joints):
-                    cw.write(frame, t, None if j is None else j[index])
+                for (frame, t, _, _, _), p in zip(rows, points):
+                    cw.write(frame, t, p)
             files.append(f"{name}.c3d")
         if angles:
             with AnglesWriter(tmp / "angles.csv") as aw:
@@ -112,7 +123,7 @@ class SmoothingCollector:
     smoother : the :class:`~ambicap.filters.smoothing.ButterworthSmoother` (order, cutoff).
     jump_m : a re-initialisation whose keypoints moved more than this on average (m) starts a new
         smoothing run (0: every re-initialisation, ``inf``: none; :func:`~ambicap.filters.smoothing.jump_breaks`).
-    marker_names : the naming of the TRC and C3D markers the run writes (:func:`ambicap.io.pose2sim.marker_set`).
+    marker_names : the naming of the TRC and C3D markers the run writes (:func:`ambicap.io.pose2sim.marker_points`).
 
     Place it after the joints, states, TRC and BVH collectors (they close first).
     """
@@ -123,7 +134,8 @@ class SmoothingCollector:
         self.smoother = smoother or ButterworthSmoother()
         self.jump_m = float(jump_m)
         self.marker_names = marker_names
-        marker_set(marker_names)  # an unknown naming fails here, not after the run
+        marker_names_of(marker_names)  # an unknown naming fails here, not after the run
+        self._feet: list[np.ndarray | None] = []
         self._ctx: RunContext | None = None
         self._rows: list[tuple[int, float, np.ndarray | None, float | None, int | None]] = []
         self._reinit: list[bool] = []
@@ -143,6 +155,8 @@ class SmoothingCollector:
         self._rows.append((frame.index, frame.t, state, conf, frame.cameras_ok))
         self._reinit.append(bool(frame.estimated and frame.step.reinitialised))
         self._joints.append(np.full((17, 3), np.nan) if frame.joints is None else np.asarray(frame.joints, float))
+        assert self._ctx is not None
+        self._feet.append(frame_markers(self.marker_names, self._ctx.pipeline, frame)[1])
 
     def close(self, summary: RunSummary) -> None:
         if self._ctx is None or summary.status != "complete" or not self._rows:
@@ -160,6 +174,29 @@ class SmoothingCollector:
             clip=model.clip,
         )
         rows = [(f, t, s, c, n) for (f, t, _, c, n), s in zip(self._rows, smoothed)]
-        self.joints = rewrite_outputs(ctx.out_dir, ctx.name, model, ctx.fps, rows, self.marker_names)
+        feet = self._smoothed_feet(model, ctx.fps, states, smoothed)
+        self.joints = rewrite_outputs(ctx.out_dir, ctx.name, model, ctx.fps, rows, self.marker_names, feet)
         self.times = [r[1] for r in rows]
         summary.smoothing = self.smoother.describe(applied=True)
+
+    def _smoothed_feet(self, model, fps, raw, smoothed) -> list[np.ndarray | None] | None:
+        """The measured heels and toes moved with the smoothed body: their offsets from the raw model's
+        heels and big toes are low-passed as the states are (each point's runs of frames on its own) and
+        added to the smoothed model's; None when no frame has measured feet."""
+        if not any(f is not None for f in self._feet):
+            return None
+        est = [i for i, x in enumerate(raw) if x is not None and smoothed[i] is not None]
+        if not est:
+            return None
+        cols = [POSE2SIM_NAMES.index(n) for n in ("LHeel", "LBigToe", "RHeel", "RBigToe")]
+        model_raw = marker_points("pose2sim", model, np.array([raw[i] for i in est]))[:, cols]
+        model_smooth = marker_points("pose2sim", model, np.array([smoothed[i] for i in est]))[:, cols]
+        measured = np.array([np.full((4, 3), np.nan) if self._feet[i] is None else self._feet[i] for i in est])
+        offset = measured - model_raw
+        offset[np.linalg.norm(offset, axis=-1) >= FEET_GATE_M] = np.nan  # the outliers marker_points rejects
+        for k in range(4):
+            offset[:, k] = self.smoother.smooth(offset[:, k], fps)
+        out: list[np.ndarray | None] = [None] * len(raw)
+        for r, i in enumerate(est):
+            out[i] = model_smooth[r] + offset[r]
+        return out

@@ -125,7 +125,7 @@ def track(
     oracle_noise : standard deviation of the noise added to the oracle's positions, m.
     c3d : also write ``<name>.c3d`` (:class:`~ambicap.io.c3d_writer.C3dCollector`).
     marker_names : names of the TRC and C3D markers: "ambicap" (the 17 keypoints) or "pose2sim"
-        (the 15 with a Pose2Sim name, :func:`ambicap.io.pose2sim.marker_set`).
+        (Pose2Sim's HALPE_26 markers where its model expects them, :func:`ambicap.io.pose2sim.marker_points`).
     smooth : at the end of a complete run, smooth the states with a zero-phase Butterworth low-pass
         and rewrite joints, states, TRC and BVH from them (:mod:`ambicap.app.smoothing`); None (default):
         on for files, off for live cameras (``inp.live``).

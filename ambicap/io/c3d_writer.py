@@ -11,7 +11,7 @@ Content
 -------
 * ``POINT:LABELS``: the 17 keypoints of :data:`ambicap.body.KEYPOINTS`
   (or the names given; :class:`C3dCollector` with ``marker_names="pose2sim"``:
-  the 15 with a Pose2Sim name, :mod:`ambicap.io.pose2sim`), one marker each;
+  Pose2Sim's HALPE_26 markers where its model expects them, :mod:`ambicap.io.pose2sim`), one marker each;
 * coordinates in millimetres (``POINT:UNITS = "mm"``), stored as floats
   (``POINT:SCALE`` < 0), in ambicap's world frame, Z up, as lab software
   expects (``POINT:X_SCREEN = +X``, ``POINT:Y_SCREEN = +Z``: the vertical of
@@ -49,7 +49,8 @@ from pathlib import Path
 import numpy as np
 
 from ..body.keypoints import KEYPOINTS
-from .pose2sim import marker_set
+from .pose2sim import frame_markers
+from .pose2sim import marker_names as marker_names_of
 
 __all__ = ["C3dWriter", "C3dCollector"]
 
@@ -177,24 +178,26 @@ class C3dCollector:
 
     ``interval_s``: wall-clock seconds between rewrites while the run goes (:class:`C3dWriter`).
     The keypoints are those of ``joints.csv``, so the C3D and ``joints.csv`` hold the same frames.
-    ``marker_names``: "ambicap" (the 17 keypoints) or "pose2sim" (the 15 with a Pose2Sim name,
-    :func:`ambicap.io.pose2sim.marker_set`).
+    ``marker_names``: "ambicap" (the 17 keypoints) or "pose2sim" (Pose2Sim's HALPE_26 markers,
+    :func:`ambicap.io.pose2sim.marker_points`).
     """
 
     def __init__(self, interval_s: float | None = 10.0, marker_names: str = "ambicap"):
         self.interval_s = interval_s
-        self._index, self._names = marker_set(marker_names)
+        self._naming = marker_names
+        self._names = marker_names_of(marker_names)
         self._w: C3dWriter | None = None
+        self._pipeline = None
 
     def open(self, context) -> None:
+        self._pipeline = context.pipeline
         self._w = C3dWriter(
             context.out_dir / f"{context.name}.c3d", context.fps, marker_names=self._names, interval_s=self.interval_s
         )
 
     def write(self, frame) -> None:
         assert self._w is not None
-        joints = None if frame.joints is None else np.asarray(frame.joints)[list(self._index)]
-        self._w.write(frame.index, frame.t, joints)
+        self._w.write(frame.index, frame.t, frame_markers(self._naming, self._pipeline, frame)[0])
 
     def close(self, summary) -> None:
         if self._w is not None:
