@@ -1,7 +1,8 @@
-"""The ``ambicap view``, ``batch`` and ``doctor`` subcommands (the Rerun viewer, batches on Dask distributed,
-which optional parts this installation can use).
+"""The ``ambicap view``, ``batch``, ``doctor`` and ``kinematics`` subcommands (the Rerun viewer, batches on Dask
+distributed, which optional parts this installation can use, OpenSim scaling and inverse kinematics of a run).
 
-The work is in :mod:`ambicap.viz.rerun_view`, :mod:`ambicap.app.batch` and :mod:`ambicap.app.doctor`; this
+The work is in :mod:`ambicap.viz.rerun_view`, :mod:`ambicap.app.batch`, :mod:`ambicap.app.doctor` and
+:mod:`ambicap.app.kinematics`; this
 module parses the options and prints, with the error conventions of :mod:`ambicap.cli`.
 """
 
@@ -65,9 +66,21 @@ def _cmd_doctor(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_kinematics(args: argparse.Namespace) -> int:
+    from ambicap.app.kinematics import kinematics
+
+    r = kinematics(args.run_dir, height=args.height, mass=args.mass, progress=not args.quiet)
+    print(
+        f"scaled to {r.scaled_height_m:.3f} m ({r.height_m:.3f} m given), {r.mass_kg:g} kg: {r.scaled_model}; "
+        f"{r.frames} frames of joint angles: {r.motion}; marker error RMS {1e3 * r.rms_error_m:.1f} mm "
+        f"(largest {1e3 * r.max_error_m:.0f} mm): {r.marker_errors}"
+    )
+    return 0
+
+
 def add_view_batch_parsers(sub, count) -> None:
-    """Add ``view``, ``batch`` and ``doctor`` to the subcommand parsers ``sub``; ``count(low)`` is the CLI's
-    integer type."""
+    """Add ``view``, ``batch``, ``doctor`` and ``kinematics`` to the subcommand parsers ``sub``; ``count(low)``
+    is the CLI's integer type."""
     p = sub.add_parser("view", help="open a run in the Rerun 3D viewer (builds ambicap.rrd when the run has none)")
     p.add_argument("run_dir", metavar="RUN_DIR", help="output folder of ambicap track")
     p.add_argument("--web", action="store_true", help="serve Rerun's web viewer instead (no display needed)")
@@ -97,6 +110,13 @@ def add_view_batch_parsers(sub, count) -> None:
     p.add_argument("--no-c3d", action="store_true", help="skip ambicap.c3d")
     p.add_argument("--rrd", action="store_true", help="also write ambicap.rrd (extra 'viewer')")
     p.set_defaults(func=_cmd_batch)
+
+    p = sub.add_parser("kinematics", help="OpenSim scaling and inverse kinematics of a run's TRC (extra 'opensim')")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="output folder of ambicap track")
+    p.add_argument("--height", type=float, default=None, help="stature in m (default: run.json's)")
+    p.add_argument("--mass", type=float, default=70.0, help="body mass in kg (default 70)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_kinematics)
 
     p = sub.add_parser("doctor", help="which optional parts (learned cue, viewer, batch) are usable here, and why not")
     p.set_defaults(func=_cmd_doctor)

@@ -1,0 +1,665 @@
+"""``ambicap kinematics RUN_DIR``: OpenSim scaling and inverse kinematics of a run's markers.
+
+Model
+-----
+:func:`build_model` builds an OpenSim model of ambicap's body (:class:`~ambicap.body.BodyDimensions`)
+with the OpenSim API: the bodies and joints of ambicap's model, plus the joints that OpenSim's
+full-body models have and ambicap's rigid torso and feet lack (lumbar, neck, ankles), each named as in
+Pose2Sim's and OpenSim's gait models (Rajagopal et al. 2016; ``Model_Pose2Sim.osim``) so that the
+joint angles read as theirs do:
+
+=============  ============  =============================================================  ==================
+body           parent        joint, coordinates (positive)                                  ambicap
+=============  ============  =============================================================  ==================
+pelvis         ground        ``pelvis_tilt`` (back), ``pelvis_list``, ``pelvis_rotation``   root (mid-hip)
+                             (to the left), ``pelvis_tx/ty/tz``
+torso          pelvis        ``lumbar_extension``, ``lumbar_bending``, ``lumbar_rotation``  torso (rigid on
+                             (at the mid-hip point), locked at 0: the pelvis's markers     the root)
+                             (the hips, the mid-hip) lie on a line and cannot tell its
+                             tilt from the trunk's
+head           torso         ``neck_flexion``, ``neck_bending``, ``neck_rotation``          head
+humerus_r/l    torso         ``arm_flex``, ``arm_add``, ``arm_rot`` (internal)              upper arms
+radius_r/l     humerus       ``elbow_flex``                                                 forearm and hand
+femur_r/l      pelvis        ``hip_flexion``, ``hip_adduction``, ``hip_rotation``           thighs
+                             (internal)
+tibia_r/l      femur         ``knee_angle`` (flexion positive)                              shins
+calcn_r/l      tibia         ``ankle_angle`` (dorsiflexion)                                 feet
+=============  ============  =============================================================  ==================
+
+Body frames are OpenSim's: X forward, Y up, Z to the subject's right. The markers are those of
+``--marker-names pose2sim`` (:data:`ambicap.io.pose2sim.POSE2SIM_NAMES`) at the places where
+:func:`ambicap.io.pose2sim.marker_points` puts them on ambicap's body (the joint centres, the top of
+the head, the nose, the flat foot's heel and toes), so that a run's markers fit the model exactly when
+the body is the template scaled to the subject. The masses follow Winter's segment fractions
+(*Biomechanics and Motor Control of Human Movement*, table 4.1) of ``mass`` (kg).
+
+Pipeline (:func:`kinematics`)
+-----------------------------
+1. The generic model: ambicap's template scaled to the stature (``run.json``'s ``model.size.height_m``,
+   or ``height``), written as ``kinematics/generic.osim``.
+2. Scaling (OpenSim's ``ScaleTool``, measurement-based, no marker placement: the markers are defined
+   by the model): each body is scaled by the ratio of a marker distance in the data to the same
+   distance on the model (pelvis: the hips; torso: hip to neck, and the shoulders across; head: neck
+   to the top of the head; arms, forearms, thighs, shins: the joints; feet: heel to big toe). The data's
+   distances are those of one frame, the one whose distances are closest to their medians over the run
+   (``ScaleTool`` averages the marker positions over its time range, which on a moving subject would
+   shorten every limb). Writes ``kinematics/<name>_scaled.osim``. OpenSim's ``ScaleTool.run()``
+   returns False even when it has written the model: the file is checked, not the value.
+3. Inverse kinematics (OpenSim's ``InverseKinematicsTool``) of every frame of the TRC, every marker of
+   weight 1 but the nose (0.2: placed by the model, it only turns the head): ``kinematics/<name>.mot``
+   (joint angles in degrees) and ``kinematics/<name>_ik_marker_errors.sto`` (per frame the total squared
+   error, the RMS and the largest marker error, m).
+
+A run whose TRC was written with ambicap's names (``--marker-names ambicap``, the default) is
+converted first: its markers are placed from ``states.csv`` and ``run.json``'s body dimensions
+(:func:`ambicap.io.pose2sim.marker_points`, the model's feet) into ``kinematics/markers.trc``.
+Errors are one line (:class:`KinematicsError`): OpenSim not installed (with the install line), a run
+without TRC, a marker set that does not fit the model (names missing), the upper-body model (no legs).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import math
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ambicap.body import BodyDimensions, BodyModel
+from ambicap.body.dimensions import DEFAULT_DIMENSIONS
+from ambicap.io.pose2sim import (
+    BIG_TOE_MEDIAL,
+    HEAD_TOP,
+    NOSE_FRONT,
+    POSE2SIM_NAMES,
+    SMALL_TOE_BACK,
+    SMALL_TOE_LATERAL,
+    marker_points,
+)
+
+log = logging.getLogger("ambicap")
+
+__all__ = [
+    "INSTALL_HINT",
+    "KinematicsError",
+    "KinematicsResult",
+    "build_model",
+    "kinematics",
+    "model_markers",
+    "require_opensim",
+]
+
+INSTALL_HINT = "pip install 'ambicap[opensim]' (or: conda install -c opensim-org opensim)"
+
+#: Winter's segment mass fractions (table 4.1): pelvis, trunk with neck, head, upper arm, forearm with
+#: hand, thigh, shank, foot
+MASS_FRACTIONS = {
+    "pelvis": 0.142,
+    "torso": 0.355,
+    "head": 0.081,
+    "humerus": 0.028,
+    "radius": 0.022,
+    "femur": 0.100,
+    "tibia": 0.0465,
+    "calcn": 0.0145,
+}
+
+#: the marker weights of the inverse kinematics (1 where not named)
+IK_WEIGHTS = {"Nose": 0.2}
+
+#: scaling measurements: name -> (marker pairs, bodies, axes)
+MEASUREMENTS: tuple[tuple[str, tuple[tuple[str, str], ...], tuple[str, ...], str], ...] = (
+    ("pelvis", (("RHip", "LHip"),), ("pelvis",), "X Y Z"),
+    ("torso", (("Hip", "Neck"),), ("torso",), "X Y"),
+    ("shoulders", (("RShoulder", "LShoulder"),), ("torso",), "Z"),
+    ("head", (("Neck", "Head"),), ("head",), "X Y Z"),
+    ("humerus", (("RShoulder", "RElbow"), ("LShoulder", "LElbow")), ("humerus_r", "humerus_l"), "X Y Z"),
+    ("radius", (("RElbow", "RWrist"), ("LElbow", "LWrist")), ("radius_r", "radius_l"), "X Y Z"),
+    ("femur", (("RHip", "RKnee"), ("LHip", "LKnee")), ("femur_r", "femur_l"), "X Y Z"),
+    ("tibia", (("RKnee", "RAnkle"), ("LKnee", "LAnkle")), ("tibia_r", "tibia_l"), "X Y Z"),
+    ("foot", (("RHeel", "RBigToe"), ("LHeel", "LBigToe")), ("calcn_r", "calcn_l"), "X Y Z"),
+)
+
+#: the joint angles of the benchmark and the summary, as named in the ``.mot``
+MAIN_COORDINATES = (
+    "pelvis_rotation",
+    "hip_flexion_r",
+    "hip_flexion_l",
+    "hip_adduction_r",
+    "hip_adduction_l",
+    "knee_angle_r",
+    "knee_angle_l",
+    "ankle_angle_r",
+    "ankle_angle_l",
+    "arm_flex_r",
+    "arm_flex_l",
+    "arm_add_r",
+    "arm_add_l",
+    "elbow_flex_r",
+    "elbow_flex_l",
+)
+
+
+class KinematicsError(ValueError):
+    """A run cannot be scaled or its inverse kinematics solved; the message is one line."""
+
+
+def require_opensim():
+    """The ``opensim`` module, or :class:`KinematicsError` with the install line."""
+    try:
+        import opensim
+    except ImportError:
+        raise KinematicsError(f"ambicap kinematics needs OpenSim, which is not installed: {INSTALL_HINT}") from None
+    return opensim
+
+
+def _osim(v) -> np.ndarray:
+    """ambicap body axes (x forward, y left, z up) -> OpenSim body axes (X forward, Y up, Z right)."""
+    v = np.asarray(v, float)
+    return np.array([v[0], v[2], -v[1]])
+
+
+def model_markers(dims: BodyDimensions) -> dict[str, tuple[str, np.ndarray]]:
+    """Marker name -> (body, location in the body's OpenSim frame, m) of the model of ``dims``.
+
+    The places of :func:`ambicap.io.pose2sim.marker_points` on the body standing in ambicap's zero
+    state (the flat feet of :func:`ambicap.likelihood.keypoints.foot_points` on the vertical shins).
+    """
+    d = dims
+    out: dict[str, tuple[str, np.ndarray]] = {
+        "Hip": ("pelvis", np.zeros(3)),
+        "Neck": ("torso", _osim([0, 0, d.torso])),
+        "Head": ("head", _osim([0, 0, d.neck_to_head + HEAD_TOP * d.head_radius])),
+        "Nose": ("head", _osim([NOSE_FRONT * d.head_radius, 0, d.neck_to_head])),
+    }
+    for side, s in (("L", 1.0), ("R", -1.0)):
+        low = side.lower()
+        out[f"{side}Hip"] = ("pelvis", _osim([0, s * d.hip_width / 2, 0]))
+        out[f"{side}Shoulder"] = ("torso", _osim([0, s * d.shoulder_width / 2, d.torso - d.shoulder_drop]))
+        out[f"{side}Elbow"] = (f"humerus_{low}", _osim([0, 0, -d.upper_arm]))
+        out[f"{side}Wrist"] = (f"radius_{low}", _osim([0, 0, -d.forearm]))
+        out[f"{side}Knee"] = (f"femur_{low}", _osim([0, 0, -d.thigh]))
+        out[f"{side}Ankle"] = (f"tibia_{low}", _osim([0, 0, -d.shin]))
+        # the foot's frame is at the ankle; outward is +y for the left foot, -y for the right
+        heel = np.array([-0.25 * d.foot, 0, -0.5 * d.ankle_height])
+        toe = np.array([0.75 * d.foot, 0, -0.75 * d.ankle_height])
+        out[f"{side}Heel"] = (f"calcn_{low}", _osim(heel))
+        out[f"{side}BigToe"] = (f"calcn_{low}", _osim(toe - [0, s * BIG_TOE_MEDIAL * d.foot_radius, 0]))
+        small = toe + [-SMALL_TOE_BACK * d.foot, s * SMALL_TOE_LATERAL * d.foot_radius, 0]
+        out[f"{side}SmallToe"] = (f"calcn_{low}", _osim(small))
+    return {name: out[name] for name in POSE2SIM_NAMES}
+
+
+def _custom_joint(osim, name, parent, child, location, rotations, translations=False):
+    """A CustomJoint of ``parent`` -> ``child`` at ``location`` (parent frame, m), child frame at its origin.
+
+    rotations : up to three ``(coordinate, axis (3,), range deg)``, applied in that order; translations:
+    also ``<name>_tx/ty/tz`` (the pelvis).
+    """
+    st = osim.SpatialTransform()
+    axes = [np.asarray(a, float) for _, a, _ in rotations]
+    spare = [a for a in (np.eye(3)[2], np.eye(3)[0], np.eye(3)[1]) if all(abs(a @ b) < 0.9 for b in axes)]
+    for i in range(3):
+        ta = st.updTransformAxis(i)
+        if i < len(rotations):
+            coord, axis, _ = rotations[i]
+            ta.setCoordinateNames(osim.ArrayStr(coord, 1))
+            ta.setAxis(osim.Vec3(*map(float, axis)))
+            ta.set_function(osim.LinearFunction(1.0, 0.0))
+        else:
+            a = spare.pop(0)
+            ta.setAxis(osim.Vec3(*map(float, a)))
+            ta.set_function(osim.Constant(0.0))
+    for i, c in enumerate("xyz"):
+        ta = st.updTransformAxis(3 + i)
+        ta.setAxis(osim.Vec3(*map(float, np.eye(3)[i])))
+        if translations:
+            ta.setCoordinateNames(osim.ArrayStr(f"pelvis_t{c}", 1))
+            ta.set_function(osim.LinearFunction(1.0, 0.0))
+        else:
+            ta.set_function(osim.Constant(0.0))
+    zero = osim.Vec3(0.0, 0.0, 0.0)
+    joint = osim.CustomJoint(name, parent, osim.Vec3(*map(float, location)), zero, child, zero, zero, st)
+    _RANGES.update({coord: (math.radians(rng[0]), math.radians(rng[1])) for coord, _, rng in rotations})
+    if translations:
+        _RANGES.update({f"pelvis_t{c}": (-20.0, 20.0) for c in "xyz"})
+    return joint
+
+
+_RANGES: dict[str, tuple[float, float]] = {}  # coordinate -> (min, max), rad or m, filled by _custom_joint
+
+
+def build_model(dims: BodyDimensions = DEFAULT_DIMENSIONS, mass_kg: float = 70.0, name: str = "ambicap"):
+    """The OpenSim model of ``dims`` with the ``pose2sim`` markers (module docstring); needs OpenSim."""
+    osim = require_opensim()
+    d = dims
+    model = osim.Model()
+    model.setName(name)
+    model.set_length_units("meters")
+    model.setGravity(osim.Vec3(0, -9.80665, 0))
+    lengths = {
+        "pelvis": d.hip_width,
+        "torso": d.torso,
+        "head": d.neck_to_head + 1.2 * d.head_radius,
+        "humerus": d.upper_arm,
+        "radius": d.forearm + d.hand,
+        "femur": d.thigh,
+        "tibia": d.shin,
+        "calcn": d.foot,
+    }
+    bodies = {}
+
+    def body(bname: str, kind: str, com) -> None:
+        m = MASS_FRACTIONS[kind] * mass_kg
+        r = max(lengths[kind], 0.05)
+        inertia = osim.Inertia(m * r * r / 12, m * r * r / 24, m * r * r / 12)  # a rod's, about its centre
+        b = osim.Body(bname, m, osim.Vec3(*map(float, com)), inertia)
+        model.addBody(b)
+        bodies[bname] = b
+
+    body("pelvis", "pelvis", [0, 0.05, 0])
+    body("torso", "torso", _osim([0, 0, 0.55 * d.torso]))
+    body("head", "head", _osim([0, 0, d.neck_to_head]))
+    for low in "rl":
+        body(f"humerus_{low}", "humerus", _osim([0, 0, -0.45 * d.upper_arm]))
+        body(f"radius_{low}", "radius", _osim([0, 0, -0.6 * d.forearm]))
+        body(f"femur_{low}", "femur", _osim([0, 0, -0.43 * d.thigh]))
+        body(f"tibia_{low}", "tibia", _osim([0, 0, -0.43 * d.shin]))
+        body(f"calcn_{low}", "calcn", _osim([0.25 * d.foot, 0, -0.5 * d.ankle_height]))
+    X, Y, Z = np.eye(3)
+    model.addJoint(
+        _custom_joint(
+            osim,
+            "ground_pelvis",
+            model.getGround(),
+            bodies["pelvis"],
+            [0, 0, 0],
+            [("pelvis_tilt", Z, (-90, 90)), ("pelvis_list", X, (-90, 90)), ("pelvis_rotation", Y, (-360, 360))],
+            translations=True,
+        )
+    )
+    model.addJoint(
+        _custom_joint(
+            osim,
+            "back",
+            bodies["pelvis"],
+            bodies["torso"],
+            [0, 0, 0],
+            [("lumbar_extension", Z, (-90, 90)), ("lumbar_bending", X, (-90, 90)), ("lumbar_rotation", Y, (-90, 90))],
+        )
+    )
+    model.addJoint(
+        _custom_joint(
+            osim,
+            "neck",
+            bodies["torso"],
+            bodies["head"],
+            _osim([0, 0, d.torso]),
+            [("neck_flexion", -Z, (-90, 90)), ("neck_bending", X, (-90, 90)), ("neck_rotation", Y, (-90, 90))],
+        )
+    )
+    for low, s in (("r", 1.0), ("l", -1.0)):
+        side_y = -s  # ambicap's y of this side: -1 right, +1 left
+        model.addJoint(
+            _custom_joint(
+                osim,
+                f"acromial_{low}",
+                bodies["torso"],
+                bodies[f"humerus_{low}"],
+                _osim([0, side_y * d.shoulder_width / 2, d.torso - d.shoulder_drop]),
+                [
+                    (f"arm_flex_{low}", Z, (-90, 180)),
+                    (f"arm_add_{low}", s * X, (-180, 90)),
+                    (f"arm_rot_{low}", s * Y, (-120, 120)),
+                ],
+            )
+        )
+        model.addJoint(
+            _custom_joint(
+                osim,
+                f"elbow_{low}",
+                bodies[f"humerus_{low}"],
+                bodies[f"radius_{low}"],
+                _osim([0, 0, -d.upper_arm]),
+                [(f"elbow_flex_{low}", Z, (-10, 160))],
+            )
+        )
+        model.addJoint(
+            _custom_joint(
+                osim,
+                f"hip_{low}",
+                bodies["pelvis"],
+                bodies[f"femur_{low}"],
+                _osim([0, side_y * d.hip_width / 2, 0]),
+                [
+                    (f"hip_flexion_{low}", Z, (-40, 150)),
+                    (f"hip_adduction_{low}", s * X, (-60, 40)),
+                    (f"hip_rotation_{low}", s * Y, (-70, 70)),
+                ],
+            )
+        )
+        model.addJoint(
+            _custom_joint(
+                osim,
+                f"knee_{low}",
+                bodies[f"femur_{low}"],
+                bodies[f"tibia_{low}"],
+                _osim([0, 0, -d.thigh]),
+                [(f"knee_angle_{low}", -Z, (-10, 160))],
+            )
+        )
+        model.addJoint(
+            _custom_joint(
+                osim,
+                f"ankle_{low}",
+                bodies[f"tibia_{low}"],
+                bodies[f"calcn_{low}"],
+                _osim([0, 0, -d.shin]),
+                [(f"ankle_angle_{low}", Z, (-60, 60))],
+            )
+        )
+    for mname, (bname, loc) in model_markers(d).items():
+        model.addMarker(osim.Marker(mname, bodies[bname], osim.Vec3(*map(float, loc))))
+    model.finalizeConnections()
+    coords = model.updCoordinateSet()
+    for i in range(coords.getSize()):
+        c = coords.get(i)
+        lo, hi = _RANGES[c.getName()]
+        c.setRangeMin(lo)
+        c.setRangeMax(hi)
+        if c.getName().startswith("lumbar_"):
+            # the pelvis's three markers lie on a line: with the lumbar free, its tilt and the trunk's
+            # trade off (ambicap's torso is rigid on its pelvis, as here)
+            c.set_locked(True)
+    model.initSystem()
+    return model
+
+
+@dataclass
+class KinematicsResult:
+    """What :func:`kinematics` wrote and measured.
+
+    out_dir : ``RUN_DIR/kinematics``; scaled_model, motion, marker_errors : the files;
+    height_m : the stature the generic model was scaled to; scaled_height_m : the scaled model's
+    (top of the head above the soles, standing); mass_kg ; frames : IK frames;
+    rms_error_m : mean over frames of the per-frame RMS marker error; max_error_m : largest marker error.
+    """
+
+    out_dir: Path
+    scaled_model: Path
+    motion: Path
+    marker_errors: Path
+    height_m: float
+    scaled_height_m: float
+    mass_kg: float
+    frames: int
+    rms_error_m: float
+    max_error_m: float
+
+    def as_dict(self) -> dict:
+        return {k: str(v) if isinstance(v, Path) else v for k, v in self.__dict__.items()}
+
+
+def read_trc_markers(path: Path) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """Marker names, times ``(T,)`` s and positions ``(T, M, 3)`` (as written, NaN where missing) of a TRC."""
+    from ambicap.io.outputs import read_trc
+
+    _, names, _, times, points = read_trc(path)
+    return list(names), np.asarray(times, float), np.asarray(points, float)
+
+
+def _static_frame(names: list[str], points: np.ndarray) -> int:
+    """The frame whose scaling distances are closest to their medians over the frames with every marker."""
+    idx = {n: i for i, n in enumerate(names)}
+    pairs = [p for _, ps, _, _ in MEASUREMENTS for p in ps]
+    dist = np.stack([np.linalg.norm(points[:, idx[a]] - points[:, idx[b]], axis=-1) for a, b in pairs], axis=1)
+    full = np.isfinite(points).all(axis=(1, 2))
+    if not full.any():
+        raise KinematicsError("no frame of the TRC has every marker: the model cannot be scaled")
+    med = np.median(dist[full], axis=0)
+    dev = np.where(full, np.abs(dist / med - 1).mean(axis=1), np.inf)
+    return int(np.argmin(dev))
+
+
+def _scale_setup(generic: Path, trc: Path, t: float, mass: float, height_mm: float, out: Path) -> str:
+    """The ScaleTool's setup (XML) of one instant ``t`` of ``trc``, measurement-based, no marker placement."""
+    meas = []
+    for name, pairs, bodies, axes in MEASUREMENTS:
+        mp = "".join(f"<MarkerPair><markers> {a} {b}</markers></MarkerPair>" for a, b in pairs)
+        bs = "".join(f'<BodyScale name="{b}"><axes> {axes}</axes></BodyScale>' for b in bodies)
+        meas.append(
+            f'<Measurement name="{name}"><apply>true</apply><MarkerPairSet><objects>{mp}</objects></MarkerPairSet>'
+            f"<BodyScaleSet><objects>{bs}</objects></BodyScaleSet></Measurement>"
+        )
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40000">
+  <ScaleTool name="scale">
+    <mass>{mass}</mass>
+    <height>{height_mm}</height>
+    <GenericModelMaker><model_file>{generic}</model_file></GenericModelMaker>
+    <ModelScaler>
+      <apply>true</apply>
+      <scaling_order> measurements</scaling_order>
+      <MeasurementSet><objects>{"".join(meas)}</objects></MeasurementSet>
+      <marker_file>{trc}</marker_file>
+      <time_range> {t} {t}</time_range>
+      <preserve_mass_distribution>true</preserve_mass_distribution>
+      <output_model_file>{out}</output_model_file>
+    </ModelScaler>
+    <MarkerPlacer><apply>false</apply></MarkerPlacer>
+  </ScaleTool>
+</OpenSimDocument>
+"""
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """OpenSim's tools print the model's summary to the process's standard output: sent to /dev/null."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _standing_height(osim, model_path: Path) -> float:
+    """Top of the head above the soles (m) of a model standing in its zero pose."""
+    model = osim.Model(str(model_path))
+    state = model.initSystem()
+    ms = model.getMarkerSet()
+
+    def y(name):
+        return ms.get(name).getLocationInGround(state).get(1)
+
+    generic = model_markers(DEFAULT_DIMENSIONS)
+    # the heel sits half an ankle height above the sole: that height, scaled with the foot
+    heel_above_sole = 0.5 * DEFAULT_DIMENSIONS.ankle_height
+    foot = abs(generic["RBigToe"][1][0] - generic["RHeel"][1][0])
+    here = abs(ms.get("RBigToe").get_location().get(0) - ms.get("RHeel").get_location().get(0))
+    return float(y("Head") - y("RHeel") + heel_above_sole * here / foot)
+
+
+def _markers_from_states(run_dir: Path, out: Path) -> Path:
+    """``out`` (a TRC of the ``pose2sim`` markers) from the run's ``states.csv`` and ``run.json``'s body."""
+    from ambicap.io.outputs import TrcWriter
+    from ambicap.io.tables import read_states_csv
+
+    run = json.loads((run_dir / "run.json").read_text())
+    dims = BodyDimensions.from_dict(run["model"]["dimensions"])
+    model = BodyModel(dims, run["model"].get("kind", "full"))
+    frames, times, states, _ = read_states_csv(run_dir / "states.csv")
+    fps = float(run.get("inputs", {}).get("fps") or run.get("fps") or 30.0)
+    ok = np.isfinite(states).all(axis=1)
+    pts = np.full((len(states), len(POSE2SIM_NAMES), 3), np.nan)
+    if ok.any():
+        pts[ok] = marker_points("pose2sim", model, states[ok])
+    with TrcWriter(out, fps, marker_names=POSE2SIM_NAMES) as w:
+        for f, t, p in zip(frames, times, pts):
+            w.write(int(f), float(t), None if not np.isfinite(p).all() else p)
+    return out
+
+
+def run_trc(run_dir: Path) -> Path:
+    """The TRC of a run folder (``*.trc``, ``ambicap.trc`` first), or :class:`KinematicsError`."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise KinematicsError(f"{run_dir}: not a folder")
+    found = sorted(run_dir.glob("*.trc"), key=lambda p: (p.name != "ambicap.trc", p.name))
+    if not found:
+        raise KinematicsError(f"{run_dir}: no TRC file (a run of ambicap track writes ambicap.trc)")
+    return found[0]
+
+
+def _stature(run_dir: Path) -> float | None:
+    meta = run_dir / "run.json"
+    if not meta.is_file():
+        return None
+    try:
+        size = json.loads(meta.read_text()).get("model", {}).get("size", {})
+    except ValueError:
+        return None
+    h = size.get("stature_m", size.get("height_m"))
+    return float(h) if h else None
+
+
+def kinematics(
+    run_dir,
+    height: float | None = None,
+    mass: float = 70.0,
+    trc: Path | None = None,
+    out_dir: Path | None = None,
+    progress: bool = True,
+) -> KinematicsResult:
+    """Scale the model to a run and solve its inverse kinematics (module docstring); returns the result.
+
+    run_dir : a run folder of ``ambicap track`` (its TRC, ``run.json``); height : stature (m), default
+    ``run.json``'s; mass : kg; trc : another TRC to use (its markers: :data:`POSE2SIM_NAMES`);
+    out_dir : default ``run_dir/kinematics``.
+    """
+    from tqdm import tqdm
+
+    osim = require_opensim()
+    run_dir = Path(run_dir)
+    trc_path = Path(trc) if trc is not None else run_trc(run_dir)
+    if not trc_path.is_file():
+        raise KinematicsError(f"{trc_path}: no such TRC file")
+    if height is None:
+        height = _stature(run_dir)
+        if height is None:
+            raise KinematicsError(f"{run_dir}: run.json gives no stature; give --height")
+    if not 0.5 < height < 2.6:
+        raise KinematicsError(f"--height {height:g}: expected a stature of 0.5-2.6 m")
+    if not mass > 0:
+        raise KinematicsError(f"--mass {mass:g}: expected a positive mass in kg")
+    out = Path(out_dir) if out_dir is not None else run_dir / "kinematics"
+    out.mkdir(parents=True, exist_ok=True)
+    names, times, points = read_trc_markers(trc_path)
+    if set(names) != set(POSE2SIM_NAMES):
+        if set(names) >= {"pelvis", "head"} and (run_dir / "states.csv").is_file() and (run_dir / "run.json").is_file():
+            log.info("%s has ambicap's marker names: the pose2sim markers are placed from states.csv", trc_path.name)
+            trc_path = _markers_from_states(run_dir, out / "markers.trc")
+            names, times, points = read_trc_markers(trc_path)
+        else:
+            missing = sorted(set(POSE2SIM_NAMES) - set(names))
+            raise KinematicsError(
+                f"{trc_path}: its markers do not fit the model (missing {', '.join(missing[:6])}"
+                f"{' ...' if len(missing) > 6 else ''}); write it with ambicap track --marker-names pose2sim"
+            )
+    legs = [names.index(n) for n in ("RKnee", "LKnee", "RAnkle", "LAnkle")]
+    if not np.isfinite(points[:, legs]).any():
+        raise KinematicsError(f"{trc_path}: no leg markers (an upper-body run): the model needs the whole body")
+    stem = trc_path.stem if trc_path.name != "markers.trc" else "ambicap"
+    with tqdm(total=3, desc="kinematics", unit="step", disable=not progress) as bar:
+        return _scale_and_solve(osim, out, stem, trc_path, names, times, points, height, mass, bar)
+
+
+def _scale_and_solve(osim, out, stem, trc_path, names, times, points, height, mass, bar) -> KinematicsResult:
+    """Steps 1-3 of the module docstring on a TRC of the model's markers; ``bar`` counts the three."""
+
+    generic = out / "generic.osim"
+    build_model(DEFAULT_DIMENSIONS.scaled(height), mass, name="ambicap_generic").printToXML(str(generic))
+    k = _static_frame(names, points)
+    scaled = out / f"{stem}_scaled.osim"
+    scaled.unlink(missing_ok=True)
+    setup = out / "scale_setup.xml"
+    # OpenSim reads the setup's paths relative to the setup file's folder, absolute ones too
+    rel = {p: os.path.relpath(p.resolve(), out.resolve()) for p in (generic, trc_path, scaled)}
+    setup.write_text(_scale_setup(rel[generic], rel[trc_path], float(times[k]), mass, 1e3 * height, rel[scaled]))
+    osim.Logger.setLevelString("error")
+    with _quiet_stdout():
+        osim.ScaleTool(str(setup)).run()  # returns False even when it wrote the model: the file says
+    if not scaled.is_file():
+        raise KinematicsError(f"OpenSim's scaling wrote no model ({scaled}); see OpenSim's messages above")
+    bar.update(1)
+
+    motion = out / f"{stem}.mot"
+    ik = osim.InverseKinematicsTool()
+    ik.setName(stem)
+    model = osim.Model(str(scaled))
+    model.initSystem()
+    ik.setModel(model)
+    ik.set_marker_file(str(trc_path.resolve()))
+    tasks = ik.getIKTaskSet()
+    for n in POSE2SIM_NAMES:
+        task = osim.IKMarkerTask()
+        task.setName(n)
+        task.setWeight(IK_WEIGHTS.get(n, 1.0))
+        task.setApply(True)
+        tasks.cloneAndAppend(task)
+    valid = np.isfinite(points).any(axis=(1, 2))
+    t0, t1 = float(times[valid][0]), float(times[valid][-1])
+    ik.setStartTime(t0)
+    ik.setEndTime(t1)
+    ik.set_report_errors(True)
+    ik.set_results_directory(str(out.resolve()))
+    ik.setOutputMotionFileName(str(motion.resolve()))
+    ik.set_accuracy(1e-5)
+    motion.unlink(missing_ok=True)
+    with _quiet_stdout():
+        ik.run()
+    if not motion.is_file():
+        raise KinematicsError(f"OpenSim's inverse kinematics wrote no motion ({motion})")
+    errors_src = out / f"{stem}_ik_marker_errors.sto"
+    rms, mx = _marker_error_summary(errors_src)
+    result = KinematicsResult(
+        out_dir=out,
+        scaled_model=scaled,
+        motion=motion,
+        marker_errors=errors_src,
+        height_m=float(height),
+        scaled_height_m=_standing_height(osim, scaled),
+        mass_kg=float(mass),
+        frames=int(np.sum(valid)),
+        rms_error_m=rms,
+        max_error_m=mx,
+    )
+    (out / "kinematics.json").write_text(json.dumps(result.as_dict(), indent=2) + "\n")
+    bar.update(1)
+    return result
+
+
+def read_sto(path: Path) -> tuple[list[str], np.ndarray]:
+    """Column names and values ``(T, K)`` of an OpenSim ``.sto``/``.mot`` table (after ``endheader``)."""
+    lines = Path(path).read_text().splitlines()
+    end = next(i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader")
+    cols = lines[end + 1].split("\t")
+    vals = np.array([[float(v) for v in ln.split("\t")] for ln in lines[end + 2 :] if ln.strip()])
+    return [c.strip() for c in cols], vals.reshape(-1, len(cols))
+
+
+def _marker_error_summary(path: Path) -> tuple[float, float]:
+    if not path.is_file():
+        return float("nan"), float("nan")
+    cols, vals = read_sto(path)
+    rms = vals[:, cols.index("marker_error_RMS")] if "marker_error_RMS" in cols else np.full(1, np.nan)
+    mx = vals[:, cols.index("marker_error_max")] if "marker_error_max" in cols else np.full(1, np.nan)
+    return float(np.nanmean(rms)), float(np.nanmax(mx))
