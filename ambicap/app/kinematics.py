@@ -155,6 +155,7 @@ def require_opensim():
         import opensim
     except ImportError:
         raise KinematicsError(f"ambicap kinematics needs OpenSim, which is not installed: {INSTALL_HINT}") from None
+    opensim.Logger.removeFileSink()  # else OpenSim writes opensim.log into the working folder
     return opensim
 
 

@@ -86,10 +86,10 @@ def rewrite_outputs(
                 joints[i] = all_joints[k]
         points: list[np.ndarray | None] = [None] * len(rows)
         if est:
-            f = None
+            measured = None
             if feet is not None:
-                f = np.array([np.full((4, 3), np.nan) if feet[i] is None else feet[i] for i in est])
-            all_points = marker_points(naming, model, np.array([states[i] for i in est]), f)
+                measured = np.array([np.full((4, 3), np.nan) if feet[i] is None else feet[i] for i in est])
+            all_points = marker_points(naming, model, np.array([states[i] for i in est]), measured)
             for k, i in enumerate(est):
                 points[i] = all_points[k]
         jw, sw = JointsWriter(tmp / files[0]), StatesWriter(tmp / files[1], model.dof_names)
