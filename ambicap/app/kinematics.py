@@ -373,6 +373,9 @@ def build_model(dims: BodyDimensions = DEFAULT_DIMENSIONS, mass_kg: float = 70.0
         lo, hi = _RANGES[c.getName()]
         c.setRangeMin(lo)
         c.setRangeMax(hi)
+        # inside its range: unclamped, a frame near the shoulder's singular direction let the inverse
+        # kinematics turn an elbow through 290 degrees (a twin of the pose) and stay there
+        c.set_clamped(True)
         if c.getName().startswith("lumbar_"):
             # the pelvis's three markers lie on a line: with the lumbar free, its tilt and the trunk's
             # trade off (ambicap's torso is rigid on its pelvis, as here)
