@@ -25,7 +25,7 @@ adduction, elbows, pelvis rotation; per group (knees, hips, elbows, shoulders, a
 its coordinates.
 
 Run: .venv/bin/python -m benchmarks.eval_opensim [--scene dance] [--frames 60] [--seed 0]
-     [--real-runs DIR] [--no-real] [--no-synthetic]
+     [--real-runs DIR] [--no-real] [--no-synthetic] [--reuse]
 Writes <results>/eval_opensim/eval_opensim.json (and the runs' folders beside it).
 """
 
@@ -88,11 +88,16 @@ def reference_run(scene: Path, frames: int, out: Path) -> Path:
     return out
 
 
+REUSE = False  # --reuse: a run folder already complete is not tracked again
+
+
 def track_run(out: Path, frames: int, seed: int, **inputs) -> Path:
     """``ambicap track --cues both --marker-names pose2sim --no-video`` of ``inputs`` into ``out``."""
     from ambicap import TrackerConfig
     from ambicap.app import track_files
 
+    if REUSE and (out / "run.json").is_file() and json.loads((out / "run.json").read_text())["status"] == "complete":
+        return out
     if out.exists():
         shutil.rmtree(out)
     track_files(
@@ -177,7 +182,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--real-runs", type=Path, default=None, help="folder of ambicap_both_2cam and _4cam")
     ap.add_argument("--no-real", action="store_true")
     ap.add_argument("--no-synthetic", action="store_true")
+    ap.add_argument("--reuse", action="store_true", help="keep the complete runs of an earlier call (no tracking)")
     args = ap.parse_args(argv)
+    global REUSE
+    REUSE = args.reuse
     root = results_dir() / "eval_opensim"
     root.mkdir(parents=True, exist_ok=True)
     figures: dict = {}

@@ -45,10 +45,12 @@ Pipeline (:func:`kinematics`)
    (``ScaleTool`` averages the marker positions over its time range, which on a moving subject would
    shorten every limb). Writes ``kinematics/<name>_scaled.osim``. OpenSim's ``ScaleTool.run()``
    returns False even when it has written the model: the file is checked, not the value.
-3. Inverse kinematics (OpenSim's ``InverseKinematicsTool``) of every frame of the TRC, every marker of
-   weight 1 but the nose (0.2: placed by the model, it only turns the head): ``kinematics/<name>.mot``
-   (joint angles in degrees) and ``kinematics/<name>_ik_marker_errors.sto`` (per frame the total squared
-   error, the RMS and the largest marker error, m).
+3. Inverse kinematics (OpenSim's ``InverseKinematicsSolver``, as its ``InverseKinematicsTool`` runs it,
+   with a restart from the standing pose where a frame fits badly, :func:`solve_ik`) of every frame of the
+   TRC, every marker of weight 1 but the nose (0.2: placed by the model, it only turns the head), every
+   coordinate clamped to its range: ``kinematics/<name>.mot`` (joint angles in degrees) and
+   ``kinematics/<name>_ik_marker_errors.sto`` (per frame the total squared error, the RMS and the largest
+   marker error, m).
 
 A run whose TRC was written with ambicap's names (``--marker-names ambicap``, the default) is
 converted first: its markers are placed from ``states.csv`` and ``run.json``'s body dimensions
@@ -606,32 +608,14 @@ def _scale_and_solve(osim, out, stem, trc_path, names, times, points, height, ma
     bar.update(1)
 
     motion = out / f"{stem}.mot"
-    ik = osim.InverseKinematicsTool()
-    ik.setName(stem)
-    model = osim.Model(str(scaled))
-    model.initSystem()
-    ik.setModel(model)
-    ik.set_marker_file(str(trc_path.resolve()))
-    tasks = ik.getIKTaskSet()
-    for n in POSE2SIM_NAMES:
-        task = osim.IKMarkerTask()
-        task.setName(n)
-        task.setWeight(IK_WEIGHTS.get(n, 1.0))
-        task.setApply(True)
-        tasks.cloneAndAppend(task)
+    errors_src = out / f"{stem}_ik_marker_errors.sto"
     valid = np.isfinite(points).any(axis=(1, 2))
-    t0, t1 = float(times[valid][0]), float(times[valid][-1])
-    ik.setStartTime(t0)
-    ik.setEndTime(t1)
-    ik.set_report_errors(True)
-    ik.set_results_directory(str(out.resolve()))
-    ik.setOutputMotionFileName(str(motion.resolve()))
-    ik.set_accuracy(1e-5)
     motion.unlink(missing_ok=True)
     with _quiet_stdout():
-        ik.run()
+        solve_ik(osim, scaled, trc_path, times[valid], motion, errors_src)
     if not motion.is_file():
         raise KinematicsError(f"OpenSim's inverse kinematics wrote no motion ({motion})")
+    bar.update(1)
     errors_src = out / f"{stem}_ik_marker_errors.sto"
     rms, mx = _marker_error_summary(errors_src)
     result = KinematicsResult(
@@ -649,6 +633,88 @@ def _scale_and_solve(osim, out, stem, trc_path, names, times, points, height, ma
     (out / "kinematics.json").write_text(json.dumps(result.as_dict(), indent=2) + "\n")
     bar.update(1)
     return result
+
+
+#: a frame whose largest marker error is above this (m) is solved again from the standing pose
+RESTART_ERROR_M = 0.04
+
+
+def solve_ik(osim, model_path: Path, trc: Path, times: np.ndarray, motion: Path, errors: Path) -> None:
+    """OpenSim's inverse kinematics of ``trc`` at ``times`` (s): ``motion`` (.mot, degrees) and ``errors`` (.sto).
+
+    Each frame starts from the previous frame's solution, as OpenSim's ``InverseKinematicsTool`` does;
+    a frame whose largest marker error is above :data:`RESTART_ERROR_M` is also solved from the standing
+    pose (the pelvis kept) and the better of the two is kept. A warm start alone stays in the wrong twin
+    of an arm once its elbow has passed straight (the twist flips 180 degrees there), a 27 degree error
+    over 24 frames of a dance, and never comes back.
+    """
+    model = osim.Model(str(model_path))
+    state = model.initSystem()
+    weights = osim.SetMarkerWeights()
+    for n in POSE2SIM_NAMES:
+        weights.cloneAndAppend(osim.MarkerWeight(n, IK_WEIGHTS.get(n, 1.0)))
+    mref = osim.MarkersReference(str(trc), weights)
+    solver = osim.InverseKinematicsSolver(model, mref, osim.SimTKArrayCoordinateReference(), math.inf)
+    solver.setAccuracy(1e-5)
+    coords = model.getCoordinateSet()
+    names = [coords.get(i).getName() for i in range(coords.getSize())]
+    rotational = [coords.get(i).getMotionType() == 1 for i in range(coords.getSize())]
+    free = [i for i, n in enumerate(names) if not n.startswith("pelvis_") and not coords.get(i).getLocked(state)]
+
+    def values() -> np.ndarray:
+        return np.array([coords.get(i).getValue(state) for i in range(len(names))])
+
+    def frame_errors() -> tuple[float, float, float]:
+        e = osim.SimTKArrayDouble()
+        solver.computeCurrentMarkerErrors(e)
+        v = np.array([e.getElt(i) for i in range(e.size())])
+        v = v[np.isfinite(v)]
+        if not len(v):
+            return float("nan"), float("nan"), float("nan")
+        return float(np.sum(v**2)), float(np.sqrt(np.mean(v**2))), float(np.max(v))
+
+    rows, err_rows = [], []
+    for k, t in enumerate(times):
+        state.setTime(float(t))
+        if k == 0:
+            solver.assemble(state)
+        else:
+            solver.track(state)
+        err = frame_errors()
+        if err[2] > RESTART_ERROR_M:
+            kept = values()
+            for i in free:
+                coords.get(i).setValue(state, 0.0, False)
+            model.assemble(state)
+            solver.assemble(state)
+            again = frame_errors()
+            if again[0] < err[0]:
+                err = again
+            else:
+                for i, q in enumerate(kept):
+                    coords.get(i).setValue(state, float(q), False)
+                model.realizePosition(state)
+        q = values()
+        rows.append([float(t)] + [math.degrees(v) if r else v for v, r in zip(q, rotational)])
+        err_rows.append([float(t), *err])
+    _write_sto(motion, "ambicap IK", ["time", *names], np.array(rows), in_degrees=True)
+    _write_sto(
+        errors,
+        "ambicap IK marker errors",
+        ["time", "total_squared_error", "marker_error_RMS", "marker_error_max"],
+        np.array(err_rows),
+    )
+
+
+def _write_sto(path: Path, name: str, columns: list[str], values: np.ndarray, in_degrees: bool = False) -> None:
+    """An OpenSim storage file (``.mot`` / ``.sto``, version 1) of ``values`` ``(T, K)``."""
+    head = [name, "version=1", f"nRows={len(values)}", f"nColumns={len(columns)}"]
+    head.append(f"inDegrees={'yes' if in_degrees else 'no'}")
+    lines = head + ["endheader", "\t".join(columns)]
+    lines += ["\t".join(f"{v:.8g}" for v in row) for row in values]
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(path)
 
 
 def read_sto(path: Path) -> tuple[list[str], np.ndarray]:
