@@ -6,11 +6,12 @@ files are compared: per coordinate the mean absolute difference over the frames 
 the pelvis rotation's difference wrapped to +-180), and the scaled model's standing height against
 the subject's.
 
-* **Synthetic** (``--scene``, default ``dance``, our renderer's scene of ``benchmarks.eval_accuracy``,
-  three cameras, rendered once into ``<results>/scenes_accuracy``): the reference is the ground truth,
-  the drawn subject's ``groundtruth/states.csv`` written as a TRC of the ``pose2sim`` markers
-  (:func:`ambicap.io.pose2sim.marker_points` of the subject's body: the markers a perfect estimate
-  would write), scaled to the subject's stature (``scene.json``); the estimate is ``ambicap track
+* **Synthetic** (``--scenes``, default ``walk4``, the shipped walk seen by four cameras, and ``dance``,
+  ``benchmarks.eval_accuracy``'s scene of three cameras; rendered once): the reference is the ground
+  truth, the drawn subject's ``groundtruth/states.csv`` written as a TRC of the ``pose2sim`` markers
+  (:func:`ambicap.io.pose2sim.marker_points` of the subject's body, with the feet as drawn, rigid on the
+  shins: the markers a perfect estimate would write), scaled to the subject's stature (``scene.json``);
+  the estimate is ``ambicap track
   --cues both --marker-names pose2sim`` on every camera and on the first two (``--frames`` frames),
   scaled to the stature that run estimated. ``height_error_mm``: the scaled model's height minus the
   subject's.
@@ -24,7 +25,7 @@ Coordinates (``MAIN_COORDINATES``): knees, hip flexion and adduction, ankles, sh
 adduction, elbows, pelvis rotation; per group (knees, hips, elbows, shoulders, ankles) the mean of
 its coordinates.
 
-Run: .venv/bin/python -m benchmarks.eval_opensim [--scene dance] [--frames 60] [--seed 0]
+Run: .venv/bin/python -m benchmarks.eval_opensim [--scenes walk4,dance] [--frames 60] [--seed 0]
      [--real-runs DIR] [--no-real] [--no-synthetic] [--reuse]
 Writes <results>/eval_opensim/eval_opensim.json (and the runs' folders beside it).
 """
@@ -73,13 +74,46 @@ def compare(reference: Path, estimate: Path) -> dict:
     return {"frames": int(len(common)), "mad_deg": per, "mad_deg_groups": groups}
 
 
+def drawn_feet(model, states) -> np.ndarray:
+    """The rendered feet's heels and big toes ``(N, 4, 3)`` (l_heel, l_toe, r_heel, r_toe), world m.
+
+    The renderer draws each foot rigid on its shin (the ends of the model's foot segment,
+    :mod:`ambicap.body.model`), not flat on the floor as :func:`ambicap.io.pose2sim.marker_points`
+    places it: the truth of the images is the drawn foot.
+    """
+    from ambicap.io.pose2sim import BIG_TOE_MEDIAL
+
+    d = model.dimensions
+    segs = [model.segment_names.index(f"{s}_foot") for s in ("l", "r")]
+    seg = np.array([i for i in segs for _ in range(2)])
+    local = np.zeros((4, 3))
+    length = model.segments[segs[0]].length
+    local[1::2, 2] = length  # the toe end of each foot segment (z along the segment)
+    out = model.to_world(states, local, seg)
+    # the big toe a little inside the foot's axis, as marker_points puts it
+    rot, _ = model.segment_frames(states)
+    for k, (s, i) in enumerate(((1.0, segs[0]), (-1.0, segs[1]))):
+        out[:, 2 * k + 1] -= s * BIG_TOE_MEDIAL * d.foot_radius * rot[:, i, :, 1]
+    return out
+
+
 def reference_run(scene: Path, frames: int, out: Path) -> Path:
-    """A run folder holding the truth's ``pose2sim`` markers (``ambicap.trc``) and the subject's stature."""
+    """A run folder holding the truth's ``pose2sim`` markers (``ambicap.trc``) and the subject's stature.
+
+    The markers of the subject's body in the true states, with the drawn feet (:func:`drawn_feet`).
+    """
     meta = json.loads((scene / "scene.json").read_text())
     model = BodyModel(BodyDimensions.from_dict(meta["subject_dimensions"]))
     f, t, states, _ = read_states_csv(scene / "groundtruth" / "states.csv")
     keep = f < frames
     pts = marker_points("pose2sim", model, states[keep])
+    feet = drawn_feet(model, states[keep])
+    idx = {n: i for i, n in enumerate(POSE2SIM_NAMES)}
+    for side, k in (("L", 0), ("R", 2)):
+        shift = feet[:, k + 1] - pts[:, idx[f"{side}BigToe"]]
+        pts[:, idx[f"{side}Heel"]] = feet[:, k]
+        pts[:, idx[f"{side}BigToe"]] = feet[:, k + 1]
+        pts[:, idx[f"{side}SmallToe"]] += shift
     out.mkdir(parents=True, exist_ok=True)
     with TrcWriter(out / "ambicap.trc", float(meta["fps"]), marker_names=POSE2SIM_NAMES) as w:
         for fi, ti, p in zip(f[keep], t[keep], pts):
@@ -112,10 +146,22 @@ def track_run(out: Path, frames: int, seed: int, **inputs) -> Path:
     return out
 
 
-def synthetic(scene_name: str, frames: int, seed: int, root: Path) -> dict:
-    from .eval_accuracy import scene_dirs
+def scene_dir(name: str, frames: int) -> Path:
+    """``dance`` (and the others of ``benchmarks.eval_accuracy``), or ``walk4``: the shipped walk seen by
+    four cameras (640x480, 30 fps, the default subject), rendered once into ``<results>/eval_opensim``."""
+    from ambicap.mocap import default_motion_path
 
-    scene = scene_dirs([scene_name], frames, results_dir() / "scenes_accuracy")[scene_name]
+    from ._common import mocap_scene
+    from .eval_accuracy import SCENE_FPS, scene_dirs
+
+    if name == "walk4":
+        out = results_dir() / "eval_opensim" / "scene_walk4"
+        return mocap_scene(default_motion_path(), "full", frames, out, fps=SCENE_FPS, size=(640, 480), n_cameras=4)
+    return scene_dirs([name], frames, results_dir() / "scenes_accuracy")[name]
+
+
+def synthetic(scene_name: str, frames: int, seed: int, root: Path) -> dict:
+    scene = scene_dir(scene_name, frames)
     meta = json.loads((scene / "scene.json").read_text())
     true_h = float(meta["subject_height_m"])
     ref = kinematics(reference_run(scene, frames, root / f"{scene_name}_truth"), progress=False)
@@ -175,7 +221,7 @@ def _print(name: str, c: dict) -> None:
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scene", default="dance")
+    ap.add_argument("--scenes", default="walk4,dance", help="synthetic scenes (default walk4,dance)")
     ap.add_argument("--frames", type=int, default=60, help="frames of the synthetic scene (default 60)")
     ap.add_argument("--real-frames", type=int, default=100, help="frames of the real sequence when tracked here")
     ap.add_argument("--seed", type=int, default=0)
@@ -190,10 +236,12 @@ def main(argv=None) -> dict:
     root.mkdir(parents=True, exist_ok=True)
     figures: dict = {}
     if not args.no_synthetic:
-        s = figures["synthetic"] = synthetic(args.scene, args.frames, args.seed, root)
-        for label in [k for k in s if k.endswith("cam")]:
-            _print(f"{args.scene} {label} vs truth", s[label])
-            print(f"{'':22s} height error {s[label]['height_error_mm']:+.0f} mm", flush=True)
+        figures["synthetic"] = {}
+        for name in args.scenes.split(","):
+            s = figures["synthetic"][name] = synthetic(name, args.frames, args.seed, root)
+            for label in [k for k in s if k.endswith("cam")]:
+                _print(f"{name} {label} vs truth", s[label])
+                print(f"{'':22s} height error {s[label]['height_error_mm']:+.0f} mm", flush=True)
     if not args.no_real:
         r = figures["real"] = real(args.real_frames, args.seed, root, args.real_runs)
         _print("real 2cam vs 4cam", r["2cam_vs_4cam"])
