@@ -15,9 +15,12 @@ Scenes: the independent renderer's ``jumpturn2`` (a jump with a half turn) and o
 ``both`` (the learned keypoints with the paper's cues) and ``oracle`` (ground-truth silhouettes and
 head/hands, 2 cm of noise).
 
+``--no-mediapipe-smoothing`` turns MediaPipe's own temporal filter of the landmarks off (video mode's
+``smooth_landmarks``), to tell its lag from the tracker's.
+
 Run: .venv/bin/python -m benchmarks.eval_lag [--scenes jumpturn2,dance] [--modes both,oracle]
-     [--frames 60] [--seed 0]
-Writes <results>/eval_lag.json and prints one line per run.
+     [--frames 60] [--seed 0] [--no-mediapipe-smoothing] [--name eval_lag]
+Writes <results>/<name>.json and prints one line per run.
 """
 
 from __future__ import annotations
@@ -85,7 +88,21 @@ def main(argv=None) -> dict:
     ap.add_argument("--modes", default="both,oracle")
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--no-mediapipe-smoothing",
+        action="store_true",
+        help="MediaPipe's own landmark filter off (smooth_landmarks=False): is the lag of the learned cue its?",
+    )
+    ap.add_argument("--name", default="eval_lag", help="results file name")
     args = ap.parse_args(argv)
+    if args.no_mediapipe_smoothing:
+        import functools
+
+        from ambicap.cues.mediapipe_pose import MediaPipePoseDetector
+
+        MediaPipePoseDetector.__init__ = functools.partialmethod(  # type: ignore[method-assign]
+            MediaPipePoseDetector.__init__, smooth_landmarks=False
+        )
     scenes = scene_dirs(args.scenes.split(","), args.frames, results_dir() / "scenes_accuracy")
     results: dict = {}
     for name, folder in scenes.items():
@@ -97,7 +114,8 @@ def main(argv=None) -> dict:
                 cells = " ".join(f"{k}:{v:.0f}" for k, v in m.items())
                 best, sub = r[kind]["best_offset"], r[kind]["subframe_offset"]
                 print(f"{name:10s} {mode:7s} {kind:8s} best {best:+d} ({sub:+.2f})  {cells}", flush=True)
-    write_json("eval_lag", {"frames": args.frames, "seed": args.seed, "offsets": list(OFFSETS), "scenes": results})
+    figures = {"frames": args.frames, "seed": args.seed, "offsets": list(OFFSETS), "scenes": results}
+    write_json(args.name, figures | {"mediapipe_smoothing": not args.no_mediapipe_smoothing})
     return results
 
 
