@@ -19,7 +19,7 @@ head/hands, 2 cm of noise).
 ``smooth_landmarks``), to tell its lag from the tracker's.
 
 Run: .venv/bin/python -m benchmarks.eval_lag [--scenes jumpturn2,dance] [--modes both,oracle]
-     [--frames 60] [--seed 0] [--no-mediapipe-smoothing] [--name eval_lag]
+     [--frames 60] [--seed 0] [--no-mediapipe-smoothing] [--name eval_lag] [--smoke]
 Writes <results>/<name>.json and prints one line per run.
 """
 
@@ -94,7 +94,10 @@ def main(argv=None) -> dict:
         help="MediaPipe's own landmark filter off (smooth_landmarks=False): is the lag of the learned cue its?",
     )
     ap.add_argument("--name", default="eval_lag", help="results file name")
+    ap.add_argument("--smoke", action="store_true", help="8 frames of the walk, oracle cues: checks that it runs")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.scenes, args.modes, args.frames = "walk", "oracle", 8
     if args.no_mediapipe_smoothing:
         import functools
 

@@ -26,7 +26,7 @@ adduction, elbows, pelvis rotation; per group (knees, hips, elbows, shoulders, a
 its coordinates.
 
 Run: .venv/bin/python -m benchmarks.eval_opensim [--scenes walk4,dance] [--frames 60] [--seed 0]
-     [--real-runs DIR] [--no-real] [--no-synthetic] [--reuse]
+     [--real-runs DIR] [--no-real] [--no-synthetic] [--reuse] [--smoke]
 Writes <results>/eval_opensim/eval_opensim.json (and the runs' folders beside it).
 """
 
@@ -229,7 +229,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--no-real", action="store_true")
     ap.add_argument("--no-synthetic", action="store_true")
     ap.add_argument("--reuse", action="store_true", help="keep the complete runs of an earlier call (no tracking)")
+    ap.add_argument("--smoke", action="store_true", help="6 frames of the four-camera walk, no real sequence")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.scenes, args.frames, args.no_real = "walk4", 6, True
     global REUSE
     REUSE = args.reuse
     root = results_dir() / "eval_opensim"

@@ -199,3 +199,24 @@ def test_learned_speed(results):
     assert (results / "learned_speed.json").exists()
     m = out["modes"]["learned"]
     assert m["frames_timed"] == 3 and m["wall_ms"] > 0.0 and m["cue.keypoints"] >= 0.0
+
+
+def test_eval_lag(results):
+    from benchmarks import eval_lag
+
+    out = eval_lag.main(["--smoke"])
+    assert (results / "eval_lag.json").exists()
+    raw = out["walk"]["oracle"]["raw"]
+    assert set(raw["mpjpe_mm_by_offset"]) == {str(k) for k in range(-3, 4)} and -3 <= raw["best_offset"] <= 3
+
+
+@needs_mediapipe
+def test_eval_opensim(results):
+    pytest.importorskip("opensim", reason="OpenSim is not installed (extra 'opensim')")
+    from benchmarks import eval_opensim
+
+    out = eval_opensim.main(["--smoke"])
+    assert (results / "eval_opensim" / "eval_opensim.json").exists()
+    walk = out["synthetic"]["walk4"]
+    assert walk["reference"]["scaled_height_m"] == pytest.approx(walk["subject_height_m"], abs=0.005)
+    assert walk["4cam"]["frames"] == 6 and set(walk["2cam"]["mad_deg_groups"]) >= {"knees", "hips", "elbows"}
