@@ -1,4 +1,4 @@
-"""What this installation can do: the optional cues, viewer and batch extras, usable or not and why.
+"""What this installation can do: the optional cues, viewer, batch and OpenSim extras, usable or not and why.
 
 ``ambicap doctor`` prints :func:`check_installation`'s rows; ``--cues auto`` (the default of
 ``ambicap track``) runs the learned keypoints exactly when the ``learned cue`` row says yes.
@@ -70,6 +70,7 @@ def _opencv_check() -> Check:
 def check_installation() -> list[Check]:
     """Rows for the core and every optional extra, in the order ``ambicap doctor`` prints them."""
     from ambicap.app.batch import INSTALL_HINT as BATCH_HINT
+    from ambicap.app.kinematics import INSTALL_HINT as OPENSIM_HINT
     from ambicap.cues.mediapipe_pose import INSTALL_HINT as LEARNED_HINT
     from ambicap.viz.rerun_view import INSTALL_HINT as VIEWER_HINT
 
@@ -87,6 +88,7 @@ def check_installation() -> list[Check]:
             lambda: importlib.import_module("dask.distributed"),
             BATCH_HINT,
         ),
+        _try("OpenSim (ambicap kinematics)", "opensim", lambda: importlib.import_module("opensim"), OPENSIM_HINT),
     ]
     return rows
 
