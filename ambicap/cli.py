@@ -446,7 +446,7 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
         choices=("ambicap", "pose2sim"),
         default="ambicap",
         help="names of the TRC and C3D markers: ambicap's 17 keypoints (default), or Pose2Sim's "
-        "(Hip, Neck, Head, RShoulder, ..., LAnkle: the 15 keypoints that have one; no hand centres)",
+        "HALPE_26 markers where its model expects them (Head at the top of the head, Nose, heels and toes)",
     )
     p.add_argument("--rrd", action="store_true", help="also write ambicap.rrd for the Rerun viewer (extra 'viewer')")
     p.add_argument(
