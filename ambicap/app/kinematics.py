@@ -590,7 +590,6 @@ def kinematics(
 
 def _scale_and_solve(osim, out, stem, trc_path, names, times, points, height, mass, bar) -> KinematicsResult:
     """Steps 1-3 of the module docstring on a TRC of the model's markers; ``bar`` counts the three."""
-
     generic = out / "generic.osim"
     build_model(DEFAULT_DIMENSIONS.scaled(height), mass, name="ambicap_generic").printToXML(str(generic))
     k = _static_frame(names, points)
@@ -604,7 +603,7 @@ def _scale_and_solve(osim, out, stem, trc_path, names, times, points, height, ma
     with _quiet_stdout():
         osim.ScaleTool(str(setup)).run()  # returns False even when it wrote the model: the file says
     if not scaled.is_file():
-        raise KinematicsError(f"OpenSim's scaling wrote no model ({scaled}); see OpenSim's messages above")
+        raise KinematicsError(f"OpenSim's scaling wrote no model ({scaled}): see {setup.name} beside it")
     bar.update(1)
 
     motion = out / f"{stem}.mot"
@@ -616,7 +615,6 @@ def _scale_and_solve(osim, out, stem, trc_path, names, times, points, height, ma
     if not motion.is_file():
         raise KinematicsError(f"OpenSim's inverse kinematics wrote no motion ({motion})")
     bar.update(1)
-    errors_src = out / f"{stem}_ik_marker_errors.sto"
     rms, mx = _marker_error_summary(errors_src)
     result = KinematicsResult(
         out_dir=out,
