@@ -188,3 +188,21 @@ def test_cli_writes_the_kinematics_folder(tmp_path):
     out = tmp_path / "kinematics"
     assert (out / "ambicap_scaled.osim").is_file() and (out / "ambicap.mot").is_file()
     assert json.loads((out / "kinematics.json").read_text())["mass_kg"] == 80.0
+
+
+@needs_opensim
+def test_run_with_ambicap_marker_names_is_placed_from_its_states(tmp_path):
+    from ambicap.app.kinematics import kinematics
+    from ambicap.app.smoothing import rewrite_outputs
+
+    model = BodyModel(DEFAULT_DIMENSIONS.scaled(1.66))
+    x = moving_states(model, n=12)
+    rows = [(i, i / 30, x[i], 0.9, 2) for i in range(len(x))]
+    rewrite_outputs(tmp_path, "ambicap", model, 30.0, rows, "ambicap")  # joints.csv, states.csv, ambicap.trc
+    meta = {"inputs": {"fps": 30.0}, "model": {"kind": "full", "dimensions": model.dimensions.as_dict()}}
+    (tmp_path / "run.json").write_text(json.dumps(meta | {"model": meta["model"] | {"size": {"height_m": 1.66}}}))
+    r = kinematics(tmp_path, progress=False)
+    assert (tmp_path / "kinematics" / "markers.trc").is_file()
+    assert r.scaled_height_m == pytest.approx(1.66, abs=0.01)
+    cols, v = read_sto(r.motion)
+    np.testing.assert_allclose(v[:, cols.index("knee_angle_l")], np.degrees(x[:, model.dof_index["l_knee"]]), atol=1.5)
