@@ -39,7 +39,8 @@ import numpy as np
 from ambicap.filters.smoothing import JUMP_M, ButterworthSmoother, check_cutoff
 from ambicap.io import AnglesWriter, BvhWriter, JointsWriter, StatesWriter, TrcWriter
 from ambicap.io.c3d_writer import C3dWriter
-from ambicap.io.pose2sim import marker_set
+from ambicap.io.pose2sim import FEET_GATE_M, POSE2SIM_NAMES, frame_markers, marker_points
+from ambicap.io.pose2sim import marker_names as marker_names_of
 
 from .rows import TrackedRows, model_joints
 from .summary import CollectorSummary
@@ -62,11 +63,13 @@ def rewrite_outputs(
     fps: float,
     rows: list[tuple[int, float, np.ndarray | None, float | None, int | None]],
     marker_names: str = "ambicap",
+    feet: list[np.ndarray | None] | None = None,
 ) -> list[np.ndarray | None]:
     """Write joints.csv, states.csv, ``name``.trc and ``name``.bvh of ``rows`` and replace the files in ``out_dir``.
 
     ``name``.c3d and ``angles.csv`` are rewritten too when the run wrote them. ``marker_names``: the naming of
-    the TRC and C3D markers, as the run wrote them (:func:`ambicap.io.pose2sim.marker_set`).
+    the TRC and C3D markers, as the run wrote them (:func:`ambicap.io.pose2sim.marker_points`); ``feet``: per
+    row the measured heels and toes ``(4, 3)`` (NaN where not seen) or None, for the ``pose2sim`` markers.
 
     rows : per input frame ``(frame, time_s, state (D,) or None, confidence or None, cameras_ok or None)``;
         the joints are ``model.joints(state)``.
@@ -79,22 +82,32 @@ def rewrite_outputs(
     files = ["joints.csv", "states.csv", f"{name}.trc", f"{name}.bvh"]
     c3d = (out_dir / f"{name}.c3d").exists()
     angles = (out_dir / "angles.csv").exists()
-    index, markers = marker_set(marker_names)
-    index = list(index)
+    markers = marker_names_of(marker_names)
+    naming = marker_names
     try:
-        joints = model_joints(model, [r[2] for r in rows])
+        states = [r[2] for r in rows]
+        est = [i for i, s in enumerate(states) if s is not None]
+        joints = model_joints(model, states)
+        points: list[np.ndarray | None] = [None] * len(rows)
+        if est:
+            measured = None
+            if feet is not None:
+                measured = np.array([np.full((4, 3), np.nan) if feet[i] is None else feet[i] for i in est])
+            all_points = marker_points(naming, model, np.array([states[i] for i in est]), measured)
+            for k, i in enumerate(est):
+                points[i] = all_points[k]
         jw, sw = JointsWriter(tmp / files[0]), StatesWriter(tmp / files[1], model.dof_names)
         tw, bw = TrcWriter(tmp / files[2], fps, marker_names=markers), BvhWriter(tmp / files[3], model, fps)
         with jw, sw, tw, bw:
-            for (frame, t, state, conf, cams), j in zip(rows, joints):
+            for (frame, t, state, conf, cams), j, p in zip(rows, joints, points):
                 jw.write(frame, t, j, conf, cams)
                 sw.write(frame, t, state)
-                tw.write(frame, t, None if j is None else j[index])
+                tw.write(frame, t, p)
                 bw.write(state)
         if c3d:
             with C3dWriter(tmp / f"{name}.c3d", fps, marker_names=markers, interval_s=None) as cw:
-                for (frame, t, _, _, _), j in zip(rows, joints):
-                    cw.write(frame, t, None if j is None else j[index])
+                for (frame, t, _, _, _), p in zip(rows, points):
+                    cw.write(frame, t, p)
             files.append(f"{name}.c3d")
         if angles:
             with AnglesWriter(tmp / "angles.csv") as aw:
@@ -114,7 +127,7 @@ class SmoothingCollector:
     smoother : the :class:`~ambicap.filters.smoothing.ButterworthSmoother` (order, cutoff).
     jump_m : a re-initialisation whose keypoints moved more than this on average (m) starts a new
         smoothing run (0: every re-initialisation, ``inf``: none; :func:`~ambicap.filters.smoothing.jump_breaks`).
-    marker_names : the naming of the TRC and C3D markers the run writes (:func:`ambicap.io.pose2sim.marker_set`).
+    marker_names : the naming of the TRC and C3D markers the run writes (:func:`ambicap.io.pose2sim.marker_points`).
 
     A cutoff at or above the Nyquist frequency of the input rate is a warning at open (in the run's
     summary too), and the outputs stay raw. Place it after the joints, states, TRC and BVH
@@ -127,9 +140,11 @@ class SmoothingCollector:
         self.smoother = smoother or ButterworthSmoother()
         self.jump_m = float(jump_m)
         self.marker_names = marker_names
-        marker_set(marker_names)  # an unknown naming fails here, not after the run
+        marker_names_of(marker_names)  # an unknown naming fails here, not after the run
         self._ctx: RunContext | None = None
         self._rows = TrackedRows()
+        #: per frame the measured heels and toes (4, 3) of the learned cue, or None
+        self._feet: list[np.ndarray | None] = []
         self._model = None
         #: why the outputs are not smoothed whatever the run's end (the cutoff), or None
         self.reason: str | None = None
@@ -147,6 +162,8 @@ class SmoothingCollector:
     def write(self, frame: FrameRecord) -> None:
         if self.reason is None:
             self._rows.add(frame)
+            assert self._ctx is not None
+            self._feet.append(frame_markers(self.marker_names, self._ctx.pipeline, frame)[1])
 
     def close(self, summary: RunSummary) -> None:
         if self._ctx is None or self.reason is not None or summary.status != "complete" or not self._rows:
@@ -154,7 +171,8 @@ class SmoothingCollector:
         ctx = self._ctx
         smoothed = self._rows.smoothed_states(self._model, ctx.fps, self.smoother, self.jump_m)
         rows = [(f, t, s, c, n) for (f, t, _, c, n), s in zip(self._rows.rows, smoothed)]
-        rewrite_outputs(ctx.out_dir, ctx.name, self._model, ctx.fps, rows, self.marker_names)
+        feet = self._smoothed_feet(self._model, ctx.fps, [r[2] for r in self._rows.rows], smoothed)
+        rewrite_outputs(ctx.out_dir, ctx.name, self._model, ctx.fps, rows, self.marker_names, feet)
         self.applied = True
 
     def summary(self) -> CollectorSummary:
@@ -165,3 +183,25 @@ class SmoothingCollector:
         done = "applied" if self.applied else "not applied"
         line = f"smoothing       Butterworth order {entry['order']}, {entry['cutoff_hz']:g} Hz, {done}"
         return CollectorSummary({"smoothing": entry}, [line])
+
+    def _smoothed_feet(self, model, fps, raw, smoothed) -> list[np.ndarray | None] | None:
+        """The measured heels and toes moved with the smoothed body: their offsets from the raw model's
+        heels and big toes are low-passed as the states are (each point's runs of frames on its own) and
+        added to the smoothed model's; None when no frame has measured feet."""
+        if not any(f is not None for f in self._feet):
+            return None
+        est = [i for i, x in enumerate(raw) if x is not None and smoothed[i] is not None]
+        if not est:
+            return None
+        cols = [POSE2SIM_NAMES.index(n) for n in ("LHeel", "LBigToe", "RHeel", "RBigToe")]
+        model_raw = marker_points("pose2sim", model, np.array([raw[i] for i in est]))[:, cols]
+        model_smooth = marker_points("pose2sim", model, np.array([smoothed[i] for i in est]))[:, cols]
+        measured = np.array([np.full((4, 3), np.nan) if self._feet[i] is None else self._feet[i] for i in est])
+        offset = measured - model_raw
+        offset[np.linalg.norm(offset, axis=-1) >= FEET_GATE_M] = np.nan  # the outliers marker_points rejects
+        for k in range(4):
+            offset[:, k] = self.smoother.smooth(offset[:, k], fps)
+        out: list[np.ndarray | None] = [None] * len(raw)
+        for r, i in enumerate(est):
+            out[i] = model_smooth[r] + offset[r]
+        return out
