@@ -32,7 +32,7 @@ demo: install-learned
 
 # AMBICAP_REQUIRE_LEARNED: the learned-cue tests fail instead of skipping when MediaPipe is missing.
 test: install-test install-learned
-	AMBICAP_REQUIRE_LEARNED=1 $(BIN)/python -m pytest -q
+	AMBICAP_REQUIRE_LEARNED=1 $(BIN)/python -m pytest -q -n auto
 
 # ruff (lint and format) over the whole tree, mypy on the typed packages (pyproject.toml).
 lint: install-dev
