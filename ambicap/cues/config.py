@@ -19,7 +19,7 @@ from .blobs import MatchParams
 from .extremities import ExtremityParams
 from .facing import FacingParams
 from .labelling import Hypothesis, LabelParams
-from .learned import check_cue_mode, check_schedule
+from .learned import check_cue_mode
 
 __all__ = ["CueConfig", "FrameCues", "WB_MODES"]
 
@@ -102,12 +102,6 @@ class CueConfig:
     learned_silhouette : with a detector, "mask", "fused" or "background" (None: "mask" for
         "learned", "fused" for "both"); ``mask_threshold`` thresholds the person mask.
     detector_threads : worker threads of the detectors (None: one per camera; 0: in the calling thread).
-    detect_every : each camera's detector runs on every ``detect_every``-th frame, the cameras in
-        turn (1: every camera every frame); a camera's keypoints are None on the other frames
-        (:meth:`ambicap.cues.learned.DetectorSet.plan`).
-    detect_crop : the detector gets a ``detect_crop`` x ``detect_crop`` px square around the projection
-        of the previous estimate (the feedback's body masks, so ``body_prior`` must be on), keypoints
-        and mask mapped back; None: the whole image (:class:`ambicap.cues.learned.Crop`).
     """
 
     working_box: tuple = (640, 480)
@@ -149,13 +143,10 @@ class CueConfig:
     cues: str = "auto"
     learned_silhouette: str | None = None
     detector_threads: int | None = None
-    detect_every: int = 1
-    detect_crop: int | None = None
     mask_threshold: float = 0.5
 
     def __post_init__(self) -> None:
         check_cue_mode(self.cues, self.learned_silhouette)
-        check_schedule(self.detect_every, self.detect_crop)
         if not 0.0 < self.mask_threshold < 1.0:
             raise ValueError(f"mask_threshold must be in (0, 1), got {self.mask_threshold}")
         if self.white_balance not in WB_MODES:

@@ -122,11 +122,7 @@ class CueExtractor:
             log.info("cues: %s (%s)", mode, why)
             cfg = dataclasses.replace(cfg, cues=mode)
         try:
-            self._detectors = (
-                None
-                if cfg.cues == "paper"
-                else DetectorSet(n, detector, cfg.detector_threads, cfg.detect_every, cfg.detect_crop)
-            )
+            self._detectors = None if cfg.cues == "paper" else DetectorSet(n, detector, cfg.detector_threads)
         except Exception as exc:
             if not auto or isinstance(exc, (TypeError, ValueError)):
                 raise  # asked for by name, or a detector argument that is wrong: the caller's error
@@ -457,10 +453,9 @@ class CueExtractor:
         """Callback of :meth:`_camera_cues`: start camera ``c``'s detection in its display image."""
         detectors = self._detectors
         assert detectors is not None
-        jobs = detectors.plan(self._prior)  # which cameras detect, in crops about the fed-back estimate
 
         def start(c: int, display: np.ndarray) -> None:
-            pending[c] = detectors.submit(c, display, jobs[c])
+            pending[c] = detectors.submit(c, display)
 
         return start
 

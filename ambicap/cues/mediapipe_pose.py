@@ -85,9 +85,6 @@ class MediaPipePoseDetector:
     model_complexity : must be 1 (the only model shipped in the wheel).
     segmentation : return the person mask as ``Keypoints2D.mask``.
     smooth_landmarks : MediaPipe's own temporal filter of the landmarks (video mode only).
-    smooth_segmentation : MediaPipe's temporal filter of the person mask (None: in video mode); it
-        needs every image of the same size, so off for crops that change size
-        (:class:`ambicap.cues.learned.Crop`).
     min_detection_confidence, min_tracking_confidence : MediaPipe's thresholds.
     max_side : the image is shrunk (never enlarged) so that its longer side is at most
         this many pixels before detection (None: as given); keypoints and mask
@@ -100,7 +97,6 @@ class MediaPipePoseDetector:
         model_complexity: int = 1,
         segmentation: bool = True,
         smooth_landmarks: bool = True,
-        smooth_segmentation: bool | None = None,
         min_detection_confidence: float = 0.5,
         min_tracking_confidence: float = 0.5,
         max_side: int | None = 640,
@@ -121,7 +117,7 @@ class MediaPipePoseDetector:
             model_complexity=ALLOWED_COMPLEXITY,
             smooth_landmarks=smooth_landmarks,
             enable_segmentation=self.segmentation,
-            smooth_segmentation=(not self.static_image_mode) if smooth_segmentation is None else smooth_segmentation,
+            smooth_segmentation=not self.static_image_mode,
             min_detection_confidence=min_detection_confidence,
             min_tracking_confidence=min_tracking_confidence,
         )
