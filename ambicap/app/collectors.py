@@ -399,4 +399,5 @@ class RunLogCollector:
             smoothing=summary.smoothing,
             model=self._model() if self._ctx else self._log.data.get("model"),
         )
-        self._log.close(summary.status, summary.message)
+        extra = {} if summary.files is None else {"files": summary.files}
+        self._log.close(summary.status, summary.message, **extra)

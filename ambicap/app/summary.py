@@ -37,6 +37,8 @@ class RunSummary:
     status: str = "running"
     message: str | None = None
     warnings: list = field(default_factory=list)
+    #: after a full or unwritable output folder: output file -> frames it holds (else None)
+    files: dict | None = None
 
     def per_frame_ms(self, timer: StageTimer) -> dict[str, float]:
         """Mean milliseconds per processed frame of each stage of ``timer``."""

@@ -23,7 +23,11 @@ Before any work, the particle count is checked against the memory available
 Ctrl-C and SIGTERM wait for that and end the run with status
 ``interrupted`` / ``terminated``, every file closed (:mod:`ambicap.app.signals`).
 A collector that fails to close (an end-of-run extra such as the plot) is a
-warning in the summary and in ``run.json``, never a lost result.
+warning in the summary and in ``run.json``, never a lost result. An output
+folder that fills up or stops accepting writes ends the run with status
+``failed`` and an :class:`~ambicap.io.storage.OutputError` (one line naming
+the folder and the room needed); every file is first cut back to the frames
+counted, and ``run.json`` records the frames each file holds (``files``).
 
 With ``holdout`` a camera is left out of tracking and used to measure the
 result (:class:`ambicap.app.HoldoutIoU`, ``holdout.csv``). ``realtime`` drops
@@ -50,6 +54,7 @@ from ambicap.cues import learned as learned_cues
 from ambicap.filters.smoothing import ButterworthSmoother, check_cutoff
 from ambicap.io import InputError, MultiCameraInput
 from ambicap.io.c3d_writer import C3dCollector
+from ambicap.io.storage import OutputError, free_bytes, is_output_fault, output_error, repair_outputs
 from ambicap.pipeline import Pipeline, background_samples_of, extractor_for_inputs
 from ambicap.timing import StageTimer
 from ambicap.tracker import TrackerConfig
@@ -270,13 +275,17 @@ def _track(
     context = RunContext(out, inp, pipeline, name, holdout, samples, no_video, realtime, summary, timer)
     summary.status = "failed"
     opened: list[Collector] = []
+    free_at_start = free_bytes(out)
     try:
         for c in [*collectors, run_log]:
             c.open(context)
             opened.append(c)
     except BaseException as exc:
         summary.status, summary.message = _stopped(exc)
+        fault = _output_fault(exc, out, summary, inp, free_at_start)
         _close_all(opened, summary)
+        if fault is not None:
+            raise fault from exc
         raise
 
     wall0 = time.perf_counter()
@@ -309,6 +318,9 @@ def _track(
         summary.status = "complete"
     except BaseException as exc:
         summary.status, summary.message = _stopped(exc)
+        fault = _output_fault(exc, out, summary, inp, free_at_start)
+        if fault is not None:
+            raise fault from exc  # after the files are closed and cut back (finally)
         raise
     finally:
         bar.close()
@@ -330,15 +342,59 @@ def _stopped(exc: BaseException) -> tuple[str, str | None]:
     return "failed", f"{type(exc).__name__}: {exc}"
 
 
+def _output_fault(exc: BaseException, out: Path, summary: RunSummary, inp, free_at_start) -> OutputError | None:
+    """The :class:`~ambicap.io.storage.OutputError` of a full or unwritable ``out`` (None for other errors).
+
+    It becomes the run's message, and marks the summary so that :func:`_close_all` cuts the files back.
+    """
+    if isinstance(exc, OutputError):
+        fault = exc
+    elif is_output_fault(exc):
+        assert isinstance(exc, OSError)
+        fault = output_error(exc, out, summary.n_frames, inp.n_frames if not inp.live else None, free_at_start)
+    else:
+        return None
+    summary.message = str(fault)
+    summary.files = {}  # filled by _close_all: the frames each file holds
+    return fault
+
+
 def _close_all(collectors: Sequence[Collector], summary: RunSummary) -> None:
-    """Close every collector, in order; one that fails is reported in the summary and the others still close."""
+    """Close every collector, in order; one that fails is reported in the summary and the others still close.
+
+    After a full or unwritable output folder (``summary.files`` set by :func:`_output_fault`), the files
+    are cut back to the frames counted before ``run.json``, closed last, says so
+    (:func:`ambicap.io.storage.repair_outputs`).
+    """
+    short: list[Collector] = []  # those that could not finish for want of room or rights
     for c in collectors:
+        if isinstance(c, RunLogCollector) and summary.files is not None:
+            notes = _repair(summary)
+            # cutting back and removing what was cut off made room: a file written whole at close
+            # (the C3D) gets one more try
+            for d in short:
+                try:
+                    d.close(summary)
+                except Exception as exc:
+                    notes.append(f"{type(d).__name__} could not finish: {type(exc).__name__}: {exc}")
+                    continue
+                notes = list(dict.fromkeys(notes + _repair(summary)))
+            summary.warnings += notes
         try:
             c.close(summary)
         except Exception as exc:  # an output that cannot be finished must not cost the others
+            if summary.files is not None and is_output_fault(exc):
+                short.append(c)  # the run already failed for this reason
+                continue
             text = f"{type(c).__name__} could not finish: {type(exc).__name__}: {exc}"
             log.warning("%s", text)
             summary.warnings.append(text)
+
+
+def _repair(summary: RunSummary) -> list[str]:
+    """Cut the files of a failed run back to its frames; record what each holds; the lines to warn."""
+    summary.files, notes = repair_outputs(summary.out_dir, summary.n_frames)
+    return notes
 
 
 def _check_background_frames(n) -> None:

@@ -8,7 +8,12 @@ flushed, and only then the header count updated and flushed. A run killed at
 any moment therefore leaves a readable file whose header count never exceeds
 the complete rows present (readers such as bvhio read exactly ``Frames:``
 rows). At :meth:`close` the file is rewritten once with an unpadded header
-(temporary file + atomic rename).
+(temporary file + atomic rename); when there is no room for that copy, the
+file keeps its padded header (still valid) and no temporary file is left.
+
+A row is appended whole or not at all (:func:`append_whole`): a write that
+fails part way (a full disk) is cut back to the end of the previous row, so
+the file never ends in half a row.
 """
 
 from __future__ import annotations
@@ -17,9 +22,30 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["Closing", "CountedHeaderFile"]
+__all__ = ["Closing", "CountedHeaderFile", "append_whole"]
 
 _PAD = 8  # digits of a padded count: up to 99,999,999 rows
+
+
+def append_whole(f, data: bytes, end: int) -> int:
+    """Append ``data`` to the unbuffered binary file ``f`` whose size is ``end``; return the new size.
+
+    A write that fails part way (``ENOSPC``, ``EFBIG``, ...) is undone: the file is
+    cut back to ``end`` before the error is raised again, so it holds whole rows only.
+    """
+    view = memoryview(data)
+    try:
+        while view:
+            n = f.write(view)
+            view = view[n:]
+    except OSError:
+        try:
+            os.ftruncate(f.fileno(), end)
+            f.seek(end)
+        except OSError:
+            pass  # the file system refuses even that: nothing more can be done here
+        raise
+    return end + len(data)
 
 
 class Closing:
@@ -53,11 +79,10 @@ class CountedHeaderFile:
         self._header = header
         self._fsync = fsync
         self.count = 0
-        self._f = open(self.path, "wb")
+        self._f = open(self.path, "wb", buffering=0)  # unbuffered: a row is on disk or refused, never half
         head = self._render(0, padded=True)
         self._head_len = len(head)
-        self._f.write(head)
-        self._f.flush()
+        self._end = append_whole(self._f, head, 0)
         self.closed = False
 
     def _render(self, n: int, padded: bool) -> bytes:
@@ -67,16 +92,15 @@ class CountedHeaderFile:
         """Append one row (``line`` without its newline), then update the header count."""
         if self.closed:
             raise ValueError(f"{self.path} is closed")
-        self._f.write((line + "\n").encode("utf-8"))
-        self._f.flush()
+        self._end = append_whole(self._f, (line + "\n").encode("utf-8"), self._end)
         self.count += 1
         head = self._render(self.count, padded=True)
         if len(head) != self._head_len:  # more rows than the padding holds: leave the count as it was
             return
+        # the same number of bytes over the old header: no new space is needed
         self._f.seek(0)
         self._f.write(head)
-        self._f.seek(0, os.SEEK_END)
-        self._f.flush()
+        self._f.seek(self._end)
         if self._fsync:
             os.fsync(self._f.fileno())
 
@@ -87,9 +111,17 @@ class CountedHeaderFile:
         self._f.close()
         self.closed = True
         tmp = self.path.with_name(self.path.name + ".tmp")
-        with open(self.path, "rb") as src, open(tmp, "wb") as dst:
-            src.seek(self._head_len)
-            dst.write(self._render(self.count, padded=False))
-            while chunk := src.read(1 << 20):
-                dst.write(chunk)
-        os.replace(tmp, self.path)
+        try:
+            with open(self.path, "rb") as src, open(tmp, "wb") as dst:
+                src.seek(self._head_len)
+                dst.write(self._render(self.count, padded=False))
+                while chunk := src.read(1 << 20):
+                    dst.write(chunk)
+            os.replace(tmp, self.path)
+        except OSError:
+            # No room or no right for the copy (a full disk, a read-only folder): the file
+            # keeps its padded header, which readers take as the same count.
+            try:
+                tmp.unlink()
+            except OSError:
+                pass

@@ -35,7 +35,8 @@ every ``interval_s`` seconds of wall clock, but not more often than every
 ``cost_factor`` times the duration of the last rewrite, so that rewriting a
 long run stays below ~1/``cost_factor`` of the run's time. A killed run
 thus leaves a valid C3D holding the frames of the last rewrite, never a
-truncated one.
+truncated one; so does a rewrite that finds the disk full (its temporary
+file is removed).
 """
 
 from __future__ import annotations
@@ -148,13 +149,21 @@ class C3dWriter:
         writer.set_start_frame((self._first or 0) + 1)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_name(self.path.name + ".tmp")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # "No analog data found": there is none, by design
-            with open(tmp, "wb") as fh:
-                writer.write(fh)
-                fh.flush()
-                os.fsync(fh.fileno())
-        os.replace(tmp, self.path)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "No analog data found": there is none, by design
+                with open(tmp, "wb") as fh:
+                    writer.write(fh)
+                    fh.flush()
+                    os.fsync(fh.fileno())
+            os.replace(tmp, self.path)
+        except OSError:
+            # a full disk or a read-only folder: the file of the last rewrite stays, and no temporary file
+            try:
+                tmp.unlink()
+            except OSError:
+                pass
+            raise
         self._written = len(self._frames)
         self._last_write = time.monotonic()
         self._last_cost = self._last_write - t0

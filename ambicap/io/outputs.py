@@ -67,7 +67,7 @@ import numpy as np
 from ..body.angles import ANGLES, angle_columns, joint_angles
 from ..body.keypoints import KEYPOINTS, keypoint_columns
 from ._json import json_default
-from ._streaming import Closing, CountedHeaderFile
+from ._streaming import Closing, CountedHeaderFile, append_whole
 from .bvh_writer import BvhWriter
 from .errors import FileFormatError
 
@@ -103,9 +103,9 @@ class _CsvWriter(Closing):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.columns = ["frame", "time_s"] + list(columns)
         self._fsync = fsync
-        self._f = open(self.path, "w", newline="")
-        self._f.write(",".join(self.columns) + "\n")
-        self._f.flush()
+        # unbuffered, one write per row: a row is on disk whole or not at all (append_whole)
+        self._f = open(self.path, "wb", buffering=0)
+        self._end = append_whole(self._f, (",".join(self.columns) + "\n").encode(), 0)
         self.rows = 0
 
     def _row(self, frame: int, time_s: float, values: Sequence[float]) -> None:
@@ -113,8 +113,8 @@ class _CsvWriter(Closing):
             raise ValueError(f"{self.path} is closed")
         if len(values) != len(self.columns) - 2:
             raise ValueError(f"{self.path}: expected {len(self.columns) - 2} values, got {len(values)}")
-        self._f.write(f"{int(frame)},{_FMT % float(time_s)}," + ",".join(_num(v) for v in values) + "\n")
-        self._f.flush()
+        line = f"{int(frame)},{_FMT % float(time_s)}," + ",".join(_num(v) for v in values) + "\n"
+        self._end = append_whole(self._f, line.encode(), self._end)
         if self._fsync:
             os.fsync(self._f.fileno())
         self.rows += 1
@@ -326,7 +326,10 @@ class RunLog:
     frames), :meth:`frame_done` once per frame written by every writer,
     :meth:`close` at the end (status "complete", or
     "failed"/"interrupted"/"terminated" with a message). The file is always
-    replaced atomically, so a reader never sees half of it.
+    replaced atomically, so a reader never sees half of it. A hidden file
+    ``.run.json.reserve`` beside it holds room for the final rewrite (twice
+    the file's size, at least 64 KiB), deleted at :meth:`close`: a run that
+    fills the disk still ends with a ``run.json`` that says so.
     """
 
     def __init__(self, path, every: int = 25, interval_s: float = 2.0, **initial):
@@ -358,6 +361,8 @@ class RunLog:
             "timing_counts": {},
         }
         self.data.update(initial)
+        self._reserve = self.path.with_name("." + self.path.name + ".reserve")
+        self._reserved = 0
         self.write()
 
     def set(self, key: str, value) -> None:
@@ -400,16 +405,56 @@ class RunLog:
         self.data["timings_per_call_ms"] = {
             k: 1000.0 * v / counts[k] for k, v in self.data["timings_s"].items() if counts.get(k)
         }
+        text = json.dumps(self.data, indent=2, default=json_default).encode()
         tmp = self.path.with_name(self.path.name + ".tmp")
-        tmp.write_text(json.dumps(self.data, indent=2, default=json_default))
-        os.replace(tmp, self.path)
+        try:
+            with open(tmp, "wb") as f:
+                f.write(text)
+            os.replace(tmp, self.path)
+        except OSError:
+            _unlink(tmp)
+            raise
+        self._keep_reserve(len(text))
 
-    def close(self, status: str = "complete", message: str | None = None) -> None:
+    def _keep_reserve(self, size: int) -> None:
+        """Hold room for the last rewrite: a file of at least twice ``size`` bytes (and 64 KiB) beside run.json.
+
+        A full disk fails the run; the final ``run.json`` saying so is then written in the room
+        this file held (:meth:`close` deletes it first). Where it cannot be had, there is none.
+        """
+        want = max(_RESERVE_MIN, 2 * size)
+        if self._reserved >= want or self._reserved < 0:
+            return
+        try:
+            fd = os.open(self._reserve, os.O_WRONLY | os.O_CREAT, 0o644)
+            try:
+                os.posix_fallocate(fd, 0, want)
+            finally:
+                os.close(fd)
+            self._reserved = want
+        except OSError:
+            self._reserved = -1 if self._reserved == 0 else self._reserved  # keep what is held; no retry per frame
+
+    def close(self, status: str = "complete", message: str | None = None, **entries) -> None:
+        """Write the final ``run.json`` (``status``, ``message``, ``finished`` and ``entries``) and free the reserve.
+
+        When ``run.json`` cannot be replaced (no room for a second copy, a folder where no file can be
+        created), it is rewritten in place, so that it still says how the run ended.
+        """
         self.data["status"] = status
         if message:
             self.data["message"] = message
+        self.data.update(entries)
         self.data["finished"] = _now()
-        self.write()
+        _unlink(self._reserve)
+        self._reserved = -1
+        try:
+            self.write()
+        except OSError:
+            text = json.dumps(self.data, indent=2, default=json_default).encode()
+            with open(self.path, "r+b") as f:  # not atomic, but the last word of the run
+                f.write(text)
+                f.truncate()
 
     def __enter__(self):
         return self
@@ -422,6 +467,16 @@ class RunLog:
         else:
             self.close("failed", f"{exc_type.__name__}: {exc}")
         return False
+
+
+_RESERVE_MIN = 64 * 1024  # bytes held for the final run.json
+
+
+def _unlink(path: Path) -> None:
+    try:
+        path.unlink()
+    except OSError:
+        pass  # absent, or a folder where nothing can be removed
 
 
 def _now() -> str:
