@@ -656,6 +656,8 @@ _FIELD_OPTIONS = {
     "oracle": "--oracle",
     "offsets": "--offsets",
     "sync": "--sync",
+    "address": "--address",
+    "out": "--out",
     "inputs": "SCENE_OR_TRIAL",
     # TrackerConfig fields (ConfigError.field)
     "particles": "--particles",

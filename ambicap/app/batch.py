@@ -29,7 +29,20 @@ Choices
   (``numba.set_num_threads``, ``cv2.setNumThreads``, ``threadpoolctl`` when
   installed), which is all that can be done on a cluster started elsewhere.
 * ``OUT/batch.csv`` (:data:`BATCH_COLUMNS`) is rewritten (temporary file +
-  ``os.replace``) after every job, so it is whole at any time.
+  ``os.replace``) after every job, so it is whole at any time. Its ``note``
+  says when a job found its folder left by an attempt that was killed (a
+  worker lost under it: Dask runs the job again on another worker; or a
+  batch killed with its scheduler): the folder is then written again from
+  its first frame, and until that attempt ends ``run.json`` says
+  ``running``, never ``complete``.
+* One batch at a time per ``OUT``: ``OUT/.batch.lock`` holds the pid, host
+  and start time of the batch using it (created with ``O_EXCL``); a second
+  batch is refused with one line naming them. A lock whose process is gone
+  (same host) is stale and taken over. A job whose folder is being written
+  by a live process on this host (an orphaned worker of a killed batch) is
+  refused too, rather than written by two processes.
+* ``address``: a scheduler that does not answer within ``connect_timeout_s``
+  (5 s) is one line naming it.
 """
 
 from __future__ import annotations
@@ -38,7 +51,9 @@ import csv
 import json
 import logging
 import os
+import socket
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -49,7 +64,9 @@ from ambicap.io import InputError
 __all__ = ["BATCH_COLUMNS", "batch", "resolve_input", "run_job", "thread_env"]
 
 #: columns of ``batch.csv``
-BATCH_COLUMNS = ("name", "input", "status", "frames", "fps", "mean_confidence", "attempts", "error")
+BATCH_COLUMNS = ("name", "input", "status", "frames", "fps", "mean_confidence", "attempts", "error", "note")
+LOCK = ".batch.lock"
+log = logging.getLogger("ambicap")
 INSTALL_HINT = "pip install 'ambicap[batch]' (or: pip install 'dask[distributed]>=2024.1')"
 
 
@@ -150,7 +167,9 @@ def run_job(spec: dict) -> dict:
     from .track import track_files
 
     run_dir = Path(spec["out_dir"])
+    note = ""
     try:
+        note = _left_by(run_dir)
         _limit_threads(int(spec.get("threads", 1)))
         collect: list = []
         if spec.get("c3d", True):
@@ -175,11 +194,77 @@ def run_job(spec: dict) -> dict:
         return _row_of_finished(spec["name"], spec["input"], run_dir, summary.status, spec["attempt"]) | {
             "frames": summary.n_frames,
             "fps": summary.fps,
+            "note": note,
         }
     except Exception as exc:  # reported in batch.csv and retried; the other jobs go on
         lines = str(exc).splitlines()
         error = f"{type(exc).__name__}: {lines[0] if lines else ''}"
-        return _row_of_finished(spec["name"], spec["input"], run_dir, "failed", spec["attempt"], error)
+        return _row_of_finished(spec["name"], spec["input"], run_dir, "failed", spec["attempt"], error) | {"note": note}
+
+
+def _left_by(run_dir: Path) -> str:
+    """What an earlier attempt left in ``run_dir`` (the ``note`` of ``batch.csv``); raises if one still writes it."""
+    from .status import run_status
+
+    try:
+        st = run_status(run_dir)
+    except (InputError, OSError, ValueError):
+        return ""
+    if st.state == "running" and st.host == socket.gethostname():
+        raise InputError(f"{run_dir} is being written by process {st.pid} on {st.host}; not written twice")
+    if st.state in ("killed", "running"):
+        return f"an earlier attempt (pid {st.pid} on {st.host}) was killed after {st.frames_written} frame(s); redone"
+    return ""
+
+
+class BatchLock:
+    """``OUT/.batch.lock``: one batch per output folder (see the module docstring); a context manager."""
+
+    def __init__(self, out: Path):
+        self.path = Path(out) / LOCK
+        self.held = False
+
+    def __enter__(self) -> BatchLock:
+        from ambicap.io.outputs import process_start_time
+
+        from .status import _alive
+
+        me = {"pid": os.getpid(), "host": socket.gethostname(), "process_start": process_start_time(os.getpid())}
+        me["started"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            except FileExistsError:
+                try:
+                    other = json.loads(self.path.read_text())
+                    pid, host = int(other["pid"]), str(other["host"])
+                except (OSError, ValueError, KeyError, TypeError):
+                    other, pid, host = None, None, None  # half written, or not ours: stale
+                if other is not None and not (host == me["host"] and not _alive(pid, other.get("process_start"))):
+                    raise InputError(
+                        f"{self.path.parent} is in use by another ambicap batch (pid {pid} on {host}, "
+                        f"since {other.get('started')}); wait for it, or remove {self.path} if it is gone",
+                        field="out",
+                    ) from None
+                log.info("taking over the stale lock %s (pid %s on %s is gone)", self.path, pid, host)
+                try:
+                    self.path.unlink()
+                except FileNotFoundError:
+                    pass
+                continue
+            with os.fdopen(fd, "w") as fh:
+                json.dump(me, fh)
+            self.held = True
+            return self
+        raise InputError(f"{self.path}: another batch took the lock at the same moment", field="out")
+
+    def __exit__(self, *exc) -> None:
+        if self.held:
+            try:
+                self.path.unlink()
+            except OSError:
+                pass
+            self.held = False
 
 
 def _write_rows(path: Path, rows: list[dict]) -> None:
@@ -206,6 +291,7 @@ def batch(
     rrd: bool = False,
     retries: int = 1,
     progress: bool = True,
+    connect_timeout_s: float = 5.0,
 ) -> list[dict]:
     """Track every input on Dask distributed; returns the rows of ``OUT/batch.csv`` (see the module docstring).
 
@@ -221,21 +307,45 @@ def batch(
     frames : frame range ``A:B`` of every input.
     c3d, rrd : write ``ambicap.c3d`` / ``ambicap.rrd`` in each run.
     retries : submissions after a failure.
+    connect_timeout_s : seconds to wait for the scheduler at ``address``.
     """
     try:
-        from distributed import Client, LocalCluster, as_completed
+        import distributed  # noqa: F401  (the extra is there)
     except ImportError:
         raise InputError(f"ambicap batch needs dask distributed, which is not installed: {INSTALL_HINT}") from None
-    from tqdm import tqdm
-
-    from .status import run_status
-
     if not inputs:
         raise InputError("give at least one scene or trial folder", field="inputs")
     for p in inputs:
         resolve_input(p)  # every input checked before any job
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    with BatchLock(out):
+        return _batch(
+            inputs,
+            out,
+            address,
+            workers,
+            threads,
+            config,
+            options,
+            frames,
+            c3d,
+            rrd,
+            retries,
+            progress,
+            connect_timeout_s,
+        )
+
+
+def _batch(
+    inputs, out, address, workers, threads, config, options, frames, c3d, rrd, retries, progress, connect_timeout_s
+) -> list[dict]:
+    """:func:`batch` with its inputs checked and ``out`` locked."""
+    from distributed import Client, LocalCluster, as_completed
+    from tqdm import tqdm
+
+    from .status import run_status
+
     names = job_names(inputs)
     cores = os.cpu_count() or 1
     n_workers = max(1, int(workers or cores // 2))
@@ -287,7 +397,18 @@ def batch(
             dashboard_address=None,
             env=thread_env(per_job),
         )
-    client = Client(cluster if cluster is not None else address)
+    if cluster is not None:
+        client = Client(cluster)
+    else:
+        try:
+            client = Client(address, timeout=connect_timeout_s)
+        except (Exception, MemoryError) as exc:
+            # a host that does not answer, a refused port, a malformed address, or something else listening
+            # there (its bytes read as a Dask message can ask for exabytes)
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise InputError(
+                f"no Dask scheduler answers at {address} within {connect_timeout_s:g} s ({reason})", field="address"
+            ) from None
     try:
         futures = {client.submit(run_job, s, key=f"ambicap-{s['name']}-1", pure=False): s for s in specs}
         bar = tqdm(total=len(specs), desc="batch", unit="job", disable=not progress)
