@@ -87,26 +87,34 @@ def run_status(run_dir) -> RunStatus:
         raise InputError(f"{path} cannot be read: {exc}") from None
     if not isinstance(data, dict) or "status" not in data:
         raise InputError(f"{path} is not a run log (no 'status')")
-    state = str(data["status"])
-    pid, host = data.get("pid"), data.get("host")
+    state = data["status"]
+    if state not in STATES or state == "killed":  # "killed" is never written, only told
+        raise InputError(f"{path}: 'status' is {state!r}, not one of {', '.join(s for s in STATES if s != 'killed')}")
+    pid = _count(path, data, "pid", minimum=1)
+    start = _count(path, data, "process_start", minimum=-(2**63))  # only compared with the process's own
+    host = data.get("host")
+    if host is not None and not isinstance(host, str):
+        raise InputError(f"{path}: 'host' is {host!r}, not a host name")
     if state == "running" and pid is not None and host == socket.gethostname():
-        if not _alive(int(pid), data.get("process_start")):
+        if not _alive(pid, start):
             state = "killed"
     if state in ("running", "killed"):
         frames = _rows_in_every_file(out)
     else:
-        frames = int(data.get("frames_written") or data.get("frames_done") or 0)
-    return RunStatus(
-        out,
-        state,
-        frames,
-        pid=pid,
-        host=host,
-        started=data.get("started"),
-        updated=data.get("updated"),
-        finished=data.get("finished"),
-        message=data.get("message"),
-    )
+        frames = _count(path, data, "frames_written") or _count(path, data, "frames_done") or 0
+    text = {k: (None if data.get(k) is None else str(data[k])) for k in ("started", "updated", "finished", "message")}
+    return RunStatus(out, state, frames, pid=pid, host=host, **text)
+
+
+def _count(path: Path, data: dict, key: str, minimum: int = 0) -> int | None:
+    """``data[key]`` as an integer >= ``minimum``, None when absent; an :class:`InputError` naming it otherwise."""
+    v = data.get(key)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int) or v < minimum or v > 2**63:
+        rule = "an integer" if minimum < 0 else f"an integer >= {minimum}"
+        raise InputError(f"{path}: {key!r} is {v!r}, not {rule}")
+    return v
 
 
 def _alive(pid: int, start: int | None) -> bool:
@@ -117,6 +125,8 @@ def _alive(pid: int, start: int | None) -> bool:
         return False
     except PermissionError:
         pass  # another user's process: it exists
+    except OverflowError:  # a pid larger than the kernel's: no such process
+        return False
     try:
         text = Path(f"/proc/{pid}/stat").read_text()
     except OSError:

@@ -78,6 +78,11 @@ class BoardSpec:
         sx, sy = self.squares
         if sx < 3 or sy < 3:
             raise CalibrationError(f"board: needs at least 3x3 squares, got {sx}x{sy}")
+        if self.kind == "checkerboard" and min(sx, sy) < 4:
+            # OpenCV's checkerboard detector needs at least 3x3 inner corners
+            raise CalibrationError(
+                f"board: a checkerboard needs at least 4x4 squares (3x3 inner corners), got {sx}x{sy}"
+            )
         if not self.square > 0:
             raise CalibrationError(f"board: the square side must be positive metres, got {self.square}")
         if self.kind == "charuco":

@@ -264,6 +264,33 @@ def build_recording(run_dir, path=None, max_side: float = 320.0) -> Path:
     return out
 
 
+def check_recording(path) -> None:
+    """Raise :class:`~ambicap.io.InputError` (one line) unless ``path`` starts as a recording of this Rerun.
+
+    An ``.rrd`` starts with ``RRF2`` and the version of the SDK that wrote it (four bytes: major,
+    minor, patch, suffix); the viewer opens only recordings of its own major.minor version.
+    """
+    import rerun
+
+    from ambicap.io import InputError
+
+    path = Path(path)
+    rebuild = f"remove it and run ambicap view {path.parent} again to build it from joints.csv"
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the recording ({exc.strerror or exc})") from None
+    if len(head) < 8 or not head.startswith(b"RRF"):
+        raise InputError(f"{path}: not a Rerun recording (no RRF header); {rebuild}")
+    written = ".".join(str(b) for b in head[4:7])
+    ours = rerun.__version__.split(".")[:2]
+    if [str(b) for b in head[4:6]] != ours:
+        raise InputError(
+            f"{path}: a recording of Rerun {written}, the installed viewer is {rerun.__version__}; {rebuild}"
+        )
+
+
 def view(run_dir, web: bool = False, port: int = 9090, dry_run: bool = False) -> list[str]:
     """Open ``RUN_DIR/ambicap.rrd`` in the Rerun viewer, building it first when the run has none.
 
@@ -281,6 +308,8 @@ def view(run_dir, web: bool = False, port: int = 9090, dry_run: bool = False) ->
             raise InputError(f"{run}: no ambicap.rrd and no joints.csv (is it the output folder of ambicap track?)")
         print(f"{rrd.name} not found in {run}: building it from joints.csv, run.json and the calibration")
         build_recording(run)
+    else:
+        check_recording(rrd)
     cmd = [sys.executable, "-m", "rerun", str(rrd)]
     if web:
         cmd += ["--web-viewer", "--web-viewer-port", str(port)]
