@@ -6,6 +6,7 @@ The figures are not checked; the JSON goes to a temporary folder. Deselect with 
 import json
 import os
 
+import numpy as np
 import pytest
 
 from ambicap.cues.mediapipe_pose import mediapipe_available
@@ -199,3 +200,30 @@ def test_learned_speed(results):
     assert (results / "learned_speed.json").exists()
     m = out["modes"]["learned"]
     assert m["frames_timed"] == 3 and m["wall_ms"] > 0.0 and m["cue.keypoints"] >= 0.0
+
+
+def test_soak_smoke_memory_and_open_files_stay_bounded(results):
+    from benchmarks import soak
+
+    out = soak.main(["--frames", "300", "--every", "20"])
+    info = {k: v for k, v in out.items() if k != "samples"}
+    assert (results / "soak" / "soak.json").exists()
+    assert out["status"] == "complete" and out["tracked"] + out["dropped"] == 300 and out["tracked"] > 0, info
+    assert out["open_fds"]["after"] == out["open_fds"]["before"], info  # every file and video closed
+    assert len(out["samples"]) == 15
+    assert out["rss_growth_second_half_mb"] < 20, out["samples"]  # past the warm-up, no growth to speak of
+
+
+def test_what_the_writers_keep_per_frame_is_bounded():
+    from types import SimpleNamespace
+
+    from ambicap.app.collectors import TrajectoryPlot
+
+    plot = TrajectoryPlot()
+    plot.MAX_FRAMES = 64
+    step = SimpleNamespace(state=np.zeros(3), joints=np.zeros((17, 3)))
+    for k in range(10_000):
+        plot.write(SimpleNamespace(estimated=True, joints=step.joints, t=k / 25.0))
+    assert 32 <= len(plot._joints) < 64 and plot._times[0] == 0.0
+    assert np.all(np.diff(plot._times) == plot._times[1])  # evenly spaced over the whole run
+    assert plot._times[-1] > 9000 / 25.0

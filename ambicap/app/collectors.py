@@ -310,14 +310,24 @@ class TrajectoryPlot:
         self._joints: list[np.ndarray] = []
         self._times: list[float] = []
         self._path: Path | None = None
+        self._seen, self._stride = 0, 1
 
     def open(self, context: RunContext) -> None:
         self._path = context.out_dir / self.filename
 
+    #: estimated frames kept for the plot; beyond it every other one is dropped and the stride doubled,
+    #: so that a run of any length keeps between half and all of this many (about 0.4 kB each)
+    MAX_FRAMES = 4096
+
     def write(self, frame: FrameRecord) -> None:
         if frame.estimated:
+            self._seen += 1
+            if (self._seen - 1) % self._stride:
+                return
             self._joints.append(frame.joints)
             self._times.append(frame.t)
+            if len(self._joints) >= self.MAX_FRAMES:
+                self._joints, self._times, self._stride = self._joints[::2], self._times[::2], 2 * self._stride
 
     def close(self, summary: RunSummary) -> None:
         if self.smoothing is not None and self.smoothing.joints is not None:

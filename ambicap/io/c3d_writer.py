@@ -28,7 +28,7 @@ Content
 When it is written
 ------------------
 The frame count is in the header and the parameter section, so a C3D file
-cannot be appended to. The frames are kept in memory (17 x 3 floats each)
+cannot be appended to. The frames are kept in memory (17 x 3 float32 each)
 and the whole file is rewritten to ``<name>.tmp`` then moved over the file
 with ``os.replace`` (atomic on POSIX): at close, and while the run goes
 every ``interval_s`` seconds of wall clock, but not more often than every
@@ -83,7 +83,10 @@ class C3dWriter:
         self.interval_s = interval_s
         self.cost_factor = float(cost_factor)
         self._first: int | None = None  # input frame number of the first C3D frame
-        self._frames: list[np.ndarray] = []  # (M, 3) mm, NaN for a gap
+        # (capacity, M, 3) mm, NaN for a gap: float32 as the file stores them, one block grown by
+        # doubling (an hour at 25 fps of 17 markers is 18 MB, not the 50 of one array per frame)
+        self._buf = np.empty((0, len(self.markers), 3), np.float32)
+        self._n = 0
         self._last_write = time.monotonic()
         self._last_cost = 0.0
         self._written = 0
@@ -92,7 +95,7 @@ class C3dWriter:
     @property
     def n_frames(self) -> int:
         """Frames held (written to the file at the next rewrite)."""
-        return len(self._frames)
+        return self._n
 
     @property
     def frames_written(self) -> int:
@@ -118,11 +121,17 @@ class C3dWriter:
         frame = int(frame)
         if self._first is None:
             self._first = frame
-        expected = self._first + len(self._frames)
+        expected = self._first + self._n
         if frame < expected:
             raise ValueError(f"{self.path}: frame {frame} comes after frame {expected - 1}")
-        self._frames.extend(np.full((m, 3), np.nan) for _ in range(frame - expected))
-        self._frames.append(p)
+        need = self._n + frame - expected + 1
+        if need > len(self._buf):
+            grown = np.empty((max(need, 2 * len(self._buf), 64), m, 3), np.float32)
+            grown[: self._n] = self._buf[: self._n]
+            self._buf = grown
+        self._buf[self._n : need - 1] = np.nan  # skipped input frames: gaps
+        self._buf[need - 1] = p
+        self._n = need
         due = self.interval_s is not None and time.monotonic() - self._last_write >= max(
             self.interval_s, self.cost_factor * self._last_cost
         )
@@ -138,7 +147,7 @@ class C3dWriter:
         writer = c3d.Writer(point_rate=self.fps, analog_rate=0.0, point_scale=-1.0, point_units="mm  ")
         writer.set_point_labels(self.markers)
         writer.set_screen_axis(X="+X", Y="+Z")
-        frames = self._frames or [np.full((m, 3), np.nan)]  # a C3D holds at least one frame
+        frames = self._buf[: self._n] if self._n else np.full((1, m, 3), np.nan, np.float32)  # at least one frame
         no_analog = np.zeros((0, 0), np.float32)
         for p in frames:
             rows = np.zeros((m, 5), np.float32)  # x, y, z, residual, camera mask
@@ -164,7 +173,7 @@ class C3dWriter:
             except OSError:
                 pass
             raise
-        self._written = len(self._frames)
+        self._written = self._n
         self._last_write = time.monotonic()
         self._last_cost = self._last_write - t0
 
