@@ -238,9 +238,12 @@ class BatchLock:
                 try:
                     other = json.loads(self.path.read_text())
                     pid, host = int(other["pid"]), str(other["host"])
+                    start = other.get("process_start")
+                    start = start if isinstance(start, int) else None
+                    gone = host == me["host"] and not _alive(pid, start)
                 except (OSError, ValueError, KeyError, TypeError):
-                    other, pid, host = None, None, None  # half written, or not ours: stale
-                if other is not None and not (host == me["host"] and not _alive(pid, other.get("process_start"))):
+                    other, pid, host, gone = None, None, None, True  # half written, or not ours: stale
+                if other is not None and not gone:
                     raise InputError(
                         f"{self.path.parent} is in use by another ambicap batch (pid {pid} on {host}, "
                         f"since {other.get('started')}); wait for it, or remove {self.path} if it is gone",
