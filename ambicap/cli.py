@@ -650,6 +650,8 @@ _FIELD_OPTIONS = {
     "oracle": "--oracle",
     "offsets": "--offsets",
     "sync": "--sync",
+    "address": "--address",
+    "out": "--out",
     "inputs": "SCENE_OR_TRIAL",
     # TrackerConfig and RunConfig fields (ConfigError.field, SettingError.field)
     "background_frames": "--background-frames",

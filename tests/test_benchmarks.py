@@ -272,3 +272,15 @@ def test_eval_opensim(results):
     walk = out["synthetic"]["walk4"]
     assert walk["reference"]["scaled_height_m"] == pytest.approx(walk["subject_height_m"], abs=0.005)
     assert walk["4cam"]["frames"] == 6 and set(walk["2cam"]["mad_deg_groups"]) >= {"knees", "hips", "elbows"}
+
+
+def test_soak_smoke_memory_and_open_files_stay_bounded(results):
+    from benchmarks import soak
+
+    out = soak.main(["--frames", "300", "--every", "20"])
+    info = {k: v for k, v in out.items() if k != "samples"}
+    assert (results / "soak" / "soak.json").exists()
+    assert out["status"] == "complete" and out["tracked"] + out["dropped"] == 300 and out["tracked"] > 0, info
+    assert out["open_fds"]["after"] == out["open_fds"]["before"], info  # every file and video closed
+    assert len(out["samples"]) == 15
+    assert out["rss_growth_second_half_mb"] < 20, out["samples"]  # past the warm-up, no growth to speak of

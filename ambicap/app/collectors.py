@@ -411,4 +411,5 @@ class RunLogCollector:
             warnings=list(summary.warnings),
             **summary.results,
         )
-        self._log.close(summary.status, summary.message)
+        extra = {} if summary.files is None else {"files": summary.files}
+        self._log.close(summary.status, summary.message, **extra)

@@ -57,6 +57,8 @@ class RunSummary:
     status: str = "running"
     message: str | None = None
     warnings: list = field(default_factory=list)
+    #: after a full or unwritable output folder: output file -> frames it holds (else None)
+    files: dict | None = None
 
     def gather(self, collector) -> None:
         """Take (again) the results of ``collector`` from its ``summary()``, if it has one."""
