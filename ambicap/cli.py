@@ -19,12 +19,12 @@ from pathlib import Path
 
 from ambicap import __version__
 from ambicap.cli_common import (
+    _FLAG_SETTINGS,
     CUE_CHOICES,
     EXIT_INTERNAL,
     EXIT_NOT_COMPLETE,
     EXIT_USAGE,
     UsageError,
-    _check_cues,
     _check_out_dir,
     _count,
     _real,
@@ -254,34 +254,21 @@ def _open_track_inputs(args, run=None):
 
 
 def _cmd_track(args: argparse.Namespace) -> int:
-    from ambicap.app import check_particle_memory, track
-    from ambicap.io.sources import parse_frames
+    from ambicap.app import track
 
-    if args.sync and args.offsets:
-        raise UsageError("give either --sync auto or --offsets, not both")
-    # option errors before any file is opened: the configuration checks every setting
+    # option errors before any file is opened: the configuration checks every setting; track() checks the
+    # rest (the held-out camera, the cue mode's extra, the memory) before it creates the output folder
     rc = _run_config(args)
     if args.write_config:
         return _write_config(rc, args.write_config)
     if args.command == "evaluate" and not rc.run.holdout:
         raise UsageError("evaluate needs --holdout CAMERA (a camera left out of tracking), or [run] holdout")
-    parse_frames(rc.run.frames)
-    if rc.run.offsets:
-        from ambicap.io.sync import parse_offsets
-
-        parse_offsets(rc.run.offsets)
-    _check_cues(rc.cues.cues)
     options = rc.track_arguments()
-    config, holdout = options["config"], rc.run.holdout
     out = Path(args.out) if args.out else (Path(args.scene) / "track" if args.scene else Path("ambicap-track"))
     _check_out_dir(out)
     collect = _extra_collectors(rc)
     inp, reopen = _open_track_inputs(args, rc)
     try:
-        tracked = [n for n in inp.camera_names if n != holdout]
-        if holdout in inp.camera_names and len(tracked) < 2:
-            raise UsageError(f"--holdout {holdout} leaves {len(tracked)} camera(s) to track with; tracking needs 2")
-        check_particle_memory(config, len(tracked))
         print(f"tracking {len(inp.camera_names)} cameras ({', '.join(inp.camera_names)}) at {inp.fps:g} fps -> {out}")
         summary = track(inp, out, reopen=reopen, collect=collect, **options)
     finally:
@@ -620,7 +607,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         if debug:
             raise
-        print(f"ambicap {args.command}: error: {_error_line(exc)}", file=sys.stderr)
+        print(f"ambicap {args.command}: error: {_error_line(exc, args)}", file=sys.stderr)
         return EXIT_USAGE
     except MemoryError as exc:
         if debug:
@@ -638,39 +625,37 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERNAL
 
 
-# The library names the input a problem is about (InputError.field) in its own
-# terms; the command line says which of its options that is.
+# The library names the input or setting a problem is about (InputError.field, ConfigError.field,
+# SettingError.field) in its own terms; the command line says which of its options that is, or, for a
+# setting that came from the --config file, the file's table and key.
 _FIELD_OPTIONS = {
     "calib": "--calib",
     "videos": "--videos",
-    "cameras": "--cameras",
-    "frames": "--frames",
     "background": "--background",
-    "holdout": "--holdout",
-    "oracle": "--oracle",
-    "offsets": "--offsets",
-    "sync": "--sync",
     "inputs": "SCENE_OR_TRIAL",
-    # TrackerConfig and RunConfig fields (ConfigError.field, SettingError.field)
-    "background_frames": "--background-frames",
-    "oracle_noise": "--oracle-noise",
-    "cutoff_hz": "--smooth-cutoff",
-    "particles": "--particles",
-    "seed": "--seed",
-    "subject_height": "--height",
-    "model": "--model",
-    "filter": "--filter",
+}
+
+#: a setting's field -> (the option that sets it, its table, its key) (:data:`ambicap.cli_common._FLAG_SETTINGS`)
+_SETTING_FIELDS = {
+    name: (dest, section, name) for dest, settings in _FLAG_SETTINGS.items() for section, name, _ in settings
 }
 
 
-def _error_line(exc: BaseException) -> str:
+def _error_line(exc: BaseException, args: argparse.Namespace | None = None) -> str:
     """The one-line message of a library error, prefixed with the option it is about.
 
     An error that names its field in its own message (``ConfigError.reason``) gives that reason
-    after the option, without the library's name of the field.
+    after the option, without the library's name of the field. A setting the command line did not
+    give but ``--config`` may have is named by the file, its table and its key.
     """
-    option = _FIELD_OPTIONS.get(getattr(exc, "field", None) or "")
+    field = getattr(exc, "field", None) or ""
     reason = getattr(exc, "reason", None)
+    setting = _SETTING_FIELDS.get(field)
+    config = getattr(args, "config", None)
+    if setting is not None and config and getattr(args, setting[0], None) is None:
+        dest, section, key = setting
+        return f"{config}: [{section}] {key}: {reason or _first_line(exc)}"
+    option = f"--{setting[0].replace('_', '-')}" if setting is not None else _FIELD_OPTIONS.get(field)
     text = reason if option and reason else _first_line(exc)
     return f"{option}: {text}" if option else text
 

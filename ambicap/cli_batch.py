@@ -27,17 +27,16 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 def _cmd_batch(args: argparse.Namespace) -> int:
     from ambicap.app.batch import batch
-    from ambicap.cli_common import EXIT_NOT_COMPLETE, _check_cues, _check_out_dir, _run_config
-    from ambicap.io.sources import parse_frames
+    from ambicap.app.track import check_cues_available
+    from ambicap.cli_common import EXIT_NOT_COMPLETE, _check_out_dir, _run_config
 
     rc = _run_config(args)  # the --config file and the options given: errors before any job
     _check_out_dir(Path(args.out))
-    parse_frames(rc.run.frames)
     if rc.outputs.rrd:
         from ambicap.viz.rerun_view import require_rerun
 
         require_rerun()
-    _check_cues(rc.cues.cues)
+    check_cues_available(rc.cues.cues)  # each job's track() checks it too, but only once the batch has started
     options = rc.track_arguments()
     config = dataclasses.asdict(options.pop("config"))
     options.pop("c3d")  # the job adds its C3D writer itself (c3d= below)

@@ -132,18 +132,6 @@ def _write_config(rc, target: str) -> int:
 CUE_CHOICES = ("auto", "paper", "learned", "both")
 
 
-def _check_cues(mode: str) -> None:
-    """The learned cue modes need MediaPipe: a one-line usage error naming the install command otherwise."""
-    if mode in ("paper", "auto"):
-        return
-    from ambicap.cues.learned import require_learned
-
-    try:
-        require_learned()
-    except ImportError as exc:
-        raise UsageError(str(exc)) from None
-
-
 def _check_out_dir(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out: {out} exists and is not a folder")

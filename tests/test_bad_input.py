@@ -294,4 +294,11 @@ def test_an_output_path_that_is_a_file_and_a_holdout_leaving_one_camera(scene, t
     assert main(["cues", str(scene), "--out", str(blocker)]) == 2
     assert "--out:" in one_error_line(capsys)
     assert main(["evaluate", str(scene), "--holdout", "cam01", "--out", str(tmp_path / "o")]) == 2
-    assert "--holdout cam01 leaves 1 camera(s)" in one_error_line(capsys)
+    assert "--holdout: cam01 leaves 1 camera(s)" in one_error_line(capsys)
+    # the same check (track()'s) names the file's table and key when the setting came from --config
+    config = tmp_path / "run.toml"
+    config.write_text('[run]\nholdout = "cam01"\n')
+    assert main(["track", str(scene), "--config", str(config), "--out", str(tmp_path / "o")]) == 2
+    line = one_error_line(capsys)
+    assert line.endswith(f"{config}: [run] holdout: cam01 leaves 1 camera(s) to track with; tracking needs 2"), line
+    assert not (tmp_path / "o").exists()

@@ -37,6 +37,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import numbers
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -45,6 +46,8 @@ from typing import Any
 
 from ambicap.cues import CueConfig
 from ambicap.filters import filter_spec
+from ambicap.io.sources import parse_frames
+from ambicap.io.sync import parse_offsets
 from ambicap.refine import RefineConfig
 from ambicap.tracker import TrackerConfig
 
@@ -52,6 +55,7 @@ from .config_io import NONE, ConfigFileError, build, plain, suggest, toml_text, 
 
 __all__ = [
     "ConfigFileError",
+    "MissingExtraError",
     "OutputSettings",
     "RunConfig",
     "RunSettings",
@@ -74,6 +78,16 @@ class SettingError(ValueError):
 
     def __reduce__(self):
         return type(self), (self.field, self.reason)
+
+
+class MissingExtraError(SettingError, ImportError):
+    """A setting asks for an optional part that is not installed (a :class:`SettingError` and an ImportError)."""
+
+
+def check_background_frames(n) -> None:
+    """Raise :class:`SettingError` (``background_frames``) unless ``n`` is a positive integer."""
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
+        raise SettingError("background_frames", f"must be at least 1, not {n!r}")
 
 
 def _positive_finite(name: str, value: float) -> None:
@@ -111,9 +125,13 @@ class RunSettings:
     oracle_noise: float = 0.0
 
     def __post_init__(self):
-        n = self.background_frames
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise SettingError("background_frames", f"must be at least 1, not {n!r}")
+        check_background_frames(self.background_frames)
+        try:  # their syntax; whether the cameras and frames exist is for the inputs, once opened
+            parse_frames(self.frames)
+            if self.offsets:
+                parse_offsets(self.offsets)
+        except ValueError as e:
+            raise SettingError(getattr(e, "field", None) or "frames", str(e)) from None
         if self.sync not in (None, "auto"):
             raise SettingError("sync", f"must be 'auto' or none, not {self.sync!r}")
         if self.sync and self.offsets:

@@ -20,8 +20,10 @@ replaced by the silhouettes and head/hand positions read from it
 (:class:`ambicap.cues.oracle.OracleCues`, ``oracle_noise`` m of Gaussian noise
 seeded from the tracker's seed), to measure the estimator apart from the cues.
 
-Before any work, the particle count is checked against the memory available
-(:mod:`ambicap.app.limits`). A frame counts (``RunSummary.n_frames``,
+Before any work, every argument is checked, each check in one place: the settings by their
+sections (:mod:`ambicap.app.config`), the held-out camera (:func:`tracked_cameras`), the cue mode's
+extra (:func:`check_cues_available`) and the particle count against the memory available
+(:mod:`ambicap.app.limits`); the command line adds none of its own. A frame counts (``RunSummary.n_frames``,
 ``frames_written`` of ``run.json``) once every collector has written it;
 Ctrl-C and SIGTERM wait for that and end the run with status
 ``interrupted`` / ``terminated``, every file closed (:mod:`ambicap.app.signals`).
@@ -54,7 +56,7 @@ from tqdm import tqdm
 from ambicap.cues import CueConfig
 from ambicap.cues import learned as learned_cues
 from ambicap.filters.smoothing import ButterworthSmoother
-from ambicap.io import InputError, MultiCameraInput
+from ambicap.io import MultiCameraInput
 from ambicap.io.c3d_writer import C3dCollector
 from ambicap.pipeline import Pipeline, ReplayingInput, background_samples_of, extractor_for_inputs
 from ambicap.timing import StageTimer
@@ -73,7 +75,7 @@ from .collectors import (
     TrajectoryPlot,
     TrcCollector,
 )
-from .config import RunConfig, recorded_config
+from .config import MissingExtraError, RunConfig, SettingError, check_background_frames, recorded_config
 from .limits import check_particle_memory
 from .signals import RunTerminated, StopSignals, stop_signals
 from .smoothing import SmoothingCollector
@@ -156,29 +158,14 @@ def track(
     RunSummary
     """
     cfg = config or TrackerConfig()
-    _check_background_frames(background_frames)
     if isinstance(cues, CueConfig):
         cue_config = dataclasses.replace(cues, bayer=cues.bayer or inp.bayer, fps=inp.fps)
     else:
         cue_config = CueConfig(bayer=inp.bayer, fps=inp.fps, cues=cues)  # ValueError naming a wrong mode
     if oracle is not None and cue_config.cues == "auto":
         cue_config = dataclasses.replace(cue_config, cues="paper")  # the oracle replaces the image cues
-    if cue_config.cues in ("learned", "both") and detector is None:
-        learned_cues.require_learned()  # ImportError naming the install command, before any work
-    smoother = ButterworthSmoother(cutoff_hz=smooth_cutoff)  # ValueError naming the cutoff if it is not positive
     if smooth is None:
         smooth = not inp.live
-    names = list(inp.camera_names)
-    if holdout is not None:
-        if holdout not in names:
-            raise InputError(f"holdout camera {holdout!r} is not one of the cameras {names}", field="holdout")
-        names = [n for n in names if n != holdout]
-    if len(names) < 2:
-        raise ValueError(f"tracking needs at least 2 cameras, got {names}")
-    check_particle_memory(cfg, len(names))
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    ensure_compiled(track)  # a first run's frame rate is the tracker's, not numba's compiler's
     record = dict(
         no_video=no_video,
         realtime=realtime,
@@ -191,6 +178,16 @@ def track(
         c3d=c3d,
         marker_names=marker_names,
     )
+    # Every check before any work, each in one place: the settings' own (their sections, as run.json
+    # records them: background_frames, oracle_noise, marker_names, the cutoff), then those of the inputs.
+    recorded_config(run_config, cfg, cue_config, **record)
+    smoother = ButterworthSmoother(cutoff_hz=smooth_cutoff)
+    check_cues_available(cue_config.cues, detector)
+    names = tracked_cameras(inp.camera_names, holdout)
+    check_particle_memory(cfg, len(names))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    ensure_compiled(track)  # a first run's frame rate is the tracker's, not numba's compiler's
     with stop_signals() as signals:
         return _track(
             inp,
@@ -363,9 +360,34 @@ def _close_all(collectors: Sequence[Collector], summary: RunSummary) -> None:
             summary.warnings.append(text)
 
 
-def _check_background_frames(n) -> None:
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-        raise ValueError(f"background_frames must be a positive integer, not {n!r}")
+def tracked_cameras(cameras: Sequence[str], holdout: str | None) -> list[str]:
+    """The cameras that track: ``cameras`` but the held-out one, at least 2.
+
+    Raises :class:`~ambicap.app.config.SettingError` (field ``holdout``) for a held-out camera that is not
+    one of ``cameras`` or that leaves fewer than 2, ValueError for fewer than 2 cameras in all.
+    """
+    names = list(cameras)
+    if holdout is None:
+        if len(names) < 2:
+            raise ValueError(f"tracking needs at least 2 cameras, got {names}")
+        return names
+    if holdout not in names:
+        raise SettingError("holdout", f"camera {holdout!r} is not one of the cameras {names}")
+    tracked = [n for n in names if n != holdout]
+    if len(tracked) < 2:
+        raise SettingError("holdout", f"{holdout} leaves {len(tracked)} camera(s) to track with; tracking needs 2")
+    return tracked
+
+
+def check_cues_available(cues: str, detector=None) -> None:
+    """Raise :class:`~ambicap.app.config.MissingExtraError` (field ``cues``) when the cue mode ``cues`` needs
+    MediaPipe (``learned``, ``both``, without a ``detector`` of its own) and it is not installed."""
+    if cues not in ("learned", "both") or detector is not None:
+        return
+    try:
+        learned_cues.require_learned()
+    except ImportError as exc:
+        raise MissingExtraError("cues", str(exc).removeprefix("--cues ")) from None
 
 
 def open_for_tracking(
@@ -436,7 +458,7 @@ def run_cues(
     """
     from ambicap.cues.debug import HYPOTHESIS_COLUMNS, draw_overlay, hypothesis_row
 
-    _check_background_frames(background_frames)
+    check_background_frames(background_frames)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = list(inp.camera_names)
