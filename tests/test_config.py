@@ -139,6 +139,7 @@ def test_the_loader_walks_any_settings_class():
         ("[cues]\nworking_box = 3\n", "[cues] working_box: expected an array, got int 3"),
         ("[cues.background]\ntau_cd = 'x'\n", "[cues.background] tau_cd: expected a number, got str 'x'"),
         ("[cues.facing]\nd0 = true\n", "[cues.facing] d0: expected a number, got bool True"),
+        ("[cues.background]\nrate = 0\n", "[cues.background] rate must be in (0, 1], not 0.0"),
         ("[refine]\nsigma_parts = 0\n", "[refine] sigma_parts must be positive"),
         ("[filter]\nlam = 2\n", "[filter] unknown key 'lam' for filter 'icondensation'"),
         ("[tracker]\nfilter = 'hybrid'\n[filter]\nn_layer = 3\n", "(did you mean 'n_layer2'?)"),

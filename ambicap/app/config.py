@@ -15,8 +15,7 @@ A :class:`RunConfig` holds one section per stage, each the settings object that 
   checked against that filter (:mod:`ambicap.filters.registry`);
 * ``[outputs]`` :class:`OutputSettings` and ``[smoothing]`` :class:`SmoothingSettings`.
 
-Reading is generic: it walks the fields of the section classes (dataclasses, or classes whose
-``__init__`` takes defaulted keywords stored as attributes of the same names), nested ones as
+Reading is generic: it walks the fields of the section classes (dataclasses), nested ones as
 sub-tables, and converts by the fields' annotations (tuples, ``X | None``, bool, int, float, str), so a
 field added to or removed from a settings class needs no change here. A key left out keeps its
 default. TOML has no null: the string ``"none"`` stands for None wherever a setting may be None (JSON

@@ -1,8 +1,7 @@
 """Settings classes to and from tables (TOML, JSON), generically: what :mod:`ambicap.app.config` reads and writes.
 
-A *section class* is a dataclass, or a class whose ``__init__`` takes only defaulted keywords stored
-as attributes of the same names (:class:`ambicap.cues.background.BackgroundParams`). Its settings are
-walked from the class itself (:func:`settings_of`), so a field added or removed needs no change here:
+A *section class* is a dataclass (every settings class of a run is one). Its settings are walked from
+the class itself (:func:`settings_of`), so a field added or removed needs no change here:
 
 * :func:`build` makes an instance from a table: unknown keys are errors suggesting the nearest known
   one (difflib), values are converted by the fields' annotations (``bool``, ``int``, ``float``, ``str``,
@@ -55,37 +54,25 @@ class ConfigFileError(ValueError):
 
 
 def settings_of(cls) -> list[tuple[str, Any, Any, dict]]:
-    """(name, type, default, metadata) of each setting of the section class ``cls``."""
-    if dataclasses.is_dataclass(cls):
-        hints = typing.get_type_hints(cls)
-        out = []
-        for f in dataclasses.fields(cls):
-            if not f.init:
-                continue
-            if f.default is not dataclasses.MISSING:
-                default = f.default
-            elif f.default_factory is not dataclasses.MISSING:
-                default = f.default_factory()
-            else:
-                default = dataclasses.MISSING
-            out.append((f.name, hints.get(f.name, Any), default, dict(f.metadata)))
-        return out
-    hints = typing.get_type_hints(cls.__init__)
-    params = list(inspect.signature(cls.__init__).parameters.values())[1:]
-    return [(p.name, hints.get(p.name, type(p.default)), p.default, {}) for p in params]
+    """(name, type, default, metadata) of each setting of the section class (dataclass) ``cls``."""
+    hints = typing.get_type_hints(cls)
+    out = []
+    for f in dataclasses.fields(cls):
+        if not f.init:
+            continue
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            default = dataclasses.MISSING
+        out.append((f.name, hints.get(f.name, Any), default, dict(f.metadata)))
+    return out
 
 
 def is_section(tp) -> bool:
-    """Whether values of type ``tp`` are tables of settings."""
-    if not isinstance(tp, type) or tp.__module__ == "builtins":
-        return False
-    if dataclasses.is_dataclass(tp):
-        return True
-    try:
-        params = list(inspect.signature(tp.__init__).parameters.values())[1:]
-    except (TypeError, ValueError):
-        return False
-    return bool(params) and all(p.default is not p.empty and p.kind is p.POSITIONAL_OR_KEYWORD for p in params)
+    """Whether values of type ``tp`` are tables of settings (a dataclass)."""
+    return isinstance(tp, type) and dataclasses.is_dataclass(tp)
 
 
 def _union_args(tp) -> tuple | None:

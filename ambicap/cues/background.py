@@ -55,6 +55,9 @@ in one numba kernel, so a 640x480 frame is read once.
 from __future__ import annotations
 
 import logging
+import math
+import numbers
+from dataclasses import dataclass, fields
 
 import cv2
 import numpy as np
@@ -65,6 +68,7 @@ __all__ = ["BackgroundModel", "BackgroundParams", "masked_median", "median_and_m
 log = logging.getLogger(__name__)
 
 
+@dataclass
 class BackgroundParams:
     """Thresholds of the background test (see module docstring).
 
@@ -82,25 +86,32 @@ class BackgroundParams:
     min_area_frac : smallest kept component, as a fraction of the image area.
     """
 
-    def __init__(
-        self,
-        tau_cd=4.0,
-        tau_d=7.0,
-        alpha_lo=0.6,
-        alpha_hi=1.1,
-        e_min=40.0,
-        sigma_min=4.0,
-        rate=0.03,
-        min_area_frac=0.0008,
-    ):
-        self.tau_cd = float(tau_cd)
-        self.tau_d = float(tau_d)
-        self.alpha_lo = float(alpha_lo)
-        self.alpha_hi = float(alpha_hi)
-        self.e_min = float(e_min)
-        self.sigma_min = float(sigma_min)
-        self.rate = float(rate)
-        self.min_area_frac = float(min_area_frac)
+    tau_cd: float = 4.0
+    tau_d: float = 7.0
+    alpha_lo: float = 0.6
+    alpha_hi: float = 1.1
+    e_min: float = 40.0
+    sigma_min: float = 4.0
+    rate: float = 0.03
+    min_area_frac: float = 0.0008
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+                raise ValueError(f"BackgroundParams.{f.name} must be a finite number, not {value!r}")
+            setattr(self, f.name, float(value))  # the thresholds are cast once more in the kernels
+        for name in ("tau_cd", "tau_d", "sigma_min"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"BackgroundParams.{name} must be positive, not {getattr(self, name)!r}")
+        if not 0 < self.alpha_lo < self.alpha_hi:
+            raise ValueError(f"BackgroundParams.alpha_lo must be in (0, alpha_hi), not {self.alpha_lo!r}")
+        if self.e_min < 0:
+            raise ValueError(f"BackgroundParams.e_min must be non-negative, not {self.e_min!r}")
+        if not 0 < self.rate <= 1:
+            raise ValueError(f"BackgroundParams.rate must be in (0, 1], not {self.rate!r}")
+        if not 0 <= self.min_area_frac < 1:
+            raise ValueError(f"BackgroundParams.min_area_frac must be in [0, 1), not {self.min_area_frac!r}")
 
 
 # Single-threaded on purpose: numba's worker threads spin after a parallel
