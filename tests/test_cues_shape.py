@@ -127,26 +127,3 @@ def test_motion_facing_from_walking_head_not_from_sway():
     assert out == (None, 0.0)
     g, c = combine_facings((np.array([1.0, 0.0, 0.0]), 0.3), (np.array([0.0, 1.0, 0.0]), 0.1), (None, 0.0))
     assert g[0] > 0.9 and c > 0.3
-
-
-def test_apex_is_not_a_raised_forearm():
-    from ambicap.cues.apex import ApexParams, silhouette_apex
-
-    cam = Camera.look_at("c", (3.0, 0.0, 1.0), (0.0, 0.0, 1.0), size=SIZE)
-
-    def person(forearm: bool):
-        m = np.zeros(SIZE[::-1], np.uint8)
-        uv = lambda X: tuple(int(round(v)) for v in cam.project(np.asarray(X, float)[None])[0])  # noqa: E731
-        ppm = cam.K[0, 0] / 3.0
-        cv2.rectangle(m, uv((0, -0.2, 1.45)), uv((0, 0.2, 0.0)), 255, -1)  # torso and legs
-        cv2.circle(m, uv((0, 0, 1.62)), int(0.1 * ppm), 255, -1)  # head, 0.2 m wide
-        if forearm:  # an arm raised 0.4 m above the head, 0.06 m wide
-            cv2.rectangle(m, uv((0, 0.25, 2.1)), uv((0, 0.31, 1.4)), 255, -1)
-        return m
-
-    p = ApexParams(min_width_m=0.07)  # an option, off by default (docs/decisions/cues.md)
-    head = silhouette_apex(person(False), cam, 3.0, params=p)
-    assert head is not None and abs(head.point[0] - cam.project(np.array([[0, 0, 1.72]]))[0, 0]) < 4
-    assert silhouette_apex(person(True), cam, 3.0, params=p) is None
-    # The width test is what rejects it.
-    assert silhouette_apex(person(True), cam, 3.0, params=ApexParams(min_width_m=0.0)) is not None

@@ -27,11 +27,6 @@ the band's centre across it. A fragmented silhouette (another sizeable piece
 near the apex across ``u`` reaching above it: the torso lost against a
 skin-coloured wall) gives no apex in that view.
 
-*Width.* A raised hand is the highest point of the silhouette too. Across
-world-up, at ``0.6 head_drop`` below the apex (within a head width of the
-highest pixel), a head is about 0.16 m wide and a forearm half that: an apex
-narrower than ``min_width_m`` (at the reference depth's scale) is not a head.
-
 *Triangulation and plausibility.* The apexes of all cameras are triangulated
 (DLT, :meth:`ambicap.cameras.CameraRig.triangulate`); with more than two
 views and a reprojection error above tolerance (``2 reproj_m`` at the local
@@ -88,8 +83,6 @@ class ApexParams:
     step : pixel stride of the silhouette sampling (speed).
     piece_frac, side_m, above_m : no apex when a separate piece of at least ``piece_frac`` of the main
         component's area, within ``side_m`` of the apex across world-up, reaches ``above_m`` above it.
-    min_width_m : no apex when the silhouette, 0.6 ``head_drop`` below its top (within a head width of
-        the highest pixel), is narrower than this (a raised forearm, about 0.06 m, not a head, about 0.16 m); 0: off.
     """
 
     enabled: bool = True
@@ -109,7 +102,6 @@ class ApexParams:
     piece_frac: float = 0.05
     side_m: float = 0.5
     above_m: float = 0.1
-    min_width_m: float = 0.0  # off: docs/decisions/cues.md ("Apex width")
 
 
 @dataclass
@@ -214,14 +206,6 @@ def silhouette_apex(fg: np.ndarray, cam, ref_depth: float, roi=None, params: Ape
         ys2, xs2 = np.nonzero(lab == k)
         q = np.stack([xs2 * s + x0, ys2 * s + y0], 1).astype(np.float64) - c
         if np.abs(q @ perp - t_mean).min() <= p.side_m * ppm and (q @ up).max() > a_max + p.above_m * ppm:
-            return None
-    # A raised hand or forearm is the top of the silhouette too, but a narrow one: across world-up,
-    # just above the head centre level, a head is a head wide and a forearm half that.
-    if p.min_width_m > 0:
-        lvl = a_max - 0.6 * p.head_drop * ppm
-        row = (np.abs(a - lvl) <= max(s, 0.02 * ppm)) & (np.abs(t - t[j]) <= 0.5 * p.head_width_m * ppm)
-        width = float(t[row].max() - t[row].min()) if row.any() else 0.0
-        if width < p.min_width_m * ppm:
             return None
     point = c + a_max * up + t_mean * perp
     return Apex2D(point, up, float(ppm), extent, c)
