@@ -140,6 +140,12 @@ def test_the_loader_walks_any_settings_class():
         ("[cues.background]\ntau_cd = 'x'\n", "[cues.background] tau_cd: expected a number, got str 'x'"),
         ("[cues.facing]\nd0 = true\n", "[cues.facing] d0: expected a number, got bool True"),
         ("[cues.background]\nrate = 0\n", "[cues.background] rate must be in (0, 1], not 0.0"),
+        ("[cues.label]\nmax_misses = 0\n", "[cues.label] max_misses must be an integer of at least 1, not 0"),
+        ("[cues.facing]\ndecay = 1.5\n", "[cues.facing] decay must be in [0, 1], not 1.5"),
+        ("[cues.apex]\nz_lo = 3.0\n", "[cues.apex] z_lo must be a number below z_hi (2.3), not 3.0"),
+        ("[cues.match]\nepi_px = -1\n", "[cues.match] epi_px must be positive, not -1.0"),
+        # the extractor sets the match's room from [cues] room_lo / room_hi: no key of its own
+        ("[cues.match]\nroom_lo = [0, 0, 0]\n", "[cues.match] unknown key 'room_lo'"),
         ("[refine]\nsigma_parts = 0\n", "[refine] sigma_parts must be positive"),
         ("[filter]\nlam = 2\n", "[filter] unknown key 'lam' for filter 'icondensation'"),
         ("[tracker]\nfilter = 'hybrid'\n[filter]\nn_layer = 3\n", "(did you mean 'n_layer2'?)"),

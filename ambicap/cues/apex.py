@@ -55,6 +55,7 @@ import numpy as np
 
 from ambicap.cameras import CameraRig
 
+from ._checks import count, fraction, non_negative, ordered, positive
 from .blobs import Blob3D
 
 __all__ = ["Apex2D", "ApexParams", "silhouette_apex", "triangulate_apex", "up_direction"]
@@ -102,6 +103,15 @@ class ApexParams:
     piece_frac: float = 0.05
     side_m: float = 0.5
     above_m: float = 0.1
+
+    def __post_init__(self) -> None:
+        positive(self, "band", "head_width_m", "min_extent_m", "head_drop", "head_half_width", "reproj_m", "radius")
+        non_negative(self, "near_m", "inside_m", "side_m", "above_m")
+        fraction(self, "piece_frac")
+        count(self, 1, "step")
+        ordered(self, "z_lo", "z_hi")
+        if len(self.band_m) != 2 or not 0 < self.band_m[0] <= self.band_m[1]:
+            raise ValueError(f"ApexParams.band_m must be (lo, hi) with 0 < lo <= hi, m, not {self.band_m!r}")
 
 
 @dataclass

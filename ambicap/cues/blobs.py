@@ -61,6 +61,8 @@ import numpy as np
 
 from ambicap.cameras import CameraRig
 
+from ._checks import count, non_negative, positive
+
 __all__ = ["Blob2D", "Blob3D", "find_blobs", "match_blobs", "fundamental_matrix", "reference_depths", "reference_point"]
 
 
@@ -387,6 +389,14 @@ class MatchParams:
     room_hi: tuple = (np.inf, np.inf, 3.0)
     max_blobs_3d: int = 16
     surface_offset: float = 0.3
+
+    def __post_init__(self) -> None:
+        positive(self, "epi_px", "epi_radius", "reproj_px", "reproj_radius", "max_radius_m")
+        count(self, 1, "max_blobs_3d")
+        non_negative(self, "surface_offset")
+        lo, hi = np.asarray(self.room_lo, float), np.asarray(self.room_hi, float)
+        if lo.shape != (3,) or hi.shape != (3,) or not np.all(lo < hi):
+            raise ValueError(f"MatchParams.room_lo must be 3 numbers below room_hi's, not {self.room_lo!r}")
 
 
 def match_blobs(

@@ -100,7 +100,8 @@ class CueConfig:
     person_margin_m: float = 0.15
     room_lo: tuple | None = None
     room_hi: tuple | None = None
-    match: MatchParams = field(default_factory=MatchParams)
+    # The extractor sets the match's room from room_lo / room_hi (or the cameras): no setting of its own.
+    match: MatchParams = field(default_factory=MatchParams, metadata={"omit": ("room_lo", "room_hi")})
     label: LabelParams = field(default_factory=LabelParams)
     apex: ApexParams = field(default_factory=ApexParams)
     fps: float = 30.0

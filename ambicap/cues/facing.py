@@ -85,6 +85,8 @@ import numpy as np
 from ambicap.body import KEYPOINT_INDEX
 from ambicap.cameras import CameraRig
 
+from ._checks import fraction, non_negative, ordered, positive
+
 __all__ = [
     "FacingParams",
     "MotionFacing",
@@ -116,6 +118,12 @@ class FacingParams:
     min_speed: float = 0.5
     motion_weight: float = 0.1
     body_weight: float = 0.05
+
+    def __post_init__(self) -> None:
+        positive(self, "head_m", "d0", "decay", "swap_at", "motion_window")
+        fraction(self, "decay", "min_confidence", "full_confidence", "hair_max", "face_min")
+        ordered(self, "min_confidence", "full_confidence")
+        non_negative(self, "min_speed", "motion_weight", "body_weight")
 
 
 def face_scores(

@@ -51,6 +51,7 @@ import numpy as np
 
 from ambicap.body import DEFAULT_DIMENSIONS, BodyDimensions
 
+from ._checks import count, non_negative, positive
 from .blobs import Blob3D
 
 __all__ = ["Hypothesis", "BlobTracker", "LabelParams", "label_blobs", "arm_reach"]
@@ -121,6 +122,15 @@ class LabelParams:
     w_apex_hand: float = 5.0
     w_no_head: float = 1.0
     w_off_silhouette: float = 2.0
+
+    def __post_init__(self) -> None:
+        positive(self, "err0", "head_radius", "hand_radius", "size_sigma", "reach", "sigma0", "v_max")
+        positive(self, "gate_sigmas", "keep_within")
+        weights = [f for f in self.__dataclass_fields__ if f.startswith("w_")]
+        non_negative(self, *weights, "apex_hand_m")
+        count(self, 1, "max_candidates", "max_hypotheses", "max_misses")
+        if isinstance(self.min_head_z, bool) or not isinstance(self.min_head_z, int | float):
+            raise ValueError(f"LabelParams.min_head_z must be a number of m, not {self.min_head_z!r}")
 
 
 class BlobTracker:
