@@ -53,9 +53,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ambicap._checks import count, fraction, non_negative, ordered, positive
 from ambicap.cameras import CameraRig
 
-from ._checks import count, fraction, non_negative, ordered, positive
 from .blobs import Blob3D
 
 __all__ = ["Apex2D", "ApexParams", "silhouette_apex", "triangulate_apex", "up_direction"]

@@ -59,9 +59,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from ambicap._checks import count, non_negative, positive
 from ambicap.cameras import CameraRig
-
-from ._checks import count, non_negative, positive
 
 __all__ = ["Blob2D", "Blob3D", "find_blobs", "match_blobs", "fundamental_matrix", "reference_depths", "reference_point"]
 

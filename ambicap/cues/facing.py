@@ -82,10 +82,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ambicap._checks import fraction, non_negative, ordered, positive
 from ambicap.body import KEYPOINT_INDEX
 from ambicap.cameras import CameraRig
-
-from ._checks import fraction, non_negative, ordered, positive
 
 __all__ = [
     "FacingParams",

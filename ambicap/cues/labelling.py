@@ -49,9 +49,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ambicap._checks import count, non_negative, positive
 from ambicap.body import DEFAULT_DIMENSIONS, BodyDimensions
 
-from ._checks import count, non_negative, positive
 from .blobs import Blob3D
 
 __all__ = ["Hypothesis", "BlobTracker", "LabelParams", "label_blobs", "arm_reach"]

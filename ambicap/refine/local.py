@@ -74,6 +74,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ambicap._checks import count, non_negative, positive
 from ambicap.body import KEYPOINT_INDEX, BodyModel
 from ambicap.body.surface import sample_surface
 from ambicap.likelihood import Observation
@@ -123,9 +124,6 @@ class RefineConfig:
     #: Before the limbs, try the torso pitched about the head (:func:`ambicap.refine.limbs.torso_search`).
     #: On with ``limb_search`` (same measurements).
     torso_search: bool = True
-    #: The searches (torso, limbs) on every n-th call only (1: every frame; ``search_trigger`` is the
-    #: cheaper way, docs/decisions/refinement.md).
-    search_every: int = 1
     #: The leg grid of the limb search: (hip abductions, hip flexions, knees) in rad; None: ``LEG_GRID``.
     leg_grid: tuple | None = None
     #: The torso stage's pitches (rad) about the fit's, each start also with its feet planted at the
@@ -160,37 +158,16 @@ class RefineConfig:
     keypoint_feet_weight: float = 1.0
 
     def __post_init__(self):
-        for name in ("sigma_silhouette", "sigma_coverage", "sigma_parts", "sigma_translation"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"RefineConfig.{name} must be positive, got {getattr(self, name)!r}")
-        if not self.sigma_angle > 0 or not self.step > 0 or not self.gate > 0:
-            raise ValueError("RefineConfig.sigma_angle, step and gate must be positive")
-        if (
-            not self.keypoint_weight >= 0
-            or not self.keypoint_scale > 0
-            or not self.keypoint_swap >= 0
-            or not self.keypoint_feet_weight >= 0
-        ):
-            raise ValueError(
-                "RefineConfig: keypoint_weight >= 0, keypoint_scale > 0, keypoint_swap >= 0 and "
-                "keypoint_feet_weight >= 0 are required"
-            )
+        positive(self, "sigma_silhouette", "sigma_coverage", "sigma_parts", "sigma_translation", "sigma_angle")
+        positive(self, "step", "gate", "keypoint_scale")
+        non_negative(self, "keypoint_weight", "keypoint_swap", "keypoint_feet_weight", "search_trigger", "limb_margin")
         if not set(self.limb_parts) <= {"legs", "arms"}:
             raise ValueError(f"RefineConfig.limb_parts: choose among 'legs', 'arms', got {self.limb_parts!r}")
-        if self.search_trigger < 0 or self.limb_every < 1 or self.torso_every < 1 or self.search_history < 1:
-            raise ValueError(
-                "RefineConfig: search_trigger >= 0 and limb_every, torso_every, search_history >= 1 are required"
-            )
-        if self.search_every < 1:
-            raise ValueError(f"RefineConfig.search_every must be >= 1, got {self.search_every!r}")
-        if self.limb_refine < 1 or self.limb_steps < 1 or self.limb_polish < 0 or not self.limb_margin >= 0:
-            raise ValueError(
-                "RefineConfig: limb_refine >= 1, limb_steps >= 1, limb_polish >= 0 and limb_margin >= 0 are required"
-            )
-        if self.n_points < 8 or self.n_coverage < 0 or self.max_nfev < 1 or not 0.0 <= self.ftol < 1.0:
-            raise ValueError(
-                "RefineConfig: n_points >= 8, n_coverage >= 0, max_nfev >= 1 and 0 <= ftol < 1 are required"
-            )
+        count(self, 1, "limb_every", "torso_every", "search_history", "limb_refine", "limb_steps", "max_nfev")
+        count(self, 0, "limb_polish", "n_coverage")
+        count(self, 8, "n_points")
+        if not (isinstance(self.ftol, int | float) and 0.0 <= self.ftol < 1.0):
+            raise ValueError(f"RefineConfig.ftol must be in [0, 1), not {self.ftol!r}")
 
 
 @dataclass
@@ -247,7 +224,6 @@ class LocalRefiner:
             left = [model.dof_index[f"l_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
             right = [model.dof_index[f"r_{d}"] for d in ("hip_abd", "hip_flex", "hip_twist", "knee")]
             self._legs = (np.array(left), np.array(right))
-        self._calls = 0
         self._searches = 0  # searched calls, for the turns of search_trigger
         # limbs', then the torso's
         self._history: list[list[float]] = [[] for _ in range(len(self.geometry.limbs) + 1)]
@@ -407,20 +383,18 @@ class LocalRefiner:
         reference = x.copy()
         context = (cameras, observation, targets, keypoints)
         x, r = self.solve(x, reference, context, max_nfev=cfg.max_nfev, full=True)
-        self._calls += 1
-        search = (self._calls - 1) % cfg.search_every == 0
         torso_on = cfg.torso_search and self.model.kind == "full"
         limbs_on = cfg.limb_search and bool(self.geometry.limbs)
         limbs, base, cost = None, None, None
-        if search and (torso_on or limbs_on) and cfg.search_trigger > 0:
+        if (torso_on or limbs_on) and cfg.search_trigger > 0:
             torso_on, limbs, base, cost = self._schedule(x, r, x0, context, torso_on)
             limbs_on = limbs_on and bool(limbs)
-        if search and torso_on:
+        if torso_on:
             turned = torso_search(self, x, context, support)
             if turned is not None:
                 x = reference = turned
                 base = cost = None
-        if search and limbs_on:
+        if limbs_on:
             searched = limb_search(self, x, context, limbs, base, cost)
             if searched is not None:
                 # The prior now holds the limbs where the search put them (the rest at the start).

@@ -1,4 +1,4 @@
-"""The checks the cue settings' ``__post_init__`` share: each raises a ValueError naming ``Class.field``.
+"""The checks the settings classes' ``__post_init__`` share: each raises a ValueError naming ``Class.field``.
 
 Every settings class of :class:`~ambicap.cues.CueConfig` (and the tracker's and the refinement's) is a
 dataclass that checks its fields when built, so a bad value fails where it is given (a ``--config`` file
