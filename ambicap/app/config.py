@@ -15,8 +15,7 @@ A :class:`RunConfig` holds one section per stage, each the settings object that 
   checked against that filter (:mod:`ambicap.filters.registry`);
 * ``[outputs]`` :class:`OutputSettings` and ``[smoothing]`` :class:`SmoothingSettings`.
 
-Reading is generic: it walks the fields of the section classes (dataclasses, or classes whose
-``__init__`` takes defaulted keywords stored as attributes of the same names), nested ones as
+Reading is generic: it walks the fields of the section classes (dataclasses), nested ones as
 sub-tables, and converts by the fields' annotations (tuples, ``X | None``, bool, int, float, str), so a
 field added to or removed from a settings class needs no change here. A key left out keeps its
 default. TOML has no null: the string ``"none"`` stands for None wherever a setting may be None (JSON
@@ -37,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import numbers
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -45,6 +45,8 @@ from typing import Any
 
 from ambicap.cues import CueConfig
 from ambicap.filters import filter_spec
+from ambicap.io.sources import parse_frames
+from ambicap.io.sync import parse_offsets
 from ambicap.refine import RefineConfig
 from ambicap.tracker import TrackerConfig
 
@@ -52,6 +54,7 @@ from .config_io import NONE, ConfigFileError, build, plain, suggest, toml_text, 
 
 __all__ = [
     "ConfigFileError",
+    "MissingExtraError",
     "OutputSettings",
     "RunConfig",
     "RunSettings",
@@ -74,6 +77,16 @@ class SettingError(ValueError):
 
     def __reduce__(self):
         return type(self), (self.field, self.reason)
+
+
+class MissingExtraError(SettingError, ImportError):
+    """A setting asks for an optional part that is not installed (a :class:`SettingError` and an ImportError)."""
+
+
+def check_background_frames(n) -> None:
+    """Raise :class:`SettingError` (``background_frames``) unless ``n`` is a positive integer."""
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
+        raise SettingError("background_frames", f"must be at least 1, not {n!r}")
 
 
 def _positive_finite(name: str, value: float) -> None:
@@ -111,9 +124,13 @@ class RunSettings:
     oracle_noise: float = 0.0
 
     def __post_init__(self):
-        n = self.background_frames
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise SettingError("background_frames", f"must be at least 1, not {n!r}")
+        check_background_frames(self.background_frames)
+        try:  # their syntax; whether the cameras and frames exist is for the inputs, once opened
+            parse_frames(self.frames)
+            if self.offsets:
+                parse_offsets(self.offsets)
+        except ValueError as e:
+            raise SettingError(getattr(e, "field", None) or "frames", str(e)) from None
         if self.sync not in (None, "auto"):
             raise SettingError("sync", f"must be 'auto' or none, not {self.sync!r}")
         if self.sync and self.offsets:
