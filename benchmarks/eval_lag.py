@@ -1,7 +1,7 @@
 """Does the estimate lag the images? The frame offset that minimises MPJPE against the truth, per run.
 
 For each scene and cue mode, ``ambicap track`` runs on the first ``--frames`` frames (as
-:mod:`benchmarks.eval_accuracy` does: :func:`benchmarks._common.track_scene`, default tracker settings,
+:mod:`benchmarks.eval_accuracy` does: :func:`benchmarks.runner.track`, default tracker settings,
 ``--seed``), and the MPJPE between the estimate of frame f and the truth of frame f + k is measured for
 every offset k in ``-3..3`` over the frames where both exist (the same frames for every k: those with
 f - 3 and f + 3 inside the clip). A best k of 0 means no lag; k = -1 would mean that the estimate of
@@ -11,15 +11,12 @@ of the dynamics and one of the smoothing can be told apart. ``subframe_offset`` 
 parabola through the offsets -1, 0, +1 (a lag of a fraction of a frame).
 
 Scenes: the independent renderer's ``jumpturn2`` (a jump with a half turn) and our ``dance``
-(``benchmarks.eval_accuracy``'s scene, rendered once into ``<results>/scenes_accuracy``); modes
+(a scene of :mod:`benchmarks.scenes`, rendered once into its cache); modes
 ``both`` (the learned keypoints with the paper's cues) and ``oracle`` (ground-truth silhouettes and
 head/hands, 2 cm of noise).
 
-``--no-mediapipe-smoothing`` turns MediaPipe's own temporal filter of the landmarks off (video mode's
-``smooth_landmarks``), to tell its lag from the tracker's.
-
 Run: .venv/bin/python -m benchmarks.eval_lag [--scenes jumpturn2,dance] [--modes both,oracle]
-     [--frames 60] [--seed 0] [--no-mediapipe-smoothing] [--name eval_lag] [--smoke]
+     [--frames 60] [--seed 0] [--name eval_lag] [--smoke]
 Writes <results>/<name>.json and prints one line per run.
 """
 
@@ -30,11 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ambicap import TrackerConfig
-from ambicap.body import KEYPOINTS
-
-from ._common import results_dir, track_scene, write_json
-from .eval_accuracy import RawJoints, scene_dirs
+from . import runner, scenes
+from ._common import write_json
 
 OFFSETS = tuple(range(-3, 4))
 
@@ -66,12 +60,11 @@ def subframe_offset(m: dict[int, float]) -> float:
     return float(k) if curv <= 0 else float(k + (a - c) / (2 * curv))
 
 
-def measure(scene_dir: Path, mode: str, frames: int, seed: int) -> dict:
-    raw = RawJoints()
-    res = track_scene(scene_dir, TrackerConfig(seed=seed), frames, mode, collect=[raw])
-    raw_joints = np.array(raw.joints).reshape(-1, len(KEYPOINTS), 3)
+def measure(scene_dir: Path, mode: str, frames: int, seed: int, scene: str | None = None) -> dict:
+    res = runner.track(scene_dir, runner.Variant(mode, mode), frames, seed, scene=scene)
+    raw_frames, raw_joints = np.array(res.recorder.frames), np.array(res.recorder.joints)
     out = {}
-    for name, fr, est in (("raw", np.array(raw.frames), raw_joints), ("smoothed", res.frames, res.joints)):
+    for name, fr, est in (("raw", raw_frames, raw_joints), ("smoothed", res.frames, res.joints)):
         m = offset_mpjpe(fr, est, res.gt_index, res.gt)
         best = min(m, key=m.get)
         out[name] = {
@@ -88,29 +81,16 @@ def main(argv=None) -> dict:
     ap.add_argument("--modes", default="both,oracle")
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument(
-        "--no-mediapipe-smoothing",
-        action="store_true",
-        help="MediaPipe's own landmark filter off (smooth_landmarks=False): is the lag of the learned cue its?",
-    )
     ap.add_argument("--name", default="eval_lag", help="results file name")
     ap.add_argument("--smoke", action="store_true", help="8 frames of the walk, oracle cues: checks that it runs")
     args = ap.parse_args(argv)
     if args.smoke:
         args.scenes, args.modes, args.frames = "walk", "oracle", 8
-    if args.no_mediapipe_smoothing:
-        import functools
-
-        from ambicap.cues.mediapipe_pose import MediaPipePoseDetector
-
-        MediaPipePoseDetector.__init__ = functools.partialmethod(  # type: ignore[method-assign]
-            MediaPipePoseDetector.__init__, smooth_landmarks=False
-        )
-    scenes = scene_dirs(args.scenes.split(","), args.frames, results_dir() / "scenes_accuracy")
+    folders = scenes.scene_paths(scenes.check_names(args.scenes.split(",")), args.frames)
     results: dict = {}
-    for name, folder in scenes.items():
+    for name, folder in folders.items():
         for mode in args.modes.split(","):
-            r = measure(folder, mode, args.frames, args.seed)
+            r = measure(folder, mode, args.frames, args.seed, scene=name)
             results.setdefault(name, {})[mode] = r
             for kind in ("raw", "smoothed"):
                 m = r[kind]["mpjpe_mm_by_offset"]
@@ -118,7 +98,7 @@ def main(argv=None) -> dict:
                 best, sub = r[kind]["best_offset"], r[kind]["subframe_offset"]
                 print(f"{name:10s} {mode:7s} {kind:8s} best {best:+d} ({sub:+.2f})  {cells}", flush=True)
     figures = {"frames": args.frames, "seed": args.seed, "offsets": list(OFFSETS), "scenes": results}
-    write_json(args.name, figures | {"mediapipe_smoothing": not args.no_mediapipe_smoothing})
+    write_json(args.name, figures)
     return results
 
 

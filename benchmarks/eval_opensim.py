@@ -7,7 +7,7 @@ the pelvis rotation's difference wrapped to +-180), and the scaled model's stand
 the subject's.
 
 * **Synthetic** (``--scenes``, default ``walk4``, the shipped walk seen by four cameras, and ``dance``,
-  ``benchmarks.eval_accuracy``'s scene of three cameras; rendered once): the reference is the ground
+  the registry's scene of three cameras (:mod:`benchmarks.scenes`); rendered once): the reference is the ground
   truth, the drawn subject's ``groundtruth/states.csv`` written as a TRC of the ``pose2sim`` markers
   (:func:`ambicap.io.pose2sim.marker_points` of the subject's body, with the feet as drawn, rigid on the
   shins: the markers a perfect estimate would write), scaled to the subject's stature (``scene.json``);
@@ -147,17 +147,17 @@ def track_run(out: Path, frames: int, seed: int, **inputs) -> Path:
 
 
 def scene_dir(name: str, frames: int) -> Path:
-    """``dance`` (and the others of ``benchmarks.eval_accuracy``), or ``walk4``: the shipped walk seen by
+    """``dance`` (or another scene of :mod:`benchmarks.scenes`), or ``walk4``: the shipped walk seen by
     four cameras (640x480, 30 fps, the default subject), rendered once into ``<results>/eval_opensim``."""
     from ambicap.mocap import default_motion_path
 
-    from ._common import mocap_scene
-    from .eval_accuracy import SCENE_FPS, scene_dirs
+    from .scenes import SCENES, render_mocap, scene_paths
 
     if name == "walk4":
         out = results_dir() / "eval_opensim" / "scene_walk4"
-        return mocap_scene(default_motion_path(), "full", frames, out, fps=SCENE_FPS, size=(640, 480), n_cameras=4)
-    return scene_dirs([name], frames, results_dir() / "scenes_accuracy")[name]
+        fps = SCENES["walk"].fps
+        return render_mocap(default_motion_path(), "full", frames, out, fps=fps, size=(640, 480), n_cameras=4)
+    return scene_paths([name], frames)[name]
 
 
 def synthetic(scene_name: str, frames: int, seed: int, root: Path) -> dict:

@@ -191,6 +191,24 @@ def render(name: str, frames: int, out: Path) -> Path:
     return scene_from_mocap(clip, out, cfg, kind=scene.model, frames=frames, fps=scene.fps, start_s=start)
 
 
+def render_mocap(clip, kind: str, frames: int, out: Path, start_s: float = 0.0, fps: float = 25.0, **config) -> Path:
+    """A synthetic scene of ``frames`` frames from a mocap clip outside the registry, cached in ``out``.
+
+    ``config`` goes to :class:`ambicap.synth.scene.SceneConfig` over :data:`BASE_CONFIG`.
+    """
+    from ambicap.io.scene import load_scene
+    from ambicap.synth.recipes import scene_from_mocap
+    from ambicap.synth.scene import RENDERER_VERSION, SceneConfig
+
+    out = Path(out)
+    if (out / "scene.json").exists():
+        cached = load_scene(out)
+        if cached.n_frames >= frames and cached.meta.get("renderer_version") == RENDERER_VERSION:
+            return out
+    cfg = SceneConfig(**{**BASE_CONFIG, **config})
+    return scene_from_mocap(clip, out, cfg, kind=kind, frames=frames, fps=fps, start_s=start_s)
+
+
 def scene_paths(names, frames: int, cache: Path | None = None) -> dict[str, Path]:
     """Scene name -> folder for each of ``names`` (rendering ours once); absent independent scenes left out."""
     out = {}

@@ -281,6 +281,7 @@ def test_soak_smoke_memory_and_open_files_stay_bounded(results):
     info = {k: v for k, v in out.items() if k != "samples"}
     assert (results / "soak" / "soak.json").exists()
     assert out["status"] == "complete" and out["tracked"] + out["dropped"] == 300 and out["tracked"] > 0, info
-    assert out["open_fds"]["after"] == out["open_fds"]["before"], info  # every file and video closed
+    # every file and video closed (fewer is allowed: the test process may close descriptors meanwhile)
+    assert out["open_fds"]["after"] <= out["open_fds"]["before"], info
     assert len(out["samples"]) == 15
     assert out["rss_growth_second_half_mb"] < 20, out["samples"]  # past the warm-up, no growth to speak of
