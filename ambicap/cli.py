@@ -23,10 +23,12 @@ from ambicap.cli_common import (
     EXIT_INTERNAL,
     EXIT_NOT_COMPLETE,
     EXIT_USAGE,
+    PERSON_HELP,
     UsageError,
     _check_cues,
     _check_out_dir,
     _count,
+    _person,
     _real,
     _run_config,
     _write_config,
@@ -432,6 +434,7 @@ def _add_track_options(p: argparse.ArgumentParser) -> None:
         "paper (the paper's silhouettes and skin blobs, no trained network), learned (MediaPipe Pose 2D keypoints "
         "and person mask; needs the learned extra), or both",
     )
+    p.add_argument("--person", type=_person, metavar="auto|X,Y", help=PERSON_HELP)
     p.add_argument("--realtime", action="store_true", default=None, help="drop frames to keep up with the input rate")
     p.add_argument("--no-video", action="store_true", default=None, help="skip the overlay videos")
     p.add_argument("--no-c3d", action="store_true", default=None, help="skip ambicap.c3d (markers in mm, Z up)")

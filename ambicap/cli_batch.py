@@ -13,7 +13,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from ambicap.cli_common import CUE_CHOICES
+from ambicap.cli_common import CUE_CHOICES, PERSON_HELP, _person
 
 __all__ = ["add_view_batch_parsers"]
 
@@ -114,6 +114,7 @@ def add_view_batch_parsers(sub, count) -> None:
         choices=CUE_CHOICES,
         help="image cues of every job (default auto: both where MediaPipe is installed, else paper)",
     )
+    p.add_argument("--person", type=_person, metavar="auto|X,Y", help=PERSON_HELP)
     p.add_argument("--no-video", action="store_true", default=None, help="skip the overlay videos")
     p.add_argument("--no-c3d", action="store_true", default=None, help="skip ambicap.c3d")
     p.add_argument("--rrd", action="store_true", default=None, help="also write ambicap.rrd (extra 'viewer')")

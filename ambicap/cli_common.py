@@ -51,6 +51,31 @@ def _real(low: float, *, above: bool = False):
     return parse
 
 
+def _person(text: str) -> str:
+    """argparse type of ``--person``: ``auto`` or a floor point ``X,Y`` (m), as ``CueConfig.person`` takes it.
+
+    (The check of :func:`ambicap.cues.people.parse_person`, spelled out so that building the parser imports no
+    cue code.)"""
+    text = text.strip()
+    if text == "auto":
+        return text
+    parts = text.split(",")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != 2 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"must be auto or a floor point X,Y in metres, not {text!r}")
+    return f"{values[0]:g},{values[1]:g}"
+
+
+#: help of ``--person`` (ambicap track, evaluate, batch)
+PERSON_HELP = (
+    "who is tracked with several people in view: auto (default: the person the most cameras see, nearest the "
+    "centre of their common view) or X,Y, the person nearest that floor point (world, m) at the start"
+)
+
+
 def _csv_tuple(text: str) -> tuple:
     return tuple(t.strip() for t in text.split(","))
 
@@ -69,6 +94,7 @@ _FLAG_SETTINGS = {
     "oracle_noise": (("run", "oracle_noise", None),),
     "bayer": (("cues", "bayer", None),),
     "cues": (("cues", "cues", None),),
+    "person": (("cues", "person", None),),
     "model": (("tracker", "model", None),),
     "filter": (("tracker", "filter", None),),
     "particles": (("tracker", "particles", None),),

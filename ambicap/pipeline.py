@@ -131,6 +131,9 @@ class Pipeline:
         self._source = None if cue_source is None else cue_source.for_rig(self._extractor.rig)
         self._feedback_index = [KEYPOINT_INDEX[k] for k in FEEDBACK_KEYPOINTS]
         cfg = self._tracker.config
+        #: the person chosen before tracking (run.json's ``person``, :meth:`ambicap.cues.people.PersonChoice.as_dict`),
+        #: or None (not chosen: built without :meth:`from_inputs`, a cue source, no frame to choose from)
+        self.person_info: dict | None = None
         #: where the model's dimensions came from (run.json's ``model.size``; see the module docstring)
         self.size_info: dict
         if size_info is not None:
@@ -202,6 +205,7 @@ class Pipeline:
             if background_samples is None and any(n not in inp.backgrounds for n in names):
                 background_samples = background_samples_of(inp, reopen, background_frames)
             initialise_background(extractor, inp, names, background_samples)
+            person = _choose_person(extractor, synchronised_frames(background_samples, names))
             if estimate:
                 frames = synchronised_frames(background_samples, names)
                 if frames is None and reopen is not None:
@@ -212,7 +216,7 @@ class Pipeline:
                     first = _read_ahead(inp, live_size_frames or max(1, round(inp.fps)))
                     images, times = [f[2] for f in first], [f[1] for f in first]
                     size = size_from_frames(extractor, images, kind, "the first frames", times=times)
-        return cls(
+        pipeline = cls(
             rig,
             inp.fps,
             cue_config,
@@ -224,6 +228,8 @@ class Pipeline:
             size_info=None if size is None else size.info,
             extractor=extractor,
         )
+        pipeline.person_info = None if cue_source is not None else person
+        return pipeline
 
     # ------------------------------------------------------------ properties
     @property
@@ -559,6 +565,22 @@ def _read_ahead(inp, n: int) -> list[tuple[int, float, dict[str, np.ndarray | No
             "or TrackerConfig.subject_height)"
         )
     return inp.read_ahead(n)
+
+
+def _choose_person(extractor: CueExtractor, frames: list[dict[str, np.ndarray]] | None) -> dict | None:
+    """Choose the tracked person in the first of ``frames`` (``CueConfig.person``, :mod:`ambicap.cues.people`),
+    give the extractor their regions, print the choice; returns it as run.json records it (None: no frames)."""
+    from ambicap.cues.people import choose_person
+
+    if not frames:
+        log.info("person: no frame to choose from before tracking; the cues follow whoever they see")
+        return None
+    names = extractor.calib_rig.names
+    fgs = extractor.foregrounds([frames[0].get(n) for n in names])
+    choice = choose_person(extractor.rig, fgs, extractor.config.person)
+    choice.log()
+    extractor.set_initial_regions(choice.boxes)
+    return choice.as_dict()
 
 
 def footage_sizes_of(inp: MultiCameraInput, cameras: Sequence[str]) -> list[tuple[int, int]]:

@@ -50,6 +50,7 @@ from ambicap.tracker.confidence import QUALITY_FIELDS
 from ambicap.viz import OverlayWriter, plot_trajectories
 
 from .rows import TrackedRows, model_joints
+from .summary import CollectorSummary
 
 if TYPE_CHECKING:
     from ambicap.filters.smoothing import ButterworthSmoother
@@ -342,6 +343,32 @@ class TrajectoryPlot:
             plot_trajectories(np.array(joints), np.array(times), self._path)
         except Exception as exc:  # a plot must never cost the results
             log.warning("could not draw %s: %s", self._path.name, exc)
+
+
+class PersonCollector:
+    """run.json's ``person``: who was chosen before tracking and who else was seen (:mod:`ambicap.cues.people`,
+    :attr:`ambicap.Pipeline.person_info`), and one line of the printed summary."""
+
+    def __init__(self) -> None:
+        self._info: dict | None = None
+
+    def open(self, context: RunContext) -> None:
+        self._info = getattr(context.pipeline, "person_info", None)
+
+    def write(self, frame: FrameRecord) -> None:
+        pass
+
+    def close(self, summary: RunSummary) -> None:
+        pass
+
+    def summary(self) -> CollectorSummary:
+        info = self._info
+        if info is None or info.get("chosen") is None:
+            return CollectorSummary({"person": info})
+        x, y = info["chosen"]["floor_m"]
+        n = len(info["alternatives"])
+        line = f"{'person':16s}{info['how']}: floor ({x:.2f}, {y:.2f}) m, {n} other(s) in view"
+        return CollectorSummary({"person": info}, [line])
 
 
 class RunLogCollector:

@@ -67,6 +67,7 @@ from .collectors import (
     FrameRecord,
     JointsCollector,
     OverlayCollector,
+    PersonCollector,
     RunContext,
     RunLogCollector,
     StatesCollector,
@@ -267,7 +268,7 @@ def _track(
         out, cues="oracle" if oracle is not None else pipeline.cue_config.cues, unreliable_below=cfg.unreliable_below
     )
     collectors: list[Collector] = [JointsCollector(), StatesCollector(), TrcCollector(marker_names), BvhCollector()]
-    collectors.append(ConfidenceCollector())
+    collectors += [ConfidenceCollector(), PersonCollector()]
     if c3d:
         collectors.append(C3dCollector(marker_names=marker_names))
     # run.json has these entries in every run: the collector, where it runs, gives its own results

@@ -20,6 +20,7 @@ from .blobs import MatchParams
 from .facing import FacingParams
 from .labelling import Hypothesis, LabelParams
 from .learned import check_cue_mode
+from .people import check_person
 
 __all__ = ["CueConfig", "FrameCues", "WB_MODES"]
 
@@ -82,6 +83,9 @@ class CueConfig:
     learned_silhouette : with a detector, "mask", "fused" or "background" (None: "mask" for
         "learned", "fused" for "both"); ``mask_threshold`` thresholds the person mask.
     detector_threads : worker threads of the detectors (None: one per camera; 0: in the calling thread).
+    person : which of the people in view is tracked (:mod:`ambicap.cues.people`): "auto" (the one the
+        most cameras see, nearest the centre of their common view) or "X,Y", the one nearest that floor
+        point (world, m) at the start; chosen before tracking by :meth:`ambicap.Pipeline.from_inputs`.
     """
 
     working_box: tuple = (640, 480)
@@ -116,9 +120,11 @@ class CueConfig:
     learned_silhouette: str | None = None
     detector_threads: int | None = None
     mask_threshold: float = 0.5
+    person: str = "auto"
 
     def __post_init__(self) -> None:
         check_cue_mode(self.cues, self.learned_silhouette)
+        check_person(self.person)
         if not 0.0 < self.mask_threshold < 1.0:
             raise ValueError(f"mask_threshold must be in (0, 1), got {self.mask_threshold}")
         if self.white_balance not in WB_MODES:

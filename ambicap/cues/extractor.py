@@ -40,6 +40,7 @@ from .config import CueConfig, CueFeedback, FrameCues
 from .facing import MotionFacing, SideVote, combine_facings, face_scores, facing_from_faces
 from .labelling import BlobTracker, Hypothesis, label_blobs
 from .learned import DetectorSet, default_silhouette, fuse_silhouette, resolve_cues
+from .people import PersonRegions
 from .plausibility import off_silhouettes
 from .preprocess import camera_for_footage, grey_world_gains, resize_to, to_bgr, working_size
 from .segmentation import (
@@ -147,6 +148,7 @@ class CueExtractor:
         self._last_t: float | None = None
         self._frame_index = 0
         self._warned_boot = False
+        self._regions: PersonRegions | None = None  # the tracked person's region per camera (set_initial_regions)
         for c in range(n):
             size = None if footage_sizes is None else footage_sizes[c]
             self._setup_camera(c, tuple(size) if size is not None else rig[c].size)
@@ -346,6 +348,34 @@ class CueExtractor:
         if fb.body_facing is not None:
             self._body_facing = np.asarray(fb.body_facing, float)
         self._prior = [None] * len(self._cams) if fb.body_masks is None else list(fb.body_masks)
+        if self._regions is not None:
+            self._regions.follow(fb.body_masks, self._m2px)
+
+    # ---------------------------------------------------------------- the tracked person (ambicap.cues.people)
+    def set_initial_regions(self, boxes: list | None) -> None:
+        """The tracked person's region per camera (rig order, working-size (x0, y0, x1, y1) pixels or None).
+
+        Until the body is tracked (a :class:`CueFeedback` with ``body_masks``), silhouette pixels outside
+        a camera's box are left out of its silhouette; the detector gets its image with everything outside
+        the box greyed, the box following the tracked body's projection once there is one
+        (:class:`ambicap.cues.people.PersonRegions`). None: no region (one person in view).
+        """
+        if boxes is not None and len(boxes) != len(self._cams):
+            raise ValueError(f"{len(boxes)} regions for {len(self._cams)} cameras")
+        self._regions = None if boxes is None else PersonRegions(boxes)
+
+    def foregrounds(self, frames) -> list:
+        """Per camera the cleaned (H, W) uint8 foreground (working size) of ``frames`` (rig order, None: none),
+        leaving every model as it is (what :func:`ambicap.cues.people.choose_person` looks at)."""
+        out: list = []
+        for c, frame in enumerate(frames):
+            if frame is None or not self._bg[c].ready:
+                out.append(None)
+                continue
+            small = self._prepare(c, frame)
+            fg, _ = self._bg[c].subtract(small, self._gains(c, small), self.skin_model.lut)
+            out.append(clean_mask(fg, self._min_area(c)))
+        return out
 
     def _seed_tracks(self, head, l_hand, r_hand) -> None:
         """The lost blob tracks seeded with the estimate's head and hands (None: no news)."""
@@ -444,8 +474,10 @@ class CueExtractor:
         detectors = self._detectors
         assert detectors is not None
 
+        regions = self._regions
+
         def start(c: int, display: np.ndarray) -> None:
-            pending[c] = detectors.submit(c, display)
+            pending[c] = detectors.submit(c, display if regions is None else regions.detector_image(c, display))
 
         return start
 
@@ -485,6 +517,8 @@ class CueExtractor:
                 bgm.bootstrap_from_stream(self._apply_wb(small, wb), cfg.bootstrap_frames, every=3)
             fg, skin = bgm.subtract(small, wb, self.skin_model.lut)
         with timer("cleanup"):
+            if self._regions is not None:  # the first frames: only the chosen person (ambicap.cues.people)
+                fg = self._regions.gate(c, fg)
             fg, roi = clean_mask(fg, self._min_area(c), return_bbox=True)
             fg = self._fill_holes(c, fg, roi)
             cv2.bitwise_and(skin, fg, dst=skin)
