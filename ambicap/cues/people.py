@@ -10,7 +10,8 @@ in a synchronised frame are found and one is chosen:
    the camera *agrees* when at least ``COVER`` of its heights fall on that camera's foreground
    (the background subtraction's, dilated by ``DILATE_M`` to close the gap between the legs).
    Floor points that two or more cameras agree on (all cameras of a one- or two-camera rig)
-   form connected regions of the floor, one per person (a visual hull cut at the floor). With two
+   form connected regions of the floor, one per person (a visual hull cut at the floor), whose floor
+   point is the centre of the largest disc inside the region. With two
    cameras, two people also give two *ghosts* (a region on one camera's ray through person A and the
    other's through person B); a ghost is behind both people it is made of, so in no camera does the
    foreground end at its feet: a candidate must have *floor contact* in one camera at least (the
@@ -236,39 +237,43 @@ def find_candidates(rig: CameraRig, foregrounds: list, step: float = GRID_M) -> 
         area = len(cells) * step * step
         if area < MIN_AREA_M2:
             continue
-        votes = agree[:, cells].sum(0)
-        best = cells[votes == votes.max()]
-        floor = g[best].mean(0)
+        # The region reaches behind the person along each camera's rays (a column farther away projects
+        # inside their silhouette): the feet are where the foreground ends, the cell whose feet project
+        # nearest the lowest foreground pixels (each camera's miss capped at CONTACT_M: an occluded view)
+        err = np.array([[min(_contact_error(rig[c], foregrounds[c], g[i]), CONTACT_M) for c in usable] for i in cells])
+        total = err.sum(1)
+        floor = g[cells[total <= total.min() + 0.1]].mean(0)  # the cells within 0.1 m of the best: ties
         cams = tuple(rig[c].name for c in usable if agree[c, cells].mean() >= 0.5)
-        contact = tuple(rig[c].name for c in usable if _contact(rig[c], foregrounds[c], floor))
+        contact = tuple(rig[c].name for c in usable if _contact_error(rig[c], foregrounds[c], floor) < CONTACT_M)
         if not contact:
             continue  # a ghost of two people behind each of them (see the module docstring)
         out.append(Candidate(floor, cams, contact, area))
     return out
 
 
-def _contact(cam, foreground: np.ndarray, floor: np.ndarray) -> bool:
-    """Whether camera ``cam``'s foreground ends (its lowest pixel under the column) near the feet at ``floor``."""
+def _contact_error(cam, foreground: np.ndarray, floor: np.ndarray) -> float:
+    """How far (m, vertically at that depth) camera ``cam``'s foreground ends (its lowest pixel under the column)
+    from the feet's projection at ``floor``; inf where the column is out of view or has no foreground."""
     f = np.asarray(foreground) > 0
-    h = f.shape[0]
-    X = np.array([[floor[0], floor[1], 0.0], [floor[0], floor[1], CONTACT_M], [floor[0], floor[1], 1.0]])
+    X = np.array([[floor[0], floor[1], 0.0], [floor[0], floor[1], 1.0]])
     uv, d = _project(cam, X)
     if (d <= 0.2).any():
-        return False
-    feet, up, mid = uv
+        return float("inf")
+    feet, mid = uv
     px_m = abs(mid[1] - feet[1])  # pixels per metre at that depth, vertically
     half = max(1, int(0.15 * px_m))
     x = int(round(feet[0]))
     x0, x1 = max(0, x - half), min(f.shape[1], x + half + 1)
-    if x1 <= x0:
-        return False
-    y_top = int(max(0, min(mid[1], up[1])))
+    y_top = int(max(0, mid[1]))
+    if x1 <= x0 or y_top >= f.shape[0] or px_m <= 0:
+        return float("inf")
     rows = np.flatnonzero(f[y_top:, x0:x1].any(1))
     if not len(rows):
-        return False
+        return float("inf")
     lowest = y_top + rows[-1]
-    tol = CONTACT_M * px_m
-    return bool(up[1] - tol <= lowest <= feet[1] + tol) or (lowest >= h - 1 and feet[1] >= h - 1)
+    if lowest >= f.shape[0] - 1 and feet[1] >= f.shape[0] - 1:
+        return 0.0  # the feet below the image: the foreground reaches its edge
+    return float(abs(lowest - feet[1]) / px_m)
 
 
 @dataclass
