@@ -117,3 +117,18 @@ def test_parse_person():
     assert parse_person("auto") is None
     assert parse_person(" -1.5, 0.25 ") == (-1.5, 0.25)
     assert parse_person((1, 2)) == (1.0, 2.0)
+
+
+def test_person_option_reaches_the_cue_settings_and_a_bad_one_is_one_line(capsys):
+    from ambicap.cli import main
+    from ambicap.cli_common import _run_config
+
+    class Args:
+        person = "1.5,-0.25"
+
+    assert _run_config(Args()).cues.person == "1.5,-0.25"
+    with pytest.raises(SystemExit) as stop:
+        main(["track", "scene", "--person", "1,2,3"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--person" in err[0] and "X,Y" in err[0]
