@@ -205,7 +205,8 @@ class Pipeline:
             if background_samples is None and any(n not in inp.backgrounds for n in names):
                 background_samples = background_samples_of(inp, reopen, background_frames)
             initialise_background(extractor, inp, names, background_samples)
-            person = _choose_person(extractor, synchronised_frames(background_samples, names))
+            first = synchronised_frames(background_samples, names) or _first_frame(inp, reopen, names)
+            person = _choose_person(extractor, first)
             if estimate:
                 frames = synchronised_frames(background_samples, names)
                 if frames is None and reopen is not None:
@@ -565,6 +566,24 @@ def _read_ahead(inp, n: int) -> list[tuple[int, float, dict[str, np.ndarray | No
             "or TrackerConfig.subject_height)"
         )
     return inp.read_ahead(n)
+
+
+def _first_frame(inp: MultiCameraInput, reopen, cameras: Sequence[str]) -> list[dict[str, np.ndarray]] | None:
+    """The first synchronised frame of a file input, read by a second pass (``reopen``); None: none (live input)."""
+    if reopen is None or not (getattr(inp, "common_length", None) or inp.n_frames):
+        return None
+    level = log.level
+    log.setLevel(logging.ERROR)  # the same inputs again: their warnings were already given once
+    try:
+        second = reopen(slice(0, 1))
+    finally:
+        log.setLevel(level)
+    try:
+        for _, _, images in second:
+            return [dict(images)] if all(images.get(n) is not None for n in cameras) else None
+    finally:
+        second.close()
+    return None
 
 
 def _choose_person(extractor: CueExtractor, frames: list[dict[str, np.ndarray]] | None) -> dict | None:
