@@ -24,7 +24,11 @@ tracker, its working rig and the feedback are then unchanged.
 Images are given per camera name, as a :class:`~ambicap.io.MultiCameraInput`
 yields them; :meth:`Pipeline.from_inputs` builds a pipeline for such an input
 and initialises its background (the input's empty frames where it has them,
-else frames spread over the clip).
+else frames spread over the clip), then chooses the tracked person among those in view
+(``CueConfig.person``, :mod:`ambicap.cues.people`, on the first of those frames or, with empty
+background frames, the input's first frame) and gives the cue front end their region per camera
+(:meth:`~ambicap.cues.CueExtractor.set_initial_regions`; none with one person in view);
+:attr:`Pipeline.person_info` records the choice.
 
 Body size
 ---------
