@@ -24,7 +24,11 @@ tracker, its working rig and the feedback are then unchanged.
 Images are given per camera name, as a :class:`~ambicap.io.MultiCameraInput`
 yields them; :meth:`Pipeline.from_inputs` builds a pipeline for such an input
 and initialises its background (the input's empty frames where it has them,
-else frames spread over the clip).
+else frames spread over the clip), then chooses the tracked person among those in view
+(``CueConfig.person``, :mod:`ambicap.cues.people`, on the first of those frames or, with empty
+background frames, the input's first frame) and gives the cue front end their region per camera
+(:meth:`~ambicap.cues.CueExtractor.set_initial_regions`; none with one person in view);
+:attr:`Pipeline.person_info` records the choice.
 
 Body size
 ---------
@@ -131,6 +135,9 @@ class Pipeline:
         self._source = None if cue_source is None else cue_source.for_rig(self._extractor.rig)
         self._feedback_index = [KEYPOINT_INDEX[k] for k in FEEDBACK_KEYPOINTS]
         cfg = self._tracker.config
+        #: the person chosen before tracking (run.json's ``person``, :meth:`ambicap.cues.people.PersonChoice.as_dict`),
+        #: or None (not chosen: built without :meth:`from_inputs`, a cue source, no frame to choose from)
+        self.person_info: dict | None = None
         #: where the model's dimensions came from (run.json's ``model.size``; see the module docstring)
         self.size_info: dict
         if size_info is not None:
@@ -202,6 +209,8 @@ class Pipeline:
             if background_samples is None and any(n not in inp.backgrounds for n in names):
                 background_samples = background_samples_of(inp, reopen, background_frames)
             initialise_background(extractor, inp, names, background_samples)
+            first = synchronised_frames(background_samples, names) or _first_frame(inp, reopen, names)
+            person = _choose_person(extractor, first)
             if estimate:
                 frames = synchronised_frames(background_samples, names)
                 if frames is None and reopen is not None:
@@ -212,7 +221,7 @@ class Pipeline:
                     first = _read_ahead(inp, live_size_frames or max(1, round(inp.fps)))
                     images, times = [f[2] for f in first], [f[1] for f in first]
                     size = size_from_frames(extractor, images, kind, "the first frames", times=times)
-        return cls(
+        pipeline = cls(
             rig,
             inp.fps,
             cue_config,
@@ -224,6 +233,8 @@ class Pipeline:
             size_info=None if size is None else size.info,
             extractor=extractor,
         )
+        pipeline.person_info = None if cue_source is not None else person
+        return pipeline
 
     # ------------------------------------------------------------ properties
     @property
@@ -559,6 +570,40 @@ def _read_ahead(inp, n: int) -> list[tuple[int, float, dict[str, np.ndarray | No
             "or TrackerConfig.subject_height)"
         )
     return inp.read_ahead(n)
+
+
+def _first_frame(inp: MultiCameraInput, reopen, cameras: Sequence[str]) -> list[dict[str, np.ndarray]] | None:
+    """The first synchronised frame of a file input, read by a second pass (``reopen``); None: none (live input)."""
+    if reopen is None or not (getattr(inp, "common_length", None) or inp.n_frames):
+        return None
+    level = log.level
+    log.setLevel(logging.ERROR)  # the same inputs again: their warnings were already given once
+    try:
+        second = reopen(slice(0, 1))
+    finally:
+        log.setLevel(level)
+    try:
+        for _, _, images in second:
+            return [dict(images)] if all(images.get(n) is not None for n in cameras) else None
+    finally:
+        second.close()
+    return None
+
+
+def _choose_person(extractor: CueExtractor, frames: list[dict[str, np.ndarray]] | None) -> dict | None:
+    """Choose the tracked person in the first of ``frames`` (``CueConfig.person``, :mod:`ambicap.cues.people`),
+    give the extractor their regions, print the choice; returns it as run.json records it (None: no frames)."""
+    from ambicap.cues.people import choose_person
+
+    if not frames:
+        log.info("person: no frame to choose from before tracking; the cues follow whoever they see")
+        return None
+    names = extractor.calib_rig.names
+    fgs = extractor.foregrounds([frames[0].get(n) for n in names])
+    choice = choose_person(extractor.rig, fgs, extractor.config.person)
+    choice.log()
+    extractor.set_initial_regions(choice.boxes)
+    return choice.as_dict()
 
 
 def footage_sizes_of(inp: MultiCameraInput, cameras: Sequence[str]) -> list[tuple[int, int]]:
