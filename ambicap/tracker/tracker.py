@@ -196,6 +196,11 @@ class TrackerConfig:
     #: taken to face the cameras (:func:`ambicap.cues.facing.facing_from_rig`); 0: never.
     facing_prior_frames: int = 15
     sigma_p: float = 0.05
+    #: Without learned keypoints (``--cues paper``): the projected head and hands scored against each
+    #: camera's 2D skin blobs (``step(..., blobs2d=...)``), each particle choosing which part explains
+    #: which blob (:class:`~ambicap.likelihood.Hands2DTerm`), "add" beside the labelled 3D parts
+    #: term, "replace" instead of it, "off": the parts term alone.
+    hands2d: str = "replace"
     #: Learned 2D keypoints (``step(..., keypoints2d=...)``): their robust reprojection term
     #: (:class:`~ambicap.likelihood.KeypointTerm`) in the likelihood and the refinement, and their
     #: triangulation as the first head/hands hypothesis. Without detections this changes nothing.
@@ -228,6 +233,8 @@ class TrackerConfig:
     def __post_init__(self):
         if self.model not in ("full", "upper"):
             raise ConfigError("model", f"must be 'full' or 'upper', not {self.model!r}")
+        if self.hands2d not in ("off", "add", "replace"):
+            raise ConfigError("hands2d", f"must be 'off', 'add' or 'replace', not {self.hands2d!r}")
         if self.filter not in FILTER_NAMES:
             raise ConfigError("filter", f"must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
         self._check_numbers()
@@ -368,6 +375,7 @@ class Tracker:
             keypoints=cfg.keypoints,
             keypoint_weight=cfg.keypoint_weight,
             keypoint_scale=cfg.keypoint_scale,
+            hands2d=cfg.hands2d != "off",
         )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
         self.dynamics = RandomWalk.for_model(self.model, scale=scale)
@@ -487,7 +495,9 @@ class Tracker:
         hypotheses: Sequence[HeadHandsHypothesis] = (),
         facing: tuple | None = None,
         keypoints2d: Sequence | None = None,
+        blobs2d: Sequence | None = None,
     ) -> Observation:
+        """The frame's :class:`~ambicap.likelihood.Observation` (``blobs2d``: per camera 2D skin blobs)."""
         sil = []
         for cam, s in zip(self.rig, silhouettes):
             if s is None:
@@ -496,6 +506,12 @@ class Tracker:
         cues = {"parts": list(hypotheses)[: self.config.max_hypotheses], "facing": facing}
         if keypoints2d and self.config.keypoints:
             cues["keypoints2d"] = list(keypoints2d)
+        elif blobs2d and self.config.hands2d != "off" and not keypoints2d:
+            # The paper's cues alone: the body chooses its hands among the 2D blobs; with "replace" the
+            # labeller's left/right (the 3D hypotheses) no longer enters the weights, only the IK proposals.
+            cues["hands2d"] = list(blobs2d)
+            if self.config.hands2d == "replace":
+                cues["parts"] = []
         return Observation.from_silhouettes(self.rig, sil, self.config.n_foreground, seed=self._frame, cues=cues)
 
     def quality(self, state: np.ndarray, joints: np.ndarray, obs: Observation, hypotheses) -> FrameQuality:
@@ -516,6 +532,7 @@ class Tracker:
         hypotheses: Sequence[HeadHandsHypothesis] = (),
         facing: tuple | None = None,
         keypoints2d: Sequence | None = None,
+        blobs2d: Sequence | None = None,
     ) -> TrackStep:
         """Track one frame.
 
@@ -532,6 +549,8 @@ class Tracker:
             triangulation (:func:`~ambicap.cues.keypoints3d.triangulate_keypoints`, left/right swaps
             repaired) gives the first hypothesis, before ``hypotheses``, and the repaired detections
             enter the likelihood and the refinement.
+        blobs2d : per camera the 2D skin blobs (:attr:`ambicap.cues.FrameCues.blobs_2d`, pixels of this
+            tracker's rig) or None; read only without learned keypoints (``TrackerConfig.hands2d``).
         """
         cfg = self.config
         timer = StageTimer()
@@ -545,7 +564,7 @@ class Tracker:
             if facing is None and cfg.facing and self._age < cfg.facing_prior_frames:
                 where = self.prior_mean[:3] if self.previous is None else self.previous[:3]
                 facing = (*facing_from_rig(self.rig, where), 0.5)  # a body 60 degrees off pays too
-            obs = self.observation(silhouettes, hypotheses, facing, keypoints2d)
+            obs = self.observation(silhouettes, hypotheses, facing, keypoints2d, blobs2d)
             seen = any(len(f) > 0 for f in obs.foreground) or kp3d is not None
             cand = self.candidates(hypotheses, kp3d)
         if not seen and len(cand) == 0:
