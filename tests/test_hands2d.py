@@ -129,3 +129,33 @@ def test_the_tracker_reads_the_blobs_only_without_learned_keypoints():
 def test_default_likelihood_has_the_term_only_when_asked():
     assert "hands2d" not in default_likelihood(MODEL).terms
     assert isinstance(default_likelihood(MODEL, hands2d=True).terms["hands2d"], Hands2DTerm)
+
+
+def test_the_compiled_assignment_is_the_best_of_all_assignments():
+    """Against an exhaustive enumeration in numpy, with blobs close together (several choices per part)."""
+    import itertools
+
+    term = Hands2DTerm(MODEL)
+    rng = np.random.default_rng(0)
+    states = TRUE + rng.normal(0.0, 0.1, (30, MODEL.n_dof))
+    blobs = [b + [SimpleNamespace(center=b[0].center + [4.0, 3.0], area=10.0, score=1.0)] for b in _blobs(TRUE)]
+    obs = _obs(blobs)
+    expected = np.zeros(len(states))
+    parts = np.stack([_parts(x) for x in states])
+    for cam, cam_blobs in zip(RIG, blobs):
+        centres = blob_centres(cam_blobs, term.max_blobs)
+        uv, depth = cam.project(parts, return_depth=True)
+        s2 = (0.5 * (cam.K[0, 0] + cam.K[1, 1]) * term.sigma / depth) ** 2
+        for i in range(len(states)):
+            best = -np.inf
+            for a in itertools.product(range(-1, len(centres)), repeat=3):
+                used = [k for k in a if k >= 0]
+                if len(set(used)) < len(used):
+                    continue
+                score = sum(
+                    -term.miss if k < 0 else -np.sum((uv[i, j] - centres[k]) ** 2) / (2 * s2[i, j])
+                    for j, k in enumerate(a)
+                )
+                best = max(best, score)
+            expected[i] += best
+    np.testing.assert_allclose(term.log_likelihood(states, obs), expected, atol=1e-9)

@@ -55,6 +55,7 @@ import numpy as np
 from numba import njit
 
 from ..body import KEYPOINT_INDEX, BodyModel
+from ._kernels import NEAR, _pixel, _to_camera
 from .base import Cloud, LikelihoodTerm, Observation
 
 PARTS = ("head", "l_hand", "r_hand")
@@ -78,41 +79,55 @@ def blob_centres(blobs, max_blobs: int) -> np.ndarray:
 
 
 @njit(cache=True)
-def assignment_kernel(uv, inv2s2, blobs, miss, out):
+def assignment_kernel(parts, cp, focal, sigma, blobs, miss, out):
     """Add each particle's best label-free assignment score in one camera to ``out``.
 
-    uv : (N, P, 2) projected parts (pixels); inv2s2 : (N, P) ``1 / (2 sigma_px^2)``, 0 for a part
-    behind the camera (it can only miss); blobs : (M, 2) pixels; miss : nats per unmatched part;
-    out : (N,) accumulated in place. P is at most 3.
+    parts : (N, P, 3) world positions (m) of the head and hands, P at most 3; cp : the camera's
+    parameter vector (:func:`~ambicap.likelihood._kernels.camera_vector`); focal : pixels; sigma : m
+    at the part's depth; blobs : (M, 2) pixels; miss : nats per unmatched part; out : (N,) accumulated
+    in place. A part closer than :data:`~ambicap.likelihood._kernels.NEAR` to the camera can only miss.
     """
-    n, p = uv.shape[0], uv.shape[1]
+    n, p = parts.shape[0], parts.shape[1]
     m = blobs.shape[0]
-    gain = np.zeros((3, m + 1))  # gain over a miss of matching part j to blob b (column m: no blob)
+    # per part the blobs worth matching (gain over a miss > 0); index m stands for "no blob"
+    cand = np.empty((3, m + 1), np.int64)
+    gain = np.empty((3, m + 1))
+    count = np.empty(3, np.int64)
     for i in range(n):
         for j in range(3):
-            for b in range(m + 1):
-                gain[j, b] = 0.0
+            cand[j, 0] = m
+            gain[j, 0] = 0.0
+            count[j] = 1
         for j in range(p):
-            w = inv2s2[i, j]
-            if w <= 0.0:
+            xc, yc, zc = _to_camera(cp, parts[i, j, 0], parts[i, j, 1], parts[i, j, 2])
+            if zc <= NEAR:
                 continue
+            u, v = _pixel(cp, xc, yc, zc)
+            s = focal * sigma / zc
+            w = 0.5 / (s * s)
             for b in range(m):
-                du = uv[i, j, 0] - blobs[b, 0]
-                dv = uv[i, j, 1] - blobs[b, 1]
+                du = u - blobs[b, 0]
+                dv = v - blobs[b, 1]
                 g = miss - w * (du * du + dv * dv)
                 if g > 0.0:
-                    gain[j, b] = g
+                    k = count[j]
+                    cand[j, k] = b
+                    gain[j, k] = g
+                    count[j] = k + 1
         best = 0.0
-        for a in range(m + 1):
-            ga = gain[0, a]
-            for b in range(m + 1):
+        for ka in range(count[0]):
+            a = cand[0, ka]
+            ga = gain[0, ka]
+            for kb in range(count[1]):
+                b = cand[1, kb]
                 if b < m and b == a:
                     continue
-                gb = ga + gain[1, b]
-                for c in range(m + 1):
+                gb = ga + gain[1, kb]
+                for kc in range(count[2]):
+                    c = cand[2, kc]
                     if c < m and (c == a or c == b):
                         continue
-                    g = gb + gain[2, c]
+                    g = gb + gain[2, kc]
                     if g > best:
                         best = g
         out[i] += best - p * miss
@@ -147,16 +162,9 @@ class Hands2DTerm(LikelihoodTerm):
         out = np.zeros(n)
         if not per_camera:
             return out
-        parts = cloud.pose.joints[:, self._index]  # (N, 3, 3) world, m
-        for cam, blobs in zip(observation.rig, per_camera):
+        parts = np.ascontiguousarray(cloud.pose.joints[:, self._index], dtype=np.float64)  # (N, 3, 3) world, m
+        for c, (cam, blobs) in enumerate(zip(observation.rig, per_camera)):
             centres = blob_centres(blobs, self.max_blobs)
-            uv, depth = cam.project(parts, return_depth=True)  # (N, 3, 2), (N, 3)
-            f = 0.5 * (cam.K[0, 0] + cam.K[1, 1])
-            front = depth > 0.05
-            s_px = f * self.sigma / np.where(front, depth, 1.0)
-            inv2s2 = np.where(front, 0.5 / s_px**2, 0.0)
-            uv = np.where(front[..., None], uv, 0.0)
-            assignment_kernel(
-                np.ascontiguousarray(uv, dtype=np.float64), np.ascontiguousarray(inv2s2), centres, self.miss, out
-            )
+            focal = 0.5 * float(cam.K[0, 0] + cam.K[1, 1])
+            assignment_kernel(parts, observation.camera_vector(c), focal, self.sigma, centres, self.miss, out)
         return out
