@@ -122,6 +122,9 @@ def test_the_tracker_reads_the_blobs_only_without_learned_keypoints():
     off = Tracker(RIG, 25.0, TrackerConfig(particles=50, hands2d="off"))
     assert "hands2d" not in off.likelihood.terms
     assert "hands2d" not in off.observation(sil, [hyp], None, [], blobs).cues
+    # no blob in any camera (the oracle's cues): the labelled parts term as before
+    none = tracker.observation(sil, [hyp], None, [], [[], []])
+    assert "hands2d" not in none.cues and len(none.cues["parts"]) == 1
     with pytest.raises(ValueError, match="TrackerConfig.hands2d"):
         TrackerConfig(hands2d="maybe")
 

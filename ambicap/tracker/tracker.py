@@ -506,9 +506,10 @@ class Tracker:
         cues = {"parts": list(hypotheses)[: self.config.max_hypotheses], "facing": facing}
         if keypoints2d and self.config.keypoints:
             cues["keypoints2d"] = list(keypoints2d)
-        elif blobs2d and self.config.hands2d != "off" and not keypoints2d:
-            # The paper's cues alone: the body chooses its hands among the 2D blobs; with "replace" the
-            # labeller's left/right (the 3D hypotheses) no longer enters the weights, only the IK proposals.
+        elif self.config.hands2d != "off" and not keypoints2d and any(b is not None and len(b) for b in blobs2d or ()):
+            # The paper's cues alone, some skin blob seen: the body chooses its hands among the 2D blobs;
+            # with "replace" the labeller's left/right (the 3D hypotheses) enters only the IK proposals,
+            # not the weights. The oracle's cues have no blobs and keep the parts term.
             cues["hands2d"] = list(blobs2d)
             if self.config.hands2d == "replace":
                 cues["parts"] = []
