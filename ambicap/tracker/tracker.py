@@ -233,8 +233,8 @@ class TrackerConfig:
     def __post_init__(self):
         if self.model not in ("full", "upper"):
             raise ConfigError("model", f"must be 'full' or 'upper', not {self.model!r}")
-        if self.hands2d not in ("off", "add", "replace"):
-            raise ConfigError("hands2d", f"must be 'off', 'add' or 'replace', not {self.hands2d!r}")
+        if self.hands2d not in ("off", "add", "replace", "swap"):
+            raise ConfigError("hands2d", f"must be 'off', 'add', 'replace' or 'swap', not {self.hands2d!r}")
         if self.filter not in FILTER_NAMES:
             raise ConfigError("filter", f"must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
         self._check_numbers()
@@ -336,6 +336,15 @@ def capture_centre(rig: CameraRig) -> np.ndarray:
     return (rig.centers.mean(0) if x is None else x)[:2]
 
 
+def _swapped(hyp):
+    """``hyp`` with its hands' labels exchanged (None without a hand)."""
+    if hyp.l_hand is None and hyp.r_hand is None:
+        return None
+    from types import SimpleNamespace
+
+    return SimpleNamespace(head=hyp.head, l_hand=hyp.r_hand, r_hand=hyp.l_hand)
+
+
 class Tracker:
     """One subject, one filter, frame after frame.
 
@@ -408,7 +417,7 @@ class Tracker:
 
     # ------------------------------------------------------------------ cues
     def candidates(
-        self, hypotheses: Sequence[HeadHandsHypothesis], keypoints3d: Keypoints3D | None = None
+        self, hypotheses: Sequence[HeadHandsHypothesis], keypoints3d: Keypoints3D | None = None, swap: bool = False
     ) -> np.ndarray:
         """IK configurations ``(K, D)`` for the best labelled hypotheses.
 
@@ -439,7 +448,10 @@ class Tracker:
         prev_head = None
         if cfg.headless_from_previous and self.previous is not None:
             prev_head = self.model.joints(self.previous)[0][KEYPOINT_INDEX["head"]]
-        for hyp in list(hypotheses)[: cfg.max_hypotheses]:
+        hyps = list(hypotheses)[: cfg.max_hypotheses]
+        if cfg.hands2d == "swap" and swap:
+            hyps = [h for hyp in hyps for h in (hyp, _swapped(hyp)) if h is not None]
+        for hyp in hyps:
             head = hyp.head
             if head is None:
                 if prev_head is None or (hyp.l_hand is None and hyp.r_hand is None):
@@ -511,7 +523,7 @@ class Tracker:
             # with "replace" the labeller's left/right (the 3D hypotheses) enters only the IK proposals,
             # not the weights. The oracle's cues have no blobs and keep the parts term.
             cues["hands2d"] = list(blobs2d)
-            if self.config.hands2d == "replace":
+            if self.config.hands2d in ("replace", "swap"):
                 cues["parts"] = []
         return Observation.from_silhouettes(self.rig, sil, self.config.n_foreground, seed=self._frame, cues=cues)
 
@@ -567,7 +579,7 @@ class Tracker:
                 facing = (*facing_from_rig(self.rig, where), 0.5)  # a body 60 degrees off pays too
             obs = self.observation(silhouettes, hypotheses, facing, keypoints2d, blobs2d)
             seen = any(len(f) > 0 for f in obs.foreground) or kp3d is not None
-            cand = self.candidates(hypotheses, kp3d)
+            cand = self.candidates(hypotheses, kp3d, "hands2d" in obs.cues)
         if not seen and len(cand) == 0:
             self._missing += 1
             if self._missing == cfg.lost_after:
