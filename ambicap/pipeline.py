@@ -316,8 +316,7 @@ class Pipeline:
             cues = self.cues(images, t, index)
         facing = (cues.facing, cues.facing_confidence) if getattr(cues, "facing", None) is not None else None
         cpu0 = time.thread_time()
-        kp2d, blobs = getattr(cues, "keypoints2d", None), getattr(cues, "blobs_2d", None)
-        step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, kp2d, blobs)
+        step = self._tracker.step(cues.silhouettes, cues.hypotheses, facing, getattr(cues, "keypoints2d", None))
         step = dataclasses.replace(
             step, cues=cues, timings={**timer.ms, **step.timings}, cpu_ms=1e3 * (time.thread_time() - cpu0)
         )

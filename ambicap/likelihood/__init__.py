@@ -6,9 +6,7 @@
 * :class:`DualSilhouetteTerm` (3.2.2): silhouette samples tested against the
   model's image (:mod:`.inside`: analytic projected cones, compiled);
 * :class:`KeypointTerm`: a learned detector's 2D keypoints, robust
-  reprojection of the model's joints (optional cue, not in the paper);
-* :class:`Hands2DTerm`: the projected head and hands against each camera's
-  2D skin blobs, the assignment chosen per particle (no labels).
+  reprojection of the model's joints (optional cue, not in the paper).
 
 A new cue (skin colour, motion) subclasses :class:`LikelihoodTerm`, reads its
 per-frame data from ``Observation.cues[name]`` and joins with
@@ -20,7 +18,6 @@ Cost and accuracy of the terms (``benchmarks/bench_likelihood.py``) are in
 
 from .base import Cloud, Likelihood, LikelihoodTerm, Observation, as_cloud, sample_foreground
 from .facing import FacingTerm
-from .hands2d import Hands2DTerm
 from .inside import DEFAULT_SHAPE, SHAPES, projected_mask, projected_shapes
 from .keypoints import KeypointTerm
 from .parts import PartsTerm
@@ -39,19 +36,15 @@ def default_likelihood(
     keypoints: bool = False,
     keypoint_weight: float = 1.0,
     keypoint_scale: float = 0.05,
-    hands2d: bool = False,
 ) -> Likelihood:
     """The paper's likelihood: silhouette + dual silhouette distances (+ 3D head/hands, facing, keypoints if asked).
 
     ``keypoints`` adds the learned 2D keypoints' robust reprojection term (:class:`KeypointTerm`,
-    ``keypoint_weight`` its weight, ``keypoint_scale`` its scale as a fraction of the person's image size);
-    ``hands2d`` the label-free 2D head/hands term (:class:`Hands2DTerm`).
+    ``keypoint_weight`` its weight, ``keypoint_scale`` its scale as a fraction of the person's image size).
     """
     terms = [SilhouetteTerm(model, n_points, sigma_s1), DualSilhouetteTerm(model, sigma_s2, shape)]
     if parts:
         terms.append(PartsTerm(model, sigma_p))
-    if hands2d:
-        terms.append(Hands2DTerm(model))
     if facing:
         terms.append(FacingTerm(model))
     if keypoints:
@@ -64,7 +57,6 @@ __all__ = [
     "DEFAULT_SHAPE",
     "DualSilhouetteTerm",
     "FacingTerm",
-    "Hands2DTerm",
     "KeypointTerm",
     "Likelihood",
     "LikelihoodTerm",

@@ -196,11 +196,6 @@ class TrackerConfig:
     #: taken to face the cameras (:func:`ambicap.cues.facing.facing_from_rig`); 0: never.
     facing_prior_frames: int = 15
     sigma_p: float = 0.05
-    #: Without learned keypoints (``--cues paper``): the projected head and hands scored against each
-    #: camera's 2D skin blobs (``step(..., blobs2d=...)``), each particle choosing which part explains
-    #: which blob (:class:`~ambicap.likelihood.Hands2DTerm`), "add" beside the labelled 3D parts
-    #: term, "replace" instead of it, "off": the parts term alone.
-    hands2d: str = "replace"
     #: Learned 2D keypoints (``step(..., keypoints2d=...)``): their robust reprojection term
     #: (:class:`~ambicap.likelihood.KeypointTerm`) in the likelihood and the refinement, and their
     #: triangulation as the first head/hands hypothesis. Without detections this changes nothing.
@@ -233,8 +228,6 @@ class TrackerConfig:
     def __post_init__(self):
         if self.model not in ("full", "upper"):
             raise ConfigError("model", f"must be 'full' or 'upper', not {self.model!r}")
-        if self.hands2d not in ("off", "add", "replace", "swap"):
-            raise ConfigError("hands2d", f"must be 'off', 'add', 'replace' or 'swap', not {self.hands2d!r}")
         if self.filter not in FILTER_NAMES:
             raise ConfigError("filter", f"must be one of {', '.join(FILTER_NAMES)}, not {self.filter!r}")
         self._check_numbers()
@@ -336,15 +329,6 @@ def capture_centre(rig: CameraRig) -> np.ndarray:
     return (rig.centers.mean(0) if x is None else x)[:2]
 
 
-def _swapped(hyp):
-    """``hyp`` with its hands' labels exchanged (None without a hand)."""
-    if hyp.l_hand is None and hyp.r_hand is None:
-        return None
-    from types import SimpleNamespace
-
-    return SimpleNamespace(head=hyp.head, l_hand=hyp.r_hand, r_hand=hyp.l_hand)
-
-
 class Tracker:
     """One subject, one filter, frame after frame.
 
@@ -384,7 +368,6 @@ class Tracker:
             keypoints=cfg.keypoints,
             keypoint_weight=cfg.keypoint_weight,
             keypoint_scale=cfg.keypoint_scale,
-            hands2d=cfg.hands2d != "off",
         )
         scale = cfg.dynamics_scale if cfg.dynamics_scale is not None else 1.0 / self.fps
         self.dynamics = RandomWalk.for_model(self.model, scale=scale)
@@ -417,7 +400,7 @@ class Tracker:
 
     # ------------------------------------------------------------------ cues
     def candidates(
-        self, hypotheses: Sequence[HeadHandsHypothesis], keypoints3d: Keypoints3D | None = None, swap: bool = False
+        self, hypotheses: Sequence[HeadHandsHypothesis], keypoints3d: Keypoints3D | None = None
     ) -> np.ndarray:
         """IK configurations ``(K, D)`` for the best labelled hypotheses.
 
@@ -448,10 +431,7 @@ class Tracker:
         prev_head = None
         if cfg.headless_from_previous and self.previous is not None:
             prev_head = self.model.joints(self.previous)[0][KEYPOINT_INDEX["head"]]
-        hyps = list(hypotheses)[: cfg.max_hypotheses]
-        if cfg.hands2d == "swap" and swap:
-            hyps = [h for hyp in hyps for h in (hyp, _swapped(hyp)) if h is not None]
-        for hyp in hyps:
+        for hyp in list(hypotheses)[: cfg.max_hypotheses]:
             head = hyp.head
             if head is None:
                 if prev_head is None or (hyp.l_hand is None and hyp.r_hand is None):
@@ -507,9 +487,7 @@ class Tracker:
         hypotheses: Sequence[HeadHandsHypothesis] = (),
         facing: tuple | None = None,
         keypoints2d: Sequence | None = None,
-        blobs2d: Sequence | None = None,
     ) -> Observation:
-        """The frame's :class:`~ambicap.likelihood.Observation` (``blobs2d``: per camera 2D skin blobs)."""
         sil = []
         for cam, s in zip(self.rig, silhouettes):
             if s is None:
@@ -518,13 +496,6 @@ class Tracker:
         cues = {"parts": list(hypotheses)[: self.config.max_hypotheses], "facing": facing}
         if keypoints2d and self.config.keypoints:
             cues["keypoints2d"] = list(keypoints2d)
-        elif self.config.hands2d != "off" and not keypoints2d and any(b is not None and len(b) for b in blobs2d or ()):
-            # The paper's cues alone, some skin blob seen: the body chooses its hands among the 2D blobs;
-            # with "replace" the labeller's left/right (the 3D hypotheses) enters only the IK proposals,
-            # not the weights. The oracle's cues have no blobs and keep the parts term.
-            cues["hands2d"] = list(blobs2d)
-            if self.config.hands2d in ("replace", "swap"):
-                cues["parts"] = []
         return Observation.from_silhouettes(self.rig, sil, self.config.n_foreground, seed=self._frame, cues=cues)
 
     def quality(self, state: np.ndarray, joints: np.ndarray, obs: Observation, hypotheses) -> FrameQuality:
@@ -545,7 +516,6 @@ class Tracker:
         hypotheses: Sequence[HeadHandsHypothesis] = (),
         facing: tuple | None = None,
         keypoints2d: Sequence | None = None,
-        blobs2d: Sequence | None = None,
     ) -> TrackStep:
         """Track one frame.
 
@@ -562,8 +532,6 @@ class Tracker:
             triangulation (:func:`~ambicap.cues.keypoints3d.triangulate_keypoints`, left/right swaps
             repaired) gives the first hypothesis, before ``hypotheses``, and the repaired detections
             enter the likelihood and the refinement.
-        blobs2d : per camera the 2D skin blobs (:attr:`ambicap.cues.FrameCues.blobs_2d`, pixels of this
-            tracker's rig) or None; read only without learned keypoints (``TrackerConfig.hands2d``).
         """
         cfg = self.config
         timer = StageTimer()
@@ -577,9 +545,9 @@ class Tracker:
             if facing is None and cfg.facing and self._age < cfg.facing_prior_frames:
                 where = self.prior_mean[:3] if self.previous is None else self.previous[:3]
                 facing = (*facing_from_rig(self.rig, where), 0.5)  # a body 60 degrees off pays too
-            obs = self.observation(silhouettes, hypotheses, facing, keypoints2d, blobs2d)
+            obs = self.observation(silhouettes, hypotheses, facing, keypoints2d)
             seen = any(len(f) > 0 for f in obs.foreground) or kp3d is not None
-            cand = self.candidates(hypotheses, kp3d, "hands2d" in obs.cues)
+            cand = self.candidates(hypotheses, kp3d)
         if not seen and len(cand) == 0:
             self._missing += 1
             if self._missing == cfg.lost_after:
