@@ -152,7 +152,7 @@ def test_the_loader_walks_any_settings_class():
         ("[filter]\nprior_mean = 1\n", "[filter] 'prior_mean' is set by the tracker"),
         ("[tracker]\nrefine_options = {}\n", "[tracker] unknown key 'refine_options'"),
         ("[run]\nbackground_frames = 0\n", "[run] background_frames: must be at least 1, not 0"),
-        ("[run]\nsync = 'auto'\noffsets = 'cam01=2'\n", "[run] offsets: give either sync"),
+        ("[run]\nsync = 'auto'\noffsets = 'cam01=2'\n", "[run] offsets: give either --sync auto or --offsets"),
         ("[smoothing]\ncutoff_hz = -1\n", "[smoothing] cutoff_hz: must be a positive finite number"),
         ("[outputs]\nvideo = 'yes'\n", "[outputs] video: expected true or false"),
         ("[runs]\n", "unknown section [runs] (did you mean [run]?)"),

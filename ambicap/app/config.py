@@ -134,7 +134,7 @@ class RunSettings:
         if self.sync not in (None, "auto"):
             raise SettingError("sync", f"must be 'auto' or none, not {self.sync!r}")
         if self.sync and self.offsets:
-            raise SettingError("offsets", "give either --sync auto or --offsets (sync or offsets), not both")
+            raise SettingError("offsets", "give either --sync auto or --offsets ([run] sync or offsets), not both")
         noise = self.oracle_noise
         if isinstance(noise, bool) or not isinstance(noise, int | float) or not noise >= 0 or not math.isfinite(noise):
             raise SettingError("oracle_noise", f"must be a non-negative number of m, not {noise!r}")
