@@ -357,3 +357,29 @@ def test_overlay_of_a_bayer_scene_is_drawn_on_the_demosaiced_image(tmp_path):
     grey = cv2.cvtColor(raw, cv2.COLOR_GRAY2BGR).astype(float)
     # median over pixels: the skeleton and the frame number cover only a few
     assert np.median(np.abs(shown - colour)) < 0.5 * np.median(np.abs(shown - grey))
+
+
+def test_the_trajectories_plot_of_a_run_without_smoothing_keeps_a_bounded_record():
+    from types import SimpleNamespace
+
+    from ambicap.app.collectors import TrajectoryPlot
+
+    plot = TrajectoryPlot()  # no smoother: a live input
+    plot.MAX_FRAMES = 64
+    step = SimpleNamespace(confidence=0.9, reinitialised=False)
+    for k in range(10_000):
+        plot.write(
+            SimpleNamespace(
+                index=k,
+                t=k / 25.0,
+                state=np.zeros(3),
+                joints=np.zeros((17, 3)),
+                estimated=True,
+                step=step,
+                cameras_ok=2,
+            )
+        )
+    times = [r[1] for r in plot._rows.rows]
+    assert 32 <= len(times) < 64 and times[0] == 0.0
+    assert np.allclose(np.diff(times), times[1])  # evenly spaced over the whole run
+    assert times[-1] > 9000 / 25.0

@@ -300,7 +300,13 @@ class TrajectoryPlot:
     outputs). At the end of a complete run whose cutoff is below the Nyquist frequency, the plot draws
     the joints smoothed from its own rows exactly as :class:`~ambicap.app.smoothing.SmoothingCollector`
     rewrites the files (the figure shows what they hold), whatever the order of the two.
+    Without a smoother (a live input, or ``--no-smooth``) the plot needs no whole trajectory: beyond
+    :attr:`MAX_FRAMES` frames it keeps every other one and doubles its stride, so that a run of any
+    length holds between half and all of that many rows (an hour of live input stays bounded).
     """
+
+    #: rows kept without a smoother (about 0.6 kB each)
+    MAX_FRAMES = 4096
 
     def __init__(self, filename: str = "trajectories.png", smoother: ButterworthSmoother | None = None):
         self.filename = filename
@@ -309,6 +315,7 @@ class TrajectoryPlot:
         self._path: Path | None = None
         self._model: Any = None
         self._fps = 0.0
+        self._seen, self._stride = 0, 1
 
     def open(self, context: RunContext) -> None:
         self._path = context.out_dir / self.filename
@@ -316,7 +323,14 @@ class TrajectoryPlot:
         self._fps = context.fps
 
     def write(self, frame: FrameRecord) -> None:
+        if self.smoother is None:
+            self._seen += 1
+            if (self._seen - 1) % self._stride:
+                return
         self._rows.add(frame)
+        if self.smoother is None and len(self._rows) >= self.MAX_FRAMES:
+            self._rows.keep_every(2)
+            self._stride *= 2
 
     def _joints(self, status: str) -> tuple[list[np.ndarray], list[float]]:
         """The joints to draw (frames with an estimate) and their times, s: smoothed as the files are."""

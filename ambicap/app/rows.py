@@ -50,6 +50,10 @@ class TrackedRows:
         self.reinit.append(bool(frame.estimated and frame.step.reinitialised))
         self.joints.append(np.full((17, 3), np.nan) if frame.joints is None else np.asarray(frame.joints, float))
 
+    def keep_every(self, k: int) -> None:
+        """Keep every ``k``-th row (the first included): a thinned record, no longer one to smooth."""
+        self.rows, self.reinit, self.joints = self.rows[::k], self.reinit[::k], self.joints[::k]
+
     def smoothed_states(
         self, model, fps: float, smoother: ButterworthSmoother, jump_m: float = JUMP_M
     ) -> list[np.ndarray | None]:
