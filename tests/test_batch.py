@@ -189,3 +189,32 @@ def test_a_scheduler_that_does_not_answer_is_one_line(scenes, tmp_path, address)
     r = cli("batch", scenes[0][0], "--out", tmp_path / "o", "--address", address)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert "--address" in r.stderr and address in r.stderr and "no Dask scheduler answers" in r.stderr
+
+
+@pytest.mark.parametrize("c3d", [True, False])
+def test_a_job_writes_its_c3d_once_or_not_at_all(scenes, tmp_path, monkeypatch, c3d):
+    from ambicap.app.batch import run_job
+    from ambicap.io import c3d_writer
+
+    made = []
+    original = c3d_writer.C3dCollector.__init__
+
+    def counting(self, *args, **kwargs):
+        made.append(self)
+        original(self, *args, **kwargs)
+
+    monkeypatch.setattr(c3d_writer.C3dCollector, "__init__", counting)
+    (a, _), _ = scenes
+    spec = {
+        "name": "walk0",
+        "input": str(a),
+        "out_dir": str(tmp_path / "walk0"),
+        "config": {"particles": 50},
+        "options": {"no_video": True, "cues": "paper"},
+        "c3d": c3d,
+        "attempt": 1,
+    }
+    row = run_job(spec)
+    assert row["status"] == "complete", row
+    assert len(made) == int(c3d)  # one writer of ambicap.c3d, or none
+    assert (tmp_path / "walk0" / "ambicap.c3d").exists() == c3d

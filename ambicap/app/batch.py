@@ -172,10 +172,6 @@ def run_job(spec: dict) -> dict:
         note = _left_by(run_dir)
         _limit_threads(int(spec.get("threads", 1)))
         collect: list = []
-        if spec.get("c3d", True):
-            from ambicap.io.c3d_writer import C3dCollector
-
-            collect.append(C3dCollector())
         if spec.get("rrd"):
             from ambicap.viz.rerun_view import RerunCollector
 
@@ -189,6 +185,7 @@ def run_job(spec: dict) -> dict:
             inputs=inputs,
             progress=False,
             collect=collect,
+            c3d=bool(spec.get("c3d", True)),  # track() writes ambicap.c3d itself: one writer, not two
             **spec.get("options", {}),
         )
         return _row_of_finished(spec["name"], spec["input"], run_dir, summary.status, spec["attempt"]) | {
