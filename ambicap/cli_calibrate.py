@@ -76,7 +76,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
         return _run_from_person(args)
     if not args.board:
         raise UsageError("--board is required (or --from-person with --intrinsics FILE.toml for no board at all)")
-    board = parse_board(args.board)
+    board = _board(args.board, parse_board)
     if not args.extrinsics:
         return _run_intrinsics_only(args, board)
     extrinsics = _camera_sources(args.extrinsics, "--extrinsics", False)
@@ -112,6 +112,17 @@ def run_calibrate(args: argparse.Namespace) -> int:
         print(f"  {line}")
     print(f"wrote {args.out} ({len(rig)} cameras, board {board})")
     return 0
+
+
+def _board(text: str, parse_board):
+    """The ``--board`` spec parsed, its error naming the option (the library's message says "board ...: why")."""
+    from ambicap.cameras.validate import CalibrationError
+
+    try:
+        return parse_board(text)
+    except CalibrationError as exc:
+        why = str(exc).split(": ", 1)[-1]
+        raise UsageError(f"--board {text}: {why}") from None
 
 
 def _run_intrinsics_only(args: argparse.Namespace, board) -> int:

@@ -159,7 +159,7 @@ def test_bad_board_descriptions(text, words):
 def test_cli_errors_are_one_line(tmp_path, capsys):
     assert main(["calibrate", "--board", "charuco:7x5", "--extrinsics", str(tmp_path), "--out", "x.toml"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("ambicap calibrate: error: board") and "\n" not in err
+    assert err.startswith("ambicap calibrate: error: --board charuco:7x5: ") and "\n" not in err
     assert main(["calibrate", "--board", ROOM_BOARD, "--extrinsics", str(tmp_path / "nope"), "--out", "x.toml"]) == 2
     assert "--extrinsics" in capsys.readouterr().err
 
