@@ -29,7 +29,10 @@ from ambicap.io.sync import estimate_offsets, parse_offsets
 from ambicap.synth.scene import SceneConfig, generate_scene
 from ambicap.tracker import TrackerConfig
 
-FUZZ = settings(max_examples=10, deadline=None, database=None, suppress_health_check=list(HealthCheck))
+# derandomize: the same examples on every run (a reproducible suite); raise max_examples locally to hunt.
+FUZZ = settings(
+    max_examples=30, deadline=None, database=None, derandomize=True, suppress_health_check=list(HealthCheck)
+)
 REAL_BOARD = Path(__file__).parent / "data" / "calib_board" / "cam02"
 REAL_SPEC = "checkerboard:5x8:0.06"
 MODEL = BodyModel()
