@@ -11,6 +11,24 @@ import math
 import numbers
 
 
+class FieldError(ValueError):
+    """A setting ``field`` has a value it cannot take, ``reason`` says why; the message is ``prefix + field: reason``.
+
+    The common base of :class:`ambicap.tracker.ConfigError` (prefix ``TrackerConfig.``) and
+    :class:`ambicap.app.config.SettingError` (no prefix): the command line turns ``field`` into its option.
+    """
+
+    prefix = ""
+
+    def __init__(self, field: str, reason: str):
+        super().__init__(f"{self.prefix}{field}: {reason}")
+        self.field = field
+        self.reason = reason
+
+    def __reduce__(self):
+        return type(self), (self.field, self.reason)
+
+
 def _fail(obj, name: str, what: str) -> None:
     raise ValueError(f"{type(obj).__name__}.{name} must be {what}, not {getattr(obj, name)!r}")
 

@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ambicap._checks import FieldError
 from ambicap.cues import CueConfig
 from ambicap.filters import filter_spec
 from ambicap.io.sources import parse_frames
@@ -67,16 +68,8 @@ __all__ = [
 ]
 
 
-class SettingError(ValueError):
+class SettingError(FieldError):
     """A setting has a value it cannot take: ``field`` names it, ``reason`` says why."""
-
-    def __init__(self, field: str, reason: str):
-        super().__init__(f"{field}: {reason}")
-        self.field = field
-        self.reason = reason
-
-    def __reduce__(self):
-        return type(self), (self.field, self.reason)
 
 
 class MissingExtraError(SettingError, ImportError):

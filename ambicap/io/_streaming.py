@@ -18,6 +18,7 @@ the file never ends in half a row.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -121,7 +122,5 @@ class CountedHeaderFile:
         except OSError:
             # No room or no right for the copy (a full disk, a read-only folder): the file
             # keeps its padded header, which readers take as the same count.
-            try:
+            with contextlib.suppress(OSError):
                 tmp.unlink()
-            except OSError:
-                pass

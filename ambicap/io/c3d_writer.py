@@ -41,6 +41,7 @@ file is removed).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 import warnings
@@ -169,10 +170,8 @@ class C3dWriter:
             os.replace(tmp, self.path)
         except OSError:
             # a full disk or a read-only folder: the file of the last rewrite stays, and no temporary file
-            try:
+            with contextlib.suppress(OSError):
                 tmp.unlink()
-            except OSError:
-                pass
             raise
         self._written = self._n
         self._last_write = time.monotonic()

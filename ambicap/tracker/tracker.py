@@ -59,6 +59,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ambicap._checks import FieldError
 from ambicap.body import DEFAULT_DIMENSIONS, KEYPOINT_INDEX, BodyDimensions, BodyModel
 from ambicap.cameras import CameraRig
 from ambicap.cues.facing import facing_from_rig
@@ -142,20 +143,14 @@ _OPTIONAL_REALS = ("dynamics_scale", "subject_height")
 _INFINITE_OK = ("reinit_drop", "switch_margin")
 
 
-class ConfigError(ValueError):
+class ConfigError(FieldError):
     """A :class:`TrackerConfig` field has a value it cannot take.
 
     ``field`` names the field, ``reason`` says what is wrong with it; the message is
     ``"TrackerConfig.<field>: <reason>"``.
     """
 
-    def __init__(self, field: str, reason: str):
-        super().__init__(f"TrackerConfig.{field}: {reason}")
-        self.field = field
-        self.reason = reason
-
-    def __reduce__(self):
-        return type(self), (self.field, self.reason)
+    prefix = "TrackerConfig."
 
 
 def _is_int(v) -> bool:
